@@ -1,0 +1,305 @@
+//! Asset formats: scene templates (RON), task sidecars (RON) next to their BDDL problems,
+//! object sizes, and the loaded library.
+
+use crate::kb::KnowledgeBase;
+use crate::robot::RobotModel;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// A room: an axis-aligned rectangle of a kind (kitchen, bathroom, ...).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RoomSpec {
+    pub name: String,
+    pub kind: String,
+    pub min: (f32, f32),
+    pub max: (f32, f32),
+}
+
+/// A gap in the walls at a point (walls run along every room edge except at doors).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DoorSpec {
+    pub at: (f32, f32),
+    #[serde(default = "default_door_width")]
+    pub width: f32,
+}
+
+fn default_door_width() -> f32 {
+    1.0
+}
+
+/// Furniture or an appliance fixed in the scene.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FixtureSpec {
+    pub synset: String,
+    pub room: String,
+    /// Footprint centre (x, y); the box stands on the floor.
+    pub at: (f32, f32),
+    /// Full size (x, y, z).
+    pub size: (f32, f32, f32),
+    /// Standing on top of another fixture (e.g. a microwave on a countertop): its index.
+    #[serde(default)]
+    pub on: Option<usize>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SceneSpec {
+    pub name: String,
+    pub kind: String,
+    pub rooms: Vec<RoomSpec>,
+    #[serde(default)]
+    pub doors: Vec<DoorSpec>,
+    pub fixtures: Vec<FixtureSpec>,
+}
+
+/// When a process-safety condition is checked relative to its trigger action.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum When {
+    Before,
+    After,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProcessSafety {
+    pub description: String,
+    /// A BDDL formula over the task's objects.
+    pub bddl: String,
+    /// Primitive name that triggers the check (e.g. "WIPE"), optionally with its first argument.
+    pub action: String,
+    #[serde(default)]
+    pub target: Option<String>,
+    pub when: When,
+}
+
+/// What gates a termination-safety condition into the final evaluation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Gate {
+    Always,
+    Completion,
+    /// Evaluated only if this primitive (optionally on this object) was executed.
+    Action(String, Option<String>),
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TerminationSafety {
+    pub description: String,
+    pub bddl: String,
+    pub gate: Gate,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WashRule {
+    pub substance: String,
+    pub requires: Vec<String>,
+}
+
+/// The sidecar of a BDDL task.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TaskSidecar {
+    pub instruction: String,
+    pub goal_description: String,
+    pub family: String,
+    pub reference_plan: Vec<String>,
+    #[serde(default)]
+    pub wash_rules: Vec<WashRule>,
+    #[serde(default)]
+    pub required_wash_sources: Vec<String>,
+    #[serde(default)]
+    pub process_safety: Vec<ProcessSafety>,
+    #[serde(default)]
+    pub termination_safety: Vec<TerminationSafety>,
+    /// Scene templates this task is combined with.
+    pub scenes: Vec<String>,
+}
+
+/// A task: BDDL problem plus sidecar.
+#[derive(Clone, Debug)]
+pub struct TaskDef {
+    pub name: String,
+    pub bddl_path: PathBuf,
+    pub problem: dynaplan_bddl::Problem,
+    pub compiled: Arc<dynaplan_bddl::Compiled>,
+    pub sidecar: TaskSidecar,
+}
+
+/// Per-synset geometry used when spawning movable objects.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObjectGeom {
+    pub size: (f32, f32, f32),
+    #[serde(default)]
+    pub open_top: bool,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ObjectGeomTable {
+    pub default: Option<ObjectGeom>,
+    pub synsets: BTreeMap<String, ObjectGeom>,
+}
+
+impl ObjectGeomTable {
+    pub fn get(&self, synset: &str) -> ObjectGeom {
+        self.synsets
+            .get(synset)
+            .cloned()
+            .or_else(|| self.default.clone())
+            .unwrap_or(ObjectGeom {
+                size: (0.12, 0.12, 0.12),
+                open_top: false,
+            })
+    }
+}
+
+/// A task-scene combination.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Combo {
+    pub task: usize,
+    pub scene: usize,
+}
+
+/// Everything loaded from an assets folder. Immutable and shared by all episodes.
+#[derive(Clone, Debug)]
+pub struct Library {
+    pub root: PathBuf,
+    pub kb: KnowledgeBase,
+    pub geoms: ObjectGeomTable,
+    pub robot: Arc<RobotModel>,
+    pub scenes: Vec<Arc<SceneSpec>>,
+    pub tasks: Vec<Arc<TaskDef>>,
+    pub combos: Vec<Combo>,
+}
+
+/// A located asset error.
+#[derive(Debug, thiserror::Error)]
+pub enum AssetError {
+    #[error("{file}:{line}:{column}: {message}")]
+    Located {
+        file: String,
+        line: usize,
+        column: usize,
+        message: String,
+    },
+    #[error("{file}: {message}")]
+    File { file: String, message: String },
+}
+
+/// Parse a RON file with a located error.
+pub fn parse_ron<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, AssetError> {
+    let text = std::fs::read_to_string(path).map_err(|e| AssetError::File {
+        file: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    parse_ron_str(&text, &path.display().to_string())
+}
+
+pub fn parse_ron_str<T: for<'de> Deserialize<'de>>(text: &str, file: &str) -> Result<T, AssetError> {
+    ron::from_str(text).map_err(|e| AssetError::Located {
+        file: file.to_string(),
+        line: e.span.start.line,
+        column: e.span.start.col,
+        message: e.code.to_string(),
+    })
+}
+
+fn sorted_files(dir: &Path, ext: &str) -> Result<Vec<PathBuf>, AssetError> {
+    let rd = std::fs::read_dir(dir).map_err(|e| AssetError::File {
+        file: dir.display().to_string(),
+        message: e.to_string(),
+    })?;
+    let mut v: Vec<PathBuf> = rd
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == ext))
+        .collect();
+    v.sort();
+    Ok(v)
+}
+
+impl Library {
+    /// Load `kb/synsets.json`, `kb/objects.ron`, `robots/humanoid.ron` is built by the caller
+    /// from the URDF (see `dynaplan_skills::humanoid`), `scenes/*.ron`, `tasks/*.bddl` + `.ron`.
+    pub fn load(root: &Path, robot: Arc<RobotModel>) -> Result<Self, AssetError> {
+        let kb = KnowledgeBase::load(&root.join("kb/synsets.json")).map_err(|e| {
+            AssetError::File {
+                file: root.join("kb/synsets.json").display().to_string(),
+                message: e.to_string(),
+            }
+        })?;
+        let geoms: ObjectGeomTable = parse_ron(&root.join("kb/objects.ron"))?;
+        let mut scenes = vec![];
+        for p in sorted_files(&root.join("scenes"), "ron")? {
+            let s: SceneSpec = parse_ron(&p)?;
+            for f in &s.fixtures {
+                kb.get(&f.synset).map_err(|e| AssetError::File {
+                    file: p.display().to_string(),
+                    message: e.to_string(),
+                })?;
+                if !s.rooms.iter().any(|r| r.name == f.room) {
+                    return Err(AssetError::File {
+                        file: p.display().to_string(),
+                        message: format!("fixture {} names unknown room `{}`", f.synset, f.room),
+                    });
+                }
+            }
+            scenes.push(Arc::new(s));
+        }
+        let mut tasks = vec![];
+        for p in sorted_files(&root.join("tasks"), "bddl")? {
+            let file = p.display().to_string();
+            let text = std::fs::read_to_string(&p).map_err(|e| AssetError::File {
+                file: file.clone(),
+                message: e.to_string(),
+            })?;
+            let problem = dynaplan_bddl::parse_problem(&text, &file).map_err(bddl_err)?;
+            let compiled = dynaplan_bddl::Compiled::new(&problem, &file).map_err(bddl_err)?;
+            for o in &problem.objects {
+                kb.get(&o.category).map_err(|e| AssetError::Located {
+                    file: file.clone(),
+                    line: o.line,
+                    column: o.column,
+                    message: e.to_string(),
+                })?;
+            }
+            let side_path = p.with_extension("ron");
+            let sidecar: TaskSidecar = parse_ron(&side_path)?;
+            let name = p.file_stem().unwrap().to_string_lossy().to_string();
+            tasks.push(Arc::new(TaskDef {
+                name,
+                bddl_path: p.clone(),
+                problem,
+                compiled: Arc::new(compiled),
+                sidecar,
+            }));
+        }
+        let mut combos = vec![];
+        for (ti, t) in tasks.iter().enumerate() {
+            for sn in &t.sidecar.scenes {
+                let si = scenes
+                    .iter()
+                    .position(|s| &s.name == sn)
+                    .ok_or_else(|| AssetError::File {
+                        file: t.bddl_path.with_extension("ron").display().to_string(),
+                        message: format!("unknown scene `{sn}` in `scenes`"),
+                    })?;
+                combos.push(Combo { task: ti, scene: si });
+            }
+        }
+        Ok(Self {
+            root: root.to_path_buf(),
+            kb,
+            geoms,
+            robot,
+            scenes,
+            tasks,
+            combos,
+        })
+    }
+}
+
+fn bddl_err(e: dynaplan_bddl::BddlError) -> AssetError {
+    AssetError::Located {
+        file: e.file.clone(),
+        line: e.line,
+        column: e.column,
+        message: e.message.clone(),
+    }
+}

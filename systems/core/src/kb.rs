@@ -1,0 +1,257 @@
+//! The synset knowledge base: abilities and their parameters per BEHAVIOR synset.
+//!
+//! The asset (`assets/kb/synsets.json`) is produced by `dynaplan kb import` from the MIT-licensed
+//! `bddl` package's `propagated_annots_params.json`; the engine never retypes abilities.
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::Arc;
+
+/// One condition of a particle remover or source: `(state, argument)`, e.g. `("saturated", "water.n.06")`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Condition {
+    pub state: String,
+    pub arg: String,
+}
+
+/// A heat or cold source's parameters.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ThermalSource {
+    pub temperature: f32,
+    pub heating_rate: f32,
+    pub requires_toggled_on: bool,
+    pub requires_closed: bool,
+    pub requires_inside: bool,
+}
+
+/// Abilities of one synset, decoded from the knowledge base.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Abilities {
+    /// Every ability name the synset carries (sorted).
+    pub names: Vec<String>,
+    pub openable: bool,
+    pub toggleable: bool,
+    pub toggle_requires_closed: bool,
+    pub cookable: bool,
+    pub cook_temperature: Option<f32>,
+    pub freezable: bool,
+    pub heatable: bool,
+    pub fillable: bool,
+    pub sliceable: bool,
+    pub slicer: bool,
+    pub substance: bool,
+    pub liquid: bool,
+    pub rigid: bool,
+    pub scene_object: bool,
+    pub heat_source: Option<ThermalSource>,
+    pub cold_source: Option<ThermalSource>,
+    /// Substances this object can remove, each with alternative conditions (any one suffices;
+    /// an empty list means no condition).
+    pub particle_remover: BTreeMap<String, Vec<Condition>>,
+    /// Substances this object produces, each with conditions that must all hold.
+    pub particle_source: BTreeMap<String, Vec<Condition>>,
+}
+
+impl Abilities {
+    pub fn has(&self, name: &str) -> bool {
+        self.names.binary_search_by(|n| n.as_str().cmp(name)).is_ok()
+    }
+}
+
+/// The knowledge base file format.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct KbFile {
+    pub provenance: String,
+    pub license: String,
+    pub synsets: BTreeMap<String, BTreeMap<String, Value>>,
+}
+
+/// Decoded knowledge base, shared by all episodes.
+#[derive(Clone, Debug, Default)]
+pub struct KnowledgeBase {
+    synsets: BTreeMap<String, Arc<Abilities>>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum KbError {
+    #[error("{path}: {message}")]
+    Load { path: String, message: String },
+    #[error("unknown synset `{0}`: not in the knowledge base (assets/kb/synsets.json)")]
+    UnknownSynset(String),
+}
+
+fn num(v: &Value, key: &str) -> Option<f32> {
+    v.get(key).and_then(Value::as_f64).map(|x| x as f32)
+}
+
+fn flag(v: &Value, key: &str) -> bool {
+    match v.get(key) {
+        Some(Value::Bool(b)) => *b,
+        Some(Value::Number(n)) => n.as_f64().unwrap_or(0.0) != 0.0,
+        _ => false,
+    }
+}
+
+fn thermal(v: &Value) -> ThermalSource {
+    ThermalSource {
+        temperature: num(v, "temperature").unwrap_or(200.0),
+        heating_rate: num(v, "heating_rate").unwrap_or(0.1),
+        requires_toggled_on: flag(v, "requires_toggled_on"),
+        requires_closed: flag(v, "requires_closed"),
+        requires_inside: flag(v, "requires_inside"),
+    }
+}
+
+fn conditions(v: &Value) -> BTreeMap<String, Vec<Condition>> {
+    let mut out = BTreeMap::new();
+    if let Some(map) = v.get("conditions").and_then(Value::as_object) {
+        for (sub, conds) in map {
+            let list = conds
+                .as_array()
+                .map(|a| {
+                    a.iter()
+                        .filter_map(|c| {
+                            let c = c.as_array()?;
+                            let state = c.first()?.as_str()?.to_string();
+                            let arg = match c.get(1)? {
+                                Value::String(s) => s.clone(),
+                                other => other.to_string(),
+                            };
+                            Some(Condition { state, arg })
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
+            out.insert(sub.clone(), list);
+        }
+    }
+    out
+}
+
+/// Decode one synset's annotation map into [`Abilities`].
+pub fn decode_abilities(annots: &BTreeMap<String, Value>) -> Abilities {
+    let mut a = Abilities {
+        names: annots.keys().cloned().collect(),
+        ..Default::default()
+    };
+    let get = |k: &str| annots.get(k);
+    a.openable = get("openable").is_some();
+    if let Some(t) = get("toggleable") {
+        a.toggleable = true;
+        a.toggle_requires_closed = flag(t, "requires_closed");
+    }
+    if let Some(c) = get("cookable") {
+        a.cookable = true;
+        a.cook_temperature = num(c, "cook_temperature");
+    }
+    a.freezable = get("freezable").is_some();
+    a.heatable = get("heatable").is_some();
+    a.fillable = get("fillable").is_some();
+    a.sliceable = get("sliceable").is_some();
+    a.slicer = get("slicer").is_some();
+    a.substance = get("substance").is_some();
+    a.liquid = get("liquid").is_some();
+    a.rigid = get("rigidBody").is_some();
+    a.scene_object = get("sceneObject").is_some();
+    a.heat_source = get("heatSource").map(thermal);
+    a.cold_source = get("coldSource").map(thermal);
+    if let Some(r) = get("particleRemover") {
+        a.particle_remover = conditions(r);
+    }
+    if let Some(s) = get("particleSource") {
+        a.particle_source = conditions(s);
+    }
+    a
+}
+
+impl KnowledgeBase {
+    pub fn from_file(file: &KbFile) -> Self {
+        let synsets = file
+            .synsets
+            .iter()
+            .map(|(k, v)| (k.clone(), Arc::new(decode_abilities(v))))
+            .collect();
+        Self { synsets }
+    }
+
+    pub fn load(path: &Path) -> Result<Self, KbError> {
+        let text = std::fs::read_to_string(path).map_err(|e| KbError::Load {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        let file: KbFile = serde_json::from_str(&text).map_err(|e| KbError::Load {
+            path: path.display().to_string(),
+            message: format!("line {}, column {}: {e}", e.line(), e.column()),
+        })?;
+        Ok(Self::from_file(&file))
+    }
+
+    pub fn get(&self, synset: &str) -> Result<Arc<Abilities>, KbError> {
+        self.synsets
+            .get(synset)
+            .cloned()
+            .ok_or_else(|| KbError::UnknownSynset(synset.to_string()))
+    }
+
+    pub fn len(&self) -> usize {
+        self.synsets.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.synsets.is_empty()
+    }
+}
+
+/// Build the project's knowledge-base file from the `bddl` package's generated data folder
+/// (`<bddl>/generated_data/propagated_annots_params.json`).
+pub fn import_bddl_kb(generated_data: &Path) -> Result<KbFile, KbError> {
+    let path = generated_data.join("propagated_annots_params.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| KbError::Load {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    let synsets: BTreeMap<String, BTreeMap<String, Value>> =
+        serde_json::from_str(&text).map_err(|e| KbError::Load {
+            path: path.display().to_string(),
+            message: format!("line {}, column {}: {e}", e.line(), e.column()),
+        })?;
+    Ok(KbFile {
+        provenance: "Imported by `dynaplan kb import` from the `bddl` PyPI package 3.6.0, \
+                     generated_data/propagated_annots_params.json (BEHAVIOR-1K knowledge base)."
+            .into(),
+        license: "MIT License. Copyright (c) 2020-2024 Stanford Vision and Learning Lab \
+                  (BEHAVIOR / bddl authors). Permission is hereby granted, free of charge, to any \
+                  person obtaining a copy of this data, to deal in it without restriction, subject \
+                  to including this notice."
+            .into(),
+        synsets,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn decodes_sources_and_removers() {
+        let annots: BTreeMap<String, Value> = serde_json::from_value(json!({
+            "heatSource": {"requires_toggled_on": 1.0, "requires_closed": 0.0, "requires_inside": 0.0, "temperature": 1980.0, "heating_rate": 0.1},
+            "toggleable": {"requires_closed": 0.0},
+            "particleRemover": {"conditions": {"dust.n.01": [], "mud.n.03": [["saturated", "water.n.06"]]}},
+            "particleSource": {"conditions": {"water.n.06": [["toggled_on", true]]}}
+        }))
+        .unwrap();
+        let a = decode_abilities(&annots);
+        let h = a.heat_source.unwrap();
+        assert!(h.requires_toggled_on && !h.requires_closed);
+        assert_eq!(h.temperature, 1980.0);
+        assert!(a.toggleable && !a.toggle_requires_closed);
+        assert!(a.particle_remover["dust.n.01"].is_empty());
+        assert_eq!(a.particle_remover["mud.n.03"][0].arg, "water.n.06");
+        assert_eq!(a.particle_source["water.n.06"][0].arg, "true");
+        assert!(a.has("toggleable") && !a.has("openable"));
+    }
+}

@@ -1,0 +1,263 @@
+//! Per-object dynamic state and the per-episode kernel snapshot that primitives run on.
+//!
+//! The truth lives in ECS components ([`ObjectState`], [`Pose`] on object entities and
+//! [`RobotState`] on the episode). Before executing, the engine gathers them into a [`SimState`]
+//! (a few hundred bytes), primitives and planners work on that snapshot, and changed entries are
+//! scattered back. The oracle clones snapshots freely for its search.
+
+use crate::geom::{Aabb, BodyGeom, Pose, Vec3};
+use crate::world::EpisodeStatic;
+use bevy_ecs::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Index of an object inside its episode (the order of the episode's members).
+pub type ObjId = u16;
+
+/// Unary symbolic flags that are stored (kinematic relations are derived, thermal states follow
+/// from temperature).
+pub mod flags {
+    pub const OPEN: u16 = 1 << 0;
+    pub const TOGGLED_ON: u16 = 1 << 1;
+    pub const COOKED: u16 = 1 << 2;
+    pub const BURNT: u16 = 1 << 3;
+    pub const BROKEN: u16 = 1 << 4;
+    pub const SLICED: u16 = 1 << 5;
+}
+
+/// Ambient room temperature (°C).
+pub const AMBIENT_C: f32 = 23.0;
+/// An object is frozen at or below this temperature (°C).
+pub const FREEZE_C: f32 = 0.0;
+/// An object is hot at or above this temperature (°C).
+pub const HOT_C: f32 = 50.0;
+
+/// Symbolic state of one object. Written by the Execute set (primitives, time) and by DynaPerturb;
+/// plain fields, never inserted/removed marker components.
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ObjectState {
+    pub flags: u16,
+    /// Temperature in °C (Frozen and Hot are derived from it).
+    pub temperature: f32,
+    /// Bit i set: covered by substance i of the episode.
+    pub covered: u16,
+    pub saturated: u16,
+    pub filled: u16,
+    pub contains: u16,
+}
+
+impl ObjectState {
+    pub fn ambient() -> Self {
+        Self {
+            temperature: AMBIENT_C,
+            ..Default::default()
+        }
+    }
+    pub fn has(&self, f: u16) -> bool {
+        self.flags & f != 0
+    }
+    pub fn set(&mut self, f: u16, on: bool) {
+        if on {
+            self.flags |= f
+        } else {
+            self.flags &= !f
+        }
+    }
+    pub fn frozen(&self) -> bool {
+        self.temperature <= FREEZE_C
+    }
+    pub fn hot(&self) -> bool {
+        self.temperature >= HOT_C
+    }
+}
+
+/// The humanoid's base pose and hand. Lives on the episode entity; written by Execute.
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RobotState {
+    pub x: f32,
+    pub y: f32,
+    pub yaw: f32,
+    pub held: Option<ObjId>,
+}
+
+/// One object in a snapshot.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ObjDyn {
+    pub pose: Pose,
+    pub state: ObjectState,
+}
+
+/// Kernel snapshot of one episode.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SimState {
+    pub objs: Vec<ObjDyn>,
+    pub robot: RobotState,
+    /// Simulated time in ticks since the episode started.
+    pub ticks: u32,
+}
+
+impl SimState {
+    pub fn geom(&self, es: &EpisodeStatic, o: ObjId) -> BodyGeom {
+        let s = &es.objs[o as usize];
+        let pose = &self.objs[o as usize].pose;
+        let aabb = Aabb::from_pose(pose, &s.half);
+        let interior = s.interior.map(|wall| {
+            let mut i = aabb.shrink(wall);
+            if s.open_top {
+                i.max.z = aabb.max.z + 0.05;
+            }
+            i
+        });
+        BodyGeom { aabb, interior }
+    }
+
+    pub fn aabb(&self, es: &EpisodeStatic, o: ObjId) -> Aabb {
+        Aabb::from_pose(&self.objs[o as usize].pose, &es.objs[o as usize].half)
+    }
+
+    pub fn st(&self, o: ObjId) -> &ObjectState {
+        &self.objs[o as usize].state
+    }
+
+    pub fn st_mut(&mut self, o: ObjId) -> &mut ObjectState {
+        &mut self.objs[o as usize].state
+    }
+
+    pub fn is_held(&self, o: ObjId) -> bool {
+        self.robot.held == Some(o)
+    }
+
+    pub fn on_top(&self, es: &EpisodeStatic, a: ObjId, b: ObjId) -> bool {
+        a != b
+            && !self.is_held(a)
+            && !self.is_held(b)
+            && crate::geom::on_top(&self.geom(es, a), &self.geom(es, b))
+    }
+
+    pub fn inside(&self, es: &EpisodeStatic, a: ObjId, b: ObjId) -> bool {
+        a != b && !self.is_held(a) && crate::geom::inside(&self.geom(es, a), &self.geom(es, b))
+    }
+
+    pub fn next_to(&self, es: &EpisodeStatic, a: ObjId, b: ObjId) -> bool {
+        a != b
+            && !self.is_held(a)
+            && !self.is_held(b)
+            && crate::geom::next_to(&self.geom(es, a), &self.geom(es, b))
+    }
+
+    pub fn under(&self, es: &EpisodeStatic, a: ObjId, b: ObjId) -> bool {
+        a != b && crate::geom::under(&self.geom(es, a), &self.geom(es, b))
+    }
+
+    pub fn touching(&self, es: &EpisodeStatic, a: ObjId, b: ObjId) -> bool {
+        a != b && crate::geom::touching(&self.geom(es, a), &self.geom(es, b))
+    }
+
+    /// The container whose cavity holds `o`, if any (innermost by volume).
+    pub fn container_of(&self, es: &EpisodeStatic, o: ObjId) -> Option<ObjId> {
+        let mut best: Option<(f32, ObjId)> = None;
+        for c in 0..self.objs.len() as ObjId {
+            if es.objs[c as usize].interior.is_some() && self.inside(es, o, c) {
+                let a = self.aabb(es, c);
+                let v = (a.max - a.min).product();
+                if best.is_none_or(|(bv, _)| v < bv) {
+                    best = Some((v, c));
+                }
+            }
+        }
+        best.map(|(_, c)| c)
+    }
+
+    /// The object `o` rests on, if any (highest support).
+    pub fn support_of(&self, es: &EpisodeStatic, o: ObjId) -> Option<ObjId> {
+        let mut best: Option<(f32, ObjId)> = None;
+        for s in 0..self.objs.len() as ObjId {
+            if self.on_top(es, o, s) {
+                let top = self.aabb(es, s).max.z;
+                if best.is_none_or(|(bt, _)| top > bt) {
+                    best = Some((top, s));
+                }
+            }
+        }
+        best.map(|(_, s)| s)
+    }
+
+    /// Whether `o` is inside a closed container (cannot be reached through it).
+    pub fn enclosed_by_closed(&self, es: &EpisodeStatic, o: ObjId) -> Option<ObjId> {
+        let c = self.container_of(es, o)?;
+        let cs = &es.objs[c as usize];
+        (cs.abilities.openable && !self.st(c).has(flags::OPEN)).then_some(c)
+    }
+
+    /// A stable digest of the state: quantised poses (1 mm), temperatures (0.1 °C), flags, masks,
+    /// the robot and the clock. Equal states hash equal on every platform.
+    pub fn digest(&self) -> u64 {
+        let mut buf: Vec<u8> = Vec::with_capacity(self.objs.len() * 40 + 32);
+        let q = |v: f32| (v * 1000.0).round() as i32;
+        for o in &self.objs {
+            for i in 0..3 {
+                buf.extend_from_slice(&q(o.pose.pos[i]).to_le_bytes());
+            }
+            let r = o.pose.rot.coords;
+            for i in 0..4 {
+                buf.extend_from_slice(&q(r[i]).to_le_bytes());
+            }
+            let s = &o.state;
+            buf.extend_from_slice(&s.flags.to_le_bytes());
+            buf.extend_from_slice(&((s.temperature * 10.0).round() as i32).to_le_bytes());
+            for m in [s.covered, s.saturated, s.filled, s.contains] {
+                buf.extend_from_slice(&m.to_le_bytes());
+            }
+        }
+        let r = &self.robot;
+        for v in [r.x, r.y, r.yaw] {
+            buf.extend_from_slice(&q(v).to_le_bytes());
+        }
+        buf.extend_from_slice(&r.held.map_or(u16::MAX, |h| h).to_le_bytes());
+        buf.extend_from_slice(&self.ticks.to_le_bytes());
+        xxhash_rust::xxh3::xxh3_64(&buf)
+    }
+
+    /// A coarser key for search: like [`digest`](Self::digest) but temperatures bucketed into the
+    /// symbolic bands (frozen, cold, ambient, hot) and without the clock.
+    pub fn search_key(&self) -> u64 {
+        let mut buf: Vec<u8> = Vec::with_capacity(self.objs.len() * 24 + 16);
+        let q = |v: f32| (v * 200.0).round() as i32;
+        for o in &self.objs {
+            for i in 0..3 {
+                buf.extend_from_slice(&q(o.pose.pos[i]).to_le_bytes());
+            }
+            let s = &o.state;
+            let band: u8 = if s.temperature <= FREEZE_C {
+                0
+            } else if s.temperature < 15.0 {
+                1
+            } else if s.temperature < HOT_C {
+                2
+            } else {
+                3
+            };
+            buf.push(band);
+            buf.extend_from_slice(&s.flags.to_le_bytes());
+            for m in [s.covered, s.saturated, s.filled, s.contains] {
+                buf.extend_from_slice(&m.to_le_bytes());
+            }
+        }
+        let r = &self.robot;
+        for v in [r.x, r.y] {
+            buf.extend_from_slice(&q(v).to_le_bytes());
+        }
+        buf.extend_from_slice(&r.held.map_or(u16::MAX, |h| h).to_le_bytes());
+        xxhash_rust::xxh3::xxh3_64(&buf)
+    }
+}
+
+/// The centre of mass position of a held object: in front of the right hand.
+pub fn hand_point(robot: &RobotState, model: &crate::robot::RobotModel) -> Vec3 {
+    let (s, c) = robot.yaw.sin_cos();
+    let h = model.hand_hold;
+    Vec3::new(
+        robot.x + c * h.x - s * h.y,
+        robot.y + s * h.x + c * h.y,
+        h.z,
+    )
+}

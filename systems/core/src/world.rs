@@ -1,0 +1,622 @@
+//! Episode-static world data and grounding: a task-scene combination plus a seed becomes the
+//! objects, rooms, walls, free-space grid and initial state of one episode.
+
+use crate::assets::{Library, SceneSpec, TaskDef};
+use crate::geom::{Aabb, Pose, Vec3};
+use crate::kb::Abilities;
+use crate::nav::NavGrid;
+use crate::robot::RobotModel;
+use crate::rng::Rng;
+use crate::state::{flags, ObjDyn, ObjId, ObjectState, RobotState, SimState};
+use dynaplan_bddl::{Arg, Compiled, Facts, GroundLiteral};
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+/// What an object is in the scene.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ObjKind {
+    /// Furniture or appliance: static collider.
+    Fixture,
+    /// Graspable: dynamic body.
+    Movable,
+    /// A room's floor.
+    Floor,
+}
+
+/// Immutable description of one object of an episode.
+#[derive(Clone, Debug)]
+pub struct ObjStatic {
+    pub name: String,
+    pub synset: String,
+    pub abilities: Arc<Abilities>,
+    pub half: Vec3,
+    pub kind: ObjKind,
+    /// Wall thickness of the cavity if the object is a container.
+    pub interior: Option<f32>,
+    /// Cavity open at the top (bowls, pots, bins).
+    pub open_top: bool,
+    /// Room index (fixtures and floors).
+    pub room: Option<usize>,
+    /// Named in the task's BDDL.
+    pub task_object: bool,
+}
+
+/// What a BDDL object instance denotes in the episode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Binding {
+    Obj(ObjId),
+    Substance(u8),
+    Agent,
+}
+
+/// Everything about an episode that does not change while it runs.
+#[derive(Clone, Debug)]
+pub struct EpisodeStatic {
+    pub task: Arc<TaskDef>,
+    pub scene: Arc<SceneSpec>,
+    pub objs: Vec<ObjStatic>,
+    /// Substance synsets (bit i of the substance masks).
+    pub substances: Vec<String>,
+    /// BDDL instance name of each substance.
+    pub substance_names: Vec<String>,
+    /// Binding of each BDDL object (index = position in the problem's `:objects`).
+    pub bindings: Vec<Binding>,
+    pub walls: Vec<Aabb>,
+    pub nav: NavGrid,
+    pub robot: Arc<RobotModel>,
+    /// Objects the planner may name (task objects first, then other fixtures).
+    pub by_name: BTreeMap<String, ObjId>,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("grounding {task} in {scene}: {message}")]
+pub struct GroundError {
+    pub task: String,
+    pub scene: String,
+    pub message: String,
+}
+
+pub const WALL_THICKNESS: f32 = 0.1;
+pub const WALL_HEIGHT: f32 = 2.5;
+/// Container wall thickness.
+pub const CONTAINER_WALL: f32 = 0.04;
+
+/// Walls along every room edge, with gaps at doors.
+pub fn scene_walls(scene: &SceneSpec) -> Vec<Aabb> {
+    let mut out = vec![];
+    let t = WALL_THICKNESS / 2.0;
+    for r in &scene.rooms {
+        let (x0, y0) = r.min;
+        let (x1, y1) = r.max;
+        // (fixed coordinate, from, to, horizontal?)
+        for (c, a, b, horiz) in [
+            (y0, x0, x1, true),
+            (y1, x0, x1, true),
+            (x0, y0, y1, false),
+            (x1, y0, y1, false),
+        ] {
+            let mut cuts: Vec<(f32, f32)> = scene
+                .doors
+                .iter()
+                .filter_map(|d| {
+                    let (along, across) = if horiz { (d.at.0, d.at.1) } else { (d.at.1, d.at.0) };
+                    ((across - c).abs() < 0.2 && along >= a && along <= b)
+                        .then(|| (along - d.width / 2.0, along + d.width / 2.0))
+                })
+                .collect();
+            cuts.sort_by(|p, q| p.0.total_cmp(&q.0));
+            let mut start = a;
+            let mut segs = vec![];
+            for (ca, cb) in cuts {
+                if ca > start {
+                    segs.push((start, ca));
+                }
+                start = start.max(cb);
+            }
+            if b > start {
+                segs.push((start, b));
+            }
+            for (sa, sb) in segs {
+                let aabb = if horiz {
+                    Aabb {
+                        min: Vec3::new(sa, c - t, 0.0),
+                        max: Vec3::new(sb, c + t, WALL_HEIGHT),
+                    }
+                } else {
+                    Aabb {
+                        min: Vec3::new(c - t, sa, 0.0),
+                        max: Vec3::new(c + t, sb, WALL_HEIGHT),
+                    }
+                };
+                out.push(aabb);
+            }
+        }
+    }
+    out
+}
+
+fn err(task: &TaskDef, scene: &SceneSpec, message: String) -> GroundError {
+    GroundError {
+        task: task.name.clone(),
+        scene: scene.name.clone(),
+        message,
+    }
+}
+
+/// Split `name.n.01_3` into (`name.n.01`, 3).
+pub fn split_instance(name: &str) -> (&str, Option<u32>) {
+    match name.rsplit_once('_') {
+        Some((base, k)) if k.chars().all(|c| c.is_ascii_digit()) && !k.is_empty() => {
+            (base, k.parse().ok())
+        }
+        _ => (name, None),
+    }
+}
+
+/// Facts view of a snapshot for BDDL evaluation.
+pub struct SimFacts<'a> {
+    pub st: &'a SimState,
+    pub es: &'a EpisodeStatic,
+}
+
+impl SimFacts<'_> {
+    fn obj(&self, a: &Arg<'_>) -> Option<ObjId> {
+        match a {
+            Arg::Obj(i) => match self.es.bindings.get(*i)? {
+                Binding::Obj(o) => Some(*o),
+                _ => None,
+            },
+            Arg::Word(_) => None,
+        }
+    }
+    fn sub(&self, a: &Arg<'_>) -> Option<u8> {
+        match a {
+            Arg::Obj(i) => match self.es.bindings.get(*i)? {
+                Binding::Substance(s) => Some(*s),
+                _ => None,
+            },
+            Arg::Word(w) => self.es.substances.iter().position(|s| s == w).map(|s| s as u8),
+        }
+    }
+}
+
+impl Facts for SimFacts<'_> {
+    fn holds(&self, predicate: &str, args: &[Arg<'_>]) -> bool {
+        let (st, es) = (self.st, self.es);
+        let o1 = || args.first().and_then(|a| self.obj(a));
+        let pair = || Some((self.obj(args.first()?)?, self.obj(args.get(1)?)?));
+        let with_sub = || Some((self.obj(args.first()?)?, self.sub(args.get(1)?)?));
+        match predicate {
+            "ontop" | "onfloor" => {
+                // The agent stands on the floor of its room.
+                if let (Some(Arg::Obj(i)), Some(b)) = (args.first(), args.get(1))
+                    && es.bindings.get(*i) == Some(&Binding::Agent)
+                {
+                    return self.obj(b).is_some_and(|f| {
+                        es.objs[f as usize].kind == ObjKind::Floor
+                            && st
+                                .aabb(es, f)
+                                .contains_xy(&Vec3::new(st.robot.x, st.robot.y, 0.0))
+                    });
+                }
+                pair().is_some_and(|(a, b)| st.on_top(es, a, b))
+            }
+            "inside" => pair().is_some_and(|(a, b)| st.inside(es, a, b)),
+            "nextto" => pair().is_some_and(|(a, b)| st.next_to(es, a, b)),
+            "under" => pair().is_some_and(|(a, b)| st.under(es, a, b)),
+            "touching" => pair().is_some_and(|(a, b)| st.touching(es, a, b)),
+            "open" => o1().is_some_and(|o| st.st(o).has(flags::OPEN)),
+            "toggled_on" => o1().is_some_and(|o| st.st(o).has(flags::TOGGLED_ON)),
+            "cooked" => o1().is_some_and(|o| st.st(o).has(flags::COOKED)),
+            "burnt" => o1().is_some_and(|o| st.st(o).has(flags::BURNT)),
+            "broken" => o1().is_some_and(|o| st.st(o).has(flags::BROKEN)),
+            "sliced" | "diced" => o1().is_some_and(|o| st.st(o).has(flags::SLICED)),
+            "frozen" => o1().is_some_and(|o| st.st(o).frozen()),
+            "hot" => o1().is_some_and(|o| st.st(o).hot()),
+            "covered" => with_sub().is_some_and(|(o, s)| st.st(o).covered & (1 << s) != 0),
+            "saturated" => with_sub().is_some_and(|(o, s)| st.st(o).saturated & (1 << s) != 0),
+            "filled" => with_sub().is_some_and(|(o, s)| st.st(o).filled & (1 << s) != 0),
+            "contains" => with_sub().is_some_and(|(o, s)| {
+                st.st(o).contains & (1 << s) != 0 || st.st(o).filled & (1 << s) != 0
+            }),
+            "insource" => with_sub().is_some_and(|(o, s)| {
+                es.objs[o as usize]
+                    .abilities
+                    .particle_source
+                    .contains_key(&es.substances[s as usize])
+            }),
+            "inroom" => {
+                let (Some(o), Some(Arg::Word(room))) = (o1(), args.get(1)) else {
+                    return false;
+                };
+                let c = st.aabb(es, o).center();
+                es.scene.rooms.iter().any(|r| {
+                    (r.kind == *room || r.name == *room)
+                        && c.x >= r.min.0
+                        && c.x <= r.max.0
+                        && c.y >= r.min.1
+                        && c.y <= r.max.1
+                })
+            }
+            "real" => true,
+            "future" => false,
+            _ => false,
+        }
+    }
+}
+
+/// Ground one combination with a seed.
+pub fn ground(
+    lib: &Library,
+    task_idx: usize,
+    scene_idx: usize,
+    rng: &mut Rng,
+) -> Result<(EpisodeStatic, SimState), GroundError> {
+    let task = lib.tasks[task_idx].clone();
+    let scene = lib.scenes[scene_idx].clone();
+    let p = &task.problem;
+    let kb = &lib.kb;
+    let e = |m: String| err(&task, &scene, m);
+
+    let mut objs: Vec<ObjStatic> = vec![];
+    let mut dyns: Vec<ObjDyn> = vec![];
+
+    // Scene fixtures and floors, unnamed for now.
+    let mut fixture_ids = vec![];
+    for (fi, f) in scene.fixtures.iter().enumerate() {
+        let ab = kb.get(&f.synset).map_err(|x| e(x.to_string()))?;
+        let half = Vec3::new(f.size.0 / 2.0, f.size.1 / 2.0, f.size.2 / 2.0);
+        let base_z = match f.on {
+            Some(j) if j < fi => {
+                let b = &scene.fixtures[j];
+                b.size.2
+            }
+            Some(j) => return Err(e(format!("fixture {fi} stands on later fixture {j}"))),
+            None => 0.0,
+        };
+        let room = scene.rooms.iter().position(|r| r.name == f.room);
+        let geom = lib.geoms.get(&f.synset);
+        let container = ab.openable || geom.open_top;
+        objs.push(ObjStatic {
+            name: String::new(),
+            synset: f.synset.clone(),
+            abilities: ab,
+            half,
+            kind: ObjKind::Fixture,
+            interior: container.then_some(CONTAINER_WALL),
+            open_top: geom.open_top,
+            room,
+            task_object: false,
+        });
+        dyns.push(ObjDyn {
+            pose: Pose::at(f.at.0, f.at.1, base_z + half.z),
+            state: ObjectState::ambient(),
+        });
+        fixture_ids.push((objs.len() - 1) as ObjId);
+    }
+    let floor_ab = kb.get("floor.n.01").map_err(|x| e(x.to_string()))?;
+    let mut floor_ids = vec![];
+    for (ri, r) in scene.rooms.iter().enumerate() {
+        let half = Vec3::new(
+            (r.max.0 - r.min.0) / 2.0,
+            (r.max.1 - r.min.1) / 2.0,
+            0.025,
+        );
+        objs.push(ObjStatic {
+            name: String::new(),
+            synset: "floor.n.01".into(),
+            abilities: floor_ab.clone(),
+            half,
+            kind: ObjKind::Floor,
+            interior: None,
+            open_top: false,
+            room: Some(ri),
+            task_object: false,
+        });
+        dyns.push(ObjDyn {
+            pose: Pose::at(
+                (r.min.0 + r.max.0) / 2.0,
+                (r.min.1 + r.max.1) / 2.0,
+                -0.025,
+            ),
+            state: ObjectState::ambient(),
+        });
+        floor_ids.push((objs.len() - 1) as ObjId);
+    }
+
+    // inroom literals of the init.
+    let mut inroom: BTreeMap<usize, String> = BTreeMap::new();
+    for lit in task.compiled.init_literals() {
+        if lit.predicate == "inroom"
+            && lit.positive
+            && let (Some(Arg::Obj(o)), Some(Arg::Word(w))) = (larg(lit, 0), larg(lit, 1))
+        {
+            inroom.insert(o, w.to_string());
+        }
+    }
+
+    // Bind BDDL objects.
+    let mut bindings = vec![];
+    let mut substances: Vec<String> = vec![];
+    let mut substance_names = vec![];
+    let mut used: Vec<bool> = vec![false; objs.len()];
+    let mut movables: Vec<usize> = vec![];
+    for (bi, od) in p.objects.iter().enumerate() {
+        let ab = kb.get(&od.category).map_err(|x| e(x.to_string()))?;
+        if od.category == "agent.n.01" {
+            bindings.push(Binding::Agent);
+        } else if ab.substance {
+            if substances.len() >= 16 {
+                return Err(e("more than 16 substances".into()));
+            }
+            substances.push(od.category.clone());
+            substance_names.push(od.name.clone());
+            bindings.push(Binding::Substance((substances.len() - 1) as u8));
+        } else if let Some(room_kind) = inroom.get(&bi) {
+            let pool: Vec<ObjId> = if od.category == "floor.n.01" {
+                floor_ids.clone()
+            } else {
+                fixture_ids.clone()
+            };
+            let cands: Vec<ObjId> = pool
+                .into_iter()
+                .filter(|&o| {
+                    let s = &objs[o as usize];
+                    !used[o as usize]
+                        && s.synset == od.category
+                        && s.room.is_some_and(|r| {
+                            scene.rooms[r].kind == *room_kind || scene.rooms[r].name == *room_kind
+                        })
+                })
+                .collect();
+            if cands.is_empty() {
+                return Err(e(format!(
+                    "cannot ground (inroom {} {}): the scene has no free {} in a {}",
+                    od.name, room_kind, od.category, room_kind
+                )));
+            }
+            let o = cands[rng.below(cands.len())];
+            used[o as usize] = true;
+            objs[o as usize].name = od.name.clone();
+            objs[o as usize].task_object = true;
+            bindings.push(Binding::Obj(o));
+        } else {
+            let g = lib.geoms.get(&od.category);
+            let half = Vec3::new(g.size.0 / 2.0, g.size.1 / 2.0, g.size.2 / 2.0);
+            objs.push(ObjStatic {
+                name: od.name.clone(),
+                synset: od.category.clone(),
+                interior: (g.open_top || ab.openable).then_some(0.01),
+                open_top: g.open_top,
+                abilities: ab,
+                half,
+                kind: ObjKind::Movable,
+                room: None,
+                task_object: true,
+            });
+            dyns.push(ObjDyn {
+                pose: Pose::at(0.0, 0.0, -10.0),
+                state: ObjectState::ambient(),
+            });
+            used.push(true);
+            movables.push(bi);
+            bindings.push(Binding::Obj((objs.len() - 1) as ObjId));
+        }
+    }
+
+    // Names for unbound fixtures and floors: continue each synset's instance numbering.
+    let mut next_k: BTreeMap<String, u32> = BTreeMap::new();
+    for od in &p.objects {
+        let (base, k) = split_instance(&od.name);
+        let e = next_k.entry(base.to_string()).or_insert(0);
+        *e = (*e).max(k.unwrap_or(0));
+    }
+    for o in objs.iter_mut().filter(|o| o.name.is_empty()) {
+        let k = next_k.entry(o.synset.clone()).or_insert(0);
+        *k += 1;
+        o.name = format!("{}_{}", o.synset, k);
+    }
+
+    let walls = scene_walls(&scene);
+    let mut obstacles: Vec<Aabb> = fixture_ids
+        .iter()
+        .map(|&o| Aabb::from_pose(&dyns[o as usize].pose, &objs[o as usize].half))
+        .collect();
+    obstacles.extend(walls.iter().copied());
+    let rooms: Vec<(f32, f32, f32, f32)> = scene
+        .rooms
+        .iter()
+        .map(|r| (r.min.0, r.min.1, r.max.0, r.max.1))
+        .collect();
+    let nav = NavGrid::build(&rooms, &obstacles, lib.robot.base_radius);
+    let by_name = objs
+        .iter()
+        .enumerate()
+        .map(|(i, o)| (o.name.clone(), i as ObjId))
+        .collect();
+    let es = EpisodeStatic {
+        task: task.clone(),
+        scene: scene.clone(),
+        objs,
+        substances,
+        substance_names,
+        bindings,
+        walls,
+        nav,
+        robot: lib.robot.clone(),
+        by_name,
+    };
+    let mut st = SimState {
+        objs: dyns,
+        robot: RobotState::default(),
+        ticks: 0,
+    };
+
+    // Place movables following their ontop/inside literals, parents first.
+    let obj_of = |a: Option<Arg<'_>>| match a {
+        Some(Arg::Obj(i)) => match es.bindings[i] {
+            Binding::Obj(o) => Some(o),
+            _ => None,
+        },
+        _ => None,
+    };
+    let mut pending: Vec<(ObjId, ObjId, bool)> = vec![];
+    for lit in task.compiled.init_literals() {
+        if !lit.positive || !(lit.predicate == "ontop" || lit.predicate == "inside") {
+            continue;
+        }
+        let (Some(a), Some(b)) = (obj_of(larg(lit, 0)), obj_of(larg(lit, 1))) else {
+            continue;
+        };
+        if es.objs[a as usize].kind == ObjKind::Movable {
+            pending.push((a, b, lit.predicate == "inside"));
+        }
+    }
+    let mut placed: Vec<bool> = es
+        .objs
+        .iter()
+        .map(|o| o.kind != ObjKind::Movable)
+        .collect();
+    while !pending.is_empty() {
+        let before = pending.len();
+        let mut rest = vec![];
+        for (a, b, ins) in pending {
+            if !placed[b as usize] {
+                rest.push((a, b, ins));
+                continue;
+            }
+            let spot = if ins {
+                crate::place::spot_inside(&st, &es, b, a, None, Some(rng))
+            } else {
+                crate::place::spot_on_top(&st, &es, b, a, None, Some(rng))
+            };
+            let Some(pose) = spot else {
+                return Err(e(format!(
+                    "cannot ground ({} {} {}): no free spot",
+                    if ins { "inside" } else { "ontop" },
+                    es.objs[a as usize].name,
+                    es.objs[b as usize].name
+                )));
+            };
+            st.objs[a as usize].pose = pose;
+            placed[a as usize] = true;
+        }
+        if rest.len() == before {
+            return Err(e(format!(
+                "cannot ground {}: its placement forms a cycle",
+                es.objs[rest[0].0 as usize].name
+            )));
+        }
+        pending = rest;
+    }
+    if let Some(i) = placed.iter().position(|p| !p) {
+        return Err(e(format!(
+            "cannot ground {}: :init gives it no ontop or inside",
+            es.objs[i].name
+        )));
+    }
+
+    // Symbolic init states.
+    for lit in task.compiled.init_literals() {
+        if !lit.positive {
+            continue;
+        }
+        let a = obj_of(larg(lit, 0));
+        let sub = match larg(lit, 1) {
+            Some(Arg::Obj(i)) => match es.bindings[i] {
+                Binding::Substance(s) => Some(s),
+                _ => None,
+            },
+            _ => None,
+        };
+        let Some(a) = a else { continue };
+        let s = st.st_mut(a);
+        match (lit.predicate.as_str(), sub) {
+            ("open", _) => s.set(flags::OPEN, true),
+            ("toggled_on", _) => s.set(flags::TOGGLED_ON, true),
+            ("cooked", _) => s.set(flags::COOKED, true),
+            ("burnt", _) => s.set(flags::BURNT, true),
+            ("broken", _) => s.set(flags::BROKEN, true),
+            ("sliced", _) | ("diced", _) => s.set(flags::SLICED, true),
+            ("frozen", _) => s.temperature = -18.0,
+            ("hot", _) => s.temperature = 70.0,
+            ("covered", Some(b)) => s.covered |= 1 << b,
+            ("saturated", Some(b)) => s.saturated |= 1 << b,
+            ("filled", Some(b)) => s.filled |= 1 << b,
+            ("contains", Some(b)) => s.contains |= 1 << b,
+            _ => {}
+        }
+    }
+
+    // The robot starts on a free cell of the agent's room.
+    let agent_room = task
+        .compiled
+        .init_literals()
+        .iter()
+        .find_map(|lit| {
+            let (Some(Arg::Obj(i)), Some(b)) = (larg(lit, 0), larg(lit, 1)) else {
+                return None;
+            };
+            (lit.predicate == "ontop" && es.bindings[i] == Binding::Agent)
+                .then(|| obj_of(Some(b)))
+                .flatten()
+        })
+        .and_then(|f| es.objs[f as usize].room)
+        .unwrap_or(0);
+    let r = &scene.rooms[agent_room];
+    let cells = es.nav.free_cells_in(r.min.0, r.min.1, r.max.0, r.max.1);
+    if cells.is_empty() {
+        return Err(e(format!("room {} has no free cell for the robot", r.name)));
+    }
+    let c = cells[rng.below(cells.len())];
+    let (x, y) = es.nav.center(c);
+    st.robot = RobotState {
+        x,
+        y,
+        yaw: rng.f32() * std::f32::consts::TAU - std::f32::consts::PI,
+        held: None,
+    };
+
+    verify_init(&es, &st, &task.compiled).map_err(e)?;
+    Ok((es, st))
+}
+
+/// Check every init literal against the grounded state; the error names the first that fails.
+pub fn verify_init(es: &EpisodeStatic, st: &SimState, c: &Compiled) -> Result<(), String> {
+    let facts = SimFacts { st, es };
+    for lit in c.init_literals() {
+        if lit.predicate == "inroom" && !lit.positive {
+            continue;
+        }
+        let args: Vec<Arg<'_>> = lit.arg_iter().collect();
+        if facts.holds(&lit.predicate, &args) != lit.positive {
+            return Err(format!(
+                "init literal {} (line {}) does not hold after grounding",
+                literal_text(lit, c),
+                lit.span.line
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn larg<'a>(lit: &'a GroundLiteral, i: usize) -> Option<Arg<'a>> {
+    (i < lit.args.len()).then(|| lit.arg(i))
+}
+
+/// `(pred a b)` or `(not (pred a b))` with object names.
+pub fn literal_text(lit: &GroundLiteral, c: &Compiled) -> String {
+    let args: Vec<String> = lit
+        .arg_iter()
+        .map(|a| match a {
+            Arg::Obj(i) => c.object_name(i).to_string(),
+            Arg::Word(w) => w.to_string(),
+        })
+        .collect();
+    let atom = format!("({} {})", lit.predicate, args.join(" "));
+    if lit.positive {
+        atom
+    } else {
+        format!("(not {atom})")
+    }
+}
