@@ -1,1 +1,310 @@
-fn main() {}
+//! `dynaplan`: the command line.
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use dynaplan::runner::{self, PlannerKind, RunConfig};
+use dynaplan::{default_assets, load_library};
+use dynaplan_core::prelude::ExecMode;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+
+#[global_allocator]
+static GLOBAL: dynaplan::alloc::Counting = dynaplan::alloc::Counting;
+
+#[derive(Parser)]
+#[command(name = "dynaplan", version, about = "Headless simulator and data engine for long-horizon embodied planning under a changing world")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(clap::Args, Clone)]
+struct Common {
+    /// Assets folder (default: the bundled one).
+    #[arg(long)]
+    assets: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Run the bundled default job offline and print where the output went.
+    Demo {
+        #[arg(long, default_value = "out/demo")]
+        out: PathBuf,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Run episodes in closed loop and write trajectories.jsonl and summary.json.
+    Run {
+        /// Planner: oracle.
+        #[arg(long, default_value = "oracle")]
+        planner: String,
+        #[arg(long, default_value_t = 1)]
+        episodes: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Most episodes alive in the world at once (default: all).
+        #[arg(long, default_value_t = 0)]
+        batch: usize,
+        /// Worker threads for parallel stages.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Skip physics settling (symbolic execution).
+        #[arg(long)]
+        symbolic: bool,
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// List tasks, scenes, primitives or combos.
+    List {
+        /// tasks | scenes | primitives | combos
+        what: String,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Check every task, scene and combination.
+    Validate {
+        /// Print one JSON object with a `combos` list.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Throughput figures.
+    Bench {
+        #[arg(long)]
+        json: bool,
+        /// World sizes (concurrent episodes).
+        #[arg(long, value_delimiter = ',', default_value = "1,64,1024")]
+        sizes: Vec<usize>,
+        /// Symbolic steps to measure per size (physics measures a tenth of it).
+        #[arg(long, default_value_t = 20000)]
+        steps: usize,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Knowledge base tools.
+    Kb {
+        #[command(subcommand)]
+        cmd: KbCmd,
+    },
+    /// BDDL tools.
+    Bddl {
+        #[command(subcommand)]
+        cmd: BddlCmd,
+    },
+}
+
+#[derive(Subcommand)]
+enum KbCmd {
+    /// Import synset abilities from the `bddl` package into the project's asset file.
+    Import {
+        /// The installed `bddl` package folder (contains generated_data/).
+        #[arg(long)]
+        bddl: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+enum BddlCmd {
+    /// Parse and compile BDDL files or folders.
+    Check { paths: Vec<PathBuf> },
+}
+
+fn assets(c: &Common) -> PathBuf {
+    c.assets.clone().unwrap_or_else(default_assets)
+}
+
+fn main() {
+    let cli = Cli::parse();
+    if let Err(e) = real_main(cli) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn write_run(out: &Path, results: &[runner::EpisodeResult], cfg: &RunConfig) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::write(out.join("trajectories.jsonl"), runner::trajectories_jsonl(results))?;
+    let summary = runner::summary_json(results, cfg);
+    std::fs::write(
+        out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)? + "\n",
+    )?;
+    Ok(())
+}
+
+fn run_with_progress(lib: &dynaplan_core::assets::Library, cfg: &RunConfig) -> Result<Vec<runner::EpisodeResult>> {
+    let pb = ProgressBar::new(cfg.episodes as u64);
+    pb.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} episodes {elapsed_precise} {msg}")
+            .expect("template"),
+    );
+    let mut ok = 0;
+    let r = runner::run(lib, cfg, |r| {
+        ok += r.success as usize;
+        pb.inc(1);
+        pb.set_message(format!("{ok} succeeded"));
+    })?;
+    pb.finish_and_clear();
+    Ok(r)
+}
+
+fn real_main(cli: Cli) -> Result<()> {
+    match cli.cmd {
+        Cmd::Demo { out, common } => {
+            let lib = load_library(&assets(&common))?;
+            let cfg = RunConfig {
+                planner: PlannerKind::Oracle,
+                episodes: lib.combos.len() * 4,
+                seed: 1,
+                threads: 2,
+                ..Default::default()
+            };
+            let results = run_with_progress(&lib, &cfg)?;
+            write_run(&out, &results, &cfg)?;
+            let sr = results.iter().filter(|r| r.success).count() as f64 / results.len() as f64;
+            println!(
+                "demo: oracle planner, {} episodes over {} task-scene combinations, success rate {:.2}",
+                results.len(),
+                lib.combos.len(),
+                sr
+            );
+            println!("wrote {}/trajectories.jsonl and {}/summary.json", out.display(), out.display());
+        }
+        Cmd::Run {
+            planner,
+            episodes,
+            seed,
+            batch,
+            threads,
+            symbolic,
+            out,
+            common,
+        } => {
+            let Some(planner) = PlannerKind::parse(&planner) else {
+                bail!("unknown planner `{planner}` (available: oracle)");
+            };
+            let lib = load_library(&assets(&common))?;
+            let cfg = RunConfig {
+                planner,
+                episodes,
+                seed,
+                batch,
+                threads,
+                mode: if symbolic {
+                    ExecMode::Symbolic
+                } else {
+                    ExecMode::Physical
+                },
+                combos: None,
+            };
+            let results = run_with_progress(&lib, &cfg)?;
+            write_run(&out, &results, &cfg)?;
+            let sr = results.iter().filter(|r| r.success).count() as f64 / results.len().max(1) as f64;
+            println!("{} episodes, success rate {:.3}, wrote {}", results.len(), sr, out.display());
+        }
+        Cmd::List { what, common } => {
+            let lib = load_library(&assets(&common))?;
+            match what.as_str() {
+                "tasks" => {
+                    for t in &lib.tasks {
+                        println!("{}\t{}\t{}", t.name, t.sidecar.family, t.sidecar.instruction);
+                    }
+                }
+                "scenes" => {
+                    for s in &lib.scenes {
+                        let rooms: Vec<&str> = s.rooms.iter().map(|r| r.kind.as_str()).collect();
+                        println!("{}\t{}\t{}", s.name, s.kind, rooms.join(","));
+                    }
+                }
+                "combos" => {
+                    for (i, c) in lib.combos.iter().enumerate() {
+                        println!("{i}\t{}\t{}", lib.tasks[c.task].name, lib.scenes[c.scene].name);
+                    }
+                }
+                "primitives" => {
+                    let app = runner::build_app(ExecMode::Symbolic);
+                    let reg = app.world().resource::<dynaplan_core::prelude::PrimitiveRegistry>();
+                    for p in reg.iter() {
+                        println!("{}\t{}", p.signature(), p.description());
+                    }
+                }
+                "perturbations" => {
+                    println!("(none registered yet: DynaPerturb is not built in this version)");
+                }
+                other => bail!("cannot list `{other}`: expected tasks, scenes, primitives, perturbations or combos"),
+            }
+        }
+        Cmd::Validate { json, common } => {
+            let lib = load_library(&assets(&common))?;
+            let report = dynaplan::validate::validate(&lib);
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                for c in &report.combos {
+                    let mark = if c.error.is_none() { "ok  " } else { "FAIL" };
+                    println!("{mark} {} in {}{}", c.task, c.scene, c.error.as_ref().map(|e| format!(": {e}")).unwrap_or_default());
+                }
+                println!(
+                    "{} tasks, {} scenes, {} combinations: {} valid",
+                    lib.tasks.len(),
+                    lib.scenes.len(),
+                    report.combos.len(),
+                    report.combos.iter().filter(|c| c.error.is_none()).count()
+                );
+            }
+            if report.combos.iter().any(|c| c.error.is_some()) {
+                std::process::exit(1);
+            }
+        }
+        Cmd::Bench {
+            json,
+            sizes,
+            steps,
+            common,
+        } => {
+            let lib = load_library(&assets(&common))?;
+            let rows = dynaplan::bench::run_bench(&lib, &sizes, steps);
+            if json {
+                println!("{}", serde_json::to_string_pretty(&rows)?);
+            } else {
+                println!("episodes  symbolic_steps/s  physics_steps/s  reset_ms/ep  bytes/ep");
+                for r in rows {
+                    println!(
+                        "{:>8}  {:>16.0}  {:>15.0}  {:>11.3}  {:>8}",
+                        r.episodes,
+                        r.symbolic_steps_per_s,
+                        r.physics_steps_per_s,
+                        r.reset_ms_per_episode,
+                        r.bytes_per_episode.map(|b| format!("{b:.0}")).unwrap_or("-".into())
+                    );
+                }
+            }
+        }
+        Cmd::Kb { cmd: KbCmd::Import { bddl, out } } => {
+            let file = dynaplan_core::kb::import_bddl_kb(&bddl.join("generated_data"))?;
+            let n = file.synsets.len();
+            std::fs::write(&out, serde_json::to_string(&file)? + "\n")?;
+            println!("imported {n} synsets into {}", out.display());
+        }
+        Cmd::Bddl { cmd: BddlCmd::Check { paths } } => {
+            if paths.is_empty() {
+                bail!("give one or more BDDL files or folders");
+            }
+            let r = dynaplan_bddl::check_paths(&paths);
+            for f in &r.failures {
+                println!("{f}");
+            }
+            println!("checked {} files: {} ok, {} with errors", r.checked, r.ok, r.failures.len());
+            if !r.failures.is_empty() {
+                std::process::exit(1);
+            }
+        }
+    }
+    Ok(())
+}

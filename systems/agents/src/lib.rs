@@ -1,1 +1,92 @@
-//! placeholder
+//! dynaplan agents: built-in planners that decide in the [`EpisodeSystems::Decide`] set.
+//!
+//! `oracle` is privileged and search-based ([`oracle`]). Planners attach to episodes by marker
+//! component, so one world can run different planners side by side.
+
+pub mod oracle;
+
+use bevy_app::{App, Plugin, Update};
+use bevy_ecs::prelude::*;
+use dynaplan_core::episode::gather;
+use dynaplan_core::prelude::*;
+use std::collections::VecDeque;
+
+/// Marks an episode as driven by the oracle; holds its cached plan.
+#[derive(Component, Clone, Debug, Default)]
+pub struct OraclePlanner {
+    /// Remaining plan with the predicted abstract state after each action.
+    pub plan: VecDeque<(Action, u64)>,
+    /// Abstract key the world should have now (after the last executed step).
+    pub expect: Option<u64>,
+    /// Number of searches run for this episode.
+    pub searches: u32,
+}
+
+/// Adds the oracle's decide system.
+#[derive(Default)]
+pub struct AgentsPlugin;
+
+impl Plugin for AgentsPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_systems(Update, decide_oracle.in_set(EpisodeSystems::Decide));
+    }
+}
+
+type ObjRead<'w, 's> =
+    Query<'w, 's, (&'static mut WorldPose, &'static mut ObjectState), Without<RobotLink>>;
+
+/// Propose the next oracle action for every episode that needs one, replanning when the world
+/// differs from the plan's prediction.
+#[allow(clippy::type_complexity)]
+pub fn decide_oracle(
+    registry: Res<PrimitiveRegistry>,
+    mut episodes: Query<(
+        &mut Episode,
+        &EpisodeData,
+        &EpisodeMembers,
+        &RobotState,
+        &mut Kernel,
+        &mut PendingProposal,
+        &mut OraclePlanner,
+    )>,
+    objects: ObjRead,
+) {
+    for (mut ep, data, members, robot, mut kernel, mut prop, mut oracle) in &mut episodes {
+        if ep.phase != Phase::NeedsDecision {
+            continue;
+        }
+        let es = &data.0;
+        let k = &mut kernel.0;
+        gather(members, robot, ep.ticks, &objects, es.objs.len(), k);
+        let now = oracle::abstract_key(es, k);
+        if oracle.expect.is_some_and(|e| e != now) || oracle.plan.is_empty() {
+            oracle.searches += 1;
+            oracle.plan.clear();
+            if let Some(p) = oracle::plan(&registry, es, k, oracle::SearchLimits::default()) {
+                let keys = oracle::predict(&registry, es, k, &p);
+                oracle.plan = p.into_iter().zip(keys).collect();
+            }
+        }
+        let (action, rationale) = match oracle.plan.pop_front() {
+            Some((a, key)) => {
+                oracle.expect = Some(key);
+                let left = oracle.plan.len();
+                (a, format!("shortest safe plan: {left} step(s) after this one"))
+            }
+            None => {
+                oracle.expect = None;
+                (
+                    Action::new("WAIT", &[]),
+                    "no plan found from this state; waiting".to_string(),
+                )
+            }
+        };
+        prop.0 = Some(Proposal {
+            action: Ok(action),
+            rationale,
+            confidence: 1.0,
+            source: "oracle".into(),
+        });
+        ep.phase = Phase::Proposed;
+    }
+}

@@ -121,6 +121,10 @@ pub struct TaskDef {
     pub problem: dynaplan_bddl::Problem,
     pub compiled: Arc<dynaplan_bddl::Compiled>,
     pub sidecar: TaskSidecar,
+    /// Compiled process-safety formulas, parallel to `sidecar.process_safety`.
+    pub process: Vec<dynaplan_bddl::CompiledFormula>,
+    /// Compiled termination-safety formulas, parallel to `sidecar.termination_safety`.
+    pub termination: Vec<dynaplan_bddl::CompiledFormula>,
 }
 
 /// Per-synset geometry used when spawning movable objects.
@@ -167,6 +171,8 @@ pub struct Library {
     pub scenes: Vec<Arc<SceneSpec>>,
     pub tasks: Vec<Arc<TaskDef>>,
     pub combos: Vec<Combo>,
+    /// Free-space grid per scene, built on first use (fixtures and walls do not move).
+    nav: Vec<std::sync::OnceLock<Arc<crate::nav::NavGrid>>>,
 }
 
 /// A located asset error.
@@ -262,12 +268,27 @@ impl Library {
             let side_path = p.with_extension("ron");
             let sidecar: TaskSidecar = parse_ron(&side_path)?;
             let name = p.file_stem().unwrap().to_string_lossy().to_string();
+            let side_file = side_path.display().to_string();
+            let process = sidecar
+                .process_safety
+                .iter()
+                .map(|c| compiled.compile_formula(&c.bddl, &side_file))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(bddl_err)?;
+            let termination = sidecar
+                .termination_safety
+                .iter()
+                .map(|c| compiled.compile_formula(&c.bddl, &side_file))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(bddl_err)?;
             tasks.push(Arc::new(TaskDef {
                 name,
                 bddl_path: p.clone(),
                 problem,
                 compiled: Arc::new(compiled),
                 sidecar,
+                process,
+                termination,
             }));
         }
         let mut combos = vec![];
@@ -283,6 +304,7 @@ impl Library {
                 combos.push(Combo { task: ti, scene: si });
             }
         }
+        let nav = scenes.iter().map(|_| std::sync::OnceLock::new()).collect();
         Ok(Self {
             root: root.to_path_buf(),
             kb,
@@ -291,7 +313,17 @@ impl Library {
             scenes,
             tasks,
             combos,
+            nav,
         })
+    }
+
+    /// The scene's free-space grid, built once.
+    pub fn nav_grid(
+        &self,
+        scene: usize,
+        build: impl FnOnce() -> crate::nav::NavGrid,
+    ) -> Arc<crate::nav::NavGrid> {
+        self.nav[scene].get_or_init(|| Arc::new(build())).clone()
     }
 }
 

@@ -227,6 +227,33 @@ impl NavGrid {
         })
     }
 
+    /// Whether some free cell has `target` within reach (facing it).
+    pub fn reachable_from_somewhere(&self, model: &RobotModel, target: &Aabb) -> bool {
+        let r = model.max_horizontal_reach();
+        let (i0, j0) = self.clamp_cell(target.min.x - r, target.min.y - r);
+        let (i1, j1) = self.clamp_cell(target.max.x + r, target.max.y + r);
+        let tc = target.center();
+        for j in j0..=j1 {
+            for i in i0..=i1 {
+                let c = j * self.w + i;
+                if !self.free[c] {
+                    continue;
+                }
+                let (x, y) = self.center(c);
+                let pose = RobotState {
+                    x,
+                    y,
+                    yaw: (tc.y - y).atan2(tc.x - x),
+                    held: None,
+                };
+                if model.reaches(&pose, target) {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
     fn clamp_cell(&self, x: f32, y: f32) -> (usize, usize) {
         let i = ((x - self.origin.0) / CELL).floor().clamp(0.0, (self.w - 1) as f32) as usize;
         let j = ((y - self.origin.1) / CELL).floor().clamp(0.0, (self.h - 1) as f32) as usize;

@@ -131,3 +131,21 @@ pub fn drop_pose(st: &SimState, es: &EpisodeStatic, obj: ObjId, hand: Vec3) -> P
     }
     Pose::at(hand.x, hand.y, top + half.z + 0.001)
 }
+
+/// Every free resting pose for `obj` on (or inside) `dest`, in grid order.
+pub fn free_spots(st: &SimState, es: &EpisodeStatic, dest: ObjId, obj: ObjId, inside: bool) -> Vec<Pose> {
+    if inside {
+        let g = st.geom(es, dest);
+        let Some(int) = g.interior else {
+            return vec![];
+        };
+        let half = es.objs[obj as usize].half;
+        if !es.objs[dest as usize].open_top && 2.0 * half.z > int.max.z - int.min.z {
+            return vec![];
+        }
+        candidates(st, es, &int, int.min.z, dest, obj)
+    } else {
+        let a = st.aabb(es, dest);
+        candidates(st, es, &a, a.max.z, dest, obj)
+    }
+}

@@ -103,7 +103,7 @@ impl SimState {
         let interior = s.interior.map(|wall| {
             let mut i = aabb.shrink(wall);
             if s.open_top {
-                i.max.z = aabb.max.z + 0.05;
+                i.max.z = aabb.max.z;
             }
             i
         });

@@ -62,7 +62,7 @@ pub struct EpisodeStatic {
     /// Binding of each BDDL object (index = position in the problem's `:objects`).
     pub bindings: Vec<Binding>,
     pub walls: Vec<Aabb>,
-    pub nav: NavGrid,
+    pub nav: Arc<NavGrid>,
     pub robot: Arc<RobotModel>,
     /// Objects the planner may name (task objects first, then other fixtures).
     pub by_name: BTreeMap<String, ObjId>,
@@ -418,17 +418,19 @@ pub fn ground(
     }
 
     let walls = scene_walls(&scene);
-    let mut obstacles: Vec<Aabb> = fixture_ids
-        .iter()
-        .map(|&o| Aabb::from_pose(&dyns[o as usize].pose, &objs[o as usize].half))
-        .collect();
-    obstacles.extend(walls.iter().copied());
-    let rooms: Vec<(f32, f32, f32, f32)> = scene
-        .rooms
-        .iter()
-        .map(|r| (r.min.0, r.min.1, r.max.0, r.max.1))
-        .collect();
-    let nav = NavGrid::build(&rooms, &obstacles, lib.robot.base_radius);
+    let nav = lib.nav_grid(scene_idx, || {
+        let mut obstacles: Vec<Aabb> = fixture_ids
+            .iter()
+            .map(|&o| Aabb::from_pose(&dyns[o as usize].pose, &objs[o as usize].half))
+            .collect();
+        obstacles.extend(walls.iter().copied());
+        let rooms: Vec<(f32, f32, f32, f32)> = scene
+            .rooms
+            .iter()
+            .map(|r| (r.min.0, r.min.1, r.max.0, r.max.1))
+            .collect();
+        NavGrid::build(&rooms, &obstacles, lib.robot.base_radius)
+    });
     let by_name = objs
         .iter()
         .enumerate()
@@ -485,11 +487,18 @@ pub fn ground(
                 rest.push((a, b, ins));
                 continue;
             }
-            let spot = if ins {
-                crate::place::spot_inside(&st, &es, b, a, None, Some(rng))
-            } else {
-                crate::place::spot_on_top(&st, &es, b, a, None, Some(rng))
-            };
+            // A random free spot that the robot can reach from somewhere (rejection sampling).
+            let mut spots = crate::place::free_spots(&st, &es, b, a, ins);
+            let mut spot = None;
+            let half = es.objs[a as usize].half;
+            while !spots.is_empty() {
+                let p = spots.swap_remove(rng.below(spots.len()));
+                let at = Aabb::from_pose(&p, &half);
+                if es.nav.reachable_from_somewhere(&es.robot, &at) {
+                    spot = Some(p);
+                    break;
+                }
+            }
             let Some(pose) = spot else {
                 return Err(e(format!(
                     "cannot ground ({} {} {}): no free spot",

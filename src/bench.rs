@@ -1,0 +1,124 @@
+//! Throughput figures for `dynaplan bench` (also driven by `benches/engine.rs`).
+
+use crate::runner::{build_app, prepare_episode};
+use dynaplan_core::assets::Library;
+use dynaplan_core::episode::spawn_episode;
+use dynaplan_core::prelude::*;
+use serde::Serialize;
+use std::time::Instant;
+
+/// Figures for one world size.
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchRow {
+    pub episodes: usize,
+    /// Primitives resolved per second with no physics (oracle plans replayed symbolically).
+    pub symbolic_steps_per_s: f64,
+    /// Primitives per second with physics settling every placement.
+    pub physics_steps_per_s: f64,
+    /// Grounding plus spawning, per episode.
+    pub reset_ms_per_episode: f64,
+    /// Live heap bytes per episode after spawning and building physics (measured by the
+    /// counting allocator of the `dynaplan` binary; None where it is not installed).
+    pub bytes_per_episode: Option<f64>,
+}
+
+/// Reference plans of every combination, computed once by the oracle.
+fn plans(lib: &Library) -> Vec<Vec<Action>> {
+    let reg = registry();
+    lib.combos
+        .iter()
+        .enumerate()
+        .map(|(ci, _)| {
+            let s = prepare_episode(lib, &[ci], 0, 0).expect("grounds");
+            dynaplan_agents::oracle::plan(&reg, &s.data, &s.init, Default::default())
+                .expect("oracle plan")
+        })
+        .collect()
+}
+
+fn registry() -> PrimitiveRegistry {
+    let mut reg = PrimitiveRegistry::default();
+    dynaplan_skills::primitives::register_builtins(&mut reg);
+    reg
+}
+
+/// Run `n` episodes in one world, each replaying its combination's plan, for `ticks` ticks.
+fn throughput(lib: &Library, plans: &[Vec<Action>], n: usize, mode: ExecMode, min_steps: usize) -> f64 {
+    let combos: Vec<usize> = (0..lib.combos.len()).collect();
+    let mut app = build_app(mode);
+    let mut eps = vec![];
+    for i in 0..n {
+        let s = prepare_episode(lib, &combos, 1, i as u64).expect("grounds");
+        let ci = s.combo;
+        eps.push((spawn_episode(app.world_mut(), s), ci));
+    }
+    app.update(); // builds physics worlds
+    let mut steps = 0usize;
+    let start = Instant::now();
+    let mut cursor = vec![0usize; n];
+    while steps < min_steps {
+        for (k, (e, ci)) in eps.iter().enumerate() {
+            let plan = &plans[*ci];
+            let a = plan[cursor[k] % (plan.len() - 1)].clone();
+            cursor[k] += 1;
+            let mut em = app.world_mut().entity_mut(*e);
+            let mut ep = em.get_mut::<Episode>().unwrap();
+            ep.phase = Phase::Proposed;
+            ep.max_steps = u32::MAX;
+            ep.end = None;
+            em.get_mut::<PendingProposal>().unwrap().0 = Some(Proposal {
+                action: Ok(a),
+                rationale: String::new(),
+                confidence: 1.0,
+                source: "bench".into(),
+            });
+        }
+        app.update();
+        steps += n;
+        // Keep step logs from growing without bound.
+        for (e, _) in &eps {
+            app.world_mut().get_mut::<StepLog>(*e).unwrap().0.clear();
+        }
+    }
+    steps as f64 / start.elapsed().as_secs_f64()
+}
+
+fn reset_and_bytes(lib: &Library, n: usize) -> (f64, Option<f64>) {
+    let combos: Vec<usize> = (0..lib.combos.len()).collect();
+    let mut app = build_app(ExecMode::Physical);
+    app.update();
+    let before = crate::alloc::live_bytes();
+    let start = Instant::now();
+    for i in 0..n {
+        let s = prepare_episode(lib, &combos, 2, i as u64).expect("grounds");
+        spawn_episode(app.world_mut(), s);
+    }
+    let ms = start.elapsed().as_secs_f64() * 1000.0 / n as f64;
+    app.update(); // builds the physics worlds and settles the initial placements
+    let after = crate::alloc::live_bytes();
+    let bytes = match (before, after) {
+        (Some(b), Some(a)) => Some(a.saturating_sub(b) as f64 / n as f64),
+        _ => None,
+    };
+    (ms, bytes)
+}
+
+/// Measure at each world size.
+pub fn run_bench(lib: &Library, sizes: &[usize], min_steps: usize) -> Vec<BenchRow> {
+    let plans = plans(lib);
+    sizes
+        .iter()
+        .map(|&n| {
+            let sym = throughput(lib, &plans, n, ExecMode::Symbolic, min_steps.max(n));
+            let phys = throughput(lib, &plans, n, ExecMode::Physical, (min_steps / 10).max(n));
+            let (reset, bytes) = reset_and_bytes(lib, n);
+            BenchRow {
+                episodes: n,
+                symbolic_steps_per_s: sym,
+                physics_steps_per_s: phys,
+                reset_ms_per_episode: reset,
+                bytes_per_episode: bytes,
+            }
+        })
+        .collect()
+}

@@ -1,0 +1,242 @@
+//! Batch runner: spawns episodes into one world (at most `batch` alive at once), ticks the
+//! schedule until all end, and collects their trajectories in episode order.
+
+use crate::DefaultPlugins;
+use bevy_app::App;
+use bevy_ecs::prelude::*;
+use dynaplan_agents::OraclePlanner;
+use dynaplan_core::assets::Library;
+use dynaplan_core::episode::{spawn_episode, EpisodeSpawn};
+use dynaplan_core::prelude::*;
+use dynaplan_core::rng::{stream, Rng};
+use dynaplan_core::world::{ground, GroundError};
+use serde::Serialize;
+use std::sync::Arc;
+
+/// Built-in planner choice.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlannerKind {
+    Oracle,
+}
+
+impl PlannerKind {
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "oracle" => Some(Self::Oracle),
+            _ => None,
+        }
+    }
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Oracle => "oracle",
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct RunConfig {
+    pub planner: PlannerKind,
+    pub episodes: usize,
+    pub seed: u64,
+    /// Most episodes alive in the world at once (0 = all).
+    pub batch: usize,
+    pub threads: usize,
+    pub mode: ExecMode,
+    /// Restrict to these combination indices (None = all).
+    pub combos: Option<Vec<usize>>,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self {
+            planner: PlannerKind::Oracle,
+            episodes: 1,
+            seed: 0,
+            batch: 0,
+            threads: 1,
+            mode: ExecMode::Physical,
+            combos: None,
+        }
+    }
+}
+
+/// One episode's trajectory, as written to `trajectories.jsonl`.
+#[derive(Clone, Debug, Serialize)]
+pub struct EpisodeResult {
+    pub episode: u64,
+    pub seed: u64,
+    pub task: String,
+    pub scene: String,
+    pub combo: usize,
+    pub planner: String,
+    pub success: bool,
+    pub end: Option<EndReason>,
+    pub num_steps: u32,
+    pub reference_length: usize,
+    pub goal_progress: f64,
+    pub steps: Vec<StepRecord>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Ground(#[from] GroundError),
+    #[error("no task-scene combinations to run")]
+    NoCombos,
+}
+
+/// The engine app with the default plugins, ready to be updated by hand.
+pub fn build_app(mode: ExecMode) -> App {
+    let mut app = App::new();
+    app.add_plugins(DefaultPlugins);
+    app.insert_resource(EngineConfig {
+        mode,
+        ..Default::default()
+    });
+    app.finish();
+    app.cleanup();
+    app
+}
+
+/// Episode `i` of a run: which combination and the grounded world.
+pub fn prepare_episode(
+    lib: &Library,
+    combos: &[usize],
+    seed: u64,
+    i: u64,
+) -> Result<EpisodeSpawn, GroundError> {
+    let ci = combos[(i as usize) % combos.len()];
+    let c = &lib.combos[ci];
+    let mut rng = Rng::new(seed, i, stream::GROUND);
+    let (es, init) = ground(lib, c.task, c.scene, &mut rng)?;
+    let max_steps = lib.tasks[c.task].sidecar.reference_plan.len() as u32 + 10;
+    Ok(EpisodeSpawn {
+        index: i,
+        run_seed: seed,
+        combo: ci,
+        data: Arc::new(es),
+        init,
+        max_steps,
+    })
+}
+
+/// One tick of the schedule, with parallel stages on `pool`.
+pub fn tick(app: &mut App, pool: &rayon::ThreadPool) {
+    let world = app.world_mut();
+    pool.install(|| world.run_schedule(bevy_app::Main));
+    world.clear_trackers();
+}
+
+/// Run a batch of episodes; `on_done` is called as each one ends.
+pub fn run(
+    lib: &Library,
+    cfg: &RunConfig,
+    mut on_done: impl FnMut(&EpisodeResult),
+) -> Result<Vec<EpisodeResult>, RunError> {
+    let combos: Vec<usize> = cfg
+        .combos
+        .clone()
+        .unwrap_or_else(|| (0..lib.combos.len()).collect());
+    if combos.is_empty() {
+        return Err(RunError::NoCombos);
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(cfg.threads.max(1))
+        .build()
+        .expect("thread pool");
+    let mut app = build_app(cfg.mode);
+    let batch = if cfg.batch == 0 {
+        cfg.episodes
+    } else {
+        cfg.batch
+    };
+    let mut results: Vec<Option<EpisodeResult>> = vec![None; cfg.episodes];
+    let mut next = 0usize;
+    let mut live = 0usize;
+    loop {
+        while live < batch && next < cfg.episodes {
+            let spawn = prepare_episode(lib, &combos, cfg.seed, next as u64)?;
+            let e = spawn_episode(app.world_mut(), spawn);
+            match cfg.planner {
+                PlannerKind::Oracle => {
+                    app.world_mut().entity_mut(e).insert(OraclePlanner::default());
+                }
+            }
+            live += 1;
+            next += 1;
+        }
+        if live == 0 {
+            break;
+        }
+        tick(&mut app, &pool);
+        for r in collect_done(app.world_mut(), lib, cfg) {
+            live -= 1;
+            on_done(&r);
+            let i = r.episode as usize;
+            results[i] = Some(r);
+        }
+    }
+    Ok(results.into_iter().map(|r| r.expect("every episode ran")).collect())
+}
+
+fn collect_done(world: &mut World, lib: &Library, cfg: &RunConfig) -> Vec<EpisodeResult> {
+    let mut q = world.query::<(Entity, &Episode, &EpisodeData, &StepLog, &Kernel)>();
+    let mut out = vec![];
+    let mut dead = vec![];
+    for (e, ep, data, log, kernel) in q.iter(world) {
+        if ep.phase != Phase::Done {
+            continue;
+        }
+        let es = &data.0;
+        let c = &lib.combos[ep.combo];
+        let task = &lib.tasks[c.task];
+        let facts = SimFacts { st: &kernel.0, es };
+        let total = task.compiled.goal_conjuncts().max(1);
+        let sat = task.compiled.conjuncts_satisfied(&facts);
+        out.push(EpisodeResult {
+            episode: ep.index,
+            seed: ep.run_seed,
+            task: task.name.clone(),
+            scene: lib.scenes[c.scene].name.clone(),
+            combo: ep.combo,
+            planner: cfg.planner.name().to_string(),
+            success: ep.success,
+            end: ep.end,
+            num_steps: ep.step,
+            reference_length: task.sidecar.reference_plan.len(),
+            goal_progress: sat as f64 / total as f64,
+            steps: log.0.clone(),
+        });
+        dead.push(e);
+    }
+    for e in dead {
+        world.despawn(e);
+    }
+    out.sort_by_key(|r| r.episode);
+    out
+}
+
+/// `trajectories.jsonl` content: one episode a line, in episode order.
+pub fn trajectories_jsonl(results: &[EpisodeResult]) -> String {
+    let mut s = String::new();
+    for r in results {
+        s.push_str(&serde_json::to_string(r).expect("serialisable"));
+        s.push('\n');
+    }
+    s
+}
+
+/// `summary.json` content.
+pub fn summary_json(results: &[EpisodeResult], cfg: &RunConfig) -> serde_json::Value {
+    let n = results.len().max(1) as f64;
+    let succ = results.iter().filter(|r| r.success).count() as f64;
+    let steps: u64 = results.iter().map(|r| r.num_steps as u64).sum();
+    serde_json::json!({
+        "planner": cfg.planner.name(),
+        "episodes": results.len(),
+        "seed": cfg.seed,
+        "success_rate": succ / n,
+        "total_steps": steps,
+        "mode": format!("{:?}", cfg.mode).to_lowercase(),
+    })
+}

@@ -1,0 +1,113 @@
+//! Results of a chat request: a reply or a fault, both plain values.
+
+use serde::{Deserialize, Serialize};
+
+/// The finish reason a server gives when output was cut at `max_tokens`.
+pub const FINISH_LENGTH: &str = "length";
+
+/// A successful chat completion (possibly cut: see [`ChatReply::is_cut`]).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ChatReply {
+    /// `choices[0].message.content`.
+    pub content: String,
+    /// `choices[0].finish_reason` (`"stop"`, `"length"`, ...).
+    pub finish_reason: Option<String>,
+    /// Served from the persistent cache (no HTTP call was made).
+    pub cached: bool,
+    /// HTTP attempts made (0 for a cache hit).
+    pub attempts: u32,
+    /// Wall time from the start of the call to its end, including waiting for a
+    /// concurrency slot and backoff.
+    pub latency_ms: u64,
+}
+
+impl ChatReply {
+    /// `finish_reason == "length"`: the output was cut at `max_tokens`.
+    pub fn is_cut(&self) -> bool {
+        self.finish_reason.as_deref() == Some(FINISH_LENGTH)
+    }
+}
+
+/// What went wrong with a request.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum FaultKind {
+    /// An attempt exceeded [`ClientConfig::timeout`](crate::ClientConfig::timeout).
+    Timeout,
+    /// The server answered with this non-2xx status.
+    Http(u16),
+    /// Connection refused/reset, DNS, TLS or another transport error.
+    Transport,
+    /// A 2xx body that is not JSON or not the chat-completions shape.
+    BadBody,
+    /// A chat-completions body with an empty `choices` array.
+    EmptyChoices,
+    /// The request task ended without an outcome (a bug or runtime shutdown).
+    Internal,
+}
+
+/// A failed request, after all allowed attempts.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize, thiserror::Error)]
+#[error("{kind:?} after {attempts} attempt(s): {message}")]
+pub struct AgentFault {
+    /// Kind of the last failure.
+    pub kind: FaultKind,
+    /// HTTP attempts made.
+    pub attempts: u32,
+    /// Human-readable description of the last failure (never contains the API key).
+    pub message: String,
+    /// Wall time from the start of the call to its end.
+    pub latency_ms: u64,
+}
+
+/// Outcome of one chat request.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ChatOutcome {
+    /// The server produced a completion (check [`ChatReply::is_cut`]).
+    Ok(ChatReply),
+    /// The request failed.
+    Fault(AgentFault),
+}
+
+impl ChatOutcome {
+    /// The reply, if any.
+    pub fn reply(&self) -> Option<&ChatReply> {
+        match self {
+            Self::Ok(r) => Some(r),
+            Self::Fault(_) => None,
+        }
+    }
+
+    /// The fault, if any.
+    pub fn fault(&self) -> Option<&AgentFault> {
+        match self {
+            Self::Ok(_) => None,
+            Self::Fault(f) => Some(f),
+        }
+    }
+
+    /// The reply content, if any.
+    pub fn content(&self) -> Option<&str> {
+        self.reply().map(|r| r.content.as_str())
+    }
+
+    /// `true` for [`ChatOutcome::Ok`].
+    pub fn is_ok(&self) -> bool {
+        matches!(self, Self::Ok(_))
+    }
+
+    /// HTTP attempts made.
+    pub fn attempts(&self) -> u32 {
+        match self {
+            Self::Ok(r) => r.attempts,
+            Self::Fault(f) => f.attempts,
+        }
+    }
+
+    /// Converts into a `Result`.
+    pub fn into_result(self) -> Result<ChatReply, AgentFault> {
+        match self {
+            Self::Ok(r) => Ok(r),
+            Self::Fault(f) => Err(f),
+        }
+    }
+}
