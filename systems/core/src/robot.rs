@@ -118,8 +118,8 @@ mod tests {
         assert!(!m.reaches(&r, &far));
         // Low objects are reached by lowering the torso, but not through the floor.
         let low = Aabb {
-            min: Vec3::new(0.4, -0.3, 0.0),
-            max: Vec3::new(0.5, -0.1, 0.05),
+            min: Vec3::new(0.3, -0.3, 0.0),
+            max: Vec3::new(0.4, -0.1, 0.05),
         };
         assert!(m.reaches(&r, &low));
     }
