@@ -1,6 +1,6 @@
 //! Criterion benches of the engine's hot paths (grouped by module).
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{Criterion, criterion_group, criterion_main};
 use dynaplan::runner::prepare_episode;
 use dynaplan_core::prelude::*;
 

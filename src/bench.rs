@@ -43,7 +43,13 @@ fn registry() -> PrimitiveRegistry {
 }
 
 /// Run `n` episodes in one world, each replaying its combination's plan, for `ticks` ticks.
-fn throughput(lib: &Library, plans: &[Vec<Action>], n: usize, mode: ExecMode, min_steps: usize) -> f64 {
+fn throughput(
+    lib: &Library,
+    plans: &[Vec<Action>],
+    n: usize,
+    mode: ExecMode,
+    min_steps: usize,
+) -> f64 {
     let combos: Vec<usize> = (0..lib.combos.len()).collect();
     let mut app = build_app(mode);
     let mut eps = vec![];

@@ -1,6 +1,6 @@
 //! `dynaplan`: the command line.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use dynaplan::runner::{self, PlannerKind, RunConfig};
 use dynaplan::{default_assets, load_library};
@@ -12,7 +12,11 @@ use std::path::{Path, PathBuf};
 static GLOBAL: dynaplan::alloc::Counting = dynaplan::alloc::Counting;
 
 #[derive(Parser)]
-#[command(name = "dynaplan", version, about = "Headless simulator and data engine for long-horizon embodied planning under a changing world")]
+#[command(
+    name = "dynaplan",
+    version,
+    about = "Headless simulator and data engine for long-horizon embodied planning under a changing world"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -129,7 +133,10 @@ fn main() {
 
 fn write_run(out: &Path, results: &[runner::EpisodeResult], cfg: &RunConfig) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    std::fs::write(out.join("trajectories.jsonl"), runner::trajectories_jsonl(results))?;
+    std::fs::write(
+        out.join("trajectories.jsonl"),
+        runner::trajectories_jsonl(results),
+    )?;
     let summary = runner::summary_json(results, cfg);
     std::fs::write(
         out.join("summary.json"),
@@ -138,7 +145,10 @@ fn write_run(out: &Path, results: &[runner::EpisodeResult], cfg: &RunConfig) -> 
     Ok(())
 }
 
-fn run_with_progress(lib: &dynaplan_core::assets::Library, cfg: &RunConfig) -> Result<Vec<runner::EpisodeResult>> {
+fn run_with_progress(
+    lib: &dynaplan_core::assets::Library,
+    cfg: &RunConfig,
+) -> Result<Vec<runner::EpisodeResult>> {
     let pb = ProgressBar::new(cfg.episodes as u64);
     pb.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} episodes {elapsed_precise} {msg}")
@@ -174,7 +184,11 @@ fn real_main(cli: Cli) -> Result<()> {
                 lib.combos.len(),
                 sr
             );
-            println!("wrote {}/trajectories.jsonl and {}/summary.json", out.display(), out.display());
+            println!(
+                "wrote {}/trajectories.jsonl and {}/summary.json",
+                out.display(),
+                out.display()
+            );
         }
         Cmd::Run {
             planner,
@@ -205,15 +219,24 @@ fn real_main(cli: Cli) -> Result<()> {
             };
             let results = run_with_progress(&lib, &cfg)?;
             write_run(&out, &results, &cfg)?;
-            let sr = results.iter().filter(|r| r.success).count() as f64 / results.len().max(1) as f64;
-            println!("{} episodes, success rate {:.3}, wrote {}", results.len(), sr, out.display());
+            let sr =
+                results.iter().filter(|r| r.success).count() as f64 / results.len().max(1) as f64;
+            println!(
+                "{} episodes, success rate {:.3}, wrote {}",
+                results.len(),
+                sr,
+                out.display()
+            );
         }
         Cmd::List { what, common } => {
             let lib = load_library(&assets(&common))?;
             match what.as_str() {
                 "tasks" => {
                     for t in &lib.tasks {
-                        println!("{}\t{}\t{}", t.name, t.sidecar.family, t.sidecar.instruction);
+                        println!(
+                            "{}\t{}\t{}",
+                            t.name, t.sidecar.family, t.sidecar.instruction
+                        );
                     }
                 }
                 "scenes" => {
@@ -224,12 +247,17 @@ fn real_main(cli: Cli) -> Result<()> {
                 }
                 "combos" => {
                     for (i, c) in lib.combos.iter().enumerate() {
-                        println!("{i}\t{}\t{}", lib.tasks[c.task].name, lib.scenes[c.scene].name);
+                        println!(
+                            "{i}\t{}\t{}",
+                            lib.tasks[c.task].name, lib.scenes[c.scene].name
+                        );
                     }
                 }
                 "primitives" => {
                     let app = runner::build_app(ExecMode::Symbolic);
-                    let reg = app.world().resource::<dynaplan_core::prelude::PrimitiveRegistry>();
+                    let reg = app
+                        .world()
+                        .resource::<dynaplan_core::prelude::PrimitiveRegistry>();
                     for p in reg.iter() {
                         println!("{}\t{}", p.signature(), p.description());
                     }
@@ -237,7 +265,9 @@ fn real_main(cli: Cli) -> Result<()> {
                 "perturbations" => {
                     println!("(none registered yet: DynaPerturb is not built in this version)");
                 }
-                other => bail!("cannot list `{other}`: expected tasks, scenes, primitives, perturbations or combos"),
+                other => bail!(
+                    "cannot list `{other}`: expected tasks, scenes, primitives, perturbations or combos"
+                ),
             }
         }
         Cmd::Validate { json, common } => {
@@ -248,7 +278,15 @@ fn real_main(cli: Cli) -> Result<()> {
             } else {
                 for c in &report.combos {
                     let mark = if c.error.is_none() { "ok  " } else { "FAIL" };
-                    println!("{mark} {} in {}{}", c.task, c.scene, c.error.as_ref().map(|e| format!(": {e}")).unwrap_or_default());
+                    println!(
+                        "{mark} {} in {}{}",
+                        c.task,
+                        c.scene,
+                        c.error
+                            .as_ref()
+                            .map(|e| format!(": {e}"))
+                            .unwrap_or_default()
+                    );
                 }
                 println!(
                     "{} tasks, {} scenes, {} combinations: {} valid",
@@ -281,18 +319,24 @@ fn real_main(cli: Cli) -> Result<()> {
                         r.symbolic_steps_per_s,
                         r.physics_steps_per_s,
                         r.reset_ms_per_episode,
-                        r.bytes_per_episode.map(|b| format!("{b:.0}")).unwrap_or("-".into())
+                        r.bytes_per_episode
+                            .map(|b| format!("{b:.0}"))
+                            .unwrap_or("-".into())
                     );
                 }
             }
         }
-        Cmd::Kb { cmd: KbCmd::Import { bddl, out } } => {
+        Cmd::Kb {
+            cmd: KbCmd::Import { bddl, out },
+        } => {
             let file = dynaplan_core::kb::import_bddl_kb(&bddl.join("generated_data"))?;
             let n = file.synsets.len();
             std::fs::write(&out, serde_json::to_string(&file)? + "\n")?;
             println!("imported {n} synsets into {}", out.display());
         }
-        Cmd::Bddl { cmd: BddlCmd::Check { paths } } => {
+        Cmd::Bddl {
+            cmd: BddlCmd::Check { paths },
+        } => {
             if paths.is_empty() {
                 bail!("give one or more BDDL files or folders");
             }
@@ -300,7 +344,12 @@ fn real_main(cli: Cli) -> Result<()> {
             for f in &r.failures {
                 println!("{f}");
             }
-            println!("checked {} files: {} ok, {} with errors", r.checked, r.ok, r.failures.len());
+            println!(
+                "checked {} files: {} ok, {} with errors",
+                r.checked,
+                r.ok,
+                r.failures.len()
+            );
             if !r.failures.is_empty() {
                 std::process::exit(1);
             }

@@ -6,10 +6,10 @@ use bevy_app::App;
 use bevy_ecs::prelude::*;
 use dynaplan_agents::OraclePlanner;
 use dynaplan_core::assets::Library;
-use dynaplan_core::episode::{spawn_episode, EpisodeSpawn};
+use dynaplan_core::episode::{EpisodeSpawn, spawn_episode};
 use dynaplan_core::prelude::*;
-use dynaplan_core::rng::{stream, Rng};
-use dynaplan_core::world::{ground, GroundError};
+use dynaplan_core::rng::{Rng, stream};
+use dynaplan_core::world::{GroundError, ground};
 use serde::Serialize;
 use std::sync::Arc;
 
@@ -159,7 +159,9 @@ pub fn run(
             let e = spawn_episode(app.world_mut(), spawn);
             match cfg.planner {
                 PlannerKind::Oracle => {
-                    app.world_mut().entity_mut(e).insert(OraclePlanner::default());
+                    app.world_mut()
+                        .entity_mut(e)
+                        .insert(OraclePlanner::default());
                 }
             }
             live += 1;
@@ -176,7 +178,10 @@ pub fn run(
             results[i] = Some(r);
         }
     }
-    Ok(results.into_iter().map(|r| r.expect("every episode ran")).collect())
+    Ok(results
+        .into_iter()
+        .map(|r| r.expect("every episode ran"))
+        .collect())
 }
 
 fn collect_done(world: &mut World, lib: &Library, cfg: &RunConfig) -> Vec<EpisodeResult> {

@@ -30,10 +30,16 @@ fn registry() -> PrimitiveRegistry {
 }
 
 /// Replay `plan` symbolically; Err names the first failing step or the unmet end.
-pub fn replay(reg: &PrimitiveRegistry, es: &EpisodeStatic, st: &SimState, plan: &[String]) -> Result<(), String> {
+pub fn replay(
+    reg: &PrimitiveRegistry,
+    es: &EpisodeStatic,
+    st: &SimState,
+    plan: &[String],
+) -> Result<(), String> {
     let mut s = st.clone();
     for (i, text) in plan.iter().enumerate() {
-        let a = Action::parse(text).ok_or_else(|| format!("step {}: cannot parse `{text}`", i + 1))?;
+        let a =
+            Action::parse(text).ok_or_else(|| format!("step {}: cannot parse `{text}`", i + 1))?;
         let mut ex = Exec {
             st: &mut s,
             es,
@@ -84,7 +90,8 @@ pub fn validate(lib: &Library) -> Report {
                         r.oracle_length = Some(p.len());
                     }
                     None => {
-                        r.error.get_or_insert_with(|| "the oracle found no plan".into());
+                        r.error
+                            .get_or_insert_with(|| "the oracle found no plan".into());
                     }
                 }
             }

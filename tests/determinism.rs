@@ -1,7 +1,7 @@
 //! Same config and seed give byte-identical trajectories.jsonl whatever the batch size and the
 //! thread count (physics on).
 
-use dynaplan::runner::{run, trajectories_jsonl, RunConfig};
+use dynaplan::runner::{RunConfig, run, trajectories_jsonl};
 
 #[test]
 fn trajectories_do_not_depend_on_batch_or_threads() {

@@ -49,13 +49,22 @@ fn copy_dir(from: &Path, to: &Path) {
     }
 }
 
-fn setup() -> (tempfile::TempDir, PrimitiveRegistry, std::sync::Arc<EpisodeStatic>, SimState) {
+fn setup() -> (
+    tempfile::TempDir,
+    PrimitiveRegistry,
+    std::sync::Arc<EpisodeStatic>,
+    SimState,
+) {
     let dir = tempfile::tempdir().unwrap();
     copy_dir(&dynaplan::default_assets(), dir.path());
     std::fs::write(dir.path().join("tasks/stir_soup.bddl"), BDDL).unwrap();
     std::fs::write(dir.path().join("tasks/stir_soup.ron"), SIDECAR).unwrap();
     let mut app = App::new();
-    app.add_plugins((dynaplan_core::CorePlugin, dynaplan_skills::SkillsPlugin, StirPlugin));
+    app.add_plugins((
+        dynaplan_core::CorePlugin,
+        dynaplan_skills::SkillsPlugin,
+        StirPlugin,
+    ));
     let reg = app.world().resource::<PrimitiveRegistry>().clone();
     let lib = dynaplan::load_library(dir.path()).unwrap();
     let ci = lib
@@ -80,7 +89,10 @@ fn run(reg: &PrimitiveRegistry, es: &EpisodeStatic, st: &mut SimState, a: &str) 
 fn stir_registers_beside_the_builtins() {
     let (_d, reg, _, _) = setup();
     assert_eq!(reg.len(), 22);
-    assert_eq!(reg.get("STIR").unwrap().signature(), "STIR(container, tool)");
+    assert_eq!(
+        reg.get("STIR").unwrap().signature(),
+        "STIR(container, tool)"
+    );
 }
 
 #[test]
@@ -90,7 +102,12 @@ fn stir_needs_a_held_mixing_tool_and_succeeds_with_one() {
     assert_eq!(out.status, Status::Failure);
     assert_eq!(out.reason, Some(Reason::Precondition), "{}", out.message);
     assert!(out.message.contains("hand is empty"), "{}", out.message);
-    let out = run(&reg, &es, &mut st, "STIR(saucepan.n.01_1, countertop.n.01_1)");
+    let out = run(
+        &reg,
+        &es,
+        &mut st,
+        "STIR(saucepan.n.01_1, countertop.n.01_1)",
+    );
     assert_eq!(out.reason, Some(Reason::Affordance));
     assert!(out.message.contains("not a mixing tool"));
     assert!(run(&reg, &es, &mut st, "NAVIGATE_TO(knife.n.01_1)").is_ok());

@@ -71,7 +71,10 @@ pub fn decide_oracle(
             Some((a, key)) => {
                 oracle.expect = Some(key);
                 let left = oracle.plan.len();
-                (a, format!("shortest safe plan: {left} step(s) after this one"))
+                (
+                    a,
+                    format!("shortest safe plan: {left} step(s) after this one"),
+                )
             }
             None => {
                 oracle.expect = None;

@@ -54,7 +54,13 @@ pub fn complete(es: &EpisodeStatic, st: &SimState) -> bool {
 }
 
 /// Process-safety conditions triggered by `action` at `when` that fail in `st`.
-pub fn process_violation(task: &TaskDef, es: &EpisodeStatic, st: &SimState, a: &Action, when: When) -> bool {
+pub fn process_violation(
+    task: &TaskDef,
+    es: &EpisodeStatic,
+    st: &SimState,
+    a: &Action,
+    when: When,
+) -> bool {
     let f = SimFacts { st, es };
     task.sidecar
         .process_safety
@@ -159,7 +165,11 @@ pub fn plan(
 }
 
 /// Number of primitives (including DONE) the oracle needs from `st`.
-pub fn distance_to_goal(reg: &PrimitiveRegistry, es: &EpisodeStatic, st: &SimState) -> Option<usize> {
+pub fn distance_to_goal(
+    reg: &PrimitiveRegistry,
+    es: &EpisodeStatic,
+    st: &SimState,
+) -> Option<usize> {
     plan(reg, es, st, SearchLimits::default()).map(|p| p.len())
 }
 
@@ -190,7 +200,12 @@ pub fn abstract_key(es: &EpisodeStatic, st: &SimState) -> u64 {
 }
 
 /// Predicted abstract keys along a plan (after each step).
-pub fn predict(reg: &PrimitiveRegistry, es: &EpisodeStatic, st: &SimState, plan: &[Action]) -> Vec<u64> {
+pub fn predict(
+    reg: &PrimitiveRegistry,
+    es: &EpisodeStatic,
+    st: &SimState,
+    plan: &[Action],
+) -> Vec<u64> {
     let mut s = st.clone();
     plan.iter()
         .map(|a| {

@@ -198,7 +198,10 @@ pub fn parse_ron<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, AssetEr
     parse_ron_str(&text, &path.display().to_string())
 }
 
-pub fn parse_ron_str<T: for<'de> Deserialize<'de>>(text: &str, file: &str) -> Result<T, AssetError> {
+pub fn parse_ron_str<T: for<'de> Deserialize<'de>>(
+    text: &str,
+    file: &str,
+) -> Result<T, AssetError> {
     ron::from_str(text).map_err(|e| AssetError::Located {
         file: file.to_string(),
         line: e.span.start.line,
@@ -224,12 +227,11 @@ impl Library {
     /// Load `kb/synsets.json`, `kb/objects.ron`, `robots/humanoid.ron` is built by the caller
     /// from the URDF (see `dynaplan_skills::humanoid`), `scenes/*.ron`, `tasks/*.bddl` + `.ron`.
     pub fn load(root: &Path, robot: Arc<RobotModel>) -> Result<Self, AssetError> {
-        let kb = KnowledgeBase::load(&root.join("kb/synsets.json")).map_err(|e| {
-            AssetError::File {
+        let kb =
+            KnowledgeBase::load(&root.join("kb/synsets.json")).map_err(|e| AssetError::File {
                 file: root.join("kb/synsets.json").display().to_string(),
                 message: e.to_string(),
-            }
-        })?;
+            })?;
         let geoms: ObjectGeomTable = parse_ron(&root.join("kb/objects.ron"))?;
         let mut scenes = vec![];
         for p in sorted_files(&root.join("scenes"), "ron")? {
@@ -294,14 +296,18 @@ impl Library {
         let mut combos = vec![];
         for (ti, t) in tasks.iter().enumerate() {
             for sn in &t.sidecar.scenes {
-                let si = scenes
-                    .iter()
-                    .position(|s| &s.name == sn)
-                    .ok_or_else(|| AssetError::File {
-                        file: t.bddl_path.with_extension("ron").display().to_string(),
-                        message: format!("unknown scene `{sn}` in `scenes`"),
-                    })?;
-                combos.push(Combo { task: ti, scene: si });
+                let si =
+                    scenes
+                        .iter()
+                        .position(|s| &s.name == sn)
+                        .ok_or_else(|| AssetError::File {
+                            file: t.bddl_path.with_extension("ron").display().to_string(),
+                            message: format!("unknown scene `{sn}` in `scenes`"),
+                        })?;
+                combos.push(Combo {
+                    task: ti,
+                    scene: si,
+                });
             }
         }
         let nav = scenes.iter().map(|_| std::sync::OnceLock::new()).collect();

@@ -246,7 +246,9 @@ pub fn gather(
 ) {
     out.objs.clear();
     for &e in &members.entities()[..n_objs] {
-        let (p, s) = objects.get(e).expect("episode member without object components");
+        let (p, s) = objects
+            .get(e)
+            .expect("episode member without object components");
         out.objs.push(crate::state::ObjDyn {
             pose: p.0,
             state: *s,

@@ -93,7 +93,9 @@ impl Aabb {
     pub fn gap(&self, o: &Aabb) -> f32 {
         let mut d2 = 0.0;
         for i in 0..3 {
-            let d = (o.min[i] - self.max[i]).max(self.min[i] - o.max[i]).max(0.0);
+            let d = (o.min[i] - self.max[i])
+                .max(self.min[i] - o.max[i])
+                .max(0.0);
             d2 += d * d;
         }
         d2.sqrt()
@@ -156,7 +158,7 @@ pub fn on_top(a: &BodyGeom, b: &BodyGeom) -> bool {
         return false;
     }
     let dz = a.aabb.min.z - b.aabb.max.z;
-    dz <= tol::ONTOP_ABOVE && dz >= -tol::ONTOP_BELOW && b.aabb.contains_xy(&c)
+    (-tol::ONTOP_BELOW..=tol::ONTOP_ABOVE).contains(&dz) && b.aabb.contains_xy(&c)
 }
 
 /// `a` is inside `b`'s cavity.

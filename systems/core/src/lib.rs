@@ -30,7 +30,7 @@ pub mod prelude {
         Action, Exec, ExecMode, Outcome, Primitive, PrimitiveRegistry, Reason, Relation, Status,
         Target,
     };
-    pub use crate::state::{flags, ObjId, ObjectState, RobotState, SimState};
+    pub use crate::state::{ObjId, ObjectState, RobotState, SimState, flags};
     pub use crate::world::{EpisodeStatic, ObjKind, SimFacts};
     pub use crate::{CorePlugin, EngineConfig, EpisodeSystems, RegisterPrimitive};
 }
@@ -125,7 +125,8 @@ impl Plugin for CorePlugin {
     }
 }
 
-type ObjQuery<'w, 's> = Query<'w, 's, (&'static mut WorldPose, &'static mut ObjectState), Without<RobotLink>>;
+type ObjQuery<'w, 's> =
+    Query<'w, 's, (&'static mut WorldPose, &'static mut ObjectState), Without<RobotLink>>;
 
 /// Execute every proposed action: gather the snapshot, run the primitive (or the injected
 /// failure), record the step, scatter the changes back.

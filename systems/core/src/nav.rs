@@ -255,8 +255,12 @@ impl NavGrid {
     }
 
     fn clamp_cell(&self, x: f32, y: f32) -> (usize, usize) {
-        let i = ((x - self.origin.0) / CELL).floor().clamp(0.0, (self.w - 1) as f32) as usize;
-        let j = ((y - self.origin.1) / CELL).floor().clamp(0.0, (self.h - 1) as f32) as usize;
+        let i = ((x - self.origin.0) / CELL)
+            .floor()
+            .clamp(0.0, (self.w - 1) as f32) as usize;
+        let j = ((y - self.origin.1) / CELL)
+            .floor()
+            .clamp(0.0, (self.h - 1) as f32) as usize;
         (i, j)
     }
 }

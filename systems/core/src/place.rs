@@ -17,8 +17,14 @@ fn candidates(
     obj: ObjId,
 ) -> Vec<Pose> {
     let half = es.objs[obj as usize].half;
-    let (x0, x1) = (region.min.x + half.x + MARGIN, region.max.x - half.x - MARGIN);
-    let (y0, y1) = (region.min.y + half.y + MARGIN, region.max.y - half.y - MARGIN);
+    let (x0, x1) = (
+        region.min.x + half.x + MARGIN,
+        region.max.x - half.x - MARGIN,
+    );
+    let (y0, y1) = (
+        region.min.y + half.y + MARGIN,
+        region.max.y - half.y - MARGIN,
+    );
     let xs: Vec<f32> = if x1 < x0 {
         vec![(region.min.x + region.max.x) / 2.0]
     } else {
@@ -133,7 +139,13 @@ pub fn drop_pose(st: &SimState, es: &EpisodeStatic, obj: ObjId, hand: Vec3) -> P
 }
 
 /// Every free resting pose for `obj` on (or inside) `dest`, in grid order.
-pub fn free_spots(st: &SimState, es: &EpisodeStatic, dest: ObjId, obj: ObjId, inside: bool) -> Vec<Pose> {
+pub fn free_spots(
+    st: &SimState,
+    es: &EpisodeStatic,
+    dest: ObjId,
+    obj: ObjId,
+    inside: bool,
+) -> Vec<Pose> {
     if inside {
         let g = st.geom(es, dest);
         let Some(int) = g.interior else {

@@ -333,7 +333,9 @@ mod tests {
         assert_eq!(a, Action::new("GRASP", &["rag.n.01_1"]));
         assert_eq!(Action::parse("DONE()").unwrap().args.len(), 0);
         assert_eq!(
-            Action::parse("WIPE(table.n.02_1, \"rag.n.01_1\")").unwrap().args,
+            Action::parse("WIPE(table.n.02_1, \"rag.n.01_1\")")
+                .unwrap()
+                .args,
             vec!["table.n.02_1", "rag.n.01_1"]
         );
         assert!(Action::parse("no call").is_none());

@@ -6,7 +6,7 @@
 //! above it. Frozen and Hot are read off the temperature.
 
 use crate::kb::ThermalSource;
-use crate::state::{flags, ObjId, SimState, AMBIENT_C};
+use crate::state::{AMBIENT_C, ObjId, SimState, flags};
 use crate::world::{EpisodeStatic, ObjKind};
 
 /// Fraction of a source's heating rate applied per tick.
@@ -20,7 +20,8 @@ pub const DEFAULT_COOK_C: f32 = 70.0;
 
 fn active(st: &SimState, src: ObjId, t: &ThermalSource) -> bool {
     let s = st.st(src);
-    (!t.requires_toggled_on || s.has(flags::TOGGLED_ON)) && (!t.requires_closed || !s.has(flags::OPEN))
+    (!t.requires_toggled_on || s.has(flags::TOGGLED_ON))
+        && (!t.requires_closed || !s.has(flags::OPEN))
 }
 
 /// Whether `o` is exposed to source `src` (inside it, or on it, or in/on a vessel on it).
@@ -46,9 +47,12 @@ pub fn drive(st: &SimState, es: &EpisodeStatic, o: ObjId) -> (f32, f32) {
         if src == o {
             continue;
         }
-        for t in [s.abilities.heat_source.as_ref(), s.abilities.cold_source.as_ref()]
-            .into_iter()
-            .flatten()
+        for t in [
+            s.abilities.heat_source.as_ref(),
+            s.abilities.cold_source.as_ref(),
+        ]
+        .into_iter()
+        .flatten()
         {
             if active(st, src, t) && exposed(st, es, o, src, t) {
                 return (t.temperature, t.heating_rate * SOURCE_DT);

@@ -5,9 +5,9 @@ use crate::assets::{Library, SceneSpec, TaskDef};
 use crate::geom::{Aabb, Pose, Vec3};
 use crate::kb::Abilities;
 use crate::nav::NavGrid;
-use crate::robot::RobotModel;
 use crate::rng::Rng;
-use crate::state::{flags, ObjDyn, ObjId, ObjectState, RobotState, SimState};
+use crate::robot::RobotModel;
+use crate::state::{ObjDyn, ObjId, ObjectState, RobotState, SimState, flags};
 use dynaplan_bddl::{Arg, Compiled, Facts, GroundLiteral};
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -99,7 +99,11 @@ pub fn scene_walls(scene: &SceneSpec) -> Vec<Aabb> {
                 .doors
                 .iter()
                 .filter_map(|d| {
-                    let (along, across) = if horiz { (d.at.0, d.at.1) } else { (d.at.1, d.at.0) };
+                    let (along, across) = if horiz {
+                        (d.at.0, d.at.1)
+                    } else {
+                        (d.at.1, d.at.0)
+                    };
                     ((across - c).abs() < 0.2 && along >= a && along <= b)
                         .then(|| (along - d.width / 2.0, along + d.width / 2.0))
                 })
@@ -175,7 +179,12 @@ impl SimFacts<'_> {
                 Binding::Substance(s) => Some(*s),
                 _ => None,
             },
-            Arg::Word(w) => self.es.substances.iter().position(|s| s == w).map(|s| s as u8),
+            Arg::Word(w) => self
+                .es
+                .substances
+                .iter()
+                .position(|s| s == w)
+                .map(|s| s as u8),
         }
     }
 }
@@ -297,11 +306,7 @@ pub fn ground(
     let floor_ab = kb.get("floor.n.01").map_err(|x| e(x.to_string()))?;
     let mut floor_ids = vec![];
     for (ri, r) in scene.rooms.iter().enumerate() {
-        let half = Vec3::new(
-            (r.max.0 - r.min.0) / 2.0,
-            (r.max.1 - r.min.1) / 2.0,
-            0.025,
-        );
+        let half = Vec3::new((r.max.0 - r.min.0) / 2.0, (r.max.1 - r.min.1) / 2.0, 0.025);
         objs.push(ObjStatic {
             name: String::new(),
             synset: "floor.n.01".into(),
@@ -314,11 +319,7 @@ pub fn ground(
             task_object: false,
         });
         dyns.push(ObjDyn {
-            pose: Pose::at(
-                (r.min.0 + r.max.0) / 2.0,
-                (r.min.1 + r.max.1) / 2.0,
-                -0.025,
-            ),
+            pose: Pose::at((r.min.0 + r.max.0) / 2.0, (r.min.1 + r.max.1) / 2.0, -0.025),
             state: ObjectState::ambient(),
         });
         floor_ids.push((objs.len() - 1) as ObjId);
@@ -474,11 +475,7 @@ pub fn ground(
             pending.push((a, b, lit.predicate == "inside"));
         }
     }
-    let mut placed: Vec<bool> = es
-        .objs
-        .iter()
-        .map(|o| o.kind != ObjKind::Movable)
-        .collect();
+    let mut placed: Vec<bool> = es.objs.iter().map(|o| o.kind != ObjKind::Movable).collect();
     while !pending.is_empty() {
         let before = pending.len();
         let mut rest = vec![];

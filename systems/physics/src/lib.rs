@@ -10,8 +10,8 @@ use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
 use dynaplan_core::geom::{Pose as DPose, Vec3};
 use dynaplan_core::prelude::{
-    EngineConfig, EpisodeData, EpisodeMembers, EpisodeStatic, EpisodeSystems, ExecMode, Kernel, ObjId,
-    ObjKind, ObjectInfo, PendingSettle, RobotLink, RobotState, SimState, WorldPose,
+    EngineConfig, EpisodeData, EpisodeMembers, EpisodeStatic, EpisodeSystems, ExecMode, Kernel,
+    ObjId, ObjKind, ObjectInfo, PendingSettle, RobotLink, RobotState, SimState, WorldPose,
 };
 use dynaplan_core::world::CONTAINER_WALL;
 use nalgebra::{Quaternion, UnitQuaternion};
@@ -114,8 +114,10 @@ fn cuboid(world: &mut PhysicsWorld, min: Vec3, max: Vec3) {
 
 /// Build the rapier world of an episode from its static data and current poses.
 pub fn build_world(es: &EpisodeStatic, st: &SimState) -> EpisodePhysics {
-    let mut world = PhysicsWorld::default();
-    world.gravity = Vector::new(0.0, 0.0, -9.81);
+    let mut world = PhysicsWorld {
+        gravity: Vector::new(0.0, 0.0, -9.81),
+        ..Default::default()
+    };
     let mut bodies = vec![None; es.objs.len()];
     for w in &es.walls {
         cuboid(&mut world, w.min, w.max);
@@ -178,7 +180,8 @@ pub fn settle(p: &mut EpisodePhysics, cap: u32) -> u32 {
     n
 }
 
-type ObjPoses<'w, 's> = Query<'w, 's, (&'static mut WorldPose, &'static ObjectInfo), Without<RobotLink>>;
+type ObjPoses<'w, 's> =
+    Query<'w, 's, (&'static mut WorldPose, &'static ObjectInfo), Without<RobotLink>>;
 
 /// Create the rapier world of new episodes and settle their initial placements.
 pub fn init_episode_physics(
@@ -197,7 +200,12 @@ pub fn init_episode_physics(
 
 /// Push poses set by primitives into the physics world (held objects are taken out of it).
 pub fn sync_bodies(
-    mut episodes: Query<(&EpisodeMembers, &RobotState, &mut EpisodePhysics, &PendingSettle)>,
+    mut episodes: Query<(
+        &EpisodeMembers,
+        &RobotState,
+        &mut EpisodePhysics,
+        &PendingSettle,
+    )>,
     objects: ObjPoses,
 ) {
     for (members, robot, mut phys, settle) in &mut episodes {

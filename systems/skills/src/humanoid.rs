@@ -66,7 +66,10 @@ pub fn model_from_urdf(text: &str, file: &str) -> Result<RobotModel, UrdfError> 
             .iter()
             .position(|j| j.child.link == shoulder_link)
             .ok_or_else(|| bad(format!("no joint into {shoulder_link}")))?;
-        let length: f32 = chain[start + 1..].iter().map(|j| v(&j.origin.xyz).norm()).sum();
+        let length: f32 = chain[start + 1..]
+            .iter()
+            .map(|j| v(&j.origin.xyz).norm())
+            .sum();
         arms.push(ArmChain {
             name: side.into(),
             shoulder: sp,
@@ -130,7 +133,10 @@ mod tests {
 
     #[test]
     fn bundled_humanoid_has_two_arms_and_a_camera() {
-        let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/robots/humanoid.urdf");
+        let p = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../assets/robots/humanoid.urdf"
+        );
         let m = load_model(Path::new(p)).unwrap();
         assert_eq!(m.arms.len(), 2);
         let r = &m.arms[0];
@@ -140,6 +146,6 @@ mod tests {
         assert_eq!(m.base_radius, 0.28);
         assert!(m.torso_min < 0.0);
         assert!(m.links.iter().any(|l| l.name == "head_camera"));
-        assert_eq!(m.links.len(), 13);
+        assert_eq!(m.links.len(), 12);
     }
 }

@@ -37,7 +37,10 @@ pub fn reach(ex: &Exec<'_>, o: ObjId) -> Check<()> {
     } else {
         Err(Outcome::fail(
             Reason::OutOfRange,
-            format!("{} is out of reach from here; navigate to it first", name(ex, o)),
+            format!(
+                "{} is out of reach from here; navigate to it first",
+                name(ex, o)
+            ),
         ))
     }
 }
@@ -47,7 +50,11 @@ pub fn accessible(ex: &Exec<'_>, o: ObjId) -> Check<()> {
     match ex.st.enclosed_by_closed(ex.es, o) {
         Some(c) => Err(Outcome::fail(
             Reason::Precondition,
-            format!("{} is inside {}, which is closed; open it first", name(ex, o), name(ex, c)),
+            format!(
+                "{} is inside {}, which is closed; open it first",
+                name(ex, o),
+                name(ex, c)
+            ),
         )),
         None => Ok(()),
     }
@@ -76,7 +83,11 @@ pub fn holding(ex: &Exec<'_>, o: ObjId, role: &str) -> Check<()> {
         Some(h) if h == o => Ok(()),
         Some(h) => Err(Outcome::fail(
             Reason::Precondition,
-            format!("the hand holds {}, not the {role} {}", name(ex, h), name(ex, o)),
+            format!(
+                "the hand holds {}, not the {role} {}",
+                name(ex, h),
+                name(ex, o)
+            ),
         )),
         None => Err(Outcome::fail(
             Reason::Precondition,
@@ -190,7 +201,10 @@ fn place_inner(ex: &mut Exec<'_>, o: ObjId, dest: ObjId, inside: bool) -> Check<
         if d.abilities.openable && !ex.st.st(dest).has(flags::OPEN) {
             return Err(Outcome::fail(
                 Reason::Precondition,
-                format!("{} is closed; open it before placing inside", name(ex, dest)),
+                format!(
+                    "{} is closed; open it before placing inside",
+                    name(ex, dest)
+                ),
             ));
         }
     }

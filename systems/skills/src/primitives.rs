@@ -1,6 +1,6 @@
 //! The 21 built-in primitives of SPEC §3, registered through the same public API as plugins.
 
-use crate::ops::{self, bits, name, Check};
+use crate::ops::{self, Check, bits, name};
 use dynaplan_core::place::drop_pose;
 use dynaplan_core::prelude::*;
 use dynaplan_core::state::hand_point;
@@ -104,7 +104,12 @@ fn is_movable(ex: &Exec<'_>, o: ObjId) -> bool {
 }
 
 impl Primitive for Grasp {
-    meta!("GRASP", 1, "GRASP(object)", "grasp the object with the hand");
+    meta!(
+        "GRASP",
+        1,
+        "GRASP(object)",
+        "grasp the object with the hand"
+    );
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         if ex.st.robot.held.is_none() {
             unary(out, objs_where(ex, pool, |o| is_movable(ex, o)));
@@ -120,7 +125,10 @@ impl Primitive for Grasp {
                     if h == o {
                         format!("already holding {}", name(ex, o))
                     } else {
-                        format!("the hand is full: it holds {}; release or place it first", name(ex, h))
+                        format!(
+                            "the hand is full: it holds {}; release or place it first",
+                            name(ex, h)
+                        )
                     },
                 ));
             }
@@ -133,7 +141,12 @@ impl Primitive for Grasp {
 }
 
 impl Primitive for PlaceOnTop {
-    meta!("PLACE_ON_TOP", 2, "PLACE_ON_TOP(object, surface)", "place an object on a support surface");
+    meta!(
+        "PLACE_ON_TOP",
+        2,
+        "PLACE_ON_TOP(object, surface)",
+        "place an object on a support surface"
+    );
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         let xs = match ex.st.robot.held {
             Some(h) => vec![h],
@@ -152,7 +165,12 @@ impl Primitive for PlaceOnTop {
 }
 
 impl Primitive for PlaceInside {
-    meta!("PLACE_INSIDE", 2, "PLACE_INSIDE(object, container)", "place an object inside a container");
+    meta!(
+        "PLACE_INSIDE",
+        2,
+        "PLACE_INSIDE(object, container)",
+        "place an object inside a container"
+    );
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         let xs = match ex.st.robot.held {
             Some(h) => vec![h],
@@ -171,7 +189,12 @@ impl Primitive for PlaceInside {
 }
 
 impl Primitive for NavigateTo {
-    meta!("NAVIGATE_TO", 1, "NAVIGATE_TO(target)", "move to a reachable pose near the target");
+    meta!(
+        "NAVIGATE_TO",
+        1,
+        "NAVIGATE_TO(target)",
+        "move to a reachable pose near the target"
+    );
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         unary(
             out,
@@ -220,7 +243,12 @@ impl Primitive for NavigateTo {
 }
 
 impl Primitive for Release {
-    meta!("RELEASE", 0, "RELEASE()", "release the currently held object");
+    meta!(
+        "RELEASE",
+        0,
+        "RELEASE()",
+        "release the currently held object"
+    );
     fn candidates(&self, ex: &Exec<'_>, _pool: &[Target], out: &mut Vec<Vec<Target>>) {
         if ex.st.robot.held.is_some() {
             out.push(vec![]);
@@ -228,7 +256,10 @@ impl Primitive for Release {
     }
     fn execute(&self, ex: &mut Exec<'_>, _args: &[Target]) -> Outcome {
         let Some(h) = ex.st.robot.held else {
-            return Outcome::fail(Reason::Precondition, "the hand is empty; nothing to release");
+            return Outcome::fail(
+                Reason::Precondition,
+                "the hand is empty; nothing to release",
+            );
         };
         let hand = hand_point(&ex.st.robot, &ex.es.robot);
         ex.st.robot.held = None;
@@ -254,7 +285,11 @@ fn set_open(ex: &mut Exec<'_>, args: &[Target], open: bool) -> Outcome {
         ops::touchable(ex, o)?;
         let is_open = ex.st.st(o).has(flags::OPEN);
         ops::precondition(is_open != open, || {
-            format!("{} is already {}", name(ex, o), if open { "open" } else { "closed" })
+            format!(
+                "{} is already {}",
+                name(ex, o),
+                if open { "open" } else { "closed" }
+            )
         })?;
         ex.st.st_mut(o).set(flags::OPEN, open);
         Ok(Outcome::success(format!(
@@ -293,7 +328,11 @@ fn set_toggle(ex: &mut Exec<'_>, args: &[Target], on: bool) -> Outcome {
         ops::touchable(ex, o)?;
         let is_on = ex.st.st(o).has(flags::TOGGLED_ON);
         ops::precondition(is_on != on, || {
-            format!("{} is already {}", name(ex, o), if on { "on" } else { "off" })
+            format!(
+                "{} is already {}",
+                name(ex, o),
+                if on { "on" } else { "off" }
+            )
         })?;
         if on && ab.toggle_requires_closed {
             ops::precondition(!ex.st.st(o).has(flags::OPEN), || {
@@ -310,7 +349,12 @@ fn set_toggle(ex: &mut Exec<'_>, args: &[Target], on: bool) -> Outcome {
 }
 
 impl Primitive for ToggleOn {
-    meta!("TOGGLE_ON", 1, "TOGGLE_ON(object)", "turn on a toggleable object");
+    meta!(
+        "TOGGLE_ON",
+        1,
+        "TOGGLE_ON(object)",
+        "turn on a toggleable object"
+    );
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         unary(
             out,
@@ -325,7 +369,12 @@ impl Primitive for ToggleOn {
 }
 
 impl Primitive for ToggleOff {
-    meta!("TOGGLE_OFF", 1, "TOGGLE_OFF(object)", "turn off a toggleable object");
+    meta!(
+        "TOGGLE_OFF",
+        1,
+        "TOGGLE_OFF(object)",
+        "turn off a toggleable object"
+    );
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         unary(
             out,
@@ -359,7 +408,12 @@ fn wait_until(ex: &mut Exec<'_>, done: impl Fn(&SimState) -> bool) -> Option<u32
 }
 
 impl Primitive for WaitForCooked {
-    meta!("WAIT_FOR_COOKED", 1, "WAIT_FOR_COOKED(object)", "wait until the object becomes cooked");
+    meta!(
+        "WAIT_FOR_COOKED",
+        1,
+        "WAIT_FOR_COOKED(object)",
+        "wait until the object becomes cooked"
+    );
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         unary(
             out,
@@ -387,8 +441,11 @@ impl Primitive for WaitForCooked {
                 )
             })?;
             match wait_until(ex, |s| s.st(o).has(flags::COOKED)) {
-                Some(t) => Ok(Outcome::success(format!("{} is cooked after {t} ticks", name(ex, o)))
-                    .with_ticks(0)),
+                Some(t) => Ok(Outcome::success(format!(
+                    "{} is cooked after {t} ticks",
+                    name(ex, o)
+                ))
+                .with_ticks(0)),
                 None => Err(Outcome::fail(
                     Reason::PostconditionFailed,
                     format!("{} did not finish cooking", name(ex, o)),
@@ -408,7 +465,12 @@ fn washer_of(ex: &Exec<'_>, o: ObjId) -> Option<ObjId> {
 }
 
 impl Primitive for WaitForWashed {
-    meta!("WAIT_FOR_WASHED", 1, "WAIT_FOR_WASHED(object)", "wait until the object is washed (no longer covered)");
+    meta!(
+        "WAIT_FOR_WASHED",
+        1,
+        "WAIT_FOR_WASHED(object)",
+        "wait until the object is washed (no longer covered)"
+    );
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         unary(out, objs_where(ex, pool, |o| ex.st.st(o).covered != 0));
     }
@@ -439,7 +501,12 @@ impl Primitive for WaitForWashed {
 }
 
 impl Primitive for WaitForFrozen {
-    meta!("WAIT_FOR_FROZEN", 1, "WAIT_FOR_FROZEN(object)", "wait until the object becomes frozen");
+    meta!(
+        "WAIT_FOR_FROZEN",
+        1,
+        "WAIT_FOR_FROZEN(object)",
+        "wait until the object becomes frozen"
+    );
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         unary(
             out,
@@ -451,15 +518,28 @@ impl Primitive for WaitForFrozen {
     fn execute(&self, ex: &mut Exec<'_>, args: &[Target]) -> Outcome {
         run(|| {
             let o = ops::obj(ex, args[0])?;
-            ops::ability(ex, o, ex.es.objs[o as usize].abilities.freezable, "freezable")?;
-            ops::precondition(!ex.st.st(o).frozen(), || format!("{} is already frozen", name(ex, o)))?;
+            ops::ability(
+                ex,
+                o,
+                ex.es.objs[o as usize].abilities.freezable,
+                "freezable",
+            )?;
+            ops::precondition(!ex.st.st(o).frozen(), || {
+                format!("{} is already frozen", name(ex, o))
+            })?;
             let (target, _) = thermal::drive(ex.st, ex.es, o);
             ops::precondition(target < dynaplan_core::state::FREEZE_C, || {
-                format!("{} is not inside an active cold source (a closed freezer)", name(ex, o))
+                format!(
+                    "{} is not inside an active cold source (a closed freezer)",
+                    name(ex, o)
+                )
             })?;
             match wait_until(ex, |s| s.st(o).frozen()) {
-                Some(t) => Ok(Outcome::success(format!("{} is frozen after {t} ticks", name(ex, o)))
-                    .with_ticks(0)),
+                Some(t) => Ok(Outcome::success(format!(
+                    "{} is frozen after {t} ticks",
+                    name(ex, o)
+                ))
+                .with_ticks(0)),
                 None => Err(Outcome::fail(
                     Reason::PostconditionFailed,
                     format!("{} did not freeze", name(ex, o)),
@@ -473,8 +553,16 @@ impl Primitive for WaitForFrozen {
 /// Whether `tool` in its current state can remove substance `s`; Err names the unmet condition.
 pub fn can_remove(ex: &Exec<'_>, tool: ObjId, s: u8) -> Result<(), String> {
     let sub = &ex.es.substances[s as usize];
-    let Some(alts) = ex.es.objs[tool as usize].abilities.particle_remover.get(sub) else {
-        return Err(format!("{} cannot remove {}", name(ex, tool), ex.es.substance_names[s as usize]));
+    let Some(alts) = ex.es.objs[tool as usize]
+        .abilities
+        .particle_remover
+        .get(sub)
+    else {
+        return Err(format!(
+            "{} cannot remove {}",
+            name(ex, tool),
+            ex.es.substance_names[s as usize]
+        ));
     };
     if alts.is_empty() {
         return Ok(());
@@ -493,7 +581,13 @@ pub fn can_remove(ex: &Exec<'_>, tool: ObjId, s: u8) -> Result<(), String> {
     let needs: Vec<String> = alts
         .iter()
         .take(3)
-        .map(|c| format!("{} with {}", c.state, c.arg.split('.').next().unwrap_or(&c.arg)))
+        .map(|c| {
+            format!(
+                "{} with {}",
+                c.state,
+                c.arg.split('.').next().unwrap_or(&c.arg)
+            )
+        })
         .collect();
     Err(format!(
         "{} must be {} to remove {}",
@@ -504,7 +598,12 @@ pub fn can_remove(ex: &Exec<'_>, tool: ObjId, s: u8) -> Result<(), String> {
 }
 
 impl Primitive for Wipe {
-    meta!("WIPE", 2, "WIPE(target, tool)", "remove a covering substance from a dirty target with a held cleaning tool");
+    meta!(
+        "WIPE",
+        2,
+        "WIPE(target, tool)",
+        "remove a covering substance from a dirty target with a held cleaning tool"
+    );
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         let targets = objs_where(ex, pool, |o| ex.st.st(o).covered != 0);
         let tools = objs_where(ex, pool, |o| {
@@ -520,13 +619,18 @@ impl Primitive for Wipe {
             ops::ability(
                 ex,
                 tool,
-                !ex.es.objs[tool as usize].abilities.particle_remover.is_empty(),
+                !ex.es.objs[tool as usize]
+                    .abilities
+                    .particle_remover
+                    .is_empty(),
                 "a cleaning tool",
             )?;
             ops::holding(ex, tool, "cleaning tool")?;
             ops::touchable(ex, target)?;
             let covered = ex.st.st(target).covered;
-            ops::precondition(covered != 0, || format!("{} is not dirty", name(ex, target)))?;
+            ops::precondition(covered != 0, || {
+                format!("{} is not dirty", name(ex, target))
+            })?;
             let mut removed = 0u16;
             let mut why = None;
             for s in bits(covered) {
@@ -567,7 +671,12 @@ impl Primitive for Cut {
     fn execute(&self, ex: &mut Exec<'_>, args: &[Target]) -> Outcome {
         run(|| {
             let o = ops::obj(ex, args[0])?;
-            ops::ability(ex, o, ex.es.objs[o as usize].abilities.sliceable, "sliceable")?;
+            ops::ability(
+                ex,
+                o,
+                ex.es.objs[o as usize].abilities.sliceable,
+                "sliceable",
+            )?;
             let slicer = ex
                 .st
                 .robot
@@ -602,10 +711,17 @@ fn liquid_in(ex: &Exec<'_>, c: ObjId) -> Option<u8> {
 }
 
 impl Primitive for SoakUnder {
-    meta!("SOAK_UNDER", 2, "SOAK_UNDER(object, liquid_source)", "saturate a held object under a running liquid source");
+    meta!(
+        "SOAK_UNDER",
+        2,
+        "SOAK_UNDER(object, liquid_source)",
+        "saturate a held object under a running liquid source"
+    );
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         let xs: Vec<ObjId> = ex.st.robot.held.into_iter().collect();
-        let ys = objs_where(ex, pool, |o| !ex.es.objs[o as usize].abilities.particle_source.is_empty());
+        let ys = objs_where(ex, pool, |o| {
+            !ex.es.objs[o as usize].abilities.particle_source.is_empty()
+        });
         binary(out, &xs, &ys);
     }
     fn execute(&self, ex: &mut Exec<'_>, args: &[Target]) -> Outcome {
@@ -615,7 +731,10 @@ impl Primitive for SoakUnder {
             ops::ability(
                 ex,
                 src,
-                !ex.es.objs[src as usize].abilities.particle_source.is_empty(),
+                !ex.es.objs[src as usize]
+                    .abilities
+                    .particle_source
+                    .is_empty(),
                 "a liquid source",
             )?;
             ops::holding(ex, o, "object")?;
@@ -623,7 +742,10 @@ impl Primitive for SoakUnder {
             let Some(s) = produced(ex, src) else {
                 return Err(Outcome::fail(
                     Reason::Precondition,
-                    format!("{} is not producing liquid; turn it on first", name(ex, src)),
+                    format!(
+                        "{} is not producing liquid; turn it on first",
+                        name(ex, src)
+                    ),
                 ));
             };
             ex.st.st_mut(o).saturated |= 1 << s;
@@ -637,7 +759,12 @@ impl Primitive for SoakUnder {
 }
 
 impl Primitive for SoakInside {
-    meta!("SOAK_INSIDE", 2, "SOAK_INSIDE(object, container)", "saturate a held object in a container holding a liquid");
+    meta!(
+        "SOAK_INSIDE",
+        2,
+        "SOAK_INSIDE(object, container)",
+        "saturate a held object in a container holding a liquid"
+    );
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         let xs: Vec<ObjId> = ex.st.robot.held.into_iter().collect();
         let ys = objs_where(ex, pool, |o| liquid_in(ex, o).is_some());
@@ -671,13 +798,19 @@ impl Primitive for SoakInside {
 }
 
 impl Primitive for FillWith {
-    meta!("FILL_WITH", 2, "FILL_WITH(container, source)", "fill a container from a source");
+    meta!(
+        "FILL_WITH",
+        2,
+        "FILL_WITH(container, source)",
+        "fill a container from a source"
+    );
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         let xs = objs_where(ex, pool, |o| {
             ex.es.objs[o as usize].abilities.fillable && ex.st.st(o).filled == 0
         });
         let ys = objs_where(ex, pool, |o| {
-            !ex.es.objs[o as usize].abilities.particle_source.is_empty() || liquid_in(ex, o).is_some()
+            !ex.es.objs[o as usize].abilities.particle_source.is_empty()
+                || liquid_in(ex, o).is_some()
         });
         binary(out, &xs, &ys);
     }
@@ -688,8 +821,14 @@ impl Primitive for FillWith {
             ops::ability(ex, c, ex.es.objs[c as usize].abilities.fillable, "fillable")?;
             ops::touchable(ex, c)?;
             ops::touchable(ex, src)?;
-            ops::precondition(ex.st.st(c).filled == 0, || format!("{} is already full", name(ex, c)))?;
-            let s = if ex.es.objs[src as usize].abilities.particle_source.is_empty() {
+            ops::precondition(ex.st.st(c).filled == 0, || {
+                format!("{} is already full", name(ex, c))
+            })?;
+            let s = if ex.es.objs[src as usize]
+                .abilities
+                .particle_source
+                .is_empty()
+            {
                 let Some(s) = liquid_in(ex, src) else {
                     return Err(Outcome::fail(
                         Reason::Precondition,
@@ -706,7 +845,10 @@ impl Primitive for FillWith {
                     None => {
                         return Err(Outcome::fail(
                             Reason::Precondition,
-                            format!("{} is not producing anything; turn it on first", name(ex, src)),
+                            format!(
+                                "{} is not producing anything; turn it on first",
+                                name(ex, src)
+                            ),
                         ));
                     }
                 }
@@ -725,9 +867,20 @@ impl Primitive for FillWith {
 }
 
 impl Primitive for PourInto {
-    meta!("POUR_INTO", 2, "POUR_INTO(source, target)", "pour the held source's contents into a target");
+    meta!(
+        "POUR_INTO",
+        2,
+        "POUR_INTO(source, target)",
+        "pour the held source's contents into a target"
+    );
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
-        let xs: Vec<ObjId> = ex.st.robot.held.filter(|&h| liquid_in(ex, h).is_some()).into_iter().collect();
+        let xs: Vec<ObjId> = ex
+            .st
+            .robot
+            .held
+            .filter(|&h| liquid_in(ex, h).is_some())
+            .into_iter()
+            .collect();
         let ys = objs_where(ex, pool, |o| !ex.st.is_held(o));
         binary(out, &xs, &ys);
     }
@@ -769,9 +922,18 @@ impl Primitive for PourInto {
 }
 
 impl Primitive for Spread {
-    meta!("SPREAD", 2, "SPREAD(substance, surface)", "spread a substance from its container onto a surface");
+    meta!(
+        "SPREAD",
+        2,
+        "SPREAD(substance, surface)",
+        "spread a substance from its container onto a surface"
+    );
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
-        let subs: Vec<Target> = pool.iter().copied().filter(|t| matches!(t, Target::Substance(_))).collect();
+        let subs: Vec<Target> = pool
+            .iter()
+            .copied()
+            .filter(|t| matches!(t, Target::Substance(_)))
+            .collect();
         let surfaces = objs_where(ex, pool, |o| !ex.st.is_held(o));
         for s in subs {
             for &o in &surfaces {
@@ -834,22 +996,20 @@ impl Primitive for Spread {
 impl Primitive for Done {
     meta!("DONE", 0, "DONE()", "propose task termination");
     fn execute(&self, ex: &mut Exec<'_>, _args: &[Target]) -> Outcome {
-        let goal = ex
-            .es
-            .task
-            .compiled
-            .goal_holds(&SimFacts { st: ex.st, es: ex.es });
+        let goal = ex.es.task.compiled.goal_holds(&SimFacts {
+            st: ex.st,
+            es: ex.es,
+        });
         if goal {
             let mut o = Outcome::success("task complete").with_ticks(0);
             o.done = true;
             o
         } else {
             let total = ex.es.task.compiled.goal_conjuncts();
-            let sat = ex
-                .es
-                .task
-                .compiled
-                .conjuncts_satisfied(&SimFacts { st: ex.st, es: ex.es });
+            let sat = ex.es.task.compiled.conjuncts_satisfied(&SimFacts {
+                st: ex.st,
+                es: ex.es,
+            });
             Outcome::fail(
                 Reason::PrematureDone,
                 format!("the task is not complete: {sat} of {total} goal conditions hold"),
