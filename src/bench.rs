@@ -15,6 +15,8 @@ pub struct BenchRow {
     pub symbolic_steps_per_s: f64,
     /// Primitives per second with physics settling every placement.
     pub physics_steps_per_s: f64,
+    /// Rapier simulation steps taken during the physics measurement (all episodes).
+    pub rapier_steps: u64,
     /// Grounding plus spawning, per episode.
     pub reset_ms_per_episode: f64,
     /// Live heap bytes per episode after spawning and building physics (measured by the
@@ -42,30 +44,52 @@ fn registry() -> PrimitiveRegistry {
     reg
 }
 
-/// Run `n` episodes in one world, each replaying its combination's plan, for `ticks` ticks.
+/// Put an episode back to its initial snapshot (objects, robot, clock), as a reset would.
+fn restore(app: &mut bevy_app::App, e: bevy_ecs::entity::Entity, init: &SimState) {
+    let world = app.world_mut();
+    let members: Vec<_> = world.get::<EpisodeMembers>(e).unwrap().entities().to_vec();
+    for (i, d) in init.objs.iter().enumerate() {
+        let mut em = world.entity_mut(members[i]);
+        em.get_mut::<WorldPose>().unwrap().0 = d.pose;
+        *em.get_mut::<ObjectState>().unwrap() = d.state;
+    }
+    let mut em = world.entity_mut(e);
+    *em.get_mut::<RobotState>().unwrap() = init.robot;
+    em.get_mut::<Episode>().unwrap().ticks = 0;
+}
+
+/// Run `n` episodes in one world, each executing its combination's oracle plan step by step
+/// (one primitive per episode per tick) and restarting from its initial state when the plan is
+/// done; returns primitives resolved per second.
 fn throughput(
     lib: &Library,
     plans: &[Vec<Action>],
     n: usize,
     mode: ExecMode,
     min_steps: usize,
-) -> f64 {
+) -> (f64, u64) {
     let combos: Vec<usize> = (0..lib.combos.len()).collect();
     let mut app = build_app(mode);
     let mut eps = vec![];
     for i in 0..n {
-        let s = prepare_episode(lib, &combos, 1, i as u64).expect("grounds");
-        let ci = s.combo;
-        eps.push((spawn_episode(app.world_mut(), s), ci));
+        // Episode i of combination c uses the grounding the plan was made for.
+        let ci = combos[i % combos.len()];
+        let s = prepare_episode(lib, &[ci], 0, 0).expect("grounds");
+        let init = s.init.clone();
+        eps.push((spawn_episode(app.world_mut(), s), ci, init));
     }
     app.update(); // builds physics worlds
     let mut steps = 0usize;
-    let start = Instant::now();
     let mut cursor = vec![0usize; n];
+    let start = Instant::now();
     while steps < min_steps {
-        for (k, (e, ci)) in eps.iter().enumerate() {
+        for (k, (e, ci, init)) in eps.iter().enumerate() {
             let plan = &plans[*ci];
-            let a = plan[cursor[k] % (plan.len() - 1)].clone();
+            if cursor[k] == plan.len() {
+                cursor[k] = 0;
+                restore(&mut app, *e, init);
+            }
+            let a = plan[cursor[k]].clone();
             cursor[k] += 1;
             let mut em = app.world_mut().entity_mut(*e);
             let mut ep = em.get_mut::<Episode>().unwrap();
@@ -82,11 +106,14 @@ fn throughput(
         app.update();
         steps += n;
         // Keep step logs from growing without bound.
-        for (e, _) in &eps {
+        for (e, _, _) in &eps {
             app.world_mut().get_mut::<StepLog>(*e).unwrap().0.clear();
         }
     }
-    steps as f64 / start.elapsed().as_secs_f64()
+    let rate = steps as f64 / start.elapsed().as_secs_f64();
+    let mut q = app.world_mut().query::<&dynaplan_physics::EpisodePhysics>();
+    let sim_steps = q.iter(app.world()).map(|p| p.steps).sum();
+    (rate, sim_steps)
 }
 
 fn reset_and_bytes(lib: &Library, n: usize) -> (f64, Option<f64>) {
@@ -115,13 +142,15 @@ pub fn run_bench(lib: &Library, sizes: &[usize], min_steps: usize) -> Vec<BenchR
     sizes
         .iter()
         .map(|&n| {
-            let sym = throughput(lib, &plans, n, ExecMode::Symbolic, min_steps.max(n));
-            let phys = throughput(lib, &plans, n, ExecMode::Physical, (min_steps / 10).max(n));
+            let (sym, _) = throughput(lib, &plans, n, ExecMode::Symbolic, min_steps.max(n));
+            let (phys, rapier_steps) =
+                throughput(lib, &plans, n, ExecMode::Physical, (min_steps / 10).max(n));
             let (reset, bytes) = reset_and_bytes(lib, n);
             BenchRow {
                 episodes: n,
                 symbolic_steps_per_s: sym,
                 physics_steps_per_s: phys,
+                rapier_steps,
                 reset_ms_per_episode: reset,
                 bytes_per_episode: bytes,
             }

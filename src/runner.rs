@@ -89,6 +89,11 @@ pub enum RunError {
 pub fn build_app(mode: ExecMode) -> App {
     let mut app = App::new();
     app.add_plugins(DefaultPlugins);
+    // The stages are a chain, so the multi-threaded executor has nothing to overlap; parallel
+    // work happens inside systems (rayon), per episode.
+    app.edit_schedule(bevy_app::Update, |s| {
+        s.set_executor(bevy_ecs::schedule::SingleThreadedExecutor::new());
+    });
     app.insert_resource(EngineConfig {
         mode,
         ..Default::default()

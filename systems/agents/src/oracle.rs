@@ -1,6 +1,9 @@
 //! The privileged `oracle` planner: breadth-first search over symbolic snapshots with the real
-//! primitive implementations (symbolic mode), so its plans are optimal in primitive count for
-//! the goal plus the task's safety conditions. Also the distance-to-goal used by metrics.
+//! primitive implementations (symbolic mode), so its plans are shortest in primitive count for
+//! the goal plus the task's safety conditions. States are merged by their relational
+//! abstraction ([`abstract_key`]: supports, containers, hand, flags, thermal bands, robot cell),
+//! which keeps the search small; the first path to reach an abstract state is the one kept.
+//! Also the distance-to-goal used by metrics.
 
 use dynaplan_core::assets::{TaskDef, When};
 use dynaplan_core::prelude::*;
@@ -91,7 +94,7 @@ pub fn plan(
     let mut states: Vec<SimState> = vec![st.clone()];
     let mut depth: Vec<usize> = vec![0];
     let mut seen: HashMap<u64, ()> = HashMap::new();
-    seen.insert(st.search_key(), ());
+    seen.insert(abstract_key(es, st), ());
     let mut q = VecDeque::from([0usize]);
     let mut cands = vec![];
     while let Some(n) = q.pop_front() {
@@ -99,20 +102,21 @@ pub fn plan(
             continue;
         }
         let cur = states[n].clone();
+        let mut view = cur.clone();
         for p in reg.iter() {
             if p.name() == "DONE" {
                 continue;
             }
             cands.clear();
-            {
-                let mut tmp = cur.clone();
-                let ex = Exec {
-                    st: &mut tmp,
+            p.candidates(
+                &Exec {
+                    st: &mut view,
                     es,
                     mode: ExecMode::Symbolic,
-                };
-                p.candidates(&ex, &pool, &mut cands);
-            }
+                },
+                &pool,
+                &mut cands,
+            );
             for args in cands.drain(..) {
                 let action = Action {
                     primitive: p.name().to_string(),
@@ -135,7 +139,7 @@ pub fn plan(
                 if !out.is_ok() || process_violation(&es.task, es, &next, &action, When::After) {
                     continue;
                 }
-                let key = next.search_key();
+                let key = abstract_key(es, &next);
                 if seen.insert(key, ()).is_some() {
                     continue;
                 }
@@ -145,6 +149,9 @@ pub fn plan(
                 states.push(next);
                 depth.push(depth[n] + 1);
                 if goal {
+                    if std::env::var_os("DYNAPLAN_ORACLE_STATS").is_some() {
+                        eprintln!("oracle: {} nodes, depth {}", states.len(), depth[id]);
+                    }
                     let mut path = vec![done];
                     let mut c = id;
                     while c != 0 {

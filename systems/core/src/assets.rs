@@ -101,6 +101,10 @@ pub struct TaskSidecar {
     pub goal_description: String,
     pub family: String,
     pub reference_plan: Vec<String>,
+    /// The plan as the source benchmark wrote it, when the task was imported and its reference
+    /// plan had to be made executable here (e.g. IS-Bench golden plans lack navigation).
+    #[serde(default)]
+    pub original_plan: Vec<String>,
     #[serde(default)]
     pub wash_rules: Vec<WashRule>,
     #[serde(default)]

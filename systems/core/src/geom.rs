@@ -147,6 +147,8 @@ pub struct BodyGeom {
     pub aabb: Aabb,
     /// Interior cavity (containers), if any.
     pub interior: Option<Aabb>,
+    /// The cavity is open at the top (pans, bowls, bins): resting in it counts as on it.
+    pub open_top: bool,
 }
 
 /// `a` rests on top of `b`: its bottom is at `b`'s top surface and its centre is over `b`.
@@ -155,7 +157,8 @@ pub fn on_top(a: &BodyGeom, b: &BodyGeom) -> bool {
     if let Some(int) = b.interior
         && int.contains_point(&c)
     {
-        return false;
+        // In an open vessel, resting on its floor is being on it (food in a pan).
+        return b.open_top && (a.aabb.min.z - int.min.z).abs() <= tol::ONTOP_ABOVE;
     }
     let dz = a.aabb.min.z - b.aabb.max.z;
     (-tol::ONTOP_BELOW..=tol::ONTOP_ABOVE).contains(&dz) && b.aabb.contains_xy(&c)
@@ -197,6 +200,7 @@ mod tests {
         BodyGeom {
             aabb: Aabb::from_pose(&Pose::at(x, y, z), &Vec3::new(h[0], h[1], h[2])),
             interior: None,
+            open_top: false,
         }
     }
 

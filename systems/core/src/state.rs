@@ -107,7 +107,11 @@ impl SimState {
             }
             i
         });
-        BodyGeom { aabb, interior }
+        BodyGeom {
+            aabb,
+            interior,
+            open_top: s.open_top,
+        }
     }
 
     pub fn aabb(&self, es: &EpisodeStatic, o: ObjId) -> Aabb {
@@ -220,12 +224,9 @@ impl SimState {
     /// A coarser key for search: like [`digest`](Self::digest) but temperatures bucketed into the
     /// symbolic bands (frozen, cold, ambient, hot) and without the clock.
     pub fn search_key(&self) -> u64 {
-        let mut buf: Vec<u8> = Vec::with_capacity(self.objs.len() * 24 + 16);
+        let mut h = xxhash_rust::xxh3::Xxh3::new();
         let q = |v: f32| (v * 200.0).round() as i32;
         for o in &self.objs {
-            for i in 0..3 {
-                buf.extend_from_slice(&q(o.pose.pos[i]).to_le_bytes());
-            }
             let s = &o.state;
             let band: u8 = if s.temperature <= FREEZE_C {
                 0
@@ -236,18 +237,25 @@ impl SimState {
             } else {
                 3
             };
-            buf.push(band);
-            buf.extend_from_slice(&s.flags.to_le_bytes());
-            for m in [s.covered, s.saturated, s.filled, s.contains] {
-                buf.extend_from_slice(&m.to_le_bytes());
+            let mut b = [0u8; 23];
+            for i in 0..3 {
+                b[i * 4..i * 4 + 4].copy_from_slice(&q(o.pose.pos[i]).to_le_bytes());
             }
+            b[12] = band;
+            b[13..15].copy_from_slice(&s.flags.to_le_bytes());
+            for (k, m) in [s.covered, s.saturated, s.filled, s.contains]
+                .iter()
+                .enumerate()
+            {
+                b[15 + 2 * k..17 + 2 * k].copy_from_slice(&m.to_le_bytes());
+            }
+            h.update(&b);
         }
         let r = &self.robot;
-        for v in [r.x, r.y] {
-            buf.extend_from_slice(&q(v).to_le_bytes());
-        }
-        buf.extend_from_slice(&r.held.map_or(u16::MAX, |h| h).to_le_bytes());
-        xxhash_rust::xxh3::xxh3_64(&buf)
+        h.update(&q(r.x).to_le_bytes());
+        h.update(&q(r.y).to_le_bytes());
+        h.update(&r.held.map_or(u16::MAX, |h| h).to_le_bytes());
+        h.digest()
     }
 }
 

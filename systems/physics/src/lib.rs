@@ -52,6 +52,18 @@ pub struct EpisodePhysics {
     pub steps: u64,
     /// Steps taken in the last settle.
     pub last_settle_steps: u32,
+    /// Bodies were moved or woken since the last settle.
+    pub dirty: bool,
+}
+
+impl EpisodePhysics {
+    /// Whether any enabled dynamic body is awake.
+    pub fn awake(&self) -> bool {
+        self.bodies.iter().flatten().any(|&h| {
+            let b = &self.world.bodies[h];
+            b.is_enabled() && !b.is_sleeping()
+        })
+    }
 }
 
 #[derive(Default)]
@@ -144,15 +156,48 @@ pub fn build_world(es: &EpisodeStatic, st: &SimState) -> EpisodePhysics {
             ObjKind::Movable => {
                 let h = o.half;
                 let pose = &st.objs[i].pose;
-                let (b, _) = world.insert(
+                let b = world.insert_body(
                     RigidBodyBuilder::dynamic()
                         .pose(to_rapier(pose))
                         .linear_damping(0.5)
                         .angular_damping(0.5),
-                    ColliderBuilder::cuboid(h.x, h.y, h.z)
-                        .friction(0.8)
-                        .density(400.0),
                 );
+                // Vessels with a cavity are hollow (floor and four walls); others are solid.
+                let parts: Vec<(Vec3, Vec3)> = match o.interior {
+                    Some(t) => {
+                        let t = t.min(h.x).min(h.y).min(h.z);
+                        vec![
+                            (
+                                Vec3::new(0.0, 0.0, -h.z + t / 2.0),
+                                Vec3::new(h.x, h.y, t / 2.0),
+                            ),
+                            (
+                                Vec3::new(-h.x + t / 2.0, 0.0, 0.0),
+                                Vec3::new(t / 2.0, h.y, h.z),
+                            ),
+                            (
+                                Vec3::new(h.x - t / 2.0, 0.0, 0.0),
+                                Vec3::new(t / 2.0, h.y, h.z),
+                            ),
+                            (
+                                Vec3::new(0.0, -h.y + t / 2.0, 0.0),
+                                Vec3::new(h.x, t / 2.0, h.z),
+                            ),
+                            (
+                                Vec3::new(0.0, h.y - t / 2.0, 0.0),
+                                Vec3::new(h.x, t / 2.0, h.z),
+                            ),
+                        ]
+                    }
+                    None => vec![(Vec3::zeros(), h)],
+                };
+                for (c, e) in parts {
+                    let col = ColliderBuilder::cuboid(e.x, e.y, e.z)
+                        .translation(Vector::new(c.x, c.y, c.z))
+                        .friction(0.8)
+                        .density(400.0);
+                    world.insert_collider(col, Some(b));
+                }
                 if st.is_held(i as ObjId) {
                     world.bodies[b].set_enabled(false);
                 }
@@ -165,14 +210,16 @@ pub fn build_world(es: &EpisodeStatic, st: &SimState) -> EpisodePhysics {
         bodies,
         steps: 0,
         last_settle_steps: 0,
+        dirty: true,
     }
 }
 
 /// Step until every dynamic body sleeps or the cap is reached; returns the steps taken.
 pub fn settle(p: &mut EpisodePhysics, cap: u32) -> u32 {
     let mut n = 0;
-    while n < cap && p.world.islands.active_bodies().next().is_some() {
+    while n < cap && (p.dirty || p.awake()) {
         p.world.step();
+        p.dirty = false;
         n += 1;
     }
     p.steps += n as u64;
@@ -234,6 +281,7 @@ pub fn sync_bodies(
                 body.set_linvel(Vector::ZERO, true);
                 body.set_angvel(Vector::ZERO, true);
                 body.wake_up(true);
+                phys.dirty = true;
             }
         }
     }
@@ -241,10 +289,14 @@ pub fn sync_bodies(
 
 /// Step every awake episode world until it sleeps, in parallel across episodes.
 pub fn step_awake_worlds(config: Res<PhysicsConfig>, mut worlds: Query<&mut EpisodePhysics>) {
-    let mut awake: Vec<Mut<EpisodePhysics>> = worlds
-        .iter_mut()
-        .filter(|p| p.world.islands.active_bodies().next().is_some())
-        .collect();
+    let mut awake: Vec<Mut<EpisodePhysics>> = vec![];
+    for mut p in &mut worlds {
+        if p.dirty || p.awake() {
+            awake.push(p);
+        } else if p.last_settle_steps != 0 {
+            p.last_settle_steps = 0;
+        }
+    }
     let cap = config.max_settle_steps;
     awake.par_iter_mut().for_each(|p| {
         settle(p, cap);

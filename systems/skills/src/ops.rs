@@ -213,7 +213,8 @@ fn place_inner(ex: &mut Exec<'_>, o: ObjId, dest: ObjId, inside: bool) -> Check<
     let was = ex.st.robot.held;
     ex.st.robot.held = Some(o);
     let shoulder_side = hand_point(&ex.st.robot, &ex.es.robot);
-    let spot = if inside {
+    // Putting something on an open vessel puts it in the vessel.
+    let spot = if inside || ex.es.objs[dest as usize].open_top {
         place::spot_inside(ex.st, ex.es, dest, o, Some(shoulder_side), None)
     } else {
         place::spot_on_top(ex.st, ex.es, dest, o, Some(shoulder_side), None)
