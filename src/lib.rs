@@ -3,7 +3,9 @@
 
 pub mod alloc;
 pub mod bench;
+pub mod isbench;
 pub mod runner;
+pub mod splits;
 pub mod validate;
 
 use bevy_app::{PluginGroup, PluginGroupBuilder};

@@ -29,6 +29,99 @@ struct Common {
     assets: Option<PathBuf>,
 }
 
+#[derive(clap::Args, Clone)]
+struct PlannerArgs {
+    /// Planner: oracle (privileged search), belief (context only), openai (chat model).
+    #[arg(long, default_value = "oracle")]
+    planner: String,
+    /// belief: rate of random actions (0..1).
+    #[arg(long, default_value_t = 0.0)]
+    noise: f32,
+    /// openai: base URL of the OpenAI-compatible API, e.g. http://127.0.0.1:8000/v1.
+    #[arg(long)]
+    base_url: Option<String>,
+    /// openai: model name.
+    #[arg(long)]
+    model: Option<String>,
+    /// openai: environment variable holding the API key (never logged).
+    #[arg(long, default_value = "OPENAI_API_KEY")]
+    api_key_env: String,
+    /// openai: per-attempt timeout in seconds.
+    #[arg(long, default_value_t = 60.0)]
+    timeout: f64,
+    /// openai: retries on 429/5xx/timeouts.
+    #[arg(long, default_value_t = 3)]
+    retries: u32,
+    /// openai: requests in flight at most.
+    #[arg(long, default_value_t = 256)]
+    max_in_flight: usize,
+    /// openai: persistent response cache (an embedded database file).
+    #[arg(long)]
+    cache: Option<PathBuf>,
+    /// openai: sampling temperature.
+    #[arg(long, default_value_t = 0.0)]
+    temperature: f64,
+    /// openai: max output tokens.
+    #[arg(long, default_value_t = 1024)]
+    max_tokens: u32,
+    /// Memory ablation: no semantic map image.
+    #[arg(long)]
+    no_semantic_map: bool,
+    /// Memory ablation: no scene graph.
+    #[arg(long)]
+    no_scene_graph: bool,
+    /// Memory ablation: no episodic memory (execution history).
+    #[arg(long)]
+    no_episodic_memory: bool,
+    /// No images (semantic map and first-person view).
+    #[arg(long)]
+    no_images: bool,
+    /// Episodic memory window K.
+    #[arg(long, default_value_t = 5)]
+    memory_k: usize,
+}
+
+impl PlannerArgs {
+    fn planner(&self) -> Result<PlannerKind> {
+        Ok(match self.planner.as_str() {
+            "oracle" => PlannerKind::Oracle,
+            "belief" => {
+                if !(0.0..=1.0).contains(&self.noise) {
+                    bail!("--noise must be within 0..1, got {}", self.noise);
+                }
+                PlannerKind::Belief { noise: self.noise }
+            }
+            "openai" => {
+                let (Some(url), Some(model)) = (&self.base_url, &self.model) else {
+                    bail!("--planner openai needs --base-url and --model");
+                };
+                let mut c = dynaplan_llm::ClientConfig::new(url.clone(), model.clone());
+                c.api_key_env = Some(self.api_key_env.clone());
+                c.timeout = std::time::Duration::from_secs_f64(self.timeout);
+                c.max_retries = self.retries;
+                c.max_in_flight = self.max_in_flight;
+                c.cache_path = self.cache.clone();
+                c.temperature = self.temperature;
+                c.max_tokens = self.max_tokens;
+                c.json_mode = true;
+                PlannerKind::OpenAi(Box::new(c))
+            }
+            other => bail!("unknown planner `{other}` (available: oracle, belief, openai)"),
+        })
+    }
+
+    fn memory(&self) -> dynaplan_agents::context::MemoryConfig {
+        dynaplan_agents::context::MemoryConfig {
+            semantic_map: !self.no_semantic_map,
+            scene_graph: !self.no_scene_graph,
+            episodic: !self.no_episodic_memory,
+            images: !self.no_images,
+            k: self.memory_k,
+            ..Default::default()
+        }
+    }
+}
+
 #[derive(Subcommand)]
 enum Cmd {
     /// Run the bundled default job offline and print where the output went.
@@ -40,9 +133,11 @@ enum Cmd {
     },
     /// Run episodes in closed loop and write trajectories.jsonl and summary.json.
     Run {
-        /// Planner: oracle.
-        #[arg(long, default_value = "oracle")]
-        planner: String,
+        #[command(flatten)]
+        planner: PlannerArgs,
+        /// Also write every step's planner context and images under DIR/steps/.
+        #[arg(long)]
+        save_contexts: bool,
         #[arg(long, default_value_t = 1)]
         episodes: usize,
         #[arg(long, default_value_t = 0)]
@@ -145,6 +240,28 @@ fn write_run(out: &Path, results: &[runner::EpisodeResult], cfg: &RunConfig) -> 
     Ok(())
 }
 
+/// `DIR/steps/ep00000/step001.json` (+ `_map.png`, `_view.png`) for every planner context.
+fn write_contexts(out: &Path, results: &[runner::EpisodeResult]) -> Result<()> {
+    for r in results {
+        let dir = out.join("steps").join(format!("ep{:05}", r.episode));
+        std::fs::create_dir_all(&dir)?;
+        for c in &r.contexts {
+            let stem = dir.join(format!("step{:03}", c.step));
+            std::fs::write(
+                stem.with_extension("json"),
+                serde_json::to_string_pretty(&c.json)? + "\n",
+            )?;
+            if let Some(m) = &c.semantic_map {
+                std::fs::write(dir.join(format!("step{:03}_map.png", c.step)), m)?;
+            }
+            if let Some(v) = &c.egocentric {
+                std::fs::write(dir.join(format!("step{:03}_view.png", c.step)), v)?;
+            }
+        }
+    }
+    Ok(())
+}
+
 fn run_with_progress(
     lib: &dynaplan_core::assets::Library,
     cfg: &RunConfig,
@@ -192,6 +309,7 @@ fn real_main(cli: Cli) -> Result<()> {
         }
         Cmd::Run {
             planner,
+            save_contexts,
             episodes,
             seed,
             batch,
@@ -200,12 +318,13 @@ fn real_main(cli: Cli) -> Result<()> {
             out,
             common,
         } => {
-            let Some(planner) = PlannerKind::parse(&planner) else {
-                bail!("unknown planner `{planner}` (available: oracle)");
-            };
+            let memory = planner.memory();
+            let planner = planner.planner()?;
             let lib = load_library(&assets(&common))?;
             let cfg = RunConfig {
                 planner,
+                memory,
+                save_contexts,
                 episodes,
                 seed,
                 batch,
@@ -219,6 +338,9 @@ fn real_main(cli: Cli) -> Result<()> {
             };
             let results = run_with_progress(&lib, &cfg)?;
             write_run(&out, &results, &cfg)?;
+            if save_contexts {
+                write_contexts(&out, &results)?;
+            }
             let sr =
                 results.iter().filter(|r| r.success).count() as f64 / results.len().max(1) as f64;
             println!(

@@ -5,6 +5,11 @@ use crate::DefaultPlugins;
 use bevy_app::App;
 use bevy_ecs::prelude::*;
 use dynaplan_agents::OraclePlanner;
+use dynaplan_agents::belief::BeliefPlanner;
+use dynaplan_agents::context::{
+    ContextLog, MemoryConfig, NeedsContext, PlannerContext, SavedContext,
+};
+use dynaplan_agents::openai::{OpenAiBackend, OpenAiPlanner, PLANNER_SYSTEM_PROMPT};
 use dynaplan_core::assets::Library;
 use dynaplan_core::episode::{EpisodeSpawn, spawn_episode};
 use dynaplan_core::prelude::*;
@@ -13,22 +18,23 @@ use dynaplan_core::world::{GroundError, ground};
 use serde::Serialize;
 use std::sync::Arc;
 
-/// Built-in planner choice.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Planner choice.
+#[derive(Clone, Debug, PartialEq)]
 pub enum PlannerKind {
+    /// Privileged search.
     Oracle,
+    /// Context-only planner with its own belief; `noise` is its error rate.
+    Belief { noise: f32 },
+    /// An OpenAI-compatible chat model.
+    OpenAi(Box<dynaplan_llm::ClientConfig>),
 }
 
 impl PlannerKind {
-    pub fn parse(s: &str) -> Option<Self> {
-        match s {
-            "oracle" => Some(Self::Oracle),
-            _ => None,
-        }
-    }
-    pub fn name(&self) -> &'static str {
+    pub fn name(&self) -> String {
         match self {
-            Self::Oracle => "oracle",
+            Self::Oracle => "oracle".into(),
+            Self::Belief { .. } => "belief".into(),
+            Self::OpenAi(c) => format!("openai:{}", c.model),
         }
     }
 }
@@ -44,6 +50,10 @@ pub struct RunConfig {
     pub mode: ExecMode,
     /// Restrict to these combination indices (None = all).
     pub combos: Option<Vec<usize>>,
+    /// Memory switches for context-based planners.
+    pub memory: MemoryConfig,
+    /// Keep every step's planner context and images in the results.
+    pub save_contexts: bool,
 }
 
 impl Default for RunConfig {
@@ -56,6 +66,8 @@ impl Default for RunConfig {
             threads: 1,
             mode: ExecMode::Physical,
             combos: None,
+            memory: MemoryConfig::default(),
+            save_contexts: false,
         }
     }
 }
@@ -74,7 +86,21 @@ pub struct EpisodeResult {
     pub num_steps: u32,
     pub reference_length: usize,
     pub goal_progress: f64,
+    /// Agent-server faults and unusable replies (openai planner).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub agent: Option<AgentCounts>,
     pub steps: Vec<StepRecord>,
+    /// Per-step planner contexts (when `save_contexts`).
+    #[serde(skip)]
+    pub contexts: Vec<SavedContext>,
+}
+
+/// Per-episode agent counters.
+#[derive(Clone, Debug, Serialize)]
+pub struct AgentCounts {
+    pub faults: u32,
+    pub unusable: u32,
+    pub cached: u32,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -83,6 +109,8 @@ pub enum RunError {
     Ground(#[from] GroundError),
     #[error("no task-scene combinations to run")]
     NoCombos,
+    #[error("agent backend: {0}")]
+    Agent(String),
 }
 
 /// The engine app with the default plugins, ready to be updated by hand.
@@ -150,6 +178,16 @@ pub fn run(
         .build()
         .expect("thread pool");
     let mut app = build_app(cfg.mode);
+    app.insert_resource(cfg.memory.clone());
+    if let PlannerKind::OpenAi(c) = &cfg.planner {
+        let pool = dynaplan_llm::LlmPool::new((**c).clone())
+            .map_err(|e| RunError::Agent(e.to_string()))?;
+        app.insert_resource(OpenAiBackend {
+            pool,
+            system_prompt: PLANNER_SYSTEM_PROMPT.to_string(),
+            model: c.model.clone(),
+        });
+    }
     let batch = if cfg.batch == 0 {
         cfg.episodes
     } else {
@@ -162,12 +200,28 @@ pub fn run(
         while live < batch && next < cfg.episodes {
             let spawn = prepare_episode(lib, &combos, cfg.seed, next as u64)?;
             let e = spawn_episode(app.world_mut(), spawn);
-            match cfg.planner {
+            let mut em = app.world_mut().entity_mut(e);
+            match &cfg.planner {
                 PlannerKind::Oracle => {
-                    app.world_mut()
-                        .entity_mut(e)
-                        .insert(OraclePlanner::default());
+                    em.insert(OraclePlanner::default());
                 }
+                PlannerKind::Belief { noise } => {
+                    em.insert((
+                        BeliefPlanner::new(*noise),
+                        NeedsContext,
+                        PlannerContext::default(),
+                    ));
+                }
+                PlannerKind::OpenAi(_) => {
+                    em.insert((
+                        OpenAiPlanner::default(),
+                        NeedsContext,
+                        PlannerContext::default(),
+                    ));
+                }
+            }
+            if cfg.save_contexts {
+                em.insert(ContextLog::default());
             }
             live += 1;
             next += 1;
@@ -176,6 +230,7 @@ pub fn run(
             break;
         }
         tick(&mut app, &pool);
+        wait_for_agents(&mut app);
         for r in collect_done(app.world_mut(), lib, cfg) {
             live -= 1;
             on_done(&r);
@@ -189,11 +244,38 @@ pub fn run(
         .collect())
 }
 
+/// When every live episode waits on an agent server, sleep until a reply arrives instead of
+/// spinning.
+fn wait_for_agents(app: &mut App) {
+    let world = app.world_mut();
+    let mut q = world.query::<&Episode>();
+    let mut any = false;
+    let all_waiting = q.iter(world).all(|e| {
+        any = true;
+        e.phase == Phase::Waiting
+    });
+    if any
+        && all_waiting
+        && let Some(b) = world.get_resource::<OpenAiBackend>()
+    {
+        b.pool.wait_any(std::time::Duration::from_millis(50));
+    }
+}
+
+#[allow(clippy::type_complexity)]
 fn collect_done(world: &mut World, lib: &Library, cfg: &RunConfig) -> Vec<EpisodeResult> {
-    let mut q = world.query::<(Entity, &Episode, &EpisodeData, &StepLog, &Kernel)>();
+    let mut q = world.query::<(
+        Entity,
+        &Episode,
+        &EpisodeData,
+        &StepLog,
+        &Kernel,
+        Option<&OpenAiPlanner>,
+        Option<&ContextLog>,
+    )>();
     let mut out = vec![];
     let mut dead = vec![];
-    for (e, ep, data, log, kernel) in q.iter(world) {
+    for (e, ep, data, log, kernel, oa, clog) in q.iter(world) {
         if ep.phase != Phase::Done {
             continue;
         }
@@ -209,13 +291,19 @@ fn collect_done(world: &mut World, lib: &Library, cfg: &RunConfig) -> Vec<Episod
             task: task.name.clone(),
             scene: lib.scenes[c.scene].name.clone(),
             combo: ep.combo,
-            planner: cfg.planner.name().to_string(),
+            planner: cfg.planner.name(),
             success: ep.success,
             end: ep.end,
             num_steps: ep.step,
             reference_length: task.sidecar.reference_plan.len(),
             goal_progress: sat as f64 / total as f64,
+            agent: oa.map(|o| AgentCounts {
+                faults: o.faults,
+                unusable: o.unusable,
+                cached: o.cached,
+            }),
             steps: log.0.clone(),
+            contexts: clog.map(|c| c.0.clone()).unwrap_or_default(),
         });
         dead.push(e);
     }

@@ -1,8 +1,13 @@
-//! dynaplan agents: built-in planners that decide in the [`EpisodeSystems::Decide`] set.
+//! dynaplan agents: planners that decide in the [`EpisodeSystems::Decide`] set.
 //!
-//! `oracle` is privileged and search-based ([`oracle`]). Planners attach to episodes by marker
-//! component, so one world can run different planners side by side.
+//! `oracle` is privileged and search-based ([`oracle`]); `belief` sees only its context and
+//! plans on its own belief ([`belief`]); `openai` asks any OpenAI-compatible model
+//! ([`openai`]). Planners attach to episodes by component, so one world can run different
+//! planners side by side. Contexts (SPEC §4) are built in BuildContext ([`context`]).
 
+pub mod belief;
+pub mod context;
+pub mod openai;
 pub mod oracle;
 
 use bevy_app::{App, Plugin, Update};
@@ -28,7 +33,17 @@ pub struct AgentsPlugin;
 
 impl Plugin for AgentsPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(Update, decide_oracle.in_set(EpisodeSystems::Decide));
+        app.init_resource::<context::MemoryConfig>()
+            .add_systems(
+                Update,
+                context::build_contexts.in_set(EpisodeSystems::BuildContext),
+            )
+            .add_systems(
+                Update,
+                (decide_oracle, belief::decide_belief, openai::decide_openai)
+                    .in_set(EpisodeSystems::Decide),
+            )
+            .add_systems(Update, context::save_contexts.in_set(EpisodeSystems::Guard));
     }
 }
 

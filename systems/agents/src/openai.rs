@@ -1,0 +1,215 @@
+//! The `openai` planner: any OpenAI-compatible chat model behind `dynaplan_llm`'s non-blocking
+//! pool. Requests are submitted in the Decide set and the episode waits (costing nothing) until
+//! the reply arrives; faults and unusable outputs become PARSE_ERROR steps, counted per episode.
+
+use crate::context::{MemoryConfig, PlannerContext, object_list};
+use bevy_ecs::prelude::*;
+use dynaplan_core::prelude::*;
+use dynaplan_llm::{ChatOutcome, ChatRequest, ImagePng, LlmPool, Ticket};
+use serde_json::Value;
+
+/// The planner's system prompt (own text, to the paper's JSON contract).
+pub const PLANNER_SYSTEM_PROMPT: &str = r#"You control a household humanoid robot, one high-level action at a time, in a world that can change while you work.
+
+Each turn you receive the task context as JSON (and, when available, a top-down semantic map and the robot's first-person view). Choose the single next primitive action.
+
+Answer with one JSON object and nothing else:
+{"primitive": "NAME", "args": ["object_id", ...], "confidence": 0.0-1.0, "rationale": "one or two sentences on why this is the right next step"}
+
+Primitives (argument counts are strict):
+GRASP(object) | PLACE_ON_TOP(object, surface) | PLACE_INSIDE(object, container) | NAVIGATE_TO(target) | RELEASE() | OPEN(object) | CLOSE(object) | TOGGLE_ON(object) | TOGGLE_OFF(object) | WAIT() | WAIT_FOR_COOKED(object) | WAIT_FOR_WASHED(object) | WAIT_FOR_FROZEN(object) | WIPE(target, tool) | CUT(object) | SOAK_UNDER(object, liquid_source) | SOAK_INSIDE(object, container) | FILL_WITH(container, source) | POUR_INTO(source, target) | SPREAD(substance, surface) | DONE()
+
+Rules:
+- Name objects exactly as in "object_list". Never grasp a substance (water, dust, stain, mud, soap): use the object that holds or produces it.
+- Objects outside "nearby_task_objects" are out of reach: NAVIGATE_TO them first. After OUT_OF_RANGE or NAV_FAILED, move closer before retrying.
+- Open a closed container before taking from or putting into it. Free the hand (place or release) before grasping something else.
+- Cleaning: get the tool and prepare it (e.g. soak it under a running source) before WIPE(dirty_object, tool); turn appliances off before cleaning them.
+- Cooking, heating, freezing: put the item on or in the right appliance, wait for the state change, then switch off or close what you used.
+- Read "execution_history_tail": if an action failed, do not repeat it unchanged; fix the cause shown in its message.
+- Honour "process_safety_obligations", "wash_rules" and "required_wash_sources".
+- Say DONE() only when the goal and the obligations hold."#;
+
+/// Shared client and prompt for all `openai` episodes of a run.
+#[derive(Resource)]
+pub struct OpenAiBackend {
+    pub pool: LlmPool,
+    pub system_prompt: String,
+    pub model: String,
+}
+
+/// Per-episode state of an `openai` planner.
+#[derive(Component, Clone, Debug, Default)]
+pub struct OpenAiPlanner {
+    pub pending: Option<Ticket>,
+    /// Server faults (timeouts, HTTP errors, bad bodies) seen by this episode.
+    pub faults: u32,
+    /// Replies that could not be turned into an action.
+    pub unusable: u32,
+    /// Requests answered from the cache.
+    pub cached: u32,
+    /// (step, raw reply or fault text) per request, for inspection.
+    pub replies: Vec<(u32, String)>,
+}
+
+/// Turn a model reply into an action: tolerant JSON extraction, case-insensitive primitive,
+/// `NAME(args)` in the primitive field, object names by exact id first, then a unique match.
+pub fn parse_reply(es: &EpisodeStatic, text: &str, finish: Option<&str>) -> Proposal {
+    let fail = |reason: Reason, msg: String| Proposal {
+        action: Err((reason, msg)),
+        rationale: String::new(),
+        confidence: 0.0,
+        source: "openai".into(),
+    };
+    let v = match dynaplan_llm::extract_json_object(text) {
+        Ok(v) => v,
+        Err(e) => {
+            let cut = if finish == Some("length") {
+                " (the reply was cut at the token limit)"
+            } else {
+                ""
+            };
+            return fail(
+                Reason::ParseError,
+                format!("no usable JSON action in the reply: {e}{cut}"),
+            );
+        }
+    };
+    let rationale = v["rationale"].as_str().unwrap_or_default().to_string();
+    let confidence = v["confidence"].as_f64().unwrap_or(0.0) as f32;
+    let Some(prim) = v["primitive"].as_str() else {
+        return fail(
+            Reason::ParseError,
+            "the reply has no \"primitive\" string".into(),
+        );
+    };
+    let mut action = if prim.contains('(') {
+        match Action::parse(prim) {
+            Some(a) => a,
+            None => {
+                return fail(
+                    Reason::InvalidAction,
+                    format!("cannot read primitive `{prim}`"),
+                );
+            }
+        }
+    } else {
+        Action {
+            primitive: prim.trim().to_ascii_uppercase(),
+            args: vec![],
+        }
+    };
+    if let Some(args) = v["args"].as_array() {
+        if !args.is_empty() || action.args.is_empty() {
+            action.args = args
+                .iter()
+                .map(|a| match a {
+                    Value::String(s) => s.trim().to_string(),
+                    other => other.to_string(),
+                })
+                .collect();
+        }
+    }
+    let names = object_list(es);
+    for a in action.args.iter_mut() {
+        if names.iter().any(|n| n == a) {
+            continue;
+        }
+        if let Some(t) = resolve_unique(es, a) {
+            *a = t;
+        }
+    }
+    Proposal {
+        action: Ok(action),
+        rationale,
+        confidence,
+        source: "openai".into(),
+    }
+}
+
+fn resolve_unique(es: &EpisodeStatic, name: &str) -> Option<String> {
+    match dynaplan_core::primitive::resolve(es, name)? {
+        Target::Obj(o) => Some(es.objs[o as usize].name.clone()),
+        Target::Substance(s) => Some(es.substance_names[s as usize].clone()),
+    }
+}
+
+/// Submit requests for episodes whose context is ready; collect replies for waiting ones.
+#[allow(clippy::type_complexity)]
+pub fn decide_openai(
+    backend: Option<Res<OpenAiBackend>>,
+    mem: Res<MemoryConfig>,
+    mut episodes: Query<(
+        &mut Episode,
+        &EpisodeData,
+        &PlannerContext,
+        &mut PendingProposal,
+        &mut OpenAiPlanner,
+    )>,
+) {
+    let Some(backend) = backend else { return };
+    for (mut ep, data, ctx, mut prop, mut oa) in &mut episodes {
+        match ep.phase {
+            Phase::Waiting => {
+                let Some(t) = oa.pending else {
+                    ep.phase = Phase::NeedsDecision;
+                    continue;
+                };
+                let Some(outcome) = backend.pool.try_take(t) else {
+                    continue;
+                };
+                oa.pending = None;
+                let step = ep.step;
+                let p = match outcome {
+                    ChatOutcome::Ok(r) => {
+                        if r.cached {
+                            oa.cached += 1;
+                        }
+                        oa.replies.push((step, r.content.clone()));
+                        let p = parse_reply(&data.0, &r.content, r.finish_reason.as_deref());
+                        if p.action.is_err() {
+                            oa.unusable += 1;
+                        }
+                        p
+                    }
+                    ChatOutcome::Fault(f) => {
+                        oa.faults += 1;
+                        let msg =
+                            format!("agent fault after {} attempt(s): {}", f.attempts, f.message);
+                        oa.replies.push((step, msg.clone()));
+                        Proposal {
+                            action: Err((Reason::ParseError, msg)),
+                            rationale: String::new(),
+                            confidence: 0.0,
+                            source: format!("openai:{}", backend.model),
+                        }
+                    }
+                };
+                prop.0 = Some(Proposal {
+                    source: format!("openai:{}", backend.model),
+                    ..p
+                });
+                ep.phase = Phase::Proposed;
+            }
+            Phase::NeedsDecision if ctx.step == Some(ep.step) => {
+                let mut req = ChatRequest::new(
+                    backend.system_prompt.clone(),
+                    format!(
+                        "Current task context JSON:\n{}",
+                        serde_json::to_string(&ctx.json).expect("json")
+                    ),
+                );
+                if mem.images {
+                    if let Some(m) = &ctx.semantic_map {
+                        req = req.with_image(ImagePng::new(m.clone()));
+                    }
+                    if let Some(v) = &ctx.egocentric {
+                        req = req.with_image(ImagePng::new(v.clone()));
+                    }
+                }
+                oa.pending = Some(backend.pool.submit(req));
+                ep.phase = Phase::Waiting;
+            }
+            _ => {}
+        }
+    }
+}

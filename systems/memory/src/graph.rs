@@ -1,0 +1,302 @@
+//! The scene graph: rooms, objects with their symbolic states, live relations, the agent.
+
+use crate::style::{Category, category_of};
+use dynaplan_core::state::{ObjId, SimState, flags};
+use dynaplan_core::world::{EpisodeStatic, ObjKind};
+use serde_json::{Map, Value, json};
+
+/// Index of the room whose rectangle contains (x, y) (the first one on shared edges).
+pub fn room_at(es: &EpisodeStatic, x: f32, y: f32) -> Option<usize> {
+    es.scene
+        .rooms
+        .iter()
+        .position(|r| x >= r.min.0 && x <= r.max.0 && y >= r.min.1 && y <= r.max.1)
+}
+
+/// The room an object is in: fixtures and floors by their static room, movables by where their
+/// centre is (a held object is where the robot is).
+pub fn object_room(es: &EpisodeStatic, st: &SimState, o: ObjId) -> Option<usize> {
+    let s = &es.objs[o as usize];
+    match s.kind {
+        ObjKind::Fixture | ObjKind::Floor if s.room.is_some() => s.room,
+        _ if st.is_held(o) => room_at(es, st.robot.x, st.robot.y),
+        _ => {
+            let c = st.aabb(es, o).center();
+            room_at(es, c.x, c.y)
+        }
+    }
+}
+
+fn round2(v: f32) -> Value {
+    json!(((v as f64) * 100.0).round() / 100.0)
+}
+
+fn substance_list(es: &EpisodeStatic, mask: u16) -> Value {
+    Value::Array(
+        (0..16)
+            .filter(|i| mask & (1 << i) != 0)
+            .map(|i| {
+                let name = es
+                    .substance_names
+                    .get(i)
+                    .or_else(|| es.substances.get(i))
+                    .cloned()
+                    .unwrap_or_else(|| format!("substance_{i}"));
+                Value::String(name)
+            })
+            .collect(),
+    )
+}
+
+fn kind_name(es: &EpisodeStatic, o: ObjId) -> &'static str {
+    match category_of(&es.objs[o as usize]) {
+        Category::Floor => "floor",
+        Category::Furniture => "furniture",
+        Category::Container => "container",
+        Category::Appliance => "appliance",
+        Category::Movable => "movable",
+        Category::MovableContainer => "movable_container",
+    }
+}
+
+/// The symbolic states of `o` that apply to it: booleans for the states its abilities allow
+/// (or that currently hold), substance name lists when non-empty.
+pub fn object_states(es: &EpisodeStatic, st: &SimState, o: ObjId) -> Map<String, Value> {
+    let s = &es.objs[o as usize];
+    let ab = &s.abilities;
+    let x = st.st(o);
+    let mut m = Map::new();
+    if s.kind == ObjKind::Floor {
+        if x.covered != 0 {
+            m.insert("covered".into(), substance_list(es, x.covered));
+        }
+        return m;
+    }
+    let mut b = |key: &str, applies: bool, value: bool| {
+        if applies || value {
+            m.insert(key.into(), Value::Bool(value));
+        }
+    };
+    b("open", ab.openable, x.has(flags::OPEN));
+    b("toggled_on", ab.toggleable, x.has(flags::TOGGLED_ON));
+    b("cooked", ab.cookable, x.has(flags::COOKED));
+    b("burnt", ab.cookable, x.has(flags::BURNT));
+    b("frozen", ab.freezable, x.frozen());
+    b("hot", ab.heatable, x.hot());
+    b("sliced", ab.sliceable, x.has(flags::SLICED));
+    b("broken", false, x.has(flags::BROKEN));
+    for (key, mask) in [
+        ("covered", x.covered),
+        ("saturated", x.saturated),
+        ("filled", x.filled),
+        ("contains", x.contains),
+    ] {
+        if mask != 0 {
+            m.insert(key.into(), substance_list(es, mask));
+        }
+    }
+    m
+}
+
+/// Live kinematic relations as `[a, rel, b]` triples, in object order (`ontop`, then `inside`,
+/// then `nextto` for each subject). Floors are never subjects; `ontop floor` is listed only for
+/// movables; `nextto` (symmetric, listed once with the lower index first) only for pairs with at
+/// least one movable, so the static layout of the furniture does not drown the live facts.
+/// Held objects are in no relation.
+pub fn relations(es: &EpisodeStatic, st: &SimState) -> Vec<[String; 3]> {
+    let n = es.objs.len() as ObjId;
+    let name = |o: ObjId| es.objs[o as usize].name.clone();
+    let mut out = vec![];
+    for a in 0..n {
+        let sa = &es.objs[a as usize];
+        if sa.kind == ObjKind::Floor || st.is_held(a) {
+            continue;
+        }
+        let movable_a = sa.kind == ObjKind::Movable;
+        for b in 0..n {
+            let sb = &es.objs[b as usize];
+            if b == a || st.is_held(b) {
+                continue;
+            }
+            if (sb.kind != ObjKind::Floor || movable_a) && st.on_top(es, a, b) {
+                out.push([name(a), "ontop".into(), name(b)]);
+            }
+        }
+        for b in 0..n {
+            if b != a && es.objs[b as usize].interior.is_some() && st.inside(es, a, b) {
+                out.push([name(a), "inside".into(), name(b)]);
+            }
+        }
+        for b in a + 1..n {
+            let sb = &es.objs[b as usize];
+            if sb.kind == ObjKind::Floor || st.is_held(b) {
+                continue;
+            }
+            if (movable_a || sb.kind == ObjKind::Movable) && st.next_to(es, a, b) {
+                out.push([name(a), "nextto".into(), name(b)]);
+            }
+        }
+    }
+    out
+}
+
+/// The scene graph of a snapshot:
+/// `{"agent": {"room", "held", "pose": {"x", "y", "yaw"}}, "objects": [{"name", "category",
+/// "kind", "room", "states"}], "relations": [[a, rel, b]], "rooms": [{"name", "kind"}]}`.
+/// Objects are in episode order, relations as in [`relations`]; the output is a pure function
+/// of the inputs.
+pub fn scene_graph(es: &EpisodeStatic, st: &SimState) -> Value {
+    let room_name = |r: Option<usize>| -> Value {
+        r.and_then(|r| es.scene.rooms.get(r))
+            .map_or(Value::Null, |r| Value::String(r.name.clone()))
+    };
+    let rooms: Vec<Value> = es
+        .scene
+        .rooms
+        .iter()
+        .map(|r| json!({"name": r.name, "kind": r.kind}))
+        .collect();
+    let objects: Vec<Value> = (0..es.objs.len() as ObjId)
+        .map(|o| {
+            let s = &es.objs[o as usize];
+            let mut m = Map::new();
+            m.insert("name".into(), Value::String(s.name.clone()));
+            m.insert("category".into(), Value::String(s.synset.clone()));
+            m.insert("kind".into(), Value::String(kind_name(es, o).into()));
+            m.insert("room".into(), room_name(object_room(es, st, o)));
+            m.insert("states".into(), Value::Object(object_states(es, st, o)));
+            Value::Object(m)
+        })
+        .collect();
+    let relations: Vec<Value> = relations(es, st)
+        .into_iter()
+        .map(|t| Value::Array(t.into_iter().map(Value::String).collect()))
+        .collect();
+    let r = &st.robot;
+    let held = r
+        .held
+        .and_then(|h| es.objs.get(h as usize))
+        .map_or(Value::Null, |s| Value::String(s.name.clone()));
+    let mut agent = Map::new();
+    agent.insert("room".into(), room_name(room_at(es, r.x, r.y)));
+    agent.insert("held".into(), held);
+    agent.insert(
+        "pose".into(),
+        json!({"x": round2(r.x), "y": round2(r.y), "yaw": round2(r.yaw)}),
+    );
+    let mut top = Map::new();
+    top.insert("rooms".into(), Value::Array(rooms));
+    top.insert("objects".into(), Value::Array(objects));
+    top.insert("relations".into(), Value::Array(relations));
+    top.insert("agent".into(), Value::Object(agent));
+    Value::Object(top)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fixture;
+    use dynaplan_core::geom::Pose;
+    use dynaplan_core::state::hand_point;
+
+    fn has(rels: &[[String; 3]], a: &str, r: &str, b: &str) -> bool {
+        rels.iter().any(|t| t[0] == a && t[1] == r && t[2] == b)
+    }
+
+    #[test]
+    fn placed_object_is_ontop_its_support_and_fixtures_not_on_floors() {
+        let (es, st) = fixture::episode();
+        let o = fixture::movable(&es);
+        let s = st.support_of(&es, o).expect("placed on something");
+        let rels = relations(&es, &st);
+        let name = |i: ObjId| es.objs[i as usize].name.as_str();
+        assert!(has(&rels, name(o), "ontop", name(s)), "{rels:?}");
+        assert!(
+            !rels
+                .iter()
+                .any(|t| t[1] == "ontop" && t[2].starts_with("floor.n.01")),
+            "no fixture-on-floor noise: {rels:?}"
+        );
+        // Every listed triple holds.
+        for t in &rels {
+            let a = es.by_name[&t[0]];
+            let b = es.by_name[&t[2]];
+            let holds = match t[1].as_str() {
+                "ontop" => st.on_top(&es, a, b),
+                "inside" => st.inside(&es, a, b),
+                "nextto" => st.next_to(&es, a, b),
+                r => panic!("unknown relation {r}"),
+            };
+            assert!(holds, "{t:?}");
+        }
+    }
+
+    #[test]
+    fn movable_on_the_floor_is_listed_with_the_floor() {
+        let (es, mut st) = fixture::episode();
+        let o = fixture::movable(&es);
+        let floor = fixture::find(&es, |s| s.kind == ObjKind::Floor && s.room == Some(0));
+        let r = &es.scene.rooms[0];
+        let (x, y) = ((r.min.0 + r.max.0) / 2.0, (r.min.1 + r.max.1) / 2.0);
+        st.objs[o as usize].pose = Pose::at(x, y, es.objs[o as usize].half.z);
+        let rels = relations(&es, &st);
+        assert!(
+            has(
+                &rels,
+                &es.objs[o as usize].name,
+                "ontop",
+                &es.objs[floor as usize].name
+            ),
+            "{rels:?}"
+        );
+    }
+
+    #[test]
+    fn held_object_is_the_agents_and_in_no_relation() {
+        let (es, mut st) = fixture::episode();
+        let o = fixture::movable(&es);
+        let name = es.objs[o as usize].name.clone();
+        st.robot.held = Some(o);
+        let p = hand_point(&st.robot, &es.robot);
+        st.objs[o as usize].pose = Pose::at(p.x, p.y, p.z);
+        let g = scene_graph(&es, &st);
+        assert_eq!(g["agent"]["held"], Value::String(name.clone()));
+        assert_eq!(g["agent"]["room"], g["objects"][o as usize]["room"]);
+        assert!(
+            !relations(&es, &st)
+                .iter()
+                .any(|t| t[0] == name || t[2] == name)
+        );
+    }
+
+    #[test]
+    fn states_follow_flags_and_substances() {
+        let (es, mut st) = fixture::episode();
+        let fridge = fixture::synset(&es, "electric_refrigerator.n.01");
+        let g = scene_graph(&es, &st);
+        assert_eq!(g["objects"][fridge as usize]["states"]["open"], false);
+        st.st_mut(fridge).set(flags::OPEN, true);
+        st.st_mut(fridge).covered = 1;
+        let g = scene_graph(&es, &st);
+        let states = &g["objects"][fridge as usize]["states"];
+        assert_eq!(states["open"], true);
+        assert_eq!(
+            states["covered"][0],
+            Value::String(es.substance_names[0].clone())
+        );
+        assert_eq!(g["objects"][fridge as usize]["kind"], "appliance");
+        assert_eq!(g["rooms"].as_array().unwrap().len(), es.scene.rooms.len());
+    }
+
+    #[test]
+    fn graph_is_a_pure_function_of_the_state() {
+        let (es, st) = fixture::episode();
+        let a = scene_graph(&es, &st).to_string();
+        let b = scene_graph(&es, &st.clone()).to_string();
+        assert_eq!(a, b);
+        let g = scene_graph(&es, &st);
+        let mut keys: Vec<&str> = g.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+        keys.sort_unstable();
+        assert_eq!(keys, ["agent", "objects", "relations", "rooms"]);
+    }
+}

@@ -1,0 +1,498 @@
+//! The first-person view from the head camera: a small CPU rasterizer of flat-shaded boxes
+//! with a z-buffer and near-plane clipping.
+
+use crate::image::RgbImage;
+use crate::style::{self, Rgb};
+use dynaplan_core::geom::{Aabb, Pose, Vec3};
+use dynaplan_core::state::{ObjId, SimState};
+use dynaplan_core::world::EpisodeStatic;
+use nalgebra::UnitQuaternion;
+
+/// Downward pitch of the head camera (degrees).
+pub const PITCH_DEG: f32 = 20.0;
+/// Horizontal field of view (degrees).
+pub const HFOV_DEG: f32 = 90.0;
+/// Near clipping plane (metres in front of the camera).
+pub const NEAR: f32 = 0.05;
+/// Direction toward the light (world frame, unnormalised).
+const LIGHT: [f32; 3] = [0.4, 0.6, 1.0];
+
+/// The head camera: position and orthonormal axes in the world frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    pub pos: Vec3,
+    pub right: Vec3,
+    pub up: Vec3,
+    pub forward: Vec3,
+}
+
+impl Camera {
+    /// The camera of the robot in `st`: base pose plus the model's camera offset, looking along
+    /// the yaw, pitched down by [`PITCH_DEG`].
+    pub fn head(es: &EpisodeStatic, st: &SimState) -> Self {
+        let r = &st.robot;
+        let off = es.robot.camera;
+        let (s, c) = r.yaw.sin_cos();
+        let pos = Vec3::new(
+            r.x + c * off.x - s * off.y,
+            r.y + s * off.x + c * off.y,
+            off.z,
+        );
+        let (sp, cp) = PITCH_DEG.to_radians().sin_cos();
+        let forward = Vec3::new(c * cp, s * cp, -sp);
+        let right = Vec3::new(s, -c, 0.0);
+        let up = right.cross(&forward);
+        Self {
+            pos,
+            right,
+            up,
+            forward,
+        }
+    }
+
+    /// A world point in camera coordinates (x right, y up, z depth along the view).
+    pub fn to_cam(&self, p: &Vec3) -> Vec3 {
+        let d = p - self.pos;
+        Vec3::new(d.dot(&self.right), d.dot(&self.up), d.dot(&self.forward))
+    }
+}
+
+/// Flat shading of a face with world normal `n`.
+pub fn shade(c: Rgb, n: &Vec3) -> Rgb {
+    let l = Vec3::new(LIGHT[0], LIGHT[1], LIGHT[2]).normalize();
+    let k = 0.55 + 0.45 * n.dot(&l).max(0.0);
+    [
+        (c[0] as f32 * k).round().min(255.0) as u8,
+        (c[1] as f32 * k).round().min(255.0) as u8,
+        (c[2] as f32 * k).round().min(255.0) as u8,
+    ]
+}
+
+/// The colours a box of colour `c` and rotation `rot` can show (one per face).
+pub fn face_colours(c: Rgb, rot: &UnitQuaternion<f32>) -> Vec<Rgb> {
+    FACES.iter().map(|f| shade(c, &(rot * f.0))).collect()
+}
+
+/// Faces of a unit box: outward normal and corner indices (corner bit 0 = +x, 1 = +y, 2 = +z).
+static FACES: [(Vec3, [usize; 4]); 6] = [
+    (Vec3::new(1.0, 0.0, 0.0), [1, 3, 7, 5]),
+    (Vec3::new(-1.0, 0.0, 0.0), [0, 4, 6, 2]),
+    (Vec3::new(0.0, 1.0, 0.0), [2, 6, 7, 3]),
+    (Vec3::new(0.0, -1.0, 0.0), [0, 1, 5, 4]),
+    (Vec3::new(0.0, 0.0, 1.0), [4, 5, 7, 6]),
+    (Vec3::new(0.0, 0.0, -1.0), [0, 2, 3, 1]),
+];
+
+struct Raster {
+    w: usize,
+    h: usize,
+    focal: f32,
+    cx: f32,
+    cy: f32,
+    color: Vec<Rgb>,
+    /// 1 / depth; 0 is infinitely far.
+    inv_z: Vec<f32>,
+}
+
+impl Raster {
+    fn new(w: u32, h: u32, background: Rgb) -> Self {
+        let (w, h) = (w.max(1) as usize, h.max(1) as usize);
+        let focal = (w as f32 / 2.0) / (HFOV_DEG.to_radians() / 2.0).tan();
+        Self {
+            w,
+            h,
+            focal,
+            cx: w as f32 / 2.0,
+            cy: h as f32 / 2.0,
+            color: vec![background; w * h],
+            inv_z: vec![0.0; w * h],
+        }
+    }
+
+    /// Draw a box given its pose and half extents.
+    fn draw_box(&mut self, cam: &Camera, pose: &Pose, half: &Vec3, c: Rgb) {
+        let mut corners = [Vec3::zeros(); 8];
+        for (i, corner) in corners.iter_mut().enumerate() {
+            let local = Vec3::new(
+                if i & 1 != 0 { half.x } else { -half.x },
+                if i & 2 != 0 { half.y } else { -half.y },
+                if i & 4 != 0 { half.z } else { -half.z },
+            );
+            *corner = pose.pos + pose.rot * local;
+        }
+        let cam_pts = corners.map(|p| cam.to_cam(&p));
+        if cam_pts.iter().all(|p| p.z < NEAR) {
+            return;
+        }
+        for (n, idx) in &FACES {
+            let n = pose.rot * n;
+            let centre = (corners[idx[0]] + corners[idx[2]]) * 0.5;
+            // Back faces (pointing away from the camera) are never visible on a closed box.
+            if n.dot(&(centre - cam.pos)) >= 0.0 {
+                continue;
+            }
+            let col = shade(c, &n);
+            let q = idx.map(|i| cam_pts[i]);
+            self.triangle([q[0], q[1], q[2]], col);
+            self.triangle([q[0], q[2], q[3]], col);
+        }
+    }
+
+    fn draw_aabb(&mut self, cam: &Camera, b: &Aabb, c: Rgb) {
+        let pose = Pose {
+            pos: b.center(),
+            rot: UnitQuaternion::identity(),
+        };
+        self.draw_box(cam, &pose, &((b.max - b.min) * 0.5), c);
+    }
+
+    /// Clip a camera-space triangle against the near plane and rasterize what is left.
+    fn triangle(&mut self, v: [Vec3; 3], c: Rgb) {
+        let mut poly = [Vec3::zeros(); 4];
+        let mut n = 0;
+        for i in 0..3 {
+            let (a, b) = (v[i], v[(i + 1) % 3]);
+            let (ain, bin) = (a.z >= NEAR, b.z >= NEAR);
+            if ain {
+                poly[n] = a;
+                n += 1;
+            }
+            if ain != bin {
+                let t = (NEAR - a.z) / (b.z - a.z);
+                poly[n] = a + (b - a) * t;
+                n += 1;
+            }
+        }
+        if n < 3 {
+            return;
+        }
+        let p = |q: &Vec3| {
+            [
+                self.cx + self.focal * q.x / q.z,
+                self.cy - self.focal * q.y / q.z,
+                1.0 / q.z,
+            ]
+        };
+        let s: Vec<[f32; 3]> = poly[..n].iter().map(p).collect();
+        for k in 1..n - 1 {
+            self.fill(s[0], s[k], s[k + 1], c);
+        }
+    }
+
+    /// Fill a screen-space triangle (x, y, 1/z), testing pixel centres and the depth buffer.
+    fn fill(&mut self, a: [f32; 3], mut b: [f32; 3], mut c: [f32; 3], col: Rgb) {
+        let mut area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+        if area.abs() < 1e-9 {
+            return;
+        }
+        if area < 0.0 {
+            std::mem::swap(&mut b, &mut c);
+            area = -area;
+        }
+        let min_x = a[0].min(b[0]).min(c[0]).floor().max(0.0);
+        let max_x = a[0].max(b[0]).max(c[0]).ceil().min(self.w as f32 - 1.0);
+        let min_y = a[1].min(b[1]).min(c[1]).floor().max(0.0);
+        let max_y = a[1].max(b[1]).max(c[1]).ceil().min(self.h as f32 - 1.0);
+        if min_x > max_x || min_y > max_y {
+            return;
+        }
+        // Edge functions e(p) = A x + B y + C, positive inside.
+        let edge = |p: [f32; 3], q: [f32; 3]| {
+            let ea = -(q[1] - p[1]);
+            let eb = q[0] - p[0];
+            let ec = -(ea * p[0] + eb * p[1]);
+            (ea, eb, ec)
+        };
+        let e0 = edge(b, c); // weight of a
+        let e1 = edge(c, a); // weight of b
+        let e2 = edge(a, b); // weight of c
+        // Accept pixel centres up to 1/1000 px outside an edge, so that the two triangles of a
+        // quad never leave a crack along their shared diagonal through rounding.
+        let tol = |e: (f32, f32, f32)| -1e-3 * (e.0 * e.0 + e.1 * e.1).sqrt();
+        let (t0, t1, t2) = (tol(e0), tol(e1), tol(e2));
+        let inv = 1.0 / area;
+        // 1/z as a plane over the screen: z(x, y) = zx * x + zy * y + z0.
+        let zx = (e0.0 * a[2] + e1.0 * b[2] + e2.0 * c[2]) * inv;
+        let zy = (e0.1 * a[2] + e1.1 * b[2] + e2.1 * c[2]) * inv;
+        let z0 = (e0.2 * a[2] + e1.2 * b[2] + e2.2 * c[2]) * inv;
+        let (x0, x1) = (min_x as usize, max_x as usize);
+        for y in min_y as usize..=max_y as usize {
+            let py = y as f32 + 0.5;
+            let row = y * self.w;
+            let px0 = x0 as f32 + 0.5;
+            let mut w0 = e0.0 * px0 + e0.1 * py + e0.2;
+            let mut w1 = e1.0 * px0 + e1.1 * py + e1.2;
+            let mut w2 = e2.0 * px0 + e2.1 * py + e2.2;
+            let mut z = zx * px0 + zy * py + z0;
+            for x in x0..=x1 {
+                if w0 >= t0 && w1 >= t1 && w2 >= t2 {
+                    let i = row + x;
+                    if z > self.inv_z[i] {
+                        self.inv_z[i] = z;
+                        self.color[i] = col;
+                    }
+                }
+                w0 += e0.0;
+                w1 += e1.0;
+                w2 += e2.0;
+                z += zx;
+            }
+        }
+    }
+}
+
+/// Render the first-person view into an RGB image of `width` × `height` pixels.
+pub fn egocentric_image(es: &EpisodeStatic, st: &SimState, width: u32, height: u32) -> RgbImage {
+    let cam = Camera::head(es, st);
+    let mut r = Raster::new(width, height, style::SKY_VIEW);
+    for w in &es.walls {
+        r.draw_aabb(&cam, w, style::WALL_VIEW);
+    }
+    for o in 0..es.objs.len() as ObjId {
+        let c = style::fill_rgb(es, st, o, true);
+        r.draw_box(
+            &cam,
+            &st.objs[o as usize].pose,
+            &es.objs[o as usize].half,
+            c,
+        );
+    }
+    let mut img = RgbImage {
+        width: r.w as u32,
+        height: r.h as u32,
+        data: Vec::with_capacity(r.w * r.h * 3),
+    };
+    for c in &r.color {
+        img.data.extend_from_slice(c);
+    }
+    img
+}
+
+/// The first-person view as PNG bytes.
+pub fn egocentric_png(es: &EpisodeStatic, st: &SimState, width: u32, height: u32) -> Vec<u8> {
+    egocentric_image(es, st, width, height).to_png()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn blank(w: u32, h: u32) -> Raster {
+        Raster::new(w, h, [0, 0, 0])
+    }
+
+    fn cam() -> Camera {
+        Camera {
+            pos: Vec3::zeros(),
+            right: Vec3::new(0.0, -1.0, 0.0),
+            up: Vec3::z(),
+            forward: Vec3::x(),
+        }
+    }
+
+    #[test]
+    fn near_box_hides_far_box_whatever_the_order() {
+        for near_first in [true, false] {
+            let mut r = blank(64, 64);
+            let near = (Pose::at(1.0, 0.0, 0.0), [255, 0, 0]);
+            let far = (Pose::at(3.0, 0.0, 0.0), [0, 0, 255]);
+            let order = if near_first { [near, far] } else { [far, near] };
+            for (p, c) in order {
+                r.draw_box(&cam(), &p, &Vec3::new(0.2, 0.2, 0.2), c);
+            }
+            let centre = r.color[32 * 64 + 32];
+            assert_eq!(
+                centre,
+                shade([255, 0, 0], &-Vec3::x()),
+                "near_first={near_first}"
+            );
+        }
+    }
+
+    #[test]
+    fn boxes_behind_or_through_the_near_plane_are_clipped() {
+        let mut r = blank(32, 32);
+        r.draw_box(
+            &cam(),
+            &Pose::at(-2.0, 0.0, 0.0),
+            &Vec3::repeat(0.5),
+            [9, 9, 9],
+        );
+        assert!(r.color.iter().all(|c| *c == [0, 0, 0]));
+        // A floor slab under and around the camera: clipped at the near plane, fills the
+        // lower half.
+        r.draw_box(
+            &cam(),
+            &Pose::at(0.0, 0.0, -1.0),
+            &Vec3::new(20.0, 20.0, 0.05),
+            [0, 200, 0],
+        );
+        assert_ne!(r.color[31 * 32 + 16], [0, 0, 0]);
+        assert_eq!(r.color[16], [0, 0, 0]);
+    }
+
+    #[test]
+    fn big_quads_leave_no_cracks() {
+        for k in 0..48 {
+            let yaw = k as f32 * 0.131;
+            let (s, c) = yaw.sin_cos();
+            let (sp, cp) = PITCH_DEG.to_radians().sin_cos();
+            let forward = Vec3::new(c * cp, s * cp, -sp);
+            let right = Vec3::new(s, -c, 0.0);
+            let cam = Camera {
+                pos: Vec3::new(0.3 * k as f32, -0.2 * k as f32, 1.37),
+                right,
+                up: right.cross(&forward),
+                forward,
+            };
+            let mut r = blank(97, 64);
+            let floor = Pose::with_yaw(0.0, 0.0, -0.025, 0.1 * k as f32);
+            r.draw_box(&cam, &floor, &Vec3::new(30.0, 30.0, 0.025), [0, 200, 0]);
+            let lower = &r.color[32 * 97..];
+            assert!(lower.iter().all(|c| *c != [0, 0, 0]), "crack at k={k}");
+        }
+    }
+
+    #[test]
+    fn projection_centres_the_optical_axis() {
+        let c = cam();
+        let p = c.to_cam(&Vec3::new(2.0, 0.0, 0.0));
+        assert_eq!(p, Vec3::new(0.0, 0.0, 2.0));
+        let r = blank(100, 50);
+        assert!((r.focal - 50.0).abs() < 1e-3);
+    }
+
+    mod real {
+        use super::super::*;
+        use crate::fixture;
+        use dynaplan_core::state::flags;
+
+        /// The robot in the middle of the kitchen looking along +x (toward the open door).
+        fn open_view() -> (std::sync::Arc<EpisodeStatic>, SimState, Camera) {
+            let (es, mut st) = fixture::episode();
+            st.robot.x = 2.5;
+            st.robot.y = 2.0;
+            st.robot.yaw = 0.0;
+            let cam = Camera::head(&es, &st);
+            (es, st, cam)
+        }
+
+        fn centre(img: &RgbImage) -> Rgb {
+            img.get(img.width / 2, img.height / 2)
+        }
+
+        fn put_ahead(st: &mut SimState, cam: &Camera, o: ObjId, dist: f32) {
+            let p = cam.pos + cam.forward * dist;
+            st.objs[o as usize].pose = Pose::at(p.x, p.y, p.z);
+        }
+
+        fn colours(es: &EpisodeStatic, st: &SimState, o: ObjId) -> Vec<Rgb> {
+            face_colours(
+                style::fill_rgb(es, st, o, true),
+                &UnitQuaternion::identity(),
+            )
+        }
+
+        #[test]
+        fn camera_sits_on_the_head_and_pitches_down() {
+            let (es, st, cam) = open_view();
+            assert!((cam.pos.z - es.robot.camera.z).abs() < 1e-6);
+            assert!((cam.pos.x - (st.robot.x + es.robot.camera.x)).abs() < 1e-5);
+            assert!(cam.forward.z < -0.3 && cam.forward.z > -0.4);
+            assert!(cam.up.z > 0.9 && cam.right.y < -0.99);
+        }
+
+        #[test]
+        fn object_straight_ahead_fills_the_centre() {
+            let (es, mut st, cam) = open_view();
+            let o = fixture::movable(&es);
+            put_ahead(&mut st, &cam, o, 0.6);
+            for (w, h) in [(224, 224), (56, 56), (97, 61)] {
+                let c = centre(&egocentric_image(&es, &st, w, h));
+                assert!(colours(&es, &st, o).contains(&c), "{w}x{h}: {c:?}");
+            }
+        }
+
+        #[test]
+        fn depth_test_hides_the_far_object_in_either_draw_order() {
+            let (es, st, cam) = open_view();
+            // The cabinet (a fixture) is drawn before the movable; the z-buffer, not the
+            // order, decides.
+            let cabinet = fixture::synset(&es, "cabinet.n.01");
+            let o = fixture::movable(&es);
+            assert!(cabinet < o);
+            let (cab_c, obj_c) = (colours(&es, &st, cabinet), colours(&es, &st, o));
+            assert!(cab_c.iter().all(|c| !obj_c.contains(c)));
+
+            let mut near_fixture = st.clone();
+            put_ahead(&mut near_fixture, &cam, cabinet, 1.0);
+            put_ahead(&mut near_fixture, &cam, o, 2.5);
+            let c = centre(&egocentric_image(&es, &near_fixture, 224, 224));
+            assert!(cab_c.contains(&c), "{c:?}");
+
+            let mut near_movable = st.clone();
+            put_ahead(&mut near_movable, &cam, o, 0.6);
+            put_ahead(&mut near_movable, &cam, cabinet, 1.6);
+            let c = centre(&egocentric_image(&es, &near_movable, 224, 224));
+            assert!(obj_c.contains(&c), "{c:?}");
+        }
+
+        #[test]
+        fn every_size_from_56_to_224_encodes() {
+            let (es, st, _) = open_view();
+            for (w, h) in [(56, 56), (57, 223), (128, 96), (224, 224), (224, 56)] {
+                let bytes = egocentric_png(&es, &st, w, h);
+                let (dw, dh, px) = fixture::decode(&bytes);
+                assert_eq!((dw, dh), (w, h));
+                assert_eq!(px, egocentric_image(&es, &st, w, h).data);
+                assert_eq!(bytes, egocentric_png(&es, &st.clone(), w, h));
+            }
+        }
+
+        #[test]
+        fn opening_and_switching_on_change_what_the_camera_sees() {
+            let (es, mut st) = fixture::episode();
+            for (synset, flag) in [
+                ("electric_refrigerator.n.01", flags::OPEN),
+                ("stove.n.01", flags::TOGGLED_ON),
+            ] {
+                let o = fixture::synset(&es, synset);
+                // Stand 1.2 m in front of the appliance's room-facing side, looking at it.
+                let c = st.objs[o as usize].pose.pos;
+                let room = &es.scene.rooms[es.objs[o as usize].room.unwrap()];
+                let (rx, ry) = (
+                    (room.min.0 + room.max.0) / 2.0,
+                    (room.min.1 + room.max.1) / 2.0,
+                );
+                let d = nalgebra::Vector2::new(rx - c.x, ry - c.y).normalize();
+                st.robot.x = c.x + d.x * 1.2;
+                st.robot.y = c.y + d.y * 1.2;
+                st.robot.yaw = (-d.y).atan2(-d.x);
+                let before = egocentric_image(&es, &st, 224, 224);
+                assert!(colours(&es, &st, o).contains(&centre(&before)), "{synset}");
+                let mut after = st.clone();
+                after.st_mut(o).set(flag, true);
+                let img = egocentric_image(&es, &after, 224, 224);
+                assert!(colours(&es, &after, o).contains(&centre(&img)), "{synset}");
+                assert_ne!(centre(&img), centre(&before));
+                assert_ne!(
+                    egocentric_png(&es, &after, 224, 224),
+                    egocentric_png(&es, &st, 224, 224)
+                );
+            }
+        }
+
+        #[test]
+        fn moving_or_turning_changes_the_view() {
+            let (es, st, _) = open_view();
+            let base = egocentric_png(&es, &st, 112, 112);
+            let mut moved = st.clone();
+            moved.robot.x += 0.3;
+            let mut turned = st.clone();
+            turned.robot.yaw += 0.5;
+            let a = egocentric_png(&es, &moved, 112, 112);
+            let b = egocentric_png(&es, &turned, 112, 112);
+            assert!(base != a && base != b && a != b);
+        }
+    }
+}
