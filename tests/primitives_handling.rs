@@ -146,7 +146,6 @@ fn release_with_an_empty_hand_is_a_precondition_failure() {
 }
 
 #[test]
-#[ignore = "bug: the hand point (z 0.75 m) lies inside a 0.9 m counter, so RELEASE in front of it buries the object in the counter's solid box (on the floor beneath its top)"]
 fn release_in_front_of_a_counter_does_not_bury_the_object_in_it() {
     let mut s = Sim::task("clean_coffee_table");
     s.script(&["NAVIGATE_TO(rag.n.01_1)", "GRASP(rag.n.01_1)", "RELEASE()"]);

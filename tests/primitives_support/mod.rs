@@ -22,13 +22,25 @@ pub fn registry() -> PrimitiveRegistry {
     reg
 }
 
-/// Index of the bundled combination whose task is `task`.
+/// The scene every `primitives_*` test is laid out in.
+pub const SCENE: &str = "apartment_a";
+
+/// The five bundled tasks set in [`SCENE`].
+pub const TASKS: [&str; 5] = [
+    "clean_coffee_table",
+    "clean_microwave",
+    "cook_chicken",
+    "freeze_water_bottle",
+    "store_milk",
+];
+
+/// Index of the bundled combination of `task` in [`SCENE`].
 pub fn combo_of(task: &str) -> usize {
     let lib = library();
     lib.combos
         .iter()
-        .position(|c| lib.tasks[c.task].name == task)
-        .unwrap_or_else(|| panic!("no bundled combination for task {task}"))
+        .position(|c| lib.tasks[c.task].name == task && lib.scenes[c.scene].name == SCENE)
+        .unwrap_or_else(|| panic!("no bundled combination of {task} in {SCENE}"))
 }
 
 /// One grounded episode driven primitive by primitive.
@@ -40,7 +52,7 @@ pub struct Sim {
 }
 
 impl Sim {
-    /// Episode 0 (seed 0) of the bundled combination of `task`, as the runner grounds it.
+    /// Episode 0 (seed 0) of `task` in [`SCENE`], as the runner grounds it.
     pub fn task(task: &str) -> Self {
         let spawn = dynaplan::runner::prepare_episode(library(), &[combo_of(task)], 0, 0)
             .unwrap_or_else(|e| panic!("grounding {task}: {e}"));

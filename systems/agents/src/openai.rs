@@ -98,8 +98,10 @@ pub fn parse_reply(es: &EpisodeStatic, text: &str, finish: Option<&str>) -> Prop
             args: vec![],
         }
     };
-    if let Some(args) = v["args"].as_array() {
-        if !args.is_empty() || action.args.is_empty() {
+    if let Some(args) = v["args"].as_array()
+        && (!args.is_empty() || action.args.is_empty())
+    {
+        {
             action.args = args
                 .iter()
                 .map(|a| match a {

@@ -110,6 +110,11 @@ fn conditions(v: &Value) -> BTreeMap<String, Vec<Condition>> {
     let mut out = BTreeMap::new();
     if let Some(map) = v.get("conditions").and_then(Value::as_object) {
         for (sub, conds) in map {
+            // `null` means the substance can never be removed/produced this way; `[]` means
+            // always (OmniGibson's particle modifier convention).
+            if conds.is_null() {
+                continue;
+            }
             let list = conds
                 .as_array()
                 .map(|a| {

@@ -127,7 +127,8 @@ pub fn drop_pose(st: &SimState, es: &EpisodeStatic, obj: ObjId, hand: Vec3) -> P
             continue;
         }
         let a = st.aabb(es, o);
-        if a.contains_xy(&hand) && a.max.z <= hand.z {
+        // The arm lifts the object over anything up to half a metre above the hand.
+        if a.contains_xy(&hand) && a.max.z <= hand.z + 0.5 {
             let t = match st.geom(es, o).interior {
                 Some(i) if es.objs[o as usize].open_top => i.min.z,
                 _ => a.max.z,

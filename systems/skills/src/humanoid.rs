@@ -106,7 +106,7 @@ pub fn model_from_urdf(text: &str, file: &str) -> Result<RobotModel, UrdfError> 
         });
     }
     let right = &arms[0];
-    let hand_hold = right.shoulder + Vec3::new(0.45, 0.0, -0.35);
+    let hand_hold = right.shoulder + Vec3::new(0.45, 0.0, -0.1);
     Ok(RobotModel {
         name: robot.name.clone(),
         base_radius,
