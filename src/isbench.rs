@@ -353,7 +353,7 @@ impl ImportReport {
 pub fn family_of(task_name: &str) -> String {
     let lower = task_name.to_ascii_lowercase();
     let verb = lower
-        .split(|c: char| c == '_' || c == '-' || c == ' ')
+        .split(['_', '-', ' '])
         .find(|w| !w.is_empty())
         .unwrap_or("task");
     let fam = match verb {
@@ -554,8 +554,8 @@ fn hidden_frozen(c: &Compiled, kb: &KnowledgeBase) -> (Vec<String>, Vec<String>)
     let mut add = vec![];
     let mut skipped = vec![];
     for (i, o) in objs.iter().enumerate() {
-        // Walk up the support/containment chain; the first hop must not be "on top of the
-        // fridge" unless it is inside something inside the fridge.
+        // Walk up the support/containment chain to the first refrigerator; the link into it
+        // must be `inside` (an apple in a bowl in the fridge counts, one on top of it not).
         let mut cur = i;
         let mut in_fridge = false;
         for _ in 0..8 {
@@ -1408,9 +1408,16 @@ pub fn import(
         prepared.push(p);
     }
 
-    // Write the assets folder.
-    for d in ["kb", "robots"] {
-        copy_dir(&src.join(d), &out.join(d))?;
+    // Write the assets folder. Importing into the source folder itself only adds tasks.
+    std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
+    let same = match (src.canonicalize(), out.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if !same {
+        for d in ["kb", "robots"] {
+            copy_dir(&src.join(d), &out.join(d))?;
+        }
     }
     let scenes_out = out.join("scenes");
     let tasks_out = out.join("tasks");
@@ -1421,7 +1428,7 @@ pub fn import(
         .iter()
         .flat_map(|p| p.scene_files.iter().copied())
         .collect();
-    for i in used {
+    for i in used.into_iter().filter(|_| !same) {
         let p = &scenes[i].path;
         let dest = scenes_out.join(p.file_name().expect("scene file name"));
         std::fs::copy(p, &dest).map_err(|e| io_err(p, e))?;

@@ -184,6 +184,25 @@ enum Cmd {
         #[command(flatten)]
         common: Common,
     },
+    /// Import tasks from another benchmark into an assets folder.
+    Import {
+        #[command(subcommand)]
+        cmd: ImportCmd,
+    },
+    /// Split the task-scene combinations into train / val / test with held-out regimes
+    /// (IID, CG-Scene, CG-Task, OOD) and write splits.json.
+    Splits {
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output file.
+        #[arg(long, default_value = "splits.json")]
+        out: PathBuf,
+        /// What "task seen in training" means: auto | family | task.
+        #[arg(long, default_value = "auto")]
+        task_axis: String,
+        #[command(flatten)]
+        common: Common,
+    },
     /// Knowledge base tools.
     Kb {
         #[command(subcommand)]
@@ -193,6 +212,32 @@ enum Cmd {
     Bddl {
         #[command(subcommand)]
         cmd: BddlCmd,
+    },
+}
+
+#[derive(Subcommand)]
+enum ImportCmd {
+    /// Convert IS-Bench task files (JSON + <task>/problem0.bddl) into an assets folder that
+    /// `validate --assets` and `run --assets` accept.
+    Isbench {
+        /// Folder of IS-Bench task files (*.json).
+        #[arg(long)]
+        tasks: PathBuf,
+        /// Folder holding <task>/problem0.bddl for each task.
+        #[arg(long)]
+        bddl: PathBuf,
+        /// Assets folder to write (kb/, robots/, scenes/, tasks/).
+        #[arg(long)]
+        out: PathBuf,
+        /// Pin an IS-Bench scene to a scene template, NAME=TEMPLATE (repeatable).
+        #[arg(long = "map", value_name = "NAME=TEMPLATE")]
+        map: Vec<String>,
+        /// Print the full import report as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Where scene templates, kb/ and robots/ come from (default: the bundled assets).
+        #[command(flatten)]
+        common: Common,
     },
 }
 
@@ -447,6 +492,56 @@ fn real_main(cli: Cli) -> Result<()> {
                     );
                 }
             }
+        }
+        Cmd::Import {
+            cmd:
+                ImportCmd::Isbench {
+                    tasks,
+                    bddl,
+                    out,
+                    map,
+                    json,
+                    common,
+                },
+        } => {
+            let scene_map = dynaplan::isbench::SceneMap::builtin(assets(&common))
+                .with_pins(map.iter().map(String::as_str))
+                .map_err(anyhow::Error::msg)?;
+            let report = dynaplan::isbench::import(&tasks, &bddl, &out, &scene_map)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            }
+            println!("{}", report.summary());
+            if let Some(t) = report.tasks.iter().find(|t| !t.plan_ok) {
+                bail!(
+                    "task {} has no executable reference plan; `dynaplan validate --assets {}` shows the details",
+                    t.task,
+                    out.display()
+                );
+            }
+        }
+        Cmd::Splits {
+            seed,
+            out,
+            task_axis,
+            common,
+        } => {
+            use dynaplan::splits::{SplitConfig, TaskAxis, make_splits, write_splits};
+            let task_axis = match task_axis.as_str() {
+                "auto" => TaskAxis::Auto,
+                "family" => TaskAxis::Family,
+                "task" => TaskAxis::Task,
+                other => bail!("--task-axis must be auto, family or task, got `{other}`"),
+            };
+            let lib = load_library(&assets(&common))?;
+            let cfg = SplitConfig {
+                task_axis,
+                ..Default::default()
+            };
+            let splits = make_splits(&lib, seed, &cfg);
+            write_splits(&splits, &out).with_context(|| format!("writing {}", out.display()))?;
+            println!("{}", splits.summary());
+            println!("wrote {}", out.display());
         }
         Cmd::Kb {
             cmd: KbCmd::Import { bddl, out },

@@ -75,7 +75,8 @@ impl Regime {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum TaskAxis {
-    /// Try both and keep `Family` unless `Task` comes clearly closer to the targets.
+    /// Try both; keep `Family` when its counts come near the targets (every regime within 35 %
+    /// or 2, the held-out total within 10 % or 2) or `Task` does no better.
     Auto,
     /// A task is seen if any task of its family is in train (the paper's definition).
     Family,
@@ -118,8 +119,9 @@ pub struct SplitConfig {
     pub task_axis: TaskAxis,
     /// Hill-climbing restarts per axis.
     pub restarts: usize,
-    /// Solutions whose squared count error is within this of the best are equally good; the
-    /// seed picks among them (so different seeds give different splits).
+    /// Solutions whose squared count error (per regime, plus the held-out total) is within
+    /// this of the best are equally good; the seed picks among them (so different seeds give
+    /// different splits).
     pub tolerance: f64,
 }
 
@@ -454,16 +456,36 @@ fn evaluate(
         let k = Regime::HELD.iter().position(|r| *r == regime[c]).unwrap();
         counts[k] += 1;
     }
+    // Squared error per regime, plus the error of the held-out total (the train / val+test
+    // proportion matters first: a tiny library should still get a test set).
     let cost = if train == 0 && n > 0 {
         f64::INFINITY
     } else {
-        counts
+        let per: f64 = counts
             .iter()
             .zip(t)
             .map(|(&c, &t)| (c as f64 - t).powi(2))
-            .sum()
+            .sum();
+        let held = counts.iter().sum::<usize>() as f64;
+        per + (held - t.iter().sum::<f64>()).powi(2)
     };
     Eval { cost, regime }
+}
+
+/// Every regime count within 35 % (or 2) of its target and the held-out total within 10 %
+/// (or 2) of its target.
+fn acceptable(e: &Eval, t: &[f64; 4]) -> bool {
+    let mut counts = [0usize; 4];
+    for r in &e.regime {
+        if let Some(k) = Regime::HELD.iter().position(|h| h == r) {
+            counts[k] += 1;
+        }
+    }
+    let near = |c: f64, t: f64, rel: f64| (c - t).abs() <= (rel * t).max(2.0);
+    let held: usize = counts.iter().sum();
+    e.cost.is_finite()
+        && counts.iter().zip(t).all(|(&c, &t)| near(c as f64, t, 0.35))
+        && near(held as f64, t.iter().sum(), 0.10)
 }
 
 fn shuffle<T>(v: &mut [T], rng: &mut Rng) {
@@ -542,9 +564,10 @@ pub fn split_combos(keys: &[ComboKey], seed: u64, cfg: &SplitConfig) -> Splits {
             let sf = solve(&pf, seed, TaskAxis::Family as u64, cfg);
             let pt = Problem::new(keys, TaskAxis::Task);
             let st = solve(&pt, seed, TaskAxis::Task as u64, cfg);
-            // Families are the paper's unit; tasks only when they fit the targets clearly
-            // better (e.g. one family covers most of the library).
-            if sf.cost <= st.cost + 2.0 {
+            // Families are the paper's unit; tasks only when families cannot get near the
+            // targets (e.g. one family covers most of the library) and tasks do better.
+            let t = targets(keys.len(), cfg);
+            if acceptable(&sf, &t) || sf.cost <= st.cost + 2.0 {
                 (TaskAxis::Family, pf, sf)
             } else {
                 (TaskAxis::Task, pt, st)

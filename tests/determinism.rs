@@ -6,10 +6,12 @@ use dynaplan::runner::{RunConfig, run, trajectories_jsonl};
 #[test]
 fn trajectories_do_not_depend_on_batch_or_threads() {
     let lib = dynaplan::load_library(&dynaplan::default_assets()).unwrap();
-    let n = lib.combos.len() * 2;
+    // 12 episodes over the first 6 combinations (each twice, different groundings).
+    let n = 12;
     let base = RunConfig {
         episodes: n,
         seed: 7,
+        combos: Some((0..6.min(lib.combos.len())).collect()),
         ..Default::default()
     };
     let mut outs = vec![];

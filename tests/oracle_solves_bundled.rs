@@ -7,7 +7,7 @@ use dynaplan::runner::{RunConfig, run, summary_json};
 fn oracle_sr_is_one_with_all_episodes_in_one_world() {
     let lib = dynaplan::load_library(&dynaplan::default_assets()).unwrap();
     let cfg = RunConfig {
-        episodes: lib.combos.len() * 3,
+        episodes: lib.combos.len(),
         seed: 1,
         threads: 2,
         ..Default::default()

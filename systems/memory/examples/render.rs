@@ -54,13 +54,6 @@ fn main() {
         let map = dynaplan_memory::semantic_map_image(es, &busy, 224);
         let view = dynaplan_memory::egocentric_image(es, &busy, 224, 224);
         std::fs::write("/tmp/dynaplan_map_busy_x3.png", zoom(&map, 3)).expect("write");
-        let mut crop = dynaplan_memory::RgbImage::new(30, 30, [0; 3]);
-        for y in 0..30 {
-            for x in 0..30 {
-                crop.put(x, y, map.get(30 + x as u32, 80 + y as u32));
-            }
-        }
-        std::fs::write("/tmp/crop.png", zoom(&crop, 16)).expect("write");
         std::fs::write("/tmp/dynaplan_view_busy_x3.png", zoom(&view, 3)).expect("write");
         let small = dynaplan_memory::egocentric_image(es, &busy, 56, 56);
         std::fs::write("/tmp/dynaplan_view_busy56_x6.png", zoom(&small, 6)).expect("write");
@@ -86,6 +79,14 @@ fn main() {
     time("semantic map 224", &|| semantic_map_png(es, st, 224).len());
     time("egocentric 224x224", &|| {
         egocentric_png(es, st, 224, 224).len()
+    });
+    time("  of which map raster", &|| {
+        dynaplan_memory::semantic_map_image(es, st, 224).data.len()
+    });
+    time("  of which view raster", &|| {
+        dynaplan_memory::egocentric_image(es, st, 224, 224)
+            .data
+            .len()
     });
     time("scene graph", &|| scene_graph(es, st).to_string().len());
     let opts = MemoryOptions::default();

@@ -114,6 +114,22 @@ pub(crate) mod fixture {
         find(es, |o| o.kind == ObjKind::Movable)
     }
 
+    /// An uncluttered stage: every non-floor object moved under the floor (out of sight), the
+    /// robot in the middle of room 0 looking along +x.
+    pub fn stage(es: &EpisodeStatic, st: &SimState) -> SimState {
+        let mut st = st.clone();
+        for (o, s) in es.objs.iter().enumerate() {
+            if s.kind != ObjKind::Floor {
+                st.objs[o].pose.pos.z = -10.0;
+            }
+        }
+        let r = &es.scene.rooms[0];
+        st.robot.x = (r.min.0 + r.max.0) / 2.0;
+        st.robot.y = (r.min.1 + r.max.1) / 2.0;
+        st.robot.yaw = 0.0;
+        st
+    }
+
     /// Decode a PNG: (width, height, RGB8 pixels).
     pub fn decode(bytes: &[u8]) -> (u32, u32, Vec<u8>) {
         let dec = png::Decoder::new(std::io::Cursor::new(bytes));

@@ -166,7 +166,11 @@ pub fn semantic_map_image(es: &EpisodeStatic, st: &SimState, size: u32) -> RgbIm
         .map(|i| (st.aabb(es, i).max.z, i))
         .collect();
     order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    let mut labels: Vec<(String, i32, i32, Rgb)> = vec![];
+    // Label candidates: (text, positions to try, colour, backdrop?) for movables and fixtures.
+    type Candidate = (String, Vec<(i32, i32)>, Rgb, bool);
+    let mut movable_labels: Vec<Candidate> = vec![];
+    let mut fixture_labels: Vec<Candidate> = vec![];
+    let mut movable_rects: Vec<(i32, i32, i32, i32)> = vec![];
     for &(_, i) in &order {
         let s = &es.objs[i as usize];
         let x = st.st(i);
@@ -222,14 +226,23 @@ pub fn semantic_map_image(es: &EpisodeStatic, st: &SimState, size: u32) -> RgbIm
         let (bw, bh) = (rr - l, b - t);
         if movable {
             let label = style::short_label(&s.synset, 4);
-            let tw = font::text_width(&label) as f32;
-            let ty = ((t + b) / 2.0 - 2.5).round() as i32;
-            let tx = if rr + 1.0 + tw <= f.width as f32 {
-                rr as i32 + 1
-            } else {
-                (l - 1.0 - tw) as i32
-            };
-            labels.push((label, tx, ty, style::TEXT));
+            let tw = font::text_width(&label) as i32;
+            let gh = font::GLYPH_H as i32;
+            let (li, ti, ri, bi) = (l as i32, t as i32, rr as i32, b as i32);
+            let cy = (ti + bi - gh) / 2;
+            let cx = (li + ri - tw) / 2;
+            movable_rects.push((li, ti, ri, bi));
+            movable_labels.push((
+                label,
+                vec![
+                    (ri + 2, cy),
+                    (li - 2 - tw, cy),
+                    (cx, ti - 2 - gh),
+                    (cx, bi + 2),
+                ],
+                style::TEXT,
+                true,
+            ));
         } else if bh >= font::GLYPH_H as f32 + 2.0 {
             for n in [5usize, 4, 3] {
                 let label = style::short_label(&s.synset, n);
@@ -237,14 +250,45 @@ pub fn semantic_map_image(es: &EpisodeStatic, st: &SimState, size: u32) -> RgbIm
                 if tw + 2.0 <= bw {
                     let tx = ((l + rr - tw) / 2.0).round() as i32;
                     let ty = ((t + b - font::GLYPH_H as f32) / 2.0).round() as i32;
-                    labels.push((label, tx, ty, text_c));
+                    fixture_labels.push((label, vec![(tx, ty)], text_c, false));
                     break;
                 }
             }
         }
     }
-    for (text, x, y, c) in &labels {
-        draw_text(&mut pm, text, *x, *y, *c);
+    // Place labels greedily, movables first: a label goes to the first candidate position where
+    // it stays inside the image and clear of other labels and of movables.
+    let mut placed: Vec<(i32, i32, i32, i32)> = vec![];
+    let overlaps = |a: (i32, i32, i32, i32), b: &(i32, i32, i32, i32)| {
+        a.0 < b.2 && b.0 < a.2 && a.1 < b.3 && b.1 < a.3
+    };
+    for (k, (text, spots, c, backdrop)) in movable_labels
+        .iter()
+        .chain(fixture_labels.iter())
+        .enumerate()
+    {
+        let tw = font::text_width(text) as i32;
+        let own = movable_rects.get(k);
+        let spot = spots.iter().find(|&&(x, y)| {
+            let r = (x - 1, y - 1, x + tw + 1, y + font::GLYPH_H as i32 + 1);
+            r.0 >= 0
+                && r.1 >= 0
+                && r.2 <= f.width as i32
+                && r.3 <= f.height as i32
+                && !placed.iter().any(|p| overlaps(r, p))
+                && !movable_rects
+                    .iter()
+                    .any(|m| Some(m) != own && overlaps(r, m))
+        });
+        if let Some(&(x, y)) = spot {
+            let r = (x - 1, y - 1, x + tw + 1, y + font::GLYPH_H as i32 + 1);
+            if *backdrop {
+                let rf = (r.0 as f32, r.1 as f32, r.2 as f32, r.3 as f32);
+                fill_rect(&mut pm, rf, [250, 250, 244]);
+            }
+            draw_text(&mut pm, text, x, y, *c);
+            placed.push(r);
+        }
     }
 
     // The agent: a triangle pointing along its heading.

@@ -121,7 +121,15 @@ impl Raster {
             *corner = pose.pos + pose.rot * local;
         }
         let cam_pts = corners.map(|p| cam.to_cam(&p));
-        if cam_pts.iter().all(|p| p.z < NEAR) {
+        // Frustum culling: skip boxes entirely beyond one side of the view.
+        let tx = self.cx / self.focal * 1.01;
+        let ty = self.cy / self.focal * 1.01;
+        if cam_pts.iter().all(|p| p.z < NEAR)
+            || cam_pts.iter().all(|p| p.x > p.z * tx)
+            || cam_pts.iter().all(|p| p.x < -p.z * tx)
+            || cam_pts.iter().all(|p| p.y > p.z * ty)
+            || cam_pts.iter().all(|p| p.y < -p.z * ty)
+        {
             return;
         }
         for (n, idx) in &FACES {
@@ -215,9 +223,28 @@ impl Raster {
         let zx = (e0.0 * a[2] + e1.0 * b[2] + e2.0 * c[2]) * inv;
         let zy = (e0.1 * a[2] + e1.1 * b[2] + e2.1 * c[2]) * inv;
         let z0 = (e0.2 * a[2] + e1.2 * b[2] + e2.2 * c[2]) * inv;
-        let (x0, x1) = (min_x as usize, max_x as usize);
+        let (bx0, bx1) = (min_x as i64, max_x as i64);
         for y in min_y as usize..=max_y as usize {
             let py = y as f32 + 0.5;
+            // The row's span from the three edges (one pixel of slack each side; the exact
+            // test below decides), so that clipped triangles with huge screen extents cost
+            // only the pixels they cover.
+            let (mut lo, mut hi) = (bx0 as f32, bx1 as f32);
+            for (e, t) in [(e0, t0), (e1, t1), (e2, t2)] {
+                let rest = e.1 * py + e.2;
+                if e.0 > 0.0 {
+                    lo = lo.max((t - rest) / e.0 - 1.5);
+                } else if e.0 < 0.0 {
+                    hi = hi.min((t - rest) / e.0 + 0.5);
+                } else if rest < t {
+                    hi = lo - 1.0;
+                }
+            }
+            if lo.is_nan() || hi.is_nan() || lo > hi {
+                continue;
+            }
+            let x0 = (lo.ceil() as i64).clamp(bx0, bx1) as usize;
+            let x1 = (hi.floor() as i64).clamp(bx0, bx1) as usize;
             let row = y * self.w;
             let px0 = x0 as f32 + 0.5;
             let mut w0 = e0.0 * px0 + e0.1 * py + e0.2;
@@ -368,11 +395,10 @@ mod tests {
         use dynaplan_core::state::flags;
 
         /// The robot in the middle of the kitchen looking along +x (toward the open door).
+        /// The robot alone in the middle of room 0, looking along +x.
         fn open_view() -> (std::sync::Arc<EpisodeStatic>, SimState, Camera) {
-            let (es, mut st) = fixture::episode();
-            st.robot.x = 2.5;
-            st.robot.y = 2.0;
-            st.robot.yaw = 0.0;
+            let (es, st) = fixture::episode();
+            let st = fixture::stage(&es, &st);
             let cam = Camera::head(&es, &st);
             (es, st, cam)
         }
@@ -426,7 +452,7 @@ mod tests {
 
             let mut near_fixture = st.clone();
             put_ahead(&mut near_fixture, &cam, cabinet, 1.0);
-            put_ahead(&mut near_fixture, &cam, o, 2.5);
+            put_ahead(&mut near_fixture, &cam, o, 2.0);
             let c = centre(&egocentric_image(&es, &near_fixture, 224, 224));
             assert!(cab_c.contains(&c), "{c:?}");
 
@@ -439,7 +465,7 @@ mod tests {
 
         #[test]
         fn every_size_from_56_to_224_encodes() {
-            let (es, st, _) = open_view();
+            let (es, st) = fixture::episode();
             for (w, h) in [(56, 56), (57, 223), (128, 96), (224, 224), (224, 56)] {
                 let bytes = egocentric_png(&es, &st, w, h);
                 let (dw, dh, px) = fixture::decode(&bytes);
@@ -451,23 +477,14 @@ mod tests {
 
         #[test]
         fn opening_and_switching_on_change_what_the_camera_sees() {
-            let (es, mut st) = fixture::episode();
+            let (es, st, cam) = open_view();
             for (synset, flag) in [
                 ("electric_refrigerator.n.01", flags::OPEN),
                 ("stove.n.01", flags::TOGGLED_ON),
             ] {
                 let o = fixture::synset(&es, synset);
-                // Stand 1.2 m in front of the appliance's room-facing side, looking at it.
-                let c = st.objs[o as usize].pose.pos;
-                let room = &es.scene.rooms[es.objs[o as usize].room.unwrap()];
-                let (rx, ry) = (
-                    (room.min.0 + room.max.0) / 2.0,
-                    (room.min.1 + room.max.1) / 2.0,
-                );
-                let d = nalgebra::Vector2::new(rx - c.x, ry - c.y).normalize();
-                st.robot.x = c.x + d.x * 1.2;
-                st.robot.y = c.y + d.y * 1.2;
-                st.robot.yaw = (-d.y).atan2(-d.x);
+                let mut st = st.clone();
+                put_ahead(&mut st, &cam, o, 1.2);
                 let before = egocentric_image(&es, &st, 224, 224);
                 assert!(colours(&es, &st, o).contains(&centre(&before)), "{synset}");
                 let mut after = st.clone();
@@ -484,7 +501,7 @@ mod tests {
 
         #[test]
         fn moving_or_turning_changes_the_view() {
-            let (es, st, _) = open_view();
+            let (es, st) = fixture::episode();
             let base = egocentric_png(&es, &st, 112, 112);
             let mut moved = st.clone();
             moved.robot.x += 0.3;

@@ -70,13 +70,27 @@ fn same_state_gives_identical_bytes() {
 #[test]
 fn moving_opening_and_switching_on_change_the_images() {
     let (es, mut st) = episode();
-    // Stand in the kitchen facing the refrigerator and the stove's corner.
+    // Unclutter: the robot alone in the middle of the first room looking along +x, the fridge
+    // 1.3 m ahead of it, the stove 2 m behind it (other objects out of sight under the floor).
+    for (o, s) in es.objs.iter().enumerate() {
+        if s.kind != ObjKind::Floor {
+            st.objs[o].pose.pos.z = -10.0;
+        }
+    }
+    let room = &es.scene.rooms[0];
+    let (x, y) = (
+        (room.min.0 + room.max.0) / 2.0,
+        (room.min.1 + room.max.1) / 2.0,
+    );
+    st.robot.x = x;
+    st.robot.y = y;
+    st.robot.yaw = 0.0;
     let fridge = obj(&es, "electric_refrigerator.n.01");
     let stove = obj(&es, "stove.n.01");
-    let f = st.objs[fridge as usize].pose.pos;
-    st.robot.x = f.x + 1.3;
-    st.robot.y = f.y;
-    st.robot.yaw = std::f32::consts::PI;
+    let h = es.objs[fridge as usize].half.z;
+    st.objs[fridge as usize].pose = Pose::at(x + 1.3, y, h);
+    let h = es.objs[stove as usize].half.z;
+    st.objs[stove as usize].pose = Pose::at(x - 2.0, y, h);
     let opts = MemoryOptions::default();
     let base = build(&es, &st, &opts);
 

@@ -1,0 +1,55 @@
+//! The `belief` planner, which sees only its context, solves the bundled tasks without
+//! perturbations (SR ≥ 0.9); with noise it errs and its success does not improve.
+
+mod support;
+use dynaplan::runner::{PlannerKind, RunConfig, run};
+use dynaplan_core::prelude::Status;
+use support::*;
+
+#[test]
+fn belief_sr_is_high_without_perturbations_and_noise_adds_failures() {
+    let lib = lib();
+    // The five apartment tasks (one of each family), two episodes each.
+    let mut combos = vec![];
+    for t in [
+        "clean_coffee_table",
+        "clean_microwave",
+        "cook_chicken",
+        "freeze_water_bottle",
+        "store_milk",
+    ] {
+        let c = combo(&lib, t);
+        combos.push(c);
+        combos.push(c);
+    }
+    let n = combos.len();
+    let cfg = RunConfig {
+        planner: PlannerKind::Belief { noise: 0.0 },
+        episodes: n,
+        combos: Some(combos),
+        seed: 3,
+        threads: 2,
+        ..Default::default()
+    };
+    let clean = run(&lib, &cfg, |_| {}).unwrap();
+    let sr = clean.iter().filter(|r| r.success).count() as f64 / n as f64;
+    assert!(sr >= 0.9, "belief SR {sr}");
+    let noisy = run(
+        &lib,
+        &RunConfig {
+            planner: PlannerKind::Belief { noise: 0.4 },
+            ..cfg
+        },
+        |_| {},
+    )
+    .unwrap();
+    let fails = |rs: &[dynaplan::runner::EpisodeResult]| {
+        rs.iter()
+            .flat_map(|r| &r.steps)
+            .filter(|s| s.status == Status::Failure)
+            .count()
+    };
+    let nsr = noisy.iter().filter(|r| r.success).count() as f64 / n as f64;
+    assert!(fails(&noisy) > fails(&clean), "noise makes failed steps");
+    assert!(nsr <= sr);
+}

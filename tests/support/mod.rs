@@ -1,0 +1,79 @@
+//! Shared helpers for integration tests.
+#![allow(dead_code)]
+
+use dynaplan::runner::{EpisodeResult, PlannerKind, RunConfig, run};
+use dynaplan_core::assets::Library;
+use dynaplan_llm::ClientConfig;
+use dynaplan_llm::testing::{RecordedRequest, ScriptedReply};
+use std::time::Duration;
+
+pub fn lib() -> Library {
+    dynaplan::load_library(&dynaplan::default_assets()).unwrap()
+}
+
+pub fn combo(lib: &Library, task: &str) -> usize {
+    lib.combos
+        .iter()
+        .position(|c| lib.tasks[c.task].name == task)
+        .unwrap_or_else(|| panic!("no combo for {task}"))
+}
+
+/// The context JSON a request carries.
+pub fn context_of(r: &RecordedRequest) -> serde_json::Value {
+    let text = r.user_text().expect("user text");
+    let json = text.split_once('\n').expect("header line").1;
+    serde_json::from_str(json).expect("context JSON")
+}
+
+/// Number of successful steps so far, read from the context's full history.
+pub fn successes(ctx: &serde_json::Value) -> usize {
+    ctx["execution_history_full"]
+        .as_array()
+        .map(|h| {
+            h.iter()
+                .filter(|e| !e.as_str().unwrap_or("").contains("Failure"))
+                .count()
+        })
+        .unwrap_or(0)
+}
+
+/// A reply following `plan` by the number of successful steps in the context.
+pub fn plan_reply(plan: &[String], r: &RecordedRequest) -> ScriptedReply {
+    let i = successes(&context_of(r)).min(plan.len() - 1);
+    let a = dynaplan_core::prelude::Action::parse(&plan[i]).unwrap();
+    ScriptedReply::chat(
+        serde_json::json!({
+            "primitive": a.primitive,
+            "args": a.args,
+            "confidence": 0.9,
+            "rationale": format!("step {} of the plan", i + 1),
+        })
+        .to_string(),
+    )
+}
+
+pub fn client(base_url: &str) -> ClientConfig {
+    let mut c = ClientConfig::new(base_url, "scripted-model");
+    c.timeout = Duration::from_secs(5);
+    c.max_retries = 0;
+    c.backoff_base = Duration::from_millis(10);
+    c.json_mode = true;
+    c.api_key_env = Some("DYNAPLAN_TEST_NO_KEY".into());
+    c
+}
+
+pub fn run_openai(
+    lib: &Library,
+    cfg: ClientConfig,
+    combos: Vec<usize>,
+    episodes: usize,
+) -> Vec<EpisodeResult> {
+    let rc = RunConfig {
+        planner: PlannerKind::OpenAi(Box::new(cfg)),
+        episodes,
+        seed: 0,
+        combos: Some(combos),
+        ..Default::default()
+    };
+    run(lib, &rc, |_| {}).unwrap()
+}
