@@ -330,20 +330,28 @@ fn real_main(cli: Cli) -> Result<()> {
     match cli.cmd {
         Cmd::Demo { out, common } => {
             let lib = load_library(&assets(&common))?;
+            // One episode of every task, on its first task-scene combination.
+            let mut combos = vec![];
+            for t in 0..lib.tasks.len() {
+                if let Some(c) = lib.combos.iter().position(|c| c.task == t) {
+                    combos.push(c);
+                }
+            }
             let cfg = RunConfig {
                 planner: PlannerKind::Oracle,
-                episodes: lib.combos.len() * 4,
+                episodes: combos.len(),
                 seed: 1,
                 threads: 2,
+                combos: Some(combos),
                 ..Default::default()
             };
             let results = run_with_progress(&lib, &cfg)?;
             write_run(&out, &results, &cfg)?;
             let sr = results.iter().filter(|r| r.success).count() as f64 / results.len() as f64;
             println!(
-                "demo: oracle planner, {} episodes over {} task-scene combinations, success rate {:.2}",
+                "demo: oracle planner with physics, {} episodes (one per task) over {} scenes, success rate {:.2}",
                 results.len(),
-                lib.combos.len(),
+                lib.scenes.len(),
                 sr
             );
             println!(

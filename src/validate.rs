@@ -15,6 +15,8 @@ pub struct ComboReport {
     pub reference_plan_ok: bool,
     pub oracle_ok: bool,
     pub oracle_length: Option<usize>,
+    /// Wall time of the oracle's search, in milliseconds.
+    pub oracle_ms: f64,
     pub error: Option<String>,
 }
 
@@ -74,6 +76,7 @@ pub fn validate(lib: &Library) -> Report {
             reference_plan_ok: false,
             oracle_ok: false,
             oracle_length: None,
+            oracle_ms: 0.0,
             error: None,
         };
         match prepare_episode(lib, &[ci], 0, 0) {
@@ -84,7 +87,11 @@ pub fn validate(lib: &Library) -> Report {
                     Ok(()) => r.reference_plan_ok = true,
                     Err(e) => r.error = Some(e),
                 }
-                match dynaplan_agents::oracle::plan(&reg, &s.data, &s.init, Default::default()) {
+                let t = std::time::Instant::now();
+                let plan =
+                    dynaplan_agents::oracle::plan(&reg, &s.data, &s.init, Default::default());
+                r.oracle_ms = t.elapsed().as_secs_f64() * 1000.0;
+                match plan {
                     Some(p) => {
                         r.oracle_ok = true;
                         r.oracle_length = Some(p.len());
