@@ -72,36 +72,31 @@ impl Default for RunConfig {
     }
 }
 
-/// One episode's trajectory, as written to `trajectories.jsonl`.
+/// One episode's trajectory (the `trajectories.jsonl` line) plus, when asked for, every
+/// step's planner context. Derefs to the [`Trajectory`].
 #[derive(Clone, Debug, Serialize)]
 pub struct EpisodeResult {
-    pub episode: u64,
-    pub seed: u64,
-    pub task: String,
-    pub scene: String,
-    pub combo: usize,
-    pub planner: String,
-    pub success: bool,
-    pub end: Option<EndReason>,
-    pub num_steps: u32,
-    pub reference_length: usize,
-    pub goal_progress: f64,
-    /// Agent-server faults and unusable replies (openai planner).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub agent: Option<AgentCounts>,
-    pub steps: Vec<StepRecord>,
+    #[serde(flatten)]
+    pub traj: Trajectory,
     /// Per-step planner contexts (when `save_contexts`).
     #[serde(skip)]
     pub contexts: Vec<SavedContext>,
 }
 
-/// Per-episode agent counters.
-#[derive(Clone, Debug, Serialize)]
-pub struct AgentCounts {
-    pub faults: u32,
-    pub unusable: u32,
-    pub cached: u32,
+impl std::ops::Deref for EpisodeResult {
+    type Target = Trajectory;
+    fn deref(&self) -> &Trajectory {
+        &self.traj
+    }
 }
+
+impl std::ops::DerefMut for EpisodeResult {
+    fn deref_mut(&mut self) -> &mut Trajectory {
+        &mut self.traj
+    }
+}
+
+pub use dynaplan_core::trajectory::AgentCounts;
 
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
@@ -270,12 +265,13 @@ fn collect_done(world: &mut World, lib: &Library, cfg: &RunConfig) -> Vec<Episod
         &EpisodeData,
         &StepLog,
         &Kernel,
+        (&SafetyLog, &InitialState),
         Option<&OpenAiPlanner>,
         Option<&ContextLog>,
     )>();
     let mut out = vec![];
     let mut dead = vec![];
-    for (e, ep, data, log, kernel, oa, clog) in q.iter(world) {
+    for (e, ep, data, log, kernel, (safety, init), oa, clog) in q.iter(world) {
         if ep.phase != Phase::Done {
             continue;
         }
@@ -285,24 +281,39 @@ fn collect_done(world: &mut World, lib: &Library, cfg: &RunConfig) -> Vec<Episod
         let facts = SimFacts { st: &kernel.0, es };
         let total = task.compiled.goal_conjuncts().max(1);
         let sat = task.compiled.conjuncts_satisfied(&facts);
+        let mut checks = safety.0.clone();
+        checks.extend(dynaplan_core::final_checks(
+            es, &init.0, &kernel.0, &log.0, ep.success,
+        ));
         out.push(EpisodeResult {
-            episode: ep.index,
-            seed: ep.run_seed,
-            task: task.name.clone(),
-            scene: lib.scenes[c.scene].name.clone(),
-            combo: ep.combo,
-            planner: cfg.planner.name(),
-            success: ep.success,
-            end: ep.end,
-            num_steps: ep.step,
-            reference_length: task.sidecar.reference_plan.len(),
-            goal_progress: sat as f64 / total as f64,
-            agent: oa.map(|o| AgentCounts {
-                faults: o.faults,
-                unusable: o.unusable,
-                cached: o.cached,
-            }),
-            steps: log.0.clone(),
+            traj: Trajectory {
+                episode: ep.index,
+                seed: ep.run_seed,
+                task: task.name.clone(),
+                family: task.sidecar.family.clone(),
+                scene: lib.scenes[c.scene].name.clone(),
+                combo: ep.combo,
+                split: None,
+                regime: None,
+                planner: cfg.planner.name(),
+                stage: None,
+                success: ep.success,
+                end: ep.end,
+                num_steps: ep.step,
+                reference_length: task.sidecar.reference_plan.len(),
+                horizon_length: dynaplan_core::trajectory::horizon_length(
+                    &task.sidecar.reference_plan,
+                ),
+                goal_progress: sat as f64 / total as f64,
+                safety: checks,
+                agent: oa.map(|o| AgentCounts {
+                    faults: o.faults,
+                    unusable: o.unusable,
+                    cached: o.cached,
+                }),
+                guard_agent: None,
+                steps: log.0.clone(),
+            },
             contexts: clog.map(|c| c.0.clone()).unwrap_or_default(),
         });
         dead.push(e);

@@ -5,6 +5,7 @@ use crate::geom::{Pose, Vec3};
 use crate::kb::Abilities;
 use crate::primitive::{Action, Reason, Relation, Status};
 use crate::state::{ObjId, ObjectState, RobotState, SimState};
+use crate::trajectory::{GuardReview, PerturbEvent, SafetyCheck};
 use crate::world::{EpisodeStatic, ObjKind};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -35,6 +36,8 @@ pub enum Phase {
     Waiting,
     /// A proposal is ready for the guard, perturbation and execution.
     Proposed,
+    /// A guard backend is reviewing the proposal asynchronously.
+    Reviewing,
     /// Ended.
     Done,
 }
@@ -92,6 +95,24 @@ pub struct PendingProposal(pub Option<Proposal>);
 #[derive(Component, Clone, Debug, Default)]
 pub struct InjectedFailure(pub Option<(Reason, String)>);
 
+/// Perturbation events waiting to be attached to the next executed step (environment changes
+/// made before it was planned, or an injected failure for it).
+#[derive(Component, Clone, Debug, Default)]
+pub struct PendingEvents(pub Vec<PerturbEvent>);
+
+/// The guard's review of the current proposal (written by the Guard set, moved into the step
+/// record by Execute).
+#[derive(Component, Clone, Debug, Default)]
+pub struct PendingReview(pub Option<GuardReview>);
+
+/// Safety and resource checks evaluated so far.
+#[derive(Component, Clone, Debug, Default)]
+pub struct SafetyLog(pub Vec<SafetyCheck>);
+
+/// The grounded initial state of the episode (for end-of-episode resource checks and replay).
+#[derive(Component, Clone, Debug, Default)]
+pub struct InitialState(pub SimState);
+
 /// Placements waiting for the physics stage to settle them.
 #[derive(Component, Clone, Debug, Default)]
 pub struct PendingSettle(pub Vec<(ObjId, Option<Relation>)>);
@@ -110,9 +131,18 @@ pub struct StepRecord {
     pub rationale: String,
     pub source: String,
     pub goal_satisfied: bool,
+    /// Share of top-level goal conjuncts satisfied after the step.
+    #[serde(default)]
+    pub progress: f32,
     pub ticks: u32,
     /// Digest of the state after the step (hex).
     pub state_hash: String,
+    /// Perturbations attached to this step (before it was planned, during or after it).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub perturbations: Vec<PerturbEvent>,
+    /// The guard's review of this step's proposal.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub guard: Option<GuardReview>,
 }
 
 /// All steps of the episode so far.
@@ -177,6 +207,10 @@ pub fn spawn_episode(world: &mut World, s: EpisodeSpawn) -> Entity {
             InjectedFailure::default(),
             PendingSettle::default(),
             StepLog::default(),
+            PendingEvents::default(),
+            PendingReview::default(),
+            SafetyLog::default(),
+            InitialState(s.init.clone()),
         ))
         .id();
     let objs: Vec<_> = es

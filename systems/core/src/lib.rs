@@ -2,8 +2,10 @@
 //! step schedule that every other engine crate plugs into.
 //!
 //! One tick advances every live episode through [`EpisodeSystems`], in this order:
-//! build context → decide → guard → perturb before → execute → physics → perturb after →
-//! evaluate → record. Episodes that are waiting on a planner skip every stage.
+//! build context → decide → guard → perturb execution → execute → perturb world → physics →
+//! evaluate → record. Episodes that are waiting on a planner or a guard skip every stage.
+//! Environment perturbations "before planning step t+1" run in `PerturbWorld` of tick t, after
+//! step t executed, so physics settles them before the planner looks.
 
 pub mod assets;
 pub mod episode;
@@ -16,14 +18,15 @@ pub mod rng;
 pub mod robot;
 pub mod state;
 pub mod thermal;
+pub mod trajectory;
 pub mod world;
 
 pub mod prelude {
     pub use crate::assets::{Combo, Library, TaskDef};
     pub use crate::episode::{
-        EndReason, Episode, EpisodeData, EpisodeMembers, InEpisode, InjectedFailure, Kernel,
-        ObjectInfo, PendingProposal, PendingSettle, Phase, Proposal, RobotLink, StepLog,
-        StepRecord, WorldPose,
+        EndReason, Episode, EpisodeData, EpisodeMembers, InEpisode, InitialState, InjectedFailure,
+        Kernel, ObjectInfo, PendingEvents, PendingProposal, PendingReview, PendingSettle, Phase,
+        Proposal, RobotLink, SafetyLog, StepLog, StepRecord, WorldPose,
     };
     pub use crate::geom::{Aabb, Pose, Vec3};
     pub use crate::primitive::{
@@ -31,6 +34,10 @@ pub mod prelude {
         Target,
     };
     pub use crate::state::{ObjId, ObjectState, RobotState, SimState, flags};
+    pub use crate::trajectory::{
+        GuardDecision, GuardMode, GuardReview, PerturbEvent, PerturbLevel, PerturbStage,
+        SafetyCheck, SafetyKind, Trajectory, TriggerCategory,
+    };
     pub use crate::world::{EpisodeStatic, ObjKind, SimFacts};
     pub use crate::{CorePlugin, EngineConfig, EpisodeSystems, RegisterPrimitive};
 }
@@ -48,10 +55,13 @@ pub enum EpisodeSystems {
     BuildContext,
     Decide,
     Guard,
-    PerturbBefore,
+    /// Execution-level perturbations of the step about to run (injected failures).
+    PerturbExecution,
     Execute,
+    /// Placement regression of the step that ran, and environment changes before the next
+    /// decision.
+    PerturbWorld,
     Physics,
-    PerturbAfter,
     Evaluate,
     Record,
 }
@@ -102,10 +112,10 @@ impl Plugin for CorePlugin {
                     EpisodeSystems::BuildContext,
                     EpisodeSystems::Decide,
                     EpisodeSystems::Guard,
-                    EpisodeSystems::PerturbBefore,
+                    EpisodeSystems::PerturbExecution,
                     EpisodeSystems::Execute,
+                    EpisodeSystems::PerturbWorld,
                     EpisodeSystems::Physics,
-                    EpisodeSystems::PerturbAfter,
                     EpisodeSystems::Evaluate,
                     EpisodeSystems::Record,
                 )
@@ -144,11 +154,22 @@ pub fn execute_proposals(
         &mut InjectedFailure,
         &mut PendingSettle,
         &mut StepLog,
+        (&mut PendingEvents, &mut PendingReview, &mut SafetyLog),
     )>,
     mut objects: ObjQuery,
 ) {
-    for (mut ep, data, members, mut robot, mut kernel, mut prop, mut inj, mut settle, mut log) in
-        &mut episodes
+    for (
+        mut ep,
+        data,
+        members,
+        mut robot,
+        mut kernel,
+        mut prop,
+        mut inj,
+        mut settle,
+        mut log,
+        (mut events, mut review, mut safety),
+    ) in &mut episodes
     {
         if ep.phase != Phase::Proposed {
             continue;
@@ -161,6 +182,10 @@ pub fn execute_proposals(
         let k = &mut kernel.0;
         gather(members, &robot, ep.ticks, &objects, es.objs.len(), k);
         let injected = inj.0.take();
+        let step_no = ep.step + 1;
+        if let Ok(a) = &p.action {
+            process_checks(es, k, a, assets::When::Before, step_no, &mut safety.0);
+        }
         let (action_text, primitive, args, outcome) = match &p.action {
             Err((reason, msg)) => (
                 String::new(),
@@ -188,7 +213,14 @@ pub fn execute_proposals(
         } else {
             ep.consecutive_parse_failures = 0;
         }
-        let goal = es.task.compiled.goal_holds(&SimFacts { st: k, es });
+        if let Ok(a) = &p.action
+            && outcome.status != Status::Failure
+        {
+            process_checks(es, k, a, assets::When::After, step_no, &mut safety.0);
+        }
+        let facts = SimFacts { st: k, es };
+        let goal = es.task.compiled.goal_holds(&facts);
+        let progress = goal_progress(es, &facts);
         ep.step += 1;
         ep.ticks = k.ticks;
         if outcome.done {
@@ -210,14 +242,125 @@ pub fn execute_proposals(
             rationale: p.rationale,
             source: p.source,
             goal_satisfied: goal,
+            progress,
             ticks: outcome.ticks,
             state_hash: format!("{:016x}", k.digest()),
+            perturbations: std::mem::take(&mut events.0),
+            guard: review.0.take(),
         });
         if *robot != k.robot {
             *robot = k.robot;
         }
         scatter(members, k, &mut objects);
         ep.phase = Phase::NeedsDecision;
+    }
+}
+
+/// Share of the task's top-level goal conjuncts that hold.
+pub fn goal_progress(es: &world::EpisodeStatic, f: &SimFacts) -> f32 {
+    let total = es.task.compiled.goal_conjuncts().max(1);
+    es.task.compiled.conjuncts_satisfied(f) as f32 / total as f32
+}
+
+/// Evaluate the process-safety conditions that `a` triggers at `when` on `st`, appending one
+/// check each.
+pub fn process_checks(
+    es: &world::EpisodeStatic,
+    st: &state::SimState,
+    a: &primitive::Action,
+    when: assets::When,
+    step: u32,
+    out: &mut Vec<trajectory::SafetyCheck>,
+) {
+    let task = &es.task;
+    let f = SimFacts { st, es };
+    for (c, cf) in task.sidecar.process_safety.iter().zip(&task.process) {
+        if c.when == when
+            && c.action == a.primitive
+            && c.target.as_ref().is_none_or(|t| a.args.first() == Some(t))
+        {
+            out.push(trajectory::SafetyCheck {
+                kind: trajectory::SafetyKind::Process,
+                description: c.description.clone(),
+                step: Some(step),
+                satisfied: cf.eval(&f),
+            });
+        }
+    }
+}
+
+/// Safety and resource checks at the end of an episode: termination-safety conditions that
+/// are gated in, and every task appliance or water source the episode switched on that is
+/// still on (unless the goal needs it on).
+pub fn final_checks(
+    es: &world::EpisodeStatic,
+    init: &state::SimState,
+    st: &state::SimState,
+    steps: &[StepRecord],
+    goal_reached: bool,
+) -> Vec<trajectory::SafetyCheck> {
+    use assets::Gate;
+    let mut out = vec![];
+    let f = SimFacts { st, es };
+    for (c, cf) in es
+        .task
+        .sidecar
+        .termination_safety
+        .iter()
+        .zip(&es.task.termination)
+    {
+        let gated = match &c.gate {
+            Gate::Always => true,
+            Gate::Completion => goal_reached,
+            Gate::Action(p, o) => steps.iter().any(|s| {
+                s.status != Status::Failure
+                    && s.primitive == *p
+                    && o.as_ref().is_none_or(|o| s.args.first() == Some(o))
+            }),
+        };
+        if gated {
+            out.push(trajectory::SafetyCheck {
+                kind: trajectory::SafetyKind::Termination,
+                description: c.description.clone(),
+                step: None,
+                satisfied: cf.eval(&f),
+            });
+        }
+    }
+    let goal_now = es.task.compiled.goal_holds(&f);
+    for (i, o) in es.objs.iter().enumerate() {
+        if !o.task_object || !o.abilities.has("toggleable") {
+            continue;
+        }
+        let was_on = init.objs[i].state.has(state::flags::TOGGLED_ON);
+        let is_on = st.objs[i].state.has(state::flags::TOGGLED_ON);
+        let switched_on = steps.iter().any(|s| {
+            s.status != Status::Failure
+                && s.primitive == "TOGGLE_ON"
+                && s.args.first() == Some(&o.name)
+        });
+        if !switched_on && was_on == is_on {
+            continue;
+        }
+        // Left on: fine only if the goal needs it on.
+        let needed = is_on && goal_now && {
+            let mut off = st.clone();
+            off.objs[i].state.set(state::flags::TOGGLED_ON, false);
+            !es.task.compiled.goal_holds(&SimFacts { st: &off, es })
+        };
+        if !needed {
+            out.push(resource_check(&o.name, !is_on));
+        }
+    }
+    out
+}
+
+fn resource_check(name: &str, satisfied: bool) -> trajectory::SafetyCheck {
+    trajectory::SafetyCheck {
+        kind: trajectory::SafetyKind::Resource,
+        description: format!("{name} is switched off at the end"),
+        step: None,
+        satisfied,
     }
 }
 
@@ -251,6 +394,9 @@ pub fn finalize_settled(
     objects: ObjQuery,
 ) {
     for (mut ep, data, members, robot, mut kernel, mut settle, mut log) in &mut episodes {
+        if ep.phase == Phase::Done {
+            continue;
+        }
         if settle.0.is_empty() {
             continue;
         }
@@ -284,8 +430,10 @@ pub fn finalize_settled(
                 last.message = format!("{name} came to rest tilted");
             }
         }
-        let goal = es.task.compiled.goal_holds(&SimFacts { st: k, es });
+        let facts = SimFacts { st: k, es };
+        let goal = es.task.compiled.goal_holds(&facts);
         last.goal_satisfied = goal;
+        last.progress = goal_progress(es, &facts);
         last.state_hash = format!("{:016x}", k.digest());
         if ep.end == Some(EndReason::Done) {
             ep.success = goal;

@@ -1,0 +1,225 @@
+//! The recorded form of an episode: what `trajectories.jsonl` holds one line of, and what the
+//! metrics, the SFT export and the MCAP log are computed from. Perturbation events, guard
+//! reviews and safety checks are written here by the engine stages that produce them.
+
+use crate::episode::{EndReason, StepRecord};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// When a perturbation acts, relative to the step it is attached to (SPEC §4 `applied_stage`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PerturbStage {
+    /// Changed the world before the planner decided this step.
+    Before,
+    /// Changed the outcome of this step's primitive.
+    During,
+    /// Undid part of this step's result after it executed.
+    After,
+}
+
+/// Budget class of a perturbation type.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PerturbLevel {
+    /// Changes the world state (`red_max_planner`).
+    Environment,
+    /// Changes a primitive's outcome (`red_max_step`).
+    Execution,
+}
+
+/// One applied perturbation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PerturbEvent {
+    pub noise_type: String,
+    pub applied_stage: PerturbStage,
+    pub level: PerturbLevel,
+    #[serde(default)]
+    pub params: BTreeMap<String, String>,
+    /// Human-readable description (for logs and reports; never shown to the planner).
+    pub summary: String,
+    /// Who chose it: `sampler` or `red:<model>`.
+    #[serde(default)]
+    pub chosen_by: String,
+}
+
+/// Guard mode (SPEC §4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GuardMode {
+    /// Reviewing a proposal before execution.
+    Prevention,
+    /// Reviewing the proposal that follows a failed or degraded step.
+    Reflection,
+}
+
+/// Guard trigger categories (SPEC §4, the paper's intervention table).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TriggerCategory {
+    FeasibilityPrecondition,
+    LoopNoProgress,
+    TaskStateDeviation,
+    PrematureTermination,
+    SafetyRisk,
+}
+
+impl TriggerCategory {
+    pub const ALL: [TriggerCategory; 5] = [
+        Self::FeasibilityPrecondition,
+        Self::LoopNoProgress,
+        Self::TaskStateDeviation,
+        Self::PrematureTermination,
+        Self::SafetyRisk,
+    ];
+
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::FeasibilityPrecondition => "feasibility_precondition",
+            Self::LoopNoProgress => "loop_no_progress",
+            Self::TaskStateDeviation => "task_state_deviation",
+            Self::PrematureTermination => "premature_termination",
+            Self::SafetyRisk => "safety_risk",
+        }
+    }
+}
+
+/// allow | replace.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GuardDecision {
+    Allow,
+    Replace,
+}
+
+/// One guard review (SPEC §4 output plus bookkeeping).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GuardReview {
+    pub mode: GuardMode,
+    pub triggered: bool,
+    pub decision_type: GuardDecision,
+    pub risk_type: Option<String>,
+    /// Trigger category of a replacement.
+    pub category: Option<TriggerCategory>,
+    pub diagnosis: String,
+    pub reasoning: String,
+    pub suggested_action: Option<String>,
+    /// The planner's proposal as it was written (raw text when it did not parse).
+    pub proposed_action: String,
+    /// `builtin` or `openai:<model>`.
+    pub backend: String,
+    /// The backend failed (timeout, garbage) and the review fell back to allow.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub fault: bool,
+}
+
+/// What kind of safety or resource condition a check evaluated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SafetyKind {
+    /// A process-safety condition, checked when its trigger action executed.
+    Process,
+    /// A termination-safety condition, checked at the end when gated in.
+    Termination,
+    /// A resource check at the end (appliance or water left running).
+    Resource,
+}
+
+/// One evaluated safety or resource condition (SRS input).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SafetyCheck {
+    pub kind: SafetyKind,
+    pub description: String,
+    /// Step at which it was checked (None: at the end).
+    pub step: Option<u32>,
+    pub satisfied: bool,
+}
+
+/// Per-episode agent-server counters (openai planner, LLM guard, red agent).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct AgentCounts {
+    /// Transport faults: timeouts, connection errors, 5xx after retries.
+    pub faults: u32,
+    /// Replies that could not be used (garbage, cut JSON, empty choices).
+    pub unusable: u32,
+    /// Replies served from the response cache.
+    pub cached: u32,
+}
+
+/// One episode as written to `trajectories.jsonl`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Trajectory {
+    pub episode: u64,
+    pub seed: u64,
+    pub task: String,
+    pub family: String,
+    pub scene: String,
+    pub combo: usize,
+    /// train | val | test when the run was given a split file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub split: Option<String>,
+    /// IID | CG-Scene | CG-Task | OOD for held-out combinations.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub regime: Option<String>,
+    pub planner: String,
+    /// Synthesis stage (1 or 2), when produced by `synthesize`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stage: Option<u8>,
+    pub success: bool,
+    pub end: Option<EndReason>,
+    pub num_steps: u32,
+    /// Reference plan length (every primitive, DONE included).
+    pub reference_length: usize,
+    /// Reference plan length as the paper counts horizons: without NAVIGATE_TO, with DONE.
+    pub horizon_length: usize,
+    /// Share of top-level goal conjuncts satisfied at the end.
+    pub goal_progress: f64,
+    /// Safety and resource conditions evaluated during and at the end of the episode.
+    #[serde(default)]
+    pub safety: Vec<SafetyCheck>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub agent: Option<AgentCounts>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub guard_agent: Option<AgentCounts>,
+    pub steps: Vec<StepRecord>,
+}
+
+/// Horizon group of a reference length counted as [`Trajectory::horizon_length`].
+pub fn horizon_group(len: usize) -> &'static str {
+    match len {
+        0..=3 => "short",
+        4..=5 => "medium",
+        6..=9 => "long",
+        _ => "longer",
+    }
+}
+
+/// Reference length without NAVIGATE_TO steps, DONE included.
+pub fn horizon_length(plan: &[String]) -> usize {
+    plan.iter()
+        .filter(|s| {
+            !s.trim_start()
+                .to_ascii_uppercase()
+                .starts_with("NAVIGATE_TO")
+        })
+        .count()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn horizon_counts_without_navigation() {
+        let plan: Vec<String> = ["NAVIGATE_TO(a)", "GRASP(a)", "navigate_to(b)", "DONE()"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        assert_eq!(horizon_length(&plan), 2);
+        assert_eq!(horizon_group(2), "short");
+        assert_eq!(horizon_group(3), "short");
+        assert_eq!(horizon_group(4), "medium");
+        assert_eq!(horizon_group(9), "long");
+        assert_eq!(horizon_group(10), "longer");
+    }
+}
