@@ -1,0 +1,1 @@
+//! DynaGuard: privileged review of planner proposals (prevention and reflection).

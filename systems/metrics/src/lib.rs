@@ -1,0 +1,1 @@
+//! Episode metrics (SPEC §6), paired comparisons and reports.

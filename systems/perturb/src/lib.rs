@@ -1,0 +1,1 @@
+//! DynaPerturb: task-relevant, plausible, recoverable perturbations as scheduled systems.
