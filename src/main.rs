@@ -388,7 +388,10 @@ fn real_main(cli: Cli) -> Result<()> {
                     ExecMode::Physical
                 },
                 combos: None,
+                record: Some(out.join("episodes.mcap")),
+                record_meta: serde_json::json!({"command": "run"}),
             };
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             let results = run_with_progress(&lib, &cfg)?;
             write_run(&out, &results, &cfg)?;
             if save_contexts {

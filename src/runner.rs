@@ -54,6 +54,10 @@ pub struct RunConfig {
     pub memory: MemoryConfig,
     /// Keep every step's planner context and images in the results.
     pub save_contexts: bool,
+    /// Record every episode to this MCAP file.
+    pub record: Option<std::path::PathBuf>,
+    /// Run metadata written into the log (the CLI's run description).
+    pub record_meta: serde_json::Value,
 }
 
 impl Default for RunConfig {
@@ -68,6 +72,8 @@ impl Default for RunConfig {
             combos: None,
             memory: MemoryConfig::default(),
             save_contexts: false,
+            record: None,
+            record_meta: serde_json::Value::Null,
         }
     }
 }
@@ -183,6 +189,12 @@ pub fn run(
             model: c.model.clone(),
         });
     }
+    if let Some(path) = &cfg.record {
+        app.add_plugins(dynaplan_record::RecordPlugin {
+            path: path.clone(),
+            meta: cfg.record_meta.clone(),
+        });
+    }
     let batch = if cfg.batch == 0 {
         cfg.episodes
     } else {
@@ -215,7 +227,7 @@ pub fn run(
                     ));
                 }
             }
-            if cfg.save_contexts {
+            if cfg.save_contexts || cfg.record.is_some() {
                 em.insert(ContextLog::default());
             }
             live += 1;
@@ -227,11 +239,17 @@ pub fn run(
         tick(&mut app, &pool);
         wait_for_agents(&mut app);
         for r in collect_done(app.world_mut(), lib, cfg) {
+            if cfg.record.is_some() {
+                dynaplan_record::episode_finished(app.world_mut(), &r.traj);
+            }
             live -= 1;
             on_done(&r);
             let i = r.episode as usize;
             results[i] = Some(r);
         }
+    }
+    if cfg.record.is_some() {
+        dynaplan_record::finish(app.world_mut()).map_err(|e| RunError::Agent(e.to_string()))?;
     }
     Ok(results
         .into_iter()
