@@ -4,7 +4,9 @@
 pub mod alloc;
 pub mod bench;
 pub mod isbench;
+pub mod jobs;
 pub mod runner;
+pub mod sft;
 pub mod splits;
 pub mod validate;
 
@@ -13,7 +15,7 @@ use dynaplan_core::assets::{AssetError, Library};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// The engine as shipped: core schedule, physics, skills, agents.
+/// The engine as shipped: core schedule, physics, skills, agents, DynaPerturb, DynaGuard.
 pub struct DefaultPlugins;
 
 impl PluginGroup for DefaultPlugins {
@@ -23,6 +25,8 @@ impl PluginGroup for DefaultPlugins {
             .add(dynaplan_skills::SkillsPlugin)
             .add(dynaplan_physics::PhysicsPlugin)
             .add(dynaplan_agents::AgentsPlugin)
+            .add(dynaplan_perturb::PerturbPlugin)
+            .add(dynaplan_guard::GuardPlugin)
     }
 }
 

@@ -32,11 +32,12 @@ struct Common {
 #[derive(clap::Args, Clone)]
 struct PlannerArgs {
     /// Planner: oracle (privileged search), belief (context only), openai (chat model).
-    #[arg(long, default_value = "oracle")]
-    planner: String,
-    /// belief: rate of random actions (0..1).
-    #[arg(long, default_value_t = 0.0)]
-    noise: f32,
+    /// Default: oracle for run, belief for synthesize and eval.
+    #[arg(long)]
+    planner: Option<String>,
+    /// belief: rate of random actions (0..1). Default: 0 (synthesize: 0.3).
+    #[arg(long)]
+    noise: Option<f32>,
     /// openai: base URL of the OpenAI-compatible API, e.g. http://127.0.0.1:8000/v1.
     #[arg(long)]
     base_url: Option<String>,
@@ -83,13 +84,19 @@ struct PlannerArgs {
 
 impl PlannerArgs {
     fn planner(&self) -> Result<PlannerKind> {
-        Ok(match self.planner.as_str() {
+        self.planner_or("oracle", 0.0)
+    }
+
+    fn planner_or(&self, default: &str, default_noise: f32) -> Result<PlannerKind> {
+        let name = self.planner.as_deref().unwrap_or(default);
+        Ok(match name {
             "oracle" => PlannerKind::Oracle,
             "belief" => {
-                if !(0.0..=1.0).contains(&self.noise) {
-                    bail!("--noise must be within 0..1, got {}", self.noise);
+                let noise = self.noise.unwrap_or(default_noise);
+                if !(0.0..=1.0).contains(&noise) {
+                    bail!("--noise must be within 0..1, got {noise}");
                 }
-                PlannerKind::Belief { noise: self.noise }
+                PlannerKind::Belief { noise }
             }
             "openai" => {
                 let (Some(url), Some(model)) = (&self.base_url, &self.model) else {
@@ -120,6 +127,135 @@ impl PlannerArgs {
             ..Default::default()
         }
     }
+}
+
+/// Episode selection, sharding and perturbation flags shared by the data jobs.
+#[derive(clap::Args, Clone)]
+struct JobArgs {
+    /// Episodes to run (default: one per selected combination). Episode i runs combination
+    /// i mod (number selected).
+    #[arg(long)]
+    episodes: Option<usize>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Split file from `dynaplan splits` (default: the seed-0 split computed on the fly).
+    #[arg(long)]
+    splits: Option<PathBuf>,
+    /// train | val | test | all (default: train for synthesize, test for eval).
+    #[arg(long)]
+    split: Option<String>,
+    /// Run a deterministic slice I/N of the episodes (index mod N == I).
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Perturbation budget (RON, SPEC §4 fields; default: exactly 2 per episode).
+    #[arg(long, value_name = "FILE.ron")]
+    perturb: Option<PathBuf>,
+    /// No perturbations.
+    #[arg(long)]
+    no_perturb: bool,
+    /// Most episodes alive in the world at once (default: all).
+    #[arg(long, default_value_t = 0)]
+    batch: usize,
+    /// Worker threads for parallel stages.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Skip physics settling (symbolic execution).
+    #[arg(long)]
+    symbolic: bool,
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    common: Common,
+}
+
+/// Guard flags of `synthesize`.
+#[derive(clap::Args, Clone)]
+struct GuardArgs {
+    /// Guard backend: builtin (privileged review) or openai (chat model; built-in fallback).
+    #[arg(long, default_value = "builtin")]
+    guard: String,
+    #[arg(long)]
+    guard_base_url: Option<String>,
+    #[arg(long)]
+    guard_model: Option<String>,
+    /// Environment variable holding the guard's API key.
+    #[arg(long, default_value = "OPENAI_API_KEY")]
+    guard_api_key_env: String,
+    /// Response cache of the guard model.
+    #[arg(long)]
+    guard_cache: Option<PathBuf>,
+}
+
+impl GuardArgs {
+    fn guard(&self) -> Result<runner::GuardKind> {
+        Ok(match self.guard.as_str() {
+            "builtin" => runner::GuardKind::Builtin,
+            "openai" => {
+                let (Some(url), Some(model)) = (&self.guard_base_url, &self.guard_model) else {
+                    bail!("--guard openai needs --guard-base-url and --guard-model");
+                };
+                let mut c = dynaplan_llm::ClientConfig::new(url.clone(), model.clone());
+                c.api_key_env = Some(self.guard_api_key_env.clone());
+                c.cache_path = self.guard_cache.clone();
+                c.json_mode = true;
+                runner::GuardKind::OpenAi(Box::new(c))
+            }
+            other => bail!("unknown guard `{other}` (available: builtin, openai)"),
+        })
+    }
+}
+
+/// The run configuration of a data job (without planner specifics).
+fn job_config(
+    lib: &dynaplan_core::assets::Library,
+    job: &JobArgs,
+    default_split: &str,
+    perturb_default: bool,
+) -> Result<RunConfig> {
+    let split = job
+        .split
+        .clone()
+        .unwrap_or_else(|| default_split.to_string());
+    let sel = dynaplan::jobs::select(lib, job.splits.as_deref(), &split)?;
+    let episodes = job.episodes.unwrap_or(sel.combos.len());
+    if episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    let shard = job
+        .shard
+        .as_deref()
+        .map(dynaplan::jobs::parse_shard)
+        .transpose()?;
+    let perturb = if job.no_perturb || !perturb_default {
+        if job.perturb.is_some() && job.no_perturb {
+            bail!("--perturb and --no-perturb exclude each other");
+        }
+        job.perturb
+            .as_deref()
+            .map(dynaplan_perturb::PerturbConfig::load)
+            .transpose()?
+    } else {
+        Some(match &job.perturb {
+            Some(p) => dynaplan_perturb::PerturbConfig::load(p)?,
+            None => dynaplan_perturb::PerturbConfig::default(),
+        })
+    };
+    Ok(RunConfig {
+        episodes,
+        seed: job.seed,
+        batch: job.batch,
+        threads: job.threads,
+        mode: if job.symbolic {
+            ExecMode::Symbolic
+        } else {
+            ExecMode::Physical
+        },
+        combos: Some(sel.combos),
+        labels: Some(sel.labels),
+        only: dynaplan::jobs::shard_indices(episodes, shard),
+        perturb,
+        ..Default::default()
+    })
 }
 
 #[derive(Subcommand)]
@@ -155,6 +291,27 @@ enum Cmd {
         out: PathBuf,
         #[command(flatten)]
         common: Common,
+    },
+    /// Closed-loop data synthesis: planner proposals reviewed by DynaGuard; stage 2 adds
+    /// DynaPerturb. Writes trajectories.jsonl, sft/ (messages.jsonl, sharegpt.jsonl,
+    /// dataset_info.json, images/), episodes.mcap and summary.json.
+    Synthesize {
+        /// 1: nominal traces; 2: perturbed recovery traces (only successful ones are kept).
+        #[arg(long)]
+        stage: u8,
+        #[command(flatten)]
+        planner: PlannerArgs,
+        #[command(flatten)]
+        guard: GuardArgs,
+        #[command(flatten)]
+        job: JobArgs,
+    },
+    /// Combine shard output folders into the output of one unsharded run.
+    Merge {
+        /// Shard folders.
+        dirs: Vec<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
     },
     /// List tasks, scenes, primitives or combos.
     List {
@@ -307,6 +464,15 @@ fn write_contexts(out: &Path, results: &[runner::EpisodeResult]) -> Result<()> {
     Ok(())
 }
 
+fn progress(n: usize) -> ProgressBar {
+    let pb = ProgressBar::new(n as u64);
+    pb.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} episodes {elapsed_precise}")
+            .expect("template"),
+    );
+    pb
+}
+
 fn run_with_progress(
     lib: &dynaplan_core::assets::Library,
     cfg: &RunConfig,
@@ -390,6 +556,7 @@ fn real_main(cli: Cli) -> Result<()> {
                 combos: None,
                 record: Some(out.join("episodes.mcap")),
                 record_meta: serde_json::json!({"command": "run"}),
+                ..Default::default()
             };
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             let results = run_with_progress(&lib, &cfg)?;
@@ -403,6 +570,52 @@ fn real_main(cli: Cli) -> Result<()> {
                 "{} episodes, success rate {:.3}, wrote {}",
                 results.len(),
                 sr,
+                out.display()
+            );
+        }
+        Cmd::Synthesize {
+            stage,
+            planner,
+            guard,
+            job,
+        } => {
+            if stage != 1 && stage != 2 {
+                bail!("--stage must be 1 or 2, got {stage}");
+            }
+            let lib = load_library(&assets(&job.common))?;
+            let mut base = job_config(&lib, &job, "train", stage == 2)?;
+            base.memory = planner.memory();
+            base.planner = planner.planner_or("belief", 0.3)?;
+            base.record = Some(job.out.join("episodes.mcap"));
+            std::fs::create_dir_all(&job.out)
+                .with_context(|| format!("creating {}", job.out.display()))?;
+            let cfg = dynaplan::jobs::synthesis_config(base, stage, guard.guard()?);
+            let cfg = RunConfig {
+                record_meta: serde_json::json!({
+                    "command": "synthesize", "stage": stage, "planner": cfg.planner.name(),
+                    "seed": cfg.seed, "episodes": cfg.episodes,
+                }),
+                ..cfg
+            };
+            let pb = progress(cfg.only.as_ref().map_or(cfg.episodes, Vec::len));
+            let (_, summary) = dynaplan::jobs::synthesize(&lib, &cfg, &job.out, |_| pb.inc(1))?;
+            pb.finish_and_clear();
+            println!(
+                "stage {stage}: {} episodes, kept {} (filtered {}), {} SFT samples, {} guard corrections; wrote {}",
+                summary["episodes"],
+                summary["kept"],
+                summary["filtered"],
+                summary["sft_samples"],
+                summary["guard"]["corrections"],
+                job.out.display()
+            );
+        }
+        Cmd::Merge { dirs, out } => {
+            let summary = dynaplan::jobs::merge(&dirs, &out)?;
+            println!(
+                "merged {} folders: {} episodes; wrote {}",
+                dirs.len(),
+                summary["episodes"],
                 out.display()
             );
         }
@@ -441,7 +654,18 @@ fn real_main(cli: Cli) -> Result<()> {
                     }
                 }
                 "perturbations" => {
-                    println!("(none registered yet: DynaPerturb is not built in this version)");
+                    let app = runner::build_app(ExecMode::Symbolic);
+                    let reg = app
+                        .world()
+                        .resource::<dynaplan_perturb::PerturbationRegistry>();
+                    for p in reg.iter() {
+                        println!(
+                            "{}\t{}\t{}",
+                            p.name(),
+                            serde_json::to_value(p.level())?.as_str().unwrap_or(""),
+                            serde_json::to_value(p.stage())?.as_str().unwrap_or("")
+                        );
+                    }
                 }
                 other => bail!(
                     "cannot list `{other}`: expected tasks, scenes, primitives, perturbations or combos"

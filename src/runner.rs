@@ -39,6 +39,18 @@ impl PlannerKind {
     }
 }
 
+/// Guard choice for synthesis runs.
+#[derive(Clone, Debug, PartialEq)]
+pub enum GuardKind {
+    /// Built-in privileged review.
+    Builtin,
+    /// A chat model (falls back to the built-in review on unusable answers).
+    OpenAi(Box<dynaplan_llm::ClientConfig>),
+}
+
+/// Split and regime of each combination (by combination index).
+pub type ComboLabels = std::collections::BTreeMap<usize, (String, Option<String>)>;
+
 #[derive(Clone, Debug)]
 pub struct RunConfig {
     pub planner: PlannerKind,
@@ -58,6 +70,16 @@ pub struct RunConfig {
     pub record: Option<std::path::PathBuf>,
     /// Run metadata written into the log (the CLI's run description).
     pub record_meta: serde_json::Value,
+    /// DynaGuard reviews every proposal.
+    pub guard: Option<GuardKind>,
+    /// DynaPerturb budget (None: no perturbations).
+    pub perturb: Option<dynaplan_perturb::PerturbConfig>,
+    /// Synthesis stage written into the trajectories.
+    pub stage: Option<u8>,
+    /// Split/regime labels written into the trajectories.
+    pub labels: Option<Arc<ComboLabels>>,
+    /// Run only these episode indices (shards, resume). Results come back in this order.
+    pub only: Option<Vec<u64>>,
 }
 
 impl Default for RunConfig {
@@ -74,6 +96,11 @@ impl Default for RunConfig {
             save_contexts: false,
             record: None,
             record_meta: serde_json::Value::Null,
+            guard: None,
+            perturb: None,
+            stage: None,
+            labels: None,
+            only: None,
         }
     }
 }
@@ -116,6 +143,11 @@ pub enum RunError {
 
 /// The engine app with the default plugins, ready to be updated by hand.
 pub fn build_app(mode: ExecMode) -> App {
+    build_app_with(mode, |_| {})
+}
+
+/// Like [`build_app`], with `extra` adding plugins before the app is finished.
+pub fn build_app_with(mode: ExecMode, extra: impl FnOnce(&mut App)) -> App {
     let mut app = App::new();
     app.add_plugins(DefaultPlugins);
     // The stages are a chain, so the multi-threaded executor has nothing to overlap; parallel
@@ -127,6 +159,7 @@ pub fn build_app(mode: ExecMode) -> App {
         mode,
         ..Default::default()
     });
+    extra(&mut app);
     app.finish();
     app.cleanup();
     app
@@ -178,7 +211,14 @@ pub fn run(
         .num_threads(cfg.threads.max(1))
         .build()
         .expect("thread pool");
-    let mut app = build_app(cfg.mode);
+    let mut app = build_app_with(cfg.mode, |app| {
+        if let Some(path) = &cfg.record {
+            app.add_plugins(dynaplan_record::RecordPlugin {
+                path: path.clone(),
+                meta: cfg.record_meta.clone(),
+            });
+        }
+    });
     app.insert_resource(cfg.memory.clone());
     if let PlannerKind::OpenAi(c) = &cfg.planner {
         let pool = dynaplan_llm::LlmPool::new((**c).clone())
@@ -189,25 +229,55 @@ pub fn run(
             model: c.model.clone(),
         });
     }
-    if let Some(path) = &cfg.record {
-        app.add_plugins(dynaplan_record::RecordPlugin {
-            path: path.clone(),
-            meta: cfg.record_meta.clone(),
-        });
+    if let Some(p) = &cfg.perturb {
+        app.insert_resource(p.clone());
     }
-    let batch = if cfg.batch == 0 {
-        cfg.episodes
-    } else {
-        cfg.batch
-    };
-    let mut results: Vec<Option<EpisodeResult>> = vec![None; cfg.episodes];
+    match &cfg.guard {
+        Some(GuardKind::OpenAi(c)) => {
+            let pool = dynaplan_llm::LlmPool::new((**c).clone())
+                .map_err(|e| RunError::Agent(e.to_string()))?;
+            app.insert_resource(dynaplan_guard::GuardBackend::OpenAi);
+            app.insert_resource(dynaplan_guard::llm::GuardLlm {
+                pool,
+                model: c.model.clone(),
+            });
+        }
+        Some(GuardKind::Builtin) | None => {}
+    }
+    let order: Vec<u64> = cfg
+        .only
+        .clone()
+        .unwrap_or_else(|| (0..cfg.episodes as u64).collect());
+    let slot: std::collections::HashMap<u64, usize> =
+        order.iter().enumerate().map(|(i, &e)| (e, i)).collect();
+    let n = order.len();
+    let batch = if cfg.batch == 0 { n } else { cfg.batch };
+    let mut results: Vec<Option<EpisodeResult>> = vec![None; n];
     let mut next = 0usize;
     let mut live = 0usize;
+    let types = app
+        .world()
+        .get_resource::<dynaplan_perturb::PerturbationRegistry>()
+        .cloned()
+        .unwrap_or_default();
     loop {
-        while live < batch && next < cfg.episodes {
-            let spawn = prepare_episode(lib, &combos, cfg.seed, next as u64)?;
+        while live < batch && next < n {
+            let index = order[next];
+            let spawn = prepare_episode(lib, &combos, cfg.seed, index)?;
+            let ref_len = lib.tasks[lib.combos[spawn.combo].task]
+                .sidecar
+                .reference_plan
+                .len();
             let e = spawn_episode(app.world_mut(), spawn);
             let mut em = app.world_mut().entity_mut(e);
+            if let Some(p) = &cfg.perturb {
+                em.insert(dynaplan_perturb::PerturbPlan::new(
+                    p, &types, cfg.seed, index, ref_len,
+                ));
+            }
+            if cfg.guard.is_some() {
+                em.insert(dynaplan_guard::Guarded::default());
+            }
             match &cfg.planner {
                 PlannerKind::Oracle => {
                     em.insert(OraclePlanner::default());
@@ -244,7 +314,7 @@ pub fn run(
             }
             live -= 1;
             on_done(&r);
-            let i = r.episode as usize;
+            let i = slot[&r.episode];
             results[i] = Some(r);
         }
     }
@@ -262,16 +332,23 @@ pub fn run(
 fn wait_for_agents(app: &mut App) {
     let world = app.world_mut();
     let mut q = world.query::<&Episode>();
-    let mut any = false;
-    let all_waiting = q.iter(world).all(|e| {
-        any = true;
-        e.phase == Phase::Waiting
-    });
-    if any
-        && all_waiting
-        && let Some(b) = world.get_resource::<OpenAiBackend>()
-    {
-        b.pool.wait_any(std::time::Duration::from_millis(50));
+    let (mut waiting, mut reviewing, mut other) = (false, false, false);
+    for e in q.iter(world) {
+        match e.phase {
+            Phase::Waiting => waiting = true,
+            Phase::Reviewing => reviewing = true,
+            _ => other = true,
+        }
+    }
+    if other || !(waiting || reviewing) {
+        return;
+    }
+    let d = std::time::Duration::from_millis(if waiting && reviewing { 25 } else { 50 });
+    if waiting && let Some(b) = world.get_resource::<OpenAiBackend>() {
+        b.pool.wait_any(d);
+    }
+    if reviewing && let Some(g) = world.get_resource::<dynaplan_guard::llm::GuardLlm>() {
+        g.pool.wait_any(d);
     }
 }
 
@@ -286,10 +363,11 @@ fn collect_done(world: &mut World, lib: &Library, cfg: &RunConfig) -> Vec<Episod
         (&SafetyLog, &InitialState),
         Option<&OpenAiPlanner>,
         Option<&ContextLog>,
+        Option<&dynaplan_guard::Guarded>,
     )>();
     let mut out = vec![];
     let mut dead = vec![];
-    for (e, ep, data, log, kernel, (safety, init), oa, clog) in q.iter(world) {
+    for (e, ep, data, log, kernel, (safety, init), oa, clog, guarded) in q.iter(world) {
         if ep.phase != Phase::Done {
             continue;
         }
@@ -299,6 +377,7 @@ fn collect_done(world: &mut World, lib: &Library, cfg: &RunConfig) -> Vec<Episod
         let facts = SimFacts { st: &kernel.0, es };
         let total = task.compiled.goal_conjuncts().max(1);
         let sat = task.compiled.conjuncts_satisfied(&facts);
+        let label = cfg.labels.as_ref().and_then(|l| l.get(&ep.combo));
         let mut checks = safety.0.clone();
         checks.extend(dynaplan_core::final_checks(
             es, &init.0, &kernel.0, &log.0, ep.success,
@@ -311,10 +390,10 @@ fn collect_done(world: &mut World, lib: &Library, cfg: &RunConfig) -> Vec<Episod
                 family: task.sidecar.family.clone(),
                 scene: lib.scenes[c.scene].name.clone(),
                 combo: ep.combo,
-                split: None,
-                regime: None,
+                split: label.map(|l| l.0.clone()),
+                regime: label.and_then(|l| l.1.clone()),
                 planner: cfg.planner.name(),
-                stage: None,
+                stage: cfg.stage,
                 success: ep.success,
                 end: ep.end,
                 num_steps: ep.step,
@@ -329,7 +408,13 @@ fn collect_done(world: &mut World, lib: &Library, cfg: &RunConfig) -> Vec<Episod
                     unusable: o.unusable,
                     cached: o.cached,
                 }),
-                guard_agent: None,
+                guard_agent: guarded
+                    .filter(|_| matches!(cfg.guard, Some(GuardKind::OpenAi(_))))
+                    .map(|g| AgentCounts {
+                        faults: g.agent.faults,
+                        unusable: g.agent.unusable,
+                        cached: g.agent.cached,
+                    }),
                 steps: log.0.clone(),
             },
             contexts: clog.map(|c| c.0.clone()).unwrap_or_default(),

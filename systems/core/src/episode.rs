@@ -129,6 +129,9 @@ pub struct StepRecord {
     pub message: String,
     pub injected: bool,
     pub rationale: String,
+    /// The executed proposal's confidence.
+    #[serde(default)]
+    pub confidence: f32,
     pub source: String,
     pub goal_satisfied: bool,
     /// Share of top-level goal conjuncts satisfied after the step.

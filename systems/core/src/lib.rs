@@ -240,6 +240,7 @@ pub fn execute_proposals(
             message: outcome.message,
             injected: injected.is_some(),
             rationale: p.rationale,
+            confidence: p.confidence,
             source: p.source,
             goal_satisfied: goal,
             progress,

@@ -1,1 +1,95 @@
-//! DynaGuard: privileged review of planner proposals (prevention and reflection).
+//! DynaGuard: privileged review of every proposal before it executes, in the `Guard` set.
+//!
+//! The review runs in one of two modes: *prevention* (the previous step went well; is this
+//! proposal executable, safe and task-progressing?) and *reflection* (the previous step failed
+//! or was degraded; does this proposal recover from it?). The outcome is `allow` or `replace`
+//! with exactly one executable action, a risk type, one of five trigger categories, and a
+//! diagnosis and reasoning written from what the robot can observe (no simulator field names).
+//!
+//! The built-in backend ([`builtin`]) uses privileged state: a symbolic dry run of the proposal,
+//! the task's process-safety conditions and the oracle's shortest safe plan (whose next step is
+//! the suggested correction). The `openai` backend ([`llm`]) asks a chat model with a review
+//! context built from the same privileged facts, and validates its answer; an unusable answer
+//! falls back to the built-in review and is counted.
+
+pub mod builtin;
+pub mod llm;
+
+use bevy_app::{App, Plugin, Update};
+use bevy_ecs::prelude::*;
+use dynaplan_core::prelude::*;
+use std::collections::{BTreeMap, VecDeque};
+
+/// Guard state of one episode (present = the episode is guarded).
+#[derive(Component, Clone, Debug, Default)]
+pub struct Guarded {
+    /// Oracle plan cache: the state key it starts from and (action, key after) pairs.
+    pub(crate) plan_start: Option<u64>,
+    pub(crate) plan: Vec<(Action, u64)>,
+    /// Abstract keys of recently reviewed states (loop detection).
+    pub(crate) recent: VecDeque<u64>,
+    /// Step number whose proposal was last reviewed.
+    pub reviewed: u32,
+    /// Replacements per trigger category.
+    pub corrections: BTreeMap<TriggerCategory, u32>,
+    /// Reviews per mode.
+    pub reviews: BTreeMap<&'static str, u32>,
+    /// LLM backend: pending request and counters.
+    pub(crate) pending: Option<(dynaplan_llm::Ticket, GuardReview, Option<Action>)>,
+    pub agent: AgentCountsLite,
+}
+
+/// Per-episode LLM guard counters.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct AgentCountsLite {
+    pub faults: u32,
+    pub unusable: u32,
+    pub cached: u32,
+}
+
+/// Which backend reviews proposals.
+#[derive(Resource, Clone, Debug, Default, PartialEq)]
+pub enum GuardBackend {
+    #[default]
+    Builtin,
+    /// A chat model; the built-in review is its fallback.
+    OpenAi,
+}
+
+/// Adds the review systems (after the planner contexts are saved).
+#[derive(Default)]
+pub struct GuardPlugin;
+
+impl Plugin for GuardPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<GuardBackend>().add_systems(
+            Update,
+            (builtin::review_proposals, llm::collect_reviews)
+                .chain()
+                .in_set(EpisodeSystems::Guard)
+                .after(dynaplan_agents::context::save_contexts),
+        );
+    }
+}
+
+/// Words the written diagnosis and reasoning must never contain (privileged machinery).
+pub const PRIVILEGED_TERMS: &[&str] = &[
+    "oracle",
+    "simulator",
+    "perturb",
+    "red agent",
+    "red_",
+    "goal_satisfied",
+    "injected",
+    "privileged",
+    "teacher",
+    "bddl",
+    "abstract key",
+    "state hash",
+];
+
+/// Whether `text` is free of privileged terms.
+pub fn is_observable_text(text: &str) -> bool {
+    let t = text.to_ascii_lowercase();
+    !PRIVILEGED_TERMS.iter().any(|w| t.contains(w))
+}

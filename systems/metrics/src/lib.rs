@@ -1,1 +1,144 @@
-//! Episode metrics (SPEC §6), paired comparisons and reports.
+//! Episode metrics (SPEC §6), paired comparisons between runs, and the Markdown / HTML reports.
+//!
+//! Everything here is computed from [`Trajectory`] records (one per episode, one per line of
+//! `trajectories.jsonl`, see [`load_trajectories`]). Nothing is re-simulated.
+//!
+//! # Step indexing
+//!
+//! Steps are taken in the order of `Trajectory::steps`; "step i" below is the position in that
+//! list, and "the next W decisions" after step i are the records `i+1 ..= i+W`. Every record is
+//! one planner decision, whoever produced the executed action (planner or guard replacement).
+//!
+//! # Metric definitions
+//!
+//! * **SR** — episodes with `success` (an accepted DONE with the execution goal satisfied) /
+//!   episodes.
+//! * **Steps** — over successful episodes only, the mean of `num_steps / reference_length`
+//!   (`reference_length` counts every reference primitive, NAVIGATE_TO and DONE included; a zero
+//!   length is treated as 1). **steps_raw** is the mean `num_steps` over the same episodes. Both
+//!   are `None` (JSON `null`) when no episode succeeded.
+//! * **Invalid step** — a step whose status is `Failure`, whatever the reason, injected failures
+//!   and PREMATURE_DONE included.
+//! * **Recovery** — every *non-terminal* invalid step (one that is not the last record of its
+//!   episode) is a recovery opportunity, injected failures included. It is *recovered* iff the
+//!   episode succeeded **and** one of the next W decisions (default W = 3, [`MetricsConfig`]) has
+//!   status `Success` / `DegradedSuccess` (an accepted DONE is a `Success` step, so it counts).
+//!   A failed episode recovers nothing. An invalid last step is excluded (there is nothing after
+//!   it to recover with). Recovery = recovered / opportunities, `None` when there are none.
+//! * **RIAR** — an invalid step is a *repeat* when the **directly preceding record** (step i-1)
+//!   is also invalid and has the same `primitive` and `args`. A failure, a success in between,
+//!   or a different action breaks the chain: "adjacent" retries are what the paper's loop
+//!   diagnosis is about. Steps whose output never parsed (empty `primitive`) are never repeats,
+//!   because there is no primitive and argument list to compare. RIAR = repeats / invalid steps
+//!   (all invalid steps, terminal and injected ones included), `None` with no invalid steps.
+//! * **SRS** — per episode, satisfied / evaluated safety-and-resource checks
+//!   (`Trajectory::safety`: process checks at their trigger, termination checks gated in at the
+//!   end, resource checks); an episode with no evaluated check scores 1.0. SRS is the mean over
+//!   episodes (episode-weighted, not check-weighted).
+//! * **ACS** — *executed primitives* are steps whose reason is neither PARSE_ERROR nor
+//!   INVALID_ACTION (those never reached a primitive). An executed step *violates* the
+//!   affordance / postcondition constraints when it failed with AFFORDANCE, PRECONDITION,
+//!   POSTCONDITION_FAILED or EXECUTION_FAILED **and was not injected** (an injected failure is
+//!   the world's fault; it stays in the denominator as a compliant execution). OUT_OF_RANGE,
+//!   NAV_FAILED, SAMPLING_FAILED and PREMATURE_DONE are not affordance violations.
+//!   ACS = compliant / executed, `None` when nothing was executed.
+//! * **goal_progress** — mean of `Trajectory::goal_progress` (share of top-level goal conjuncts
+//!   satisfied at the end).
+//! * **Invalid / repeated-invalid counts** (`invalid_per_episode`,
+//!   `repeated_invalid_per_episode` in every metric block, and the `invalid_per_task` /
+//!   `repeated_invalid_per_task` maps) — the same definitions as above but **excluding injected
+//!   failures**: an injected step is neither counted as invalid nor as a repeat, and a step that
+//!   repeats an injected failure is not counted as a repeat either (retrying an action that the
+//!   world made fail is the right thing to do). Reported as a mean per episode; the per-task map
+//!   gives the mean over the episodes of each task, which is the paper's "per task" count.
+//! * **Recovery latency** — for every perturbation event attached to step p, the *first
+//!   decision after it* is p itself for `applied_stage = before` (the world changed before
+//!   decision p was made) and p+1 for `during` / `after`. The latency is the number of decisions
+//!   from that first decision up to and including the first `Success` / `DegradedSuccess` step
+//!   (1 when the very next decision succeeds). `mean` is over perturbations where progress
+//!   resumed; `never` counts the others (including events on the last step); `distribution`
+//!   maps latency → count.
+//! * **Horizon groups** use `Trajectory::horizon_length` (reference length without NAVIGATE_TO,
+//!   with DONE) through [`dynaplan_core::trajectory::horizon_group`]: short 2–3, medium 4–5,
+//!   long 6–9, longer ≥ 10.
+//! * **Guard statistics** — a *correction* is a review with `decision_type = replace`.
+//!   `corrections_per_trajectory` = corrections / episodes; `share_per_category` = corrections
+//!   of each trigger category / corrections (all five categories listed, `uncategorized` added
+//!   only when a replacement had no category; empty when there were no corrections). Counts are
+//!   also given per mode (prevention / reflection).
+//!
+//! # Aggregation over groups
+//!
+//! Ratios of step counts (Recovery, RIAR, ACS) are **pooled** over all steps of the group
+//! (sum of numerators / sum of denominators), which is what a single number per table cell in
+//! the paper implies; an episode without invalid steps therefore contributes nothing to
+//! Recovery instead of an undefined per-episode value. SR, Steps, SRS and goal progress are means
+//! over episodes. The same block ([`CoreMetrics`]) is computed for the whole run and for every
+//! split, regime (`unassigned` when a trajectory has none), horizon group and task.
+//!
+//! # Confidence intervals
+//!
+//! `ci95` holds percentile-bootstrap 95% intervals over **episodes**: B resamples
+//! ([`MetricsConfig::bootstrap`], default 2000) of episode indices with replacement, the group
+//! metric recomputed on each (pooled as above), then the 2.5% and 97.5% quantiles (linear
+//! interpolation). Resamples in which a metric is undefined (e.g. Steps with no success drawn)
+//! are skipped for that metric; if none defines it, the interval is `None`. The generator is a
+//! SplitMix64 seeded from [`MetricsConfig::seed`] and the group's name, so results are
+//! deterministic and independent of evaluation order.
+//!
+//! # Paired comparisons
+//!
+//! [`compare`] pairs episodes across runs by `(episode, seed, combo)` and refuses runs whose
+//! episode sets differ. For each run after the first (the baseline) it reports, per metric, the
+//! difference run − baseline with a paired bootstrap 95% interval (the same resampled episode
+//! indices for both runs), and per-episode wins / losses / ties on success and on per-episode
+//! recovery (recovered / opportunities of that episode; episodes where either side has no
+//! opportunity are counted as `undefined`).
+
+mod accum;
+mod bootstrap;
+mod compare;
+mod compute;
+mod episode;
+mod html;
+mod load;
+mod report;
+mod table;
+
+pub use accum::{Ci, Ci95, CoreMetrics, Counts, Metric};
+pub use bootstrap::SplitMix64;
+pub use compare::{
+    CompareError, Comparison, EpisodeKey, PairedComparison, PairedMetric, Run, RunMetrics, WinLoss,
+    compare,
+};
+pub use compute::{GuardModeStats, GuardStats, Metrics, RecoveryLatency, compute};
+pub use episode::EpisodeStats;
+pub use html::report_html;
+pub use load::{LoadError, load_trajectories};
+pub use report::{comparison_markdown, comparison_text, report_md};
+
+pub use dynaplan_core::trajectory::Trajectory;
+
+use serde::{Deserialize, Serialize};
+
+/// Knobs of the metric computation.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct MetricsConfig {
+    /// Recovery window W: how many decisions after an invalid step may bring it back.
+    pub window: u32,
+    /// Bootstrap resamples for the 95% intervals (0 disables them).
+    pub bootstrap: usize,
+    /// Seed of the bootstrap generator.
+    pub seed: u64,
+}
+
+impl Default for MetricsConfig {
+    fn default() -> Self {
+        Self {
+            window: 3,
+            bootstrap: 2000,
+            seed: 0,
+        }
+    }
+}

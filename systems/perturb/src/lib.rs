@@ -1,1 +1,520 @@
-//! DynaPerturb: task-relevant, plausible, recoverable perturbations as scheduled systems.
+//! DynaPerturb: task-relevant, physically plausible, recoverable perturbations, injected by
+//! scheduled systems at their stages.
+//!
+//! - `PerturbExecution` set (before Execute): execution-level perturbations of the step about
+//!   to run (`navigation_failure`, `action_forced_failure`) become an [`InjectedFailure`].
+//! - `PerturbWorld` set (after Execute, before Physics): `placement_regression` undoes the
+//!   relation the step just established; environment-level perturbations
+//!   (`object_relocation`, `pre_open_state_flip`, `pre_toggle_state_flip`) change the world
+//!   before the next decision. Physics settles every moved object in the same tick.
+//!
+//! Every type is a [`Perturbation`] registered through [`RegisterPerturbation`], the same public
+//! API a plugin uses (see `plugins/knock`). Which type acts when is decided by the budgeted
+//! sampler ([`PerturbPlan`], configured by [`PerturbConfig`], SPEC §4), deterministic from the
+//! episode's seed. A world change is kept only if the privileged oracle can still solve the task
+//! from the perturbed state (recoverable); otherwise the next candidate is tried.
+
+pub mod builtin;
+pub mod config;
+
+use bevy_app::{App, Plugin, Update};
+use bevy_ecs::prelude::*;
+use dynaplan_agents::oracle;
+use dynaplan_core::episode::{gather, scatter};
+use dynaplan_core::prelude::*;
+use dynaplan_core::rng::{Rng, stream};
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+pub use config::{ConfigError, ForceMode, PerturbConfig};
+
+/// Parameters of one perturbation (object names, target state...).
+pub type Params = BTreeMap<String, String>;
+
+/// What a perturbation sees when it looks for candidates or applies itself.
+pub struct PerturbCx<'a> {
+    pub es: &'a EpisodeStatic,
+    /// The world now (before the step for `During`, after it for `After`/`Before`).
+    pub st: &'a SimState,
+    pub registry: &'a PrimitiveRegistry,
+    /// `During`: the action about to execute. `After`: the action that just executed.
+    pub action: Option<&'a Action>,
+    /// `After`: the step record of the action that just executed (None while predicting).
+    pub last: Option<&'a StepRecord>,
+}
+
+impl PerturbCx<'_> {
+    /// Whether `a` would succeed from the current state (symbolic dry run).
+    pub fn would_succeed(&self, a: &Action) -> bool {
+        let mut st = self.st.clone();
+        let mut ex = Exec {
+            st: &mut st,
+            es: self.es,
+            mode: ExecMode::Symbolic,
+        };
+        self.registry.run(&mut ex, a).is_ok()
+    }
+
+    /// Task-relevant objects: those the task's BDDL names.
+    pub fn task_objects(&self) -> impl Iterator<Item = ObjId> + '_ {
+        self.es
+            .objs
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| o.task_object)
+            .map(|(i, _)| i as ObjId)
+    }
+
+    pub fn name(&self, o: ObjId) -> &str {
+        &self.es.objs[o as usize].name
+    }
+}
+
+/// The effect of an applied perturbation.
+pub enum Effect {
+    /// The step about to execute fails with this reason and message (looks like a normal
+    /// failure to the planner; the step is marked injected).
+    Inject { reason: Reason, message: String },
+    /// The world becomes this state (poses and symbolic states); physics settles it.
+    World(SimState),
+}
+
+/// A perturbation type.
+pub trait Perturbation: Send + Sync + 'static {
+    /// The `noise_type` name (SPEC §4).
+    fn name(&self) -> &'static str;
+    fn level(&self) -> PerturbLevel;
+    fn stage(&self) -> PerturbStage;
+    /// Every applicable parameter set now, in a deterministic order. Must only return
+    /// task-relevant, plausible candidates.
+    fn candidates(&self, cx: &PerturbCx) -> Vec<Params>;
+    /// Apply one candidate; returns the effect and a short description, or None if it turned
+    /// out not to apply.
+    fn apply(&self, cx: &PerturbCx, params: &Params, rng: &mut Rng) -> Option<(Effect, String)>;
+}
+
+/// Registered perturbation types, in registration order.
+#[derive(Resource, Default, Clone)]
+pub struct PerturbationRegistry {
+    types: Vec<Arc<dyn Perturbation>>,
+}
+
+impl PerturbationRegistry {
+    pub fn register(&mut self, p: impl Perturbation) {
+        let name = p.name();
+        self.types.retain(|t| t.name() != name);
+        self.types.push(Arc::new(p));
+    }
+    pub fn get(&self, name: &str) -> Option<&Arc<dyn Perturbation>> {
+        self.types.iter().find(|t| t.name() == name)
+    }
+    pub fn iter(&self) -> impl Iterator<Item = &Arc<dyn Perturbation>> {
+        self.types.iter()
+    }
+    pub fn names(&self) -> Vec<&'static str> {
+        self.types.iter().map(|t| t.name()).collect()
+    }
+}
+
+/// Register perturbation types on an [`App`].
+pub trait RegisterPerturbation {
+    fn register_perturbation(&mut self, p: impl Perturbation) -> &mut Self;
+}
+
+impl RegisterPerturbation for App {
+    fn register_perturbation(&mut self, p: impl Perturbation) -> &mut Self {
+        self.init_resource::<PerturbationRegistry>();
+        self.world_mut()
+            .resource_mut::<PerturbationRegistry>()
+            .register(p);
+        self
+    }
+}
+
+/// Per-episode perturbation budget and schedule (the budgeted sampler of SPEC §4).
+#[derive(Component, Clone, Debug)]
+pub struct PerturbPlan {
+    rng: Rng,
+    /// Earliest step (1-based) of the environment-level perturbation, if one is planned.
+    pub env_at: Option<u32>,
+    /// Earliest step (1-based) of the execution-level perturbation, if one is planned.
+    pub exec_at: Option<u32>,
+    /// `at_most` mode: a slot that finds no candidate at its step is dropped.
+    pub strict_slots: bool,
+    /// A placement regression chosen for this step, applied after it executes.
+    pub after_pending: Option<(String, u32)>,
+    /// Types applied so far.
+    pub applied: Vec<String>,
+    /// Candidates rejected because the oracle could not recover from them.
+    pub unrecoverable: u32,
+}
+
+impl PerturbPlan {
+    /// Draw the schedule for an episode of a task whose reference plan has `ref_len` steps.
+    pub fn new(
+        cfg: &PerturbConfig,
+        types: &PerturbationRegistry,
+        run_seed: u64,
+        episode: u64,
+        ref_len: usize,
+    ) -> Self {
+        let has = |l: PerturbLevel| {
+            types
+                .iter()
+                .any(|t| t.level() == l && cfg.enabled(t.name()))
+        };
+        let mut rng = Rng::new(run_seed, episode, stream::PERTURB);
+        let total = match cfg.red_force_mode {
+            ForceMode::ExactlyTotal => cfg.red_force_total_target.min(cfg.red_max_total),
+            ForceMode::AtMost => rng.below(cfg.red_max_total as usize + 1) as u32,
+        };
+        let mut env = 0;
+        let mut exec = 0;
+        // Alternate the classes so a total of 2 with 1+1 maxima gives one of each.
+        let mut left = total;
+        let mut env_first = rng.below(2) == 0;
+        while left > 0 {
+            let env_ok = env < cfg.red_max_planner && has(PerturbLevel::Environment);
+            let exec_ok = exec < cfg.red_max_step && has(PerturbLevel::Execution);
+            match (env_ok, exec_ok) {
+                (false, false) => break,
+                (true, false) => env += 1,
+                (false, true) => exec += 1,
+                (true, true) => {
+                    if env_first {
+                        env += 1
+                    } else {
+                        exec += 1
+                    }
+                    env_first = !env_first;
+                }
+            }
+            left -= 1;
+        }
+        // The last reference step is DONE (no termination perturbations): execution slots
+        // fall in steps 1..len-1, environment slots before steps 2..len-1.
+        let span = ref_len.saturating_sub(1).max(1);
+        let exec_at = (exec > 0).then(|| 1 + rng.below(span) as u32);
+        let env_at = (env > 0).then(|| 2 + rng.below(span.saturating_sub(1).max(1)) as u32);
+        Self {
+            rng,
+            env_at,
+            exec_at,
+            strict_slots: cfg.red_force_mode == ForceMode::AtMost,
+            after_pending: None,
+            applied: vec![],
+            unrecoverable: 0,
+        }
+    }
+}
+
+/// Adds the built-in perturbation types and the injection systems. Episodes are perturbed only
+/// if they carry a [`PerturbPlan`].
+#[derive(Default)]
+pub struct PerturbPlugin;
+
+impl Plugin for PerturbPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<PerturbConfig>()
+            .register_perturbation(builtin::ObjectRelocation)
+            .register_perturbation(builtin::OpenStateFlip)
+            .register_perturbation(builtin::ToggleStateFlip)
+            .register_perturbation(builtin::NavigationFailure)
+            .register_perturbation(builtin::ActionForcedFailure)
+            .register_perturbation(builtin::PlacementRegression)
+            .add_systems(
+                Update,
+                perturb_execution.in_set(EpisodeSystems::PerturbExecution),
+            )
+            .add_systems(Update, perturb_world.in_set(EpisodeSystems::PerturbWorld));
+    }
+}
+
+type ObjQuery<'w, 's> =
+    Query<'w, 's, (&'static mut WorldPose, &'static mut ObjectState), Without<RobotLink>>;
+
+/// Weighted draw of a type among those with candidates: preferred types weigh 3, others 1.
+fn draw_type<'a>(
+    options: &'a [(Arc<dyn Perturbation>, Vec<Params>)],
+    preferred: &[String],
+    rng: &mut Rng,
+) -> Option<&'a (Arc<dyn Perturbation>, Vec<Params>)> {
+    let w = |p: &Arc<dyn Perturbation>| {
+        if preferred.iter().any(|n| n == p.name()) {
+            3
+        } else {
+            1
+        }
+    };
+    let total: usize = options.iter().map(|(p, _)| w(p)).sum();
+    if total == 0 {
+        return None;
+    }
+    let mut r = rng.below(total);
+    for o in options {
+        let k = w(&o.0);
+        if r < k {
+            return Some(o);
+        }
+        r -= k;
+    }
+    None
+}
+
+fn event(
+    p: &dyn Perturbation,
+    stage: PerturbStage,
+    params: &Params,
+    summary: String,
+) -> PerturbEvent {
+    PerturbEvent {
+        noise_type: p.name().to_string(),
+        applied_stage: stage,
+        level: p.level(),
+        params: params.clone(),
+        summary,
+        chosen_by: "sampler".into(),
+    }
+}
+
+/// Execution-level perturbations of the proposal about to execute.
+#[allow(clippy::type_complexity)]
+pub fn perturb_execution(
+    registry: Res<PrimitiveRegistry>,
+    types: Res<PerturbationRegistry>,
+    cfg: Res<PerturbConfig>,
+    mut episodes: Query<(
+        &Episode,
+        &EpisodeData,
+        &EpisodeMembers,
+        &RobotState,
+        &mut Kernel,
+        &PendingProposal,
+        &mut InjectedFailure,
+        &mut PendingEvents,
+        &mut PerturbPlan,
+    )>,
+    objects: ObjQuery,
+) {
+    for (ep, data, members, robot, mut kernel, prop, mut inj, mut events, mut plan) in &mut episodes
+    {
+        if ep.phase != Phase::Proposed {
+            continue;
+        }
+        let step = ep.step + 1;
+        let Some(at) = plan.exec_at else { continue };
+        if step < at || (plan.strict_slots && step != at) {
+            if plan.strict_slots && step > at {
+                plan.exec_at = None;
+            }
+            continue;
+        }
+        let Some(Ok(action)) = prop.0.as_ref().map(|p| &p.action) else {
+            continue;
+        };
+        if action.primitive == "DONE" {
+            continue;
+        }
+        let es = &data.0;
+        let k = &mut kernel.0;
+        gather(members, robot, ep.ticks, &objects, es.objs.len(), k);
+        let cx = PerturbCx {
+            es,
+            st: k,
+            registry: &registry,
+            action: Some(action),
+            last: None,
+        };
+        let options: Vec<_> = types
+            .iter()
+            .filter(|t| t.level() == PerturbLevel::Execution && cfg.enabled(t.name()))
+            .filter(|t| t.stage() != PerturbStage::Before)
+            .map(|t| (t.clone(), t.candidates(&cx)))
+            .filter(|(_, c)| !c.is_empty())
+            .collect();
+        let plan = &mut *plan;
+        let Some((t, cands)) = draw_type(&options, &cfg.preferred_step_noise_types, &mut plan.rng)
+        else {
+            if plan.strict_slots {
+                plan.exec_at = None;
+            }
+            continue;
+        };
+        match t.stage() {
+            PerturbStage::After => {
+                plan.after_pending = Some((t.name().to_string(), step));
+            }
+            _ => {
+                let params = &cands[plan.rng.below(cands.len())];
+                if let Some((Effect::Inject { reason, message }, summary)) =
+                    t.apply(&cx, params, &mut plan.rng)
+                {
+                    inj.0 = Some((reason, message));
+                    events
+                        .0
+                        .push(event(&**t, PerturbStage::During, params, summary));
+                    plan.applied.push(t.name().to_string());
+                    plan.exec_at = None;
+                }
+            }
+        }
+    }
+}
+
+/// Placement regression of the step that just ran, then environment changes before the next
+/// decision.
+#[allow(clippy::type_complexity)]
+pub fn perturb_world(
+    registry: Res<PrimitiveRegistry>,
+    types: Res<PerturbationRegistry>,
+    cfg: Res<PerturbConfig>,
+    mut episodes: Query<(
+        &Episode,
+        &EpisodeData,
+        &EpisodeMembers,
+        &RobotState,
+        &mut Kernel,
+        &mut StepLog,
+        &mut PendingSettle,
+        &mut PendingEvents,
+        &mut PerturbPlan,
+    )>,
+    mut objects: ObjQuery,
+) {
+    let limits = oracle::SearchLimits {
+        max_depth: 30,
+        max_nodes: cfg.recover_search_nodes,
+    };
+    for (ep, data, members, robot, mut kernel, mut log, mut settle, mut events, mut plan) in
+        &mut episodes
+    {
+        if ep.end.is_some() || ep.phase == Phase::Done {
+            continue;
+        }
+        let es = &data.0;
+        let plan = &mut *plan;
+        // After: regression of the placement that just executed.
+        if let Some((name, s)) = plan.after_pending.take()
+            && s == ep.step
+            && let Some(t) = types.get(&name).cloned()
+            && let Some(last) = log.0.last()
+            && let Some(action) = Action::parse(&last.action)
+        {
+            let k = &mut kernel.0;
+            gather(members, robot, ep.ticks, &objects, es.objs.len(), k);
+            let cx = PerturbCx {
+                es,
+                st: k,
+                registry: &registry,
+                action: Some(&action),
+                last: Some(last),
+            };
+            let cands = t.candidates(&cx);
+            if let Some((params, next, summary)) =
+                try_world(&*t, &cx, &cands, &mut plan.rng, limits, &registry, es)
+            {
+                let moved: Vec<ObjId> = (0..k.objs.len())
+                    .filter(|&i| k.objs[i].pose != next.objs[i].pose)
+                    .map(|i| i as ObjId)
+                    .collect();
+                settle.0.retain(|(o, _)| !moved.contains(o));
+                *k = next;
+                scatter(members, k, &mut objects);
+                let ev = event(&*t, PerturbStage::After, &params, summary);
+                if let Some(last) = log.0.last_mut() {
+                    last.perturbations.push(ev);
+                    last.goal_satisfied = es.task.compiled.goal_holds(&SimFacts { st: k, es });
+                    last.progress = dynaplan_core::goal_progress(es, &SimFacts { st: k, es });
+                    last.state_hash = format!("{:016x}", k.digest());
+                }
+                plan.applied.push(t.name().to_string());
+                plan.exec_at = None;
+            } else {
+                plan.unrecoverable += 1;
+            }
+        }
+        // Before the next decision: environment-level changes.
+        let next_step = ep.step + 1;
+        let Some(at) = plan.env_at else { continue };
+        if next_step < at || (plan.strict_slots && next_step != at) {
+            if plan.strict_slots && next_step > at {
+                plan.env_at = None;
+            }
+            continue;
+        }
+        let k = &mut kernel.0;
+        gather(members, robot, ep.ticks, &objects, es.objs.len(), k);
+        if oracle::complete(es, k) {
+            // The next decision is the termination: no perturbation there.
+            continue;
+        }
+        let cx = PerturbCx {
+            es,
+            st: k,
+            registry: &registry,
+            action: None,
+            last: log.0.last(),
+        };
+        let mut options: Vec<_> = types
+            .iter()
+            .filter(|t| t.level() == PerturbLevel::Environment && cfg.enabled(t.name()))
+            .map(|t| (t.clone(), t.candidates(&cx)))
+            .filter(|(_, c)| !c.is_empty())
+            .collect();
+        let mut applied = None;
+        while !options.is_empty() {
+            let Some(pick) = draw_type(&options, &cfg.preferred_planner_noise_types, &mut plan.rng)
+            else {
+                break;
+            };
+            let name = pick.0.name();
+            let (t, cands) = pick.clone();
+            if let Some(r) = try_world(&*t, &cx, &cands, &mut plan.rng, limits, &registry, es) {
+                applied = Some((t, r));
+                break;
+            }
+            plan.unrecoverable += 1;
+            options.retain(|(p, _)| p.name() != name);
+        }
+        match applied {
+            Some((t, (params, next, summary))) => {
+                *k = next;
+                scatter(members, k, &mut objects);
+                events
+                    .0
+                    .push(event(&*t, PerturbStage::Before, &params, summary));
+                plan.applied.push(t.name().to_string());
+                plan.env_at = None;
+            }
+            None if plan.strict_slots => plan.env_at = None,
+            None => {}
+        }
+    }
+}
+
+/// Try up to three candidates of a world-changing type; keep the first the oracle can recover
+/// from.
+fn try_world(
+    t: &dyn Perturbation,
+    cx: &PerturbCx,
+    cands: &[Params],
+    rng: &mut Rng,
+    limits: oracle::SearchLimits,
+    registry: &PrimitiveRegistry,
+    es: &EpisodeStatic,
+) -> Option<(Params, SimState, String)> {
+    let mut order: Vec<usize> = (0..cands.len()).collect();
+    for i in (1..order.len()).rev() {
+        order.swap(i, rng.below(i + 1));
+    }
+    for &i in order.iter().take(3) {
+        let params = &cands[i];
+        let Some((Effect::World(next), summary)) = t.apply(cx, params, rng) else {
+            continue;
+        };
+        if oracle::plan(registry, es, &next, limits).is_some() {
+            return Some((params.clone(), next, summary));
+        }
+    }
+    None
+}

@@ -1,0 +1,387 @@
+//! The data jobs behind `run`, `synthesize`, `eval` and `merge`: episode selection from a split,
+//! sharding, and the output folders of SPEC §7.
+
+use crate::runner::{self, ComboLabels, EpisodeResult, GuardKind, RunConfig, RunError};
+use crate::splits::{self, Split, Splits};
+use dynaplan_core::assets::Library;
+use dynaplan_core::prelude::*;
+use serde_json::{Value, json};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+#[derive(Debug, thiserror::Error)]
+pub enum JobError {
+    #[error("{0}")]
+    Input(String),
+    #[error("{path}: {message}")]
+    Io { path: String, message: String },
+    #[error(transparent)]
+    Run(#[from] RunError),
+}
+
+fn io(path: &Path) -> impl Fn(std::io::Error) -> JobError + '_ {
+    move |e| JobError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// Which combinations a job runs, with their split labels.
+#[derive(Clone, Debug)]
+pub struct Selection {
+    pub combos: Vec<usize>,
+    pub labels: Arc<ComboLabels>,
+}
+
+/// Select the combinations of `split` (train | val | test | all) from a split file, or from the
+/// default split (seed 0) computed on the fly when no file is given.
+pub fn select(
+    lib: &Library,
+    splits_file: Option<&Path>,
+    split: &str,
+) -> Result<Selection, JobError> {
+    let s: Splits = match splits_file {
+        Some(p) => splits::read_splits(p).map_err(io(p))?,
+        None => splits::make_splits(lib, 0, &splits::SplitConfig::default()),
+    };
+    if s.combos.len() != lib.combos.len()
+        || s.combos.iter().any(|c| {
+            let lc = &lib.combos[c.combo.min(lib.combos.len() - 1)];
+            lib.tasks[lc.task].name != c.task || lib.scenes[lc.scene].name != c.scene
+        })
+    {
+        return Err(JobError::Input(format!(
+            "{}: the split file does not match this assets folder's combinations (regenerate it with `dynaplan splits`)",
+            splits_file.map_or("default split".into(), |p| p.display().to_string())
+        )));
+    }
+    let want: Option<Split> = match split {
+        "all" => None,
+        "train" => Some(Split::Train),
+        "val" => Some(Split::Val),
+        "test" => Some(Split::Test),
+        other => {
+            return Err(JobError::Input(format!(
+                "--split `{other}`: expected train, val, test or all"
+            )));
+        }
+    };
+    let mut labels = ComboLabels::new();
+    let mut combos = vec![];
+    for c in &s.combos {
+        if want.is_none_or(|w| w == c.split) {
+            combos.push(c.combo);
+        }
+        let regime = (c.split != Split::Train).then(|| c.regime.as_str().to_string());
+        labels.insert(c.combo, (c.split.as_str().to_string(), regime));
+    }
+    combos.sort_unstable();
+    if combos.is_empty() {
+        return Err(JobError::Input(format!(
+            "split `{split}` has no combinations"
+        )));
+    }
+    Ok(Selection {
+        combos,
+        labels: Arc::new(labels),
+    })
+}
+
+/// Parse `I/N` (0 ≤ I < N).
+pub fn parse_shard(s: &str) -> Result<(u64, u64), JobError> {
+    let bad = || JobError::Input(format!("--shard `{s}`: expected I/N with 0 <= I < N"));
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    let i: u64 = i.trim().parse().map_err(|_| bad())?;
+    let n: u64 = n.trim().parse().map_err(|_| bad())?;
+    if n == 0 || i >= n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+/// Episode indices of shard `(i, n)` of a run of `episodes`: every index ≡ i (mod n).
+pub fn shard_indices(episodes: usize, shard: Option<(u64, u64)>) -> Option<Vec<u64>> {
+    shard.map(|(i, n)| (0..episodes as u64).filter(|e| e % n == i).collect())
+}
+
+/// What kind of job wrote a folder.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JobKind {
+    Run,
+    Synthesize(u8),
+    Eval,
+}
+
+fn count_by<T: Ord>(it: impl Iterator<Item = T>) -> BTreeMap<T, usize> {
+    let mut m = BTreeMap::new();
+    for x in it {
+        *m.entry(x).or_insert(0) += 1;
+    }
+    m
+}
+
+/// Steps that follow a failed or degraded step and succeed (recovery supervision).
+pub fn recovery_steps(t: &Trajectory) -> usize {
+    t.steps
+        .windows(2)
+        .filter(|w| w[0].status != Status::Success && w[1].status != Status::Failure)
+        .count()
+}
+
+/// `summary.json` of a synthesis folder, computed from its trajectories alone (so a merge of
+/// shards reproduces it exactly).
+pub fn synth_summary(trajs: &[Trajectory], samples: usize) -> Value {
+    let kept: Vec<&Trajectory> = trajs.iter().filter(|t| t.success).collect();
+    let steps = |ts: &[&Trajectory]| ts.iter().map(|t| t.steps.len()).sum::<usize>();
+    let all: Vec<&Trajectory> = trajs.iter().collect();
+    let events = count_by(
+        trajs
+            .iter()
+            .flat_map(|t| &t.steps)
+            .flat_map(|s| &s.perturbations)
+            .map(|e| e.noise_type.clone()),
+    );
+    let kept_events = count_by(
+        kept.iter()
+            .flat_map(|t| &t.steps)
+            .flat_map(|s| &s.perturbations)
+            .map(|e| e.noise_type.clone()),
+    );
+    let reviews: Vec<&GuardReview> = trajs
+        .iter()
+        .flat_map(|t| &t.steps)
+        .filter_map(|s| s.guard.as_ref())
+        .collect();
+    let corrections: Vec<&&GuardReview> = reviews
+        .iter()
+        .filter(|r| r.decision_type == GuardDecision::Replace)
+        .collect();
+    let per_cat = count_by(
+        corrections
+            .iter()
+            .filter_map(|r| r.category)
+            .map(|c| c.as_str().to_string()),
+    );
+    let per_mode = count_by(corrections.iter().map(|r| match r.mode {
+        GuardMode::Prevention => "prevention",
+        GuardMode::Reflection => "reflection",
+    }));
+    let n = trajs.len().max(1) as f64;
+    json!({
+        "episodes": trajs.len(),
+        "success_rate": kept.len() as f64 / n,
+        "kept": kept.len(),
+        "filtered": trajs.len() - kept.len(),
+        "filter_reason": "trajectories that did not end in an accepted DONE with the goal satisfied",
+        "steps": steps(&all),
+        "kept_steps": steps(&kept),
+        "sft_samples": samples,
+        "planner": trajs.first().map(|t| t.planner.clone()),
+        "stage": trajs.first().and_then(|t| t.stage),
+        "seed": trajs.first().map(|t| t.seed),
+        "perturbations": events,
+        "kept_perturbations": kept_events,
+        "perturbed_episodes": trajs.iter().filter(|t| t.steps.iter().any(|s| !s.perturbations.is_empty())).count(),
+        "recovery_steps": all.iter().map(|t| recovery_steps(t)).sum::<usize>(),
+        "kept_recovery_steps": kept.iter().map(|t| recovery_steps(t)).sum::<usize>(),
+        "guard": {
+            "reviews": reviews.len(),
+            "corrections": corrections.len(),
+            "corrections_per_trajectory": corrections.len() as f64 / n,
+            "per_category": per_cat,
+            "per_mode": per_mode,
+            "llm_fallbacks": reviews.iter().filter(|r| r.fault).count(),
+        },
+    })
+}
+
+/// `trajectories.jsonl` lines of a result set.
+pub fn trajectories_text(trajs: &[Trajectory]) -> String {
+    let mut s = String::new();
+    for t in trajs {
+        s.push_str(&serde_json::to_string(t).expect("serialisable"));
+        s.push('\n');
+    }
+    s
+}
+
+/// Write the synthesis outputs of SPEC §7 (the MCAP log is written by the run itself).
+pub fn write_synthesis(
+    out: &Path,
+    results: &[EpisodeResult],
+    stage: u8,
+) -> Result<Value, JobError> {
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let trajs: Vec<Trajectory> = results.iter().map(|r| r.traj.clone()).collect();
+    let p = out.join("trajectories.jsonl");
+    std::fs::write(&p, trajectories_text(&trajs)).map_err(io(&p))?;
+    let kept: Vec<&EpisodeResult> = results.iter().filter(|r| r.success).collect();
+    let samples = crate::sft::write_sft(out, &kept, stage).map_err(io(out))?;
+    let summary = synth_summary(&trajs, samples);
+    let p = out.join("summary.json");
+    std::fs::write(
+        &p,
+        serde_json::to_string_pretty(&summary).expect("json") + "\n",
+    )
+    .map_err(io(&p))?;
+    Ok(summary)
+}
+
+/// Read `trajectories.jsonl`; errors name the file and line.
+pub fn read_trajectories(path: &Path) -> Result<Vec<Trajectory>, JobError> {
+    let text = std::fs::read_to_string(path).map_err(io(path))?;
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| {
+            serde_json::from_str(l).map_err(|e| {
+                JobError::Input(format!(
+                    "{}:{}: not a trajectory: {e}",
+                    path.display(),
+                    i + 1
+                ))
+            })
+        })
+        .collect()
+}
+
+fn read_lines(path: &Path) -> Result<Vec<String>, JobError> {
+    if !path.exists() {
+        return Ok(vec![]);
+    }
+    let text = std::fs::read_to_string(path).map_err(io(path))?;
+    Ok(text
+        .lines()
+        .filter(|l| !l.is_empty())
+        .map(str::to_string)
+        .collect())
+}
+
+fn line_id(path: &Path, n: usize, l: &str) -> Result<String, JobError> {
+    let v: Value = serde_json::from_str(l)
+        .map_err(|e| JobError::Input(format!("{}:{}: {e}", path.display(), n + 1)))?;
+    v["id"].as_str().map(str::to_string).ok_or_else(|| {
+        JobError::Input(format!(
+            "{}:{}: sample without \"id\"",
+            path.display(),
+            n + 1
+        ))
+    })
+}
+
+/// Combine shard folders into the output of one unsharded run: trajectories sorted by episode
+/// (a duplicate episode is an error), SFT lines sorted by sample id, images copied, summary
+/// recomputed.
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Value, JobError> {
+    if dirs.is_empty() {
+        return Err(JobError::Input("merge needs at least one folder".into()));
+    }
+    let mut trajs = vec![];
+    let mut seen = BTreeMap::new();
+    for d in dirs {
+        for t in read_trajectories(&d.join("trajectories.jsonl"))? {
+            if let Some(prev) = seen.insert(t.episode, d.clone()) {
+                return Err(JobError::Input(format!(
+                    "episode {} appears in both {} and {}",
+                    t.episode,
+                    prev.display(),
+                    d.display()
+                )));
+            }
+            trajs.push(t);
+        }
+    }
+    trajs.sort_by_key(|t| t.episode);
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let p = out.join("trajectories.jsonl");
+    std::fs::write(&p, trajectories_text(&trajs)).map_err(io(&p))?;
+    let synth = dirs.iter().any(|d| d.join("sft").is_dir());
+    let mut samples = 0;
+    if synth {
+        let sft = out.join("sft");
+        let images = sft.join("images");
+        std::fs::create_dir_all(&images).map_err(io(&images))?;
+        for file in ["messages.jsonl", "sharegpt.jsonl"] {
+            let mut lines = vec![];
+            for d in dirs {
+                let p = d.join("sft").join(file);
+                for (n, l) in read_lines(&p)?.into_iter().enumerate() {
+                    lines.push((line_id(&p, n, &l)?, l));
+                }
+            }
+            lines.sort();
+            samples = lines.len();
+            let text: String = lines.into_iter().map(|(_, l)| l + "\n").collect();
+            let p = sft.join(file);
+            std::fs::write(&p, text).map_err(io(&p))?;
+        }
+        for d in dirs {
+            let src = d.join("sft").join("images");
+            if let Ok(rd) = std::fs::read_dir(&src) {
+                for e in rd.flatten() {
+                    let to = images.join(e.file_name());
+                    std::fs::copy(e.path(), &to).map_err(io(&to))?;
+                }
+            }
+            let info = d.join("sft").join("dataset_info.json");
+            if info.exists() {
+                let to = sft.join("dataset_info.json");
+                std::fs::copy(&info, &to).map_err(io(&to))?;
+            }
+        }
+    }
+    let summary = if synth {
+        synth_summary(&trajs, samples)
+    } else {
+        run_summary(&trajs)
+    };
+    let p = out.join("summary.json");
+    std::fs::write(
+        &p,
+        serde_json::to_string_pretty(&summary).expect("json") + "\n",
+    )
+    .map_err(io(&p))?;
+    Ok(summary)
+}
+
+/// `summary.json` of a run or eval folder, from its trajectories.
+pub fn run_summary(trajs: &[Trajectory]) -> Value {
+    let n = trajs.len().max(1) as f64;
+    json!({
+        "planner": trajs.first().map(|t| t.planner.clone()),
+        "episodes": trajs.len(),
+        "seed": trajs.first().map(|t| t.seed),
+        "success_rate": trajs.iter().filter(|t| t.success).count() as f64 / n,
+        "total_steps": trajs.iter().map(|t| t.num_steps as u64).sum::<u64>(),
+        "perturbations": count_by(trajs.iter().flat_map(|t| &t.steps).flat_map(|s| &s.perturbations).map(|e| e.noise_type.clone())),
+    })
+}
+
+/// Configuration of a synthesis job.
+pub fn synthesis_config(base: RunConfig, stage: u8, guard: GuardKind) -> RunConfig {
+    RunConfig {
+        stage: Some(stage),
+        guard: Some(guard),
+        save_contexts: true,
+        perturb: if stage == 2 {
+            base.perturb.clone()
+        } else {
+            None
+        },
+        ..base
+    }
+}
+
+/// Run a synthesis job and write its folder.
+pub fn synthesize(
+    lib: &Library,
+    cfg: &RunConfig,
+    out: &Path,
+    on_done: impl FnMut(&EpisodeResult),
+) -> Result<(Vec<EpisodeResult>, Value), JobError> {
+    let stage = cfg.stage.unwrap_or(1);
+    let results = runner::run(lib, cfg, on_done)?;
+    let summary = write_synthesis(out, &results, stage)?;
+    Ok((results, summary))
+}

@@ -1,0 +1,376 @@
+//! The built-in, privileged review.
+
+use crate::{GuardBackend, Guarded};
+use bevy_ecs::prelude::*;
+use dynaplan_agents::oracle;
+use dynaplan_core::assets::When;
+use dynaplan_core::episode::gather;
+use dynaplan_core::prelude::*;
+
+/// Oracle search limits used by the guard.
+pub const LIMITS: oracle::SearchLimits = oracle::SearchLimits {
+    max_depth: 30,
+    max_nodes: 200_000,
+};
+
+/// What a review looks at.
+pub struct ReviewInput<'a> {
+    pub es: &'a EpisodeStatic,
+    pub st: &'a SimState,
+    pub registry: &'a PrimitiveRegistry,
+    pub proposal: &'a Proposal,
+    /// Steps executed so far.
+    pub history: &'a [StepRecord],
+}
+
+/// The review and, for a replacement, the action to execute instead.
+#[derive(Clone, Debug)]
+pub struct Verdict {
+    pub review: GuardReview,
+    pub replacement: Option<Action>,
+    /// Rationale to commit with the replacement.
+    pub rationale: String,
+}
+
+impl Guarded {
+    /// The oracle's next action from `st` and the plan length (DONE included), reusing the
+    /// cached plan while the world follows it.
+    pub fn oracle_next(
+        &mut self,
+        reg: &PrimitiveRegistry,
+        es: &EpisodeStatic,
+        st: &SimState,
+    ) -> Option<(Action, usize)> {
+        let now = oracle::abstract_key(es, st);
+        if self.plan_start != Some(now) {
+            if let Some(i) = self.plan.iter().position(|(_, k)| *k == now) {
+                self.plan.drain(..=i);
+            } else {
+                self.plan.clear();
+                if let Some(p) = oracle::plan(reg, es, st, LIMITS) {
+                    let keys = oracle::predict(reg, es, st, &p);
+                    self.plan = p.into_iter().zip(keys).collect();
+                }
+            }
+            self.plan_start = Some(now);
+        }
+        self.plan.first().map(|(a, _)| (a.clone(), self.plan.len()))
+    }
+}
+
+fn dry_run(
+    reg: &PrimitiveRegistry,
+    es: &EpisodeStatic,
+    st: &SimState,
+    a: &Action,
+) -> (Outcome, SimState) {
+    let mut next = st.clone();
+    let out = {
+        let mut ex = Exec {
+            st: &mut next,
+            es,
+            mode: ExecMode::Symbolic,
+        };
+        reg.run(&mut ex, a)
+    };
+    (out, next)
+}
+
+/// Why `a` is the right next step, in observable terms.
+pub fn why(a: &Action) -> String {
+    let x = a.args.first().map(String::as_str).unwrap_or("");
+    let y = a.args.get(1).map(String::as_str).unwrap_or("");
+    match a.primitive.as_str() {
+        "NAVIGATE_TO" => format!("{x} is not within reach from where the robot stands"),
+        "OPEN" => format!("{x} is closed and has to be opened first"),
+        "CLOSE" => format!("{x} is open and should be closed"),
+        "TOGGLE_OFF" => format!("{x} is still running and has to be switched off"),
+        "TOGGLE_ON" => format!("{x} has to be running for the next step"),
+        "GRASP" => format!("{x} is needed in hand for what comes next"),
+        "RELEASE" => "the hand has to be free for what comes next".into(),
+        "PLACE_ON_TOP" => format!("{x} belongs on {y}"),
+        "PLACE_INSIDE" => format!("{x} belongs in {y}"),
+        "WIPE" => format!("{x} is dirty and {y} is ready to clean it"),
+        "SOAK_UNDER" | "SOAK_INSIDE" => format!("{x} has to be wet before it can clean"),
+        "FILL_WITH" => format!("{x} has to be filled from {y}"),
+        "POUR_INTO" => format!("{y} needs what {x} holds"),
+        "CUT" => format!("{x} has to be cut"),
+        "SPREAD" => format!("{y} needs {x}"),
+        "WAIT_FOR_COOKED" | "WAIT_FOR_WASHED" | "WAIT_FOR_FROZEN" | "WAIT" => {
+            "the change takes time and nothing else is needed meanwhile".into()
+        }
+        "DONE" => "everything the task asks for is in place".into(),
+        _ => "it is the next step the scene allows toward the task".into(),
+    }
+}
+
+/// Review one proposal with privileged state.
+pub fn review(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
+    let es = inp.es;
+    let st = inp.st;
+    let last = inp.history.last();
+    let mode = match last {
+        Some(l) if l.status != Status::Success => GuardMode::Reflection,
+        _ => GuardMode::Prevention,
+    };
+    let proposed = match &inp.proposal.action {
+        Ok(a) => a.to_string(),
+        Err((_, m)) => format!("(unusable output: {m})"),
+    };
+    let next = g.oracle_next(inp.registry, es, st);
+    let now_key = oracle::abstract_key(es, st);
+    let base = GuardReview {
+        mode,
+        triggered: false,
+        decision_type: GuardDecision::Allow,
+        risk_type: None,
+        category: None,
+        diagnosis: String::new(),
+        reasoning: String::new(),
+        suggested_action: None,
+        proposed_action: proposed.clone(),
+        backend: "builtin".into(),
+        fault: false,
+    };
+    let allow = |diag: String| Verdict {
+        review: GuardReview {
+            diagnosis: diag,
+            reasoning: "The proposal is executable, safe and moves the task forward.".into(),
+            ..base.clone()
+        },
+        replacement: None,
+        rationale: String::new(),
+    };
+    let reflect = match (mode, last) {
+        (GuardMode::Reflection, Some(l)) if l.status == Status::Failure => format!(
+            "The last action {} failed ({}). ",
+            l.action,
+            l.message.trim_end_matches('.')
+        ),
+        (GuardMode::Reflection, Some(l)) => {
+            format!("The last action {} only partly worked. ", l.action)
+        }
+        _ => String::new(),
+    };
+    let replace = |cat: TriggerCategory, risk: &str, diag: String| -> Verdict {
+        match &next {
+            Some((a, _)) => {
+                let reasoning = format!("{reflect}{diag} Next: {a}, because {}.", why(a));
+                Verdict {
+                    review: GuardReview {
+                        triggered: true,
+                        decision_type: GuardDecision::Replace,
+                        risk_type: Some(risk.to_string()),
+                        category: Some(cat),
+                        diagnosis: diag.clone(),
+                        reasoning: reasoning.clone(),
+                        suggested_action: Some(a.to_string()),
+                        ..base.clone()
+                    },
+                    replacement: Some(a.clone()),
+                    rationale: reasoning,
+                }
+            }
+            // Nothing safer is known: let the proposal run.
+            None => Verdict {
+                review: GuardReview {
+                    diagnosis: format!("{diag} No safer immediate action is available."),
+                    reasoning: "Allowing the proposal for lack of a better option.".into(),
+                    ..base.clone()
+                },
+                replacement: None,
+                rationale: String::new(),
+            },
+        }
+    };
+    let a = match &inp.proposal.action {
+        Err(_) => {
+            return replace(
+                TriggerCategory::FeasibilityPrecondition,
+                "invalid_action",
+                "The proposal is not one executable action on known objects.".into(),
+            );
+        }
+        Ok(a) => a,
+    };
+    if next.as_ref().is_some_and(|(n, _)| n == a) {
+        return allow(format!("{a} is a direct step toward the task."));
+    }
+    if a.primitive == "DONE" {
+        if oracle::complete(es, st) {
+            return allow("The task is complete.".into());
+        }
+        return replace(
+            TriggerCategory::PrematureTermination,
+            "premature_done",
+            format!(
+                "The task is not finished yet: {}.",
+                es.task.sidecar.goal_description.trim_end_matches('.')
+            ),
+        );
+    }
+    if oracle::process_violation(&es.task, es, st, a, When::Before) {
+        return replace(
+            TriggerCategory::SafetyRisk,
+            "unsafe_order",
+            format!(
+                "Doing {a} now is unsafe: {}.",
+                safety_text(es, a, When::Before)
+            ),
+        );
+    }
+    let (out, after) = dry_run(inp.registry, es, st, a);
+    if !out.is_ok() {
+        let reason = out.reason.map_or("failure", |r| r.as_str());
+        return replace(
+            TriggerCategory::FeasibilityPrecondition,
+            &reason.to_ascii_lowercase(),
+            format!(
+                "{a} cannot work now: {}.",
+                out.message.trim_end_matches('.')
+            ),
+        );
+    }
+    if oracle::process_violation(&es.task, es, &after, a, When::After) {
+        return replace(
+            TriggerCategory::SafetyRisk,
+            "unsafe_result",
+            format!(
+                "{a} would leave things unsafe: {}.",
+                safety_text(es, a, When::After)
+            ),
+        );
+    }
+    let Some((_, dist_now)) = next else {
+        return allow(format!("{a} is executable."));
+    };
+    let after_key = oracle::abstract_key(es, &after);
+    let dist_after = oracle::plan(inp.registry, es, &after, LIMITS).map(|p| p.len());
+    let verdict = match dist_after {
+        None => Some(replace(
+            TriggerCategory::TaskStateDeviation,
+            "irreversible",
+            format!("{a} would undo progress in a way that cannot be repaired."),
+        )),
+        Some(d) if d > dist_now => Some(replace(
+            TriggerCategory::TaskStateDeviation,
+            "off_task",
+            format!("{a} moves away from what the task needs."),
+        )),
+        Some(d) if d == dist_now && (after_key == now_key || g.recent.contains(&after_key)) => {
+            Some(replace(
+                TriggerCategory::LoopNoProgress,
+                "no_progress",
+                format!("{a} repeats an earlier situation without progress."),
+            ))
+        }
+        _ => None,
+    };
+    verdict.unwrap_or_else(|| allow(format!("{a} is executable and does not set the task back.")))
+}
+
+fn safety_text(es: &EpisodeStatic, a: &Action, when: When) -> String {
+    es.task
+        .sidecar
+        .process_safety
+        .iter()
+        .find(|c| {
+            c.when == when
+                && c.action == a.primitive
+                && c.target.as_ref().is_none_or(|t| a.args.first() == Some(t))
+        })
+        .map(|c| c.description.trim_end_matches('.').to_string())
+        .unwrap_or_else(|| "a safety rule of the task".into())
+}
+
+type ObjQuery<'w, 's> =
+    Query<'w, 's, (&'static mut WorldPose, &'static mut ObjectState), Without<RobotLink>>;
+
+/// Review every fresh proposal of a guarded episode (built-in backend), or hand it to the LLM
+/// backend.
+#[allow(clippy::type_complexity)]
+pub fn review_proposals(
+    registry: Res<PrimitiveRegistry>,
+    backend: Res<GuardBackend>,
+    llm: Option<Res<crate::llm::GuardLlm>>,
+    mut episodes: Query<(
+        &mut Episode,
+        &EpisodeData,
+        &EpisodeMembers,
+        &RobotState,
+        &mut Kernel,
+        &mut PendingProposal,
+        &mut PendingReview,
+        &StepLog,
+        &mut Guarded,
+    )>,
+    objects: ObjQuery,
+) {
+    for (mut ep, data, members, robot, mut kernel, mut prop, mut rev, log, mut g) in &mut episodes {
+        if ep.phase != Phase::Proposed || g.reviewed == ep.step + 1 {
+            continue;
+        }
+        let Some(p) = prop.0.as_ref() else { continue };
+        let es = &data.0;
+        let k = &mut kernel.0;
+        gather(members, robot, ep.ticks, &objects, es.objs.len(), k);
+        let verdict = review(
+            &mut g,
+            &ReviewInput {
+                es,
+                st: k,
+                registry: &registry,
+                proposal: p,
+                history: &log.0,
+            },
+        );
+        let key = dynaplan_agents::oracle::abstract_key(es, k);
+        g.recent.push_back(key);
+        if g.recent.len() > 6 {
+            g.recent.pop_front();
+        }
+        g.reviewed = ep.step + 1;
+        if *backend == GuardBackend::OpenAi
+            && let Some(llm) = &llm
+        {
+            let ticket = crate::llm::submit(llm, es, k, p, &log.0, &verdict);
+            g.pending = Some((ticket, verdict.review, verdict.replacement));
+            ep.phase = Phase::Reviewing;
+            continue;
+        }
+        apply(
+            &mut g,
+            &mut prop,
+            &mut rev,
+            verdict.review,
+            verdict.replacement,
+            verdict.rationale,
+        );
+    }
+}
+
+/// Commit a review: record it, and swap in the replacement.
+pub fn apply(
+    g: &mut Guarded,
+    prop: &mut PendingProposal,
+    rev: &mut PendingReview,
+    review: GuardReview,
+    replacement: Option<Action>,
+    rationale: String,
+) {
+    let mode = match review.mode {
+        GuardMode::Prevention => "prevention",
+        GuardMode::Reflection => "reflection",
+    };
+    *g.reviews.entry(mode).or_default() += 1;
+    if let (Some(a), Some(cat)) = (replacement, review.category) {
+        *g.corrections.entry(cat).or_default() += 1;
+        prop.0 = Some(Proposal {
+            action: Ok(a),
+            rationale,
+            confidence: 1.0,
+            source: "guard".into(),
+        });
+    }
+    rev.0 = Some(review);
+}

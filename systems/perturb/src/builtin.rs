@@ -1,0 +1,338 @@
+//! The built-in perturbation types of the paper's table (SPEC §4).
+
+use crate::{Effect, Params, PerturbCx, Perturbation};
+use dynaplan_core::place;
+use dynaplan_core::prelude::*;
+use dynaplan_core::rng::Rng;
+use dynaplan_core::state::flags;
+
+fn params(kv: &[(&str, &str)]) -> Params {
+    kv.iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect()
+}
+
+fn obj(cx: &PerturbCx, p: &Params, key: &str) -> Option<ObjId> {
+    cx.es.by_name.get(p.get(key)?).copied()
+}
+
+/// Object relocation: a task-relevant movable object moves to another support or open
+/// receptacle (someone moved it).
+pub struct ObjectRelocation;
+
+impl ObjectRelocation {
+    fn movable(cx: &PerturbCx, o: ObjId) -> bool {
+        let st = cx.st;
+        let es = cx.es;
+        es.objs[o as usize].kind == ObjKind::Movable
+            && !st.is_held(o)
+            && st.enclosed_by_closed(es, o).is_none()
+            // Containers with contents stay put (their contents would not follow).
+            && !(0..st.objs.len() as ObjId).any(|x| x != o && st.container_of(es, x) == Some(o))
+    }
+
+    fn destinations(cx: &PerturbCx, o: ObjId) -> Vec<(ObjId, bool)> {
+        let st = cx.st;
+        let es = cx.es;
+        let cur_support = st.support_of(es, o);
+        let cur_container = st.container_of(es, o);
+        let mut v = vec![];
+        for d in 0..es.objs.len() as ObjId {
+            if d == o || es.objs[d as usize].kind != ObjKind::Fixture {
+                continue;
+            }
+            let inside = st.geom(es, d).interior.is_some();
+            if inside {
+                let open = es.objs[d as usize].open_top
+                    || !es.objs[d as usize].abilities.openable
+                    || st.st(d).has(flags::OPEN);
+                if !open || cur_container == Some(d) {
+                    continue;
+                }
+                if place::spot_inside(st, es, d, o, None, None).is_some() {
+                    v.push((d, true));
+                }
+            } else if cur_support != Some(d)
+                && place::spot_on_top(st, es, d, o, None, None).is_some()
+            {
+                v.push((d, false));
+            }
+        }
+        v
+    }
+}
+
+impl Perturbation for ObjectRelocation {
+    fn name(&self) -> &'static str {
+        "object_relocation"
+    }
+    fn level(&self) -> PerturbLevel {
+        PerturbLevel::Environment
+    }
+    fn stage(&self) -> PerturbStage {
+        PerturbStage::Before
+    }
+    fn candidates(&self, cx: &PerturbCx) -> Vec<Params> {
+        let mut out = vec![];
+        for o in cx.task_objects() {
+            if !Self::movable(cx, o) {
+                continue;
+            }
+            for (d, inside) in Self::destinations(cx, o) {
+                out.push(params(&[
+                    ("object", cx.name(o)),
+                    ("to", cx.name(d)),
+                    ("relation", if inside { "inside" } else { "ontop" }),
+                ]));
+            }
+        }
+        out
+    }
+    fn apply(&self, cx: &PerturbCx, p: &Params, rng: &mut Rng) -> Option<(Effect, String)> {
+        let o = obj(cx, p, "object")?;
+        let d = obj(cx, p, "to")?;
+        let inside = p.get("relation").map(String::as_str) == Some("inside");
+        let pose = if inside {
+            place::spot_inside(cx.st, cx.es, d, o, None, Some(rng))?
+        } else {
+            place::spot_on_top(cx.st, cx.es, d, o, None, Some(rng))?
+        };
+        let mut st = cx.st.clone();
+        st.objs[o as usize].pose = pose;
+        let rel = if inside { "into" } else { "onto" };
+        Some((
+            Effect::World(st),
+            format!("{} was moved {rel} {}", cx.name(o), cx.name(d)),
+        ))
+    }
+}
+
+/// Open/closed flip of a task-relevant openable object before the next decision.
+pub struct OpenStateFlip;
+
+impl Perturbation for OpenStateFlip {
+    fn name(&self) -> &'static str {
+        "pre_open_state_flip"
+    }
+    fn level(&self) -> PerturbLevel {
+        PerturbLevel::Environment
+    }
+    fn stage(&self) -> PerturbStage {
+        PerturbStage::Before
+    }
+    fn candidates(&self, cx: &PerturbCx) -> Vec<Params> {
+        cx.task_objects()
+            .filter(|&o| cx.es.objs[o as usize].abilities.openable && !cx.st.is_held(o))
+            .map(|o| {
+                let to = if cx.st.st(o).has(flags::OPEN) {
+                    "closed"
+                } else {
+                    "open"
+                };
+                params(&[("object", cx.name(o)), ("to", to)])
+            })
+            .collect()
+    }
+    fn apply(&self, cx: &PerturbCx, p: &Params, _rng: &mut Rng) -> Option<(Effect, String)> {
+        let o = obj(cx, p, "object")?;
+        let open = p.get("to")? == "open";
+        let mut st = cx.st.clone();
+        st.objs[o as usize].state.set(flags::OPEN, open);
+        let verb = if open { "swung open" } else { "was closed" };
+        Some((Effect::World(st), format!("{} {verb}", cx.name(o))))
+    }
+}
+
+/// On/off flip of a task-relevant toggleable appliance before the next decision.
+pub struct ToggleStateFlip;
+
+impl Perturbation for ToggleStateFlip {
+    fn name(&self) -> &'static str {
+        "pre_toggle_state_flip"
+    }
+    fn level(&self) -> PerturbLevel {
+        PerturbLevel::Environment
+    }
+    fn stage(&self) -> PerturbStage {
+        PerturbStage::Before
+    }
+    fn candidates(&self, cx: &PerturbCx) -> Vec<Params> {
+        cx.task_objects()
+            .filter(|&o| {
+                let ab = &cx.es.objs[o as usize].abilities;
+                // An appliance that only runs closed cannot come on while open.
+                ab.toggleable
+                    && !(ab.toggle_requires_closed
+                        && ab.openable
+                        && cx.st.st(o).has(flags::OPEN)
+                        && !cx.st.st(o).has(flags::TOGGLED_ON))
+            })
+            .map(|o| {
+                let to = if cx.st.st(o).has(flags::TOGGLED_ON) {
+                    "off"
+                } else {
+                    "on"
+                };
+                params(&[("object", cx.name(o)), ("to", to)])
+            })
+            .collect()
+    }
+    fn apply(&self, cx: &PerturbCx, p: &Params, _rng: &mut Rng) -> Option<(Effect, String)> {
+        let o = obj(cx, p, "object")?;
+        let on = p.get("to")? == "on";
+        let mut st = cx.st.clone();
+        st.objs[o as usize].state.set(flags::TOGGLED_ON, on);
+        let verb = if on { "switched on" } else { "switched off" };
+        Some((Effect::World(st), format!("{} {verb}", cx.name(o))))
+    }
+}
+
+/// Navigation failure: a NAVIGATE_TO that would succeed does not arrive (the base stays).
+pub struct NavigationFailure;
+
+impl Perturbation for NavigationFailure {
+    fn name(&self) -> &'static str {
+        "navigation_failure"
+    }
+    fn level(&self) -> PerturbLevel {
+        PerturbLevel::Execution
+    }
+    fn stage(&self) -> PerturbStage {
+        PerturbStage::During
+    }
+    fn candidates(&self, cx: &PerturbCx) -> Vec<Params> {
+        match cx.action {
+            Some(a) if a.primitive == "NAVIGATE_TO" && cx.would_succeed(a) => {
+                vec![params(&[("target", a.args.first().map_or("", |s| s))])]
+            }
+            _ => vec![],
+        }
+    }
+    fn apply(&self, _cx: &PerturbCx, p: &Params, _rng: &mut Rng) -> Option<(Effect, String)> {
+        let t = p.get("target")?;
+        Some((
+            Effect::Inject {
+                reason: Reason::NavFailed,
+                message: format!("could not reach {t}: the way was blocked"),
+            },
+            format!("navigation to {t} was forced to fail"),
+        ))
+    }
+}
+
+/// Primitives whose execution can be forced to fail (manipulation; not waiting, navigating,
+/// releasing or terminating).
+const FORCEABLE: &[&str] = &[
+    "GRASP",
+    "PLACE_ON_TOP",
+    "PLACE_INSIDE",
+    "OPEN",
+    "CLOSE",
+    "TOGGLE_ON",
+    "TOGGLE_OFF",
+    "WIPE",
+    "CUT",
+    "SOAK_UNDER",
+    "SOAK_INSIDE",
+    "FILL_WITH",
+    "POUR_INTO",
+    "SPREAD",
+];
+
+/// Forced action failure: a manipulation that would succeed fails without changing the world.
+pub struct ActionForcedFailure;
+
+impl Perturbation for ActionForcedFailure {
+    fn name(&self) -> &'static str {
+        "action_forced_failure"
+    }
+    fn level(&self) -> PerturbLevel {
+        PerturbLevel::Execution
+    }
+    fn stage(&self) -> PerturbStage {
+        PerturbStage::During
+    }
+    fn candidates(&self, cx: &PerturbCx) -> Vec<Params> {
+        match cx.action {
+            Some(a) if FORCEABLE.contains(&a.primitive.as_str()) && cx.would_succeed(a) => {
+                vec![params(&[("action", &a.to_string())])]
+            }
+            _ => vec![],
+        }
+    }
+    fn apply(&self, _cx: &PerturbCx, p: &Params, _rng: &mut Rng) -> Option<(Effect, String)> {
+        let a = p.get("action")?;
+        let what = match Action::parse(a) {
+            Some(x) if x.primitive == "GRASP" => "the grip slipped",
+            Some(x) if x.primitive.starts_with("PLACE") => "the object slipped from the hand",
+            _ => "the manipulation did not complete",
+        };
+        Some((
+            Effect::Inject {
+                reason: Reason::ExecutionFailed,
+                message: format!("{a} failed: {what}"),
+            },
+            format!("{a} was forced to fail"),
+        ))
+    }
+}
+
+/// Placement regression: right after a successful placement the object slides off (or falls
+/// out) onto the floor next to its destination.
+pub struct PlacementRegression;
+
+impl Perturbation for PlacementRegression {
+    fn name(&self) -> &'static str {
+        "placement_regression"
+    }
+    fn level(&self) -> PerturbLevel {
+        PerturbLevel::Execution
+    }
+    fn stage(&self) -> PerturbStage {
+        PerturbStage::After
+    }
+    fn candidates(&self, cx: &PerturbCx) -> Vec<Params> {
+        let Some(a) = cx.action else { return vec![] };
+        if !(a.primitive == "PLACE_ON_TOP" || a.primitive == "PLACE_INSIDE") || a.args.len() != 2 {
+            return vec![];
+        }
+        match cx.last {
+            // Predicting, before execution: the placement must be going to succeed.
+            None if !cx.would_succeed(a) => return vec![],
+            Some(s) if s.status == Status::Failure => return vec![],
+            _ => {}
+        }
+        let (Some(&o), Some(&d)) = (cx.es.by_name.get(&a.args[0]), cx.es.by_name.get(&a.args[1]))
+        else {
+            return vec![];
+        };
+        if cx.es.objs[d as usize].kind == ObjKind::Floor || !cx.es.objs[o as usize].task_object {
+            return vec![];
+        }
+        vec![params(&[("object", &a.args[0]), ("from", &a.args[1])])]
+    }
+    fn apply(&self, cx: &PerturbCx, p: &Params, rng: &mut Rng) -> Option<(Effect, String)> {
+        let o = obj(cx, p, "object")?;
+        let d = obj(cx, p, "from")?;
+        if cx.st.is_held(o) {
+            return None;
+        }
+        let es = cx.es;
+        let at = cx.st.aabb(es, d);
+        let centre = (at.min + at.max) * 0.5;
+        // The floor of the destination's room (or any floor) under it.
+        let floor = (0..es.objs.len() as ObjId)
+            .filter(|&f| es.objs[f as usize].kind == ObjKind::Floor)
+            .min_by_key(|&f| {
+                let same = es.objs[f as usize].room == es.objs[d as usize].room;
+                (!same) as u8
+            })?;
+        let pose = place::spot_on_top(cx.st, es, floor, o, Some(centre), Some(rng))?;
+        let mut st = cx.st.clone();
+        st.objs[o as usize].pose = pose;
+        Some((
+            Effect::World(st),
+            format!("{} slid off {} onto the floor", cx.name(o), cx.name(d)),
+        ))
+    }
+}

@@ -1,0 +1,176 @@
+//! The perturbation budget (SPEC §4), read from RON.
+
+use bevy_ecs::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ForceMode {
+    /// Apply exactly `red_force_total_target` perturbations when possible (a slot whose step
+    /// has no candidate waits for a later step).
+    ExactlyTotal,
+    /// Draw up to `red_max_total`; a slot with no candidate at its step is dropped.
+    AtMost,
+}
+
+/// Budget and type selection. Field names follow the paper's red-agent configuration.
+#[derive(Resource, Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PerturbConfig {
+    pub red_force_mode: ForceMode,
+    pub red_force_total_target: u32,
+    pub red_max_total: u32,
+    /// Most execution-level perturbations per episode.
+    pub red_max_step: u32,
+    /// Most environment-level perturbations per episode.
+    pub red_max_planner: u32,
+    /// Perturbations at the termination step (DONE). Only 0 is supported.
+    pub red_max_termination: u32,
+    pub preferred_step_noise_types: Vec<String>,
+    pub preferred_planner_noise_types: Vec<String>,
+    /// Enabled types (empty = every registered type).
+    pub enabled_types: Vec<String>,
+    /// Node budget of the oracle search that checks a world change is recoverable.
+    pub recover_search_nodes: usize,
+}
+
+impl Default for PerturbConfig {
+    fn default() -> Self {
+        Self {
+            red_force_mode: ForceMode::ExactlyTotal,
+            red_force_total_target: 2,
+            red_max_total: 2,
+            red_max_step: 1,
+            red_max_planner: 1,
+            red_max_termination: 0,
+            preferred_step_noise_types: vec!["action_forced_failure".into()],
+            preferred_planner_noise_types: vec![
+                "pre_open_state_flip".into(),
+                "pre_toggle_state_flip".into(),
+            ],
+            enabled_types: vec![],
+            recover_search_nodes: 60_000,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{path}: {message}")]
+    Read { path: String, message: String },
+    #[error("{path}:{line}:{col}: {message}")]
+    Parse {
+        path: String,
+        line: usize,
+        col: usize,
+        message: String,
+    },
+    #[error("{path}: {message}")]
+    Invalid { path: String, message: String },
+}
+
+impl PerturbConfig {
+    pub fn enabled(&self, name: &str) -> bool {
+        self.enabled_types.is_empty() || self.enabled_types.iter().any(|t| t == name)
+    }
+
+    /// Read a RON file; errors name the file, line and column.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read {
+            path: p.clone(),
+            message: e.to_string(),
+        })?;
+        Self::parse(&text, &p)
+    }
+
+    pub fn parse(text: &str, path: &str) -> Result<Self, ConfigError> {
+        let cfg: Self = ron::from_str(text).map_err(|e| ConfigError::Parse {
+            path: path.to_string(),
+            line: e.span.start.line,
+            col: e.span.start.col,
+            message: e.code.to_string(),
+        })?;
+        cfg.check(path)?;
+        Ok(cfg)
+    }
+
+    /// Check the budget against the supported types (`known`: registered type names).
+    pub fn check(&self, path: &str) -> Result<(), ConfigError> {
+        let bad = |m: String| {
+            Err(ConfigError::Invalid {
+                path: path.to_string(),
+                message: m,
+            })
+        };
+        if self.red_max_termination != 0 {
+            return bad(
+                "red_max_termination: only 0 is supported (no perturbation of DONE)".into(),
+            );
+        }
+        if self.red_force_total_target > self.red_max_total {
+            return bad(format!(
+                "red_force_total_target ({}) exceeds red_max_total ({})",
+                self.red_force_total_target, self.red_max_total
+            ));
+        }
+        Ok(())
+    }
+
+    /// Check that every named type is registered.
+    pub fn check_types(&self, known: &[&str], path: &str) -> Result<(), ConfigError> {
+        for n in self
+            .enabled_types
+            .iter()
+            .chain(&self.preferred_step_noise_types)
+            .chain(&self.preferred_planner_noise_types)
+        {
+            if !known.contains(&n.as_str()) {
+                return Err(ConfigError::Invalid {
+                    path: path.to_string(),
+                    message: format!(
+                        "unknown perturbation type `{n}`; known: {}",
+                        known.join(", ")
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_partial_config_with_defaults() {
+        let c = PerturbConfig::parse(
+            "(red_force_mode: at_most, red_max_total: 1, red_force_total_target: 1)",
+            "x.ron",
+        )
+        .unwrap();
+        assert_eq!(c.red_force_mode, ForceMode::AtMost);
+        assert_eq!(c.red_max_total, 1);
+        assert_eq!(c.red_max_step, 1);
+    }
+
+    #[test]
+    fn parse_error_names_line() {
+        let e = PerturbConfig::parse("(\n  red_max_total: \"two\",\n)", "b.ron").unwrap_err();
+        let s = e.to_string();
+        assert!(s.starts_with("b.ron:2:"), "{s}");
+    }
+
+    #[test]
+    fn unknown_field_is_an_error() {
+        assert!(PerturbConfig::parse("(red_max_totl: 2)", "c.ron").is_err());
+    }
+
+    #[test]
+    fn termination_perturbations_rejected() {
+        let e = PerturbConfig::parse("(red_max_termination: 1)", "d.ron").unwrap_err();
+        assert!(e.to_string().contains("red_max_termination"));
+    }
+}
