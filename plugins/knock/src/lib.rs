@@ -1,0 +1,1 @@
+//! Example perturbation plugin (being written).
