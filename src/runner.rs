@@ -48,6 +48,23 @@ pub enum GuardKind {
     OpenAi(Box<dynaplan_llm::ClientConfig>),
 }
 
+/// Extra app setup of a run (add plugins: primitives, perturbation types...), applied before the
+/// app is finished.
+#[derive(Clone, Default)]
+pub struct AppSetup(pub Option<Arc<dyn Fn(&mut App) + Send + Sync>>);
+
+impl AppSetup {
+    pub fn new(f: impl Fn(&mut App) + Send + Sync + 'static) -> Self {
+        Self(Some(Arc::new(f)))
+    }
+}
+
+impl std::fmt::Debug for AppSetup {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(if self.0.is_some() { "AppSetup(..)" } else { "AppSetup(none)" })
+    }
+}
+
 /// Split and regime of each combination (by combination index).
 pub type ComboLabels = std::collections::BTreeMap<usize, (String, Option<String>)>;
 
@@ -80,6 +97,8 @@ pub struct RunConfig {
     pub labels: Option<Arc<ComboLabels>>,
     /// Run only these episode indices (shards, resume). Results come back in this order.
     pub only: Option<Vec<u64>>,
+    /// Plugins to add to the engine (extension crates).
+    pub setup: AppSetup,
 }
 
 impl Default for RunConfig {
@@ -101,6 +120,7 @@ impl Default for RunConfig {
             stage: None,
             labels: None,
             only: None,
+            setup: AppSetup::default(),
         }
     }
 }
@@ -212,6 +232,9 @@ pub fn run(
         .build()
         .expect("thread pool");
     let mut app = build_app_with(cfg.mode, |app| {
+        if let Some(f) = &cfg.setup.0 {
+            f(app);
+        }
         if let Some(path) = &cfg.record {
             app.add_plugins(dynaplan_record::RecordPlugin {
                 path: path.clone(),
