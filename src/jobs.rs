@@ -385,3 +385,79 @@ pub fn synthesize(
     let summary = write_synthesis(out, &results, stage)?;
     Ok((results, summary))
 }
+
+/// A short label of a run's planner and memory settings (used by `compare`).
+pub fn run_label(cfg: &RunConfig) -> String {
+    let m = &cfg.memory;
+    let mut off = vec![];
+    if !m.semantic_map {
+        off.push("semantic map");
+    }
+    if !m.scene_graph {
+        off.push("scene graph");
+    }
+    if !m.episodic {
+        off.push("episodic memory");
+    }
+    if !m.images {
+        off.push("images");
+    }
+    let mut s = cfg.planner.name();
+    if let dynaplan_agents_kind::Belief { noise } = &cfg.planner
+        && *noise > 0.0
+    {
+        s.push_str(&format!(" (noise {noise})"));
+    }
+    if !off.is_empty() {
+        s.push_str(&format!(" without {}", off.join(", ")));
+    }
+    if cfg.perturb.is_none() {
+        s.push_str(", unperturbed");
+    }
+    s
+}
+
+use crate::runner::PlannerKind as dynaplan_agents_kind;
+
+/// Write an eval folder: trajectories, summary, metrics.json, report.md, report.html.
+pub fn write_eval(
+    out: &Path,
+    results: &[EpisodeResult],
+    cfg: &RunConfig,
+    mcfg: &dynaplan_metrics::MetricsConfig,
+) -> Result<dynaplan_metrics::Metrics, JobError> {
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let trajs: Vec<Trajectory> = results.iter().map(|r| r.traj.clone()).collect();
+    let p = out.join("trajectories.jsonl");
+    std::fs::write(&p, trajectories_text(&trajs)).map_err(io(&p))?;
+    let label = run_label(cfg);
+    let m = dynaplan_metrics::compute(&trajs, mcfg);
+    let mut summary = run_summary(&trajs);
+    summary["label"] = json!(label);
+    summary["perturbed"] = json!(cfg.perturb.is_some());
+    let p = out.join("summary.json");
+    std::fs::write(
+        &p,
+        serde_json::to_string_pretty(&summary).expect("json") + "\n",
+    )
+    .map_err(io(&p))?;
+    let p = out.join("metrics.json");
+    std::fs::write(&p, serde_json::to_string_pretty(&m).expect("json") + "\n").map_err(io(&p))?;
+    let title = format!("dynaplan eval: {label}");
+    let p = out.join("report.md");
+    std::fs::write(&p, dynaplan_metrics::report_md(&title, &m, &trajs)).map_err(io(&p))?;
+    let p = out.join("report.html");
+    std::fs::write(&p, dynaplan_metrics::report_html(&title, &m, &trajs)).map_err(io(&p))?;
+    Ok(m)
+}
+
+/// Load an eval (or run) folder for `compare`: its trajectories and its label.
+pub fn load_run(dir: &Path) -> Result<dynaplan_metrics::Run, JobError> {
+    let trajs = read_trajectories(&dir.join("trajectories.jsonl"))?;
+    let label = std::fs::read_to_string(dir.join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+        .and_then(|v| v["label"].as_str().map(str::to_string))
+        .unwrap_or_else(|| dir.display().to_string());
+    Ok(dynaplan_metrics::Run { label, trajs })
+}

@@ -306,6 +306,33 @@ enum Cmd {
         #[command(flatten)]
         job: JobArgs,
     },
+    /// Evaluate a planner under the DynaPerturb protocol (no guard) on a split: writes
+    /// trajectories.jsonl, summary.json, metrics.json, report.md, report.html, episodes.mcap.
+    Eval {
+        #[command(flatten)]
+        planner: PlannerArgs,
+        /// Recovery window W (decisions).
+        #[arg(long, default_value_t = 3)]
+        window: u32,
+        /// Bootstrap resamples for the confidence intervals.
+        #[arg(long, default_value_t = 2000)]
+        bootstrap: usize,
+        #[command(flatten)]
+        job: JobArgs,
+    },
+    /// Paired comparison of eval folders (same episodes): tables with bootstrap 95% CIs and
+    /// per-episode wins/losses against the first folder.
+    Compare {
+        /// Eval folders; the first is the baseline.
+        dirs: Vec<PathBuf>,
+        #[arg(long, default_value_t = 3)]
+        window: u32,
+        #[arg(long, default_value_t = 2000)]
+        bootstrap: usize,
+        /// Also write the tables as Markdown to this file.
+        #[arg(long)]
+        markdown: Option<PathBuf>,
+    },
     /// Combine shard output folders into the output of one unsharded run.
     Merge {
         /// Shard folders.
@@ -464,6 +491,24 @@ fn write_contexts(out: &Path, results: &[runner::EpisodeResult]) -> Result<()> {
     Ok(())
 }
 
+/// One line with the main metrics.
+fn headline(m: &dynaplan_metrics::Metrics) -> String {
+    let f = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.3}"));
+    let v = serde_json::to_value(m).unwrap_or_default();
+    let g = |k: &str| v[k].as_f64();
+    format!(
+        "episodes {} | SR {} | Steps {} | Recovery {} | RIAR {} | SRS {} | ACS {} | goal progress {}",
+        v["episodes"],
+        f(g("sr")),
+        f(g("steps")),
+        f(g("recovery")),
+        f(g("riar")),
+        f(g("srs")),
+        f(g("acs")),
+        f(g("goal_progress"))
+    )
+}
+
 fn progress(n: usize) -> ProgressBar {
     let pb = ProgressBar::new(n as u64);
     pb.set_style(
@@ -609,6 +654,63 @@ fn real_main(cli: Cli) -> Result<()> {
                 summary["guard"]["corrections"],
                 job.out.display()
             );
+        }
+        Cmd::Eval {
+            planner,
+            window,
+            bootstrap,
+            job,
+        } => {
+            let lib = load_library(&assets(&job.common))?;
+            let mut cfg = job_config(&lib, &job, "test", true)?;
+            cfg.memory = planner.memory();
+            cfg.planner = planner.planner_or("belief", 0.0)?;
+            cfg.record = Some(job.out.join("episodes.mcap"));
+            cfg.record_meta = serde_json::json!({
+                "command": "eval", "planner": cfg.planner.name(), "seed": cfg.seed,
+                "episodes": cfg.episodes,
+            });
+            std::fs::create_dir_all(&job.out)
+                .with_context(|| format!("creating {}", job.out.display()))?;
+            let pb = progress(cfg.only.as_ref().map_or(cfg.episodes, Vec::len));
+            let results = runner::run(&lib, &cfg, |_| pb.inc(1))?;
+            pb.finish_and_clear();
+            let mcfg = dynaplan_metrics::MetricsConfig {
+                window,
+                bootstrap,
+                seed: job.seed,
+            };
+            let m = dynaplan::jobs::write_eval(&job.out, &results, &cfg, &mcfg)?;
+            println!("{}", headline(&m));
+            println!(
+                "wrote {}/metrics.json, report.md, report.html",
+                job.out.display()
+            );
+        }
+        Cmd::Compare {
+            dirs,
+            window,
+            bootstrap,
+            markdown,
+        } => {
+            if dirs.len() < 2 {
+                bail!("compare needs at least two eval folders");
+            }
+            let runs = dirs
+                .iter()
+                .map(|d| dynaplan::jobs::load_run(d))
+                .collect::<Result<Vec<_>, _>>()?;
+            let mcfg = dynaplan_metrics::MetricsConfig {
+                window,
+                bootstrap,
+                seed: 0,
+            };
+            let c = dynaplan_metrics::compare(&runs, &mcfg)?;
+            print!("{}", dynaplan_metrics::comparison_text(&c));
+            if let Some(p) = markdown {
+                std::fs::write(&p, dynaplan_metrics::comparison_markdown(&c))
+                    .with_context(|| format!("writing {}", p.display()))?;
+            }
         }
         Cmd::Merge { dirs, out } => {
             let summary = dynaplan::jobs::merge(&dirs, &out)?;

@@ -61,7 +61,11 @@ impl AppSetup {
 
 impl std::fmt::Debug for AppSetup {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(if self.0.is_some() { "AppSetup(..)" } else { "AppSetup(none)" })
+        f.write_str(if self.0.is_some() {
+            "AppSetup(..)"
+        } else {
+            "AppSetup(none)"
+        })
     }
 }
 
