@@ -3,6 +3,7 @@
 
 pub mod alloc;
 pub mod bench;
+pub mod demo;
 pub mod isbench;
 pub mod jobs;
 pub mod runner;

@@ -541,34 +541,38 @@ fn real_main(cli: Cli) -> Result<()> {
     match cli.cmd {
         Cmd::Demo { out, common } => {
             let lib = load_library(&assets(&common))?;
-            // One episode of every task, on its first task-scene combination.
-            let mut combos = vec![];
-            for t in 0..lib.tasks.len() {
-                if let Some(c) = lib.combos.iter().position(|c| c.task == t) {
-                    combos.push(c);
-                }
+            let t0 = std::time::Instant::now();
+            let d = dynaplan::demo::run(&lib, &out, |phase| eprintln!("demo: {phase}..."))?;
+            for (i, s) in d.stage_summaries.iter().enumerate() {
+                println!(
+                    "stage {}: {} episodes, kept {}, {} SFT samples, {} perturbations, {} guard corrections, {} recovery steps in kept data -> {}",
+                    i + 1,
+                    s["episodes"],
+                    s["kept"],
+                    s["sft_samples"],
+                    s["perturbations"]
+                        .as_object()
+                        .map_or(0, |m| m.values().filter_map(|v| v.as_u64()).sum::<u64>()),
+                    s["guard"]["corrections"],
+                    s["kept_recovery_steps"],
+                    if i == 0 {
+                        d.stage1.display()
+                    } else {
+                        d.stage2.display()
+                    }
+                );
             }
-            let cfg = RunConfig {
-                planner: PlannerKind::Oracle,
-                episodes: combos.len(),
-                seed: 1,
-                threads: 2,
-                combos: Some(combos),
-                ..Default::default()
-            };
-            let results = run_with_progress(&lib, &cfg)?;
-            write_run(&out, &results, &cfg)?;
-            let sr = results.iter().filter(|r| r.success).count() as f64 / results.len() as f64;
+            println!();
+            print!("{}", d.comparison);
+            println!();
+            println!("report: {}", d.report.display());
+            for e in &d.evals {
+                println!("eval folder: {}", e.display());
+            }
             println!(
-                "demo: oracle planner with physics, {} episodes (one per task) over {} scenes, success rate {:.2}",
-                results.len(),
-                lib.scenes.len(),
-                sr
-            );
-            println!(
-                "wrote {}/trajectories.jsonl and {}/summary.json",
+                "comparison: {}/comparison.md (demo took {:.0} s)",
                 out.display(),
-                out.display()
+                t0.elapsed().as_secs_f64()
             );
         }
         Cmd::Run {

@@ -6,10 +6,13 @@
 //! - `execution_history_tail` (episodic memory): whether its last action failed; a failed
 //!   action's predicted effect is rolled back and the plan is recomputed. Without episodic
 //!   memory it assumes its actions succeeded, so its belief goes stale after a failure.
-//! - `scene_graph` (semantic memory): a full relational observation of the objects; when present
-//!   the belief is refreshed from it every step (the scene graph lists every object with its
-//!   relations and states, so the refresh takes the observed snapshot). Without it, changes the
-//!   planner did not cause (perturbations) stay unseen until an action fails on them.
+//! - `scene_graph` (semantic memory): a full relational observation of the objects. The planner
+//!   monitors its execution by expectation: it re-reads the scene graph only when surprised (its
+//!   last action failed or was degraded, its hand is not what it predicted, or its plan ran
+//!   out), like a planner that does not re-check the whole scene every step. So changes it did
+//!   not cause (perturbations) stay unseen until something goes wrong, and without episodic
+//!   memory it misses the failures that would have told it to look. Without the scene graph it
+//!   can only roll back its own predictions.
 //! - `current_hand_state`: always present; the belief's hand follows it.
 //!
 //! With `noise > 0` it replaces the planned action by a random plausible one at that rate (the
@@ -113,16 +116,24 @@ pub fn decide_belief(
                 replan = true;
             }
             Some(b) => {
+                // Execution monitoring: the planner trusts its own predictions and looks at
+                // the scene again only when surprised: its last action did not simply succeed
+                // (known from episodic memory), its hand is not what it predicted, or it has
+                // no plan left.
                 let tail = ctx.json["execution_history_tail"].as_array();
-                let last_failed = tail
-                    .and_then(|t| t.last())
-                    .is_some_and(|s| s["status"] == "Failure");
+                let last_status = tail.and_then(|t| t.last()).map(|s| s["status"].clone());
+                let last_failed = last_status.as_ref().is_some_and(|s| s == "Failure");
+                let last_degraded = last_status.as_ref().is_some_and(|s| s == "DegradedSuccess");
                 if last_failed && let Some(prev) = bp.before_last.take() {
                     *b = prev;
                     replan = true;
                 }
-                if mem.scene_graph && !ctx.json["scene_graph"].is_null() {
-                    // A complete relational observation of every object.
+                let held_name = ctx.json["current_hand_state"]["holding"].as_str();
+                let held = held_name.and_then(|n| es.by_name.get(n).copied());
+                let hand_surprise = b.robot.held != held;
+                let surprised = last_failed || last_degraded || hand_surprise || bp.plan.is_empty();
+                if surprised && mem.scene_graph && !ctx.json["scene_graph"].is_null() {
+                    // The scene graph is a complete relational observation of every object.
                     let before = oracle::abstract_key(es, b);
                     b.objs.clone_from(&observed.objs);
                     b.ticks = observed.ticks;
@@ -131,9 +142,7 @@ pub fn decide_belief(
                     }
                 }
                 // The robot always knows where it stands and what it holds.
-                let held_name = ctx.json["current_hand_state"]["holding"].as_str();
-                let held = held_name.and_then(|n| es.by_name.get(n).copied());
-                if b.robot.held != held {
+                if hand_surprise {
                     replan = true;
                 }
                 b.robot = RobotState {
