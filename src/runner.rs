@@ -51,7 +51,10 @@ pub enum GuardKind {
 /// Extra app setup of a run (add plugins: primitives, perturbation types...), applied before the
 /// app is finished.
 #[derive(Clone, Default)]
-pub struct AppSetup(pub Option<Arc<dyn Fn(&mut App) + Send + Sync>>);
+pub struct AppSetup(pub Option<Arc<SetupFn>>);
+
+/// A function that adds plugins to the engine app.
+pub type SetupFn = dyn Fn(&mut App) + Send + Sync;
 
 impl AppSetup {
     pub fn new(f: impl Fn(&mut App) + Send + Sync + 'static) -> Self {

@@ -49,6 +49,9 @@ pub struct OpenAiPlanner {
     pub cached: u32,
     /// (step, raw reply or fault text) per request, for inspection.
     pub replies: Vec<(u32, String)>,
+    /// (step, request) per request, for the log: model, system prompt, user text and the names
+    /// of the attached images (their bytes are logged as images). Never the key or a header.
+    pub requests: Vec<(u32, Value)>,
 }
 
 /// Turn a model reply into an action: tolerant JSON extraction, case-insensitive primitive,
@@ -193,21 +196,31 @@ pub fn decide_openai(
                 ep.phase = Phase::Proposed;
             }
             Phase::NeedsDecision if ctx.step == Some(ep.step) => {
-                let mut req = ChatRequest::new(
-                    backend.system_prompt.clone(),
-                    format!(
-                        "Current task context JSON:\n{}",
-                        serde_json::to_string(&ctx.json).expect("json")
-                    ),
+                let user = format!(
+                    "Current task context JSON:\n{}",
+                    serde_json::to_string(&ctx.json).expect("json")
                 );
+                let mut images = vec![];
+                let mut req = ChatRequest::new(backend.system_prompt.clone(), user.clone());
                 if mem.images {
                     if let Some(m) = &ctx.semantic_map {
                         req = req.with_image(ImagePng::new(m.clone()));
+                        images.push("semantic_map");
                     }
                     if let Some(v) = &ctx.egocentric {
                         req = req.with_image(ImagePng::new(v.clone()));
+                        images.push("egocentric");
                     }
                 }
+                oa.requests.push((
+                    ep.step,
+                    serde_json::json!({
+                        "model": backend.model,
+                        "system": backend.system_prompt,
+                        "user": user,
+                        "images": images,
+                    }),
+                ));
                 oa.pending = Some(backend.pool.submit(req));
                 ep.phase = Phase::Waiting;
             }
