@@ -50,16 +50,17 @@ pub fn run(
             path: dir.display().to_string(),
             message: e.to_string(),
         })?;
-        let cfg = jobs::synthesis_config(
+        let mut cfg = jobs::synthesis_config(
             RunConfig {
                 seed,
                 record: Some(dir.join("episodes.mcap")),
-                record_meta: serde_json::json!({"command": "demo", "stage": stage}),
                 ..base.clone()
             },
             stage,
             GuardKind::Builtin,
         );
+        cfg.record_meta =
+            serde_json::to_value(runner::RunSpec::of(&cfg, "synthesize", None)).expect("json");
         let (_, s) = jobs::synthesize(lib, &cfg, &dir, |_| {})?;
         summaries.push(s);
         dirs.push(dir);
@@ -85,8 +86,12 @@ pub fn run(
                 ..Default::default()
             },
             record: Some(dir.join("episodes.mcap")),
-            record_meta: serde_json::json!({"command": "demo", "eval": name}),
             ..Default::default()
+        };
+        let cfg = RunConfig {
+            record_meta: serde_json::to_value(runner::RunSpec::of(&cfg, "eval", None))
+                .expect("json"),
+            ..cfg
         };
         let results = runner::run(lib, &cfg, |_| {})?;
         jobs::write_eval(

@@ -380,8 +380,19 @@ pub fn synthesize(
     out: &Path,
     on_done: impl FnMut(&EpisodeResult),
 ) -> Result<(Vec<EpisodeResult>, Value), JobError> {
+    synthesize_resumable(lib, cfg, out, false, on_done)
+}
+
+/// [`synthesize`], resuming from an interrupted log when `resume` is set.
+pub fn synthesize_resumable(
+    lib: &Library,
+    cfg: &RunConfig,
+    out: &Path,
+    resume: bool,
+    on_done: impl FnMut(&EpisodeResult),
+) -> Result<(Vec<EpisodeResult>, Value), JobError> {
     let stage = cfg.stage.unwrap_or(1);
-    let results = runner::run(lib, cfg, on_done)?;
+    let results = run_resumable(lib, cfg, resume, on_done)?;
     let summary = write_synthesis(out, &results, stage)?;
     Ok((results, summary))
 }
@@ -460,4 +471,248 @@ pub fn load_run(dir: &Path) -> Result<dynaplan_metrics::Run, JobError> {
         .and_then(|v| v["label"].as_str().map(str::to_string))
         .unwrap_or_else(|| dir.display().to_string());
     Ok(dynaplan_metrics::Run { label, trajs })
+}
+
+/// What `replay` found.
+#[derive(Debug, Default)]
+pub struct ReplayReport {
+    pub episodes: usize,
+    pub steps_checked: usize,
+    /// The first step whose state hash differs from the log.
+    pub divergence: Option<String>,
+    pub results: Vec<EpisodeResult>,
+    pub truncated: bool,
+}
+
+fn spec_of(log: &dynaplan_record::LogContents, path: &Path) -> Result<runner::RunSpec, JobError> {
+    serde_json::from_value(log.meta.clone()).map_err(|e| {
+        JobError::Input(format!(
+            "{}: the log's dynaplan.run metadata is not a run description ({e})",
+            path.display()
+        ))
+    })
+}
+
+fn read_any_log(path: &Path) -> Result<dynaplan_record::LogContents, JobError> {
+    dynaplan_record::read_log_partial(path).map_err(|e| JobError::Input(e.to_string()))
+}
+
+/// Assets folder a log was recorded with (unless overridden).
+pub fn log_assets(path: &Path) -> Result<Option<PathBuf>, JobError> {
+    let log = read_any_log(path)?;
+    Ok(spec_of(&log, path)?.assets.map(PathBuf::from))
+}
+
+/// Re-run the finished episodes of a log from their seeds and the recorded agent replies (no
+/// agent server), and with `verify` compare every step's state hash with the log.
+pub fn replay(lib: &Library, path: &Path, verify: bool) -> Result<ReplayReport, JobError> {
+    let log = read_any_log(path)?;
+    let spec = spec_of(&log, path)?;
+    let mut cfg = spec.config();
+    if let runner::PlannerKind::OpenAi(c) = &cfg.planner {
+        cfg.planner = runner::PlannerKind::Replay {
+            model: c.model.clone(),
+            replies: Arc::new(log.replies.clone()),
+        };
+    }
+    if matches!(cfg.guard, Some(GuardKind::OpenAi(_))) {
+        return Err(JobError::Input(format!(
+            "{}: the run used an LLM guard, whose replies are not recorded; replay supports the built-in guard",
+            path.display()
+        )));
+    }
+    let finished: Vec<u64> = log.episodes.iter().map(|e| e.trajectory.episode).collect();
+    if finished.is_empty() {
+        return Err(JobError::Input(format!(
+            "{}: no finished episode in the log",
+            path.display()
+        )));
+    }
+    cfg.only = Some(finished);
+    cfg.threads = 2;
+    let results = runner::run(lib, &cfg, |_| {})?;
+    let mut report = ReplayReport {
+        episodes: results.len(),
+        truncated: log.truncated,
+        ..Default::default()
+    };
+    if verify {
+        'outer: for r in &results {
+            let recorded: Vec<&(u32, String)> = log
+                .state_hashes
+                .get(&r.episode)
+                .map(|v| v.iter().filter(|(s, _)| *s > 0).collect())
+                .unwrap_or_default();
+            let logged_steps = log.steps.get(&r.episode);
+            for (i, s) in r.steps.iter().enumerate() {
+                let Some((_, h)) = recorded.get(i) else {
+                    report.divergence = Some(format!(
+                        "episode {} step {}: the replay ran a step the log does not have ({})",
+                        r.episode, s.step, s.action
+                    ));
+                    break 'outer;
+                };
+                report.steps_checked += 1;
+                if *h != s.state_hash {
+                    let was = logged_steps
+                        .and_then(|v| v.get(i))
+                        .map_or("?".to_string(), |l| l.action.clone());
+                    report.divergence = Some(format!(
+                        "episode {} step {}: state hash {} in the log, {} in the replay (logged action {}, replayed {})",
+                        r.episode, s.step, h, s.state_hash, was, s.action
+                    ));
+                    break 'outer;
+                }
+            }
+            if recorded.len() > r.steps.len() {
+                report.divergence = Some(format!(
+                    "episode {}: the log has {} steps, the replay ended after {}",
+                    r.episode,
+                    recorded.len(),
+                    r.steps.len()
+                ));
+                break;
+            }
+        }
+    }
+    report.results = results;
+    Ok(report)
+}
+
+/// The finished episodes of a log as results (trajectories and planner contexts).
+pub fn logged_results(log: &dynaplan_record::LogContents) -> Vec<EpisodeResult> {
+    log.episodes
+        .iter()
+        .map(|e| {
+            let t = &e.trajectory;
+            let contexts = t
+                .steps
+                .iter()
+                .filter_map(|s| {
+                    log.contexts.get(&(t.episode, s.step)).map(|c| {
+                        dynaplan_agents::context::SavedContext {
+                            step: s.step,
+                            json: c.json.clone(),
+                            semantic_map: c.semantic_map.clone(),
+                            egocentric: c.egocentric.clone(),
+                        }
+                    })
+                })
+                .collect();
+            EpisodeResult {
+                traj: t.clone(),
+                contexts,
+            }
+        })
+        .collect()
+}
+
+/// Run a job, resuming from its interrupted log when `resume` is set: the log is moved to
+/// `episodes.mcap.interrupted`, its finished episodes are carried into the new log and into
+/// the results, and only the others run. The results equal those of an uninterrupted run.
+pub fn run_resumable(
+    lib: &Library,
+    cfg: &RunConfig,
+    resume: bool,
+    mut on_done: impl FnMut(&EpisodeResult),
+) -> Result<Vec<EpisodeResult>, JobError> {
+    let Some(path) = cfg.record.clone().filter(|p| resume && p.exists()) else {
+        return Ok(runner::run(lib, cfg, on_done)?);
+    };
+    let old = path.with_extension("mcap.interrupted");
+    std::fs::rename(&path, &old).map_err(io(&path))?;
+    let (carry, carried) = match dynaplan_record::CarryOver::finished_in(&old) {
+        Ok((c, _)) => {
+            // Read again with the images (the SFT export needs them).
+            let log = dynaplan_record::read_log_with(
+                &old,
+                &dynaplan_record::ReadOptions {
+                    tolerant: true,
+                    images: true,
+                },
+            )
+            .map_err(|e| JobError::Input(e.to_string()))?;
+            let r: Vec<EpisodeResult> = logged_results(&log)
+                .into_iter()
+                .filter(|r| c.episodes.contains(&r.episode))
+                .collect();
+            (Some(c), r)
+        }
+        // Cut inside its header: nothing finished.
+        Err(_) => (None, vec![]),
+    };
+    let done: std::collections::BTreeSet<u64> = carried.iter().map(|r| r.episode).collect();
+    let order: Vec<u64> = cfg
+        .only
+        .clone()
+        .unwrap_or_else(|| (0..cfg.episodes as u64).collect());
+    let rest: Vec<u64> = order
+        .iter()
+        .copied()
+        .filter(|e| !done.contains(e))
+        .collect();
+    let mut carried_cfg_errors = vec![];
+    for r in &carried {
+        if !order.contains(&r.episode) {
+            carried_cfg_errors.push(r.episode);
+        }
+    }
+    if !carried_cfg_errors.is_empty() {
+        return Err(JobError::Input(format!(
+            "{}: episodes {:?} of the interrupted log are not part of this run (different flags?)",
+            old.display(),
+            carried_cfg_errors
+        )));
+    }
+    let cfg = RunConfig {
+        only: Some(rest),
+        carry: carry.filter(|c| !c.episodes.is_empty()),
+        ..cfg.clone()
+    };
+    let fresh = runner::run(lib, &cfg, &mut on_done)?;
+    let mut all: Vec<EpisodeResult> = carried.into_iter().chain(fresh).collect();
+    let pos: std::collections::HashMap<u64, usize> =
+        order.iter().enumerate().map(|(i, &e)| (e, i)).collect();
+    all.sort_by_key(|r| pos[&r.episode]);
+    Ok(all)
+}
+
+/// Rebuild a run's output files from its log alone: trajectories.jsonl and summary.json, plus
+/// sft/ for synthesis logs and metrics.json / report.md / report.html for eval logs.
+pub fn export(path: &Path, out: &Path) -> Result<String, JobError> {
+    let log = read_any_log(path)?;
+    let spec = spec_of(&log, path)?;
+    let cfg = spec.config();
+    let results = logged_results(&log);
+    match (spec.command.as_str(), spec.stage) {
+        (_, Some(stage)) => {
+            write_synthesis(out, &results, stage)?;
+        }
+        ("eval", None) | ("demo", None) => {
+            write_eval(
+                out,
+                &results,
+                &cfg,
+                &dynaplan_metrics::MetricsConfig::default(),
+            )?;
+        }
+        _ => {
+            std::fs::create_dir_all(out).map_err(io(out))?;
+            let p = out.join("trajectories.jsonl");
+            std::fs::write(&p, runner::trajectories_jsonl(&results)).map_err(io(&p))?;
+            let p = out.join("summary.json");
+            let s = runner::summary_json(&results, &cfg);
+            std::fs::write(&p, serde_json::to_string_pretty(&s).expect("json") + "\n")
+                .map_err(io(&p))?;
+        }
+    }
+    Ok(format!(
+        "{} episodes{}",
+        results.len(),
+        if log.truncated {
+            " (the log was cut; complete chunks only)"
+        } else {
+            ""
+        }
+    ))
 }

@@ -147,6 +147,10 @@ struct JobArgs {
     /// Run a deterministic slice I/N of the episodes (index mod N == I).
     #[arg(long, value_name = "I/N")]
     shard: Option<String>,
+    /// Continue an interrupted run in the same --out folder: finished episodes are taken from
+    /// its episodes.mcap, the others run again.
+    #[arg(long)]
+    resume: bool,
     /// Perturbation budget (RON, SPEC §4 fields; default: exactly 2 per episode).
     #[arg(long, value_name = "FILE.ron")]
     perturb: Option<PathBuf>,
@@ -240,6 +244,20 @@ fn job_config(
             None => dynaplan_perturb::PerturbConfig::default(),
         })
     };
+    if let Some(p) = &perturb {
+        let app = runner::build_app(ExecMode::Symbolic);
+        let names = app
+            .world()
+            .resource::<dynaplan_perturb::PerturbationRegistry>()
+            .names();
+        let file = job
+            .perturb
+            .as_deref()
+            .map_or("default perturbation config".into(), |f| {
+                f.display().to_string()
+            });
+        p.check_types(&names, &file)?;
+    }
     Ok(RunConfig {
         episodes,
         seed: job.seed,
@@ -332,6 +350,29 @@ enum Cmd {
         /// Also write the tables as Markdown to this file.
         #[arg(long)]
         markdown: Option<PathBuf>,
+    },
+    /// Re-simulate the finished episodes of a log from their seeds and the recorded agent
+    /// replies (no agent server needed).
+    Replay {
+        /// The episodes.mcap of a run, synthesis or eval.
+        file: PathBuf,
+        /// Compare every step's state hash with the log; name the first divergence.
+        #[arg(long)]
+        verify: bool,
+        /// Also write the replayed trajectories.jsonl here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Assets folder (default: the one recorded in the log, else the bundled one).
+        #[arg(long)]
+        assets: Option<PathBuf>,
+    },
+    /// Rebuild trajectories, summary and SFT files (synthesis) or metrics and reports (eval)
+    /// from a log alone.
+    Export {
+        #[arg(long = "from")]
+        from: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Combine shard output folders into the output of one unsharded run.
     Merge {
@@ -604,8 +645,15 @@ fn real_main(cli: Cli) -> Result<()> {
                 },
                 combos: None,
                 record: Some(out.join("episodes.mcap")),
-                record_meta: serde_json::json!({"command": "run"}),
                 ..Default::default()
+            };
+            let cfg = RunConfig {
+                record_meta: serde_json::to_value(runner::RunSpec::of(
+                    &cfg,
+                    "run",
+                    common.assets.as_deref(),
+                ))?,
+                ..cfg
             };
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             let results = run_with_progress(&lib, &cfg)?;
@@ -640,14 +688,18 @@ fn real_main(cli: Cli) -> Result<()> {
                 .with_context(|| format!("creating {}", job.out.display()))?;
             let cfg = dynaplan::jobs::synthesis_config(base, stage, guard.guard()?);
             let cfg = RunConfig {
-                record_meta: serde_json::json!({
-                    "command": "synthesize", "stage": stage, "planner": cfg.planner.name(),
-                    "seed": cfg.seed, "episodes": cfg.episodes,
-                }),
+                record_meta: serde_json::to_value(runner::RunSpec::of(
+                    &cfg,
+                    "synthesize",
+                    job.common.assets.as_deref(),
+                ))?,
                 ..cfg
             };
             let pb = progress(cfg.only.as_ref().map_or(cfg.episodes, Vec::len));
-            let (_, summary) = dynaplan::jobs::synthesize(&lib, &cfg, &job.out, |_| pb.inc(1))?;
+            let (_, summary) =
+                dynaplan::jobs::synthesize_resumable(&lib, &cfg, &job.out, job.resume, |_| {
+                    pb.inc(1)
+                })?;
             pb.finish_and_clear();
             println!(
                 "stage {stage}: {} episodes, kept {} (filtered {}), {} SFT samples, {} guard corrections; wrote {}",
@@ -670,14 +722,15 @@ fn real_main(cli: Cli) -> Result<()> {
             cfg.memory = planner.memory();
             cfg.planner = planner.planner_or("belief", 0.0)?;
             cfg.record = Some(job.out.join("episodes.mcap"));
-            cfg.record_meta = serde_json::json!({
-                "command": "eval", "planner": cfg.planner.name(), "seed": cfg.seed,
-                "episodes": cfg.episodes,
-            });
+            cfg.record_meta = serde_json::to_value(runner::RunSpec::of(
+                &cfg,
+                "eval",
+                job.common.assets.as_deref(),
+            ))?;
             std::fs::create_dir_all(&job.out)
                 .with_context(|| format!("creating {}", job.out.display()))?;
             let pb = progress(cfg.only.as_ref().map_or(cfg.episodes, Vec::len));
-            let results = runner::run(&lib, &cfg, |_| pb.inc(1))?;
+            let results = dynaplan::jobs::run_resumable(&lib, &cfg, job.resume, |_| pb.inc(1))?;
             pb.finish_and_clear();
             let mcfg = dynaplan_metrics::MetricsConfig {
                 window,
@@ -715,6 +768,50 @@ fn real_main(cli: Cli) -> Result<()> {
                 std::fs::write(&p, dynaplan_metrics::comparison_markdown(&c))
                     .with_context(|| format!("writing {}", p.display()))?;
             }
+        }
+        Cmd::Replay {
+            file,
+            verify,
+            out,
+            assets,
+        } => {
+            let root = match assets {
+                Some(a) => a,
+                None => dynaplan::jobs::log_assets(&file)?.unwrap_or_else(default_assets),
+            };
+            let lib = load_library(&root)?;
+            let r = dynaplan::jobs::replay(&lib, &file, verify)?;
+            if let Some(out) = out {
+                std::fs::create_dir_all(&out)?;
+                std::fs::write(
+                    out.join("trajectories.jsonl"),
+                    runner::trajectories_jsonl(&r.results),
+                )?;
+            }
+            let note = if r.truncated {
+                " (log cut short: finished episodes only)"
+            } else {
+                ""
+            };
+            if verify {
+                if let Some(d) = r.divergence {
+                    bail!("replay diverged: {d}");
+                }
+                println!(
+                    "replayed {} episodes{note}; all {} step state hashes match the log",
+                    r.episodes, r.steps_checked
+                );
+            } else {
+                println!("replayed {} episodes{note}", r.episodes);
+            }
+        }
+        Cmd::Export { from, out } => {
+            let what = dynaplan::jobs::export(&from, &out)?;
+            println!(
+                "exported {what} from {} to {}",
+                from.display(),
+                out.display()
+            );
         }
         Cmd::Merge { dirs, out } => {
             let summary = dynaplan::jobs::merge(&dirs, &out)?;

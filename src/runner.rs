@@ -19,7 +19,8 @@ use serde::Serialize;
 use std::sync::Arc;
 
 /// Planner choice.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum PlannerKind {
     /// Privileged search.
     Oracle,
@@ -27,6 +28,13 @@ pub enum PlannerKind {
     Belief { noise: f32 },
     /// An OpenAI-compatible chat model.
     OpenAi(Box<dynaplan_llm::ClientConfig>),
+    /// Replies recorded in a log, keyed by (episode, step), fed back through the `openai`
+    /// planner's parser (replay; no server).
+    #[serde(skip)]
+    Replay {
+        model: String,
+        replies: Arc<dynaplan_agents::replay::Replies>,
+    },
 }
 
 impl PlannerKind {
@@ -35,12 +43,14 @@ impl PlannerKind {
             Self::Oracle => "oracle".into(),
             Self::Belief { .. } => "belief".into(),
             Self::OpenAi(c) => format!("openai:{}", c.model),
+            Self::Replay { model, .. } => format!("openai:{model}"),
         }
     }
 }
 
 /// Guard choice for synthesis runs.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum GuardKind {
     /// Built-in privileged review.
     Builtin,
@@ -106,6 +116,8 @@ pub struct RunConfig {
     pub only: Option<Vec<u64>>,
     /// Plugins to add to the engine (extension crates).
     pub setup: AppSetup,
+    /// Resume: finished episodes copied from an interrupted log into the new one.
+    pub carry: Option<dynaplan_record::CarryOver>,
 }
 
 impl Default for RunConfig {
@@ -128,6 +140,65 @@ impl Default for RunConfig {
             labels: None,
             only: None,
             setup: AppSetup::default(),
+            carry: None,
+        }
+    }
+}
+
+/// Everything needed to re-run a run exactly, as written into its MCAP log (`dynaplan.run`).
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
+pub struct RunSpec {
+    /// The command that produced the run (`run`, `synthesize`, `eval`, `demo`).
+    pub command: String,
+    pub planner: PlannerKind,
+    pub episodes: usize,
+    pub seed: u64,
+    pub mode: ExecMode,
+    pub combos: Option<Vec<usize>>,
+    pub memory: MemoryConfig,
+    pub perturb: Option<dynaplan_perturb::PerturbConfig>,
+    pub guard: Option<GuardKind>,
+    pub stage: Option<u8>,
+    pub labels: Option<ComboLabels>,
+    pub only: Option<Vec<u64>>,
+    pub assets: Option<String>,
+}
+
+impl RunSpec {
+    pub fn of(cfg: &RunConfig, command: &str, assets: Option<&std::path::Path>) -> Self {
+        Self {
+            command: command.into(),
+            planner: cfg.planner.clone(),
+            episodes: cfg.episodes,
+            seed: cfg.seed,
+            mode: cfg.mode,
+            combos: cfg.combos.clone(),
+            memory: cfg.memory.clone(),
+            perturb: cfg.perturb.clone(),
+            guard: cfg.guard.clone(),
+            stage: cfg.stage,
+            labels: cfg.labels.as_ref().map(|l| (**l).clone()),
+            only: cfg.only.clone(),
+            assets: assets.map(|p| p.display().to_string()),
+        }
+    }
+
+    /// The run configuration (plugins and recording are the caller's business).
+    pub fn config(&self) -> RunConfig {
+        RunConfig {
+            planner: self.planner.clone(),
+            episodes: self.episodes,
+            seed: self.seed,
+            mode: self.mode,
+            combos: self.combos.clone(),
+            memory: self.memory.clone(),
+            perturb: self.perturb.clone(),
+            guard: self.guard.clone(),
+            stage: self.stage,
+            labels: self.labels.clone().map(Arc::new),
+            only: self.only.clone(),
+            save_contexts: self.stage.is_some(),
+            ..Default::default()
         }
     }
 }
@@ -246,6 +317,7 @@ pub fn run(
             app.add_plugins(dynaplan_record::RecordPlugin {
                 path: path.clone(),
                 meta: cfg.record_meta.clone(),
+                carry: cfg.carry.clone(),
             });
         }
     });
@@ -257,6 +329,12 @@ pub fn run(
             pool,
             system_prompt: PLANNER_SYSTEM_PROMPT.to_string(),
             model: c.model.clone(),
+        });
+    }
+    if let PlannerKind::Replay { model, replies } = &cfg.planner {
+        app.insert_resource(dynaplan_agents::replay::ReplayBackend {
+            model: model.clone(),
+            replies: replies.clone(),
         });
     }
     if let Some(p) = &cfg.perturb {
@@ -321,6 +399,14 @@ pub fn run(
                 }
                 PlannerKind::OpenAi(_) => {
                     em.insert((
+                        OpenAiPlanner::default(),
+                        NeedsContext,
+                        PlannerContext::default(),
+                    ));
+                }
+                PlannerKind::Replay { .. } => {
+                    em.insert((
+                        dynaplan_agents::replay::ReplayPlanner::default(),
                         OpenAiPlanner::default(),
                         NeedsContext,
                         PlannerContext::default(),

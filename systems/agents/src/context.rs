@@ -6,7 +6,8 @@ use dynaplan_core::prelude::*;
 use serde_json::{Value, json};
 
 /// Memory switches (the paper's memory ablation) and image sizes.
-#[derive(Resource, Clone, Debug, PartialEq)]
+#[derive(Resource, Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct MemoryConfig {
     pub semantic_map: bool,
     pub scene_graph: bool,

@@ -9,6 +9,7 @@ pub mod belief;
 pub mod context;
 pub mod openai;
 pub mod oracle;
+pub mod replay;
 
 use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
@@ -40,7 +41,12 @@ impl Plugin for AgentsPlugin {
             )
             .add_systems(
                 Update,
-                (decide_oracle, belief::decide_belief, openai::decide_openai)
+                (
+                    decide_oracle,
+                    belief::decide_belief,
+                    openai::decide_openai,
+                    replay::decide_replay,
+                )
                     .in_set(EpisodeSystems::Decide),
             )
             .add_systems(Update, context::save_contexts.in_set(EpisodeSystems::Guard));

@@ -117,7 +117,8 @@ pub enum Target {
 }
 
 /// How much of the world a primitive execution realises.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ExecMode {
     /// Poses are set analytically; no physics settles them (search, symbolic benchmarks).
     Symbolic,

@@ -10,8 +10,9 @@ use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
 use dynaplan_core::geom::{Pose as DPose, Vec3};
 use dynaplan_core::prelude::{
-    EngineConfig, EpisodeData, EpisodeMembers, EpisodeStatic, EpisodeSystems, ExecMode, Kernel,
-    ObjId, ObjKind, ObjectInfo, PendingSettle, RobotLink, RobotState, SimState, WorldPose,
+    EngineConfig, Episode, EpisodeData, EpisodeMembers, EpisodeStatic, EpisodeSystems, ExecMode,
+    Kernel, ObjId, ObjKind, ObjectInfo, PendingSettle, Phase, RobotLink, RobotState, SimState,
+    WorldPose,
 };
 use dynaplan_core::world::CONTAINER_WALL;
 use nalgebra::{Quaternion, UnitQuaternion};
@@ -287,10 +288,18 @@ pub fn sync_bodies(
     }
 }
 
-/// Step every awake episode world until it sleeps, in parallel across episodes.
-pub fn step_awake_worlds(config: Res<PhysicsConfig>, mut worlds: Query<&mut EpisodePhysics>) {
+/// Step every awake episode world until it sleeps, in parallel across episodes. A world whose
+/// episode waits on an agent (planner or guard) is paused, so trajectories never depend on how
+/// long an agent server takes to answer.
+pub fn step_awake_worlds(
+    config: Res<PhysicsConfig>,
+    mut worlds: Query<(&mut EpisodePhysics, &Episode)>,
+) {
     let mut awake: Vec<Mut<EpisodePhysics>> = vec![];
-    for mut p in &mut worlds {
+    for (mut p, ep) in &mut worlds {
+        if matches!(ep.phase, Phase::Waiting | Phase::Reviewing) {
+            continue;
+        }
         if p.dirty || p.awake() {
             awake.push(p);
         } else if p.last_settle_steps != 0 {

@@ -14,12 +14,18 @@
 //!
 //! Reading: [`read_log`] (a complete file) and [`read_log_partial`] (whatever complete chunks a
 //! truncated file holds).
+//!
+//! Crash resume: [`finished_episodes`] (or [`CarryOver::finished_in`]) says which episodes an
+//! interrupted log finished; [`RecordPlugin::carry`] copies them into the new log before
+//! anything else is recorded, so the new log plus the re-run episodes is a complete log.
 
+mod carry;
 pub mod foxglove;
 mod read;
 pub mod schema;
 mod writer;
 
+pub use carry::{CarryOver, RESUME_METADATA, finished_episodes};
 pub use read::{
     ChannelInfo, EpisodeStartInfo, LogContents, LoggedContext, LoggedEpisode, MessageVisitor,
     ReadOptions, read_log, read_log_partial, read_log_with, visit_messages,
@@ -43,7 +49,7 @@ use dynaplan_core::world::ObjKind;
 use foxglove::*;
 use schema::SchemaKind;
 use serde::Serialize;
-use std::collections::HashMap;
+use std::collections::{BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use writer::LogWriter;
@@ -109,15 +115,54 @@ pub struct RecordPlugin {
     pub path: PathBuf,
     /// Run metadata (the run configuration as JSON), written as an MCAP metadata record.
     pub meta: serde_json::Value,
+    /// Resuming an interrupted run: right after the metadata, copy these finished episodes
+    /// from the old log (which must be a different file), end the chunk, then record as
+    /// usual. A carried episode must not run again: if it shows up live or is passed to
+    /// [`episode_finished`], recording stops with an error. Failures (the old log is missing,
+    /// an episode is not finished in it, ...) are reported like any recording error:
+    /// [`record_error`] right after the plugin is added, and [`finish`].
+    pub carry: Option<CarryOver>,
+}
+
+impl RecordPlugin {
+    /// A plugin recording a new run into `path`.
+    pub fn new(path: impl Into<PathBuf>, meta: serde_json::Value) -> Self {
+        Self {
+            path: path.into(),
+            meta,
+            carry: None,
+        }
+    }
+
+    /// A plugin recording a resumed run into `path`, starting with the carried episodes.
+    pub fn resuming(path: impl Into<PathBuf>, meta: serde_json::Value, carry: CarryOver) -> Self {
+        Self {
+            carry: Some(carry),
+            ..Self::new(path, meta)
+        }
+    }
 }
 
 impl Plugin for RecordPlugin {
     fn build(&self, app: &mut App) {
-        let state = match LogWriter::create(&self.path, &self.meta) {
+        let opened = match &self.carry {
+            // Checked before the new file is created: creating it may truncate the old one.
+            Some(c) => carry::check_paths(&self.path, c)
+                .and_then(|()| LogWriter::create(&self.path, &self.meta)),
+            None => LogWriter::create(&self.path, &self.meta),
+        };
+        let mut state = match opened {
             Ok(w) => RecorderState::new(Some(w), None),
             // Plugins cannot fail: keep the error and report it from `finish`.
             Err(e) => RecorderState::new(None, Some(e)),
         };
+        if let Some(c) = &self.carry {
+            state.with_writer(|w| carry::carry_over(w, c));
+            if state.writer.is_some() {
+                state.carried = c.episodes.clone();
+                state.finished = c.episodes.len() as u64;
+            }
+        }
         app.insert_resource(Recorder(Mutex::new(state)))
             .add_systems(Update, record_episodes.in_set(EpisodeSystems::Record));
     }
@@ -158,7 +203,10 @@ struct RecorderState {
     writer: Option<LogWriter>,
     error: Option<RecordError>,
     episodes: HashMap<u64, Cursor>,
+    /// Finished episodes in the file (carried ones included).
     finished: u64,
+    /// Episodes carried over from an interrupted log: complete already, never written again.
+    carried: BTreeSet<u64>,
 }
 
 impl RecorderState {
@@ -168,7 +216,25 @@ impl RecorderState {
             error,
             episodes: HashMap::new(),
             finished: 0,
+            carried: BTreeSet::new(),
         }
+    }
+
+    /// Stop recording if `episode` was carried over: it must not get new messages.
+    fn refuse_carried(&mut self, episode: u64) -> bool {
+        if !self.carried.contains(&episode) {
+            return false;
+        }
+        self.with_writer(|w| {
+            Err(RecordError::format(
+                w.path(),
+                format!(
+                    "episode {episode} was carried over from the interrupted log and must not \
+                     run again"
+                ),
+            ))
+        });
+        true
     }
 
     /// Run `f` on the writer; the first error stops recording.
@@ -235,51 +301,65 @@ pub fn episode_finished(world: &mut World, traj: &Trajectory) {
         return;
     };
     let st = rec.state();
+    if st.refuse_carried(traj.episode) {
+        return;
+    }
     st.with_writer(|w| {
-        let t = end_time(traj.num_steps);
-        w.write(
-            EPISODES_TOPIC,
-            SchemaKind::Episode,
-            None,
-            t,
-            &EpisodeMsg {
-                episode: traj.episode,
-                success: traj.success,
-                num_steps: traj.num_steps,
-                trajectory: traj,
-            },
-        )?;
-        let end = traj
-            .end
-            .map(|e| format!("{e:?}").to_lowercase())
-            .unwrap_or_else(|| "none".into());
-        w.write(
-            &format!("{}/{}", episode_prefix(traj.episode), topic::LOG),
-            SchemaKind::Log,
-            Some(traj.episode),
-            t,
-            &Log {
-                timestamp: Time::from_ns(t),
-                level: if traj.success {
-                    level::INFO
-                } else {
-                    level::WARNING
-                },
-                message: format!(
-                    "episode {} ended ({end}): success={}, {} steps, goal progress {:.2}",
-                    traj.episode, traj.success, traj.num_steps, traj.goal_progress
-                ),
-                name: episode_frame(traj.episode),
-                file: String::new(),
-                line: 0,
-            },
-        )?;
+        write_summary(w, traj)?;
+        write_closing_line(w, traj)?;
         w.flush_and_sync()
     });
     st.episodes.remove(&traj.episode);
     if st.writer.is_some() {
         st.finished += 1;
     }
+}
+
+/// The `/episodes` summary of a finished episode.
+fn write_summary(w: &mut LogWriter, traj: &Trajectory) -> Result<(), RecordError> {
+    w.write(
+        EPISODES_TOPIC,
+        SchemaKind::Episode,
+        None,
+        end_time(traj.num_steps),
+        &EpisodeMsg {
+            episode: traj.episode,
+            success: traj.success,
+            num_steps: traj.num_steps,
+            trajectory: traj,
+        },
+    )
+}
+
+/// The last `log` line of a finished episode, at the summary's time (after the summary: with
+/// it in the file, the episode is finished; see [`finished_episodes`]).
+fn write_closing_line(w: &mut LogWriter, traj: &Trajectory) -> Result<(), RecordError> {
+    let t = end_time(traj.num_steps);
+    let end = traj
+        .end
+        .map(|e| format!("{e:?}").to_lowercase())
+        .unwrap_or_else(|| "none".into());
+    w.write(
+        &format!("{}/{}", episode_prefix(traj.episode), topic::LOG),
+        SchemaKind::Log,
+        Some(traj.episode),
+        t,
+        &Log {
+            timestamp: Time::from_ns(t),
+            level: if traj.success {
+                level::INFO
+            } else {
+                level::WARNING
+            },
+            message: format!(
+                "episode {} ended ({end}): success={}, {} steps, goal progress {:.2}",
+                traj.episode, traj.success, traj.num_steps, traj.goal_progress
+            ),
+            name: episode_frame(traj.episode),
+            file: String::new(),
+            line: 0,
+        },
+    )
 }
 
 /// Close the log: summary section, footer, file synced. Without a recorder this is a no-op.
@@ -662,6 +742,9 @@ pub fn record_episodes(
     let mut live: Vec<_> = episodes.iter().collect();
     live.sort_by_key(|e| e.0.index);
     for (ep, log, members, init, robot, data, clog, oa) in live {
+        if st.refuse_carried(ep.index) {
+            return;
+        }
         let members = members.map(|m| m.entities()).unwrap_or(&[]);
         let mut cur = st.episodes.get(&ep.index).cloned().unwrap_or_default();
         let index = ep.index;

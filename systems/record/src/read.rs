@@ -6,7 +6,7 @@ use crate::writer::{FORMAT_METADATA, RUN_METADATA};
 use crate::{RecordError, step_of_decision_time, topic};
 use dynaplan_core::episode::StepRecord;
 use dynaplan_core::trajectory::Trajectory;
-use mcap::records::Record;
+use mcap::records::{MessageHeader, Record};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use serde::Deserialize;
 use serde_json::Value;
@@ -176,9 +176,12 @@ struct ChannelEntry {
 /// A visitor of every message: its channel, log time and raw (decompressed) payload.
 pub type MessageVisitor<'v> = dyn FnMut(&ChannelInfo, u64, &[u8]) + 'v;
 
+/// The crate's own visitor: the whole message header (log and publish time, sequence).
+pub(crate) type RawVisitor<'v> = dyn FnMut(&ChannelInfo, &MessageHeader, &[u8]) + 'v;
+
 struct Collector<'v> {
     path: PathBuf,
-    visitor: Option<&'v mut MessageVisitor<'v>>,
+    visitor: Option<&'v mut RawVisitor<'v>>,
     images: bool,
     out: LogContents,
     schemas: HashMap<u16, String>,
@@ -261,7 +264,7 @@ impl Collector<'_> {
                 if self.in_summary {
                     return Err(self.bad("message after the data section"));
                 }
-                self.message(header.channel_id, header.log_time, &data)?;
+                self.message(&header, &data)?;
             }
             Record::Metadata(m) => {
                 if m.name == RUN_METADATA {
@@ -280,14 +283,15 @@ impl Collector<'_> {
         Ok(())
     }
 
-    fn message(&mut self, channel: u16, log_time: u64, data: &[u8]) -> Result<(), RecordError> {
+    fn message(&mut self, header: &MessageHeader, data: &[u8]) -> Result<(), RecordError> {
+        let (channel, log_time) = (header.channel_id, header.log_time);
         let Some(ch) = self.channels.get_mut(&channel) else {
             return Err(self.bad(format!("message on unknown channel {channel}")));
         };
         ch.info.messages += 1;
         self.out.messages += 1;
         if let Some(v) = self.visitor.as_mut() {
-            v(&ch.info, log_time, data);
+            v(&ch.info, header, data);
         }
         let kind = ch.kind;
         let ch_episode = ch.info.episode;
@@ -410,13 +414,23 @@ pub fn visit_messages(
     opts: &ReadOptions,
     mut visit: impl FnMut(&ChannelInfo, u64, &[u8]),
 ) -> Result<LogContents, RecordError> {
-    read(path.as_ref(), opts, Some(&mut visit))
+    let mut raw = |c: &ChannelInfo, h: &MessageHeader, d: &[u8]| visit(c, h.log_time, d);
+    read(path.as_ref(), opts, Some(&mut raw))
+}
+
+/// [`visit_messages`] with the whole message header.
+pub(crate) fn visit_raw(
+    path: &Path,
+    opts: &ReadOptions,
+    mut visit: impl FnMut(&ChannelInfo, &MessageHeader, &[u8]),
+) -> Result<LogContents, RecordError> {
+    read(path, opts, Some(&mut visit))
 }
 
 fn read<'v>(
     path: &Path,
     opts: &ReadOptions,
-    visitor: Option<&'v mut MessageVisitor<'v>>,
+    visitor: Option<&'v mut RawVisitor<'v>>,
 ) -> Result<LogContents, RecordError> {
     let mut file = std::fs::File::open(path).map_err(|e| RecordError::io(path, e))?;
     let len = file.metadata().map_err(|e| RecordError::io(path, e))?.len();

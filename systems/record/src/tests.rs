@@ -19,6 +19,7 @@ fn app(path: &Path) -> App {
     app.add_plugins(RecordPlugin {
         path: path.to_path_buf(),
         meta: serde_json::json!({"command": "test", "episodes": 2}),
+        carry: None,
     });
     app
 }
@@ -621,3 +622,5 @@ fn finish_without_a_recorder_is_a_no_op() {
     let mut world = World::new();
     assert_eq!(finish(&mut world).unwrap().messages, 0);
 }
+
+mod resume;

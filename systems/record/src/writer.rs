@@ -85,7 +85,11 @@ impl LogWriter {
         &self.path
     }
 
-    fn metadata(&mut self, name: &str, map: BTreeMap<String, String>) -> Result<(), RecordError> {
+    pub(crate) fn metadata(
+        &mut self,
+        name: &str,
+        map: BTreeMap<String, String>,
+    ) -> Result<(), RecordError> {
         self.w
             .write_metadata(&Metadata {
                 name: name.into(),
@@ -141,17 +145,33 @@ impl LogWriter {
             path: self.path.clone(),
             message: format!("serialising a {} message: {e}", kind.name()),
         })?;
+        let r = self.write_raw(topic, kind, episode, log_time, log_time, &buf);
+        self.buf = buf;
+        r
+    }
+
+    /// Write an already serialised message (a message carried over from another log): same
+    /// channel handling and sequence numbering as [`write`](Self::write), the given times.
+    pub(crate) fn write_raw(
+        &mut self,
+        topic: &str,
+        kind: SchemaKind,
+        episode: Option<u64>,
+        log_time: u64,
+        publish_time: u64,
+        data: &[u8],
+    ) -> Result<(), RecordError> {
         let ch = self.channel(topic, kind, episode)?;
         let header = MessageHeader {
             channel_id: ch.id,
             sequence: ch.sequence,
             log_time,
-            publish_time: log_time,
+            publish_time,
         };
         ch.sequence += 1;
-        let r = self.w.write_to_known_channel(&header, &buf);
-        self.buf = buf;
-        r.map_err(|e| RecordError::mcap(&self.path, e))?;
+        self.w
+            .write_to_known_channel(&header, data)
+            .map_err(|e| RecordError::mcap(&self.path, e))?;
         self.messages += 1;
         Ok(())
     }

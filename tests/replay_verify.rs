@@ -1,0 +1,123 @@
+//! `replay --verify` re-simulates logs from `synthesize` (with perturbations) and from `eval`
+//! with an `openai` planner (scripted server; replay needs no server) and every step's state
+//! hash matches; `export` rebuilds the original output files from the log alone.
+
+mod support;
+use dynaplan::jobs;
+use dynaplan::runner::{self, GuardKind, PlannerKind, RunConfig, RunSpec};
+use dynaplan_core::prelude::ExecMode;
+use dynaplan_llm::testing::{ScriptedReply, ScriptedServer};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use support::*;
+
+fn recorded(cfg: RunConfig, dir: &std::path::Path, command: &str) -> RunConfig {
+    let mut cfg = RunConfig {
+        record: Some(dir.join("episodes.mcap")),
+        ..cfg
+    };
+    cfg.record_meta = serde_json::to_value(RunSpec::of(&cfg, command, None)).unwrap();
+    cfg
+}
+
+#[test]
+fn stage2_synthesis_log_replays_exactly_and_exports_the_same_files() {
+    let lib = lib();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("s2");
+    let base = RunConfig {
+        planner: PlannerKind::Belief { noise: 0.3 },
+        episodes: 5,
+        seed: 4,
+        mode: ExecMode::Symbolic,
+        combos: Some((0..lib.combos.len()).step_by(11).collect()),
+        perturb: Some(dynaplan_perturb::PerturbConfig::default()),
+        ..Default::default()
+    };
+    let cfg = recorded(
+        jobs::synthesis_config(base, 2, GuardKind::Builtin),
+        &dir,
+        "synthesize",
+    );
+    let (results, _) = jobs::synthesize(&lib, &cfg, &dir, |_| {}).unwrap();
+    assert!(
+        results
+            .iter()
+            .any(|r| r.steps.iter().any(|s| !s.perturbations.is_empty())),
+        "the log must contain perturbed steps"
+    );
+    let rep = jobs::replay(&lib, &dir.join("episodes.mcap"), true).unwrap();
+    assert_eq!(rep.divergence, None);
+    assert_eq!(rep.episodes, 5);
+    assert_eq!(
+        rep.steps_checked,
+        results.iter().map(|r| r.steps.len()).sum::<usize>()
+    );
+    let out = tmp.path().join("export");
+    jobs::export(&dir.join("episodes.mcap"), &out).unwrap();
+    for f in [
+        "trajectories.jsonl",
+        "summary.json",
+        "sft/messages.jsonl",
+        "sft/sharegpt.jsonl",
+        "sft/dataset_info.json",
+    ] {
+        assert_eq!(
+            std::fs::read(dir.join(f)).unwrap(),
+            std::fs::read(out.join(f)).unwrap(),
+            "{f} differs after export"
+        );
+    }
+}
+
+#[test]
+fn openai_eval_log_replays_without_the_server() {
+    let lib = lib();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("eval");
+    let ci = combo(&lib, "clean_microwave");
+    let plan = lib.tasks[lib.combos[ci].task]
+        .sidecar
+        .reference_plan
+        .clone();
+    // Replies follow the reference plan; every 5th request is a server error (a fault step).
+    let n = Arc::new(AtomicUsize::new(0));
+    let server = ScriptedServer::with_handler(move |r| {
+        if n.fetch_add(1, Ordering::SeqCst) % 5 == 4 {
+            return ScriptedReply::server_error(500);
+        }
+        plan_reply(&plan, r)
+    });
+    let cfg = recorded(
+        RunConfig {
+            planner: PlannerKind::OpenAi(Box::new(client(&server.base_url()))),
+            episodes: 2,
+            seed: 5,
+            combos: Some(vec![ci]),
+            perturb: Some(dynaplan_perturb::PerturbConfig::default()),
+            ..Default::default()
+        },
+        &dir,
+        "eval",
+    );
+    std::fs::create_dir_all(&dir).unwrap();
+    let results = runner::run(&lib, &cfg, |_| {}).unwrap();
+    assert!(results.iter().all(|r| r.agent.as_ref().unwrap().faults > 0));
+    drop(server);
+    let rep = jobs::replay(&lib, &dir.join("episodes.mcap"), true).unwrap();
+    assert_eq!(rep.divergence, None, "replay diverged");
+    assert_eq!(rep.episodes, 2);
+    for (a, b) in results.iter().zip(&rep.results) {
+        let sa: Vec<_> = a
+            .steps
+            .iter()
+            .map(|s| (&s.action, s.status, &s.state_hash))
+            .collect();
+        let sb: Vec<_> = b
+            .steps
+            .iter()
+            .map(|s| (&s.action, s.status, &s.state_hash))
+            .collect();
+        assert_eq!(sa, sb);
+    }
+}
