@@ -27,6 +27,34 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> JobError + '_ {
     }
 }
 
+/// The engine setup for the named example plugins (`stir`, `knock`).
+pub fn plugin_setup(names: &[String]) -> Result<runner::AppSetup, JobError> {
+    let mut stir = false;
+    let mut knock = false;
+    for n in names {
+        match n.as_str() {
+            "stir" => stir = true,
+            "knock" => knock = true,
+            other => {
+                return Err(JobError::Input(format!(
+                    "unknown plugin `{other}` (available: stir, knock)"
+                )));
+            }
+        }
+    }
+    if !stir && !knock {
+        return Ok(runner::AppSetup::default());
+    }
+    Ok(runner::AppSetup::new(move |app| {
+        if stir {
+            app.add_plugins(dynaplan_plugin_stir::StirPlugin);
+        }
+        if knock {
+            app.add_plugins(dynaplan_plugin_knock::KnockPlugin);
+        }
+    }))
+}
+
 /// Which combinations a job runs, with their split labels.
 #[derive(Clone, Debug)]
 pub struct Selection {
@@ -509,6 +537,7 @@ pub fn replay(lib: &Library, path: &Path, verify: bool) -> Result<ReplayReport, 
     let log = read_any_log(path)?;
     let spec = spec_of(&log, path)?;
     let mut cfg = spec.config();
+    cfg.setup = plugin_setup(&spec.plugins)?;
     if let runner::PlannerKind::OpenAi(c) = &cfg.planner {
         cfg.planner = runner::PlannerKind::Replay {
             model: c.model.clone(),

@@ -168,8 +168,16 @@ struct JobArgs {
     symbolic: bool,
     #[arg(long)]
     out: PathBuf,
+    /// Extension plugins to add: stir (a STIR primitive), knock (a knock_to_floor
+    /// perturbation). Repeatable.
+    #[arg(long = "plugin", value_name = "NAME")]
+    plugins: Vec<String>,
     #[command(flatten)]
     common: Common,
+}
+
+fn plugin_setup(names: &[String]) -> Result<runner::AppSetup> {
+    Ok(dynaplan::jobs::plugin_setup(names)?)
 }
 
 /// Guard flags of `synthesize`.
@@ -244,8 +252,13 @@ fn job_config(
             None => dynaplan_perturb::PerturbConfig::default(),
         })
     };
+    let setup = plugin_setup(&job.plugins)?;
     if let Some(p) = &perturb {
-        let app = runner::build_app(ExecMode::Symbolic);
+        let app = runner::build_app_with(ExecMode::Symbolic, |app| {
+            if let Some(f) = &setup.0 {
+                f(app);
+            }
+        });
         let names = app
             .world()
             .resource::<dynaplan_perturb::PerturbationRegistry>()
@@ -272,6 +285,7 @@ fn job_config(
         labels: Some(sel.labels),
         only: dynaplan::jobs::shard_indices(episodes, shard),
         perturb,
+        setup,
         ..Default::default()
     })
 }
@@ -381,10 +395,13 @@ enum Cmd {
         #[arg(long)]
         out: PathBuf,
     },
-    /// List tasks, scenes, primitives or combos.
+    /// List tasks, scenes, primitives, perturbations or combos.
     List {
-        /// tasks | scenes | primitives | combos
+        /// tasks | scenes | primitives | perturbations | combos
         what: String,
+        /// Include extension plugins (stir, knock).
+        #[arg(long = "plugin", value_name = "NAME")]
+        plugins: Vec<String>,
         #[command(flatten)]
         common: Common,
     },
@@ -687,12 +704,10 @@ fn real_main(cli: Cli) -> Result<()> {
             std::fs::create_dir_all(&job.out)
                 .with_context(|| format!("creating {}", job.out.display()))?;
             let cfg = dynaplan::jobs::synthesis_config(base, stage, guard.guard()?);
+            let mut spec = runner::RunSpec::of(&cfg, "synthesize", job.common.assets.as_deref());
+            spec.plugins = job.plugins.clone();
             let cfg = RunConfig {
-                record_meta: serde_json::to_value(runner::RunSpec::of(
-                    &cfg,
-                    "synthesize",
-                    job.common.assets.as_deref(),
-                ))?,
+                record_meta: serde_json::to_value(spec)?,
                 ..cfg
             };
             let pb = progress(cfg.only.as_ref().map_or(cfg.episodes, Vec::len));
@@ -722,11 +737,9 @@ fn real_main(cli: Cli) -> Result<()> {
             cfg.memory = planner.memory();
             cfg.planner = planner.planner_or("belief", 0.0)?;
             cfg.record = Some(job.out.join("episodes.mcap"));
-            cfg.record_meta = serde_json::to_value(runner::RunSpec::of(
-                &cfg,
-                "eval",
-                job.common.assets.as_deref(),
-            ))?;
+            let mut spec = runner::RunSpec::of(&cfg, "eval", job.common.assets.as_deref());
+            spec.plugins = job.plugins.clone();
+            cfg.record_meta = serde_json::to_value(spec)?;
             std::fs::create_dir_all(&job.out)
                 .with_context(|| format!("creating {}", job.out.display()))?;
             let pb = progress(cfg.only.as_ref().map_or(cfg.episodes, Vec::len));
@@ -822,7 +835,19 @@ fn real_main(cli: Cli) -> Result<()> {
                 out.display()
             );
         }
-        Cmd::List { what, common } => {
+        Cmd::List {
+            what,
+            plugins,
+            common,
+        } => {
+            let setup = plugin_setup(&plugins)?;
+            let build = || {
+                runner::build_app_with(ExecMode::Symbolic, |app| {
+                    if let Some(f) = &setup.0 {
+                        f(app);
+                    }
+                })
+            };
             let lib = load_library(&assets(&common))?;
             match what.as_str() {
                 "tasks" => {
@@ -848,7 +873,7 @@ fn real_main(cli: Cli) -> Result<()> {
                     }
                 }
                 "primitives" => {
-                    let app = runner::build_app(ExecMode::Symbolic);
+                    let app = build();
                     let reg = app
                         .world()
                         .resource::<dynaplan_core::prelude::PrimitiveRegistry>();
@@ -857,7 +882,7 @@ fn real_main(cli: Cli) -> Result<()> {
                     }
                 }
                 "perturbations" => {
-                    let app = runner::build_app(ExecMode::Symbolic);
+                    let app = build();
                     let reg = app
                         .world()
                         .resource::<dynaplan_perturb::PerturbationRegistry>();

@@ -162,6 +162,9 @@ pub struct RunSpec {
     pub labels: Option<ComboLabels>,
     pub only: Option<Vec<u64>>,
     pub assets: Option<String>,
+    /// Example plugins the run added (`stir`, `knock`).
+    #[serde(default)]
+    pub plugins: Vec<String>,
 }
 
 impl RunSpec {
@@ -180,6 +183,7 @@ impl RunSpec {
             labels: cfg.labels.as_ref().map(|l| (**l).clone()),
             only: cfg.only.clone(),
             assets: assets.map(|p| p.display().to_string()),
+            plugins: vec![],
         }
     }
 

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Reproduces the findings of docs/results.md with the built-in agents (offline).
+# Usage: scripts/results.sh [OUT_DIR]   (release build; ~10 min on 2 cores)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+out=${1:-out/results}
+cargo build --release --quiet
+d=./target/release/dynaplan
+common=(--split all --seed 1)
+mkdir -p "$out"
+# 1. The privileged oracle under perturbation.
+$d eval --planner oracle "${common[@]}" --out "$out/oracle_perturbed"
+# 2. belief (noise 0.1) with and without perturbation: same episodes, paired.
+$d eval --planner belief --noise 0.1 "${common[@]}" --no-perturb --out "$out/belief_unperturbed"
+$d eval --planner belief --noise 0.1 "${common[@]}" --out "$out/belief_perturbed"
+$d compare "$out/belief_unperturbed" "$out/belief_perturbed" --markdown "$out/compare_perturbation.md"
+# 3. belief with and without episodic memory under perturbation.
+$d eval --planner belief "${common[@]}" --out "$out/belief_memory"
+$d eval --planner belief "${common[@]}" --no-episodic-memory --out "$out/belief_no_episodic"
+$d compare "$out/belief_memory" "$out/belief_no_episodic" --markdown "$out/compare_episodic.md"
+# 4. Stage-1 vs stage-2 synthesis on the same training episodes.
+$d synthesize --stage 1 --split train --seed 1 --out "$out/stage1"
+$d synthesize --stage 2 --split train --seed 1 --out "$out/stage2"
+python3 - "$out" <<'PY'
+import json, sys
+o = sys.argv[1]
+for s in ("stage1", "stage2"):
+    j = json.load(open(f"{o}/{s}/summary.json"))
+    print(s, "episodes", j["episodes"], "kept", j["kept"], "kept_steps", j["kept_steps"],
+          "kept_recovery_steps", j["kept_recovery_steps"], "perturbations", j["perturbations"],
+          "guard", j["guard"]["per_category"])
+PY
