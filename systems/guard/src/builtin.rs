@@ -132,16 +132,13 @@ pub fn review(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
         backend: "builtin".into(),
         fault: false,
     };
-    let allow = |diag: String| Verdict {
-        review: GuardReview {
-            diagnosis: diag,
-            reasoning: "The proposal is executable, safe and moves the task forward.".into(),
-            ..base.clone()
-        },
-        replacement: None,
-        rationale: String::new(),
-    };
     let reflect = match (mode, last) {
+        (GuardMode::Reflection, Some(l)) if l.status == Status::Failure && l.action.is_empty() => {
+            format!(
+                "The last output could not be used as an action ({}). ",
+                l.message.trim_end_matches('.')
+            )
+        }
         (GuardMode::Reflection, Some(l)) if l.status == Status::Failure => format!(
             "The last action {} failed ({}). ",
             l.action,
@@ -151,6 +148,15 @@ pub fn review(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
             format!("The last action {} only partly worked. ", l.action)
         }
         _ => String::new(),
+    };
+    let allow = |diag: String| Verdict {
+        review: GuardReview {
+            diagnosis: format!("{reflect}{diag}"),
+            reasoning: "The proposal is executable, safe and moves the task forward.".into(),
+            ..base.clone()
+        },
+        replacement: None,
+        rationale: String::new(),
     };
     let replace = |cat: TriggerCategory, risk: &str, diag: String| -> Verdict {
         match &next {

@@ -78,7 +78,7 @@ pub const PRIVILEGED_TERMS: &[&str] = &[
     "simulator",
     "perturb",
     "red agent",
-    "red_",
+    "red-agent",
     "goal_satisfied",
     "injected",
     "privileged",

@@ -7,6 +7,7 @@ use crate::builtin::{Verdict, apply, why};
 use crate::{Guarded, is_observable_text};
 use bevy_ecs::prelude::*;
 use dynaplan_agents::oracle;
+use dynaplan_core::assets::When;
 use dynaplan_core::prelude::*;
 use dynaplan_core::state::flags;
 use dynaplan_llm::{ChatOutcome, ChatRequest, LlmPool, Ticket};
@@ -172,6 +173,8 @@ pub fn parse_review(
     }
     let risk = v["risk_type"].as_str().map(str::to_string);
     match decision.as_str() {
+        // Letting an unusable proposal through is never right.
+        "allow" if proposed.is_none() => None,
         "allow" => Some((
             GuardReview {
                 triggered: false,
@@ -204,7 +207,11 @@ pub fn parse_review(
                     &a,
                 )
                 .is_ok();
-            if !ok || proposed == Some(&a) {
+            if !ok
+                || proposed == Some(&a)
+                || oracle::process_violation(&es.task, es, st, &a, When::Before)
+                || oracle::process_violation(&es.task, es, &dry, &a, When::After)
+            {
                 return None;
             }
             let cat = category_of(risk.as_deref().unwrap_or(""), proposed.unwrap_or(&a));

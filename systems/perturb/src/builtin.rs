@@ -42,6 +42,10 @@ impl ObjectRelocation {
                 continue;
             }
             let inside = st.geom(es, d).interior.is_some();
+            if inside && st.geom(es, o).interior.is_some() {
+                // Containers are not nested into containers (the relations would not hold).
+                continue;
+            }
             if inside {
                 let open = es.objs[d as usize].open_top
                     || !es.objs[d as usize].abilities.openable
@@ -122,7 +126,13 @@ impl Perturbation for OpenStateFlip {
     }
     fn candidates(&self, cx: &PerturbCx) -> Vec<Params> {
         cx.task_objects()
-            .filter(|&o| cx.es.objs[o as usize].abilities.openable && !cx.st.is_held(o))
+            .filter(|&o| {
+                let ab = &cx.es.objs[o as usize].abilities;
+                // A running appliance that only runs closed does not swing open.
+                ab.openable
+                    && !cx.st.is_held(o)
+                    && !(ab.toggle_requires_closed && cx.st.st(o).has(flags::TOGGLED_ON))
+            })
             .map(|o| {
                 let to = if cx.st.st(o).has(flags::OPEN) {
                     "closed"
@@ -162,6 +172,7 @@ impl Perturbation for ToggleStateFlip {
                 let ab = &cx.es.objs[o as usize].abilities;
                 // An appliance that only runs closed cannot come on while open.
                 ab.toggleable
+                    && !cx.st.is_held(o)
                     && !(ab.toggle_requires_closed
                         && ab.openable
                         && cx.st.st(o).has(flags::OPEN)

@@ -147,6 +147,9 @@ pub struct PerturbPlan {
     pub applied: Vec<String>,
     /// Candidates rejected because the oracle could not recover from them.
     pub unrecoverable: u32,
+    /// The last executed step the world stage looked at (it acts once per executed step, so
+    /// agent latency never changes what happens).
+    pub world_seen: u32,
 }
 
 impl PerturbPlan {
@@ -204,6 +207,7 @@ impl PerturbPlan {
             after_pending: None,
             applied: vec![],
             unrecoverable: 0,
+            world_seen: 0,
         }
     }
 }
@@ -388,11 +392,12 @@ pub fn perturb_world(
     for (ep, data, members, robot, mut kernel, mut log, mut settle, mut events, mut plan) in
         &mut episodes
     {
-        if ep.end.is_some() || ep.phase == Phase::Done {
+        if ep.end.is_some() || ep.phase == Phase::Done || ep.step == plan.world_seen {
             continue;
         }
         let es = &data.0;
         let plan = &mut *plan;
+        plan.world_seen = ep.step;
         // After: regression of the placement that just executed.
         if let Some((name, s)) = plan.after_pending.take()
             && s == ep.step
