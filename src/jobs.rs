@@ -101,7 +101,8 @@ pub fn select(
         if want.is_none_or(|w| w == c.split) {
             combos.push(c.combo);
         }
-        let regime = (c.split != Split::Train).then(|| c.regime.as_str().to_string());
+        // Training combinations carry the regime `train`.
+        let regime = Some(c.regime.as_str().to_string());
         labels.insert(c.combo, (c.split.as_str().to_string(), regime));
     }
     combos.sort_unstable();
