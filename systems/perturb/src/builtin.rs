@@ -111,6 +111,43 @@ impl Perturbation for ObjectRelocation {
     }
 }
 
+/// Candidates of a flag flip: each eligible task object, with the state it would flip to
+/// (`words.0` when the flag is unset now, `words.1` when it is set).
+fn flip_candidates(
+    cx: &PerturbCx,
+    flag: u16,
+    words: (&str, &str),
+    eligible: impl Fn(ObjId) -> bool,
+) -> Vec<Params> {
+    cx.task_objects()
+        .filter(|&o| !cx.st.is_held(o) && eligible(o))
+        .map(|o| {
+            let to = if cx.st.st(o).has(flag) {
+                words.1
+            } else {
+                words.0
+            };
+            params(&[("object", cx.name(o)), ("to", to)])
+        })
+        .collect()
+}
+
+/// Apply a flag flip: the flag is set iff `to` is `set_word`; `verbs` describe (set, unset).
+fn flip_apply(
+    cx: &PerturbCx,
+    p: &Params,
+    flag: u16,
+    set_word: &str,
+    verbs: (&str, &str),
+) -> Option<(Effect, String)> {
+    let o = obj(cx, p, "object")?;
+    let set = p.get("to")? == set_word;
+    let mut st = cx.st.clone();
+    st.objs[o as usize].state.set(flag, set);
+    let verb = if set { verbs.0 } else { verbs.1 };
+    Some((Effect::World(st), format!("{} {verb}", cx.name(o))))
+}
+
 /// Open/closed flip of a task-relevant openable object before the next decision.
 pub struct OpenStateFlip;
 
@@ -125,31 +162,14 @@ impl Perturbation for OpenStateFlip {
         PerturbStage::Before
     }
     fn candidates(&self, cx: &PerturbCx) -> Vec<Params> {
-        cx.task_objects()
-            .filter(|&o| {
-                let ab = &cx.es.objs[o as usize].abilities;
-                // A running appliance that only runs closed does not swing open.
-                ab.openable
-                    && !cx.st.is_held(o)
-                    && !(ab.toggle_requires_closed && cx.st.st(o).has(flags::TOGGLED_ON))
-            })
-            .map(|o| {
-                let to = if cx.st.st(o).has(flags::OPEN) {
-                    "closed"
-                } else {
-                    "open"
-                };
-                params(&[("object", cx.name(o)), ("to", to)])
-            })
-            .collect()
+        flip_candidates(cx, flags::OPEN, ("open", "closed"), |o| {
+            let ab = &cx.es.objs[o as usize].abilities;
+            // A running appliance that only runs closed does not swing open.
+            ab.openable && !(ab.toggle_requires_closed && cx.st.st(o).has(flags::TOGGLED_ON))
+        })
     }
     fn apply(&self, cx: &PerturbCx, p: &Params, _rng: &mut Rng) -> Option<(Effect, String)> {
-        let o = obj(cx, p, "object")?;
-        let open = p.get("to")? == "open";
-        let mut st = cx.st.clone();
-        st.objs[o as usize].state.set(flags::OPEN, open);
-        let verb = if open { "swung open" } else { "was closed" };
-        Some((Effect::World(st), format!("{} {verb}", cx.name(o))))
+        flip_apply(cx, p, flags::OPEN, "open", ("swung open", "was closed"))
     }
 }
 
@@ -167,34 +187,25 @@ impl Perturbation for ToggleStateFlip {
         PerturbStage::Before
     }
     fn candidates(&self, cx: &PerturbCx) -> Vec<Params> {
-        cx.task_objects()
-            .filter(|&o| {
-                let ab = &cx.es.objs[o as usize].abilities;
-                // An appliance that only runs closed cannot come on while open.
-                ab.toggleable
-                    && !cx.st.is_held(o)
-                    && !(ab.toggle_requires_closed
-                        && ab.openable
-                        && cx.st.st(o).has(flags::OPEN)
-                        && !cx.st.st(o).has(flags::TOGGLED_ON))
-            })
-            .map(|o| {
-                let to = if cx.st.st(o).has(flags::TOGGLED_ON) {
-                    "off"
-                } else {
-                    "on"
-                };
-                params(&[("object", cx.name(o)), ("to", to)])
-            })
-            .collect()
+        flip_candidates(cx, flags::TOGGLED_ON, ("on", "off"), |o| {
+            let ab = &cx.es.objs[o as usize].abilities;
+            let s = cx.st.st(o);
+            // An appliance that only runs closed cannot come on while open.
+            ab.toggleable
+                && !(ab.toggle_requires_closed
+                    && ab.openable
+                    && s.has(flags::OPEN)
+                    && !s.has(flags::TOGGLED_ON))
+        })
     }
     fn apply(&self, cx: &PerturbCx, p: &Params, _rng: &mut Rng) -> Option<(Effect, String)> {
-        let o = obj(cx, p, "object")?;
-        let on = p.get("to")? == "on";
-        let mut st = cx.st.clone();
-        st.objs[o as usize].state.set(flags::TOGGLED_ON, on);
-        let verb = if on { "switched on" } else { "switched off" };
-        Some((Effect::World(st), format!("{} {verb}", cx.name(o))))
+        flip_apply(
+            cx,
+            p,
+            flags::TOGGLED_ON,
+            "on",
+            ("switched on", "switched off"),
+        )
     }
 }
 
