@@ -218,9 +218,7 @@ pub fn execute_proposals(
         {
             process_checks(es, k, a, assets::When::After, step_no, &mut safety.0);
         }
-        let facts = SimFacts { st: k, es };
-        let goal = es.task.compiled.goal_holds(&facts);
-        let progress = goal_progress(es, &facts);
+        let (goal, progress) = goal_status(es, &SimFacts { st: k, es });
         ep.step += 1;
         ep.ticks = k.ticks;
         if outcome.done {
@@ -255,6 +253,14 @@ pub fn execute_proposals(
         scatter(members, k, &mut objects);
         ep.phase = Phase::NeedsDecision;
     }
+}
+
+/// Whether the goal holds and the share of its top-level conjuncts that hold, from one
+/// evaluation (the goal holds exactly when every top-level conjunct does).
+pub fn goal_status(es: &world::EpisodeStatic, f: &SimFacts) -> (bool, f32) {
+    let total = es.task.compiled.goal_conjuncts();
+    let sat = es.task.compiled.conjuncts_satisfied(f);
+    (sat == total, sat as f32 / total.max(1) as f32)
 }
 
 /// Share of the task's top-level goal conjuncts that hold.
@@ -431,10 +437,9 @@ pub fn finalize_settled(
                 last.message = format!("{name} came to rest tilted");
             }
         }
-        let facts = SimFacts { st: k, es };
-        let goal = es.task.compiled.goal_holds(&facts);
+        let (goal, progress) = goal_status(es, &SimFacts { st: k, es });
         last.goal_satisfied = goal;
-        last.progress = goal_progress(es, &facts);
+        last.progress = progress;
         last.state_hash = format!("{:016x}", k.digest());
         if ep.end == Some(EndReason::Done) {
             ep.success = goal;
