@@ -301,7 +301,7 @@ fn line_id(path: &Path, n: usize, l: &str) -> Result<String, JobError> {
 
 /// Combine shard folders into the output of one unsharded run: trajectories sorted by episode
 /// (a duplicate episode is an error), SFT lines sorted by sample id, images copied, summary
-/// recomputed.
+/// recomputed; eval shards also get metrics.json, report.md and report.html of the merge.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Value, JobError> {
     if dirs.is_empty() {
         return Err(JobError::Input("merge needs at least one folder".into()));
@@ -360,8 +360,40 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Value, JobError> {
             }
         }
     }
+    let eval = !synth && dirs[0].join("metrics.json").exists();
     let summary = if synth {
         synth_summary(&trajs, samples)
+    } else if eval {
+        // Eval shards: metrics and reports of the merged episodes, labelled like the shards.
+        let first: Value = std::fs::read_to_string(dirs[0].join("summary.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .unwrap_or_default();
+        let label = first["label"].as_str().unwrap_or("merged").to_string();
+        let mcfg = dynaplan_metrics::MetricsConfig {
+            seed: trajs.first().map_or(0, |t| t.seed),
+            ..Default::default()
+        };
+        let m = dynaplan_metrics::compute(&trajs, &mcfg);
+        let title = format!("dynaplan eval: {label}");
+        for (name, text) in [
+            (
+                "metrics.json",
+                serde_json::to_string_pretty(&m).expect("json") + "\n",
+            ),
+            ("report.md", dynaplan_metrics::report_md(&title, &m, &trajs)),
+            (
+                "report.html",
+                dynaplan_metrics::report_html(&title, &m, &trajs),
+            ),
+        ] {
+            let p = out.join(name);
+            std::fs::write(&p, text).map_err(io(&p))?;
+        }
+        let mut s = run_summary(&trajs);
+        s["label"] = json!(label);
+        s["perturbed"] = first["perturbed"].clone();
+        s
     } else {
         run_summary(&trajs)
     };

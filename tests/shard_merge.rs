@@ -89,3 +89,52 @@ fn merging_a_shard_twice_is_an_error() {
     let e = jobs::merge(&[d.clone(), d], &tmp.path().join("m")).unwrap_err();
     assert!(e.to_string().contains("appears in both"), "{e}");
 }
+
+#[test]
+fn merged_eval_shards_give_the_metrics_and_reports_of_one_eval() {
+    let lib = support::lib();
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = RunConfig {
+        planner: PlannerKind::Belief { noise: 0.0 },
+        episodes: 6,
+        seed: 2,
+        mode: ExecMode::Symbolic,
+        combos: Some((0..lib.combos.len()).step_by(13).collect()),
+        perturb: Some(dynaplan_perturb::PerturbConfig::default()),
+        ..Default::default()
+    };
+    let mcfg = dynaplan_metrics::MetricsConfig {
+        seed: 2,
+        ..Default::default()
+    };
+    let eval = |c: &RunConfig, d: &Path| {
+        let r = dynaplan::runner::run(&lib, c, |_| {}).unwrap();
+        jobs::write_eval(d, &r, c, &mcfg).unwrap();
+    };
+    let whole = tmp.path().join("whole");
+    eval(&cfg, &whole);
+    let mut shards = vec![];
+    for i in 0..2 {
+        let d = tmp.path().join(format!("shard-{i}"));
+        let c = RunConfig {
+            only: jobs::shard_indices(cfg.episodes, Some((i, 2))),
+            ..cfg.clone()
+        };
+        eval(&c, &d);
+        shards.push(d);
+    }
+    let merged = tmp.path().join("merged");
+    jobs::merge(&shards, &merged).unwrap();
+    for f in [
+        "trajectories.jsonl",
+        "summary.json",
+        "metrics.json",
+        "report.md",
+        "report.html",
+    ] {
+        assert!(
+            std::fs::read(whole.join(f)).unwrap() == std::fs::read(merged.join(f)).unwrap(),
+            "{f} differs between the unsharded eval and the merge"
+        );
+    }
+}
