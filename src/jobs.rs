@@ -558,17 +558,50 @@ fn read_any_log(path: &Path) -> Result<dynaplan_record::LogContents, JobError> {
     dynaplan_record::read_log_partial(path).map_err(|e| JobError::Input(e.to_string()))
 }
 
-/// Assets folder a log was recorded with (unless overridden).
-pub fn log_assets(path: &Path) -> Result<Option<PathBuf>, JobError> {
-    let log = read_any_log(path)?;
-    Ok(spec_of(&log, path)?.assets.map(PathBuf::from))
+/// A log read for replay (tolerant of a cut; images are not needed).
+fn read_log_for_replay(path: &Path) -> Result<dynaplan_record::LogContents, JobError> {
+    dynaplan_record::read_log_with(
+        path,
+        &dynaplan_record::ReadOptions {
+            tolerant: true,
+            images: false,
+        },
+    )
+    .map_err(|e| JobError::Input(e.to_string()))
+}
+
+/// [`replay`] of a log file with the assets it was recorded with (or `assets`, or the bundled
+/// ones), reading the log once.
+pub fn replay_file(
+    path: &Path,
+    assets: Option<&Path>,
+    verify: bool,
+) -> Result<ReplayReport, JobError> {
+    let log = read_log_for_replay(path)?;
+    let root = match assets {
+        Some(a) => a.to_path_buf(),
+        None => spec_of(&log, path)?
+            .assets
+            .map(PathBuf::from)
+            .unwrap_or_else(crate::default_assets),
+    };
+    let lib = crate::load_library(&root).map_err(|e| JobError::Input(e.to_string()))?;
+    replay_log(&lib, &log, path, verify)
 }
 
 /// Re-run the finished episodes of a log from their seeds and the recorded agent replies (no
 /// agent server), and with `verify` compare every step's state hash with the log.
 pub fn replay(lib: &Library, path: &Path, verify: bool) -> Result<ReplayReport, JobError> {
-    let log = read_any_log(path)?;
-    let spec = spec_of(&log, path)?;
+    replay_log(lib, &read_log_for_replay(path)?, path, verify)
+}
+
+fn replay_log(
+    lib: &Library,
+    log: &dynaplan_record::LogContents,
+    path: &Path,
+    verify: bool,
+) -> Result<ReplayReport, JobError> {
+    let spec = spec_of(log, path)?;
     let mut cfg = spec.config();
     cfg.setup = plugin_setup(&spec.plugins)?;
     if let runner::PlannerKind::OpenAi(c) = &cfg.planner {

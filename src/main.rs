@@ -176,10 +176,6 @@ struct JobArgs {
     common: Common,
 }
 
-fn plugin_setup(names: &[String]) -> Result<runner::AppSetup> {
-    Ok(dynaplan::jobs::plugin_setup(names)?)
-}
-
 /// Guard flags of `synthesize`.
 #[derive(clap::Args, Clone)]
 struct GuardArgs {
@@ -252,13 +248,9 @@ fn job_config(
             None => dynaplan_perturb::PerturbConfig::default(),
         })
     };
-    let setup = plugin_setup(&job.plugins)?;
+    let setup = dynaplan::jobs::plugin_setup(&job.plugins)?;
     if let Some(p) = &perturb {
-        let app = runner::build_app_with(ExecMode::Symbolic, |app| {
-            if let Some(f) = &setup.0 {
-                f(app);
-            }
-        });
+        let app = setup.build_app(ExecMode::Symbolic);
         let names = app
             .world()
             .resource::<dynaplan_perturb::PerturbationRegistry>()
@@ -788,12 +780,7 @@ fn real_main(cli: Cli) -> Result<()> {
             out,
             assets,
         } => {
-            let root = match assets {
-                Some(a) => a,
-                None => dynaplan::jobs::log_assets(&file)?.unwrap_or_else(default_assets),
-            };
-            let lib = load_library(&root)?;
-            let r = dynaplan::jobs::replay(&lib, &file, verify)?;
+            let r = dynaplan::jobs::replay_file(&file, assets.as_deref(), verify)?;
             if let Some(out) = out {
                 std::fs::create_dir_all(&out)?;
                 std::fs::write(
@@ -840,14 +827,8 @@ fn real_main(cli: Cli) -> Result<()> {
             plugins,
             common,
         } => {
-            let setup = plugin_setup(&plugins)?;
-            let build = || {
-                runner::build_app_with(ExecMode::Symbolic, |app| {
-                    if let Some(f) = &setup.0 {
-                        f(app);
-                    }
-                })
-            };
+            let setup = dynaplan::jobs::plugin_setup(&plugins)?;
+            let build = || setup.build_app(ExecMode::Symbolic);
             let lib = load_library(&assets(&common))?;
             match what.as_str() {
                 "tasks" => {

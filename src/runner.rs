@@ -70,6 +70,18 @@ impl AppSetup {
     pub fn new(f: impl Fn(&mut App) + Send + Sync + 'static) -> Self {
         Self(Some(Arc::new(f)))
     }
+
+    /// Add the plugins to `app` (nothing for the default setup).
+    pub fn apply(&self, app: &mut App) {
+        if let Some(f) = &self.0 {
+            f(app);
+        }
+    }
+
+    /// The engine app with these plugins added (see [`build_app`]).
+    pub fn build_app(&self, mode: ExecMode) -> App {
+        build_app_with(mode, |app| self.apply(app))
+    }
 }
 
 impl std::fmt::Debug for AppSetup {
@@ -314,9 +326,7 @@ pub fn run(
         .build()
         .expect("thread pool");
     let mut app = build_app_with(cfg.mode, |app| {
-        if let Some(f) = &cfg.setup.0 {
-            f(app);
-        }
+        cfg.setup.apply(app);
         if let Some(path) = &cfg.record {
             app.add_plugins(dynaplan_record::RecordPlugin {
                 path: path.clone(),

@@ -8,7 +8,6 @@
 
 mod support;
 use dynaplan::runner::{PlannerKind, RunConfig, run, trajectories_jsonl};
-use dynaplan_llm::testing::ScriptedServer;
 use dynaplan_record::{LogContents, ReadOptions, read_log, read_log_partial, visit_messages};
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -240,11 +239,7 @@ fn a_log_cut_after_a_finished_episode_keeps_it_for_both_readers() {
 fn openai_exchanges_are_logged_without_the_key() {
     let lib = lib();
     let ci = combo(&lib, "store_milk");
-    let plan = lib.tasks[lib.combos[ci].task]
-        .sidecar
-        .reference_plan
-        .clone();
-    let server = ScriptedServer::with_handler(move |r| plan_reply(&plan, r));
+    let server = plan_server(reference_plan(&lib, ci));
     const KEY: &str = "sk-do-not-log-4f1c9a";
     // SAFETY: tests in this binary do not read this variable concurrently.
     unsafe { std::env::set_var("DYNAPLAN_TEST_KEY_MCAP", KEY) };

@@ -3,18 +3,13 @@
 
 mod support;
 use dynaplan::runner::trajectories_jsonl;
-use dynaplan_llm::testing::ScriptedServer;
 use support::*;
 
 #[test]
 fn rerun_is_served_from_the_cache() {
     let lib = lib();
     let ci = combo(&lib, "store_milk");
-    let plan = lib.tasks[lib.combos[ci].task]
-        .sidecar
-        .reference_plan
-        .clone();
-    let server = ScriptedServer::with_handler(move |r| plan_reply(&plan, r));
+    let server = plan_server(reference_plan(&lib, ci));
     let dir = tempfile::tempdir().unwrap();
     let mut cfg = client(&server.base_url());
     cfg.cache_path = Some(dir.path().join("cache.redb"));

@@ -17,10 +17,7 @@ fn run_with_first(
 ) -> dynaplan::runner::EpisodeResult {
     let lib = lib();
     let ci = combo(&lib, "clean_microwave");
-    let plan = lib.tasks[lib.combos[ci].task]
-        .sidecar
-        .reference_plan
-        .clone();
+    let plan = reference_plan(&lib, ci);
     let n = Arc::new(AtomicUsize::new(0));
     let fault = std::sync::Mutex::new(Some(fault));
     let server = ScriptedServer::with_handler(move |r| {

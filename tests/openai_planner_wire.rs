@@ -3,18 +3,13 @@
 //! parts, response_format json_object, bearer key from the named environment variable).
 
 mod support;
-use dynaplan_llm::testing::ScriptedServer;
 use support::*;
 
 #[test]
 fn episodes_complete_and_requests_have_the_wire_format() {
     let lib = lib();
     let ci = combo(&lib, "store_milk");
-    let plan = lib.tasks[lib.combos[ci].task]
-        .sidecar
-        .reference_plan
-        .clone();
-    let server = ScriptedServer::with_handler(move |r| plan_reply(&plan, r));
+    let server = plan_server(reference_plan(&lib, ci));
     // SAFETY: tests in this binary do not read this variable concurrently.
     unsafe { std::env::set_var("DYNAPLAN_TEST_KEY_WIRE", "sk-test-123") };
     let mut cfg = client(&server.base_url());

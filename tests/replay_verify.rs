@@ -76,10 +76,7 @@ fn openai_eval_log_replays_without_the_server() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("eval");
     let ci = combo(&lib, "clean_microwave");
-    let plan = lib.tasks[lib.combos[ci].task]
-        .sidecar
-        .reference_plan
-        .clone();
+    let plan = reference_plan(&lib, ci);
     // Replies follow the reference plan; every 5th request is a server error (a fault step).
     let n = Arc::new(AtomicUsize::new(0));
     let server = ScriptedServer::with_handler(move |r| {

@@ -18,6 +18,19 @@ pub fn combo(lib: &Library, task: &str) -> usize {
         .unwrap_or_else(|| panic!("no combo for {task}"))
 }
 
+/// The reference plan of combination `ci`'s task.
+pub fn reference_plan(lib: &Library, ci: usize) -> Vec<String> {
+    lib.tasks[lib.combos[ci].task]
+        .sidecar
+        .reference_plan
+        .clone()
+}
+
+/// A scripted server whose replies follow `plan` (see [`plan_reply`]).
+pub fn plan_server(plan: Vec<String>) -> dynaplan_llm::testing::ScriptedServer {
+    dynaplan_llm::testing::ScriptedServer::with_handler(move |r| plan_reply(&plan, r))
+}
+
 /// The context JSON a request carries.
 pub fn context_of(r: &RecordedRequest) -> serde_json::Value {
     let text = r.user_text().expect("user text");

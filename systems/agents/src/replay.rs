@@ -48,7 +48,11 @@ pub fn decide_replay(
             continue;
         }
         let source = format!("openai:{}", backend.model);
-        let p = match backend.replies.get(&(ep.index, ep.step + 1)) {
+        let reply = backend.replies.get(&(ep.index, ep.step + 1));
+        if let Some(text) = reply {
+            oa.replies.push((ep.step, text.clone()));
+        }
+        let p = match reply {
             Some(text) if text.starts_with(FAULT_PREFIX) => {
                 oa.faults += 1;
                 Proposal {
@@ -75,9 +79,6 @@ pub fn decide_replay(
                 }
             }
         };
-        if let Some(text) = backend.replies.get(&(ep.index, ep.step + 1)) {
-            oa.replies.push((ep.step, text.clone()));
-        }
         prop.0 = Some(p);
         ep.phase = Phase::Proposed;
     }

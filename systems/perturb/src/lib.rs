@@ -237,6 +237,23 @@ impl Plugin for PerturbPlugin {
 type ObjQuery<'w, 's> =
     Query<'w, 's, (&'static mut WorldPose, &'static mut ObjectState), Without<RobotLink>>;
 
+/// Enabled types of `level` with their candidates now (those without any are left out).
+/// Execution-level types act during or after a step, never before it.
+fn applicable(
+    types: &PerturbationRegistry,
+    cfg: &PerturbConfig,
+    level: PerturbLevel,
+    cx: &PerturbCx,
+) -> Vec<(Arc<dyn Perturbation>, Vec<Params>)> {
+    types
+        .iter()
+        .filter(|t| t.level() == level && cfg.enabled(t.name()))
+        .filter(|t| level == PerturbLevel::Environment || t.stage() != PerturbStage::Before)
+        .map(|t| (t.clone(), t.candidates(cx)))
+        .filter(|(_, c)| !c.is_empty())
+        .collect()
+}
+
 /// Weighted draw of a type among those with candidates: preferred types weigh 3, others 1.
 fn draw_type<'a>(
     options: &'a [(Arc<dyn Perturbation>, Vec<Params>)],
@@ -329,13 +346,7 @@ pub fn perturb_execution(
             action: Some(action),
             last: None,
         };
-        let options: Vec<_> = types
-            .iter()
-            .filter(|t| t.level() == PerturbLevel::Execution && cfg.enabled(t.name()))
-            .filter(|t| t.stage() != PerturbStage::Before)
-            .map(|t| (t.clone(), t.candidates(&cx)))
-            .filter(|(_, c)| !c.is_empty())
-            .collect();
+        let options = applicable(&types, &cfg, PerturbLevel::Execution, &cx);
         let plan = &mut *plan;
         let Some((t, cands)) = draw_type(&options, &cfg.preferred_step_noise_types, &mut plan.rng)
         else {
@@ -460,12 +471,7 @@ pub fn perturb_world(
             action: None,
             last: log.0.last(),
         };
-        let mut options: Vec<_> = types
-            .iter()
-            .filter(|t| t.level() == PerturbLevel::Environment && cfg.enabled(t.name()))
-            .map(|t| (t.clone(), t.candidates(&cx)))
-            .filter(|(_, c)| !c.is_empty())
-            .collect();
+        let mut options = applicable(&types, &cfg, PerturbLevel::Environment, &cx);
         let mut applied = None;
         while !options.is_empty() {
             let Some(pick) = draw_type(&options, &cfg.preferred_planner_noise_types, &mut plan.rng)
