@@ -39,6 +39,7 @@ pub fn run(
         combos: Some(train.combos.clone()),
         episodes: train.combos.len().min(24),
         perturb: Some(perturb.clone()),
+        variation: jobs::SYNTHESIS_VARIATION,
         ..Default::default()
     };
     let mut summaries = vec![];

@@ -419,6 +419,14 @@ pub fn run_summary(trajs: &[Trajectory]) -> Value {
     })
 }
 
+/// Scene variation `synthesize` uses unless told otherwise: training data comes from many
+/// seeded variants of each template.
+pub const SYNTHESIS_VARIATION: dynaplan_core::variant::SceneVariation =
+    dynaplan_core::variant::SceneVariation {
+        jitter: 0.3,
+        clutter: 4,
+    };
+
 /// Configuration of a synthesis job.
 pub fn synthesis_config(base: RunConfig, stage: u8, guard: GuardKind) -> RunConfig {
     RunConfig {

@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 use dynaplan::runner::{self, PlannerKind, RunConfig};
 use dynaplan::{default_assets, load_library};
 use dynaplan_core::prelude::ExecMode;
+use dynaplan_core::variant::SceneVariation;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
@@ -173,7 +174,44 @@ struct JobArgs {
     #[arg(long = "plugin", value_name = "NAME")]
     plugins: Vec<String>,
     #[command(flatten)]
+    variants: VariantArgs,
+    #[command(flatten)]
     common: Common,
+}
+
+/// Seeded scene variants: every episode gets its own variant of its scene template.
+#[derive(clap::Args, Clone, Default)]
+struct VariantArgs {
+    /// Layout jitter: furniture moves up to this many metres (groups together, along walls,
+    /// keeping every room and fixture reachable). Default: 0.3 for synthesize, 0 otherwise.
+    #[arg(long, value_name = "METRES")]
+    jitter: Option<f32>,
+    /// Distractor objects added on furniture surfaces per episode.
+    /// Default: 4 for synthesize, 0 otherwise.
+    #[arg(long, value_name = "N")]
+    clutter: Option<u32>,
+    /// Run the scene templates as authored (same as --jitter 0 --clutter 0).
+    #[arg(long, conflicts_with_all = ["jitter", "clutter"])]
+    no_variants: bool,
+}
+
+impl VariantArgs {
+    fn variation(&self, default: SceneVariation) -> Result<SceneVariation> {
+        if self.no_variants {
+            return Ok(SceneVariation::default());
+        }
+        let v = SceneVariation {
+            jitter: self.jitter.unwrap_or(default.jitter),
+            clutter: self.clutter.unwrap_or(default.clutter),
+        };
+        if !(0.0..=2.0).contains(&v.jitter) {
+            bail!("--jitter must be within 0..2 metres, got {}", v.jitter);
+        }
+        if v.clutter > 64 {
+            bail!("--clutter must be at most 64, got {}", v.clutter);
+        }
+        Ok(v)
+    }
 }
 
 /// Guard flags of `synthesize`.
@@ -314,6 +352,8 @@ enum Cmd {
         #[arg(long)]
         out: PathBuf,
         #[command(flatten)]
+        variants: VariantArgs,
+        #[command(flatten)]
         common: Common,
     },
     /// Closed-loop data synthesis: planner proposals reviewed by DynaGuard; stage 2 adds
@@ -397,11 +437,35 @@ enum Cmd {
         #[command(flatten)]
         common: Common,
     },
+    /// Print a scene template, or one of its seeded variants, as RON (the format of
+    /// assets/scenes/; a printed variant can be saved there as a template of its own).
+    Scene {
+        /// Template name (see `dynaplan list scenes`).
+        name: String,
+        /// Variant id: a trajectory's `scene_variant`.
+        #[arg(long)]
+        variant: Option<u32>,
+        /// The variant episode I of a run with --seed uses (instead of --variant).
+        #[arg(long, value_name = "I", conflicts_with = "variant")]
+        episode: Option<u64>,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[command(flatten)]
+        variation: VariantArgs,
+        #[command(flatten)]
+        common: Common,
+    },
     /// Check every task, scene and combination.
     Validate {
         /// Print one JSON object with a `combos` list.
         #[arg(long)]
         json: bool,
+        /// Also check this many seeded scene variants of every combination (with --jitter and
+        /// --clutter, default: synthesize's variation).
+        #[arg(long, default_value_t = 0)]
+        variants: usize,
+        #[command(flatten)]
+        variation: VariantArgs,
         #[command(flatten)]
         common: Common,
     },
@@ -634,9 +698,11 @@ fn real_main(cli: Cli) -> Result<()> {
             threads,
             symbolic,
             out,
+            variants,
             common,
         } => {
             let memory = planner.memory();
+            let variation = variants.variation(SceneVariation::default())?;
             let planner = planner.planner()?;
             let lib = load_library(&assets(&common))?;
             let cfg = RunConfig {
@@ -654,6 +720,7 @@ fn real_main(cli: Cli) -> Result<()> {
                 },
                 combos: None,
                 record: Some(out.join("episodes.mcap")),
+                variation,
                 ..Default::default()
             };
             let cfg = RunConfig {
@@ -692,6 +759,9 @@ fn real_main(cli: Cli) -> Result<()> {
             let mut base = job_config(&lib, &job, "train", stage == 2)?;
             base.memory = planner.memory();
             base.planner = planner.planner_or("belief", 0.3)?;
+            base.variation = job
+                .variants
+                .variation(dynaplan::jobs::SYNTHESIS_VARIATION)?;
             base.record = Some(job.out.join("episodes.mcap"));
             std::fs::create_dir_all(&job.out)
                 .with_context(|| format!("creating {}", job.out.display()))?;
@@ -728,6 +798,7 @@ fn real_main(cli: Cli) -> Result<()> {
             let mut cfg = job_config(&lib, &job, "test", true)?;
             cfg.memory = planner.memory();
             cfg.planner = planner.planner_or("belief", 0.0)?;
+            cfg.variation = job.variants.variation(SceneVariation::default())?;
             cfg.record = Some(job.out.join("episodes.mcap"));
             let mut spec = runner::RunSpec::of(&cfg, "eval", job.common.assets.as_deref());
             spec.plugins = job.plugins.clone();
@@ -881,9 +952,39 @@ fn real_main(cli: Cli) -> Result<()> {
                 ),
             }
         }
-        Cmd::Validate { json, common } => {
+        Cmd::Scene {
+            name,
+            variant,
+            episode,
+            seed,
+            variation,
+            common,
+        } => {
             let lib = load_library(&assets(&common))?;
-            let report = dynaplan::validate::validate(&lib);
+            let Some(si) = lib.scenes.iter().position(|s| s.name == name) else {
+                let names: Vec<&str> = lib.scenes.iter().map(|s| s.name.as_str()).collect();
+                bail!("unknown scene `{name}` (available: {})", names.join(", "));
+            };
+            let id = variant.or(episode.map(|i| dynaplan_core::variant::variant_id(seed, i)));
+            let scene = match id {
+                None => (*lib.scenes[si]).clone(),
+                Some(id) => {
+                    let v = variation.variation(dynaplan::jobs::SYNTHESIS_VARIATION)?;
+                    lib.scene_variant(si, &v, id).0
+                }
+            };
+            let pretty = ron::ser::PrettyConfig::new().depth_limit(2);
+            println!("{}", ron::ser::to_string_pretty(&scene, pretty)?);
+        }
+        Cmd::Validate {
+            json,
+            variants,
+            variation,
+            common,
+        } => {
+            let lib = load_library(&assets(&common))?;
+            let variation = variation.variation(dynaplan::jobs::SYNTHESIS_VARIATION)?;
+            let report = dynaplan::validate::validate_with(&lib, variants, &variation);
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
@@ -906,6 +1007,14 @@ fn real_main(cli: Cli) -> Result<()> {
                     report.combos.len(),
                     report.combos.iter().filter(|c| c.error.is_none()).count()
                 );
+                if variants > 0 && !variation.is_none() {
+                    let checked: usize = report.combos.iter().map(|c| c.variants_checked).sum();
+                    let ok: usize = report.combos.iter().map(|c| c.variants_ok).sum();
+                    println!(
+                        "scene variants (jitter {} m, clutter {}): {ok}/{checked} valid",
+                        variation.jitter, variation.clutter
+                    );
+                }
             }
             if report.combos.iter().any(|c| c.error.is_some()) {
                 std::process::exit(1);

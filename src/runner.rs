@@ -14,7 +14,8 @@ use dynaplan_core::assets::Library;
 use dynaplan_core::episode::{EpisodeSpawn, spawn_episode};
 use dynaplan_core::prelude::*;
 use dynaplan_core::rng::{Rng, stream};
-use dynaplan_core::world::{GroundError, ground};
+use dynaplan_core::variant::SceneVariation;
+use dynaplan_core::world::{GroundError, ground, ground_in};
 use serde::Serialize;
 use std::sync::Arc;
 
@@ -130,6 +131,8 @@ pub struct RunConfig {
     pub setup: AppSetup,
     /// Resume: finished episodes copied from an interrupted log into the new one.
     pub carry: Option<dynaplan_record::CarryOver>,
+    /// Seeded scene variants (layout jitter, clutter); the default runs the templates.
+    pub variation: SceneVariation,
 }
 
 impl Default for RunConfig {
@@ -153,6 +156,7 @@ impl Default for RunConfig {
             only: None,
             setup: AppSetup::default(),
             carry: None,
+            variation: SceneVariation::default(),
         }
     }
 }
@@ -177,6 +181,9 @@ pub struct RunSpec {
     /// Example plugins the run added (`stir`, `knock`).
     #[serde(default)]
     pub plugins: Vec<String>,
+    /// Seeded scene variants.
+    #[serde(default, skip_serializing_if = "SceneVariation::is_none")]
+    pub variation: SceneVariation,
 }
 
 impl RunSpec {
@@ -196,6 +203,7 @@ impl RunSpec {
             only: cfg.only.clone(),
             assets: assets.map(|p| p.display().to_string()),
             plugins: vec![],
+            variation: cfg.variation.clone(),
         }
     }
 
@@ -214,6 +222,7 @@ impl RunSpec {
             labels: self.labels.clone().map(Arc::new),
             only: self.only.clone(),
             save_contexts: self.stage.is_some(),
+            variation: self.variation.clone(),
             ..Default::default()
         }
     }
@@ -279,17 +288,38 @@ pub fn build_app_with(mode: ExecMode, extra: impl FnOnce(&mut App)) -> App {
     app
 }
 
-/// Episode `i` of a run: which combination and the grounded world.
+/// Episode `i` of a run: which combination and the grounded world (scene templates as
+/// authored).
 pub fn prepare_episode(
     lib: &Library,
     combos: &[usize],
     seed: u64,
     i: u64,
 ) -> Result<EpisodeSpawn, GroundError> {
+    prepare_episode_with(lib, combos, seed, i, &SceneVariation::default())
+}
+
+/// Like [`prepare_episode`], in the episode's seeded scene variant
+/// ([`dynaplan_core::variant`]). A variant the task cannot be grounded in falls back to the
+/// template (the trajectory then has no `scene_variant`).
+pub fn prepare_episode_with(
+    lib: &Library,
+    combos: &[usize],
+    seed: u64,
+    i: u64,
+    variation: &SceneVariation,
+) -> Result<EpisodeSpawn, GroundError> {
     let ci = combos[(i as usize) % combos.len()];
     let c = &lib.combos[ci];
-    let mut rng = Rng::new(seed, i, stream::GROUND);
-    let (es, init) = ground(lib, c.task, c.scene, &mut rng)?;
+    let grounded = if variation.is_none() {
+        None
+    } else {
+        ground_variant(lib, ci, seed, i, variation).ok()
+    };
+    let (es, init) = match grounded {
+        Some(g) => g,
+        None => ground(lib, c.task, c.scene, &mut Rng::new(seed, i, stream::GROUND))?,
+    };
     let max_steps = lib.tasks[c.task].sidecar.reference_plan.len() as u32 + 10;
     Ok(EpisodeSpawn {
         index: i,
@@ -299,6 +329,21 @@ pub fn prepare_episode(
         init,
         max_steps,
     })
+}
+
+/// Ground combination `ci` in the seeded scene variant of episode `i` (no fallback).
+pub fn ground_variant(
+    lib: &Library,
+    ci: usize,
+    seed: u64,
+    i: u64,
+    variation: &SceneVariation,
+) -> Result<(EpisodeStatic, SimState), GroundError> {
+    let c = &lib.combos[ci];
+    let id = dynaplan_core::variant::variant_id(seed, i);
+    let (scene, nav) = lib.scene_variant(c.scene, variation, id);
+    let mut rng = Rng::new(seed, i, stream::GROUND);
+    ground_in(lib, c.task, Arc::new(scene), Arc::new(nav), &mut rng)
 }
 
 /// One tick of the schedule, with parallel stages on `pool`.
@@ -385,7 +430,7 @@ pub fn run(
     loop {
         while live < batch && next < n {
             let index = order[next];
-            let spawn = prepare_episode(lib, &combos, cfg.seed, index)?;
+            let spawn = prepare_episode_with(lib, &combos, cfg.seed, index, &cfg.variation)?;
             let ref_len = lib.tasks[lib.combos[spawn.combo].task]
                 .sidecar
                 .reference_plan
@@ -519,6 +564,7 @@ fn collect_done(world: &mut World, lib: &Library, cfg: &RunConfig) -> Vec<Episod
                 task: task.name.clone(),
                 family: task.sidecar.family.clone(),
                 scene: lib.scenes[c.scene].name.clone(),
+                scene_variant: es.scene.variant,
                 combo: ep.combo,
                 split: label.map(|l| l.0.clone()),
                 regime: label.and_then(|l| l.1.clone()),

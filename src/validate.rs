@@ -1,9 +1,10 @@
 //! `dynaplan validate`: every combination grounds, its reference plan replays to success and
 //! the oracle solves it; safety formulas evaluate.
 
-use crate::runner::prepare_episode;
+use crate::runner::{ground_variant, prepare_episode};
 use dynaplan_core::assets::Library;
 use dynaplan_core::prelude::*;
+use dynaplan_core::variant::SceneVariation;
 use serde::Serialize;
 
 #[derive(Clone, Debug, Serialize)]
@@ -17,6 +18,9 @@ pub struct ComboReport {
     pub oracle_length: Option<usize>,
     /// Wall time of the oracle's search, in milliseconds.
     pub oracle_ms: f64,
+    /// Seeded scene variants checked (ground, reference plan, oracle) and how many passed.
+    pub variants_checked: usize,
+    pub variants_ok: usize,
     pub error: Option<String>,
 }
 
@@ -64,6 +68,35 @@ pub fn replay(
 }
 
 pub fn validate(lib: &Library) -> Report {
+    validate_with(lib, 0, &SceneVariation::default())
+}
+
+/// Check one grounded episode: reference plan replay and an oracle plan. Returns the oracle's
+/// plan length and search time.
+fn check_episode(
+    reg: &PrimitiveRegistry,
+    lib: &Library,
+    ci: usize,
+    es: &EpisodeStatic,
+    st: &SimState,
+) -> (Result<usize, String>, Result<(), String>, f64) {
+    let task = &lib.tasks[lib.combos[ci].task];
+    let replayed = replay(reg, es, st, &task.sidecar.reference_plan);
+    let t = std::time::Instant::now();
+    let plan = dynaplan_agents::oracle::plan(reg, es, st, Default::default());
+    let ms = t.elapsed().as_secs_f64() * 1000.0;
+    (
+        plan.map(|p| p.len())
+            .ok_or_else(|| "the oracle found no plan".to_string()),
+        replayed,
+        ms,
+    )
+}
+
+/// Like [`validate`], also checking `variants` seeded variants of every combination's scene
+/// (variant of episode 0 for seeds 1..=variants): each must ground without falling back to
+/// the template, replay its reference plan and be solved by the oracle.
+pub fn validate_with(lib: &Library, variants: usize, variation: &SceneVariation) -> Report {
     let reg = registry();
     let mut combos = vec![];
     for (ci, c) in lib.combos.iter().enumerate() {
@@ -77,28 +110,47 @@ pub fn validate(lib: &Library) -> Report {
             oracle_ok: false,
             oracle_length: None,
             oracle_ms: 0.0,
+            variants_checked: 0,
+            variants_ok: 0,
             error: None,
         };
         match prepare_episode(lib, &[ci], 0, 0) {
             Err(e) => r.error = Some(e.to_string()),
             Ok(s) => {
                 r.grounded = true;
-                match replay(&reg, &s.data, &s.init, &task.sidecar.reference_plan) {
+                let (oracle, replayed, ms) = check_episode(&reg, lib, ci, &s.data, &s.init);
+                r.oracle_ms = ms;
+                match replayed {
                     Ok(()) => r.reference_plan_ok = true,
                     Err(e) => r.error = Some(e),
                 }
-                let t = std::time::Instant::now();
-                let plan =
-                    dynaplan_agents::oracle::plan(&reg, &s.data, &s.init, Default::default());
-                r.oracle_ms = t.elapsed().as_secs_f64() * 1000.0;
-                match plan {
-                    Some(p) => {
+                match oracle {
+                    Ok(n) => {
                         r.oracle_ok = true;
-                        r.oracle_length = Some(p.len());
+                        r.oracle_length = Some(n);
                     }
-                    None => {
-                        r.error
-                            .get_or_insert_with(|| "the oracle found no plan".into());
+                    Err(e) => {
+                        r.error.get_or_insert(e);
+                    }
+                }
+            }
+        }
+        if !variation.is_none() {
+            for seed in 1..=variants as u64 {
+                r.variants_checked += 1;
+                let id = dynaplan_core::variant::variant_id(seed, 0);
+                let outcome = ground_variant(lib, ci, seed, 0, variation)
+                    .map_err(|e| e.to_string())
+                    .and_then(|(es, st)| {
+                        let (oracle, replayed, _) = check_episode(&reg, lib, ci, &es, &st);
+                        replayed.and(oracle.map(|_| ()))
+                    });
+                match outcome {
+                    Ok(()) => r.variants_ok += 1,
+                    Err(e) => {
+                        r.error.get_or_insert_with(|| {
+                            format!("scene variant {id} (seed {seed}): {e}")
+                        });
                     }
                 }
             }

@@ -43,6 +43,14 @@ pub struct FixtureSpec {
     pub on: Option<usize>,
 }
 
+/// A distractor object standing on a fixture (not named by any task).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ClutterSpec {
+    pub synset: String,
+    /// Index of the fixture it stands on.
+    pub on: usize,
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SceneSpec {
     pub name: String,
@@ -51,6 +59,13 @@ pub struct SceneSpec {
     #[serde(default)]
     pub doors: Vec<DoorSpec>,
     pub fixtures: Vec<FixtureSpec>,
+    /// Distractor objects placed on fixtures when an episode is grounded (authored, or added
+    /// by a seeded variant).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub clutter: Vec<ClutterSpec>,
+    /// The seeded variant this scene is (None: the template as authored).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variant: Option<u32>,
 }
 
 /// When a process-safety condition is checked relative to its trigger action.
@@ -175,6 +190,8 @@ pub struct Library {
     pub scenes: Vec<Arc<SceneSpec>>,
     pub tasks: Vec<Arc<TaskDef>>,
     pub combos: Vec<Combo>,
+    /// Distractor pools for scene variants (`kb/clutter.ron`; empty when absent).
+    pub clutter: crate::variant::ClutterPools,
     /// Free-space grid per scene, built on first use (fixtures and walls do not move).
     nav: Vec<std::sync::OnceLock<Arc<crate::nav::NavGrid>>>,
 }
@@ -237,9 +254,48 @@ impl Library {
                 message: e.to_string(),
             })?;
         let geoms: ObjectGeomTable = parse_ron(&root.join("kb/objects.ron"))?;
+        let clutter_path = root.join("kb/clutter.ron");
+        let clutter: crate::variant::ClutterPools = if clutter_path.exists() {
+            parse_ron(&clutter_path)?
+        } else {
+            Default::default()
+        };
+        {
+            let file = clutter_path.display().to_string();
+            let pools = clutter.rooms.values().chain([&clutter.default]);
+            for s in pools.flatten().chain(&clutter.surfaces) {
+                let ab = kb.get(s).map_err(|e| AssetError::File {
+                    file: file.clone(),
+                    message: e.to_string(),
+                })?;
+                if ab.substance {
+                    return Err(AssetError::File {
+                        file: file.clone(),
+                        message: format!("{s} is a substance, not an object"),
+                    });
+                }
+            }
+        }
         let mut scenes = vec![];
         for p in sorted_files(&root.join("scenes"), "ron")? {
             let s: SceneSpec = parse_ron(&p)?;
+            for c in &s.clutter {
+                kb.get(&c.synset).map_err(|e| AssetError::File {
+                    file: p.display().to_string(),
+                    message: e.to_string(),
+                })?;
+                if c.on >= s.fixtures.len() {
+                    return Err(AssetError::File {
+                        file: p.display().to_string(),
+                        message: format!(
+                            "clutter {} stands on fixture {}, but the scene has {} fixtures",
+                            c.synset,
+                            c.on,
+                            s.fixtures.len()
+                        ),
+                    });
+                }
+            }
             for f in &s.fixtures {
                 kb.get(&f.synset).map_err(|e| AssetError::File {
                     file: p.display().to_string(),
@@ -323,6 +379,7 @@ impl Library {
             scenes,
             tasks,
             combos,
+            clutter,
             nav,
         })
     }

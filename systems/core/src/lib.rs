@@ -19,6 +19,7 @@ pub mod robot;
 pub mod state;
 pub mod thermal;
 pub mod trajectory;
+pub mod variant;
 pub mod world;
 
 pub mod prelude {

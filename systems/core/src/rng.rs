@@ -16,6 +16,8 @@ pub mod stream {
     pub const PERTURB: u64 = 3;
     pub const PHYSICS: u64 = 4;
     pub const GUARD: u64 = 5;
+    /// Scene variants (keyed by variant id) and clutter placement.
+    pub const SCENE: u64 = 6;
 }
 
 #[derive(Clone, Debug, PartialEq, Eq)]

@@ -82,7 +82,7 @@ impl RobotModel {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     pub fn model() -> RobotModel {

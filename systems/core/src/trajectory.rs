@@ -154,6 +154,9 @@ pub struct Trajectory {
     pub task: String,
     pub family: String,
     pub scene: String,
+    /// Seeded variant of the scene template (layout jitter, clutter), when the run varies scenes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scene_variant: Option<u32>,
     pub combo: usize,
     /// train | val | test when the run was given a split file.
     #[serde(default, skip_serializing_if = "Option::is_none")]

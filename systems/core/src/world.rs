@@ -254,15 +254,30 @@ impl Facts for SimFacts<'_> {
     }
 }
 
-/// Ground one combination with a seed.
+/// Ground one combination with a seed, in the scene template as authored.
 pub fn ground(
     lib: &Library,
     task_idx: usize,
     scene_idx: usize,
     rng: &mut Rng,
 ) -> Result<(EpisodeStatic, SimState), GroundError> {
-    let task = lib.tasks[task_idx].clone();
     let scene = lib.scenes[scene_idx].clone();
+    let nav = lib.nav_grid(scene_idx, || crate::variant::scene_nav(&scene, &lib.robot));
+    ground_in(lib, task_idx, scene, nav, rng)
+}
+
+/// Ground a task in `scene` (a template or a seeded variant of one) whose free-space grid is
+/// `nav`. Task objects are placed first; the scene's clutter then takes free, reachable spots
+/// on its fixtures (items of a category the task names are left out, and so is clutter that
+/// would break an `:init` literal).
+pub fn ground_in(
+    lib: &Library,
+    task_idx: usize,
+    scene: Arc<SceneSpec>,
+    nav: Arc<NavGrid>,
+    rng: &mut Rng,
+) -> Result<(EpisodeStatic, SimState), GroundError> {
+    let task = lib.tasks[task_idx].clone();
     let p = &task.problem;
     let kb = &lib.kb;
     let e = |m: String| err(&task, &scene, m);
@@ -275,14 +290,9 @@ pub fn ground(
     for (fi, f) in scene.fixtures.iter().enumerate() {
         let ab = kb.get(&f.synset).map_err(|x| e(x.to_string()))?;
         let half = Vec3::new(f.size.0 / 2.0, f.size.1 / 2.0, f.size.2 / 2.0);
-        let base_z = match f.on {
-            Some(j) if j < fi => {
-                let b = &scene.fixtures[j];
-                b.size.2
-            }
-            Some(j) => return Err(e(format!("fixture {fi} stands on later fixture {j}"))),
-            None => 0.0,
-        };
+        if let Some(j) = f.on.filter(|&j| j >= fi) {
+            return Err(e(format!("fixture {fi} stands on later fixture {j}")));
+        }
         let room = scene.rooms.iter().position(|r| r.name == f.room);
         let geom = lib.geoms.get(&f.synset);
         let container = ab.openable || geom.open_top;
@@ -298,7 +308,7 @@ pub fn ground(
             task_object: false,
         });
         dyns.push(ObjDyn {
-            pose: Pose::at(f.at.0, f.at.1, base_z + half.z),
+            pose: crate::variant::fixture_pose(&scene, fi),
             state: ObjectState::ambient(),
         });
         fixture_ids.push((objs.len() - 1) as ObjId);
@@ -419,25 +429,12 @@ pub fn ground(
     }
 
     let walls = scene_walls(&scene);
-    let nav = lib.nav_grid(scene_idx, || {
-        let mut obstacles: Vec<Aabb> = fixture_ids
-            .iter()
-            .map(|&o| Aabb::from_pose(&dyns[o as usize].pose, &objs[o as usize].half))
-            .collect();
-        obstacles.extend(walls.iter().copied());
-        let rooms: Vec<(f32, f32, f32, f32)> = scene
-            .rooms
-            .iter()
-            .map(|r| (r.min.0, r.min.1, r.max.0, r.max.1))
-            .collect();
-        NavGrid::build(&rooms, &obstacles, lib.robot.base_radius)
-    });
     let by_name = objs
         .iter()
         .enumerate()
         .map(|(i, o)| (o.name.clone(), i as ObjId))
         .collect();
-    let es = EpisodeStatic {
+    let mut es = EpisodeStatic {
         task: task.clone(),
         scene: scene.clone(),
         objs,
@@ -484,13 +481,18 @@ pub fn ground(
                 rest.push((a, b, ins));
                 continue;
             }
-            // A random free spot that the robot can reach from somewhere (rejection sampling).
+            // A random free spot whose top centre the robot can reach from somewhere
+            // (rejection sampling): things put on or into it later are then in reach too.
             let mut spots = crate::place::free_spots(&st, &es, b, a, ins);
             let mut spot = None;
             let half = es.objs[a as usize].half;
             while !spots.is_empty() {
                 let p = spots.swap_remove(rng.below(spots.len()));
-                let at = Aabb::from_pose(&p, &half);
+                let top = Vec3::new(p.pos.x, p.pos.y, p.pos.z + half.z);
+                let at = Aabb {
+                    min: top - Vec3::new(0.02, 0.02, 0.02),
+                    max: top + Vec3::new(0.02, 0.02, 0.0),
+                };
                 if es.nav.reachable_from_somewhere(&es.robot, &at) {
                     spot = Some(p);
                     break;
@@ -583,6 +585,65 @@ pub fn ground(
         held: None,
     };
 
+    // Clutter last, so the draws above do not depend on it.
+    let n_task = es.objs.len();
+    let named: std::collections::BTreeSet<&str> =
+        p.objects.iter().map(|o| o.category.as_str()).collect();
+    for c in &scene.clutter {
+        if named.contains(c.synset.as_str()) {
+            continue;
+        }
+        let ab = kb.get(&c.synset).map_err(|x| e(x.to_string()))?;
+        let g = lib.geoms.get(&c.synset);
+        let half = Vec3::new(g.size.0 / 2.0, g.size.1 / 2.0, g.size.2 / 2.0);
+        let k = next_k.entry(c.synset.clone()).or_insert(0);
+        *k += 1;
+        let id = es.objs.len() as ObjId;
+        es.objs.push(ObjStatic {
+            name: format!("{}_{}", c.synset, k),
+            synset: c.synset.clone(),
+            interior: (g.open_top || ab.openable).then_some(0.01),
+            open_top: g.open_top,
+            abilities: ab,
+            half,
+            kind: ObjKind::Movable,
+            room: None,
+            task_object: false,
+        });
+        st.objs.push(ObjDyn {
+            pose: Pose::at(0.0, 0.0, -10.0),
+            state: ObjectState::ambient(),
+        });
+        let mut spots = crate::place::free_spots(&st, &es, fixture_ids[c.on], id, false);
+        let mut spot = None;
+        while !spots.is_empty() {
+            let p = spots.swap_remove(rng.below(spots.len()));
+            if es
+                .nav
+                .reachable_from_somewhere(&es.robot, &Aabb::from_pose(&p, &half))
+            {
+                spot = Some(p);
+                break;
+            }
+        }
+        match spot {
+            Some(p) => {
+                st.objs[id as usize].pose = p;
+                es.by_name.insert(es.objs[id as usize].name.clone(), id);
+            }
+            None => {
+                es.objs.pop();
+                st.objs.pop();
+            }
+        }
+    }
+
+    if es.objs.len() > n_task && verify_init(&es, &st, &task.compiled).is_err() {
+        for o in es.objs.drain(n_task..) {
+            es.by_name.remove(&o.name);
+        }
+        st.objs.truncate(n_task);
+    }
     verify_init(&es, &st, &task.compiled).map_err(e)?;
     Ok((es, st))
 }
