@@ -205,6 +205,7 @@ fn trajectory(world: &World, ep: Entity) -> Trajectory {
         task: "store_apple".into(),
         family: "storage".into(),
         scene: "kitchen".into(),
+        scene_variant: None,
         combo: e.combo,
         split: None,
         regime: None,
