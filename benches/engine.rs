@@ -1,7 +1,7 @@
 //! Criterion benches of the engine's hot paths (grouped by module).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use dynaplan::runner::prepare_episode;
+use dynaplan::runner::{prepare_episode, prepare_episode_with};
 use dynaplan_core::prelude::*;
 
 fn benches(c: &mut Criterion) {
@@ -15,6 +15,16 @@ fn benches(c: &mut Criterion) {
         b.iter(|| {
             i += 1;
             prepare_episode(&lib, &all, 1, i).unwrap()
+        })
+    });
+    // A fresh seeded variant per episode: jitter draws, two grid builds, layout checks,
+    // clutter placement.
+    g.bench_function("ground_episode_in_variant", |b| {
+        let mut i = 0u64;
+        let v = dynaplan::jobs::SYNTHESIS_VARIATION;
+        b.iter(|| {
+            i += 1;
+            prepare_episode_with(&lib, &all, 1, i, &v).unwrap()
         })
     });
     g.finish();

@@ -392,23 +392,9 @@ pub fn ground_in(
             objs[o as usize].task_object = true;
             bindings.push(Binding::Obj(o));
         } else {
-            let g = lib.geoms.get(&od.category);
-            let half = Vec3::new(g.size.0 / 2.0, g.size.1 / 2.0, g.size.2 / 2.0);
-            objs.push(ObjStatic {
-                name: od.name.clone(),
-                synset: od.category.clone(),
-                interior: (g.open_top || ab.openable).then_some(0.01),
-                open_top: g.open_top,
-                abilities: ab,
-                half,
-                kind: ObjKind::Movable,
-                room: None,
-                task_object: true,
-            });
-            dyns.push(ObjDyn {
-                pose: Pose::at(0.0, 0.0, -10.0),
-                state: ObjectState::ambient(),
-            });
+            let (o, d) = new_movable(lib, od.name.clone(), &od.category, ab, true);
+            objs.push(o);
+            dyns.push(d);
             used.push(true);
             movables.push(bi);
             bindings.push(Binding::Obj((objs.len() - 1) as ObjId));
@@ -481,23 +467,16 @@ pub fn ground_in(
                 rest.push((a, b, ins));
                 continue;
             }
-            // A random free spot whose top centre the robot can reach from somewhere
-            // (rejection sampling): things put on or into it later are then in reach too.
-            let mut spots = crate::place::free_spots(&st, &es, b, a, ins);
-            let mut spot = None;
+            // A random free spot whose top centre the robot can reach from somewhere: things
+            // put on or into it later are then in reach too.
             let half = es.objs[a as usize].half;
-            while !spots.is_empty() {
-                let p = spots.swap_remove(rng.below(spots.len()));
+            let spot = reachable_spot(&st, &es, b, a, ins, rng, |p| {
                 let top = Vec3::new(p.pos.x, p.pos.y, p.pos.z + half.z);
-                let at = Aabb {
+                Aabb {
                     min: top - Vec3::new(0.02, 0.02, 0.02),
                     max: top + Vec3::new(0.02, 0.02, 0.0),
-                };
-                if es.nav.reachable_from_somewhere(&es.robot, &at) {
-                    spot = Some(p);
-                    break;
                 }
-            }
+            });
             let Some(pose) = spot else {
                 return Err(e(format!(
                     "cannot ground ({} {} {}): no free spot",
@@ -594,38 +573,16 @@ pub fn ground_in(
             continue;
         }
         let ab = kb.get(&c.synset).map_err(|x| e(x.to_string()))?;
-        let g = lib.geoms.get(&c.synset);
-        let half = Vec3::new(g.size.0 / 2.0, g.size.1 / 2.0, g.size.2 / 2.0);
         let k = next_k.entry(c.synset.clone()).or_insert(0);
         *k += 1;
         let id = es.objs.len() as ObjId;
-        es.objs.push(ObjStatic {
-            name: format!("{}_{}", c.synset, k),
-            synset: c.synset.clone(),
-            interior: (g.open_top || ab.openable).then_some(0.01),
-            open_top: g.open_top,
-            abilities: ab,
-            half,
-            kind: ObjKind::Movable,
-            room: None,
-            task_object: false,
+        let (o, d) = new_movable(lib, format!("{}_{}", c.synset, k), &c.synset, ab, false);
+        let half = o.half;
+        es.objs.push(o);
+        st.objs.push(d);
+        let spot = reachable_spot(&st, &es, fixture_ids[c.on], id, false, rng, |p| {
+            Aabb::from_pose(p, &half)
         });
-        st.objs.push(ObjDyn {
-            pose: Pose::at(0.0, 0.0, -10.0),
-            state: ObjectState::ambient(),
-        });
-        let mut spots = crate::place::free_spots(&st, &es, fixture_ids[c.on], id, false);
-        let mut spot = None;
-        while !spots.is_empty() {
-            let p = spots.swap_remove(rng.below(spots.len()));
-            if es
-                .nav
-                .reachable_from_somewhere(&es.robot, &Aabb::from_pose(&p, &half))
-            {
-                spot = Some(p);
-                break;
-            }
-        }
         match spot {
             Some(p) => {
                 st.objs[id as usize].pose = p;
@@ -646,6 +603,55 @@ pub fn ground_in(
     }
     verify_init(&es, &st, &task.compiled).map_err(e)?;
     Ok((es, st))
+}
+
+/// A movable object of `synset` (size from the geometry table), parked below the floor until
+/// it is placed.
+fn new_movable(
+    lib: &Library,
+    name: String,
+    synset: &str,
+    abilities: Arc<Abilities>,
+    task_object: bool,
+) -> (ObjStatic, ObjDyn) {
+    let g = lib.geoms.get(synset);
+    let o = ObjStatic {
+        name,
+        synset: synset.to_string(),
+        interior: (g.open_top || abilities.openable).then_some(0.01),
+        open_top: g.open_top,
+        abilities,
+        half: Vec3::new(g.size.0 / 2.0, g.size.1 / 2.0, g.size.2 / 2.0),
+        kind: ObjKind::Movable,
+        room: None,
+        task_object,
+    };
+    let d = ObjDyn {
+        pose: Pose::at(0.0, 0.0, -10.0),
+        state: ObjectState::ambient(),
+    };
+    (o, d)
+}
+
+/// A random free spot for `obj` on (or inside) `dest` such that `probe(spot)` is in the
+/// robot's reach from some free cell (rejection sampling over the free spots).
+fn reachable_spot(
+    st: &SimState,
+    es: &EpisodeStatic,
+    dest: ObjId,
+    obj: ObjId,
+    inside: bool,
+    rng: &mut Rng,
+    probe: impl Fn(&Pose) -> Aabb,
+) -> Option<Pose> {
+    let mut spots = crate::place::free_spots(st, es, dest, obj, inside);
+    while !spots.is_empty() {
+        let p = spots.swap_remove(rng.below(spots.len()));
+        if es.nav.reachable_from_somewhere(&es.robot, &probe(&p)) {
+            return Some(p);
+        }
+    }
+    None
 }
 
 /// Check every init literal against the grounded state; the error names the first that fails.
