@@ -1,5 +1,6 @@
 //! Malformed assets fail to load with an error naming the file, line and column (RON scene,
-//! RON task sidecar, BDDL problem), and an unknown synset is a clear load error.
+//! RON task sidecar, BDDL problem, clutter pools), and an unknown synset or a clutter item on a
+//! missing fixture is a clear load error.
 
 fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
     std::fs::create_dir_all(to).unwrap();
@@ -121,4 +122,43 @@ fn unknown_synset_is_a_clear_error() {
     let e = load_err(d.path());
     assert!(e.contains("unknown synset `sofa_bed_deluxe.n.01`"), "{e}");
     assert!(e.contains("apartment_a.ron"), "{e}");
+}
+
+#[test]
+fn clutter_pools_and_scene_clutter_are_checked_on_load() {
+    let d = small_assets();
+    let pools = d.path().join("kb/clutter.ron");
+    let good = std::fs::read_to_string(&pools).unwrap();
+    // An unknown synset in a room pool.
+    std::fs::write(
+        &pools,
+        good.replace("\"stapler.n.01\"", "\"stapler_9000.n.01\""),
+    )
+    .unwrap();
+    let e = load_err(d.path());
+    assert!(e.contains("clutter.ron"), "{e}");
+    assert!(e.contains("unknown synset `stapler_9000.n.01`"), "{e}");
+    // Malformed RON: file, line and column.
+    std::fs::write(&pools, good.replace("surfaces: [", "surfaces: ")).unwrap();
+    let e = load_err(d.path());
+    let loc: Vec<&str> = e.split(':').collect();
+    assert!(e.contains("clutter.ron:"), "{e}");
+    assert!(
+        loc[1].parse::<usize>().is_ok() && loc[2].parse::<usize>().is_ok(),
+        "{e}"
+    );
+    std::fs::write(&pools, good).unwrap();
+    // Scene clutter on a fixture that does not exist.
+    let scene = d.path().join("scenes/apartment_a.ron");
+    let s = std::fs::read_to_string(&scene).unwrap();
+    let at = s.rfind(')').unwrap();
+    let s = format!(
+        "{}    clutter: [(synset: \"mug.n.04\", on: 99)],\n{}",
+        &s[..at],
+        &s[at..]
+    );
+    std::fs::write(&scene, s).unwrap();
+    let e = load_err(d.path());
+    assert!(e.contains("apartment_a.ron"), "{e}");
+    assert!(e.contains("stands on fixture 99"), "{e}");
 }
