@@ -624,6 +624,12 @@ fn replay_log(
             path.display()
         )));
     }
+    if cfg.perturber.is_some() {
+        return Err(JobError::Input(format!(
+            "{}: the run's perturbations were chosen by a red agent, whose replies are not recorded; replay supports the sampler",
+            path.display()
+        )));
+    }
     let finished: Vec<u64> = log.episodes.iter().map(|e| e.trajectory.episode).collect();
     if finished.is_empty() {
         return Err(JobError::Input(format!(

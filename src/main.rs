@@ -176,7 +176,48 @@ struct JobArgs {
     #[command(flatten)]
     variants: VariantArgs,
     #[command(flatten)]
+    perturber: PerturberArgs,
+    #[command(flatten)]
     common: Common,
+}
+
+/// Who chooses the perturbations at each budget slot.
+#[derive(clap::Args, Clone)]
+struct PerturberArgs {
+    /// sampler (budgeted, seeded) or openai (a chat model picks from the applicable
+    /// candidates; the sampler is its fallback).
+    #[arg(long, default_value = "sampler")]
+    perturber: String,
+    #[arg(long)]
+    perturber_base_url: Option<String>,
+    #[arg(long)]
+    perturber_model: Option<String>,
+    /// Environment variable holding the red agent's API key.
+    #[arg(long, default_value = "OPENAI_API_KEY")]
+    perturber_api_key_env: String,
+    /// Response cache of the red agent.
+    #[arg(long)]
+    perturber_cache: Option<PathBuf>,
+}
+
+impl PerturberArgs {
+    fn perturber(&self) -> Result<Option<Box<dynaplan_llm::ClientConfig>>> {
+        Ok(match self.perturber.as_str() {
+            "sampler" => None,
+            "openai" => {
+                let (Some(url), Some(model)) = (&self.perturber_base_url, &self.perturber_model)
+                else {
+                    bail!("--perturber openai needs --perturber-base-url and --perturber-model");
+                };
+                let mut c = dynaplan_llm::ClientConfig::new(url.clone(), model.clone());
+                c.api_key_env = Some(self.perturber_api_key_env.clone());
+                c.cache_path = self.perturber_cache.clone();
+                c.json_mode = true;
+                Some(Box::new(c))
+            }
+            other => bail!("unknown perturber `{other}` (available: sampler, openai)"),
+        })
+    }
 }
 
 /// Seeded scene variants: every episode gets its own variant of its scene template.
@@ -314,6 +355,13 @@ fn job_config(
         combos: Some(sel.combos),
         labels: Some(sel.labels),
         only: dynaplan::jobs::shard_indices(episodes, shard),
+        perturber: match &perturb {
+            Some(_) => job.perturber.perturber()?,
+            None if job.perturber.perturber != "sampler" => {
+                bail!("--perturber needs perturbations (not --no-perturb / stage 1)")
+            }
+            None => None,
+        },
         perturb,
         setup,
         ..Default::default()

@@ -133,6 +133,8 @@ pub struct RunConfig {
     pub carry: Option<dynaplan_record::CarryOver>,
     /// Seeded scene variants (layout jitter, clutter); the default runs the templates.
     pub variation: SceneVariation,
+    /// Red agent choosing perturbations (None: the budgeted sampler chooses).
+    pub perturber: Option<Box<dynaplan_llm::ClientConfig>>,
 }
 
 impl Default for RunConfig {
@@ -157,6 +159,7 @@ impl Default for RunConfig {
             setup: AppSetup::default(),
             carry: None,
             variation: SceneVariation::default(),
+            perturber: None,
         }
     }
 }
@@ -184,6 +187,9 @@ pub struct RunSpec {
     /// Seeded scene variants.
     #[serde(default, skip_serializing_if = "SceneVariation::is_none")]
     pub variation: SceneVariation,
+    /// Red agent backend, if perturbations were chosen by a model.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub perturber: Option<Box<dynaplan_llm::ClientConfig>>,
 }
 
 impl RunSpec {
@@ -204,6 +210,7 @@ impl RunSpec {
             assets: assets.map(|p| p.display().to_string()),
             plugins: vec![],
             variation: cfg.variation.clone(),
+            perturber: cfg.perturber.clone(),
         }
     }
 
@@ -223,6 +230,7 @@ impl RunSpec {
             only: self.only.clone(),
             save_contexts: self.stage.is_some(),
             variation: self.variation.clone(),
+            perturber: self.perturber.clone(),
             ..Default::default()
         }
     }
@@ -398,6 +406,14 @@ pub fn run(
     }
     if let Some(p) = &cfg.perturb {
         app.insert_resource(p.clone());
+        if let Some(c) = &cfg.perturber {
+            let pool = dynaplan_llm::LlmPool::new((**c).clone())
+                .map_err(|e| RunError::Agent(e.to_string()))?;
+            app.insert_resource(dynaplan_perturb::red::RedAgent {
+                pool,
+                model: c.model.clone(),
+            });
+        }
     }
     match &cfg.guard {
         Some(GuardKind::OpenAi(c)) => {
@@ -507,23 +523,31 @@ pub fn run(
 fn wait_for_agents(app: &mut App) {
     let world = app.world_mut();
     let mut q = world.query::<&Episode>();
-    let (mut waiting, mut reviewing, mut other) = (false, false, false);
+    let (mut waiting, mut reviewing, mut perturbing, mut other) = (false, false, false, false);
     for e in q.iter(world) {
         match e.phase {
             Phase::Waiting => waiting = true,
             Phase::Reviewing => reviewing = true,
+            Phase::Perturbing => perturbing = true,
             _ => other = true,
         }
     }
-    if other || !(waiting || reviewing) {
+    let kinds = [waiting, reviewing, perturbing]
+        .iter()
+        .filter(|&&b| b)
+        .count();
+    if other || kinds == 0 {
         return;
     }
-    let d = std::time::Duration::from_millis(if waiting && reviewing { 25 } else { 50 });
+    let d = std::time::Duration::from_millis(50 / kinds as u64);
     if waiting && let Some(b) = world.get_resource::<OpenAiBackend>() {
         b.pool.wait_any(d);
     }
     if reviewing && let Some(g) = world.get_resource::<dynaplan_guard::llm::GuardLlm>() {
         g.pool.wait_any(d);
+    }
+    if perturbing && let Some(r) = world.get_resource::<dynaplan_perturb::red::RedAgent>() {
+        r.pool.wait_any(d);
     }
 }
 
@@ -538,11 +562,14 @@ fn collect_done(world: &mut World, lib: &Library, cfg: &RunConfig) -> Vec<Episod
         (&SafetyLog, &InitialState),
         Option<&OpenAiPlanner>,
         Option<&ContextLog>,
-        Option<&dynaplan_guard::Guarded>,
+        (
+            Option<&dynaplan_guard::Guarded>,
+            Option<&dynaplan_perturb::PerturbPlan>,
+        ),
     )>();
     let mut out = vec![];
     let mut dead = vec![];
-    for (e, ep, data, log, kernel, (safety, init), oa, clog, guarded) in q.iter(world) {
+    for (e, ep, data, log, kernel, (safety, init), oa, clog, (guarded, pplan)) in q.iter(world) {
         if ep.phase != Phase::Done {
             continue;
         }
@@ -591,6 +618,9 @@ fn collect_done(world: &mut World, lib: &Library, cfg: &RunConfig) -> Vec<Episod
                         unusable: g.agent.unusable,
                         cached: g.agent.cached,
                     }),
+                red_agent: pplan
+                    .filter(|_| cfg.perturber.is_some())
+                    .map(|p| p.red_counts.clone()),
                 steps: log.0.clone(),
             },
             contexts: clog.map(|c| c.0.clone()).unwrap_or_default(),

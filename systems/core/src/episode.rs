@@ -38,6 +38,9 @@ pub enum Phase {
     Proposed,
     /// A guard backend is reviewing the proposal asynchronously.
     Reviewing,
+    /// A red agent is choosing a perturbation asynchronously (before the proposal executes,
+    /// or before the next decision).
+    Perturbing,
     /// Ended.
     Done,
 }

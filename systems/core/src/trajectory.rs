@@ -184,6 +184,9 @@ pub struct Trajectory {
     pub agent: Option<AgentCounts>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub guard_agent: Option<AgentCounts>,
+    /// Red agent counters (when a model chose the perturbations).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub red_agent: Option<AgentCounts>,
     pub steps: Vec<StepRecord>,
 }
 

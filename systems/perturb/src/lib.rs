@@ -11,11 +11,14 @@
 //! Every type is a [`Perturbation`] registered through [`RegisterPerturbation`], the same public
 //! API a plugin uses (see `plugins/knock`). Which type acts when is decided by the budgeted
 //! sampler ([`PerturbPlan`], configured by [`PerturbConfig`], SPEC §4), deterministic from the
-//! episode's seed. A world change is kept only if the privileged oracle can still solve the task
-//! from the perturbed state (recoverable); otherwise the next candidate is tried.
+//! episode's seed, or, with a [`red::RedAgent`] resource, by a chat model choosing from the menu
+//! of applicable candidates at each slot (the sampler is its fallback). A world change is kept
+//! only if the privileged oracle can still solve the task from the perturbed state
+//! (recoverable); otherwise the next candidate is tried.
 
 pub mod builtin;
 pub mod config;
+pub mod red;
 
 use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
@@ -23,6 +26,7 @@ use dynaplan_agents::oracle;
 use dynaplan_core::episode::{gather, scatter};
 use dynaplan_core::prelude::*;
 use dynaplan_core::rng::{Rng, stream};
+use dynaplan_core::trajectory::AgentCounts;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -141,8 +145,9 @@ pub struct PerturbPlan {
     pub exec_at: Option<u32>,
     /// `at_most` mode: a slot that finds no candidate at its step is dropped.
     pub strict_slots: bool,
-    /// A placement regression chosen for this step, applied after it executes.
-    pub after_pending: Option<(String, u32)>,
+    /// A placement regression chosen for this step (type, step, who chose it), applied after
+    /// it executes.
+    pub after_pending: Option<(String, u32, String)>,
     /// Types applied so far.
     pub applied: Vec<String>,
     /// Candidates rejected because the oracle could not recover from them.
@@ -150,6 +155,10 @@ pub struct PerturbPlan {
     /// The last executed step the world stage looked at (it acts once per executed step, so
     /// agent latency never changes what happens).
     pub world_seen: u32,
+    /// Red agent: the request in flight, the reply waiting to be used, and its counters.
+    pub red_pending: Option<red::RedPending>,
+    pub red_reply: Option<(u32, PerturbLevel, dynaplan_llm::ChatOutcome)>,
+    pub red_counts: AgentCounts,
 }
 
 impl PerturbPlan {
@@ -208,6 +217,9 @@ impl PerturbPlan {
             applied: vec![],
             unrecoverable: 0,
             world_seen: 0,
+            red_pending: None,
+            red_reply: None,
+            red_counts: AgentCounts::default(),
         }
     }
 }
@@ -228,7 +240,9 @@ impl Plugin for PerturbPlugin {
             .register_perturbation(builtin::PlacementRegression)
             .add_systems(
                 Update,
-                perturb_execution.in_set(EpisodeSystems::PerturbExecution),
+                (collect_red, perturb_execution)
+                    .chain()
+                    .in_set(EpisodeSystems::PerturbExecution),
             )
             .add_systems(Update, perturb_world.in_set(EpisodeSystems::PerturbWorld));
     }
@@ -287,6 +301,7 @@ fn event(
     stage: PerturbStage,
     params: &Params,
     summary: String,
+    chosen_by: &str,
 ) -> PerturbEvent {
     PerturbEvent {
         noise_type: p.name().to_string(),
@@ -294,7 +309,87 @@ fn event(
         level: p.level(),
         params: params.clone(),
         summary,
-        chosen_by: "sampler".into(),
+        chosen_by: chosen_by.to_string(),
+    }
+}
+
+/// Collect red-agent replies: the episode resumes where it stopped (execution slots before the
+/// step runs, environment slots before the next decision) and the slot's system uses the reply.
+pub fn collect_red(
+    red: Option<Res<red::RedAgent>>,
+    mut episodes: Query<(&mut Episode, &mut PerturbPlan)>,
+) {
+    let Some(red) = red else { return };
+    for (mut ep, mut plan) in &mut episodes {
+        if ep.phase != Phase::Perturbing {
+            continue;
+        }
+        let Some(p) = plan.red_pending.clone() else {
+            ep.phase = Phase::NeedsDecision;
+            continue;
+        };
+        let Some(outcome) = red.pool.try_take(p.ticket) else {
+            continue;
+        };
+        plan.red_pending = None;
+        plan.red_reply = Some((p.step, p.level, outcome));
+        ep.phase = match p.level {
+            PerturbLevel::Execution => Phase::Proposed,
+            PerturbLevel::Environment => Phase::NeedsDecision,
+        };
+    }
+}
+
+/// How a slot is decided.
+enum Decision {
+    /// Ask the red agent first (its request was just submitted).
+    Asked,
+    /// The red agent chose this (type, params).
+    Red(String, Params),
+    /// The red agent chose no perturbation.
+    Skip,
+    /// The sampler decides.
+    Sample,
+}
+
+/// Decide a slot with the red agent if there is one: use its reply for this slot, or submit a
+/// request (the caller then pauses the episode).
+#[allow(clippy::too_many_arguments)]
+fn red_decision(
+    red: Option<&red::RedAgent>,
+    plan: &mut PerturbPlan,
+    es: &EpisodeStatic,
+    level: PerturbLevel,
+    step: u32,
+    options: &[(Arc<dyn Perturbation>, Vec<Params>)],
+    history: &[StepRecord],
+    action: Option<&Action>,
+) -> Decision {
+    let Some(red) = red else {
+        return Decision::Sample;
+    };
+    let none_allowed = plan.strict_slots;
+    match plan.red_reply.take() {
+        Some((s, l, outcome)) if s == step && l == level => {
+            match red::resolve(&outcome, options, none_allowed, &mut plan.red_counts) {
+                red::RedChoice::Pick { noise_type, params } => Decision::Red(noise_type, params),
+                red::RedChoice::Skip => Decision::Skip,
+                red::RedChoice::Fallback => Decision::Sample,
+            }
+        }
+        _ => {
+            plan.red_pending = Some(red::submit(
+                red,
+                es,
+                level,
+                options,
+                history,
+                action,
+                none_allowed,
+                step,
+            ));
+            Decision::Asked
+        }
     }
 }
 
@@ -304,8 +399,9 @@ pub fn perturb_execution(
     registry: Res<PrimitiveRegistry>,
     types: Res<PerturbationRegistry>,
     cfg: Res<PerturbConfig>,
+    red: Option<Res<red::RedAgent>>,
     mut episodes: Query<(
-        &Episode,
+        &mut Episode,
         &EpisodeData,
         &EpisodeMembers,
         &RobotState,
@@ -314,10 +410,12 @@ pub fn perturb_execution(
         &mut InjectedFailure,
         &mut PendingEvents,
         &mut PerturbPlan,
+        &StepLog,
     )>,
     objects: ObjQuery,
 ) {
-    for (ep, data, members, robot, mut kernel, prop, mut inj, mut events, mut plan) in &mut episodes
+    for (mut ep, data, members, robot, mut kernel, prop, mut inj, mut events, mut plan, log) in
+        &mut episodes
     {
         if ep.phase != Phase::Proposed {
             continue;
@@ -348,8 +446,43 @@ pub fn perturb_execution(
         };
         let options = applicable(&types, &cfg, PerturbLevel::Execution, &cx);
         let plan = &mut *plan;
-        let Some((t, cands)) = draw_type(&options, &cfg.preferred_step_noise_types, &mut plan.rng)
-        else {
+        let decision = if options.is_empty() {
+            Decision::Sample
+        } else {
+            red_decision(
+                red.as_deref(),
+                plan,
+                es,
+                PerturbLevel::Execution,
+                step,
+                &options,
+                &log.0,
+                Some(action),
+            )
+        };
+        let (pick, chosen_by) = match decision {
+            Decision::Asked => {
+                ep.phase = Phase::Perturbing;
+                continue;
+            }
+            Decision::Skip => {
+                plan.exec_at = None;
+                continue;
+            }
+            Decision::Red(name, params) => (
+                options
+                    .iter()
+                    .find(|(t, _)| t.name() == name)
+                    .map(|(t, _)| (t.clone(), Some(params))),
+                red_name(red.as_deref()),
+            ),
+            Decision::Sample => (
+                draw_type(&options, &cfg.preferred_step_noise_types, &mut plan.rng)
+                    .map(|(t, _)| (t.clone(), None)),
+                "sampler".to_string(),
+            ),
+        };
+        let Some((t, chosen)) = pick else {
             if plan.strict_slots {
                 plan.exec_at = None;
             }
@@ -357,23 +490,39 @@ pub fn perturb_execution(
         };
         match t.stage() {
             PerturbStage::After => {
-                plan.after_pending = Some((t.name().to_string(), step));
+                plan.after_pending = Some((t.name().to_string(), step, chosen_by));
             }
             _ => {
-                let params = &cands[plan.rng.below(cands.len())];
+                let cands = &options
+                    .iter()
+                    .find(|(o, _)| o.name() == t.name())
+                    .expect("listed")
+                    .1;
+                let params = match chosen {
+                    Some(p) => p,
+                    None => cands[plan.rng.below(cands.len())].clone(),
+                };
                 if let Some((Effect::Inject { reason, message }, summary)) =
-                    t.apply(&cx, params, &mut plan.rng)
+                    t.apply(&cx, &params, &mut plan.rng)
                 {
                     inj.0 = Some((reason, message));
-                    events
-                        .0
-                        .push(event(&**t, PerturbStage::During, params, summary));
+                    events.0.push(event(
+                        &*t,
+                        PerturbStage::During,
+                        &params,
+                        summary,
+                        &chosen_by,
+                    ));
                     plan.applied.push(t.name().to_string());
                     plan.exec_at = None;
                 }
             }
         }
     }
+}
+
+fn red_name(red: Option<&red::RedAgent>) -> String {
+    red.map_or("sampler".to_string(), |r| format!("red:{}", r.model))
 }
 
 /// Placement regression of the step that just ran, then environment changes before the next
@@ -383,8 +532,9 @@ pub fn perturb_world(
     registry: Res<PrimitiveRegistry>,
     types: Res<PerturbationRegistry>,
     cfg: Res<PerturbConfig>,
+    red: Option<Res<red::RedAgent>>,
     mut episodes: Query<(
-        &Episode,
+        &mut Episode,
         &EpisodeData,
         &EpisodeMembers,
         &RobotState,
@@ -400,17 +550,27 @@ pub fn perturb_world(
         max_depth: 30,
         max_nodes: cfg.recover_search_nodes,
     };
-    for (ep, data, members, robot, mut kernel, mut log, mut settle, mut events, mut plan) in
+    for (mut ep, data, members, robot, mut kernel, mut log, mut settle, mut events, mut plan) in
         &mut episodes
     {
-        if ep.end.is_some() || ep.phase == Phase::Done || ep.step == plan.world_seen {
+        if ep.end.is_some() || ep.phase == Phase::Done || ep.phase == Phase::Perturbing {
+            continue;
+        }
+        // A red-agent reply for the environment slot of the coming decision resumes here.
+        let red_ready = matches!(
+            plan.red_reply,
+            Some((s, PerturbLevel::Environment, _)) if s == ep.step + 1
+        );
+        if ep.step == plan.world_seen && !red_ready {
             continue;
         }
         let es = &data.0;
         let plan = &mut *plan;
+        let fresh = ep.step != plan.world_seen;
         plan.world_seen = ep.step;
         // After: regression of the placement that just executed.
-        if let Some((name, s)) = plan.after_pending.take()
+        if fresh
+            && let Some((name, s, chosen_by)) = plan.after_pending.take()
             && s == ep.step
             && let Some(t) = types.get(&name).cloned()
             && let Some(last) = log.0.last()
@@ -436,7 +596,7 @@ pub fn perturb_world(
                 settle.0.retain(|(o, _)| !moved.contains(o));
                 *k = next;
                 scatter(members, k, &mut objects);
-                let ev = event(&*t, PerturbStage::After, &params, summary);
+                let ev = event(&*t, PerturbStage::After, &params, summary, &chosen_by);
                 if let Some(last) = log.0.last_mut() {
                     last.perturbations.push(ev);
                     last.goal_satisfied = es.task.compiled.goal_holds(&SimFacts { st: k, es });
@@ -473,7 +633,47 @@ pub fn perturb_world(
         };
         let mut options = applicable(&types, &cfg, PerturbLevel::Environment, &cx);
         let mut applied = None;
-        while !options.is_empty() {
+        let mut chosen_by = "sampler".to_string();
+        if !options.is_empty() {
+            match red_decision(
+                red.as_deref(),
+                plan,
+                es,
+                PerturbLevel::Environment,
+                next_step,
+                &options,
+                &log.0,
+                None,
+            ) {
+                Decision::Asked => {
+                    ep.phase = Phase::Perturbing;
+                    continue;
+                }
+                Decision::Skip => {
+                    plan.env_at = None;
+                    continue;
+                }
+                Decision::Red(name, params) => {
+                    let t = options
+                        .iter()
+                        .find(|(t, _)| t.name() == name)
+                        .expect("validated against the menu")
+                        .0
+                        .clone();
+                    // The chosen candidate, if it is recoverable; else the sampler goes on.
+                    if let Some(r) =
+                        try_world(&*t, &cx, &[params], &mut plan.rng, limits, &registry, es)
+                    {
+                        chosen_by = red_name(red.as_deref());
+                        applied = Some((t, r));
+                    } else {
+                        plan.unrecoverable += 1;
+                    }
+                }
+                Decision::Sample => {}
+            }
+        }
+        while applied.is_none() && !options.is_empty() {
             let Some(pick) = draw_type(&options, &cfg.preferred_planner_noise_types, &mut plan.rng)
             else {
                 break;
@@ -491,9 +691,13 @@ pub fn perturb_world(
             Some((t, (params, next, summary))) => {
                 *k = next;
                 scatter(members, k, &mut objects);
-                events
-                    .0
-                    .push(event(&*t, PerturbStage::Before, &params, summary));
+                events.0.push(event(
+                    &*t,
+                    PerturbStage::Before,
+                    &params,
+                    summary,
+                    &chosen_by,
+                ));
                 plan.applied.push(t.name().to_string());
                 plan.env_at = None;
             }

@@ -297,7 +297,10 @@ pub fn step_awake_worlds(
 ) {
     let mut awake: Vec<Mut<EpisodePhysics>> = vec![];
     for (mut p, ep) in &mut worlds {
-        if matches!(ep.phase, Phase::Waiting | Phase::Reviewing) {
+        if matches!(
+            ep.phase,
+            Phase::Waiting | Phase::Reviewing | Phase::Perturbing
+        ) {
             continue;
         }
         if p.dirty || p.awake() {

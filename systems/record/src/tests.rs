@@ -206,6 +206,7 @@ fn trajectory(world: &World, ep: Entity) -> Trajectory {
         family: "storage".into(),
         scene: "kitchen".into(),
         scene_variant: None,
+        red_agent: None,
         combo: e.combo,
         split: None,
         regime: None,

@@ -1,0 +1,181 @@
+//! DynaPerturb's red agent (a chat model behind the scripted 127.0.0.1 server) chooses the
+//! perturbation of each budget slot from the engine's menu: listed choices are applied and
+//! labelled with the model; garbage, faults, unlisted choices and a forbidden `none` fall back
+//! to the budgeted sampler (the run is then the sampler's run) and are counted per episode.
+
+mod support;
+
+use dynaplan::runner::{EpisodeResult, PlannerKind, RunConfig, run};
+use dynaplan_core::prelude::*;
+use dynaplan_llm::testing::{RecordedRequest, ScriptedReply, ScriptedServer};
+use serde_json::{Value, json};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+const TASKS: [&str; 3] = ["store_milk", "cook_chicken", "clean_microwave"];
+
+fn slot(r: &RecordedRequest) -> Value {
+    let text = r.user_text().expect("user text");
+    let json = text.split_once('\n').expect("header line").1;
+    serde_json::from_str(json).expect("slot JSON")
+}
+
+fn perturbed_run(red: Option<&ScriptedServer>) -> Vec<EpisodeResult> {
+    let lib = support::lib();
+    let combos: Vec<usize> = TASKS.iter().map(|t| support::combo(&lib, t)).collect();
+    let cfg = RunConfig {
+        planner: PlannerKind::Oracle,
+        mode: ExecMode::Symbolic,
+        episodes: 2 * combos.len(),
+        combos: Some(combos),
+        seed: 5,
+        perturb: Some(dynaplan_perturb::PerturbConfig::default()),
+        perturber: red.map(|s| Box::new(support::client(&s.base_url()))),
+        ..Default::default()
+    };
+    let results = run(&lib, &cfg, |_| {}).expect("the run completes");
+    for r in &results {
+        assert!(r.end.is_some(), "episode {} did not end", r.episode);
+    }
+    results
+}
+
+fn events(results: &[EpisodeResult]) -> Vec<&PerturbEvent> {
+    results
+        .iter()
+        .flat_map(|r| &r.steps)
+        .flat_map(|s| &s.perturbations)
+        .collect()
+}
+
+/// One step: action, status, and its perturbations (type, params).
+type StepBehaviour = (String, Status, Vec<(String, String)>);
+
+/// What the runs did, without who chose it.
+fn behaviour(results: &[EpisodeResult]) -> Vec<StepBehaviour> {
+    results
+        .iter()
+        .flat_map(|r| &r.steps)
+        .map(|s| {
+            let p = s
+                .perturbations
+                .iter()
+                .map(|e| (e.noise_type.clone(), format!("{:?}", e.params)))
+                .collect();
+            (s.action.clone(), s.status, p)
+        })
+        .collect()
+}
+
+#[test]
+fn menu_choices_are_applied_and_labelled() {
+    // Always the last menu entry and its last parameter set (rarely the sampler's pick).
+    let sent: Arc<Mutex<Vec<(String, Value)>>> = Arc::default();
+    let log = sent.clone();
+    let server = ScriptedServer::with_handler(move |r| {
+        let slot = slot(r);
+        let menu = slot["menu"].as_array().expect("menu");
+        assert!(!menu.is_empty(), "an empty menu is never sent");
+        assert_eq!(slot["none_allowed"], json!(false));
+        let m = menu.last().unwrap();
+        let params = m["params"].as_array().unwrap().last().unwrap().clone();
+        let name = m["noise_type"].as_str().unwrap().to_string();
+        log.lock().unwrap().push((name.clone(), params.clone()));
+        ScriptedReply::chat(
+            json!({"noise_type": name, "applied_stage": m["applied_stage"], "params": params})
+                .to_string(),
+        )
+    });
+    let results = perturbed_run(Some(&server));
+    let evs = events(&results);
+    assert!(!evs.is_empty());
+    let red: Vec<_> = evs
+        .iter()
+        .filter(|e| e.chosen_by == "red:scripted-model")
+        .collect();
+    assert!(
+        red.len() * 2 >= evs.len(),
+        "most perturbations come from the red agent: {} of {}",
+        red.len(),
+        evs.len()
+    );
+    let sent = sent.lock().unwrap();
+    for e in &red {
+        assert!(
+            sent.iter().any(|(n, p)| {
+                n == &e.noise_type
+                    && (e.applied_stage == PerturbStage::After
+                        || p.as_object()
+                            .unwrap()
+                            .iter()
+                            .all(|(k, v)| e.params.get(k).map(String::as_str) == v.as_str()))
+            }),
+            "{} {:?} was never answered",
+            e.noise_type,
+            e.params
+        );
+    }
+    for r in &results {
+        let c = r.red_agent.as_ref().expect("red agent counters");
+        assert_eq!((c.faults, c.unusable), (0, 0), "episode {}", r.episode);
+        assert!(r.success, "the oracle recovers (episode {})", r.episode);
+    }
+    // The requests follow the contract.
+    for q in server.requests() {
+        let body = q.json().unwrap();
+        assert_eq!(body["response_format"]["type"], "json_object");
+        let s = slot(&q);
+        assert!(s["task_instruction"].is_string());
+        for m in s["menu"].as_array().unwrap() {
+            assert!(["before", "during", "after"].contains(&m["applied_stage"].as_str().unwrap()));
+        }
+    }
+}
+
+#[test]
+fn unusable_answers_fall_back_to_the_sampler_and_are_counted() {
+    let n = AtomicUsize::new(0);
+    let server = ScriptedServer::with_handler(move |r| {
+        let slot = slot(r);
+        match n.fetch_add(1, Ordering::SeqCst) % 5 {
+            0 => ScriptedReply::chat("I would knock the milk over, obviously."),
+            1 => ScriptedReply::server_error(500),
+            2 => ScriptedReply::chat(
+                json!({"noise_type": "meteor_strike", "applied_stage": "before", "params": {}})
+                    .to_string(),
+            ),
+            // `none` is not allowed: the budget wants exactly two perturbations.
+            3 => ScriptedReply::chat(
+                json!({"noise_type": "none", "applied_stage": "none", "params": {}}).to_string(),
+            ),
+            _ => {
+                // A listed type with parameters it does not list.
+                let m = &slot["menu"][0];
+                ScriptedReply::chat(
+                    json!({"noise_type": m["noise_type"], "applied_stage": m["applied_stage"],
+                           "params": {"object": "unicorn.n.01_1", "target": "moon.n.01_1"}})
+                    .to_string(),
+                )
+            }
+        }
+    });
+    let with_red = perturbed_run(Some(&server));
+    let sampler = perturbed_run(None);
+    assert_eq!(
+        behaviour(&with_red),
+        behaviour(&sampler),
+        "falling back gives the sampler's run"
+    );
+    assert!(events(&with_red).iter().all(|e| e.chosen_by == "sampler"));
+    let requests = server.requests().len() as u32;
+    assert!(requests > 0);
+    let (mut faults, mut unusable) = (0, 0);
+    for r in &with_red {
+        let c = r.red_agent.as_ref().expect("red agent counters");
+        faults += c.faults;
+        unusable += c.unusable;
+    }
+    assert_eq!(faults + unusable, requests, "every request is counted once");
+    assert!(faults > 0 && unusable > 0);
+    assert!(sampler.iter().all(|r| r.red_agent.is_none()));
+}
