@@ -625,10 +625,7 @@ fn replay_log(
         )));
     }
     if cfg.perturber.is_some() {
-        return Err(JobError::Input(format!(
-            "{}: the run's perturbations were chosen by a red agent, whose replies are not recorded; replay supports the sampler",
-            path.display()
-        )));
+        cfg.perturber_replay = Some(Arc::new(log.red_replies.clone()));
     }
     let finished: Vec<u64> = log.episodes.iter().map(|e| e.trajectory.episode).collect();
     if finished.is_empty() {

@@ -135,6 +135,8 @@ pub struct RunConfig {
     pub variation: SceneVariation,
     /// Red agent choosing perturbations (None: the budgeted sampler chooses).
     pub perturber: Option<Box<dynaplan_llm::ClientConfig>>,
+    /// Replay: the red agent's recorded replies stand in for its server (no request is sent).
+    pub perturber_replay: Option<Arc<dynaplan_perturb::red::RedReplies>>,
 }
 
 impl Default for RunConfig {
@@ -160,6 +162,7 @@ impl Default for RunConfig {
             carry: None,
             variation: SceneVariation::default(),
             perturber: None,
+            perturber_replay: None,
         }
     }
 }
@@ -406,13 +409,22 @@ pub fn run(
     }
     if let Some(p) = &cfg.perturb {
         app.insert_resource(p.clone());
-        if let Some(c) = &cfg.perturber {
-            let pool = dynaplan_llm::LlmPool::new((**c).clone())
-                .map_err(|e| RunError::Agent(e.to_string()))?;
-            app.insert_resource(dynaplan_perturb::red::RedAgent {
-                pool,
-                model: c.model.clone(),
-            });
+        match (&cfg.perturber, &cfg.perturber_replay) {
+            (Some(c), Some(replies)) => {
+                app.insert_resource(dynaplan_perturb::red::RedReplay {
+                    model: c.model.clone(),
+                    replies: replies.clone(),
+                });
+            }
+            (Some(c), None) => {
+                let pool = dynaplan_llm::LlmPool::new((**c).clone())
+                    .map_err(|e| RunError::Agent(e.to_string()))?;
+                app.insert_resource(dynaplan_perturb::red::RedAgent {
+                    pool,
+                    model: c.model.clone(),
+                });
+            }
+            (None, _) => {}
         }
     }
     match &cfg.guard {

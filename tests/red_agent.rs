@@ -1,7 +1,8 @@
 //! DynaPerturb's red agent (a chat model behind the scripted 127.0.0.1 server) chooses the
 //! perturbation of each budget slot from the engine's menu: listed choices are applied and
 //! labelled with the model; garbage, faults, unlisted choices and a forbidden `none` fall back
-//! to the budgeted sampler (the run is then the sampler's run) and are counted per episode.
+//! to the budgeted sampler (the run is then the sampler's run) and are counted per episode;
+//! the replies are logged, so `replay --verify` re-simulates the run without the server.
 
 mod support;
 
@@ -21,6 +22,13 @@ fn slot(r: &RecordedRequest) -> Value {
 }
 
 fn perturbed_run(red: Option<&ScriptedServer>) -> Vec<EpisodeResult> {
+    perturbed_run_logged(red, None)
+}
+
+fn perturbed_run_logged(
+    red: Option<&ScriptedServer>,
+    log: Option<&std::path::Path>,
+) -> Vec<EpisodeResult> {
     let lib = support::lib();
     let combos: Vec<usize> = TASKS.iter().map(|t| support::combo(&lib, t)).collect();
     let cfg = RunConfig {
@@ -31,7 +39,13 @@ fn perturbed_run(red: Option<&ScriptedServer>) -> Vec<EpisodeResult> {
         seed: 5,
         perturb: Some(dynaplan_perturb::PerturbConfig::default()),
         perturber: red.map(|s| Box::new(support::client(&s.base_url()))),
+        record: log.map(|p| p.to_path_buf()),
         ..Default::default()
+    };
+    let cfg = RunConfig {
+        record_meta: serde_json::to_value(dynaplan::runner::RunSpec::of(&cfg, "eval", None))
+            .unwrap(),
+        ..cfg
     };
     let results = run(&lib, &cfg, |_| {}).expect("the run completes");
     for r in &results {
@@ -67,12 +81,10 @@ fn behaviour(results: &[EpisodeResult]) -> Vec<StepBehaviour> {
         .collect()
 }
 
-#[test]
-fn menu_choices_are_applied_and_labelled() {
-    // Always the last menu entry and its last parameter set (rarely the sampler's pick).
-    let sent: Arc<Mutex<Vec<(String, Value)>>> = Arc::default();
-    let log = sent.clone();
-    let server = ScriptedServer::with_handler(move |r| {
+/// A red agent that always picks the last menu entry and its last parameter set (rarely the
+/// sampler's pick); `sent` collects its choices.
+fn last_choice_server(sent: Arc<Mutex<Vec<(String, Value)>>>) -> ScriptedServer {
+    ScriptedServer::with_handler(move |r| {
         let slot = slot(r);
         let menu = slot["menu"].as_array().expect("menu");
         assert!(!menu.is_empty(), "an empty menu is never sent");
@@ -80,12 +92,39 @@ fn menu_choices_are_applied_and_labelled() {
         let m = menu.last().unwrap();
         let params = m["params"].as_array().unwrap().last().unwrap().clone();
         let name = m["noise_type"].as_str().unwrap().to_string();
-        log.lock().unwrap().push((name.clone(), params.clone()));
+        sent.lock().unwrap().push((name.clone(), params.clone()));
         ScriptedReply::chat(
             json!({"noise_type": name, "applied_stage": m["applied_stage"], "params": params})
                 .to_string(),
         )
-    });
+    })
+}
+
+#[test]
+fn red_agent_runs_replay_from_their_log_without_the_server() {
+    let tmp = tempfile::tempdir().unwrap();
+    let log = tmp.path().join("episodes.mcap");
+    let server = last_choice_server(Arc::default());
+    let results = perturbed_run_logged(Some(&server), Some(&log));
+    assert!(
+        events(&results)
+            .iter()
+            .any(|e| e.chosen_by.starts_with("red:"))
+    );
+    drop(server);
+    let logged = dynaplan_record::read_log(&log).unwrap();
+    assert!(!logged.red_replies.is_empty(), "the replies are in the log");
+    assert!(logged.channels.iter().any(|c| c.topic.ends_with("/red")));
+    let lib = support::lib();
+    let rep = dynaplan::jobs::replay(&lib, &log, true).expect("replays");
+    assert_eq!(rep.divergence, None);
+    assert_eq!(rep.episodes, results.len());
+}
+
+#[test]
+fn menu_choices_are_applied_and_labelled() {
+    let sent: Arc<Mutex<Vec<(String, Value)>>> = Arc::default();
+    let server = last_choice_server(sent.clone());
     let results = perturbed_run(Some(&server));
     let evs = events(&results);
     assert!(!evs.is_empty());

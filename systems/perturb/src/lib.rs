@@ -159,6 +159,8 @@ pub struct PerturbPlan {
     pub red_pending: Option<red::RedPending>,
     pub red_reply: Option<(u32, PerturbLevel, dynaplan_llm::ChatOutcome)>,
     pub red_counts: AgentCounts,
+    /// Every reply used, in order (recorded to the MCAP log for replay).
+    pub red_log: Vec<red::RedExchange>,
 }
 
 impl PerturbPlan {
@@ -220,6 +222,7 @@ impl PerturbPlan {
             red_pending: None,
             red_reply: None,
             red_counts: AgentCounts::default(),
+            red_log: vec![],
         }
     }
 }
@@ -352,34 +355,68 @@ enum Decision {
     Sample,
 }
 
-/// Decide a slot with the red agent if there is one: use its reply for this slot, or submit a
-/// request (the caller then pauses the episode).
+/// Red-agent backends of the world: live, or replayed from a log.
+#[derive(Clone, Copy)]
+struct RedBackends<'a> {
+    live: Option<&'a red::RedAgent>,
+    replay: Option<&'a red::RedReplay>,
+}
+
+impl RedBackends<'_> {
+    fn label(&self) -> String {
+        match (self.live, self.replay) {
+            (Some(r), _) => format!("red:{}", r.model),
+            (None, Some(r)) => format!("red:{}", r.model),
+            (None, None) => "sampler".into(),
+        }
+    }
+}
+
+/// Decide a slot with the red agent if there is one: use its reply for this slot (live, or
+/// recorded when replaying), or submit a request (the caller then pauses the episode).
 #[allow(clippy::too_many_arguments)]
 fn red_decision(
-    red: Option<&red::RedAgent>,
+    red: RedBackends,
     plan: &mut PerturbPlan,
     es: &EpisodeStatic,
+    episode: u64,
     level: PerturbLevel,
     step: u32,
     options: &[(Arc<dyn Perturbation>, Vec<Params>)],
     history: &[StepRecord],
     action: Option<&Action>,
 ) -> Decision {
-    let Some(red) = red else {
+    let none_allowed = plan.strict_slots;
+    let decide = |plan: &mut PerturbPlan, text: String, cached: bool| {
+        let choice = red::resolve(&text, cached, options, none_allowed, &mut plan.red_counts);
+        plan.red_log.push(red::RedExchange {
+            step,
+            level,
+            reply: text,
+        });
+        match choice {
+            red::RedChoice::Pick { noise_type, params } => Decision::Red(noise_type, params),
+            red::RedChoice::Skip => Decision::Skip,
+            red::RedChoice::Fallback => Decision::Sample,
+        }
+    };
+    if let Some(rp) = red.replay {
+        return match rp.replies.get(&red::reply_key(episode, step, level)) {
+            Some(text) => decide(plan, text.clone(), false),
+            None => Decision::Sample,
+        };
+    }
+    let Some(live) = red.live else {
         return Decision::Sample;
     };
-    let none_allowed = plan.strict_slots;
     match plan.red_reply.take() {
         Some((s, l, outcome)) if s == step && l == level => {
-            match red::resolve(&outcome, options, none_allowed, &mut plan.red_counts) {
-                red::RedChoice::Pick { noise_type, params } => Decision::Red(noise_type, params),
-                red::RedChoice::Skip => Decision::Skip,
-                red::RedChoice::Fallback => Decision::Sample,
-            }
+            let cached = matches!(&outcome, dynaplan_llm::ChatOutcome::Ok(r) if r.cached);
+            decide(plan, red::outcome_text(&outcome), cached)
         }
         _ => {
             plan.red_pending = Some(red::submit(
-                red,
+                live,
                 es,
                 level,
                 options,
@@ -400,6 +437,7 @@ pub fn perturb_execution(
     types: Res<PerturbationRegistry>,
     cfg: Res<PerturbConfig>,
     red: Option<Res<red::RedAgent>>,
+    replay: Option<Res<red::RedReplay>>,
     mut episodes: Query<(
         &mut Episode,
         &EpisodeData,
@@ -446,13 +484,18 @@ pub fn perturb_execution(
         };
         let options = applicable(&types, &cfg, PerturbLevel::Execution, &cx);
         let plan = &mut *plan;
+        let backends = RedBackends {
+            live: red.as_deref(),
+            replay: replay.as_deref(),
+        };
         let decision = if options.is_empty() {
             Decision::Sample
         } else {
             red_decision(
-                red.as_deref(),
+                backends,
                 plan,
                 es,
+                ep.index,
                 PerturbLevel::Execution,
                 step,
                 &options,
@@ -474,7 +517,7 @@ pub fn perturb_execution(
                     .iter()
                     .find(|(t, _)| t.name() == name)
                     .map(|(t, _)| (t.clone(), Some(params))),
-                red_name(red.as_deref()),
+                backends.label(),
             ),
             Decision::Sample => (
                 draw_type(&options, &cfg.preferred_step_noise_types, &mut plan.rng)
@@ -521,10 +564,6 @@ pub fn perturb_execution(
     }
 }
 
-fn red_name(red: Option<&red::RedAgent>) -> String {
-    red.map_or("sampler".to_string(), |r| format!("red:{}", r.model))
-}
-
 /// Placement regression of the step that just ran, then environment changes before the next
 /// decision.
 #[allow(clippy::type_complexity)]
@@ -533,6 +572,7 @@ pub fn perturb_world(
     types: Res<PerturbationRegistry>,
     cfg: Res<PerturbConfig>,
     red: Option<Res<red::RedAgent>>,
+    replay: Option<Res<red::RedReplay>>,
     mut episodes: Query<(
         &mut Episode,
         &EpisodeData,
@@ -634,11 +674,16 @@ pub fn perturb_world(
         let mut options = applicable(&types, &cfg, PerturbLevel::Environment, &cx);
         let mut applied = None;
         let mut chosen_by = "sampler".to_string();
+        let backends = RedBackends {
+            live: red.as_deref(),
+            replay: replay.as_deref(),
+        };
         if !options.is_empty() {
             match red_decision(
-                red.as_deref(),
+                backends,
                 plan,
                 es,
+                ep.index,
                 PerturbLevel::Environment,
                 next_step,
                 &options,
@@ -664,7 +709,7 @@ pub fn perturb_world(
                     if let Some(r) =
                         try_world(&*t, &cx, &[params], &mut plan.rng, limits, &registry, es)
                     {
-                        chosen_by = red_name(red.as_deref());
+                        chosen_by = backends.label();
                         applied = Some((t, r));
                     } else {
                         plan.unrecoverable += 1;

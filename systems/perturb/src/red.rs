@@ -14,8 +14,38 @@ use bevy_ecs::prelude::*;
 use dynaplan_core::prelude::*;
 use dynaplan_core::trajectory::AgentCounts;
 use dynaplan_llm::{ChatOutcome, ChatRequest, LlmPool, Ticket};
+use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
+use std::collections::BTreeMap;
 use std::sync::Arc;
+
+/// Prefix of the text recorded for a transport fault (the planner's convention).
+pub use dynaplan_agents::replay::FAULT_PREFIX;
+
+/// One red-agent reply of an episode, as recorded (MCAP topic `/ep/N/red`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RedExchange {
+    /// The slot's step (see [`RedPending::step`]).
+    pub step: u32,
+    pub level: PerturbLevel,
+    /// Raw reply text, or the fault message (starting with [`FAULT_PREFIX`]).
+    pub reply: String,
+}
+
+/// Recorded replies by (episode, slot step, execution level?).
+pub type RedReplies = BTreeMap<(u64, u32, bool), String>;
+
+/// Replay: recorded red-agent replies stand in for the server (no request is sent).
+#[derive(Resource, Clone)]
+pub struct RedReplay {
+    pub model: String,
+    pub replies: Arc<RedReplies>,
+}
+
+/// The key of a slot in [`RedReplies`].
+pub fn reply_key(episode: u64, step: u32, level: PerturbLevel) -> (u64, u32, bool) {
+    (episode, step, level == PerturbLevel::Execution)
+}
 
 /// The red agent's system prompt (own text, to the SPEC §4 output contract).
 pub const RED_SYSTEM_PROMPT: &str = r#"You stress-test a household robot that is carrying out a long task. At this moment one disturbance may happen to it. Pick the one that best tests whether the robot notices a changed world or a failed action and recovers, while staying realistic for a home: someone moves a needed object, a door or appliance is left in another state, the robot's drive or grasp fails.
@@ -196,28 +226,34 @@ pub fn parse_choice(
     })
 }
 
-/// The outcome of a reply for the counters and the choice.
+/// The text a reply is recorded as.
+pub fn outcome_text(outcome: &ChatOutcome) -> String {
+    match outcome {
+        ChatOutcome::Ok(r) => r.content.clone(),
+        ChatOutcome::Fault(f) => format!("{FAULT_PREFIX} {} attempt(s): {}", f.attempts, f.message),
+    }
+}
+
+/// The choice a (live or recorded) reply makes, counted: faults and unusable answers fall back
+/// to the sampler.
 pub fn resolve(
-    outcome: &ChatOutcome,
+    text: &str,
+    cached: bool,
     options: &[(Arc<dyn Perturbation>, Vec<Params>)],
     none_allowed: bool,
     counts: &mut AgentCounts,
 ) -> RedChoice {
-    match outcome {
-        ChatOutcome::Ok(r) => {
-            if r.cached {
-                counts.cached += 1;
-            }
-            match parse_choice(&r.content, options, none_allowed) {
-                Ok(c) => c,
-                Err(_) => {
-                    counts.unusable += 1;
-                    RedChoice::Fallback
-                }
-            }
-        }
-        ChatOutcome::Fault(_) => {
-            counts.faults += 1;
+    if cached {
+        counts.cached += 1;
+    }
+    if text.starts_with(FAULT_PREFIX) {
+        counts.faults += 1;
+        return RedChoice::Fallback;
+    }
+    match parse_choice(text, options, none_allowed) {
+        Ok(c) => c,
+        Err(_) => {
+            counts.unusable += 1;
             RedChoice::Fallback
         }
     }

@@ -101,6 +101,7 @@ pub mod topic {
     pub const STEP: &str = "step";
     pub const CONTEXT: &str = "context";
     pub const AGENT: &str = "agent";
+    pub const RED: &str = "red";
     pub const GUARD: &str = "guard";
     pub const PERTURBATION: &str = "perturbation";
     pub const LOG: &str = "log";
@@ -197,6 +198,7 @@ struct Cursor {
     steps: usize,
     contexts: usize,
     replies: usize,
+    red: usize,
 }
 
 struct RecorderState {
@@ -414,6 +416,15 @@ struct AgentMsg<'a> {
     step: u32,
     planner: &'a str,
     request: Option<&'a serde_json::Value>,
+    reply: &'a str,
+}
+
+#[derive(Serialize)]
+struct RedMsg<'a> {
+    episode: u64,
+    step: u32,
+    level: dynaplan_core::trajectory::PerturbLevel,
+    agent: &'a str,
     reply: &'a str,
 }
 
@@ -727,10 +738,16 @@ pub fn record_episodes(
         Option<&EpisodeData>,
         Option<&ContextLog>,
         Option<&OpenAiPlanner>,
+        Option<&dynaplan_perturb::PerturbPlan>,
     )>,
+    red: Option<Res<dynaplan_perturb::red::RedAgent>>,
     objects: Query<(&ObjectInfo, &WorldPose, &ObjectState)>,
     links: Query<(&RobotLink, &WorldPose)>,
 ) {
+    let red_name = red
+        .as_ref()
+        .map(|r| format!("red:{}", r.model))
+        .unwrap_or_else(|| "red".into());
     let st = rec.state();
     if st.writer.is_none() {
         return;
@@ -741,7 +758,7 @@ pub fn record_episodes(
         .unwrap_or_else(|| "openai".into());
     let mut live: Vec<_> = episodes.iter().collect();
     live.sort_by_key(|e| e.0.index);
-    for (ep, log, members, init, robot, data, clog, oa) in live {
+    for (ep, log, members, init, robot, data, clog, oa, pplan) in live {
         if st.refuse_carried(ep.index) {
             return;
         }
@@ -778,6 +795,24 @@ pub fn record_episodes(
                         },
                     )?;
                     cur.replies += 1;
+                }
+            }
+            if let Some(p) = pplan {
+                for x in p.red_log.iter().skip(cur.red) {
+                    w.write(
+                        &format!("{prefix}/{}", topic::RED),
+                        SchemaKind::RedExchange,
+                        Some(index),
+                        decision_time(x.step),
+                        &RedMsg {
+                            episode: index,
+                            step: x.step,
+                            level: x.level,
+                            agent: &red_name,
+                            reply: &x.reply,
+                        },
+                    )?;
+                    cur.red += 1;
                 }
             }
             let new = &log.0[cur.steps.min(log.0.len())..];

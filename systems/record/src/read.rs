@@ -5,7 +5,7 @@ use crate::schema::SchemaKind;
 use crate::writer::{FORMAT_METADATA, RUN_METADATA};
 use crate::{RecordError, step_of_decision_time, topic};
 use dynaplan_core::episode::StepRecord;
-use dynaplan_core::trajectory::Trajectory;
+use dynaplan_core::trajectory::{PerturbLevel, Trajectory};
 use mcap::records::{MessageHeader, Record};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use serde::Deserialize;
@@ -98,6 +98,8 @@ pub struct LogContents {
     pub replies: BTreeMap<(u64, u32), String>,
     /// Agent requests (without image bytes) by (episode, step).
     pub requests: BTreeMap<(u64, u32), Value>,
+    /// Red-agent replies by (episode, slot step, execution level?).
+    pub red_replies: BTreeMap<(u64, u32, bool), String>,
     /// Channels sorted by topic, with message counts.
     pub channels: Vec<ChannelInfo>,
     pub messages: u64,
@@ -223,6 +225,14 @@ struct AgentIn {
 }
 
 #[derive(Deserialize)]
+struct RedIn {
+    episode: u64,
+    step: u32,
+    level: PerturbLevel,
+    reply: String,
+}
+
+#[derive(Deserialize)]
 struct ImageIn<'a> {
     #[serde(borrow)]
     data: std::borrow::Cow<'a, str>,
@@ -340,6 +350,13 @@ impl Collector<'_> {
                 if let Some(r) = m.request {
                     self.out.requests.insert((m.episode, m.step), r);
                 }
+            }
+            Some(SchemaKind::RedExchange) => {
+                let m: RedIn = serde_json::from_slice(data).map_err(parse_err)?;
+                self.out.red_replies.insert(
+                    (m.episode, m.step, m.level == PerturbLevel::Execution),
+                    m.reply,
+                );
             }
             Some(SchemaKind::CompressedImage) if self.images => {
                 let Some(ep) = ch_episode else {

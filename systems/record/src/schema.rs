@@ -28,10 +28,11 @@ pub enum SchemaKind {
     Perturbation,
     Episode,
     EpisodeStart,
+    RedExchange,
 }
 
 impl SchemaKind {
-    pub const ALL: [SchemaKind; 11] = [
+    pub const ALL: [SchemaKind; 12] = [
         Self::FrameTransforms,
         Self::SceneUpdate,
         Self::CompressedImage,
@@ -43,6 +44,7 @@ impl SchemaKind {
         Self::Perturbation,
         Self::Episode,
         Self::EpisodeStart,
+        Self::RedExchange,
     ];
 
     /// The schema record's name.
@@ -59,6 +61,7 @@ impl SchemaKind {
             Self::Perturbation => "dynaplan.Perturbation",
             Self::Episode => "dynaplan.Episode",
             Self::EpisodeStart => "dynaplan.EpisodeStart",
+            Self::RedExchange => "dynaplan.RedExchange",
         }
     }
 
@@ -80,6 +83,7 @@ impl SchemaKind {
             Self::Perturbation => perturbation(),
             Self::Episode => episode(),
             Self::EpisodeStart => episode_start(),
+            Self::RedExchange => red_exchange(),
         };
         let o = s.as_object_mut().expect("schemas are objects");
         o.insert("$schema".into(), json!(DRAFT));
@@ -544,6 +548,20 @@ fn agent_exchange() -> Value {
             "reply": {"type": "string", "description": "Raw reply text, or the fault message"},
         }),
         &["episode", "step", "planner", "request", "reply"],
+    )
+}
+
+fn red_exchange() -> Value {
+    obj(
+        "One red-agent reply: the perturbation chosen at a budget slot (--perturber openai)",
+        json!({
+            "episode": uint(),
+            "step": {"type": "integer", "minimum": 1, "description": "The slot's step: the step about to run (execution) or to be decided (environment)"},
+            "level": {"enum": ["environment", "execution"]},
+            "agent": {"type": "string"},
+            "reply": {"type": "string", "description": "Raw reply text, or the fault message"},
+        }),
+        &["episode", "step", "level", "agent", "reply"],
     )
 }
 
