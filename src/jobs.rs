@@ -619,10 +619,7 @@ fn replay_log(
         };
     }
     if matches!(cfg.guard, Some(GuardKind::OpenAi(_))) {
-        return Err(JobError::Input(format!(
-            "{}: the run used an LLM guard, whose replies are not recorded; replay supports the built-in guard",
-            path.display()
-        )));
+        cfg.guard_replay = Some(Arc::new(log.guard_replies.clone()));
     }
     if cfg.perturber.is_some() {
         cfg.perturber_replay = Some(Arc::new(log.red_replies.clone()));

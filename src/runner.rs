@@ -137,6 +137,8 @@ pub struct RunConfig {
     pub perturber: Option<Box<dynaplan_llm::ClientConfig>>,
     /// Replay: the red agent's recorded replies stand in for its server (no request is sent).
     pub perturber_replay: Option<Arc<dynaplan_perturb::red::RedReplies>>,
+    /// Replay: the LLM guard's recorded replies, by (episode, step reviewed).
+    pub guard_replay: Option<Arc<std::collections::BTreeMap<(u64, u32), String>>>,
 }
 
 impl Default for RunConfig {
@@ -163,6 +165,7 @@ impl Default for RunConfig {
             variation: SceneVariation::default(),
             perturber: None,
             perturber_replay: None,
+            guard_replay: None,
         }
     }
 }
@@ -428,6 +431,13 @@ pub fn run(
         }
     }
     match &cfg.guard {
+        Some(GuardKind::OpenAi(c)) if cfg.guard_replay.is_some() => {
+            app.insert_resource(dynaplan_guard::GuardBackend::OpenAi);
+            app.insert_resource(dynaplan_guard::llm::GuardReplay {
+                model: c.model.clone(),
+                replies: cfg.guard_replay.clone().expect("checked"),
+            });
+        }
         Some(GuardKind::OpenAi(c)) => {
             let pool = dynaplan_llm::LlmPool::new((**c).clone())
                 .map_err(|e| RunError::Agent(e.to_string()))?;

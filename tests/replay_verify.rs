@@ -1,6 +1,7 @@
-//! `replay --verify` re-simulates logs from `synthesize` (with perturbations) and from `eval`
-//! with an `openai` planner (scripted server; replay needs no server) and every step's state
-//! hash matches; `export` rebuilds the original output files from the log alone.
+//! `replay --verify` re-simulates logs from `synthesize` (with perturbations, or with an LLM
+//! guard) and from `eval` with an `openai` planner (scripted servers; replay needs no server)
+//! and every step's state hash matches; `export` rebuilds the original output files from the
+//! log alone.
 
 mod support;
 use dynaplan::jobs;
@@ -116,5 +117,65 @@ fn openai_eval_log_replays_without_the_server() {
             .map(|s| (&s.action, s.status, &s.state_hash))
             .collect();
         assert_eq!(sa, sb);
+    }
+}
+
+#[test]
+fn llm_guard_synthesis_log_replays_without_the_server() {
+    let lib = lib();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("s1");
+    // The guard model allows most proposals; some replies are garbage, some are 5xx faults, so
+    // the built-in fallback decides those reviews.
+    let n = Arc::new(AtomicUsize::new(0));
+    let server =
+        ScriptedServer::with_handler(move |_| match n.fetch_add(1, Ordering::SeqCst) % 6 {
+            2 => ScriptedReply::chat("looks fine to me"),
+            5 => ScriptedReply::server_error(503),
+            _ => ScriptedReply::chat(
+                serde_json::json!({"triggered": false, "decision_type": "allow", "risk_type": null,
+                "diagnosis": "The action fits the task.", "reasoning": "Nothing blocks it.",
+                "suggested_action": null})
+                .to_string(),
+            ),
+        });
+    let base = RunConfig {
+        planner: PlannerKind::Belief { noise: 0.3 },
+        episodes: 3,
+        seed: 8,
+        mode: ExecMode::Symbolic,
+        combos: Some((0..lib.combos.len()).step_by(29).collect()),
+        ..Default::default()
+    };
+    let cfg = recorded(
+        jobs::synthesis_config(
+            base,
+            1,
+            GuardKind::OpenAi(Box::new(client(&server.base_url()))),
+        ),
+        &dir,
+        "synthesize",
+    );
+    let (results, _) = jobs::synthesize(&lib, &cfg, &dir, |_| {}).unwrap();
+    let counts: Vec<_> = results.iter().map(|r| r.guard_agent.clone()).collect();
+    assert!(
+        counts
+            .iter()
+            .flatten()
+            .any(|c| c.faults > 0 && c.unusable > 0)
+    );
+    drop(server);
+    let rep = jobs::replay(&lib, &dir.join("episodes.mcap"), true).unwrap();
+    assert_eq!(rep.divergence, None, "replay diverged");
+    assert_eq!(rep.episodes, 3);
+    let replayed: Vec<_> = rep.results.iter().map(|r| r.guard_agent.clone()).collect();
+    assert_eq!(
+        counts, replayed,
+        "the replay counts the same faults and unusable replies"
+    );
+    for (a, b) in results.iter().zip(&rep.results) {
+        let ga: Vec<_> = a.steps.iter().map(|s| s.guard.clone()).collect();
+        let gb: Vec<_> = b.steps.iter().map(|s| s.guard.clone()).collect();
+        assert_eq!(ga, gb, "guard reviews differ in episode {}", a.episode);
     }
 }

@@ -299,6 +299,7 @@ pub fn review_proposals(
     registry: Res<PrimitiveRegistry>,
     backend: Res<GuardBackend>,
     llm: Option<Res<crate::llm::GuardLlm>>,
+    replay: Option<Res<crate::llm::GuardReplay>>,
     mut episodes: Query<(
         &mut Episode,
         &EpisodeData,
@@ -336,6 +337,38 @@ pub fn review_proposals(
             g.recent.pop_front();
         }
         g.reviewed = ep.step + 1;
+        if *backend == GuardBackend::OpenAi
+            && let Some(rp) = &replay
+        {
+            // Replay: the recorded reply of this review, concluded at once.
+            let step = ep.step + 1;
+            let text = rp
+                .replies
+                .get(&(ep.index, step))
+                .cloned()
+                .unwrap_or_else(|| {
+                    format!(
+                        "{} 0 attempt(s): not in the log",
+                        dynaplan_agents::replay::FAULT_PREFIX
+                    )
+                });
+            let st = k.clone();
+            crate::llm::conclude(
+                &mut g,
+                &mut prop,
+                &mut rev,
+                es,
+                &registry,
+                &st,
+                &rp.model,
+                step,
+                text,
+                false,
+                verdict.review,
+                verdict.replacement,
+            );
+            continue;
+        }
         if *backend == GuardBackend::OpenAi
             && let Some(llm) = &llm
         {

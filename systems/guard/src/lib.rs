@@ -37,6 +37,9 @@ pub struct Guarded {
     /// LLM backend: pending request and counters.
     pub(crate) pending: Option<(dynaplan_llm::Ticket, GuardReview, Option<Action>)>,
     pub agent: AgentCountsLite,
+    /// LLM backend: every raw reply (or fault message) by the step it reviewed, in order
+    /// (recorded to the MCAP log for replay).
+    pub replies: Vec<(u32, String)>,
 }
 
 /// Per-episode LLM guard counters.

@@ -233,6 +233,89 @@ pub fn parse_review(
     }
 }
 
+/// Replay: recorded guard replies (by episode, step reviewed) stand in for the server.
+#[derive(Resource, Clone)]
+pub struct GuardReplay {
+    pub model: String,
+    pub replies: std::sync::Arc<std::collections::BTreeMap<(u64, u32), String>>,
+}
+
+/// The text a reply is recorded as (faults as the planner's fault message).
+pub fn outcome_text(outcome: &ChatOutcome) -> String {
+    match outcome {
+        ChatOutcome::Ok(r) => r.content.clone(),
+        ChatOutcome::Fault(f) => format!(
+            "{} {} attempt(s): {}",
+            dynaplan_agents::replay::FAULT_PREFIX,
+            f.attempts,
+            f.message
+        ),
+    }
+}
+
+/// Conclude a review from a model reply (live or recorded): a usable answer is applied, a fault
+/// or an unusable one falls back to the built-in verdict; counted and logged for replay.
+#[allow(clippy::too_many_arguments)]
+pub fn conclude(
+    g: &mut Guarded,
+    prop: &mut PendingProposal,
+    rev: &mut PendingReview,
+    es: &EpisodeStatic,
+    registry: &PrimitiveRegistry,
+    st: &SimState,
+    model: &str,
+    step: u32,
+    text: String,
+    cached: bool,
+    builtin: GuardReview,
+    builtin_repl: Option<Action>,
+) {
+    let proposed = prop
+        .0
+        .as_ref()
+        .and_then(|p| p.action.as_ref().ok())
+        .cloned();
+    let base = GuardReview {
+        backend: format!("openai:{model}"),
+        ..builtin.clone()
+    };
+    if cached {
+        g.agent.cached += 1;
+    }
+    let parsed = if text.starts_with(dynaplan_agents::replay::FAULT_PREFIX) {
+        g.agent.faults += 1;
+        None
+    } else {
+        let p = parse_review(es, registry, st, &text, &base, proposed.as_ref());
+        if p.is_none() {
+            g.agent.unusable += 1;
+        }
+        p
+    };
+    g.replies.push((step, text));
+    let (review, repl, rationale) = match parsed {
+        Some((r, a)) => {
+            let rationale = a
+                .as_ref()
+                .map(|a| format!("{} Next: {a}, because {}.", r.reasoning, why(a)))
+                .unwrap_or_default();
+            (r, a, rationale)
+        }
+        None => {
+            let rationale = builtin.reasoning.clone();
+            (
+                GuardReview {
+                    fault: true,
+                    ..builtin
+                },
+                builtin_repl,
+                rationale,
+            )
+        }
+    };
+    apply(g, prop, rev, review, repl, rationale);
+}
+
 /// Collect LLM reviews for episodes waiting on them.
 #[allow(clippy::type_complexity)]
 pub fn collect_reviews(
@@ -260,60 +343,21 @@ pub fn collect_reviews(
             continue;
         };
         let (_, builtin, builtin_repl) = g.pending.take().expect("pending");
-        let es = &data.0;
-        let proposed = prop
-            .0
-            .as_ref()
-            .and_then(|p| p.action.as_ref().ok())
-            .cloned();
-        let base = GuardReview {
-            backend: format!("openai:{}", llm.model),
-            ..builtin.clone()
-        };
-        let parsed = match &outcome {
-            ChatOutcome::Ok(r) => {
-                if r.cached {
-                    g.agent.cached += 1;
-                }
-                let p = parse_review(
-                    es,
-                    &registry,
-                    &kernel.0,
-                    &r.content,
-                    &base,
-                    proposed.as_ref(),
-                );
-                if p.is_none() {
-                    g.agent.unusable += 1;
-                }
-                p
-            }
-            ChatOutcome::Fault(_) => {
-                g.agent.faults += 1;
-                None
-            }
-        };
-        let (review, repl, rationale) = match parsed {
-            Some((r, a)) => {
-                let rationale = a
-                    .as_ref()
-                    .map(|a| format!("{} Next: {a}, because {}.", r.reasoning, why(a)))
-                    .unwrap_or_default();
-                (r, a, rationale)
-            }
-            None => {
-                let rationale = builtin.reasoning.clone();
-                (
-                    GuardReview {
-                        fault: true,
-                        ..builtin
-                    },
-                    builtin_repl,
-                    rationale,
-                )
-            }
-        };
-        apply(&mut g, &mut prop, &mut rev, review, repl, rationale);
+        let cached = matches!(&outcome, ChatOutcome::Ok(r) if r.cached);
+        conclude(
+            &mut g,
+            &mut prop,
+            &mut rev,
+            &data.0,
+            &registry,
+            &kernel.0,
+            &llm.model,
+            ep.step + 1,
+            outcome_text(&outcome),
+            cached,
+            builtin,
+            builtin_repl,
+        );
         ep.phase = Phase::Proposed;
     }
 }

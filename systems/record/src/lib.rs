@@ -102,6 +102,7 @@ pub mod topic {
     pub const CONTEXT: &str = "context";
     pub const AGENT: &str = "agent";
     pub const RED: &str = "red";
+    pub const GUARD_AGENT: &str = "guard_agent";
     pub const GUARD: &str = "guard";
     pub const PERTURBATION: &str = "perturbation";
     pub const LOG: &str = "log";
@@ -199,6 +200,7 @@ struct Cursor {
     contexts: usize,
     replies: usize,
     red: usize,
+    guard_replies: usize,
 }
 
 struct RecorderState {
@@ -424,6 +426,14 @@ struct RedMsg<'a> {
     episode: u64,
     step: u32,
     level: dynaplan_core::trajectory::PerturbLevel,
+    agent: &'a str,
+    reply: &'a str,
+}
+
+#[derive(Serialize)]
+struct GuardAgentMsg<'a> {
+    episode: u64,
+    step: u32,
     agent: &'a str,
     reply: &'a str,
 }
@@ -738,9 +748,13 @@ pub fn record_episodes(
         Option<&EpisodeData>,
         Option<&ContextLog>,
         Option<&OpenAiPlanner>,
-        Option<&dynaplan_perturb::PerturbPlan>,
+        (
+            Option<&dynaplan_perturb::PerturbPlan>,
+            Option<&dynaplan_guard::Guarded>,
+        ),
     )>,
     red: Option<Res<dynaplan_perturb::red::RedAgent>>,
+    guard_llm: Option<Res<dynaplan_guard::llm::GuardLlm>>,
     objects: Query<(&ObjectInfo, &WorldPose, &ObjectState)>,
     links: Query<(&RobotLink, &WorldPose)>,
 ) {
@@ -748,6 +762,10 @@ pub fn record_episodes(
         .as_ref()
         .map(|r| format!("red:{}", r.model))
         .unwrap_or_else(|| "red".into());
+    let guard_name = guard_llm
+        .as_ref()
+        .map(|g| format!("openai:{}", g.model))
+        .unwrap_or_else(|| "openai".into());
     let st = rec.state();
     if st.writer.is_none() {
         return;
@@ -758,7 +776,7 @@ pub fn record_episodes(
         .unwrap_or_else(|| "openai".into());
     let mut live: Vec<_> = episodes.iter().collect();
     live.sort_by_key(|e| e.0.index);
-    for (ep, log, members, init, robot, data, clog, oa, pplan) in live {
+    for (ep, log, members, init, robot, data, clog, oa, (pplan, guarded)) in live {
         if st.refuse_carried(ep.index) {
             return;
         }
@@ -813,6 +831,23 @@ pub fn record_episodes(
                         },
                     )?;
                     cur.red += 1;
+                }
+            }
+            if let Some(g) = guarded {
+                for (step, reply) in g.replies.iter().skip(cur.guard_replies) {
+                    w.write(
+                        &format!("{prefix}/{}", topic::GUARD_AGENT),
+                        SchemaKind::GuardExchange,
+                        Some(index),
+                        decision_time(*step),
+                        &GuardAgentMsg {
+                            episode: index,
+                            step: *step,
+                            agent: &guard_name,
+                            reply,
+                        },
+                    )?;
+                    cur.guard_replies += 1;
                 }
             }
             let new = &log.0[cur.steps.min(log.0.len())..];

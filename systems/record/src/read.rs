@@ -100,6 +100,8 @@ pub struct LogContents {
     pub requests: BTreeMap<(u64, u32), Value>,
     /// Red-agent replies by (episode, slot step, execution level?).
     pub red_replies: BTreeMap<(u64, u32, bool), String>,
+    /// LLM guard replies by (episode, step reviewed).
+    pub guard_replies: BTreeMap<(u64, u32), String>,
     /// Channels sorted by topic, with message counts.
     pub channels: Vec<ChannelInfo>,
     pub messages: u64,
@@ -350,6 +352,10 @@ impl Collector<'_> {
                 if let Some(r) = m.request {
                     self.out.requests.insert((m.episode, m.step), r);
                 }
+            }
+            Some(SchemaKind::GuardExchange) => {
+                let m: AgentIn = serde_json::from_slice(data).map_err(parse_err)?;
+                self.out.guard_replies.insert((m.episode, m.step), m.reply);
             }
             Some(SchemaKind::RedExchange) => {
                 let m: RedIn = serde_json::from_slice(data).map_err(parse_err)?;

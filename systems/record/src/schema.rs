@@ -29,10 +29,11 @@ pub enum SchemaKind {
     Episode,
     EpisodeStart,
     RedExchange,
+    GuardExchange,
 }
 
 impl SchemaKind {
-    pub const ALL: [SchemaKind; 12] = [
+    pub const ALL: [SchemaKind; 13] = [
         Self::FrameTransforms,
         Self::SceneUpdate,
         Self::CompressedImage,
@@ -45,6 +46,7 @@ impl SchemaKind {
         Self::Episode,
         Self::EpisodeStart,
         Self::RedExchange,
+        Self::GuardExchange,
     ];
 
     /// The schema record's name.
@@ -62,6 +64,7 @@ impl SchemaKind {
             Self::Episode => "dynaplan.Episode",
             Self::EpisodeStart => "dynaplan.EpisodeStart",
             Self::RedExchange => "dynaplan.RedExchange",
+            Self::GuardExchange => "dynaplan.GuardExchange",
         }
     }
 
@@ -84,6 +87,7 @@ impl SchemaKind {
             Self::Episode => episode(),
             Self::EpisodeStart => episode_start(),
             Self::RedExchange => red_exchange(),
+            Self::GuardExchange => guard_exchange(),
         };
         let o = s.as_object_mut().expect("schemas are objects");
         o.insert("$schema".into(), json!(DRAFT));
@@ -562,6 +566,19 @@ fn red_exchange() -> Value {
             "reply": {"type": "string", "description": "Raw reply text, or the fault message"},
         }),
         &["episode", "step", "level", "agent", "reply"],
+    )
+}
+
+fn guard_exchange() -> Value {
+    obj(
+        "One raw reply of the LLM guard (--guard openai) to the review of a step's proposal",
+        json!({
+            "episode": uint(),
+            "step": {"type": "integer", "minimum": 1, "description": "The step whose proposal was reviewed"},
+            "agent": {"type": "string"},
+            "reply": {"type": "string", "description": "Raw reply text, or the fault message"},
+        }),
+        &["episode", "step", "agent", "reply"],
     )
 }
 
