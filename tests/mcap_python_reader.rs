@@ -1,6 +1,6 @@
 //! The MCAP log of a real closed-loop run, read back by this crate's reader and independently
 //! by the Python `mcap` package (schemas, topics, counts, JSON Schema validation, zstd chunks),
-//! complete and cut after a finished episode.
+//! complete and cut after a finished episode, and with the red-agent and LLM-guard channels.
 //!
 //! Python: `DYNAPLAN_PYTHON`, else `.venv/bin/python` of the workspace, with `mcap`,
 //! `jsonschema` and `zstandard` importable. Without one the Python half is skipped with a
@@ -358,4 +358,61 @@ fn measure_recording_overhead() {
         "  total {raw} bytes uncompressed, compression {:.1}x",
         raw as f64 / bytes as f64
     );
+}
+
+#[test]
+fn red_agent_and_llm_guard_channels_validate_in_python() {
+    use dynaplan_llm::testing::{ScriptedReply, ScriptedServer};
+    let lib = lib();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("agents.mcap");
+    // The red agent takes the first menu entry and its first parameter set; the guard allows.
+    let red = ScriptedServer::with_handler(|r| {
+        let text = r.user_text().unwrap();
+        let slot: serde_json::Value =
+            serde_json::from_str(text.split_once('\n').unwrap().1).unwrap();
+        let m = &slot["menu"][0];
+        ScriptedReply::chat(
+            json!({"noise_type": m["noise_type"], "applied_stage": m["applied_stage"],
+                   "params": m["params"][0]})
+            .to_string(),
+        )
+    });
+    let guard = ScriptedServer::always(ScriptedReply::chat(
+        json!({"triggered": false, "decision_type": "allow", "risk_type": null,
+               "diagnosis": "Fine.", "reasoning": "Nothing blocks it.", "suggested_action": null})
+        .to_string(),
+    ));
+    let cfg = RunConfig {
+        planner: PlannerKind::Oracle,
+        episodes: 2,
+        seed: 4,
+        mode: dynaplan_core::prelude::ExecMode::Symbolic,
+        perturb: Some(dynaplan_perturb::PerturbConfig::default()),
+        perturber: Some(Box::new(client(&red.base_url()))),
+        guard: Some(dynaplan::runner::GuardKind::OpenAi(Box::new(client(
+            &guard.base_url(),
+        )))),
+        record: Some(path.clone()),
+        record_meta: json!({"command": "test"}),
+        ..Default::default()
+    };
+    let results = run(&lib, &cfg, |_| {}).unwrap();
+    let log = read_log(&path).unwrap();
+    for r in &results {
+        let p = format!("/ep/{:06}", r.episode);
+        assert_eq!(log.count(&format!("{p}/guard_agent")), r.steps.len() as u64);
+        let red_slots = log.red_replies.keys().filter(|k| k.0 == r.episode).count() as u64;
+        assert!(red_slots > 0);
+        assert_eq!(log.count(&format!("{p}/red")), red_slots);
+        assert_eq!(
+            log.channel(&format!("{p}/red")).unwrap().schema,
+            "dynaplan.RedExchange"
+        );
+        assert_eq!(
+            log.channel(&format!("{p}/guard_agent")).unwrap().schema,
+            "dynaplan.GuardExchange"
+        );
+    }
+    python_check("full", &path, &expectations(&log));
 }

@@ -41,6 +41,8 @@ OWN = {
     "dynaplan.Perturbation",
     "dynaplan.Episode",
     "dynaplan.EpisodeStart",
+    "dynaplan.RedExchange",
+    "dynaplan.GuardExchange",
 }
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
