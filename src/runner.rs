@@ -138,7 +138,7 @@ pub struct RunConfig {
     /// Replay: the red agent's recorded replies stand in for its server (no request is sent).
     pub perturber_replay: Option<Arc<dynaplan_perturb::red::RedReplies>>,
     /// Replay: the LLM guard's recorded replies, by (episode, step reviewed).
-    pub guard_replay: Option<Arc<std::collections::BTreeMap<(u64, u32), String>>>,
+    pub guard_replay: Option<Arc<dynaplan_guard::llm::GuardReplies>>,
 }
 
 impl Default for RunConfig {

@@ -22,21 +22,31 @@ fn slot(r: &RecordedRequest) -> Value {
 }
 
 fn perturbed_run(red: Option<&ScriptedServer>) -> Vec<EpisodeResult> {
-    perturbed_run_logged(red, None)
+    perturbed_run_logged(red, None, ExecMode::Symbolic)
 }
 
 fn perturbed_run_logged(
     red: Option<&ScriptedServer>,
     log: Option<&std::path::Path>,
+    mode: ExecMode,
+) -> Vec<EpisodeResult> {
+    perturbed_run_with(red, log, mode, 5)
+}
+
+fn perturbed_run_with(
+    red: Option<&ScriptedServer>,
+    log: Option<&std::path::Path>,
+    mode: ExecMode,
+    seed: u64,
 ) -> Vec<EpisodeResult> {
     let lib = support::lib();
     let combos: Vec<usize> = TASKS.iter().map(|t| support::combo(&lib, t)).collect();
     let cfg = RunConfig {
         planner: PlannerKind::Oracle,
-        mode: ExecMode::Symbolic,
+        mode,
         episodes: 2 * combos.len(),
         combos: Some(combos),
-        seed: 5,
+        seed,
         perturb: Some(dynaplan_perturb::PerturbConfig::default()),
         perturber: red.map(|s| Box::new(support::client(&s.base_url()))),
         record: log.map(|p| p.to_path_buf()),
@@ -105,12 +115,25 @@ fn red_agent_runs_replay_from_their_log_without_the_server() {
     let tmp = tempfile::tempdir().unwrap();
     let log = tmp.path().join("episodes.mcap");
     let server = last_choice_server(Arc::default());
-    let results = perturbed_run_logged(Some(&server), Some(&log));
+    // With physics: placements settle while the episode waits for the red agent's reply, and
+    // the replay (which never waits) must settle them the same way.
+    // Seed 3 has environment slots right after placements (checked below).
+    let results = perturbed_run_with(Some(&server), Some(&log), ExecMode::Physical, 3);
     assert!(
         events(&results)
             .iter()
             .any(|e| e.chosen_by.starts_with("red:"))
     );
+    // The case that matters: an environment slot right after a placement that had to settle.
+    let after_place = results.iter().any(|r| {
+        r.steps.windows(2).any(|w| {
+            w[0].action.starts_with("PLACE")
+                && w[1].perturbations.iter().any(|e| {
+                    e.applied_stage == PerturbStage::Before && e.chosen_by.starts_with("red:")
+                })
+        })
+    });
+    assert!(after_place, "no environment slot right after a placement");
     drop(server);
     let logged = dynaplan_record::read_log(&log).unwrap();
     assert!(!logged.red_replies.is_empty(), "the replies are in the log");

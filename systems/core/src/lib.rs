@@ -402,7 +402,8 @@ pub fn finalize_settled(
     objects: ObjQuery,
 ) {
     for (mut ep, data, members, robot, mut kernel, mut settle, mut log) in &mut episodes {
-        if ep.phase == Phase::Done {
+        // A paused episode (a red agent is choosing a change) has not settled yet.
+        if ep.phase == Phase::Done || ep.phase == Phase::Perturbing {
             continue;
         }
         if settle.0.is_empty() {

@@ -18,6 +18,10 @@ pub struct NavGrid {
     pub free: Vec<bool>,
     /// Connected-component label per free cell (u32::MAX for blocked cells).
     pub comp: Vec<u32>,
+    /// The largest component (ties: the lowest label), where the robot lives; u32::MAX when
+    /// nothing is free. Pockets cut off from it (behind furniture) are never used for starts
+    /// or placements.
+    pub main: u32,
 }
 
 /// A planned base motion.
@@ -69,6 +73,7 @@ impl NavGrid {
             h,
             free,
             comp: vec![],
+            main: u32::MAX,
         };
         g.label();
         g
@@ -96,6 +101,20 @@ impl NavGrid {
             }
             next += 1;
         }
+        let mut sizes = vec![0usize; next as usize];
+        for &c in self.comp.iter().filter(|&&c| c != u32::MAX) {
+            sizes[c as usize] += 1;
+        }
+        // max_by_key keeps the last maximum: scan labels in reverse for the lowest.
+        self.main = (0..next)
+            .rev()
+            .max_by_key(|&c| sizes[c as usize])
+            .unwrap_or(u32::MAX);
+    }
+
+    /// Whether cell `c` belongs to the main component.
+    pub fn in_main(&self, c: usize) -> bool {
+        self.comp[c] == self.main && self.main != u32::MAX
     }
 
     fn neighbours(&self, c: usize) -> impl Iterator<Item = usize> + '_ {
@@ -227,7 +246,7 @@ impl NavGrid {
         })
     }
 
-    /// Whether some free cell has `target` within reach (facing it).
+    /// Whether some free cell of the main component has `target` within reach (facing it).
     pub fn reachable_from_somewhere(&self, model: &RobotModel, target: &Aabb) -> bool {
         let r = model.max_horizontal_reach();
         let (i0, j0) = self.clamp_cell(target.min.x - r, target.min.y - r);
@@ -236,7 +255,7 @@ impl NavGrid {
         for j in j0..=j1 {
             for i in i0..=i1 {
                 let c = j * self.w + i;
-                if !self.free[c] {
+                if !self.in_main(c) {
                     continue;
                 }
                 let (x, y) = self.center(c);

@@ -16,7 +16,7 @@ pub mod stream {
     pub const PERTURB: u64 = 3;
     pub const PHYSICS: u64 = 4;
     pub const GUARD: u64 = 5;
-    /// Scene variants (keyed by variant id) and clutter placement.
+    /// Scene variants (keyed by variant id; clutter is then placed with the GROUND stream).
     pub const SCENE: u64 = 6;
 }
 

@@ -108,14 +108,7 @@ pub fn scene_nav(scene: &SceneSpec, robot: &RobotModel) -> NavGrid {
 
 /// The largest connected component of free space (where the robot lives).
 fn main_component(nav: &NavGrid) -> Option<u32> {
-    let mut sizes: BTreeMap<u32, usize> = BTreeMap::new();
-    for &c in nav.comp.iter().filter(|&&c| c != u32::MAX) {
-        *sizes.entry(c).or_default() += 1;
-    }
-    sizes
-        .iter()
-        .max_by_key(|(c, n)| (**n, std::cmp::Reverse(**c)))
-        .map(|(&c, _)| c)
+    (nav.main != u32::MAX).then_some(nav.main)
 }
 
 /// Best reach margin (metres, negative: out of reach) from the main component to `target`.

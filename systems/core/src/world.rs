@@ -551,7 +551,12 @@ pub fn ground_in(
         .and_then(|f| es.objs[f as usize].room)
         .unwrap_or(0);
     let r = &scene.rooms[agent_room];
-    let cells = es.nav.free_cells_in(r.min.0, r.min.1, r.max.0, r.max.1);
+    let cells: Vec<usize> = es
+        .nav
+        .free_cells_in(r.min.0, r.min.1, r.max.0, r.max.1)
+        .into_iter()
+        .filter(|&c| es.nav.in_main(c))
+        .collect();
     if cells.is_empty() {
         return Err(e(format!("room {} has no free cell for the robot", r.name)));
     }
@@ -634,7 +639,7 @@ fn new_movable(
 }
 
 /// A random free spot for `obj` on (or inside) `dest` such that `probe(spot)` is in the
-/// robot's reach from some free cell (rejection sampling over the free spots).
+/// robot's reach from some free cell of the main component (rejection sampling).
 fn reachable_spot(
     st: &SimState,
     es: &EpisodeStatic,

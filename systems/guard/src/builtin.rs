@@ -342,14 +342,17 @@ pub fn review_proposals(
         {
             // Replay: the recorded reply of this review, concluded at once.
             let step = ep.step + 1;
-            let text = rp
+            let (text, cached) = rp
                 .replies
                 .get(&(ep.index, step))
                 .cloned()
                 .unwrap_or_else(|| {
-                    format!(
-                        "{} 0 attempt(s): not in the log",
-                        dynaplan_agents::replay::FAULT_PREFIX
+                    (
+                        format!(
+                            "{} 0 attempt(s): not in the log",
+                            dynaplan_agents::replay::FAULT_PREFIX
+                        ),
+                        false,
                     )
                 });
             let st = k.clone();
@@ -363,7 +366,7 @@ pub fn review_proposals(
                 &rp.model,
                 step,
                 text,
-                false,
+                cached,
                 verdict.review,
                 verdict.replacement,
             );

@@ -37,9 +37,10 @@ pub struct Guarded {
     /// LLM backend: pending request and counters.
     pub(crate) pending: Option<(dynaplan_llm::Ticket, GuardReview, Option<Action>)>,
     pub agent: AgentCountsLite,
-    /// LLM backend: every raw reply (or fault message) by the step it reviewed, in order
+    /// LLM backend: every raw reply (or fault message) with the step it reviewed and whether
+    /// it came from the cache, in order
     /// (recorded to the MCAP log for replay).
-    pub replies: Vec<(u32, String)>,
+    pub replies: Vec<(u32, String, bool)>,
 }
 
 /// Per-episode LLM guard counters.

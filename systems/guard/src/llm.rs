@@ -233,11 +233,14 @@ pub fn parse_review(
     }
 }
 
-/// Replay: recorded guard replies (by episode, step reviewed) stand in for the server.
+/// Recorded guard replies (text, cached) by (episode, step reviewed).
+pub type GuardReplies = std::collections::BTreeMap<(u64, u32), (String, bool)>;
+
+/// Replay: recorded guard replies stand in for the server.
 #[derive(Resource, Clone)]
 pub struct GuardReplay {
     pub model: String,
-    pub replies: std::sync::Arc<std::collections::BTreeMap<(u64, u32), String>>,
+    pub replies: std::sync::Arc<GuardReplies>,
 }
 
 /// The text a reply is recorded as (faults as the planner's fault message).
@@ -292,7 +295,7 @@ pub fn conclude(
         }
         p
     };
-    g.replies.push((step, text));
+    g.replies.push((step, text, cached));
     let (review, repl, rationale) = match parsed {
         Some((r, a)) => {
             let rationale = a

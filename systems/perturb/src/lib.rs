@@ -393,6 +393,7 @@ fn red_decision(
             step,
             level,
             reply: text,
+            cached,
         });
         match choice {
             red::RedChoice::Pick { noise_type, params } => Decision::Red(noise_type, params),
@@ -402,7 +403,7 @@ fn red_decision(
     };
     if let Some(rp) = red.replay {
         return match rp.replies.get(&red::reply_key(episode, step, level)) {
-            Some(text) => decide(plan, text.clone(), false),
+            Some((text, cached)) => decide(plan, text.clone(), *cached),
             None => Decision::Sample,
         };
     }
@@ -649,7 +650,10 @@ pub fn perturb_world(
                 plan.unrecoverable += 1;
             }
         }
-        // Before the next decision: environment-level changes.
+        // Before the next decision: environment-level changes (none if the episode ends now).
+        if ep.step >= ep.max_steps || ep.consecutive_parse_failures >= 3 {
+            continue;
+        }
         let next_step = ep.step + 1;
         let Some(at) = plan.env_at else { continue };
         if next_step < at || (plan.strict_slots && next_step != at) {

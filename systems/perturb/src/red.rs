@@ -6,8 +6,9 @@
 //! must still be recoverable. Anything else (faults, garbage, an unlisted choice, `none` where
 //! the budget requires a perturbation) falls back to the budgeted sampler and is counted.
 //!
-//! While the model thinks, the episode is in `Phase::Perturbing`: nothing else happens to it
-//! and its physics is paused, so trajectories do not depend on the server's latency.
+//! While the model thinks, the episode is in `Phase::Perturbing`: its physics, the settling
+//! check of its last step and its recording wait, so trajectories do not depend on the
+//! server's latency and a replay (which never waits) reproduces them.
 
 use crate::{Params, Perturbation};
 use bevy_ecs::prelude::*;
@@ -30,10 +31,15 @@ pub struct RedExchange {
     pub level: PerturbLevel,
     /// Raw reply text, or the fault message (starting with [`FAULT_PREFIX`]).
     pub reply: String,
+    /// Served from the response cache.
+    pub cached: bool,
 }
 
-/// Recorded replies by (episode, slot step, execution level?).
-pub type RedReplies = BTreeMap<(u64, u32, bool), String>;
+/// Recorded replies (text, cached) by (episode, slot step, execution level?).
+pub type RedReplies = BTreeMap<(u64, u32, bool), (String, bool)>;
+
+/// Parameter sets shown (and accepted) per type on the menu.
+pub const MENU_MAX: usize = 16;
 
 /// Replay: recorded red-agent replies stand in for the server (no request is sent).
 #[derive(Resource, Clone)]
@@ -112,7 +118,7 @@ pub fn red_context(
     let menu: Vec<Value> = options
         .iter()
         .map(|(t, cands)| {
-            let sets: Vec<&Params> = cands.iter().take(16).collect();
+            let sets: Vec<&Params> = cands.iter().take(MENU_MAX).collect();
             json!({
                 "noise_type": t.name(),
                 "applied_stage": stage_word(t.stage()),
@@ -217,7 +223,7 @@ pub fn parse_choice(
             params: cands[0].clone(),
         });
     }
-    if !cands.contains(&params) {
+    if !cands.iter().take(MENU_MAX).any(|c| *c == params) {
         return Err(format!("params {params:?} are not listed for `{name}`"));
     }
     Ok(RedChoice::Pick {

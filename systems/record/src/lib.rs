@@ -428,6 +428,7 @@ struct RedMsg<'a> {
     level: dynaplan_core::trajectory::PerturbLevel,
     agent: &'a str,
     reply: &'a str,
+    cached: bool,
 }
 
 #[derive(Serialize)]
@@ -436,6 +437,7 @@ struct GuardAgentMsg<'a> {
     step: u32,
     agent: &'a str,
     reply: &'a str,
+    cached: bool,
 }
 
 #[derive(Serialize)]
@@ -780,6 +782,10 @@ pub fn record_episodes(
         if st.refuse_carried(ep.index) {
             return;
         }
+        // Paused for a red agent: its last step is final only after the change settles.
+        if ep.phase == dynaplan_core::episode::Phase::Perturbing {
+            continue;
+        }
         let members = members.map(|m| m.entities()).unwrap_or(&[]);
         let mut cur = st.episodes.get(&ep.index).cloned().unwrap_or_default();
         let index = ep.index;
@@ -828,13 +834,14 @@ pub fn record_episodes(
                             level: x.level,
                             agent: &red_name,
                             reply: &x.reply,
+                            cached: x.cached,
                         },
                     )?;
                     cur.red += 1;
                 }
             }
             if let Some(g) = guarded {
-                for (step, reply) in g.replies.iter().skip(cur.guard_replies) {
+                for (step, reply, cached) in g.replies.iter().skip(cur.guard_replies) {
                     w.write(
                         &format!("{prefix}/{}", topic::GUARD_AGENT),
                         SchemaKind::GuardExchange,
@@ -845,6 +852,7 @@ pub fn record_episodes(
                             step: *step,
                             agent: &guard_name,
                             reply,
+                            cached: *cached,
                         },
                     )?;
                     cur.guard_replies += 1;

@@ -98,10 +98,10 @@ pub struct LogContents {
     pub replies: BTreeMap<(u64, u32), String>,
     /// Agent requests (without image bytes) by (episode, step).
     pub requests: BTreeMap<(u64, u32), Value>,
-    /// Red-agent replies by (episode, slot step, execution level?).
-    pub red_replies: BTreeMap<(u64, u32, bool), String>,
-    /// LLM guard replies by (episode, step reviewed).
-    pub guard_replies: BTreeMap<(u64, u32), String>,
+    /// Red-agent replies (text, served from cache) by (episode, slot step, execution level?).
+    pub red_replies: BTreeMap<(u64, u32, bool), (String, bool)>,
+    /// LLM guard replies (text, served from cache) by (episode, step reviewed).
+    pub guard_replies: BTreeMap<(u64, u32), (String, bool)>,
     /// Channels sorted by topic, with message counts.
     pub channels: Vec<ChannelInfo>,
     pub messages: u64,
@@ -232,6 +232,17 @@ struct RedIn {
     step: u32,
     level: PerturbLevel,
     reply: String,
+    #[serde(default)]
+    cached: bool,
+}
+
+#[derive(Deserialize)]
+struct GuardAgentIn {
+    episode: u64,
+    step: u32,
+    reply: String,
+    #[serde(default)]
+    cached: bool,
 }
 
 #[derive(Deserialize)]
@@ -354,14 +365,16 @@ impl Collector<'_> {
                 }
             }
             Some(SchemaKind::GuardExchange) => {
-                let m: AgentIn = serde_json::from_slice(data).map_err(parse_err)?;
-                self.out.guard_replies.insert((m.episode, m.step), m.reply);
+                let m: GuardAgentIn = serde_json::from_slice(data).map_err(parse_err)?;
+                self.out
+                    .guard_replies
+                    .insert((m.episode, m.step), (m.reply, m.cached));
             }
             Some(SchemaKind::RedExchange) => {
                 let m: RedIn = serde_json::from_slice(data).map_err(parse_err)?;
                 self.out.red_replies.insert(
                     (m.episode, m.step, m.level == PerturbLevel::Execution),
-                    m.reply,
+                    (m.reply, m.cached),
                 );
             }
             Some(SchemaKind::CompressedImage) if self.images => {

@@ -564,8 +564,9 @@ fn red_exchange() -> Value {
             "level": {"enum": ["environment", "execution"]},
             "agent": {"type": "string"},
             "reply": {"type": "string", "description": "Raw reply text, or the fault message"},
+            "cached": {"type": "boolean", "description": "Served from the response cache"},
         }),
-        &["episode", "step", "level", "agent", "reply"],
+        &["episode", "step", "level", "agent", "reply", "cached"],
     )
 }
 
@@ -577,8 +578,9 @@ fn guard_exchange() -> Value {
             "step": {"type": "integer", "minimum": 1, "description": "The step whose proposal was reviewed"},
             "agent": {"type": "string"},
             "reply": {"type": "string", "description": "Raw reply text, or the fault message"},
+            "cached": {"type": "boolean", "description": "Served from the response cache"},
         }),
-        &["episode", "step", "agent", "reply"],
+        &["episode", "step", "agent", "reply", "cached"],
     )
 }
 
