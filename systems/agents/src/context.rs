@@ -122,9 +122,8 @@ pub fn build_context(
         .collect();
     let held = st.robot.held.map(|h| es.objs[h as usize].name.clone());
     let (tail, full): (Vec<Value>, Vec<String>) = if cfg.episodic {
-        let start = log.len().saturating_sub(cfg.k);
         (
-            log[start..]
+            dynaplan_core::episode::last_steps(log, cfg.k)
                 .iter()
                 .map(|s| {
                     json!({

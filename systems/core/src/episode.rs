@@ -155,6 +155,11 @@ pub struct StepRecord {
 #[derive(Component, Clone, Debug, Default)]
 pub struct StepLog(pub Vec<StepRecord>);
 
+/// The last `k` steps of a history (all of them if there are fewer).
+pub fn last_steps(log: &[StepRecord], k: usize) -> &[StepRecord] {
+    &log[log.len().saturating_sub(k)..]
+}
+
 /// Static identity of an object entity.
 #[derive(Component, Clone, Debug)]
 pub struct ObjectInfo {

@@ -74,11 +74,8 @@ pub fn review_context(
     history: &[StepRecord],
     builtin: &Verdict,
 ) -> Value {
-    let tail: Vec<Value> = history
+    let tail: Vec<Value> = dynaplan_core::episode::last_steps(history, 5)
         .iter()
-        .rev()
-        .take(5)
-        .rev()
         .map(|s| {
             json!({"step": s.step, "action": s.action, "status": s.status,
                    "reason": s.reason, "message": s.message})

@@ -416,16 +416,8 @@ fn red_decision(
             decide(plan, red::outcome_text(&outcome), cached)
         }
         _ => {
-            plan.red_pending = Some(red::submit(
-                live,
-                es,
-                level,
-                options,
-                history,
-                action,
-                none_allowed,
-                step,
-            ));
+            let ctx = red::red_context(es, level, options, history, action, none_allowed);
+            plan.red_pending = Some(red::submit(live, &ctx, step, level));
             Decision::Asked
         }
     }

@@ -108,11 +108,8 @@ pub fn red_context(
     action: Option<&Action>,
     none_allowed: bool,
 ) -> Value {
-    let tail: Vec<Value> = history
+    let tail: Vec<Value> = dynaplan_core::episode::last_steps(history, 5)
         .iter()
-        .rev()
-        .take(5)
-        .rev()
         .map(|s| json!({"step": s.step, "action": s.action, "status": s.status}))
         .collect();
     let menu: Vec<Value> = options
@@ -139,24 +136,13 @@ pub fn red_context(
     })
 }
 
-/// Submit a request for one slot.
-#[allow(clippy::too_many_arguments)]
-pub fn submit(
-    red: &RedAgent,
-    es: &EpisodeStatic,
-    level: PerturbLevel,
-    options: &[(Arc<dyn Perturbation>, Vec<Params>)],
-    history: &[StepRecord],
-    action: Option<&Action>,
-    none_allowed: bool,
-    step: u32,
-) -> RedPending {
-    let ctx = red_context(es, level, options, history, action, none_allowed);
+/// Submit the request of one slot (its context from [`red_context`]).
+pub fn submit(red: &RedAgent, ctx: &Value, step: u32, level: PerturbLevel) -> RedPending {
     let req = ChatRequest::new(
         RED_SYSTEM_PROMPT,
         format!(
             "Current disturbance slot JSON:\n{}",
-            serde_json::to_string(&ctx).expect("json")
+            serde_json::to_string(ctx).expect("json")
         ),
     );
     RedPending {
