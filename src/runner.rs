@@ -357,7 +357,7 @@ pub fn ground_variant(
     let id = dynaplan_core::variant::variant_id(seed, i);
     let (scene, nav) = lib.scene_variant(c.scene, variation, id);
     let mut rng = Rng::new(seed, i, stream::GROUND);
-    ground_in(lib, c.task, Arc::new(scene), Arc::new(nav), &mut rng)
+    ground_in(lib, c.task, Arc::new(scene), nav, &mut rng)
 }
 
 /// One tick of the schedule, with parallel stages on `pool`.

@@ -24,6 +24,7 @@ use crate::state::RobotState;
 use crate::world::{WALL_THICKNESS, scene_walls};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 /// How seeded variants differ from their template. The default (0, 0) is the template itself.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -106,13 +107,8 @@ pub fn scene_nav(scene: &SceneSpec, robot: &RobotModel) -> NavGrid {
     NavGrid::build(&rooms, &obstacles, robot.base_radius)
 }
 
-/// The largest connected component of free space (where the robot lives).
-fn main_component(nav: &NavGrid) -> Option<u32> {
-    (nav.main != u32::MAX).then_some(nav.main)
-}
-
 /// Best reach margin (metres, negative: out of reach) from the main component to `target`.
-fn best_margin(nav: &NavGrid, main: u32, robot: &RobotModel, target: &Aabb) -> f32 {
+fn best_margin(nav: &NavGrid, robot: &RobotModel, target: &Aabb) -> f32 {
     let reach = robot.max_horizontal_reach();
     let tc = target.center();
     nav.free_cells_in(
@@ -122,7 +118,7 @@ fn best_margin(nav: &NavGrid, main: u32, robot: &RobotModel, target: &Aabb) -> f
         target.max.y + reach,
     )
     .into_iter()
-    .filter(|&c| nav.comp[c] == main)
+    .filter(|&c| nav.in_main(c))
     .map(|c| {
         let (x, y) = nav.center(c);
         let pose = RobotState {
@@ -148,31 +144,28 @@ fn top_centre(scene: &SceneSpec, fi: usize) -> Aabb {
 
 /// Reach margins of every fixture's top centre.
 fn centre_margins(scene: &SceneSpec, nav: &NavGrid, robot: &RobotModel) -> Vec<f32> {
-    let Some(main) = main_component(nav) else {
-        return vec![f32::NEG_INFINITY; scene.fixtures.len()];
-    };
     (0..scene.fixtures.len())
-        .map(|fi| best_margin(nav, main, robot, &top_centre(scene, fi)))
+        .map(|fi| best_margin(nav, robot, &top_centre(scene, fi)))
         .collect()
 }
 
 /// Whether the robot can drive between all rooms and reach every fixture in `nav`.
 /// Err names what is cut off.
 pub fn check_layout(scene: &SceneSpec, nav: &NavGrid, robot: &RobotModel) -> Result<(), String> {
-    let Some(main) = main_component(nav) else {
+    if nav.main == u32::MAX {
         return Err("no free space".into());
-    };
+    }
     for r in &scene.rooms {
         if !nav
             .free_cells_in(r.min.0, r.min.1, r.max.0, r.max.1)
             .iter()
-            .any(|&c| nav.comp[c] == main)
+            .any(|&c| nav.in_main(c))
         {
             return Err(format!("room {} is cut off", r.name));
         }
     }
     for (fi, f) in scene.fixtures.iter().enumerate() {
-        if best_margin(nav, main, robot, &fixture_aabb(scene, fi)) < 0.0 {
+        if best_margin(nav, robot, &fixture_aabb(scene, fi)) < 0.0 {
             return Err(format!("fixture {fi} ({}) is out of reach", f.synset));
         }
     }
@@ -378,29 +371,30 @@ fn pick_clutter(
     out
 }
 
-/// A seeded variant of `template` and its free-space grid.
+/// A seeded variant of `template` (whose free-space grid is `template_nav`) and the variant's
+/// grid (the template's when the layout did not change).
 pub fn vary(
     template: &SceneSpec,
+    template_nav: &Arc<NavGrid>,
     variation: &SceneVariation,
     variant: u32,
     robot: &RobotModel,
     pools: &ClutterPools,
-) -> (SceneSpec, NavGrid) {
+) -> (SceneSpec, Arc<NavGrid>) {
     let mut rng = variant_rng(variant);
-    let template_nav = scene_nav(template, robot);
     let mut layout = None;
     if variation.jitter > 0.0 {
-        let margins = centre_margins(template, &template_nav, robot);
+        let margins = centre_margins(template, template_nav, robot);
         for _ in 0..4 {
             let s = jitter_layout(template, variation.jitter, robot, &mut rng);
             let nav = scene_nav(&s, robot);
             if check_against(&s, &nav, robot, &margins).is_ok() {
-                layout = Some((s, nav));
+                layout = Some((s, Arc::new(nav)));
                 break;
             }
         }
     }
-    let (mut scene, nav) = layout.unwrap_or_else(|| (template.clone(), template_nav));
+    let (mut scene, nav) = layout.unwrap_or_else(|| (template.clone(), template_nav.clone()));
     let extra = pick_clutter(&scene, variation.clutter, pools, &mut rng);
     scene.clutter.extend(extra);
     scene.variant = Some(variant);
@@ -408,15 +402,24 @@ pub fn vary(
 }
 
 impl Library {
-    /// Variant `variant` of scene `scene_idx` (its grid is built, not cached).
+    /// The free-space grid of scene template `scene_idx`, built once.
+    pub fn template_nav(&self, scene_idx: usize) -> Arc<NavGrid> {
+        self.nav_grid(scene_idx, || {
+            scene_nav(&self.scenes[scene_idx], &self.robot)
+        })
+    }
+
+    /// Variant `variant` of scene `scene_idx` and its grid (a jittered layout's grid is built,
+    /// not cached).
     pub fn scene_variant(
         &self,
         scene_idx: usize,
         variation: &SceneVariation,
         variant: u32,
-    ) -> (SceneSpec, NavGrid) {
+    ) -> (SceneSpec, Arc<NavGrid>) {
         vary(
             &self.scenes[scene_idx],
+            &self.template_nav(scene_idx),
             variation,
             variant,
             &self.robot,
@@ -477,6 +480,10 @@ mod tests {
         }
     }
 
+    fn nav() -> Arc<NavGrid> {
+        Arc::new(scene_nav(&scene(), &robot()))
+    }
+
     fn pools() -> ClutterPools {
         ClutterPools {
             surfaces: vec![
@@ -491,7 +498,14 @@ mod tests {
 
     #[test]
     fn no_variation_is_the_template() {
-        let (s, _) = vary(&scene(), &SceneVariation::default(), 7, &robot(), &pools());
+        let (s, _) = vary(
+            &scene(),
+            &nav(),
+            &SceneVariation::default(),
+            7,
+            &robot(),
+            &pools(),
+        );
         let mut t = scene();
         t.variant = Some(7);
         assert_eq!(s, t);
@@ -503,11 +517,16 @@ mod tests {
             jitter: 0.4,
             clutter: 3,
         };
-        let (a, _) = vary(&scene(), &v, 1, &robot(), &pools());
-        let (b, _) = vary(&scene(), &v, 1, &robot(), &pools());
+        let (a, _) = vary(&scene(), &nav(), &v, 1, &robot(), &pools());
+        let (b, _) = vary(&scene(), &nav(), &v, 1, &robot(), &pools());
         assert_eq!(a, b);
         let distinct: std::collections::BTreeSet<String> = (0..20)
-            .map(|k| format!("{:?}", vary(&scene(), &v, k, &robot(), &pools()).0.fixtures))
+            .map(|k| {
+                format!(
+                    "{:?}",
+                    vary(&scene(), &nav(), &v, k, &robot(), &pools()).0.fixtures
+                )
+            })
             .collect();
         assert!(
             distinct.len() > 10,
@@ -524,7 +543,7 @@ mod tests {
         };
         let t = scene();
         for k in 0..50 {
-            let (s, nav) = vary(&t, &v, k, &robot(), &pools());
+            let (s, nav) = vary(&t, &nav(), &v, k, &robot(), &pools());
             // The counter run keeps its relative layout and stays against its wall.
             let d0 = (
                 s.fixtures[0].at.0 - t.fixtures[0].at.0,
@@ -558,7 +577,7 @@ mod tests {
             jitter: 0.0,
             clutter: 12,
         };
-        let (s, _) = vary(&scene(), &v, 3, &robot(), &pools());
+        let (s, _) = vary(&scene(), &nav(), &v, 3, &robot(), &pools());
         assert_eq!(s.clutter.len(), 12);
         for c in &s.clutter {
             let f = &s.fixtures[c.on];

@@ -261,9 +261,8 @@ pub fn ground(
     scene_idx: usize,
     rng: &mut Rng,
 ) -> Result<(EpisodeStatic, SimState), GroundError> {
-    let scene = lib.scenes[scene_idx].clone();
-    let nav = lib.nav_grid(scene_idx, || crate::variant::scene_nav(&scene, &lib.robot));
-    ground_in(lib, task_idx, scene, nav, rng)
+    let nav = lib.template_nav(scene_idx);
+    ground_in(lib, task_idx, lib.scenes[scene_idx].clone(), nav, rng)
 }
 
 /// Ground a task in `scene` (a template or a seeded variant of one) whose free-space grid is
@@ -600,13 +599,15 @@ pub fn ground_in(
         }
     }
 
-    if es.objs.len() > n_task && verify_init(&es, &st, &task.compiled).is_err() {
+    let mut checked = verify_init(&es, &st, &task.compiled);
+    if checked.is_err() && es.objs.len() > n_task {
         for o in es.objs.drain(n_task..) {
             es.by_name.remove(&o.name);
         }
         st.objs.truncate(n_task);
+        checked = verify_init(&es, &st, &task.compiled);
     }
-    verify_init(&es, &st, &task.compiled).map_err(e)?;
+    checked.map_err(e)?;
     Ok((es, st))
 }
 

@@ -355,14 +355,13 @@ pub fn review_proposals(
                         false,
                     )
                 });
-            let st = k.clone();
             crate::llm::conclude(
                 &mut g,
                 &mut prop,
                 &mut rev,
                 es,
                 &registry,
-                &st,
+                k,
                 &rp.model,
                 step,
                 text,
