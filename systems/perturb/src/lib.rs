@@ -509,16 +509,16 @@ pub fn perturb_execution(
                 options
                     .iter()
                     .find(|(t, _)| t.name() == name)
-                    .map(|(t, _)| (t.clone(), Some(params))),
+                    .map(|(t, c)| (t.clone(), c, Some(params))),
                 backends.label(),
             ),
             Decision::Sample => (
                 draw_type(&options, &cfg.preferred_step_noise_types, &mut plan.rng)
-                    .map(|(t, _)| (t.clone(), None)),
+                    .map(|(t, c)| (t.clone(), c, None)),
                 "sampler".to_string(),
             ),
         };
-        let Some((t, chosen)) = pick else {
+        let Some((t, cands, chosen)) = pick else {
             if plan.strict_slots {
                 plan.exec_at = None;
             }
@@ -529,11 +529,6 @@ pub fn perturb_execution(
                 plan.after_pending = Some((t.name().to_string(), step, chosen_by));
             }
             _ => {
-                let cands = &options
-                    .iter()
-                    .find(|(o, _)| o.name() == t.name())
-                    .expect("listed")
-                    .1;
                 let params = match chosen {
                     Some(p) => p,
                     None => cands[plan.rng.below(cands.len())].clone(),
