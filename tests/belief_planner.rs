@@ -53,3 +53,49 @@ fn belief_sr_is_high_without_perturbations_and_noise_adds_failures() {
     assert!(fails(&noisy) > fails(&clean), "noise makes failed steps");
     assert!(nsr <= sr);
 }
+
+/// With scene graph, map and images off the planner knows only its hand, the history and what
+/// is in reach: it cannot replay the privileged oracle. Fewer than half of 16 episodes (seed 5,
+/// symbolic) have the oracle's exact action sequence.
+#[test]
+fn without_scene_graph_it_does_not_replay_the_oracle() {
+    let lib = lib();
+    let base = RunConfig {
+        planner: PlannerKind::Oracle,
+        episodes: 16,
+        seed: 5,
+        threads: 2,
+        mode: dynaplan_core::prelude::ExecMode::Symbolic,
+        memory: dynaplan_agents::context::MemoryConfig {
+            scene_graph: false,
+            semantic_map: false,
+            images: false,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let oracle = run(&lib, &base, |_| {}).unwrap();
+    let belief = run(
+        &lib,
+        &RunConfig {
+            planner: PlannerKind::Belief { noise: 0.0 },
+            ..base
+        },
+        |_| {},
+    )
+    .unwrap();
+    let actions = |r: &dynaplan::runner::EpisodeResult| {
+        r.steps.iter().map(|s| s.action.clone()).collect::<Vec<_>>()
+    };
+    let same = oracle
+        .iter()
+        .zip(&belief)
+        .filter(|(o, b)| actions(o) == actions(b))
+        .count();
+    eprintln!("belief replays the oracle exactly in {same} of 16 episodes");
+    assert!(same < 8, "{same} of 16 episodes replay the oracle");
+    // And it is not idle: every episode proposes at least one step that is not WAIT.
+    for b in &belief {
+        assert!(b.steps.iter().any(|s| !s.action.starts_with("WAIT")));
+    }
+}
