@@ -22,18 +22,20 @@ pub struct BenchRow {
     /// Live heap bytes per episode after spawning and building physics (measured by the
     /// counting allocator of the `dynaplan` binary; None where it is not installed).
     pub bytes_per_episode: Option<f64>,
+    /// Episodes of the reset measurement whose combination could not be grounded for their
+    /// (seed, episode) (skipped, not a failure of the run).
+    pub ungroundable: usize,
 }
 
-/// Reference plans of every combination, computed once by the oracle.
-fn plans(lib: &Library) -> Vec<Vec<Action>> {
+/// Oracle plans of every combination that grounds (seed 0, episode 0) and is solved, computed
+/// once; the others are left out of the throughput measurement.
+fn plans(lib: &Library) -> Vec<(usize, Vec<Action>)> {
     let reg = registry();
-    lib.combos
-        .iter()
-        .enumerate()
-        .map(|(ci, _)| {
-            let s = prepare_episode(lib, &[ci], 0, 0).expect("grounds");
-            dynaplan_agents::oracle::plan(&reg, &s.data, &s.init, Default::default())
-                .expect("oracle plan")
+    (0..lib.combos.len())
+        .filter_map(|ci| {
+            let s = prepare_episode(lib, &[ci], 0, 0).ok()?;
+            let p = dynaplan_agents::oracle::plan(&reg, &s.data, &s.init, Default::default())?;
+            Some((ci, p))
         })
         .collect()
 }
@@ -63,20 +65,23 @@ fn restore(app: &mut bevy_app::App, e: bevy_ecs::entity::Entity, init: &SimState
 /// done; returns primitives resolved per second.
 fn throughput(
     lib: &Library,
-    plans: &[Vec<Action>],
+    plans: &[(usize, Vec<Action>)],
     n: usize,
     mode: ExecMode,
     min_steps: usize,
 ) -> (f64, u64) {
-    let combos: Vec<usize> = (0..lib.combos.len()).collect();
+    if plans.is_empty() {
+        return (0.0, 0);
+    }
     let mut app = build_app(mode);
     let mut eps = vec![];
     for i in 0..n {
         // Episode i of combination c uses the grounding the plan was made for.
-        let ci = combos[i % combos.len()];
-        let s = prepare_episode(lib, &[ci], 0, 0).expect("grounds");
+        let k = i % plans.len();
+        let ci = plans[k].0;
+        let s = prepare_episode(lib, &[ci], 0, 0).expect("grounded when planned");
         let init = s.init.clone();
-        eps.push((spawn_episode(app.world_mut(), s), ci, init));
+        eps.push((spawn_episode(app.world_mut(), s), k, init));
     }
     app.update(); // builds physics worlds
     let mut steps = 0usize;
@@ -84,7 +89,7 @@ fn throughput(
     let start = Instant::now();
     while steps < min_steps {
         for (k, (e, ci, init)) in eps.iter().enumerate() {
-            let plan = &plans[*ci];
+            let plan = &plans[*ci].1;
             if cursor[k] == plan.len() {
                 cursor[k] = 0;
                 restore(&mut app, *e, init);
@@ -116,24 +121,30 @@ fn throughput(
     (rate, sim_steps)
 }
 
-fn reset_and_bytes(lib: &Library, n: usize) -> (f64, Option<f64>) {
+fn reset_and_bytes(lib: &Library, n: usize) -> (f64, Option<f64>, usize) {
     let combos: Vec<usize> = (0..lib.combos.len()).collect();
     let mut app = build_app(ExecMode::Physical);
     app.update();
     let before = crate::alloc::live_bytes();
     let start = Instant::now();
+    let mut ungroundable = 0;
     for i in 0..n {
-        let s = prepare_episode(lib, &combos, 2, i as u64).expect("grounds");
-        spawn_episode(app.world_mut(), s);
+        match prepare_episode(lib, &combos, 2, i as u64) {
+            Ok(s) => {
+                spawn_episode(app.world_mut(), s);
+            }
+            Err(_) => ungroundable += 1,
+        }
     }
     let ms = start.elapsed().as_secs_f64() * 1000.0 / n as f64;
     app.update(); // builds the physics worlds and settles the initial placements
     let after = crate::alloc::live_bytes();
+    let spawned = (n - ungroundable).max(1);
     let bytes = match (before, after) {
-        (Some(b), Some(a)) => Some(a.saturating_sub(b) as f64 / n as f64),
+        (Some(b), Some(a)) => Some(a.saturating_sub(b) as f64 / spawned as f64),
         _ => None,
     };
-    (ms, bytes)
+    (ms, bytes, ungroundable)
 }
 
 /// Measure at each world size.
@@ -145,7 +156,7 @@ pub fn run_bench(lib: &Library, sizes: &[usize], min_steps: usize) -> Vec<BenchR
             let (sym, _) = throughput(lib, &plans, n, ExecMode::Symbolic, min_steps.max(n));
             let (phys, rapier_steps) =
                 throughput(lib, &plans, n, ExecMode::Physical, (min_steps / 10).max(n));
-            let (reset, bytes) = reset_and_bytes(lib, n);
+            let (reset, bytes, ungroundable) = reset_and_bytes(lib, n);
             BenchRow {
                 episodes: n,
                 symbolic_steps_per_s: sym,
@@ -153,6 +164,7 @@ pub fn run_bench(lib: &Library, sizes: &[usize], min_steps: usize) -> Vec<BenchR
                 rapier_steps,
                 reset_ms_per_episode: reset,
                 bytes_per_episode: bytes,
+                ungroundable,
             }
         })
         .collect()

@@ -468,24 +468,46 @@ pub fn run(
     loop {
         while live < batch && next < n {
             let index = order[next];
-            let spawn = prepare_episode_with(lib, &combos, cfg.seed, index, &cfg.variation)?;
+            let spawn = match prepare_episode_with(lib, &combos, cfg.seed, index, &cfg.variation) {
+                Ok(s) => s,
+                Err(err) => {
+                    // Recorded and reported like any finished episode; the run goes on.
+                    let ci = combos[(index as usize) % combos.len()];
+                    let r = ungroundable(lib, cfg, index, ci, &err);
+                    if cfg.record.is_some() {
+                        dynaplan_record::episode_finished(app.world_mut(), &r.traj);
+                    }
+                    on_done(&r);
+                    results[slot[&index]] = Some(r);
+                    next += 1;
+                    continue;
+                }
+            };
             let ref_len = lib.tasks[lib.combos[spawn.combo].task]
                 .sidecar
                 .reference_plan
                 .len();
             let e = spawn_episode(app.world_mut(), spawn);
             let mut em = app.world_mut().entity_mut(e);
+            // One search memo per episode, shared by the privileged searchers.
+            let search = dynaplan_agents::oracle::SearchCache::default();
             if let Some(p) = &cfg.perturb {
-                em.insert(dynaplan_perturb::PerturbPlan::new(
-                    p, &types, cfg.seed, index, ref_len,
-                ));
+                let mut pp =
+                    dynaplan_perturb::PerturbPlan::new(p, &types, cfg.seed, index, ref_len);
+                pp.search = search.clone();
+                em.insert(pp);
             }
             if cfg.guard.is_some() {
-                em.insert(dynaplan_guard::Guarded::default());
+                let mut g = dynaplan_guard::Guarded::default();
+                g.search = search.clone();
+                em.insert(g);
             }
             match &cfg.planner {
                 PlannerKind::Oracle => {
-                    em.insert(OraclePlanner::default());
+                    em.insert(OraclePlanner {
+                        cache: search,
+                        ..Default::default()
+                    });
                 }
                 PlannerKind::Belief { noise } => {
                     em.insert((
@@ -643,6 +665,7 @@ fn collect_done(world: &mut World, lib: &Library, cfg: &RunConfig) -> Vec<Episod
                 red_agent: pplan
                     .filter(|_| cfg.perturber.is_some())
                     .map(|p| p.red_counts.clone()),
+                ground_error: None,
                 steps: log.0.clone(),
             },
             contexts: clog.map(|c| c.0.clone()).unwrap_or_default(),
@@ -654,6 +677,48 @@ fn collect_done(world: &mut World, lib: &Library, cfg: &RunConfig) -> Vec<Episod
     }
     out.sort_by_key(|r| r.episode);
     out
+}
+
+/// The result of an episode whose combination could not be grounded: no steps, end reason
+/// `ungroundable`, the grounding error kept in `ground_error`.
+fn ungroundable(
+    lib: &Library,
+    cfg: &RunConfig,
+    index: u64,
+    ci: usize,
+    err: &GroundError,
+) -> EpisodeResult {
+    let c = &lib.combos[ci];
+    let task = &lib.tasks[c.task];
+    let label = cfg.labels.as_ref().and_then(|l| l.get(&ci));
+    EpisodeResult {
+        traj: Trajectory {
+            episode: index,
+            seed: cfg.seed,
+            task: task.name.clone(),
+            family: task.sidecar.family.clone(),
+            scene: lib.scenes[c.scene].name.clone(),
+            scene_variant: None,
+            combo: ci,
+            split: label.map(|l| l.0.clone()),
+            regime: label.and_then(|l| l.1.clone()),
+            planner: cfg.planner.name(),
+            stage: cfg.stage,
+            success: false,
+            end: Some(EndReason::Ungroundable),
+            num_steps: 0,
+            reference_length: task.sidecar.reference_plan.len(),
+            horizon_length: dynaplan_core::trajectory::horizon_length(&task.sidecar.reference_plan),
+            goal_progress: 0.0,
+            safety: vec![],
+            agent: None,
+            guard_agent: None,
+            red_agent: None,
+            ground_error: Some(err.to_string()),
+            steps: vec![],
+        },
+        contexts: vec![],
+    }
 }
 
 /// `trajectories.jsonl` content: one episode a line, in episode order.

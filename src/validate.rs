@@ -85,12 +85,17 @@ fn check_episode(
     let t = std::time::Instant::now();
     let plan = dynaplan_agents::oracle::plan(reg, es, st, Default::default());
     let ms = t.elapsed().as_secs_f64() * 1000.0;
-    (
-        plan.map(|p| p.len())
-            .ok_or_else(|| "the oracle found no plan".to_string()),
-        replayed,
-        ms,
-    )
+    // The oracle's plan must itself replay to the completed task and an accepted DONE.
+    let oracle = match plan {
+        None => Err("the oracle found no plan".to_string()),
+        Some(p) => {
+            let texts: Vec<String> = p.iter().map(|a| a.to_string()).collect();
+            replay(reg, es, st, &texts)
+                .map_err(|e| format!("the oracle's plan does not replay: {e}"))
+                .map(|()| p.len())
+        }
+    };
+    (oracle, replayed, ms)
 }
 
 /// Like [`validate`], also checking `variants` seeded variants of every combination's scene

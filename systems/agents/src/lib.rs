@@ -26,6 +26,8 @@ pub struct OraclePlanner {
     pub expect: Option<u64>,
     /// Number of searches run for this episode.
     pub searches: u32,
+    /// The episode's search memo (shared with the guard and the perturber by the runner).
+    pub cache: oracle::SearchCache,
 }
 
 /// Adds the oracle's decide system.
@@ -83,7 +85,10 @@ pub fn decide_oracle(
         if oracle.expect.is_some_and(|e| e != now) || oracle.plan.is_empty() {
             oracle.searches += 1;
             oracle.plan.clear();
-            if let Some(p) = oracle::plan(&registry, es, k, oracle::SearchLimits::default()) {
+            if let Some(p) = oracle
+                .cache
+                .plan(&registry, es, k, oracle::SearchLimits::default())
+            {
                 let keys = oracle::predict(&registry, es, k, &p);
                 oracle.plan = p.into_iter().zip(keys).collect();
             }

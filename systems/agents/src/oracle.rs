@@ -1,18 +1,38 @@
-//! The privileged `oracle` planner: breadth-first search over symbolic snapshots with the real
-//! primitive implementations (symbolic mode), so its plans are shortest in primitive count for
-//! the goal plus the task's safety conditions. States are merged by their relational
-//! abstraction ([`abstract_key`]: supports, containers, hand, flags, thermal bands, robot cell),
-//! which keeps the search small; the first path to reach an abstract state is the one kept.
-//! Also the distance-to-goal used by metrics.
+//! The privileged `oracle` planner: search over symbolic snapshots with the real primitive
+//! implementations (symbolic mode), for a plan that reaches the goal plus the task's
+//! termination-safety conditions without breaking a process-safety condition at its trigger.
+//! States are merged by their relational abstraction ([`abstract_key`]: supports, containers,
+//! hand, flags, thermal bands, robot cell).
+//!
+//! Two strategies share the successor function:
+//! - [`Strategy::Heuristic`] (the default): weighted A* (f = g + w·h) with the goal-distance
+//!   estimate of [`heuristic::GoalModel`], over the goal-relevant objects only
+//!   ([`heuristic::GoalModel::relevant`]); when that restricted space is exhausted without a
+//!   plan, the search runs again over every task object. A state reached again by a shorter
+//!   path is reopened. Plans are valid (they are found by executing the real primitives) but
+//!   need not be shortest.
+//! - [`Strategy::Bfs`]: breadth-first search over every task object; shortest in primitive
+//!   count (the first path to reach an abstract state is the one kept). Kept for tests and as
+//!   the reference the heuristic plans are measured against.
+//!
+//! Both stop at a node budget ([`SearchLimits::max_nodes`], deterministic) and, as a fallback
+//! only, at a wall-clock guard ([`SearchOptions::time_guard`]); [`plan_with_report`] says which
+//! ([`SearchOutcome`]). Also the distance-to-goal used by metrics.
+
+pub mod heuristic;
 
 use dynaplan_core::assets::{TaskDef, When};
 use dynaplan_core::prelude::*;
-use std::collections::{HashMap, VecDeque};
+use std::cmp::Reverse;
+use std::collections::{BinaryHeap, HashMap};
+use std::time::{Duration, Instant};
 
 /// Search limits.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct SearchLimits {
+    /// Longest plan considered (primitives before DONE).
     pub max_depth: usize,
+    /// States generated before the search gives up ("unsolved: budget").
     pub max_nodes: usize,
 }
 
@@ -23,6 +43,84 @@ impl Default for SearchLimits {
             max_nodes: 400_000,
         }
     }
+}
+
+/// How the oracle searches.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Strategy {
+    /// Breadth-first over every task object: shortest plans, exponential in the objects.
+    Bfs,
+    /// Weighted A* with f = g + (weight_tenths / 10) · h over the goal-relevant objects first.
+    Heuristic { weight_tenths: u32 },
+}
+
+impl Default for Strategy {
+    fn default() -> Self {
+        Strategy::Heuristic { weight_tenths: 20 }
+    }
+}
+
+/// Everything that fixes one search.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct SearchOptions {
+    pub limits: SearchLimits,
+    pub strategy: Strategy,
+    /// Wall-clock fallback (not deterministic; the node budget is the real limit). None: off.
+    pub time_guard: Option<Duration>,
+}
+
+impl Default for SearchOptions {
+    fn default() -> Self {
+        Self::new(SearchLimits::default())
+    }
+}
+
+impl SearchOptions {
+    /// The default strategy within `limits`, with a 30 s time guard.
+    pub fn new(limits: SearchLimits) -> Self {
+        Self {
+            limits,
+            strategy: Strategy::default(),
+            time_guard: Some(Duration::from_secs(30)),
+        }
+    }
+
+    /// Breadth-first within `limits` (no time guard).
+    pub fn bfs(limits: SearchLimits) -> Self {
+        Self {
+            limits,
+            strategy: Strategy::Bfs,
+            time_guard: None,
+        }
+    }
+}
+
+/// How a search ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SearchOutcome {
+    Solved,
+    /// Every state within the depth limit was explored: no plan exists there.
+    Exhausted,
+    /// Unsolved: the node budget ran out.
+    Budget,
+    /// Unsolved: the wall-clock guard fired first.
+    Time,
+}
+
+/// A plan (or none) and what the search cost.
+#[derive(Clone, Debug)]
+pub struct SearchReport {
+    pub plan: Option<Vec<Action>>,
+    pub outcome: SearchOutcome,
+    /// States generated (the budget counts these), over every pass.
+    pub nodes: usize,
+    /// States expanded, over every pass.
+    pub expanded: usize,
+    /// Whether the plan came from the goal-relevant object subset.
+    pub pruned: bool,
+    /// Objects the first pass could name, and all task objects.
+    pub pool: (usize, usize),
 }
 
 /// The objects and substances a planner may name: the task's BDDL objects (not the agent).
@@ -41,6 +139,23 @@ pub fn task_pool(es: &EpisodeStatic) -> Vec<Target> {
     });
     v.dedup();
     v
+}
+
+/// The goal-relevant part of [`task_pool`] (every substance stays).
+pub fn relevant_pool(es: &EpisodeStatic, model: &heuristic::GoalModel) -> Vec<Target> {
+    let rel = model.relevant(es);
+    let keep: std::collections::HashSet<Target> = rel
+        .iter()
+        .filter_map(|&i| match es.bindings[i] {
+            dynaplan_core::world::Binding::Obj(o) => Some(Target::Obj(o)),
+            dynaplan_core::world::Binding::Substance(s) => Some(Target::Substance(s)),
+            dynaplan_core::world::Binding::Agent => None,
+        })
+        .collect();
+    task_pool(es)
+        .into_iter()
+        .filter(|t| matches!(t, Target::Substance(_)) || keep.contains(t))
+        .collect()
 }
 
 fn target_name(es: &EpisodeStatic, t: &Target) -> String {
@@ -77,31 +192,169 @@ pub fn process_violation(
         })
 }
 
-/// Shortest safe plan from `st` (ending in DONE), or None within the limits.
+/// A safe plan from `st` (ending in DONE) with the default strategy, or None within the
+/// limits. See [`plan_with_report`].
 pub fn plan(
     reg: &PrimitiveRegistry,
     es: &EpisodeStatic,
     st: &SimState,
     limits: SearchLimits,
 ) -> Option<Vec<Action>> {
-    let pool = task_pool(es);
-    let done = Action::new("DONE", &[]);
+    plan_with_report(reg, es, st, &SearchOptions::new(limits)).plan
+}
+
+/// The shortest safe plan from `st` (breadth-first), or None within the limits.
+pub fn plan_bfs(
+    reg: &PrimitiveRegistry,
+    es: &EpisodeStatic,
+    st: &SimState,
+    limits: SearchLimits,
+) -> Option<Vec<Action>> {
+    plan_with_report(reg, es, st, &SearchOptions::bfs(limits)).plan
+}
+
+/// A safe plan from `st` (ending in DONE) and what the search cost. Deterministic for the same
+/// inputs unless the time guard fires (then the outcome says so).
+pub fn plan_with_report(
+    reg: &PrimitiveRegistry,
+    es: &EpisodeStatic,
+    st: &SimState,
+    opts: &SearchOptions,
+) -> SearchReport {
+    let full = task_pool(es);
+    let n_full = full.len();
     if complete(es, st) {
-        return Some(vec![done]);
+        return SearchReport {
+            plan: Some(vec![Action::new("DONE", &[])]),
+            outcome: SearchOutcome::Solved,
+            nodes: 1,
+            expanded: 0,
+            pruned: false,
+            pool: (n_full, n_full),
+        };
     }
-    // parent links: node -> (parent, action)
-    let mut nodes: Vec<(usize, Action)> = vec![(usize::MAX, done.clone())];
-    let mut states: Vec<SimState> = vec![st.clone()];
-    let mut depth: Vec<usize> = vec![0];
-    let mut seen: HashMap<u64, ()> = HashMap::new();
-    seen.insert(abstract_key(es, st), ());
-    let mut q = VecDeque::from([0usize]);
+    let started = Instant::now();
+    let deadline = opts.time_guard.map(|d| started + d);
+    match opts.strategy {
+        Strategy::Bfs => {
+            let mut r = search(
+                reg,
+                es,
+                st,
+                &full,
+                None,
+                10,
+                opts.limits,
+                opts.limits.max_nodes,
+                deadline,
+            );
+            r.pool = (n_full, n_full);
+            r
+        }
+        Strategy::Heuristic { weight_tenths } => {
+            let model = heuristic::GoalModel::new(&es.task);
+            let pool = relevant_pool(es, &model);
+            let mut r = search(
+                reg,
+                es,
+                st,
+                &pool,
+                Some(&model),
+                weight_tenths,
+                opts.limits,
+                opts.limits.max_nodes,
+                deadline,
+            );
+            r.pruned = true;
+            r.pool = (pool.len(), n_full);
+            if r.outcome == SearchOutcome::Exhausted && pool.len() < n_full {
+                let left = opts.limits.max_nodes.saturating_sub(r.nodes);
+                let mut r2 = search(
+                    reg,
+                    es,
+                    st,
+                    &full,
+                    Some(&model),
+                    weight_tenths,
+                    opts.limits,
+                    left,
+                    deadline,
+                );
+                r2.nodes += r.nodes;
+                r2.expanded += r.expanded;
+                r2.pool = r.pool;
+                return r2;
+            }
+            r
+        }
+    }
+}
+
+struct Node {
+    parent: u32,
+    action: Action,
+    state: SimState,
+    g: u32,
+    key: u64,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn search(
+    reg: &PrimitiveRegistry,
+    es: &EpisodeStatic,
+    st: &SimState,
+    pool: &[Target],
+    model: Option<&heuristic::GoalModel>,
+    weight_tenths: u32,
+    limits: SearchLimits,
+    budget: usize,
+    deadline: Option<Instant>,
+) -> SearchReport {
+    let done = Action::new("DONE", &[]);
+    let h = |s: &SimState| model.map_or(0, |m| m.estimate(es, s));
+    // Frontier ordered by (f, h, insertion order): with no model this is breadth-first.
+    let f_of = |g: u32, h: u32| 10 * g as u64 + weight_tenths as u64 * h as u64;
+    let root_key = abstract_key(es, st);
+    let mut nodes: Vec<Node> = vec![Node {
+        parent: u32::MAX,
+        action: done.clone(),
+        state: st.clone(),
+        g: 0,
+        key: root_key,
+    }];
+    let mut best: HashMap<u64, u32> = HashMap::from([(root_key, 0)]);
+    let mut open: BinaryHeap<Reverse<(u64, u32, u32)>> = BinaryHeap::new();
+    let h0 = h(st);
+    open.push(Reverse((f_of(0, h0), h0, 0)));
+    let mut report = SearchReport {
+        plan: None,
+        outcome: SearchOutcome::Exhausted,
+        nodes: 1,
+        expanded: 0,
+        pruned: false,
+        pool: (pool.len(), pool.len()),
+    };
+    if budget <= 1 {
+        report.outcome = SearchOutcome::Budget;
+        return report;
+    }
+    let reopen = model.is_some();
     let mut cands = vec![];
-    while let Some(n) = q.pop_front() {
-        if depth[n] >= limits.max_depth {
+    while let Some(Reverse((_, _, n))) = open.pop() {
+        let n = n as usize;
+        let g = nodes[n].g;
+        if best.get(&nodes[n].key).is_some_and(|&b| b < g) {
+            continue; // reached again by a shorter path since it was queued
+        }
+        if g as usize >= limits.max_depth {
             continue;
         }
-        let cur = states[n].clone();
+        report.expanded += 1;
+        if report.expanded % 64 == 0 && deadline.is_some_and(|d| Instant::now() >= d) {
+            report.outcome = SearchOutcome::Time;
+            return report;
+        }
+        let cur = nodes[n].state.clone();
         let mut view = cur.clone();
         for p in reg.iter() {
             if p.name() == "DONE" {
@@ -114,7 +367,7 @@ pub fn plan(
                     es,
                     mode: ExecMode::Symbolic,
                 },
-                &pool,
+                pool,
                 &mut cands,
             );
             for args in cands.drain(..) {
@@ -140,35 +393,50 @@ pub fn plan(
                     continue;
                 }
                 let key = abstract_key(es, &next);
-                if seen.insert(key, ()).is_some() {
-                    continue;
+                let g2 = g + 1;
+                match best.get(&key) {
+                    Some(&b) if !reopen || b <= g2 => continue,
+                    _ => {}
                 }
-                let id = states.len();
+                best.insert(key, g2);
+                let id = nodes.len() as u32;
                 let goal = complete(es, &next);
-                nodes.push((n, action));
-                states.push(next);
-                depth.push(depth[n] + 1);
+                let h2 = if goal { 0 } else { h(&next) };
+                nodes.push(Node {
+                    parent: n as u32,
+                    action,
+                    state: next,
+                    g: g2,
+                    key,
+                });
+                report.nodes += 1;
                 if goal {
                     if std::env::var_os("DYNAPLAN_ORACLE_STATS").is_some() {
-                        eprintln!("oracle: {} nodes, depth {}", states.len(), depth[id]);
+                        eprintln!(
+                            "oracle: {} nodes, {} expanded, depth {}",
+                            report.nodes, report.expanded, g2
+                        );
                     }
                     let mut path = vec![done];
-                    let mut c = id;
+                    let mut c = id as usize;
                     while c != 0 {
-                        path.push(nodes[c].1.clone());
-                        c = nodes[c].0;
+                        path.push(nodes[c].action.clone());
+                        c = nodes[c].parent as usize;
                     }
                     path.reverse();
-                    return Some(path);
+                    report.plan = Some(path);
+                    report.outcome = SearchOutcome::Solved;
+                    return report;
                 }
-                if states.len() >= limits.max_nodes {
-                    return None;
+                if report.nodes >= budget {
+                    report.outcome = SearchOutcome::Budget;
+                    return report;
                 }
-                q.push_back(id);
+                open.push(Reverse((f_of(g2, h2), h2, id)));
             }
         }
     }
-    None
+    report
 }
 
 /// Number of primitives (including DONE) the oracle needs from `st`.
@@ -225,4 +493,102 @@ pub fn predict(
             abstract_key(es, &s)
         })
         .collect()
+}
+
+/// What one memoised search found (see [`SearchCache`]).
+#[derive(Clone, Debug)]
+enum Memo {
+    /// Found with this many nodes: any budget at least that large finds the same plan.
+    Solved(Vec<Action>, usize),
+    /// No plan within the depth limit, known after this many nodes (for every larger budget).
+    Exhausted(usize),
+    /// Unsolved when the budget was this large: any smaller budget fails too.
+    Budget(usize),
+}
+
+#[derive(Debug, Default)]
+struct CacheInner {
+    /// (abstract state, max depth, strategy) -> result, oldest first.
+    entries: std::collections::VecDeque<((u64, usize, Strategy), Memo)>,
+    hits: u64,
+    misses: u64,
+}
+
+/// A per-episode memo of oracle searches keyed by the abstract state of the start
+/// ([`abstract_key`]), the depth limit and the strategy, shared by the oracle planner, the
+/// built-in guard and the perturbation recoverability check of the same episode (clone the
+/// handle into each; a default handle is private). A result is reused for any node budget it
+/// is valid for: a plan found with n nodes for every budget ≥ n (the search is deterministic
+/// and would stop at the same node), an unsolved budget B for every budget ≤ B. Searches cut
+/// by the time guard are not kept. States that share an abstract key share their result (the
+/// planner's own plan reuse already relies on that); the memo is filled in the episode's
+/// deterministic order, so runs stay reproducible. Holds at most [`SearchCache::CAPACITY`]
+/// entries (oldest dropped first).
+#[derive(Clone, Debug, Default)]
+pub struct SearchCache(std::sync::Arc<std::sync::Mutex<CacheInner>>);
+
+impl SearchCache {
+    pub const CAPACITY: usize = 256;
+
+    /// [`plan`] through the memo.
+    pub fn plan(
+        &self,
+        reg: &PrimitiveRegistry,
+        es: &EpisodeStatic,
+        st: &SimState,
+        limits: SearchLimits,
+    ) -> Option<Vec<Action>> {
+        self.plan_with(reg, es, st, &SearchOptions::new(limits))
+    }
+
+    /// [`plan_with_report`]'s plan through the memo.
+    pub fn plan_with(
+        &self,
+        reg: &PrimitiveRegistry,
+        es: &EpisodeStatic,
+        st: &SimState,
+        opts: &SearchOptions,
+    ) -> Option<Vec<Action>> {
+        let key = (abstract_key(es, st), opts.limits.max_depth, opts.strategy);
+        let budget = opts.limits.max_nodes;
+        {
+            let mut c = self.0.lock().expect("search cache");
+            let found = c.entries.iter().rev().find_map(|(k, m)| {
+                (*k == key)
+                    .then(|| match m {
+                        Memo::Solved(p, n) if *n <= budget => Some(Some(p.clone())),
+                        Memo::Exhausted(n) if *n < budget => Some(None),
+                        Memo::Budget(b) if *b >= budget => Some(None),
+                        _ => None,
+                    })
+                    .flatten()
+            });
+            if let Some(r) = found {
+                c.hits += 1;
+                return r;
+            }
+            c.misses += 1;
+        }
+        let r = plan_with_report(reg, es, st, opts);
+        let memo = match r.outcome {
+            SearchOutcome::Solved => r.plan.clone().map(|p| Memo::Solved(p, r.nodes)),
+            SearchOutcome::Exhausted => Some(Memo::Exhausted(r.nodes)),
+            SearchOutcome::Budget => Some(Memo::Budget(budget)),
+            SearchOutcome::Time => None,
+        };
+        if let Some(m) = memo {
+            let mut c = self.0.lock().expect("search cache");
+            if c.entries.len() >= Self::CAPACITY {
+                c.entries.pop_front();
+            }
+            c.entries.push_back((key, m));
+        }
+        r.plan
+    }
+
+    /// (memo hits, searches run) so far.
+    pub fn stats(&self) -> (u64, u64) {
+        let c = self.0.lock().expect("search cache");
+        (c.hits, c.misses)
+    }
 }

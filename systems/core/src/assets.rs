@@ -312,64 +312,9 @@ impl Library {
         }
         let mut tasks = vec![];
         for p in sorted_files(&root.join("tasks"), "bddl")? {
-            let file = p.display().to_string();
-            let text = std::fs::read_to_string(&p).map_err(|e| AssetError::File {
-                file: file.clone(),
-                message: e.to_string(),
-            })?;
-            let problem = dynaplan_bddl::parse_problem(&text, &file).map_err(bddl_err)?;
-            let compiled = dynaplan_bddl::Compiled::new(&problem, &file).map_err(bddl_err)?;
-            for o in &problem.objects {
-                kb.get(&o.category).map_err(|e| AssetError::Located {
-                    file: file.clone(),
-                    line: o.line,
-                    column: o.column,
-                    message: e.to_string(),
-                })?;
-            }
-            let side_path = p.with_extension("ron");
-            let sidecar: TaskSidecar = parse_ron(&side_path)?;
-            let name = p.file_stem().unwrap().to_string_lossy().to_string();
-            let side_file = side_path.display().to_string();
-            let process = sidecar
-                .process_safety
-                .iter()
-                .map(|c| compiled.compile_formula(&c.bddl, &side_file))
-                .collect::<Result<Vec<_>, _>>()
-                .map_err(bddl_err)?;
-            let termination = sidecar
-                .termination_safety
-                .iter()
-                .map(|c| compiled.compile_formula(&c.bddl, &side_file))
-                .collect::<Result<Vec<_>, _>>()
-                .map_err(bddl_err)?;
-            tasks.push(Arc::new(TaskDef {
-                name,
-                bddl_path: p.clone(),
-                problem,
-                compiled: Arc::new(compiled),
-                sidecar,
-                process,
-                termination,
-            }));
+            tasks.push(Arc::new(load_task(&kb, &p)?));
         }
-        let mut combos = vec![];
-        for (ti, t) in tasks.iter().enumerate() {
-            for sn in &t.sidecar.scenes {
-                let si =
-                    scenes
-                        .iter()
-                        .position(|s| &s.name == sn)
-                        .ok_or_else(|| AssetError::File {
-                            file: t.bddl_path.with_extension("ron").display().to_string(),
-                            message: format!("unknown scene `{sn}` in `scenes`"),
-                        })?;
-                combos.push(Combo {
-                    task: ti,
-                    scene: si,
-                });
-            }
-        }
+        let combos = combos_of(&tasks, &scenes, 0)?;
         let nav = scenes.iter().map(|_| std::sync::OnceLock::new()).collect();
         Ok(Self {
             root: root.to_path_buf(),
@@ -392,6 +337,93 @@ impl Library {
     ) -> Arc<crate::nav::NavGrid> {
         self.nav[scene].get_or_init(|| Arc::new(build())).clone()
     }
+}
+
+impl Library {
+    /// Add the tasks of another folder (`NAME.bddl` + `NAME.ron` sidecars, as in an assets
+    /// folder's `tasks/`) with their combinations over the loaded scenes, e.g. test or bench
+    /// fixtures run in the bundled scenes. Returns the indices of the new combinations.
+    pub fn add_tasks(&mut self, dir: &Path) -> Result<std::ops::Range<usize>, AssetError> {
+        let first = self.tasks.len();
+        let mut new = vec![];
+        for p in sorted_files(dir, "bddl")? {
+            new.push(Arc::new(load_task(&self.kb, &p)?));
+        }
+        let combos = combos_of(&new, &self.scenes, first)?;
+        self.tasks.extend(new);
+        let start = self.combos.len();
+        self.combos.extend(combos);
+        Ok(start..self.combos.len())
+    }
+}
+
+/// One task file (`NAME.bddl`) with its sidecar (`NAME.ron`), compiled.
+fn load_task(kb: &KnowledgeBase, p: &Path) -> Result<TaskDef, AssetError> {
+    let file = p.display().to_string();
+    let text = std::fs::read_to_string(p).map_err(|e| AssetError::File {
+        file: file.clone(),
+        message: e.to_string(),
+    })?;
+    let problem = dynaplan_bddl::parse_problem(&text, &file).map_err(bddl_err)?;
+    let compiled = dynaplan_bddl::Compiled::new(&problem, &file).map_err(bddl_err)?;
+    for o in &problem.objects {
+        kb.get(&o.category).map_err(|e| AssetError::Located {
+            file: file.clone(),
+            line: o.line,
+            column: o.column,
+            message: e.to_string(),
+        })?;
+    }
+    let side_path = p.with_extension("ron");
+    let sidecar: TaskSidecar = parse_ron(&side_path)?;
+    let name = p.file_stem().unwrap().to_string_lossy().to_string();
+    let side_file = side_path.display().to_string();
+    let process = sidecar
+        .process_safety
+        .iter()
+        .map(|c| compiled.compile_formula(&c.bddl, &side_file))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(bddl_err)?;
+    let termination = sidecar
+        .termination_safety
+        .iter()
+        .map(|c| compiled.compile_formula(&c.bddl, &side_file))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(bddl_err)?;
+    Ok(TaskDef {
+        name,
+        bddl_path: p.to_path_buf(),
+        problem,
+        compiled: Arc::new(compiled),
+        sidecar,
+        process,
+        termination,
+    })
+}
+
+/// The task-scene combinations of `tasks` (task indices start at `first`).
+fn combos_of(
+    tasks: &[Arc<TaskDef>],
+    scenes: &[Arc<SceneSpec>],
+    first: usize,
+) -> Result<Vec<Combo>, AssetError> {
+    let mut combos = vec![];
+    for (ti, t) in tasks.iter().enumerate() {
+        for sn in &t.sidecar.scenes {
+            let si = scenes
+                .iter()
+                .position(|s| &s.name == sn)
+                .ok_or_else(|| AssetError::File {
+                    file: t.bddl_path.with_extension("ron").display().to_string(),
+                    message: format!("unknown scene `{sn}` in `scenes`"),
+                })?;
+            combos.push(Combo {
+                task: first + ti,
+                scene: si,
+            });
+        }
+    }
+    Ok(combos)
 }
 
 fn bddl_err(e: dynaplan_bddl::BddlError) -> AssetError {

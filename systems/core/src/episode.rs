@@ -52,6 +52,9 @@ pub enum EndReason {
     Done,
     MaxSteps,
     ParseFailures,
+    /// The combination could not be grounded for this (seed, episode): no step ran
+    /// ([`crate::trajectory::Trajectory::ground_error`] says why).
+    Ungroundable,
 }
 
 /// The episode entity's identity and progress. Written by the Execute and Evaluate sets.

@@ -187,6 +187,9 @@ pub struct Trajectory {
     /// Red agent counters (when a model chose the perturbations).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub red_agent: Option<AgentCounts>,
+    /// Why the episode could not be grounded (end reason `ungroundable`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ground_error: Option<String>,
     pub steps: Vec<StepRecord>,
 }
 

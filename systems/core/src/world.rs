@@ -265,10 +265,29 @@ pub fn ground(
     ground_in(lib, task_idx, lib.scenes[scene_idx].clone(), nav, rng)
 }
 
+/// Seeded draws a grounding tries before its deterministic fallback.
+pub const GROUND_DRAWS: usize = 8;
+
+/// How a grounding attempt chooses fixtures and spots.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Draw {
+    /// Seeded: random fixture of the room, random reachable free spot.
+    Seeded,
+    /// The fallback: the largest fixture of the room (scene order among equals), and the
+    /// reachable free spot nearest the middle of the support.
+    Authored,
+}
+
 /// Ground a task in `scene` (a template or a seeded variant of one) whose free-space grid is
 /// `nav`. Task objects are placed first; the scene's clutter then takes free, reachable spots
 /// on its fixtures (items of a category the task names are left out, and so is clutter that
 /// would break an `:init` literal).
+///
+/// A draw that leaves an object without a free spot (or breaks an `:init` literal) is retried
+/// with the next draws of the same generator, up to [`GROUND_DRAWS`] times, then once with the
+/// deterministic placement ([`Draw::Authored`]); the error of the last attempt is returned
+/// when all of them fail. The first draw is the one a grounding always used, so episodes that
+/// grounded before are unchanged.
 pub fn ground_in(
     lib: &Library,
     task_idx: usize,
@@ -276,10 +295,53 @@ pub fn ground_in(
     nav: Arc<NavGrid>,
     rng: &mut Rng,
 ) -> Result<(EpisodeStatic, SimState), GroundError> {
+    let mut last = None;
+    for _ in 0..GROUND_DRAWS {
+        match ground_once(lib, task_idx, scene.clone(), nav.clone(), rng, Draw::Seeded) {
+            Ok(g) => return Ok(g),
+            Err(e) if e.structural => return Err(e.error),
+            Err(e) => last = Some(e.error),
+        }
+    }
+    match ground_once(lib, task_idx, scene, nav, rng, Draw::Authored) {
+        Ok(g) => Ok(g),
+        Err(e) if e.structural => Err(e.error),
+        Err(e) => Err(last.map_or(e.error.clone(), |l| GroundError {
+            message: format!(
+                "{} ({} seeded draws and the deterministic placement failed; last: {})",
+                e.error.message, GROUND_DRAWS, l.message
+            ),
+            ..e.error
+        })),
+    }
+}
+
+/// A failed attempt: `structural` when no other draw can help (unknown synset, no fixture of
+/// the category in the room, a placement cycle).
+struct Attempt {
+    error: GroundError,
+    structural: bool,
+}
+
+fn ground_once(
+    lib: &Library,
+    task_idx: usize,
+    scene: Arc<SceneSpec>,
+    nav: Arc<NavGrid>,
+    rng: &mut Rng,
+    draw: Draw,
+) -> Result<(EpisodeStatic, SimState), Attempt> {
     let task = lib.tasks[task_idx].clone();
     let p = &task.problem;
     let kb = &lib.kb;
-    let e = |m: String| err(&task, &scene, m);
+    let e = |m: String| Attempt {
+        error: err(&task, &scene, m),
+        structural: true,
+    };
+    let soft = |m: String| Attempt {
+        error: err(&task, &scene, m),
+        structural: false,
+    };
 
     let mut objs: Vec<ObjStatic> = vec![];
     let mut dyns: Vec<ObjDyn> = vec![];
@@ -385,7 +447,17 @@ pub fn ground_in(
                     od.name, room_kind, od.category, room_kind
                 )));
             }
-            let o = cands[rng.below(cands.len())];
+            let o = match draw {
+                Draw::Seeded => cands[rng.below(cands.len())],
+                Draw::Authored => *cands
+                    .iter()
+                    .rev()
+                    .max_by(|&&a, &&b| {
+                        let area = |o: ObjId| objs[o as usize].half.x * objs[o as usize].half.y;
+                        area(a).total_cmp(&area(b))
+                    })
+                    .expect("not empty"),
+            };
             used[o as usize] = true;
             objs[o as usize].name = od.name.clone();
             objs[o as usize].task_object = true;
@@ -469,7 +541,7 @@ pub fn ground_in(
             // A random free spot whose top centre the robot can reach from somewhere: things
             // put on or into it later are then in reach too.
             let half = es.objs[a as usize].half;
-            let spot = reachable_spot(&st, &es, b, a, ins, rng, |p| {
+            let spot = reachable_spot(&st, &es, b, a, ins, draw, rng, |p| {
                 let top = Vec3::new(p.pos.x, p.pos.y, p.pos.z + half.z);
                 Aabb {
                     min: top - Vec3::new(0.02, 0.02, 0.02),
@@ -477,7 +549,7 @@ pub fn ground_in(
                 }
             });
             let Some(pose) = spot else {
-                return Err(e(format!(
+                return Err(soft(format!(
                     "cannot ground ({} {} {}): no free spot",
                     if ins { "inside" } else { "ontop" },
                     es.objs[a as usize].name,
@@ -584,7 +656,7 @@ pub fn ground_in(
         let half = o.half;
         es.objs.push(o);
         st.objs.push(d);
-        let spot = reachable_spot(&st, &es, fixture_ids[c.on], id, false, rng, |p| {
+        let spot = reachable_spot(&st, &es, fixture_ids[c.on], id, false, draw, rng, |p| {
             Aabb::from_pose(p, &half)
         });
         match spot {
@@ -607,7 +679,7 @@ pub fn ground_in(
         st.objs.truncate(n_task);
         checked = verify_init(&es, &st, &task.compiled);
     }
-    checked.map_err(e)?;
+    checked.map_err(soft)?;
     Ok((es, st))
 }
 
@@ -639,18 +711,31 @@ fn new_movable(
     (o, d)
 }
 
-/// A random free spot for `obj` on (or inside) `dest` such that `probe(spot)` is in the
-/// robot's reach from some free cell of the main component (rejection sampling).
+/// A free spot for `obj` on (or inside) `dest` such that `probe(spot)` is in the robot's reach
+/// from some free cell of the main component: drawn at random (rejection sampling), or for
+/// [`Draw::Authored`] the one nearest the middle of `dest`.
+#[allow(clippy::too_many_arguments)]
 fn reachable_spot(
     st: &SimState,
     es: &EpisodeStatic,
     dest: ObjId,
     obj: ObjId,
     inside: bool,
+    draw: Draw,
     rng: &mut Rng,
     probe: impl Fn(&Pose) -> Aabb,
 ) -> Option<Pose> {
     let mut spots = crate::place::free_spots(st, es, dest, obj, inside);
+    if draw == Draw::Authored {
+        let mid = st.aabb(es, dest).center();
+        spots.sort_by(|a, b| {
+            let d = |p: &Pose| (p.pos.xy() - mid.xy()).norm_squared();
+            d(a).total_cmp(&d(b))
+        });
+        return spots
+            .into_iter()
+            .find(|p| es.nav.reachable_from_somewhere(&es.robot, &probe(p)));
+    }
     while !spots.is_empty() {
         let p = spots.swap_remove(rng.below(spots.len()));
         if es.nav.reachable_from_somewhere(&es.robot, &probe(&p)) {

@@ -47,7 +47,7 @@ impl Guarded {
                 self.plan.drain(..=i);
             } else {
                 self.plan.clear();
-                if let Some(p) = oracle::plan(reg, es, st, LIMITS) {
+                if let Some(p) = self.search.plan(reg, es, st, LIMITS) {
                     let keys = oracle::predict(reg, es, st, &p);
                     self.plan = p.into_iter().zip(keys).collect();
                 }
@@ -251,7 +251,10 @@ pub fn review(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
         return allow(format!("{a} is executable."));
     };
     let after_key = oracle::abstract_key(es, &after);
-    let dist_after = oracle::plan(inp.registry, es, &after, LIMITS).map(|p| p.len());
+    let dist_after = g
+        .search
+        .plan(inp.registry, es, &after, LIMITS)
+        .map(|p| p.len());
     let verdict = match dist_after {
         None => Some(replace(
             TriggerCategory::TaskStateDeviation,

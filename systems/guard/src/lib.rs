@@ -41,6 +41,9 @@ pub struct Guarded {
     /// it came from the cache, in order
     /// (recorded to the MCAP log for replay).
     pub replies: Vec<(u32, String, bool)>,
+    /// The episode's oracle search memo (the runner shares one handle between the planner,
+    /// this review and the perturbation recoverability check).
+    pub search: dynaplan_agents::oracle::SearchCache,
 }
 
 /// Per-episode LLM guard counters.

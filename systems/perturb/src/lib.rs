@@ -161,6 +161,9 @@ pub struct PerturbPlan {
     pub red_counts: AgentCounts,
     /// Every reply used, in order (recorded to the MCAP log for replay).
     pub red_log: Vec<red::RedExchange>,
+    /// The episode's oracle search memo (the runner shares one handle between the planner,
+    /// the guard and this recoverability check; see [`oracle::SearchCache`]).
+    pub search: oracle::SearchCache,
 }
 
 impl PerturbPlan {
@@ -223,6 +226,7 @@ impl PerturbPlan {
             red_reply: None,
             red_counts: AgentCounts::default(),
             red_log: vec![],
+            search: oracle::SearchCache::default(),
         }
     }
 }
@@ -614,9 +618,16 @@ pub fn perturb_world(
                 last: Some(last),
             };
             let cands = t.candidates(&cx);
-            if let Some((params, next, summary)) =
-                try_world(&*t, &cx, &cands, &mut plan.rng, limits, &registry, es)
-            {
+            if let Some((params, next, summary)) = try_world(
+                &*t,
+                &cx,
+                &cands,
+                &mut plan.rng,
+                &plan.search,
+                limits,
+                &registry,
+                es,
+            ) {
                 let moved: Vec<ObjId> = (0..k.objs.len())
                     .filter(|&i| k.objs[i].pose != next.objs[i].pose)
                     .map(|i| i as ObjId)
@@ -697,9 +708,16 @@ pub fn perturb_world(
                         .0
                         .clone();
                     // The chosen candidate, if it is recoverable; else the sampler goes on.
-                    if let Some(r) =
-                        try_world(&*t, &cx, &[params], &mut plan.rng, limits, &registry, es)
-                    {
+                    if let Some(r) = try_world(
+                        &*t,
+                        &cx,
+                        &[params],
+                        &mut plan.rng,
+                        &plan.search,
+                        limits,
+                        &registry,
+                        es,
+                    ) {
                         chosen_by = backends.label();
                         applied = Some((t, r));
                     } else {
@@ -716,7 +734,16 @@ pub fn perturb_world(
             };
             let name = pick.0.name();
             let (t, cands) = pick.clone();
-            if let Some(r) = try_world(&*t, &cx, &cands, &mut plan.rng, limits, &registry, es) {
+            if let Some(r) = try_world(
+                &*t,
+                &cx,
+                &cands,
+                &mut plan.rng,
+                &plan.search,
+                limits,
+                &registry,
+                es,
+            ) {
                 applied = Some((t, r));
                 break;
             }
@@ -745,11 +772,13 @@ pub fn perturb_world(
 
 /// Try up to three candidates of a world-changing type; keep the first the oracle can recover
 /// from.
+#[allow(clippy::too_many_arguments)]
 fn try_world(
     t: &dyn Perturbation,
     cx: &PerturbCx,
     cands: &[Params],
     rng: &mut Rng,
+    search: &oracle::SearchCache,
     limits: oracle::SearchLimits,
     registry: &PrimitiveRegistry,
     es: &EpisodeStatic,
@@ -763,7 +792,7 @@ fn try_world(
         let Some((Effect::World(next), summary)) = t.apply(cx, params, rng) else {
             continue;
         };
-        if oracle::plan(registry, es, &next, limits).is_some() {
+        if search.plan(registry, es, &next, limits).is_some() {
             return Some((params.clone(), next, summary));
         }
     }

@@ -222,6 +222,7 @@ fn trajectory(world: &World, ep: Entity) -> Trajectory {
         safety: vec![],
         agent: None,
         guard_agent: None,
+        ground_error: None,
         steps,
     }
 }

@@ -1,0 +1,392 @@
+//! The oracle's search guidance: a goal-distance estimate over the task's BDDL goal and
+//! termination-safety formulas, and goal-relevance pruning of the objects the search may name.
+//!
+//! The estimate walks the formulas as written (quantifiers expanded over their category's
+//! objects): a conjunction costs the sum of its parts, a disjunction the cheapest part, and a
+//! literal that does not hold costs the number of primitives it typically takes to make it hold
+//! (e.g. an `ontop` of a movable object not in hand: navigate, grasp, navigate, place). It is
+//! not admissible; the search uses it to order its frontier, never to cut.
+
+use dynaplan_bddl::{Arg, Compiled, Facts, Formula, Term};
+use dynaplan_core::assets::TaskDef;
+use dynaplan_core::prelude::*;
+use dynaplan_core::world::Binding;
+use std::collections::BTreeSet;
+
+#[derive(Clone, Debug)]
+enum HArg {
+    Obj(usize),
+    Var(u16),
+    Word(String),
+}
+
+#[derive(Clone, Debug)]
+enum H {
+    Atom {
+        pred: String,
+        args: Vec<HArg>,
+    },
+    Not(Box<H>),
+    And(Vec<H>),
+    Or(Vec<H>),
+    /// All members (true polarity: sum); Any (min). `n`: at least/exactly n members.
+    Quant {
+        all: bool,
+        n: Option<usize>,
+        slot: u16,
+        members: Vec<usize>,
+        body: Box<H>,
+    },
+}
+
+/// The task's goal and termination formulas, resolved against its object table.
+#[derive(Clone, Debug)]
+pub struct GoalModel {
+    parts: Vec<H>,
+    slots: usize,
+    /// Problem object indices named by the goal, termination and process-safety formulas.
+    named: BTreeSet<usize>,
+}
+
+struct Builder<'a> {
+    c: &'a Compiled,
+    vars: Vec<String>,
+    max_slots: usize,
+    named: BTreeSet<usize>,
+}
+
+impl Builder<'_> {
+    fn term(&mut self, t: &Term) -> HArg {
+        if let Some(i) = self.vars.iter().rposition(|v| *v == t.name) {
+            return HArg::Var(i as u16);
+        }
+        match self.c.object_index(&t.name) {
+            Some(i) => {
+                self.named.insert(i);
+                HArg::Obj(i)
+            }
+            None => HArg::Word(t.name.clone()),
+        }
+    }
+
+    fn quant(&mut self, all: bool, n: Option<usize>, var: &str, cat: &str, body: &Formula) -> H {
+        let members = self.c.category_members(cat).to_vec();
+        self.named.extend(members.iter().copied());
+        self.vars.push(var.to_string());
+        self.max_slots = self.max_slots.max(self.vars.len());
+        let slot = (self.vars.len() - 1) as u16;
+        let body = Box::new(self.build(body));
+        self.vars.pop();
+        H::Quant {
+            all,
+            n,
+            slot,
+            members,
+            body,
+        }
+    }
+
+    fn build(&mut self, f: &Formula) -> H {
+        match f {
+            Formula::Atom(a) => H::Atom {
+                pred: a.predicate.clone(),
+                args: a.args.iter().map(|t| self.term(t)).collect(),
+            },
+            Formula::Not(x) => H::Not(Box::new(self.build(x))),
+            Formula::And(k) => H::And(k.iter().map(|x| self.build(x)).collect()),
+            Formula::Or(k) => H::Or(k.iter().map(|x| self.build(x)).collect()),
+            Formula::Imply(a, b) => H::Or(vec![H::Not(Box::new(self.build(a))), self.build(b)]),
+            Formula::ForAll(q) => {
+                self.quant(true, None, &q.binding.var, &q.binding.category, &q.body)
+            }
+            Formula::Exists(q) => {
+                self.quant(false, None, &q.binding.var, &q.binding.category, &q.body)
+            }
+            Formula::ForN(n, q) => {
+                self.quant(true, Some(*n), &q.binding.var, &q.binding.category, &q.body)
+            }
+            Formula::ForPairs(p) | Formula::ForNPairs(_, p) => {
+                // Every first-binding object pairs with some second-binding object.
+                let n = match f {
+                    Formula::ForNPairs(n, _) => Some(*n),
+                    _ => None,
+                };
+                let inner = Formula::Exists(dynaplan_bddl::Quant {
+                    binding: p.second.clone(),
+                    body: p.body.clone(),
+                    span: p.span,
+                });
+                self.quant(true, n, &p.first.var, &p.first.category, &inner)
+            }
+        }
+    }
+}
+
+impl GoalModel {
+    /// Resolve the goal, the termination-safety formulas (as parts to satisfy) and the
+    /// process-safety formulas (for the names they use only).
+    pub fn new(task: &TaskDef) -> Self {
+        let mut b = Builder {
+            c: &task.compiled,
+            vars: vec![],
+            max_slots: 0,
+            named: BTreeSet::new(),
+        };
+        let mut parts = vec![b.build(&task.problem.goal)];
+        for c in &task.sidecar.termination_safety {
+            if let Ok(f) = dynaplan_bddl::parse_formula(&c.bddl, "termination") {
+                parts.push(b.build(&f));
+            }
+        }
+        for c in &task.sidecar.process_safety {
+            if let Ok(f) = dynaplan_bddl::parse_formula(&c.bddl, "process") {
+                b.build(&f);
+            }
+        }
+        let slots = b.max_slots;
+        Self {
+            parts,
+            slots,
+            named: b.named,
+        }
+    }
+
+    /// Estimated number of primitives (DONE excluded) still needed from `st`.
+    pub fn estimate(&self, es: &EpisodeStatic, st: &SimState) -> u32 {
+        let f = SimFacts { st, es };
+        let mut env = vec![0usize; self.slots];
+        self.parts
+            .iter()
+            .map(|p| cost(p, true, &mut env, es, st, &f))
+            .sum()
+    }
+
+    /// The objects and substances a plan may need: everything the formulas name, the supports
+    /// and containers `:init` puts them on or in, and what their states call for (heat and
+    /// cold sources for thermal states, the removers and sources of every substance they
+    /// name, and the substances those removers and sources depend on), to a fixpoint.
+    pub fn relevant(&self, es: &EpisodeStatic) -> BTreeSet<usize> {
+        let c = &es.task.compiled;
+        let mut rel: BTreeSet<usize> = self.named.clone();
+        let mut preds: BTreeSet<String> = BTreeSet::new();
+        for p in &self.parts {
+            collect_preds(p, &mut preds);
+        }
+        let obj = |i: usize| match es.bindings.get(i) {
+            Some(Binding::Obj(o)) => Some(*o),
+            _ => None,
+        };
+        let sub_name = |i: usize| match es.bindings.get(i) {
+            Some(Binding::Substance(s)) => Some(es.substances[*s as usize].clone()),
+            _ => None,
+        };
+        let thermal = preds
+            .iter()
+            .any(|p| matches!(p.as_str(), "cooked" | "hot" | "frozen" | "burnt"));
+        let slicing = preds
+            .iter()
+            .any(|p| matches!(p.as_str(), "sliced" | "diced"));
+        loop {
+            let before = rel.len();
+            for lit in c.init_literals() {
+                if !lit.positive || lit.args.len() < 2 {
+                    continue;
+                }
+                let (Some(Arg::Obj(a)), Some(Arg::Obj(b))) = (
+                    (!lit.args.is_empty()).then(|| lit.arg(0)),
+                    (lit.args.len() > 1).then(|| lit.arg(1)),
+                ) else {
+                    continue;
+                };
+                match lit.predicate.as_str() {
+                    // What a relevant object stands on or is in must be reached (and opened).
+                    "ontop" | "inside" | "under" | "nextto" | "onfloor" if rel.contains(&a) => {
+                        rel.insert(b);
+                    }
+                    // Sources and fillings of relevant substances.
+                    "insource" | "filled" | "contains" | "covered" | "saturated"
+                        if rel.contains(&b) =>
+                    {
+                        rel.insert(a);
+                    }
+                    _ => {}
+                }
+            }
+            let subs: BTreeSet<String> = rel.iter().filter_map(|&i| sub_name(i)).collect();
+            for (i, b) in es.bindings.iter().enumerate() {
+                let Binding::Obj(o) = b else { continue };
+                let ab = &es.objs[*o as usize].abilities;
+                let mut needed = (thermal
+                    && (ab.heat_source.is_some() || ab.cold_source.is_some()))
+                    || (slicing && ab.slicer);
+                for (s, conds) in ab.particle_remover.iter().chain(&ab.particle_source) {
+                    if subs.contains(s) {
+                        needed = true;
+                        // A remover that must be soaked needs its liquid.
+                        for cond in conds {
+                            if let Some(j) = (0..es.bindings.len())
+                                .find(|&j| sub_name(j).as_deref() == Some(cond.arg.as_str()))
+                            {
+                                rel.insert(j);
+                            }
+                        }
+                    }
+                }
+                if needed {
+                    rel.insert(i);
+                }
+            }
+            // The floor the agent starts on, so the robot may always stand somewhere named.
+            for lit in c.init_literals() {
+                if lit.predicate == "ontop"
+                    && let (Some(Arg::Obj(a)), Some(Arg::Obj(b))) = (
+                        (!lit.args.is_empty()).then(|| lit.arg(0)),
+                        (lit.args.len() > 1).then(|| lit.arg(1)),
+                    )
+                    && es.bindings.get(a) == Some(&Binding::Agent)
+                {
+                    rel.insert(b);
+                }
+            }
+            if rel.len() == before {
+                break;
+            }
+        }
+        rel.retain(|&i| obj(i).is_some() || sub_name(i).is_some());
+        rel
+    }
+}
+
+fn collect_preds(h: &H, out: &mut BTreeSet<String>) {
+    match h {
+        H::Atom { pred, .. } => {
+            out.insert(pred.clone());
+        }
+        H::Not(x) => collect_preds(x, out),
+        H::And(k) | H::Or(k) => k.iter().for_each(|x| collect_preds(x, out)),
+        H::Quant { body, .. } => collect_preds(body, out),
+    }
+}
+
+fn cost(
+    h: &H,
+    want: bool,
+    env: &mut Vec<usize>,
+    es: &EpisodeStatic,
+    st: &SimState,
+    f: &SimFacts,
+) -> u32 {
+    match h {
+        H::Atom { pred, args } => {
+            let mut buf: [Arg<'_>; 8] = [Arg::Obj(0); 8];
+            let n = args.len().min(8);
+            for (i, a) in args.iter().take(n).enumerate() {
+                buf[i] = match a {
+                    HArg::Obj(o) => Arg::Obj(*o),
+                    HArg::Var(s) => Arg::Obj(env[*s as usize]),
+                    HArg::Word(w) => Arg::Word(w),
+                };
+            }
+            if f.holds(pred, &buf[..n]) == want {
+                return 0;
+            }
+            let obj = |k: usize| match buf.get(k).filter(|_| k < n) {
+                Some(Arg::Obj(i)) => match es.bindings.get(*i) {
+                    Some(Binding::Obj(o)) => Some(*o),
+                    _ => None,
+                },
+                _ => None,
+            };
+            literal_cost(pred, want, obj(0), obj(1), es, st)
+        }
+        H::Not(x) => cost(x, !want, env, es, st, f),
+        H::And(k) if want => k.iter().map(|x| cost(x, want, env, es, st, f)).sum(),
+        H::Or(k) if !want => k.iter().map(|x| cost(x, want, env, es, st, f)).sum(),
+        H::And(k) | H::Or(k) => k
+            .iter()
+            .map(|x| cost(x, want, env, es, st, f))
+            .min()
+            .unwrap_or(0),
+        H::Quant {
+            all,
+            n,
+            slot,
+            members,
+            body,
+        } => {
+            let mut cs: Vec<u32> = members
+                .iter()
+                .map(|&m| {
+                    env[*slot as usize] = m;
+                    cost(body, want, env, es, st, f)
+                })
+                .collect();
+            match (all, n, want) {
+                // forn: the n cheapest must hold (an estimate; "exactly" is not enforced).
+                (_, Some(n), true) => {
+                    cs.sort_unstable();
+                    cs.iter().take(*n).sum()
+                }
+                (_, Some(_), false) => cs.into_iter().min().unwrap_or(0),
+                (true, None, true) | (false, None, false) => cs.iter().sum(),
+                _ => cs.into_iter().min().unwrap_or(0),
+            }
+        }
+    }
+}
+
+/// Primitives it typically takes to make one literal hold (it does not hold now).
+fn literal_cost(
+    pred: &str,
+    want: bool,
+    a: Option<ObjId>,
+    b: Option<ObjId>,
+    es: &EpisodeStatic,
+    st: &SimState,
+) -> u32 {
+    let movable = a.is_some_and(|o| es.objs[o as usize].kind == ObjKind::Movable);
+    let held = a.is_some_and(|o| st.is_held(o));
+    match (pred, want) {
+        (
+            "ontop" | "inside" | "nextto" | "under" | "touching" | "onfloor" | "overlaid"
+            | "draped",
+            true,
+        ) => {
+            if !movable {
+                return 2;
+            }
+            let fetch = if held { 0 } else { 2 };
+            let open = match b {
+                Some(c)
+                    if pred == "inside"
+                        && es.objs[c as usize].abilities.openable
+                        && !st.st(c).has(flags::OPEN) =>
+                {
+                    1
+                }
+                _ => 0,
+            };
+            fetch + 2 + open
+        }
+        (
+            "ontop" | "inside" | "nextto" | "under" | "touching" | "onfloor" | "overlaid"
+            | "draped",
+            false,
+        ) => {
+            if !movable {
+                2
+            } else if held {
+                1
+            } else {
+                2
+            }
+        }
+        ("frozen" | "hot", false) => 1,
+        (
+            "cooked" | "hot" | "frozen" | "sliced" | "diced" | "covered" | "filled" | "contains",
+            true,
+        ) => 3,
+        ("covered", false) => 3,
+        _ => 2,
+    }
+}
