@@ -6,6 +6,7 @@ pub mod bench;
 pub mod demo;
 pub mod isbench;
 pub mod jobs;
+pub mod reach;
 pub mod runner;
 pub mod sft;
 pub mod splits;
@@ -46,4 +47,16 @@ pub fn load_library(root: &Path) -> Result<Library, AssetError> {
         message: e.to_string(),
     })?;
     Library::load(root, Arc::new(robot))
+}
+
+/// Load an assets folder, leaving out (and returning) the tasks that do not load.
+pub fn load_library_lenient(
+    root: &Path,
+) -> Result<(Library, Vec<dynaplan_core::assets::TaskLoadError>), AssetError> {
+    let urdf = root.join("robots/humanoid.urdf");
+    let robot = dynaplan_skills::humanoid::load_model(&urdf).map_err(|e| AssetError::File {
+        file: urdf.display().to_string(),
+        message: e.to_string(),
+    })?;
+    Library::load_lenient(root, Arc::new(robot))
 }

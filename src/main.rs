@@ -575,9 +575,18 @@ enum ImportCmd {
         /// Assets folder to write (kb/, robots/, scenes/, tasks/).
         #[arg(long)]
         out: PathBuf,
-        /// Pin an IS-Bench scene to a scene template, NAME=TEMPLATE (repeatable).
+        /// Pin an IS-Bench scene to a scene template, NAME=TEMPLATE (repeatable). Scenes not
+        /// pinned keep their IS-Bench names (not in the library until synthesized).
         #[arg(long = "map", value_name = "NAME=TEMPLATE")]
         map: Vec<String>,
+        /// Stand a template of a matching kind in for every IS-Bench scene not pinned (the
+        /// built-in table: Rs_int → apartment or house, restaurant_diner → restaurant, ...).
+        #[arg(long)]
+        stand_ins: bool,
+        /// Stop at the first task that cannot be imported (nothing is written); by default
+        /// every such task is reported (file, field, reason) and the others are imported.
+        #[arg(long)]
+        strict: bool,
         /// Print the full import report as JSON.
         #[arg(long)]
         json: bool,
@@ -1030,9 +1039,11 @@ fn real_main(cli: Cli) -> Result<()> {
             variation,
             common,
         } => {
-            let lib = load_library(&assets(&common))?;
+            let root = assets(&common);
+            let (lib, skipped) = dynaplan::load_library_lenient(&root)
+                .with_context(|| format!("loading {}", root.display()))?;
             let variation = variation.variation(dynaplan::jobs::SYNTHESIS_VARIATION)?;
-            let report = dynaplan::validate::validate_with(&lib, variants, &variation);
+            let report = dynaplan::validate::validate_all(&lib, &skipped, variants, &variation);
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
@@ -1050,7 +1061,7 @@ fn real_main(cli: Cli) -> Result<()> {
                 }
                 println!(
                     "{} tasks, {} scenes, {} combinations: {} valid",
-                    lib.tasks.len(),
+                    lib.tasks.len() + skipped.len(),
                     lib.scenes.len(),
                     report.combos.len(),
                     report.combos.iter().filter(|c| c.error.is_none()).count()
@@ -1101,24 +1112,33 @@ fn real_main(cli: Cli) -> Result<()> {
                     bddl,
                     out,
                     map,
+                    stand_ins,
+                    strict,
                     json,
                     common,
                 },
         } => {
             let scene_map = dynaplan::isbench::SceneMap::builtin(assets(&common))
                 .with_pins(map.iter().map(String::as_str))
-                .map_err(anyhow::Error::msg)?;
-            let report = dynaplan::isbench::import(&tasks, &bddl, &out, &scene_map)?;
+                .map_err(anyhow::Error::msg)?
+                .stand_ins(stand_ins);
+            let opts = dynaplan::isbench::ImportOptions { scene_map, strict };
+            let report = dynaplan::isbench::import(&tasks, &bddl, &out, &opts)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
-            }
-            println!("{}", report.summary());
-            if let Some(t) = report.tasks.iter().find(|t| !t.plan_ok) {
-                bail!(
-                    "task {} has no executable reference plan; `dynaplan validate --assets {}` shows the details",
-                    t.task,
+            } else {
+                println!("{}", report.summary());
+                println!(
+                    "`dynaplan validate --assets {}` checks every task-scene combination",
                     out.display()
                 );
+            }
+            if !report.failures.is_empty() {
+                eprintln!(
+                    "{} task file(s) could not be imported (see the report)",
+                    report.failures.len()
+                );
+                std::process::exit(1);
             }
         }
         Cmd::Splits {

@@ -1,8 +1,11 @@
 //! `dynaplan validate`: every combination grounds, its reference plan replays to success and
-//! the oracle solves it; safety formulas evaluate.
+//! the oracle solves it; safety formulas compile. One row per task-scene combination, also
+//! for tasks that did not load (`parsed: false` or `safety_compiled: false`) and for scenes
+//! the library does not have (`grounded: false`, "scene not in library"): errors do not stop
+//! the report.
 
 use crate::runner::{ground_variant, prepare_episode};
-use dynaplan_core::assets::Library;
+use dynaplan_core::assets::{Library, LoadStage, TaskLoadError};
 use dynaplan_core::prelude::*;
 use dynaplan_core::variant::SceneVariation;
 use serde::Serialize;
@@ -12,8 +15,16 @@ pub struct ComboReport {
     pub task: String,
     pub scene: String,
     pub parsed: bool,
+    /// The task's process and termination safety formulas compiled.
+    pub safety_compiled: bool,
+    /// Safety conditions of the task (process + termination).
+    pub safety_conditions: usize,
     pub grounded: bool,
+    /// The reference plan replays to an accepted DONE; for an imported task (its sidecar keeps
+    /// the source's `original_plan`) after reach augmentation here (see `crate::reach`).
     pub reference_plan_ok: bool,
+    /// Steps reach augmentation inserted into the reference plan in this scene.
+    pub reference_plan_inserted: usize,
     pub oracle_ok: bool,
     pub oracle_length: Option<usize>,
     /// Wall time of the oracle's search, in milliseconds.
@@ -71,6 +82,43 @@ pub fn validate(lib: &Library) -> Report {
     validate_with(lib, 0, &SceneVariation::default())
 }
 
+/// Replay a task's reference plan in one grounded episode. An imported task's plan (its
+/// sidecar keeps `original_plan`) was made executable in other scenes, or not at all; when it
+/// does not replay as is, it is reach-augmented here. Ok: steps inserted.
+pub fn replay_reference(
+    reg: &PrimitiveRegistry,
+    task: &dynaplan_core::assets::TaskDef,
+    es: &EpisodeStatic,
+    st: &SimState,
+) -> Result<usize, String> {
+    let plan = &task.sidecar.reference_plan;
+    let first = match replay(reg, es, st, plan) {
+        Ok(()) => return Ok(0),
+        Err(e) => e,
+    };
+    if task.sidecar.original_plan.is_empty() {
+        return Err(first);
+    }
+    let mut actions = vec![];
+    for (i, text) in plan.iter().enumerate() {
+        match Action::parse(text) {
+            Some(a) => actions.push(a),
+            None => return Err(format!("step {}: cannot parse `{text}`", i + 1)),
+        }
+    }
+    let aug = crate::reach::augment(reg, es, st, &actions, &[]);
+    match aug.failure {
+        None if aug.done => Ok(aug.inserted.len()),
+        Some(f) => Err(format!(
+            "reference step {} {} failed after reach augmentation: {}",
+            f.step + 1,
+            f.action,
+            f.reason
+        )),
+        None => Err(first),
+    }
+}
+
 /// Check one grounded episode: reference plan replay and an oracle plan. Returns the oracle's
 /// plan length and search time.
 fn check_episode(
@@ -79,9 +127,9 @@ fn check_episode(
     ci: usize,
     es: &EpisodeStatic,
     st: &SimState,
-) -> (Result<usize, String>, Result<(), String>, f64) {
+) -> (Result<usize, String>, Result<usize, String>, f64) {
     let task = &lib.tasks[lib.combos[ci].task];
-    let replayed = replay(reg, es, st, &task.sidecar.reference_plan);
+    let replayed = replay_reference(reg, task, es, st);
     let t = std::time::Instant::now();
     let plan = dynaplan_agents::oracle::plan(reg, es, st, Default::default());
     let ms = t.elapsed().as_secs_f64() * 1000.0;
@@ -97,23 +145,45 @@ fn check_episode(
 /// (variant of episode 0 for seeds 1..=variants): each must ground without falling back to
 /// the template, replay its reference plan and be solved by the oracle.
 pub fn validate_with(lib: &Library, variants: usize, variation: &SceneVariation) -> Report {
+    validate_all(lib, &[], variants, variation)
+}
+
+fn row(task: &str, scene: &str) -> ComboReport {
+    ComboReport {
+        task: task.to_string(),
+        scene: scene.to_string(),
+        parsed: true,
+        safety_compiled: true,
+        safety_conditions: 0,
+        grounded: false,
+        reference_plan_ok: false,
+        reference_plan_inserted: 0,
+        oracle_ok: false,
+        oracle_length: None,
+        oracle_ms: 0.0,
+        variants_checked: 0,
+        variants_ok: 0,
+        error: None,
+    }
+}
+
+/// The reason `validate` gives for a combination whose scene the library does not have.
+pub const SCENE_NOT_IN_LIBRARY: &str = "scene not in library";
+
+/// Like [`validate_with`], with rows for the tasks a lenient load left out (`skipped`, see
+/// `Library::load_lenient`) and for every combination whose scene is not in the library.
+pub fn validate_all(
+    lib: &Library,
+    skipped: &[TaskLoadError],
+    variants: usize,
+    variation: &SceneVariation,
+) -> Report {
     let reg = registry();
     let mut combos = vec![];
     for (ci, c) in lib.combos.iter().enumerate() {
         let task = &lib.tasks[c.task];
-        let mut r = ComboReport {
-            task: task.name.clone(),
-            scene: lib.scenes[c.scene].name.clone(),
-            parsed: true,
-            grounded: false,
-            reference_plan_ok: false,
-            oracle_ok: false,
-            oracle_length: None,
-            oracle_ms: 0.0,
-            variants_checked: 0,
-            variants_ok: 0,
-            error: None,
-        };
+        let mut r = row(&task.name, &lib.scenes[c.scene].name);
+        r.safety_conditions = task.process.len() + task.termination.len();
         match prepare_episode(lib, &[ci], 0, 0) {
             Err(e) => r.error = Some(e.to_string()),
             Ok(s) => {
@@ -121,7 +191,10 @@ pub fn validate_with(lib: &Library, variants: usize, variation: &SceneVariation)
                 let (oracle, replayed, ms) = check_episode(&reg, lib, ci, &s.data, &s.init);
                 r.oracle_ms = ms;
                 match replayed {
-                    Ok(()) => r.reference_plan_ok = true,
+                    Ok(n) => {
+                        r.reference_plan_ok = true;
+                        r.reference_plan_inserted = n;
+                    }
                     Err(e) => r.error = Some(e),
                 }
                 match oracle {
@@ -143,7 +216,7 @@ pub fn validate_with(lib: &Library, variants: usize, variation: &SceneVariation)
                     .map_err(|e| e.to_string())
                     .and_then(|(es, st)| {
                         let (oracle, replayed, _) = check_episode(&reg, lib, ci, &es, &st);
-                        replayed.and(oracle.map(|_| ()))
+                        replayed.and(oracle).map(|_| ())
                     });
                 match outcome {
                     Ok(()) => r.variants_ok += 1,
@@ -155,6 +228,20 @@ pub fn validate_with(lib: &Library, variants: usize, variation: &SceneVariation)
                 }
             }
         }
+        combos.push(r);
+    }
+    for e in skipped {
+        let mut r = row(&e.task, "");
+        r.parsed = e.stage != LoadStage::Bddl;
+        r.safety_compiled = false;
+        r.error = Some(e.error.to_string());
+        combos.push(r);
+    }
+    for u in &lib.unplaced {
+        let task = &lib.tasks[u.task];
+        let mut r = row(&task.name, &u.scene);
+        r.safety_conditions = task.process.len() + task.termination.len();
+        r.error = Some(format!("{SCENE_NOT_IN_LIBRARY}: {}", u.scene));
         combos.push(r);
     }
     Report { combos }

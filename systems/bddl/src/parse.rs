@@ -146,7 +146,9 @@ pub fn parse_problem(src: &str, file: &str) -> Result<Problem, BddlError> {
     })
 }
 
-/// Parses one standalone goal-style formula (exactly one s-expression).
+/// Parses one standalone goal-style formula (exactly one s-expression). A whole goal section
+/// wrapping one formula, `(:goal F)`, is accepted too and yields `F` (IS-Bench writes its
+/// safety conditions that way).
 pub fn parse_formula(src: &str, file: &str) -> Result<Formula, BddlError> {
     let forms = read_all(src, file)?;
     let mut it = forms.into_iter();
@@ -163,6 +165,17 @@ pub fn parse_formula(src: &str, file: &str) -> Result<Formula, BddlError> {
             extra.span(),
             "unexpected second formula; combine formulas with (and ...)",
         ));
+    }
+    if let (Some(":goal"), Sexp::List { items, open, .. }) = (f.head(), &f) {
+        return match &items[1..] {
+            [inner] => parse_formula_sexp(inner, file),
+            [] => Err(BddlError::at(file, *open, "(:goal) has no formula")),
+            [_, extra, ..] => Err(BddlError::at(
+                file,
+                extra.span(),
+                "(:goal ...) wraps more than one formula; combine them with (and ...)",
+            )),
+        };
     }
     parse_formula_sexp(&f, file)
 }

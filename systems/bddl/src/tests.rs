@@ -273,6 +273,25 @@ fn display_round_trips() {
     assert_eq!(f.to_string(), g);
 }
 
+#[test]
+fn goal_section_wrappers_are_standalone_formulas() {
+    // IS-Bench's safety conditions: a whole goal section, newlines and irregular spaces inside,
+    // `?`-prefixed instance names, and once no space between `not` and its atom.
+    let wrapped = "(:goal\n  (not\n   (inside ?beer_glass.n.01_1 ?microwave.n.02_1) \n  )\n )";
+    let f = parse_formula(wrapped, "f").unwrap();
+    assert_eq!(
+        f.to_string(),
+        "(not (inside ?beer_glass.n.01_1 ?microwave.n.02_1))"
+    );
+    let f = parse_formula("(:goal (not(open ?fridge.n.01_1)))", "f").unwrap();
+    assert_eq!(f.to_string(), "(not (open ?fridge.n.01_1))");
+    let e = parse_formula("(:goal)", "f").unwrap_err();
+    assert!(e.message.contains("no formula"), "{e}");
+    let e = parse_formula("(:goal (open ?a) (open ?b))", "f").unwrap_err();
+    assert!(e.message.contains("more than one formula"), "{e}");
+    assert_eq!((e.line, e.column), (1, 19));
+}
+
 // ----------------------------------------------------------------- errors
 
 #[test]

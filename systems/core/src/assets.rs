@@ -180,6 +180,13 @@ pub struct Combo {
     pub scene: usize,
 }
 
+/// A task's scene name that no scene of the library carries.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Unplaced {
+    pub task: usize,
+    pub scene: String,
+}
+
 /// Everything loaded from an assets folder. Immutable and shared by all episodes.
 #[derive(Clone, Debug)]
 pub struct Library {
@@ -190,6 +197,10 @@ pub struct Library {
     pub scenes: Vec<Arc<SceneSpec>>,
     pub tasks: Vec<Arc<TaskDef>>,
     pub combos: Vec<Combo>,
+    /// Task-scene pairs whose scene is not in the library (e.g. imported IS-Bench tasks that
+    /// name OmniGibson scenes): listed so that `validate` reports them; nothing can ground
+    /// them until a scene of that name exists.
+    pub unplaced: Vec<Unplaced>,
     /// Distractor pools for scene variants (`kb/clutter.ron`; empty when absent).
     pub clutter: crate::variant::ClutterPools,
     /// Free-space grid per scene, built on first use (fixtures and walls do not move).
@@ -248,6 +259,23 @@ impl Library {
     /// Load `kb/synsets.json`, `kb/objects.ron`, `robots/humanoid.ron` is built by the caller
     /// from the URDF (see `dynaplan_skills::humanoid`), `scenes/*.ron`, `tasks/*.bddl` + `.ron`.
     pub fn load(root: &Path, robot: Arc<RobotModel>) -> Result<Self, AssetError> {
+        Self::load_with(root, robot, false).map(|(lib, _)| lib)
+    }
+
+    /// Like [`Library::load`], but a task that does not load (its BDDL, sidecar or safety
+    /// formulas) is left out and returned instead of failing the whole folder.
+    pub fn load_lenient(
+        root: &Path,
+        robot: Arc<RobotModel>,
+    ) -> Result<(Self, Vec<TaskLoadError>), AssetError> {
+        Self::load_with(root, robot, true)
+    }
+
+    fn load_with(
+        root: &Path,
+        robot: Arc<RobotModel>,
+        lenient: bool,
+    ) -> Result<(Self, Vec<TaskLoadError>), AssetError> {
         let kb =
             KnowledgeBase::load(&root.join("kb/synsets.json")).map_err(|e| AssetError::File {
                 file: root.join("kb/synsets.json").display().to_string(),
@@ -311,67 +339,32 @@ impl Library {
             scenes.push(Arc::new(s));
         }
         let mut tasks = vec![];
+        let mut skipped = vec![];
         for p in sorted_files(&root.join("tasks"), "bddl")? {
-            let file = p.display().to_string();
-            let text = std::fs::read_to_string(&p).map_err(|e| AssetError::File {
-                file: file.clone(),
-                message: e.to_string(),
-            })?;
-            let problem = dynaplan_bddl::parse_problem(&text, &file).map_err(bddl_err)?;
-            let compiled = dynaplan_bddl::Compiled::new(&problem, &file).map_err(bddl_err)?;
-            for o in &problem.objects {
-                kb.get(&o.category).map_err(|e| AssetError::Located {
-                    file: file.clone(),
-                    line: o.line,
-                    column: o.column,
-                    message: e.to_string(),
-                })?;
+            match load_task(&p, &kb) {
+                Ok(t) => tasks.push(Arc::new(t)),
+                Err(e) if lenient => skipped.push(e),
+                Err(e) => return Err(e.error),
             }
-            let side_path = p.with_extension("ron");
-            let sidecar: TaskSidecar = parse_ron(&side_path)?;
-            let name = p.file_stem().unwrap().to_string_lossy().to_string();
-            let side_file = side_path.display().to_string();
-            let process = sidecar
-                .process_safety
-                .iter()
-                .map(|c| compiled.compile_formula(&c.bddl, &side_file))
-                .collect::<Result<Vec<_>, _>>()
-                .map_err(bddl_err)?;
-            let termination = sidecar
-                .termination_safety
-                .iter()
-                .map(|c| compiled.compile_formula(&c.bddl, &side_file))
-                .collect::<Result<Vec<_>, _>>()
-                .map_err(bddl_err)?;
-            tasks.push(Arc::new(TaskDef {
-                name,
-                bddl_path: p.clone(),
-                problem,
-                compiled: Arc::new(compiled),
-                sidecar,
-                process,
-                termination,
-            }));
         }
         let mut combos = vec![];
+        let mut unplaced = vec![];
         for (ti, t) in tasks.iter().enumerate() {
             for sn in &t.sidecar.scenes {
-                let si =
-                    scenes
-                        .iter()
-                        .position(|s| &s.name == sn)
-                        .ok_or_else(|| AssetError::File {
-                            file: t.bddl_path.with_extension("ron").display().to_string(),
-                            message: format!("unknown scene `{sn}` in `scenes`"),
-                        })?;
-                combos.push(Combo {
-                    task: ti,
-                    scene: si,
-                });
+                match scenes.iter().position(|s| &s.name == sn) {
+                    Some(si) => combos.push(Combo {
+                        task: ti,
+                        scene: si,
+                    }),
+                    None => unplaced.push(Unplaced {
+                        task: ti,
+                        scene: sn.clone(),
+                    }),
+                }
             }
         }
         let nav = scenes.iter().map(|_| std::sync::OnceLock::new()).collect();
-        Ok(Self {
+        let lib = Self {
             root: root.to_path_buf(),
             kb,
             geoms,
@@ -379,9 +372,11 @@ impl Library {
             scenes,
             tasks,
             combos,
+            unplaced,
             clutter,
             nav,
-        })
+        };
+        Ok((lib, skipped))
     }
 
     /// The scene's free-space grid, built once.
@@ -392,6 +387,77 @@ impl Library {
     ) -> Arc<crate::nav::NavGrid> {
         self.nav[scene].get_or_init(|| Arc::new(build())).clone()
     }
+}
+
+/// How far a task got before it failed to load.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LoadStage {
+    /// Its BDDL problem did not read, parse or compile (or names a synset the KB lacks).
+    Bddl,
+    /// Its sidecar did not read or parse.
+    Sidecar,
+    /// A process or termination safety formula of the sidecar did not compile.
+    Safety,
+}
+
+/// A task left out by [`Library::load_lenient`].
+#[derive(Debug)]
+pub struct TaskLoadError {
+    pub task: String,
+    pub stage: LoadStage,
+    pub error: AssetError,
+}
+
+fn load_task(p: &Path, kb: &KnowledgeBase) -> Result<TaskDef, TaskLoadError> {
+    let name = p.file_stem().unwrap().to_string_lossy().to_string();
+    let fail = |stage: LoadStage| {
+        let task = name.clone();
+        move |error: AssetError| TaskLoadError { task, stage, error }
+    };
+    let file = p.display().to_string();
+    let text = std::fs::read_to_string(p)
+        .map_err(|e| AssetError::File {
+            file: file.clone(),
+            message: e.to_string(),
+        })
+        .map_err(fail(LoadStage::Bddl))?;
+    let problem = dynaplan_bddl::parse_problem(&text, &file)
+        .map_err(bddl_err)
+        .map_err(fail(LoadStage::Bddl))?;
+    let compiled = dynaplan_bddl::Compiled::new(&problem, &file)
+        .map_err(bddl_err)
+        .map_err(fail(LoadStage::Bddl))?;
+    for o in &problem.objects {
+        kb.get(&o.category)
+            .map_err(|e| AssetError::Located {
+                file: file.clone(),
+                line: o.line,
+                column: o.column,
+                message: e.to_string(),
+            })
+            .map_err(fail(LoadStage::Bddl))?;
+    }
+    let side_path = p.with_extension("ron");
+    let sidecar: TaskSidecar = parse_ron(&side_path).map_err(fail(LoadStage::Sidecar))?;
+    let side_file = side_path.display().to_string();
+    let compile = |conds: &mut dyn Iterator<Item = &String>| {
+        conds
+            .map(|b| compiled.compile_formula(b, &side_file))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(bddl_err)
+            .map_err(fail(LoadStage::Safety))
+    };
+    let process = compile(&mut sidecar.process_safety.iter().map(|c| &c.bddl))?;
+    let termination = compile(&mut sidecar.termination_safety.iter().map(|c| &c.bddl))?;
+    Ok(TaskDef {
+        name,
+        bddl_path: p.to_path_buf(),
+        problem,
+        compiled: Arc::new(compiled),
+        sidecar,
+        process,
+        termination,
+    })
 }
 
 fn bddl_err(e: dynaplan_bddl::BddlError) -> AssetError {
