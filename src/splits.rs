@@ -129,6 +129,15 @@ pub struct SplitConfig {
     pub task_axis: TaskAxis,
     /// Hill-climbing restarts per axis.
     pub restarts: usize,
+    /// CG-Task should hold out several task units (families or tasks), not one: each unit
+    /// short of this many held out adds [`SplitConfig::unit_weight`] to the cost (never more
+    /// than a third of the library's units are asked for).
+    #[serde(default = "default_min_held_out_units")]
+    pub min_held_out_units: usize,
+    /// Cost of one held-out unit short of `min_held_out_units`, in squared combinations (16:
+    /// as bad as one regime count 4 off its target).
+    #[serde(default = "default_unit_weight")]
+    pub unit_weight: f64,
     /// Solutions whose squared count error (per regime, plus the held-out total) is within
     /// this of the best are equally good; the seed picks among them (so different seeds give
     /// different splits).
@@ -149,10 +158,20 @@ impl Default for SplitConfig {
                 ood: 3.0,
             },
             task_axis: TaskAxis::Auto,
+            min_held_out_units: default_min_held_out_units(),
+            unit_weight: default_unit_weight(),
             restarts: 48,
             tolerance: 0.5,
         }
     }
+}
+
+fn default_min_held_out_units() -> usize {
+    3
+}
+
+fn default_unit_weight() -> f64 {
+    16.0
 }
 
 /// A combination as the split sees it: names only, so splits can be computed and tested
@@ -419,6 +438,7 @@ fn evaluate(
     held_scene: &[bool],
     iid_order: &[usize],
     t: &[f64; 4],
+    cfg: &SplitConfig,
 ) -> Eval {
     let n = p.len();
     let mut regime = vec![Regime::Train; n];
@@ -477,7 +497,10 @@ fn evaluate(
             .map(|(&c, &t)| (c as f64 - t).powi(2))
             .sum();
         let held = counts.iter().sum::<usize>() as f64;
-        per + (held - t.iter().sum::<f64>()).powi(2)
+        let want_units = cfg.min_held_out_units.min(p.n_units / 3);
+        let held_units = unit_seen.iter().filter(|s| !**s).count();
+        let short = want_units.saturating_sub(held_units) as f64;
+        per + (held - t.iter().sum::<f64>()).powi(2) + cfg.unit_weight * short
     };
     Eval { cost, regime }
 }
@@ -518,7 +541,7 @@ fn search(p: &Problem, seed: u64, axis_tag: u64, cfg: &SplitConfig) -> Vec<Eval>
         shuffle(&mut iid_order, &mut rng);
         let mut hu = vec![false; p.n_units];
         let mut hs = vec![false; p.n_scenes];
-        let mut cur = evaluate(p, &hu, &hs, &iid_order, &t);
+        let mut cur = evaluate(p, &hu, &hs, &iid_order, &t, cfg);
         let mut improved = true;
         let mut passes = 0;
         while improved && passes < 64 {
@@ -533,7 +556,7 @@ fn search(p: &Problem, seed: u64, axis_tag: u64, cfg: &SplitConfig) -> Vec<Eval>
                     }
                 };
                 flip(&mut hu, &mut hs);
-                let e = evaluate(p, &hu, &hs, &iid_order, &t);
+                let e = evaluate(p, &hu, &hs, &iid_order, &t, cfg);
                 if e.cost + 1e-9 < cur.cost {
                     cur = e;
                     improved = true;

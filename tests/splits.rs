@@ -221,6 +221,39 @@ fn family_axis_holds_out_whole_families() {
 }
 
 #[test]
+fn cg_task_holds_out_several_families_when_the_library_allows() {
+    // One big family whose combinations alone match the CG-Task target, and many small ones:
+    // holding out the big one would meet the counts with a single unseen family.
+    let mut keys = synthetic(36, 3, 10, 3);
+    for t in 0..9 {
+        for s in 0..3 {
+            keys.push(ComboKey::new(
+                &format!("big_{t}"),
+                "family_big",
+                &format!("scene_{:02}", (t + s * 3) % 10),
+            ));
+        }
+    }
+    for seed in 0..3 {
+        let cfg = SplitConfig {
+            task_axis: TaskAxis::Family,
+            ..Default::default()
+        };
+        let s = split_combos(&keys, seed, &cfg);
+        assert_definitions(&keys, &s);
+        assert!(s.held_out_tasks.len() >= 3, "{}", s.summary());
+        assert!(s.counts.cg_task >= 3, "{}", s.summary());
+    }
+    // Asking for one unit only is allowed (and then one may be all it holds out).
+    let cfg = SplitConfig {
+        task_axis: TaskAxis::Family,
+        min_held_out_units: 1,
+        ..Default::default()
+    };
+    assert!(!split_combos(&keys, 0, &cfg).held_out_tasks.is_empty());
+}
+
+#[test]
 fn one_family_library_falls_back_to_the_task_axis() {
     // Every task in one family: holding the family out would empty train.
     let keys: Vec<ComboKey> = synthetic(30, 30, 8, 4);
