@@ -2,6 +2,7 @@
 //! (src/main.rs) is a thin command line over this library.
 
 pub mod alloc;
+pub mod behavior;
 pub mod bench;
 pub mod demo;
 pub mod isbench;

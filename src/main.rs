@@ -488,8 +488,14 @@ enum Cmd {
     /// Print a scene template, or one of its seeded variants, as RON (the format of
     /// assets/scenes/; a printed variant can be saved there as a template of its own).
     Scene {
-        /// Template name (see `dynaplan list scenes`).
-        name: String,
+        /// Template name (see `dynaplan list scenes`); with --synthesize, the new scene's name
+        /// (default: synth_<file stem>).
+        #[arg(required_unless_present = "synthesize")]
+        name: Option<String>,
+        /// Instead, synthesize a scene from this BDDL problem's `:init` (rooms, fixtures and a
+        /// connected floor plan; seeded by --seed) and print it.
+        #[arg(long, value_name = "TASKFILE", conflicts_with_all = ["variant", "episode"])]
+        synthesize: Option<PathBuf>,
         /// Variant id: a trajectory's `scene_variant`.
         #[arg(long)]
         variant: Option<u32>,
@@ -558,6 +564,47 @@ enum Cmd {
     Bddl {
         #[command(subcommand)]
         cmd: BddlCmd,
+    },
+    /// BEHAVIOR-1K coverage.
+    Behavior {
+        #[command(subcommand)]
+        cmd: BehaviorCmd,
+    },
+}
+
+#[derive(Subcommand)]
+enum BehaviorCmd {
+    /// Ground every BEHAVIOR-1K activity (DIR/<activity>/problem0.bddl) in a scene synthesized
+    /// from its :init and run the oracle under a search budget: per activity parsed / grounded /
+    /// solved / plan length / ms, and a summary by failure class.
+    Solve {
+        /// Activity definitions folder (default: `activity_definitions/` of the `bddl` package
+        /// that $DYNAPLAN_PYTHON, else .venv/bin/python, else python3 imports).
+        #[arg(long, value_name = "DIR")]
+        activities: Option<PathBuf>,
+        /// At most N activities (in name order).
+        #[arg(long, value_name = "N")]
+        limit: Option<usize>,
+        /// Only activities whose name contains this (repeatable).
+        #[arg(long, value_name = "NAME")]
+        only: Vec<String>,
+        /// Oracle budget: search nodes per activity.
+        #[arg(long, default_value_t = 20_000)]
+        max_nodes: usize,
+        /// Oracle budget: plan depth.
+        #[arg(long, default_value_t = 24)]
+        max_depth: usize,
+        /// Seed of scene synthesis and grounding.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Worker threads.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Print the full report (every activity and the summary) as JSON.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        common: Common,
     },
 }
 
@@ -1002,6 +1049,7 @@ fn real_main(cli: Cli) -> Result<()> {
         }
         Cmd::Scene {
             name,
+            synthesize,
             variant,
             episode,
             seed,
@@ -1009,6 +1057,23 @@ fn real_main(cli: Cli) -> Result<()> {
             common,
         } => {
             let lib = load_library(&assets(&common))?;
+            let pretty = ron::ser::PrettyConfig::new().depth_limit(2);
+            if let Some(file) = synthesize {
+                let text = std::fs::read_to_string(&file)
+                    .with_context(|| format!("reading {}", file.display()))?;
+                let stem = file.file_stem().unwrap_or_default().to_string_lossy();
+                let task = dynaplan_core::synth::bare_task(&stem, &file, &text, &lib.kb)?;
+                let scene_name = name.unwrap_or_else(|| format!("synth_{stem}"));
+                let scene = dynaplan_core::synth::synthesize(
+                    &scene_name,
+                    &[task.compiled.as_ref()],
+                    lib.synth_assets(),
+                    seed,
+                )?;
+                println!("{}", ron::ser::to_string_pretty(&scene, pretty)?);
+                return Ok(());
+            }
+            let name = name.unwrap_or_default();
             let Some(si) = lib.scenes.iter().position(|s| s.name == name) else {
                 let names: Vec<&str> = lib.scenes.iter().map(|s| s.name.as_str()).collect();
                 bail!("unknown scene `{name}` (available: {})", names.join(", "));
@@ -1021,8 +1086,98 @@ fn real_main(cli: Cli) -> Result<()> {
                     lib.scene_variant(si, &v, id).0
                 }
             };
-            let pretty = ron::ser::PrettyConfig::new().depth_limit(2);
             println!("{}", ron::ser::to_string_pretty(&scene, pretty)?);
+        }
+        Cmd::Behavior {
+            cmd:
+                BehaviorCmd::Solve {
+                    activities,
+                    limit,
+                    only,
+                    max_nodes,
+                    max_depth,
+                    seed,
+                    threads,
+                    json,
+                    common,
+                },
+        } => {
+            let lib = load_library(&assets(&common))?;
+            let dir = match activities {
+                Some(d) => d,
+                None => dynaplan::behavior::installed_activities(
+                    &dynaplan::behavior::default_python(),
+                )
+                .map_err(anyhow::Error::msg)?,
+            };
+            let opts = dynaplan::behavior::SolveOptions {
+                limit,
+                only,
+                limits: dynaplan_agents::oracle::SearchLimits {
+                    max_depth,
+                    max_nodes,
+                },
+                seed,
+            };
+            let reg = dynaplan::runner::build_app(ExecMode::Symbolic)
+                .world()
+                .resource::<dynaplan_core::prelude::PrimitiveRegistry>()
+                .clone();
+            let n = dynaplan::behavior::activities(&dir)
+                .with_context(|| format!("reading {}", dir.display()))?
+                .len();
+            let pb = progress(limit.map_or(n, |l| l.min(n)));
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads.max(1))
+                .build()?;
+            let report = pool.install(|| {
+                dynaplan::behavior::solve(&lib, &reg, &dir, &opts, |_| pb.inc(1))
+            })?;
+            pb.finish_and_clear();
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                for r in &report.activities {
+                    let mark = if r.solved { "ok  " } else { "FAIL" };
+                    println!(
+                        "{mark} {} ({} objects, {:.0} ms){}",
+                        r.activity,
+                        r.objects,
+                        r.ms,
+                        r.error
+                            .as_ref()
+                            .map(|e| format!(": {e}"))
+                            .or(r.plan_length.map(|l| format!(": plan of {l}")))
+                            .unwrap_or_default()
+                    );
+                }
+            }
+            let s = &report.summary;
+            eprintln!(
+                "{} activities: {} parsed, {} grounded ({:.1}%), {} solved ({:.1}%) within {} nodes / depth {}",
+                s.activities,
+                s.parsed,
+                s.grounded,
+                100.0 * s.grounded_share,
+                s.solved,
+                100.0 * s.solved_share,
+                s.max_nodes,
+                s.max_depth
+            );
+            for (c, cs) in &s.by_class {
+                let top: Vec<String> = cs
+                    .blockers
+                    .iter()
+                    .take(6)
+                    .map(|(b, k)| format!("{b} {k}"))
+                    .collect();
+                eprintln!(
+                    "  {:?}: {} ({})",
+                    c,
+                    cs.activities,
+                    top.join(", ")
+                );
+            }
         }
         Cmd::Validate {
             json,

@@ -192,6 +192,9 @@ pub struct Library {
     pub combos: Vec<Combo>,
     /// Distractor pools for scene variants (`kb/clutter.ron`; empty when absent).
     pub clutter: crate::variant::ClutterPools,
+    /// Fixture sizes for synthesized scenes (`kb/fixture_sizes.ron`; a single default size
+    /// when absent).
+    pub fixture_sizes: crate::synth::FixtureSizes,
     /// Free-space grid per scene, built on first use (fixtures and walls do not move).
     nav: Vec<std::sync::OnceLock<Arc<crate::nav::NavGrid>>>,
 }
@@ -276,6 +279,12 @@ impl Library {
                 }
             }
         }
+        let sizes_path = root.join("kb/fixture_sizes.ron");
+        let fixture_sizes: crate::synth::FixtureSizes = if sizes_path.exists() {
+            parse_ron(&sizes_path)?
+        } else {
+            Default::default()
+        };
         let mut scenes = vec![];
         for p in sorted_files(&root.join("scenes"), "ron")? {
             let s: SceneSpec = parse_ron(&p)?;
@@ -353,6 +362,35 @@ impl Library {
                 termination,
             }));
         }
+        // A scene name no template carries (e.g. IS-Bench's `Rs_int`) is synthesized from the
+        // `:init` of every task naming it (see `synth`), once, with seed 0.
+        let mut wanted: BTreeMap<&str, Vec<&TaskDef>> = BTreeMap::new();
+        for t in &tasks {
+            for sn in &t.sidecar.scenes {
+                if !scenes.iter().any(|s| &s.name == sn) {
+                    wanted.entry(sn.as_str()).or_default().push(t);
+                }
+            }
+        }
+        for (name, ts) in wanted {
+            let problems: Vec<&dynaplan_bddl::Compiled> =
+                ts.iter().map(|t| t.compiled.as_ref()).collect();
+            let assets = crate::synth::SynthAssets {
+                kb: &kb,
+                fixtures: &fixture_sizes,
+                objects: &geoms,
+                robot: &robot,
+            };
+            let s = crate::synth::synthesize(name, &problems, assets, 0)
+                .map_err(|e| AssetError::File {
+                    file: ts[0].bddl_path.with_extension("ron").display().to_string(),
+                    message: format!(
+                        "scene `{name}` is not in scenes/ and cannot be synthesized: {}",
+                        e.message
+                    ),
+                })?;
+            scenes.push(Arc::new(s));
+        }
         let mut combos = vec![];
         for (ti, t) in tasks.iter().enumerate() {
             for sn in &t.sidecar.scenes {
@@ -380,8 +418,19 @@ impl Library {
             tasks,
             combos,
             clutter,
+            fixture_sizes,
             nav,
         })
+    }
+
+    /// What scene synthesis reads from this library.
+    pub fn synth_assets(&self) -> crate::synth::SynthAssets<'_> {
+        crate::synth::SynthAssets {
+            kb: &self.kb,
+            fixtures: &self.fixture_sizes,
+            objects: &self.geoms,
+            robot: &self.robot,
+        }
     }
 
     /// The scene's free-space grid, built once.

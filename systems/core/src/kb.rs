@@ -52,6 +52,18 @@ pub struct Abilities {
     pub particle_remover: BTreeMap<String, Vec<Condition>>,
     /// Substances this object produces, each with conditions that must all hold.
     pub particle_source: BTreeMap<String, Vec<Condition>>,
+    /// What cooking turns this substance into (`water.n.06` -> `cooked__water.n.01`).
+    #[serde(default)]
+    pub cooked_into: Option<String>,
+    /// What melting turns this object into (`butter.n.01` -> `melted__butter.n.01`).
+    #[serde(default)]
+    pub melts_into: Option<String>,
+    /// What slicing yields (`apple.n.01` -> `half__apple.n.01`, two of them).
+    #[serde(default)]
+    pub sliced_into: Option<String>,
+    /// What dicing an uncooked one yields (a substance, e.g. `diced__carrot.n.01`).
+    #[serde(default)]
+    pub diced_into: Option<String>,
 }
 
 impl Abilities {
@@ -170,6 +182,16 @@ pub fn decode_abilities(annots: &BTreeMap<String, Value>) -> Abilities {
     if let Some(s) = get("particleSource") {
         a.particle_source = conditions(s);
     }
+    let text = |k: &str, f: &str| {
+        get(k)
+            .and_then(|v| v.get(f))
+            .and_then(|v| v.as_str())
+            .map(str::to_string)
+    };
+    a.cooked_into = text("cookable", "substance_cooking_derivative_synset");
+    a.melts_into = text("meltable", "meltable_derivative_synset");
+    a.sliced_into = text("sliceable", "sliceable_derivative_synset");
+    a.diced_into = text("diceable", "uncooked_diceable_derivative_synset");
     a
 }
 

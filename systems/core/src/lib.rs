@@ -19,6 +19,8 @@ pub mod robot;
 pub mod state;
 pub mod thermal;
 pub mod trajectory;
+pub mod transition;
+pub mod synth;
 pub mod variant;
 pub mod world;
 

@@ -22,6 +22,9 @@ pub mod flags {
     pub const BURNT: u16 = 1 << 3;
     pub const BROKEN: u16 = 1 << 4;
     pub const SLICED: u16 = 1 << 5;
+    /// Not in the world yet (BDDL `future`): parked below the floor until a transition (e.g.
+    /// cutting) brings it into being; `real` is its negation.
+    pub const FUTURE: u16 = 1 << 6;
 }
 
 /// Ambient room temperature (°C).

@@ -90,4 +90,7 @@ pub fn advance(st: &mut SimState, es: &EpisodeStatic, ticks: u32) {
             }
         }
     }
+    if !es.transitions.is_empty() {
+        crate::transition::after_heat(st, es);
+    }
 }

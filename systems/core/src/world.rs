@@ -66,6 +66,8 @@ pub struct EpisodeStatic {
     pub robot: Arc<RobotModel>,
     /// Objects the planner may name (task objects first, then other fixtures).
     pub by_name: BTreeMap<String, ObjId>,
+    /// What cooking, melting and cutting bring into being (see [`crate::transition`]).
+    pub transitions: crate::transition::Transitions,
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -157,6 +159,33 @@ pub fn split_instance(name: &str) -> (&str, Option<u32>) {
     }
 }
 
+/// The predicates [`SimFacts`] models; any other holds nowhere.
+pub const SUPPORTED_PREDICATES: &[&str] = &[
+    "ontop",
+    "onfloor",
+    "inside",
+    "nextto",
+    "under",
+    "touching",
+    "open",
+    "toggled_on",
+    "cooked",
+    "burnt",
+    "broken",
+    "sliced",
+    "diced",
+    "frozen",
+    "hot",
+    "covered",
+    "saturated",
+    "filled",
+    "contains",
+    "insource",
+    "inroom",
+    "real",
+    "future",
+];
+
 /// Facts view of a snapshot for BDDL evaluation.
 pub struct SimFacts<'a> {
     pub st: &'a SimState,
@@ -247,8 +276,26 @@ impl Facts for SimFacts<'_> {
                         && c.y <= r.max.1
                 })
             }
-            "real" => true,
-            "future" => false,
+            // An object is real unless it is still to come; a substance is real once some
+            // object holds, is covered with or soaked in it.
+            "real" | "future" => {
+                let real = match args.first() {
+                    Some(Arg::Obj(i)) => match es.bindings.get(*i) {
+                        Some(Binding::Obj(o)) => !st.st(*o).has(flags::FUTURE),
+                        Some(Binding::Substance(s)) => st.objs.iter().any(|d| {
+                            let m = d.state.covered
+                                | d.state.saturated
+                                | d.state.filled
+                                | d.state.contains;
+                            m & (1 << s) != 0
+                        }),
+                        Some(Binding::Agent) => true,
+                        None => false,
+                    },
+                    _ => false,
+                };
+                real == (predicate == "real")
+            }
             _ => false,
         }
     }
@@ -276,7 +323,18 @@ pub fn ground_in(
     nav: Arc<NavGrid>,
     rng: &mut Rng,
 ) -> Result<(EpisodeStatic, SimState), GroundError> {
-    let task = lib.tasks[task_idx].clone();
+    ground_task(lib, lib.tasks[task_idx].clone(), scene, nav, rng)
+}
+
+/// [`ground_in`] for a task that need not be in the library (e.g. a BEHAVIOR activity loaded
+/// on its own; see [`crate::synth`]).
+pub fn ground_task(
+    lib: &Library,
+    task: Arc<TaskDef>,
+    scene: Arc<SceneSpec>,
+    nav: Arc<NavGrid>,
+    rng: &mut Rng,
+) -> Result<(EpisodeStatic, SimState), GroundError> {
     let p = &task.problem;
     let kb = &lib.kb;
     let e = |m: String| err(&task, &scene, m);
@@ -344,6 +402,18 @@ pub fn ground_in(
             inroom.insert(o, w.to_string());
         }
     }
+
+    // Objects that come into being later (`future`): not placed, flagged until real.
+    let future: std::collections::BTreeSet<usize> = task
+        .compiled
+        .init_literals()
+        .iter()
+        .filter(|l| l.predicate == "future" && l.positive)
+        .filter_map(|l| match larg(l, 0) {
+            Some(Arg::Obj(o)) => Some(o),
+            _ => None,
+        })
+        .collect();
 
     // Bind BDDL objects.
     let mut bindings = vec![];
@@ -413,6 +483,15 @@ pub fn ground_in(
         o.name = format!("{}_{}", o.synset, k);
     }
 
+    let future_objs: Vec<ObjId> = future
+        .iter()
+        .filter_map(|&bi| match bindings[bi] {
+            Binding::Obj(o) => Some(o),
+            _ => None,
+        })
+        .collect();
+    let transitions =
+        crate::transition::Transitions::build(kb, &objs, &bindings, &substances, &future_objs);
     let walls = scene_walls(&scene);
     let by_name = objs
         .iter()
@@ -430,6 +509,7 @@ pub fn ground_in(
         nav,
         robot: lib.robot.clone(),
         by_name,
+        transitions,
     };
     let mut st = SimState {
         objs: dyns,
@@ -458,6 +538,25 @@ pub fn ground_in(
         }
     }
     let mut placed: Vec<bool> = es.objs.iter().map(|o| o.kind != ObjKind::Movable).collect();
+    for &bi in &future {
+        if let Binding::Obj(o) = es.bindings[bi] {
+            placed[o as usize] = true;
+            st.st_mut(o).set(flags::FUTURE, true);
+        }
+    }
+    // Movables with only a `nextto` go beside their neighbour (after everything else).
+    let mut beside: Vec<(ObjId, ObjId)> = vec![];
+    for lit in task.compiled.init_literals() {
+        if !lit.positive || lit.predicate != "nextto" {
+            continue;
+        }
+        let (Some(a), Some(b)) = (obj_of(larg(lit, 0)), obj_of(larg(lit, 1))) else {
+            continue;
+        };
+        if es.objs[a as usize].kind == ObjKind::Movable && !pending.iter().any(|p| p.0 == a) {
+            beside.push((a, b));
+        }
+    }
     while !pending.is_empty() {
         let before = pending.len();
         let mut rest = vec![];
@@ -495,9 +594,22 @@ pub fn ground_in(
         }
         pending = rest;
     }
+    for (a, b) in beside {
+        if placed[a as usize] || !placed[b as usize] {
+            continue;
+        }
+        let Some(pose) = spot_beside(&st, &es, a, b, rng) else {
+            return Err(e(format!(
+                "cannot ground (nextto {} {}): no free spot beside it",
+                es.objs[a as usize].name, es.objs[b as usize].name
+            )));
+        };
+        st.objs[a as usize].pose = pose;
+        placed[a as usize] = true;
+    }
     if let Some(i) = placed.iter().position(|p| !p) {
         return Err(e(format!(
-            "cannot ground {}: :init gives it no ontop or inside",
+            "cannot ground {}: :init gives it no ontop, inside or nextto",
             es.objs[i].name
         )));
     }
@@ -654,6 +766,47 @@ fn reachable_spot(
     while !spots.is_empty() {
         let p = spots.swap_remove(rng.below(spots.len()));
         if es.nav.reachable_from_somewhere(&es.robot, &probe(&p)) {
+            return Some(p);
+        }
+    }
+    None
+}
+
+/// A free, reachable resting spot for `a` beside `b`: on what `b` stands on (a fixture's or a
+/// floor-standing object's neighbour goes on the floor of its room), nearest spots first.
+fn spot_beside(
+    st: &SimState,
+    es: &EpisodeStatic,
+    a: ObjId,
+    b: ObjId,
+    rng: &mut Rng,
+) -> Option<Pose> {
+    let bs = &es.objs[b as usize];
+    let support = match bs.kind {
+        ObjKind::Movable => st.support_of(es, b)?,
+        _ => {
+            let c = st.aabb(es, b).center();
+            (0..es.objs.len() as ObjId).find(|&f| {
+                es.objs[f as usize].kind == ObjKind::Floor
+                    && st.aabb(es, f).contains_xy(&Vec3::new(c.x, c.y, 0.0))
+            })?
+        }
+    };
+    let half = es.objs[a as usize].half;
+    let mut probe = st.clone();
+    let mut spots: Vec<Pose> = crate::place::free_spots(st, es, support, a, false)
+        .into_iter()
+        .filter(|p| {
+            probe.objs[a as usize].pose = *p;
+            probe.next_to(es, a, b)
+        })
+        .collect();
+    while !spots.is_empty() {
+        let p = spots.swap_remove(rng.below(spots.len()));
+        if es
+            .nav
+            .reachable_from_somewhere(&es.robot, &Aabb::from_pose(&p, &half))
+        {
             return Some(p);
         }
     }

@@ -690,7 +690,12 @@ impl Primitive for Cut {
                 format!("{} is already cut", name(ex, o))
             })?;
             ex.st.st_mut(o).set(flags::SLICED, true);
-            Ok(Outcome::success(format!("{} is cut", name(ex, o))).with_ticks(2))
+            let yielded = dynaplan_core::transition::after_cut(ex.st, ex.es, o);
+            let msg = match yielded {
+                Some(y) => format!("{} is cut; {y}", name(ex, o)),
+                None => format!("{} is cut", name(ex, o)),
+            };
+            Ok(Outcome::success(msg).with_ticks(2))
         })
     }
 }

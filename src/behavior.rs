@@ -1,0 +1,433 @@
+//! `dynaplan behavior solve`: every BEHAVIOR-1K activity of the installed `bddl` package,
+//! grounded in a scene synthesized from its `:init` ([`dynaplan_core::synth`]) and handed to the
+//! privileged oracle under a search budget. Per activity: parsed / grounded / solved / plan
+//! length / milliseconds, and the first thing that stopped it, by class.
+
+use dynaplan_agents::oracle::{self, SearchLimits};
+use dynaplan_bddl::Formula;
+use dynaplan_core::assets::{Library, TaskDef};
+use dynaplan_core::prelude::*;
+use dynaplan_core::rng::{Rng, stream};
+use dynaplan_core::world::{SUPPORTED_PREDICATES, ground_task};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Why an activity did not solve (the first stage that stopped it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FailureClass {
+    /// The BDDL does not parse or compile.
+    Parse,
+    /// An object category is not in the knowledge base.
+    UnknownSynset,
+    /// `:init` or `:goal` uses a predicate the engine does not model.
+    UnsupportedPredicate,
+    /// No scene could be synthesized, or the task could not be grounded in it.
+    Ungroundable,
+    /// The oracle found no plan within its node and depth budget.
+    UnsolvedInBudget,
+    /// The oracle returned a plan that does not replay to an accepted DONE (an engine bug).
+    InvalidPlan,
+}
+
+/// One activity's outcome.
+#[derive(Clone, Debug, Serialize)]
+pub struct ActivityResult {
+    pub activity: String,
+    pub file: String,
+    pub parsed: bool,
+    pub grounded: bool,
+    pub solved: bool,
+    /// Primitives in the oracle's plan, DONE included.
+    pub plan_length: Option<usize>,
+    /// Wall time of synthesis, grounding and search.
+    pub ms: f64,
+    /// Declared objects (agent included).
+    pub objects: usize,
+    pub class: Option<FailureClass>,
+    /// What blocked it, e.g. `folded` for an unsupported predicate.
+    pub blocker: Option<String>,
+    pub error: Option<String>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ClassSummary {
+    pub activities: usize,
+    /// Blockers within the class, most frequent first (predicates, synsets, messages).
+    pub blockers: Vec<(String, usize)>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    pub activities: usize,
+    pub parsed: usize,
+    pub grounded: usize,
+    pub solved: usize,
+    /// Solved (grounded and solved) over all activities.
+    pub solved_share: f64,
+    pub grounded_share: f64,
+    pub max_nodes: usize,
+    pub max_depth: usize,
+    pub by_class: BTreeMap<FailureClass, ClassSummary>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    pub activities_dir: String,
+    pub summary: Summary,
+    pub activities: Vec<ActivityResult>,
+}
+
+/// Options of a solve run.
+#[derive(Clone, Debug)]
+pub struct SolveOptions {
+    /// At most this many activities (in name order).
+    pub limit: Option<usize>,
+    /// Only activities whose name contains one of these (all when empty).
+    pub only: Vec<String>,
+    pub limits: SearchLimits,
+    /// Seed of scene synthesis and grounding.
+    pub seed: u64,
+}
+
+impl Default for SolveOptions {
+    fn default() -> Self {
+        Self {
+            limit: None,
+            only: vec![],
+            limits: SearchLimits {
+                max_depth: 24,
+                max_nodes: 20_000,
+            },
+            seed: 0,
+        }
+    }
+}
+
+/// `activity_definitions/` of the `bddl` package that `python` imports.
+pub fn installed_activities(python: &Path) -> Result<PathBuf, String> {
+    let out = std::process::Command::new(python)
+        .args([
+            "-c",
+            "import os, bddl; print(os.path.dirname(os.path.abspath(bddl.__file__)))",
+        ])
+        .output()
+        .map_err(|e| format!("cannot run {}: {e}", python.display()))?;
+    if !out.status.success() {
+        return Err(format!(
+            "{} cannot import bddl (pip install bddl==3.6.0): {}",
+            python.display(),
+            String::from_utf8_lossy(&out.stderr)
+                .lines()
+                .last()
+                .unwrap_or("")
+        ));
+    }
+    let dir = PathBuf::from(String::from_utf8_lossy(&out.stdout).trim()).join("activity_definitions");
+    if !dir.is_dir() {
+        return Err(format!("{} is not a folder", dir.display()));
+    }
+    Ok(dir)
+}
+
+/// The interpreter to ask for `bddl`: `$DYNAPLAN_PYTHON`, else `.venv/bin/python` in the
+/// current folder, else `python3`.
+pub fn default_python() -> PathBuf {
+    if let Some(p) = std::env::var_os("DYNAPLAN_PYTHON").filter(|p| !p.is_empty()) {
+        return PathBuf::from(p);
+    }
+    let venv = PathBuf::from(".venv/bin/python");
+    if venv.exists() {
+        return venv;
+    }
+    PathBuf::from("python3")
+}
+
+/// `(activity, DIR/<activity>/problem0.bddl)` for every activity folder, sorted by name.
+pub fn activities(dir: &Path) -> std::io::Result<Vec<(String, PathBuf)>> {
+    let mut v = vec![];
+    for e in std::fs::read_dir(dir)? {
+        let p = e?.path();
+        let f = p.join("problem0.bddl");
+        if p.is_dir() && f.is_file() {
+            v.push((p.file_name().unwrap().to_string_lossy().to_string(), f));
+        }
+    }
+    v.sort();
+    Ok(v)
+}
+
+/// Every predicate a formula names.
+pub fn predicates(f: &Formula, out: &mut BTreeSet<String>) {
+    match f {
+        Formula::Atom(a) => {
+            out.insert(a.predicate.clone());
+        }
+        Formula::Not(x) => predicates(x, out),
+        Formula::And(xs) | Formula::Or(xs) => xs.iter().for_each(|x| predicates(x, out)),
+        Formula::Imply(a, b) => {
+            predicates(a, out);
+            predicates(b, out);
+        }
+        Formula::ForAll(q) | Formula::Exists(q) | Formula::ForN(_, q) => predicates(&q.body, out),
+        Formula::ForPairs(p) | Formula::ForNPairs(_, p) => predicates(&p.body, out),
+    }
+}
+
+/// Predicates of the task's `:init` and `:goal` the engine does not model.
+pub fn unsupported(task: &TaskDef) -> Vec<String> {
+    let mut used = BTreeSet::new();
+    for f in &task.problem.init {
+        predicates(f, &mut used);
+    }
+    predicates(&task.problem.goal, &mut used);
+    used.into_iter()
+        .filter(|p| !SUPPORTED_PREDICATES.contains(&p.as_str()))
+        .collect()
+}
+
+/// Synthesize, ground and solve one activity.
+pub fn solve_one(
+    lib: &Library,
+    reg: &PrimitiveRegistry,
+    index: u64,
+    name: &str,
+    file: &Path,
+    opts: &SolveOptions,
+) -> ActivityResult {
+    let t0 = Instant::now();
+    let mut r = ActivityResult {
+        activity: name.to_string(),
+        file: file.display().to_string(),
+        parsed: false,
+        grounded: false,
+        solved: false,
+        plan_length: None,
+        ms: 0.0,
+        objects: 0,
+        class: None,
+        blocker: None,
+        error: None,
+    };
+    let finish = |mut r: ActivityResult, class: Option<FailureClass>, blocker, error| {
+        r.class = class;
+        r.blocker = blocker;
+        r.error = error;
+        r.ms = t0.elapsed().as_secs_f64() * 1000.0;
+        r
+    };
+    let text = match std::fs::read_to_string(file) {
+        Ok(t) => t,
+        Err(e) => return finish(r, Some(FailureClass::Parse), None, Some(e.to_string())),
+    };
+    let task = match dynaplan_core::synth::bare_task(name, file, &text, &lib.kb) {
+        Ok(t) => t,
+        Err(e) => {
+            // Parse errors and unknown synsets both surface here; the parser runs first.
+            let parsed = dynaplan_bddl::parse_problem(&text, &r.file)
+                .ok()
+                .and_then(|p| dynaplan_bddl::Compiled::new(&p, &r.file).ok().map(|_| p));
+            let (class, blocker) = match &parsed {
+                None => (FailureClass::Parse, None),
+                Some(p) => (
+                    FailureClass::UnknownSynset,
+                    p.objects
+                        .iter()
+                        .find(|o| lib.kb.get(&o.category).is_err())
+                        .map(|o| o.category.clone()),
+                ),
+            };
+            r.parsed = parsed.is_some();
+            return finish(r, Some(class), blocker, Some(e.to_string()));
+        }
+    };
+    r.parsed = true;
+    r.objects = task.problem.objects.len();
+    let missing = unsupported(&task);
+    if !missing.is_empty() {
+        let msg = format!("unsupported predicate(s): {}", missing.join(", "));
+        return finish(
+            r,
+            Some(FailureClass::UnsupportedPredicate),
+            Some(missing.join("+")),
+            Some(msg),
+        );
+    }
+    let task = Arc::new(task);
+    let scene = match dynaplan_core::synth::synthesize(
+        name,
+        &[task.compiled.as_ref()],
+        lib.synth_assets(),
+        opts.seed,
+    ) {
+        Ok(s) => Arc::new(s),
+        Err(e) => {
+            return finish(
+                r,
+                Some(FailureClass::Ungroundable),
+                Some("scene synthesis".into()),
+                Some(e.to_string()),
+            );
+        }
+    };
+    let nav = Arc::new(dynaplan_core::variant::scene_nav(&scene, &lib.robot));
+    let mut rng = Rng::new(opts.seed, index, stream::GROUND);
+    let (es, st) = match ground_task(lib, task, scene, nav, &mut rng) {
+        Ok(g) => g,
+        Err(e) => {
+            let blocker = ground_blocker(&e.message);
+            return finish(
+                r,
+                Some(FailureClass::Ungroundable),
+                Some(blocker),
+                Some(e.to_string()),
+            );
+        }
+    };
+    r.grounded = true;
+    let Some(plan) = oracle::plan(reg, &es, &st, opts.limits) else {
+        return finish(
+            r,
+            Some(FailureClass::UnsolvedInBudget),
+            None,
+            Some(format!(
+                "no plan within {} nodes / depth {}",
+                opts.limits.max_nodes, opts.limits.max_depth
+            )),
+        );
+    };
+    // The plan must replay, step by step, to an accepted DONE.
+    let mut s = st.clone();
+    let mut accepted = false;
+    for a in &plan {
+        let mut ex = Exec {
+            st: &mut s,
+            es: &es,
+            mode: ExecMode::Symbolic,
+        };
+        let o = reg.run(&mut ex, a);
+        if !o.is_ok() {
+            break;
+        }
+        accepted = o.done;
+    }
+    if !accepted {
+        return finish(
+            r,
+            Some(FailureClass::InvalidPlan),
+            None,
+            Some("the oracle's plan does not replay to an accepted DONE".into()),
+        );
+    }
+    r.solved = true;
+    r.plan_length = Some(plan.len());
+    finish(r, None, None, None)
+}
+
+/// A short, countable reason out of a grounding error message.
+fn ground_blocker(message: &str) -> String {
+    if let Some(rest) = message.strip_prefix("init literal ") {
+        // "(pred a b) (line N) does not hold ..." -> "init does not hold: pred"
+        let pred = rest
+            .trim_start_matches("(not ")
+            .trim_start_matches('(')
+            .split_whitespace()
+            .next()
+            .unwrap_or("?");
+        return format!("init literal does not hold: {pred}");
+    }
+    if let Some(p) = message.strip_prefix("cannot ground (") {
+        return format!(
+            "no spot: {}",
+            p.split_whitespace().next().unwrap_or("?")
+        );
+    }
+    if message.contains(":init gives it no") {
+        return "object without ontop/inside/nextto".into();
+    }
+    if message.contains("more than 16 substances") {
+        return "more than 16 substances".into();
+    }
+    message.split(':').next().unwrap_or(message).to_string()
+}
+
+/// Solve every activity of `dir` (in parallel, results in name order).
+pub fn solve(
+    lib: &Library,
+    reg: &PrimitiveRegistry,
+    dir: &Path,
+    opts: &SolveOptions,
+    progress: impl Fn(&ActivityResult) + Sync,
+) -> std::io::Result<Report> {
+    let mut list = activities(dir)?;
+    if !opts.only.is_empty() {
+        list.retain(|(n, _)| opts.only.iter().any(|o| n.contains(o.as_str())));
+    }
+    if let Some(n) = opts.limit {
+        list.truncate(n);
+    }
+    let results: Vec<ActivityResult> = list
+        .par_iter()
+        .enumerate()
+        .map(|(i, (name, file))| {
+            let r = solve_one(lib, reg, i as u64, name, file, opts);
+            progress(&r);
+            r
+        })
+        .collect();
+    Ok(Report {
+        activities_dir: dir.display().to_string(),
+        summary: summarize(&results, opts),
+        activities: results,
+    })
+}
+
+pub fn summarize(results: &[ActivityResult], opts: &SolveOptions) -> Summary {
+    let n = results.len();
+    let count = |f: fn(&ActivityResult) -> bool| results.iter().filter(|r| f(r)).count();
+    let mut by: BTreeMap<FailureClass, BTreeMap<String, usize>> = BTreeMap::new();
+    let mut sizes: BTreeMap<FailureClass, usize> = BTreeMap::new();
+    for r in results {
+        if let Some(c) = r.class {
+            *sizes.entry(c).or_default() += 1;
+            if let Some(b) = &r.blocker {
+                for part in b.split('+') {
+                    *by.entry(c).or_default().entry(part.to_string()).or_default() += 1;
+                }
+            }
+        }
+    }
+    let by_class = sizes
+        .into_iter()
+        .map(|(c, k)| {
+            let mut blockers: Vec<(String, usize)> =
+                by.remove(&c).unwrap_or_default().into_iter().collect();
+            blockers.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+            (
+                c,
+                ClassSummary {
+                    activities: k,
+                    blockers,
+                },
+            )
+        })
+        .collect();
+    let solved = count(|r| r.solved);
+    let grounded = count(|r| r.grounded);
+    let share = |k: usize| if n == 0 { 0.0 } else { k as f64 / n as f64 };
+    Summary {
+        activities: n,
+        parsed: count(|r| r.parsed),
+        grounded,
+        solved,
+        solved_share: share(solved),
+        grounded_share: share(grounded),
+        max_nodes: opts.limits.max_nodes,
+        max_depth: opts.limits.max_depth,
+        by_class,
+    }
+}

@@ -1,0 +1,119 @@
+//! `dynaplan behavior solve` on a handful of real BEHAVIOR-1K activities from the installed
+//! `bddl==3.6.0` package (Python: `DYNAPLAN_PYTHON`, else `.venv/bin/python`, else `python3`).
+//! Skips with a printed reason when the package is absent, and fails then when `CI=true`.
+
+use dynaplan::behavior::{FailureClass, SolveOptions, installed_activities, solve};
+use dynaplan_agents::oracle::SearchLimits;
+use std::path::PathBuf;
+
+fn python() -> PathBuf {
+    if let Some(p) = std::env::var_os("DYNAPLAN_PYTHON").filter(|p| !p.is_empty()) {
+        return PathBuf::from(p);
+    }
+    let venv = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
+    if venv.exists() {
+        return venv;
+    }
+    PathBuf::from("python3")
+}
+
+fn activities_or_skip(test: &str) -> Option<PathBuf> {
+    match installed_activities(&python()) {
+        Ok(d) => Some(d),
+        Err(reason) => {
+            if std::env::var("CI").is_ok_and(|v| v == "true") {
+                panic!("{test}: cannot run on CI: {reason}");
+            }
+            println!("{test}: SKIPPED: {reason}");
+            eprintln!("{test}: SKIPPED: {reason}");
+            None
+        }
+    }
+}
+
+fn registry() -> dynaplan_core::prelude::PrimitiveRegistry {
+    let mut reg = dynaplan_core::prelude::PrimitiveRegistry::default();
+    dynaplan_skills::primitives::register_builtins(&mut reg);
+    reg
+}
+
+#[test]
+fn a_handful_of_activities_ground_and_solve_in_synthesized_scenes() {
+    let Some(dir) = activities_or_skip("a_handful_of_activities_ground_and_solve") else {
+        return;
+    };
+    let lib = dynaplan::load_library(&dynaplan::default_assets()).unwrap();
+    let reg = registry();
+    // Real activities this engine models end to end: boiling water (future cooked__water),
+    // two cleaning tasks (covered), and an unsupported one (folded) that must be classed.
+    let names = [
+        "boil_water",
+        "clean_a_dinner_plate",
+        "cleaning_windows",
+        "folding_clothes",
+    ];
+    let opts = SolveOptions {
+        only: names.iter().map(|s| s.to_string()).collect(),
+        limits: SearchLimits {
+            max_depth: 20,
+            max_nodes: 20_000,
+        },
+        ..Default::default()
+    };
+    let report = solve(&lib, &reg, &dir, &opts, |_| {}).unwrap();
+    let get = |n: &str| {
+        report
+            .activities
+            .iter()
+            .find(|r| r.activity == n)
+            .unwrap_or_else(|| panic!("{n} not in the report: {:?}", report.activities))
+    };
+    let boil = get("boil_water");
+    assert!(boil.parsed && boil.grounded && boil.solved, "{boil:?}");
+    assert!(boil.plan_length.unwrap() >= 4, "{boil:?}");
+    let folding = get("folding_clothes");
+    assert!(folding.parsed && !folding.grounded, "{folding:?}");
+    assert_eq!(folding.class, Some(FailureClass::UnsupportedPredicate));
+    assert!(folding.blocker.as_deref().unwrap().contains("folded"));
+    // Every parsed activity is either solved or carries a class and a reason.
+    for r in &report.activities {
+        assert!(r.parsed, "{r:?}");
+        assert!(r.solved == r.class.is_none(), "{r:?}");
+        assert!(r.solved || r.error.is_some(), "{r:?}");
+    }
+    let s = &report.summary;
+    assert_eq!(s.activities, report.activities.len());
+    assert_eq!(
+        s.solved,
+        report.activities.iter().filter(|r| r.solved).count()
+    );
+    let classed: usize = s.by_class.values().map(|c| c.activities).sum();
+    assert_eq!(classed + s.solved, s.activities);
+}
+
+#[test]
+fn same_seed_same_outcomes() {
+    let Some(dir) = activities_or_skip("same_seed_same_outcomes") else {
+        return;
+    };
+    let lib = dynaplan::load_library(&dynaplan::default_assets()).unwrap();
+    let reg = registry();
+    let opts = SolveOptions {
+        limit: Some(12),
+        limits: SearchLimits {
+            max_depth: 12,
+            max_nodes: 3_000,
+        },
+        ..Default::default()
+    };
+    let key = |r: &dynaplan::behavior::Report| {
+        r.activities
+            .iter()
+            .map(|a| (a.activity.clone(), a.grounded, a.solved, a.plan_length, a.class))
+            .collect::<Vec<_>>()
+    };
+    let a = solve(&lib, &reg, &dir, &opts, |_| {}).unwrap();
+    let b = solve(&lib, &reg, &dir, &opts, |_| {}).unwrap();
+    assert_eq!(a.activities.len(), 12);
+    assert_eq!(key(&a), key(&b));
+}
