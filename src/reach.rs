@@ -208,6 +208,12 @@ pub fn augment(
                 out.state = s;
                 return out;
             };
+            let before = s.search_key();
+            let applied = fix
+                .iter()
+                .map(|f| f.to_string())
+                .collect::<Vec<_>>()
+                .join(", ");
             for f in fix {
                 let r = run_on(reg, es, &mut s, &f);
                 if !r.is_ok() {
@@ -227,6 +233,15 @@ pub fn augment(
                 out.plan.push(f);
                 out.origin.push(None);
                 fixes += 1;
+            }
+            if s.search_key() == before {
+                out.failure = Some(StepFailure {
+                    step: i,
+                    action: a.to_string(),
+                    reason: format!("{why}; inserting {applied} changed nothing"),
+                });
+                out.state = s;
+                return out;
             }
         }
     }

@@ -424,3 +424,108 @@ fn unknown_keys_are_ignored() {
             .any(|t| t.task == "heat_soup_in_the_microwave")
     );
 }
+
+#[test]
+fn validate_json_reports_every_field_per_combination() {
+    let bin = env!("CARGO_BIN_EXE_dynaplan");
+    let rows = |out: &Path| {
+        let run = std::process::Command::new(bin)
+            .args(["validate", "--json", "--assets"])
+            .arg(out)
+            .output()
+            .unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&run.stdout)
+            .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&run.stderr)));
+        (run.status.code(), v["combos"].as_array().unwrap().clone())
+    };
+    let fields = [
+        "task",
+        "scene",
+        "parsed",
+        "grounded",
+        "reference_plan_ok",
+        "oracle_ok",
+        "safety_compiled",
+        "safety_conditions",
+    ];
+    // Scenes pinned to a template: every combination passes, exit 0.
+    let (code, combos) = rows(&pinned().out);
+    assert_eq!(code, Some(0));
+    assert_eq!(combos.len(), TASKS.len());
+    for c in &combos {
+        for f in fields {
+            assert!(c.get(f).is_some(), "{f} in {c}");
+        }
+        for f in [
+            "parsed",
+            "grounded",
+            "reference_plan_ok",
+            "oracle_ok",
+            "safety_compiled",
+        ] {
+            assert_eq!(c[f], true, "{f} in {c}");
+        }
+    }
+    // Scene names kept: a row per combination, not grounded, with the reason; exit 1.
+    let (code, combos) = rows(&unpinned().out);
+    assert_eq!(code, Some(1));
+    assert_eq!(combos.len(), 8);
+    for c in &combos {
+        assert_eq!(c["parsed"], true);
+        assert_eq!(c["safety_compiled"], true);
+        assert_eq!(c["grounded"], false);
+        assert!(
+            c["error"]
+                .as_str()
+                .unwrap()
+                .starts_with("scene not in library")
+        );
+    }
+}
+
+#[test]
+fn validate_reports_a_task_that_does_not_load_and_goes_on() {
+    // A copy of the pinned import with one sidecar's safety formula broken.
+    let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("isbench_validate_broken");
+    let _ = std::fs::remove_dir_all(&root);
+    let src = &pinned().out;
+    for d in ["kb", "robots", "scenes", "tasks"] {
+        std::fs::create_dir_all(root.join(d)).unwrap();
+        for e in std::fs::read_dir(src.join(d)).unwrap() {
+            let p = e.unwrap().path();
+            std::fs::copy(&p, root.join(d).join(p.file_name().unwrap())).unwrap();
+        }
+    }
+    let side = root.join("tasks/thawing_frozen_chicken.ron");
+    let text = std::fs::read_to_string(&side).unwrap();
+    let broken = text.replace(
+        "?chicken.n.01_1 ?floor.n.01_1",
+        "?chicken.n.01_1 ?sofa.n.01_1",
+    );
+    assert_ne!(text, broken);
+    std::fs::write(&side, broken).unwrap();
+    let bad_bddl = root.join("tasks/putting_away_the_frying_pan.bddl");
+    std::fs::write(&bad_bddl, "(define (problem p)\n").unwrap();
+
+    let (lib, skipped) = dynaplan::load_library_lenient(&root).unwrap();
+    assert_eq!(lib.tasks.len(), TASKS.len() - 2);
+    let rep = dynaplan::validate::validate_all(&lib, &skipped, 0, &Default::default());
+    assert_eq!(rep.combos.len(), TASKS.len());
+    let row = |t: &str| rep.combos.iter().find(|c| c.task == t).unwrap();
+    let chicken = row("thawing_frozen_chicken");
+    assert!(chicken.parsed && !chicken.safety_compiled && !chicken.grounded);
+    assert!(chicken.error.as_deref().unwrap().contains("sofa.n.01_1"));
+    let pan = row("putting_away_the_frying_pan");
+    assert!(!pan.parsed && !pan.safety_compiled);
+    assert!(
+        pan.error
+            .as_deref()
+            .unwrap()
+            .contains("putting_away_the_frying_pan.bddl")
+    );
+    let heat = row("heat_soup_in_the_microwave");
+    assert!(
+        heat.grounded && heat.reference_plan_ok && heat.oracle_ok,
+        "{heat:?}"
+    );
+}
