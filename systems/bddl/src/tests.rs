@@ -289,7 +289,7 @@ fn goal_section_wrappers_are_standalone_formulas() {
     assert!(e.message.contains("no formula"), "{e}");
     let e = parse_formula("(:goal (open ?a) (open ?b))", "f").unwrap_err();
     assert!(e.message.contains("more than one formula"), "{e}");
-    assert_eq!((e.line, e.column), (1, 19));
+    assert_eq!((e.line, e.column), (1, 18));
 }
 
 // ----------------------------------------------------------------- errors
