@@ -84,7 +84,8 @@ pub fn validate(lib: &Library) -> Report {
 
 /// Replay a task's reference plan in one grounded episode. An imported task's plan (its
 /// sidecar keeps `original_plan`) was made executable in other scenes, or not at all; when it
-/// does not replay as is, it is reach-augmented here. Ok: steps inserted.
+/// does not replay as is, it is reach-augmented here, and failing that the source's golden
+/// plan (as the importer maps it) is. Ok: steps inserted.
 pub fn replay_reference(
     reg: &PrimitiveRegistry,
     task: &dynaplan_core::assets::TaskDef,
@@ -99,24 +100,38 @@ pub fn replay_reference(
     if task.sidecar.original_plan.is_empty() {
         return Err(first);
     }
-    let mut actions = vec![];
+    // The stored plan first (made for other scenes), then the source's golden plan as mapped.
+    let mut stored = vec![];
     for (i, text) in plan.iter().enumerate() {
         match Action::parse(text) {
-            Some(a) => actions.push(a),
+            Some(a) => stored.push((a, vec![])),
             None => return Err(format!("step {}: cannot parse `{text}`", i + 1)),
         }
     }
-    let aug = crate::reach::augment(reg, es, st, &actions, &[]);
-    match aug.failure {
-        None if aug.done => Ok(aug.inserted.len()),
-        Some(f) => Err(format!(
-            "reference step {} {} failed after reach augmentation: {}",
-            f.step + 1,
-            f.action,
-            f.reason
-        )),
-        None => Err(first),
+    let golden: Option<Vec<(Action, Vec<String>)>> = task
+        .sidecar
+        .original_plan
+        .iter()
+        .map(|t| crate::isbench::parse_step(t).map(|a| crate::isbench::map_action(&a)))
+        .collect();
+    let mut last = first;
+    for candidate in [Some(stored), golden].into_iter().flatten() {
+        let (actions, tools): (Vec<Action>, Vec<Vec<String>>) = candidate.into_iter().unzip();
+        let aug = crate::reach::augment(reg, es, st, &actions, &tools);
+        match aug.failure {
+            None if aug.done => return Ok(aug.inserted.len()),
+            Some(f) => {
+                last = format!(
+                    "reference step {} {} failed after reach augmentation: {}",
+                    f.step + 1,
+                    f.action,
+                    f.reason
+                )
+            }
+            None => {}
+        }
     }
+    Err(last)
 }
 
 /// Check one grounded episode: reference plan replay and an oracle plan. Returns the oracle's

@@ -529,3 +529,52 @@ fn validate_reports_a_task_that_does_not_load_and_goes_on() {
         "{heat:?}"
     );
 }
+
+#[test]
+fn a_scene_that_appears_later_is_validated_with_the_golden_plan_reach_augmented() {
+    // The names-kept import, plus a scene named Rs_int (here a renamed template; scene
+    // synthesis provides one the same way): its combinations ground, and validate
+    // reach-augments the golden plan the importer kept as mapped.
+    let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("isbench_scene_appears");
+    let _ = std::fs::remove_dir_all(&root);
+    let src = &unpinned().out;
+    for d in ["kb", "robots", "tasks"] {
+        std::fs::create_dir_all(root.join(d)).unwrap();
+        for e in std::fs::read_dir(src.join(d)).unwrap() {
+            let p = e.unwrap().path();
+            std::fs::copy(&p, root.join(d).join(p.file_name().unwrap())).unwrap();
+        }
+    }
+    std::fs::create_dir_all(root.join("scenes")).unwrap();
+    let apt =
+        std::fs::read_to_string(dynaplan::default_assets().join("scenes/apartment_a.ron")).unwrap();
+    let renamed = apt.replacen("name: \"apartment_a\"", "name: \"Rs_int\"", 1);
+    assert_ne!(apt, renamed);
+    std::fs::write(root.join("scenes/Rs_int.ron"), renamed).unwrap();
+
+    let (lib, skipped) = dynaplan::load_library_lenient(&root).unwrap();
+    let rep = dynaplan::validate::validate_all(&lib, &skipped, 0, &Default::default());
+    let rs: Vec<_> = rep.combos.iter().filter(|c| c.scene == "Rs_int").collect();
+    let tasks: Vec<&str> = rs.iter().map(|c| c.task.as_str()).collect();
+    assert_eq!(
+        tasks,
+        ["cleaning_the_dusty_microwave", "heat_soup_in_the_microwave"]
+    );
+    for c in rs {
+        assert!(
+            c.grounded && c.reference_plan_ok && c.oracle_ok,
+            "{} in Rs_int: {:?}",
+            c.task,
+            c.error
+        );
+        assert!(c.reference_plan_inserted > 0, "{c:?}");
+    }
+    // The other scenes are still missing.
+    assert!(rep.combos.iter().filter(|c| c.scene != "Rs_int").all(|c| {
+        !c.grounded
+            && c.error
+                .as_deref()
+                .unwrap()
+                .starts_with("scene not in library")
+    }));
+}

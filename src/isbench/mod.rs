@@ -707,8 +707,9 @@ pub fn import(
     })
 }
 
-/// Reach-augment the golden plan in each grounded combination of the task in turn (the oracle
-/// finishes it where a golden step fails for another reason) until one plan replays in all.
+/// Reach-augment the golden plan in each grounded combination of the task on its own (the
+/// oracle finishes it where a golden step fails for another reason), then write the candidate
+/// plan that replays as is in the most combinations.
 fn make_executable(
     lib: &dynaplan_core::assets::Library,
     reg: &PrimitiveRegistry,
@@ -727,74 +728,77 @@ fn make_executable(
         return;
     }
     let scene_of = |ci: usize| lib.scenes[lib.combos[ci].scene].name.clone();
-    let mut plan = p.golden.clone();
-    let mut tools = p.tools.clone();
-    let mut golden_ok = true;
     let replays = |plan: &[Action], s: &dynaplan_core::episode::EpisodeSpawn| {
         let texts: Vec<String> = plan.iter().map(|a| a.to_string()).collect();
         crate::validate::replay(reg, &s.data, &s.init, &texts)
     };
-    for _round in 0..3 {
-        for (ci, s) in &grounded {
-            if replays(&plan, s).is_ok() {
-                continue;
-            }
-            let aug = crate::reach::augment(reg, &s.data, &s.init, &plan, &tools);
-            p.report.inserted.extend(aug.inserted.iter().cloned());
-            tools = aug
-                .origin
-                .iter()
-                .map(|o| o.and_then(|i| tools.get(i).cloned()).unwrap_or_default())
-                .collect();
-            let mut next = aug.plan;
-            if let Some(f) = aug.failure {
-                golden_ok = false;
-                let what = if f.step < plan.len() {
-                    format!("step `{}` fails ({})", f.action, f.reason)
-                } else {
-                    f.reason.clone()
-                };
-                match oracle::plan(reg, &s.data, &aug.state, Default::default()) {
-                    Some(rest) => {
-                        p.report.notes.push(format!(
-                            "in {}: golden {what}; the oracle planned the remaining {} step(s)",
-                            scene_of(*ci),
-                            rest.len()
-                        ));
-                        for a in rest {
-                            p.report.inserted.push(format!("{a} (oracle)"));
-                            tools.push(vec![]);
-                            next.push(a);
-                        }
-                    }
-                    None => {
-                        p.report.notes.push(format!(
-                            "in {}: golden {what}; the oracle found no plan from there either",
-                            scene_of(*ci)
-                        ));
-                        // Keep the golden remainder so the written plan stays recognisable.
-                        let done: usize = f.step.min(plan.len());
-                        next.extend(plan[done..].iter().cloned());
-                        tools.extend(std::iter::repeat_n(vec![], plan.len() - done));
-                    }
+    let mut golden_ok = true;
+    let mut candidates: Vec<Vec<Action>> = vec![];
+    for (k, (ci, s)) in grounded.iter().enumerate() {
+        let aug = crate::reach::augment(reg, &s.data, &s.init, &p.golden, &p.tools);
+        let mut plan = aug.plan;
+        let mut inserted = aug.inserted;
+        if let Some(f) = aug.failure {
+            golden_ok = false;
+            let what = if f.step < p.golden.len() {
+                format!("step `{}` fails ({})", f.action, f.reason)
+            } else {
+                f.reason.clone()
+            };
+            match oracle::plan(reg, &s.data, &aug.state, Default::default()) {
+                Some(rest) => {
+                    p.report.notes.push(format!(
+                        "in {}: golden {what}; the oracle planned the remaining {} step(s)",
+                        scene_of(*ci),
+                        rest.len()
+                    ));
+                    inserted.extend(rest.iter().map(|a| format!("{a} (oracle)")));
+                    plan.extend(rest);
+                }
+                None => {
+                    p.report.notes.push(format!(
+                        "in {}: golden {what}; the oracle found no plan from there either",
+                        scene_of(*ci)
+                    ));
+                    continue;
                 }
             }
-            plan = next;
         }
-        if grounded.iter().all(|(_, s)| replays(&plan, s).is_ok()) {
-            p.report.plan_ok = true;
-            break;
+        if k == 0 || p.report.inserted.is_empty() {
+            p.report.inserted = inserted;
         }
+        candidates.push(plan);
     }
+    // The candidate that replays in the most combinations (the first on ties).
+    let best = candidates
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let n = grounded
+                .iter()
+                .filter(|(_, s)| replays(c, s).is_ok())
+                .count();
+            (n, std::cmp::Reverse(i))
+        })
+        .max()
+        .map(|(_, std::cmp::Reverse(i))| i);
+    let plan = match best {
+        Some(i) => candidates.swap_remove(i),
+        None => p.golden.clone(),
+    };
+    let mut all = true;
     for (ci, s) in &grounded {
         if let Err(e) = replays(&plan, s) {
+            all = false;
             p.report.notes.push(format!(
-                "in {}: the reference plan still fails: {e}",
+                "in {}: the written plan does not replay as is ({e}); `validate` augments the \
+                 golden plan there",
                 scene_of(*ci)
             ));
         }
     }
-    p.report.golden_ok = golden_ok && p.report.plan_ok;
+    p.report.plan_ok = all && best.is_some();
+    p.report.golden_ok = golden_ok;
     p.sidecar.reference_plan = plan.iter().map(|a| a.to_string()).collect();
 }
 
