@@ -1061,7 +1061,13 @@ fn real_main(cli: Cli) -> Result<()> {
             if let Some(file) = synthesize {
                 let text = std::fs::read_to_string(&file)
                     .with_context(|| format!("reading {}", file.display()))?;
-                let stem = file.file_stem().unwrap_or_default().to_string_lossy();
+                // BEHAVIOR keeps problems as <activity>/problem0.bddl: name it after the folder.
+                let mut stem = file.file_stem().unwrap_or_default().to_string_lossy();
+                if stem.starts_with("problem")
+                    && let Some(dir) = file.parent().and_then(|d| d.file_name())
+                {
+                    stem = dir.to_string_lossy();
+                }
                 let task = dynaplan_core::synth::bare_task(&stem, &file, &text, &lib.kb)?;
                 let scene_name = name.unwrap_or_else(|| format!("synth_{stem}"));
                 let scene = dynaplan_core::synth::synthesize(
