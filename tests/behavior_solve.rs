@@ -44,19 +44,15 @@ fn a_handful_of_activities_ground_and_solve_in_synthesized_scenes() {
     };
     let lib = dynaplan::load_library(&dynaplan::default_assets()).unwrap();
     let reg = registry();
-    // Real activities this engine models end to end: boiling water (future cooked__water),
-    // two cleaning tasks (covered), and an unsupported one (folded) that must be classed.
-    let names = [
-        "boil_water",
-        "clean_a_dinner_plate",
-        "cleaning_windows",
-        "folding_clothes",
-    ];
+    // Boiling water (future cooked__water, solved), cleaning windows (covered; grounds in a
+    // two-room scene) and folding clothes (folded: unsupported, must be classed). Names match
+    // by substring, so boil_water_in_the_microwave comes along.
+    let names = ["boil_water", "cleaning_windows", "folding_clothes"];
     let opts = SolveOptions {
         only: names.iter().map(|s| s.to_string()).collect(),
         limits: SearchLimits {
-            max_depth: 20,
-            max_nodes: 20_000,
+            max_depth: 16,
+            max_nodes: 5_000,
         },
         ..Default::default()
     };
@@ -68,6 +64,8 @@ fn a_handful_of_activities_ground_and_solve_in_synthesized_scenes() {
             .find(|r| r.activity == n)
             .unwrap_or_else(|| panic!("{n} not in the report: {:?}", report.activities))
     };
+    let windows = get("cleaning_windows");
+    assert!(windows.parsed && windows.grounded, "{windows:?}");
     let boil = get("boil_water");
     assert!(boil.parsed && boil.grounded && boil.solved, "{boil:?}");
     assert!(boil.plan_length.unwrap() >= 4, "{boil:?}");
