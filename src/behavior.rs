@@ -87,6 +87,8 @@ pub struct Report {
 pub struct SolveOptions {
     /// At most this many activities (in name order).
     pub limit: Option<usize>,
+    /// Every k-th activity only (in name order; 1 = all): a deterministic sample.
+    pub every: usize,
     /// Only activities whose name contains one of these (all when empty).
     pub only: Vec<String>,
     pub limits: SearchLimits,
@@ -98,6 +100,7 @@ impl Default for SolveOptions {
     fn default() -> Self {
         Self {
             limit: None,
+            every: 1,
             only: vec![],
             limits: SearchLimits {
                 max_depth: 24,
@@ -367,6 +370,13 @@ pub fn solve(
     if !opts.only.is_empty() {
         list.retain(|(n, _)| opts.only.iter().any(|o| n.contains(o.as_str())));
     }
+    let k = opts.every.max(1);
+    list = list
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| i % k == 0)
+        .map(|(_, a)| a)
+        .collect();
     if let Some(n) = opts.limit {
         list.truncate(n);
     }

@@ -588,6 +588,9 @@ enum BehaviorCmd {
         /// Only activities whose name contains this (repeatable).
         #[arg(long, value_name = "NAME")]
         only: Vec<String>,
+        /// Every K-th activity only (in name order): a deterministic sample.
+        #[arg(long, value_name = "K", default_value_t = 1)]
+        every: usize,
         /// Oracle budget: search nodes per activity.
         #[arg(long, default_value_t = 20_000)]
         max_nodes: usize,
@@ -1100,6 +1103,7 @@ fn real_main(cli: Cli) -> Result<()> {
                     activities,
                     limit,
                     only,
+                    every,
                     max_nodes,
                     max_depth,
                     seed,
@@ -1118,6 +1122,7 @@ fn real_main(cli: Cli) -> Result<()> {
             };
             let opts = dynaplan::behavior::SolveOptions {
                 limit,
+                every,
                 only,
                 limits: dynaplan_agents::oracle::SearchLimits {
                     max_depth,
@@ -1132,6 +1137,7 @@ fn real_main(cli: Cli) -> Result<()> {
             let n = dynaplan::behavior::activities(&dir)
                 .with_context(|| format!("reading {}", dir.display()))?
                 .len();
+            let n = n.div_ceil(every.max(1));
             let pb = progress(limit.map_or(n, |l| l.min(n)));
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads.max(1))
