@@ -130,7 +130,8 @@ pub fn installed_activities(python: &Path) -> Result<PathBuf, String> {
                 .unwrap_or("")
         ));
     }
-    let dir = PathBuf::from(String::from_utf8_lossy(&out.stdout).trim()).join("activity_definitions");
+    let dir =
+        PathBuf::from(String::from_utf8_lossy(&out.stdout).trim()).join("activity_definitions");
     if !dir.is_dir() {
         return Err(format!("{} is not a folder", dir.display()));
     }
@@ -344,10 +345,7 @@ fn ground_blocker(message: &str) -> String {
         return format!("init literal does not hold: {pred}");
     }
     if let Some(p) = message.strip_prefix("cannot ground (") {
-        return format!(
-            "no spot: {}",
-            p.split_whitespace().next().unwrap_or("?")
-        );
+        return format!("no spot: {}", p.split_whitespace().next().unwrap_or("?"));
     }
     if message.contains(":init gives it no") {
         return "object without ontop/inside/nextto".into();
@@ -406,7 +404,10 @@ pub fn summarize(results: &[ActivityResult], opts: &SolveOptions) -> Summary {
             *sizes.entry(c).or_default() += 1;
             if let Some(b) = &r.blocker {
                 for part in b.split('+') {
-                    *by.entry(c).or_default().entry(part.to_string()).or_default() += 1;
+                    *by.entry(c)
+                        .or_default()
+                        .entry(part.to_string())
+                        .or_default() += 1;
                 }
             }
         }

@@ -1115,10 +1115,10 @@ fn real_main(cli: Cli) -> Result<()> {
             let lib = load_library(&assets(&common))?;
             let dir = match activities {
                 Some(d) => d,
-                None => dynaplan::behavior::installed_activities(
-                    &dynaplan::behavior::default_python(),
-                )
-                .map_err(anyhow::Error::msg)?,
+                None => {
+                    dynaplan::behavior::installed_activities(&dynaplan::behavior::default_python())
+                        .map_err(anyhow::Error::msg)?
+                }
             };
             let opts = dynaplan::behavior::SolveOptions {
                 limit,
@@ -1142,9 +1142,8 @@ fn real_main(cli: Cli) -> Result<()> {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads.max(1))
                 .build()?;
-            let report = pool.install(|| {
-                dynaplan::behavior::solve(&lib, &reg, &dir, &opts, |_| pb.inc(1))
-            })?;
+            let report =
+                pool.install(|| dynaplan::behavior::solve(&lib, &reg, &dir, &opts, |_| pb.inc(1)))?;
             pb.finish_and_clear();
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
@@ -1183,12 +1182,7 @@ fn real_main(cli: Cli) -> Result<()> {
                     .take(6)
                     .map(|(b, k)| format!("{b} {k}"))
                     .collect();
-                eprintln!(
-                    "  {:?}: {} ({})",
-                    c,
-                    cs.activities,
-                    top.join(", ")
-                );
+                eprintln!("  {:?}: {} ({})", c, cs.activities, top.join(", "));
             }
         }
         Cmd::Validate {

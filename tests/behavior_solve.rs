@@ -107,7 +107,15 @@ fn same_seed_same_outcomes() {
     let key = |r: &dynaplan::behavior::Report| {
         r.activities
             .iter()
-            .map(|a| (a.activity.clone(), a.grounded, a.solved, a.plan_length, a.class))
+            .map(|a| {
+                (
+                    a.activity.clone(),
+                    a.grounded,
+                    a.solved,
+                    a.plan_length,
+                    a.class,
+                )
+            })
             .collect::<Vec<_>>()
     };
     let a = solve(&lib, &reg, &dir, &opts, |_| {}).unwrap();

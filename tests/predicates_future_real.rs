@@ -5,12 +5,12 @@
 //! `boil_water` reaches `(real ?cooked__water.n.01_1)`.
 
 use dynaplan_bddl::Arg;
+use dynaplan_bddl::Facts;
 use dynaplan_core::prelude::*;
 use dynaplan_core::rng::{Rng, stream};
 use dynaplan_core::synth::{bare_task, synthesize};
 use dynaplan_core::variant::scene_nav;
 use dynaplan_core::world::ground_task;
-use dynaplan_bddl::Facts;
 use std::sync::{Arc, OnceLock};
 
 fn library() -> &'static Library {
@@ -57,15 +57,8 @@ const BOIL: &str = r#"
 fn grounded(text: &str, seed: u64) -> (Arc<EpisodeStatic>, SimState) {
     let lib = library();
     let t = Arc::new(bare_task("fixture", std::path::Path::new("f.bddl"), text, &lib.kb).unwrap());
-    let s = Arc::new(
-        synthesize(
-            "fixture",
-            &[t.compiled.as_ref()],
-            lib.synth_assets(),
-            seed,
-        )
-        .unwrap(),
-    );
+    let s =
+        Arc::new(synthesize("fixture", &[t.compiled.as_ref()], lib.synth_assets(), seed).unwrap());
     let nav = Arc::new(scene_nav(&s, &lib.robot));
     let (es, st) = ground_task(lib, t, s, nav, &mut Rng::new(seed, 0, stream::GROUND)).unwrap();
     (Arc::new(es), st)
@@ -117,10 +110,25 @@ fn a_future_substance_is_not_real_until_heat_makes_it() {
         waits += 1;
         assert!(waits < 20, "the water never boiled");
     }
-    assert!(holds(&es, &st, "filled", &["kettle.n.01_1", "cooked__water.n.01_1"]));
-    assert!(holds(&es, &st, "contains", &["kettle.n.01_1", "cooked__water.n.01_1"]));
+    assert!(holds(
+        &es,
+        &st,
+        "filled",
+        &["kettle.n.01_1", "cooked__water.n.01_1"]
+    ));
+    assert!(holds(
+        &es,
+        &st,
+        "contains",
+        &["kettle.n.01_1", "cooked__water.n.01_1"]
+    ));
     // The water turned into cooked water: it is no longer in the kettle.
-    assert!(!holds(&es, &st, "filled", &["kettle.n.01_1", "water.n.06_1"]));
+    assert!(!holds(
+        &es,
+        &st,
+        "filled",
+        &["kettle.n.01_1", "water.n.06_1"]
+    ));
     assert!(holds(&es, &st, "real", &["cooked__water.n.01_1"]));
     assert!(!holds(&es, &st, "future", &["cooked__water.n.01_1"]));
     assert!(es.task.compiled.goal_holds(&SimFacts { st: &st, es: &es }));
@@ -134,7 +142,12 @@ fn without_heat_the_water_stays_water() {
         assert!(run(&reg, &es, &mut st, "WAIT()").is_ok());
     }
     assert!(!holds(&es, &st, "real", &["cooked__water.n.01_1"]));
-    assert!(holds(&es, &st, "filled", &["kettle.n.01_1", "water.n.06_1"]));
+    assert!(holds(
+        &es,
+        &st,
+        "filled",
+        &["kettle.n.01_1", "water.n.06_1"]
+    ));
 }
 
 #[test]
@@ -152,7 +165,10 @@ fn the_oracle_boils_water_in_a_synthesized_kitchen() {
     )
     .expect("a plan");
     let text: Vec<String> = plan.iter().map(|a| a.to_string()).collect();
-    assert!(text.iter().any(|a| a.starts_with("TOGGLE_ON(stove")), "{text:?}");
+    assert!(
+        text.iter().any(|a| a.starts_with("TOGGLE_ON(stove")),
+        "{text:?}"
+    );
     let mut s = st.clone();
     let mut done = false;
     for a in &plan {
@@ -195,6 +211,14 @@ fn a_future_object_is_parked_out_of_the_world() {
     assert!(holds(&es, &st, "real", &["apple.n.01_1"]));
     let h = es.by_name["half__apple.n.01_1"];
     assert!(st.st(h).has(flags::FUTURE));
-    assert!(st.aabb(&es, h).max.z < 0.0, "a future object is below the floor");
-    assert!(!holds(&es, &st, "ontop", &["half__apple.n.01_1", "countertop.n.01_1"]));
+    assert!(
+        st.aabb(&es, h).max.z < 0.0,
+        "a future object is below the floor"
+    );
+    assert!(!holds(
+        &es,
+        &st,
+        "ontop",
+        &["half__apple.n.01_1", "countertop.n.01_1"]
+    ));
 }

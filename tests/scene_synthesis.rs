@@ -199,9 +199,8 @@ fn init_holds_in_the_grounded_state() {
 #[test]
 fn same_seed_same_scene_and_seeds_differ() {
     assert_eq!(scene(7), scene(7));
-    let distinct: std::collections::BTreeSet<String> = (0..6)
-        .map(|s| format!("{:?}", scene(s).fixtures))
-        .collect();
+    let distinct: std::collections::BTreeSet<String> =
+        (0..6).map(|s| format!("{:?}", scene(s).fixtures)).collect();
     assert!(distinct.len() > 1, "every seed gave the same layout");
 }
 
@@ -218,7 +217,11 @@ fn ron_round_trip_and_loads_as_a_template() {
     copy_base_assets(root);
     std::fs::write(root.join("scenes/synth_fixture.ron"), &text).unwrap();
     std::fs::write(root.join("tasks/synth_fixture.bddl"), PROBLEM).unwrap();
-    std::fs::write(root.join("tasks/synth_fixture.ron"), sidecar("synth_fixture")).unwrap();
+    std::fs::write(
+        root.join("tasks/synth_fixture.ron"),
+        sidecar("synth_fixture"),
+    )
+    .unwrap();
     let lib = dynaplan::load_library(root).expect("the folder loads");
     assert_eq!(lib.scenes.len(), 1);
     assert_eq!(*lib.scenes[0], s);

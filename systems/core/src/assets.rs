@@ -381,14 +381,15 @@ impl Library {
                 objects: &geoms,
                 robot: &robot,
             };
-            let s = crate::synth::synthesize(name, &problems, assets, 0)
-                .map_err(|e| AssetError::File {
+            let s = crate::synth::synthesize(name, &problems, assets, 0).map_err(|e| {
+                AssetError::File {
                     file: ts[0].bddl_path.with_extension("ron").display().to_string(),
                     message: format!(
                         "scene `{name}` is not in scenes/ and cannot be synthesized: {}",
                         e.message
                     ),
-                })?;
+                }
+            })?;
             scenes.push(Arc::new(s));
         }
         let mut combos = vec![];

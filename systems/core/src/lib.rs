@@ -17,10 +17,10 @@ pub mod primitive;
 pub mod rng;
 pub mod robot;
 pub mod state;
+pub mod synth;
 pub mod thermal;
 pub mod trajectory;
 pub mod transition;
-pub mod synth;
 pub mod variant;
 pub mod world;
 

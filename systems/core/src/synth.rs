@@ -141,9 +141,7 @@ pub fn requirements(
             if cat == "floor.n.01" {
                 *floors.entry(room.to_string()).or_default() += 1;
             } else {
-                *fixtures
-                    .entry((room.to_string(), cat.clone()))
-                    .or_default() += 1;
+                *fixtures.entry((room.to_string(), cat.clone())).or_default() += 1;
             }
         }
         for room in &order {
@@ -320,12 +318,8 @@ fn layout(
             *idx += 1;
         }
     }
-    let row_depth = |p: &Planned, r: usize| {
-        p.rows[r]
-            .iter()
-            .map(|(_, s, _)| s.1)
-            .fold(0.0f32, f32::max)
-    };
+    let row_depth =
+        |p: &Planned, r: usize| p.rows[r].iter().map(|(_, s, _)| s.1).fold(0.0f32, f32::max);
     let depth = rooms
         .iter()
         .map(|p| row_depth(p, 0) + row_depth(p, 1))

@@ -82,7 +82,10 @@ impl Transitions {
     }
 
     pub fn is_empty(&self) -> bool {
-        self.cook.is_empty() && self.melt.is_empty() && self.slice.is_empty() && self.dice.is_empty()
+        self.cook.is_empty()
+            && self.melt.is_empty()
+            && self.slice.is_empty()
+            && self.dice.is_empty()
     }
 }
 
