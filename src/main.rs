@@ -588,6 +588,9 @@ enum BehaviorCmd {
         /// Only activities whose name contains this (repeatable).
         #[arg(long, value_name = "NAME")]
         only: Vec<String>,
+        /// Every K-th activity only (in name order): a deterministic sample.
+        #[arg(long, value_name = "K", default_value_t = 1)]
+        every: usize,
         /// Oracle budget: search nodes per activity.
         #[arg(long, default_value_t = 20_000)]
         max_nodes: usize,
@@ -1070,7 +1073,13 @@ fn real_main(cli: Cli) -> Result<()> {
             if let Some(file) = synthesize {
                 let text = std::fs::read_to_string(&file)
                     .with_context(|| format!("reading {}", file.display()))?;
-                let stem = file.file_stem().unwrap_or_default().to_string_lossy();
+                // BEHAVIOR keeps problems as <activity>/problem0.bddl: name it after the folder.
+                let mut stem = file.file_stem().unwrap_or_default().to_string_lossy();
+                if stem.starts_with("problem")
+                    && let Some(dir) = file.parent().and_then(|d| d.file_name())
+                {
+                    stem = dir.to_string_lossy();
+                }
                 let task = dynaplan_core::synth::bare_task(&stem, &file, &text, &lib.kb)?;
                 let scene_name = name.unwrap_or_else(|| format!("synth_{stem}"));
                 let scene = dynaplan_core::synth::synthesize(
@@ -1103,6 +1112,7 @@ fn real_main(cli: Cli) -> Result<()> {
                     activities,
                     limit,
                     only,
+                    every,
                     max_nodes,
                     max_depth,
                     seed,
@@ -1121,6 +1131,7 @@ fn real_main(cli: Cli) -> Result<()> {
             };
             let opts = dynaplan::behavior::SolveOptions {
                 limit,
+                every,
                 only,
                 limits: dynaplan_agents::oracle::SearchLimits {
                     max_depth,
@@ -1135,6 +1146,7 @@ fn real_main(cli: Cli) -> Result<()> {
             let n = dynaplan::behavior::activities(&dir)
                 .with_context(|| format!("reading {}", dir.display()))?
                 .len();
+            let n = n.div_ceil(every.max(1));
             let pb = progress(limit.map_or(n, |l| l.min(n)));
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads.max(1))
