@@ -491,6 +491,9 @@ pub fn run_label(cfg: &RunConfig) -> String {
     if !off.is_empty() {
         s.push_str(&format!(" without {}", off.join(", ")));
     }
+    if m.observability == dynaplan_agents::context::Observability::Full {
+        s.push_str(", full observability");
+    }
     if cfg.perturb.is_none() {
         s.push_str(", unperturbed");
     }

@@ -72,15 +72,20 @@ struct PlannerArgs {
     /// Memory ablation: no scene graph.
     #[arg(long)]
     no_scene_graph: bool,
-    /// Memory ablation: no episodic memory (execution history).
+    /// Memory ablation: no episodic memory (execution history and the first-person frames of
+    /// the last K steps).
     #[arg(long)]
     no_episodic_memory: bool,
-    /// No images (semantic map and first-person view).
+    /// No images (semantic map, first-person view and episodic frames).
     #[arg(long)]
     no_images: bool,
-    /// Episodic memory window K.
+    /// Episodic memory window K (steps of history and first-person frames).
     #[arg(long, default_value_t = 5)]
     memory_k: usize,
+    /// What the scene graph and semantic map show: observed (what the robot has seen, as last
+    /// seen) or full (the true world, omniscient; for comparison).
+    #[arg(long, default_value = "observed", value_parser = ["observed", "full"])]
+    observability: String,
 }
 
 impl PlannerArgs {
@@ -125,6 +130,8 @@ impl PlannerArgs {
             episodic: !self.no_episodic_memory,
             images: !self.no_images,
             k: self.memory_k,
+            observability: dynaplan_agents::context::Observability::parse(&self.observability)
+                .expect("clap checked the value"),
             ..Default::default()
         }
     }

@@ -2,7 +2,9 @@
 //! JSONL and ShareGPT/LLaMA-Factory JSONL with `dataset_info.json`; images as files.
 //!
 //! One sample per executed step of a kept trajectory: the system prompt, the user turn with the
-//! planner context JSON (and its images), and the assistant turn with the approved-or-corrected
+//! planner context JSON (and its images: semantic map, first-person view, then the episodic
+//! frames of the history tail oldest first, as listed in the context's `attached_images`), and
+//! the assistant turn with the approved-or-corrected
 //! target `{"primitive", "args", "confidence", "rationale"}`. Samples carry an `id`
 //! (`ep000012_s003`) so shard outputs merge into the order of one run.
 
@@ -53,6 +55,30 @@ pub fn episode_samples(r: &EpisodeResult) -> EpisodeSamples {
             if let Some(png) = png {
                 let name = format!("{id}_{kind}.png");
                 out.images.push((name.clone(), png.clone()));
+                files.push(format!("images/{name}"));
+            }
+        }
+        // Episodic frames, oldest first: the views the tail's steps were decided from (each
+        // step's own `_view.png`), as the planner received them.
+        if ctx.egocentric.is_some() {
+            for t in ctx.json["execution_history_tail"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter_map(|e| e["step"].as_u64())
+            {
+                let Some(png) = r
+                    .contexts
+                    .iter()
+                    .find(|c| u64::from(c.step) == t)
+                    .and_then(|c| c.egocentric.as_ref())
+                else {
+                    continue;
+                };
+                let name = format!("ep{:06}_s{t:03}_view.png", r.episode);
+                if !out.images.iter().any(|(n, _)| *n == name) {
+                    out.images.push((name.clone(), png.clone()));
+                }
                 files.push(format!("images/{name}"));
             }
         }

@@ -1,9 +1,51 @@
 //! The planner context of SPEC §4, built per episode in [`EpisodeSystems::BuildContext`] for
 //! planners that see only observations (`belief`, `openai`), with the paper's memory switches.
+//!
+//! In `observed` mode (the default) the scene graph and the semantic map come from the robot's
+//! [`Observation`] memory, updated in [`EpisodeSystems::Observe`]; in `full` mode from the true
+//! world. The first-person view is a camera image of the true scene in view. With episodic
+//! memory and images, the first-person frames of the last `k` steps go with their history
+//! entries ([`PlannerContext::history`]).
 
 use bevy_ecs::prelude::*;
 use dynaplan_core::prelude::*;
+use dynaplan_memory::ObservationMemory;
 use serde_json::{Value, json};
+
+/// What the scene graph and the semantic map are built from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Observability {
+    /// From the robot's observation memory ([`dynaplan_memory::observe`]): what it has seen,
+    /// as it was when it saw it.
+    #[default]
+    Observed,
+    /// From the true world (omniscient; for comparison).
+    Full,
+}
+
+impl Observability {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Observed => "observed",
+            Self::Full => "full",
+        }
+    }
+
+    /// Parse a command-line value.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "observed" => Some(Self::Observed),
+            "full" => Some(Self::Full),
+            _ => None,
+        }
+    }
+
+    /// Run specs written before observability existed ran omniscient contexts.
+    fn recorded_default() -> Self {
+        Self::Full
+    }
+}
 
 /// Memory switches (the paper's memory ablation) and image sizes.
 #[derive(Resource, Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -11,10 +53,15 @@ use serde_json::{Value, json};
 pub struct MemoryConfig {
     pub semantic_map: bool,
     pub scene_graph: bool,
+    /// Episodic memory: the execution history and the first-person frames of the last `k` steps.
     pub episodic: bool,
     pub images: bool,
-    /// Steps kept in `execution_history_tail`.
+    /// Steps kept in `execution_history_tail` (and their first-person frames).
     pub k: usize,
+    /// Scene graph and semantic map from the robot's observations or from the true world. A
+    /// spec without the field was recorded before observation memory existed: `full`.
+    #[serde(default = "Observability::recorded_default")]
+    pub observability: Observability,
     /// Longer side of the semantic map, in pixels.
     pub map_size: u32,
     /// First-person view size (56..=224 in the paper).
@@ -29,6 +76,7 @@ impl Default for MemoryConfig {
             episodic: true,
             images: true,
             k: 5,
+            observability: Observability::Observed,
             map_size: 224,
             view_size: (224, 224),
         }
@@ -43,11 +91,83 @@ pub struct PlannerContext {
     pub json: Value,
     pub semantic_map: Option<Vec<u8>>,
     pub egocentric: Option<Vec<u8>>,
+    /// Episodic frames: `(s, PNG)` = the first-person view step `s` was decided from, for the
+    /// steps of `execution_history_tail`, oldest first (empty without images or episodic memory).
+    pub history: Vec<(u32, Vec<u8>)>,
 }
 
-/// Marks episodes whose planner needs a [`PlannerContext`].
+impl PlannerContext {
+    /// The images in the order they are attached to a request (and listed in the JSON's
+    /// `attached_images`): semantic map, current first-person view, then the episodic frames
+    /// oldest first. `(name, PNG)`; names are `semantic_map`, `egocentric` and
+    /// `egocentric_before_step_<s>`.
+    pub fn images(&self) -> Vec<(String, &[u8])> {
+        let mut v: Vec<(String, &[u8])> = vec![];
+        if let Some(m) = &self.semantic_map {
+            v.push(("semantic_map".into(), m));
+        }
+        if let Some(e) = &self.egocentric {
+            v.push(("egocentric".into(), e));
+        }
+        for (s, png) in &self.history {
+            v.push((format!("egocentric_before_step_{s}"), png));
+        }
+        v
+    }
+}
+
+/// How an attached image is described in the context's `attached_images` list.
+pub fn image_description(name: &str) -> String {
+    match name {
+        "semantic_map" => "top-down semantic map (now)".into(),
+        "egocentric" => "first-person view (now)".into(),
+        other => match other.strip_prefix("egocentric_before_step_") {
+            Some(s) => format!("first-person view before step {s}"),
+            None => other.into(),
+        },
+    }
+}
+
+/// Marks episodes whose planner needs a [`PlannerContext`] (they also get an [`Observation`]).
 #[derive(Component, Clone, Copy, Debug, Default)]
+#[require(Observation)]
 pub struct NeedsContext;
+
+/// The robot's observation memory of an episode (see [`dynaplan_memory::observe`]). Updated in
+/// [`EpisodeSystems::Observe`] after physics every tick, and before the first context.
+#[derive(Component, Clone, Debug, Default)]
+pub struct Observation(pub ObservationMemory);
+
+/// Let every context-based episode look at the settled world (observed mode only).
+#[allow(clippy::type_complexity)]
+pub fn observe_episodes(
+    cfg: Res<MemoryConfig>,
+    mut episodes: Query<
+        (
+            &Episode,
+            &EpisodeData,
+            &EpisodeMembers,
+            &RobotState,
+            &mut Kernel,
+            &mut Observation,
+        ),
+        With<NeedsContext>,
+    >,
+    objects: Query<(&mut WorldPose, &mut ObjectState), Without<RobotLink>>,
+) {
+    if cfg.observability != Observability::Observed {
+        return;
+    }
+    for (ep, data, members, robot, mut kernel, mut obs) in &mut episodes {
+        if ep.phase == Phase::Done {
+            continue;
+        }
+        let es = &data.0;
+        let k = &mut kernel.0;
+        dynaplan_core::episode::gather(members, robot, ep.ticks, &objects, es.objs.len(), k);
+        obs.0.observe(es, k, ep.step);
+    }
+}
 
 const ABILITIES: &[&str] = &[
     "openable",
@@ -99,10 +219,31 @@ fn abilities_of(es: &EpisodeStatic, name: &str) -> Vec<&'static str> {
     v
 }
 
-/// Build the context JSON (without images) for the current state and history.
+/// Build the context JSON (without images) for the current state and history. In `observed`
+/// mode the memory is that of a robot that has looked only now (see [`build_context_from`]).
 pub fn build_context(
     es: &EpisodeStatic,
     st: &SimState,
+    log: &[StepRecord],
+    cfg: &MemoryConfig,
+) -> Value {
+    match cfg.observability {
+        Observability::Full => build_context_from(es, st, None, log, cfg),
+        Observability::Observed => {
+            let step = log.last().map_or(0, |s| s.step);
+            let mem = ObservationMemory::observed(es, st, step);
+            build_context_from(es, st, Some(&mem), log, cfg)
+        }
+    }
+}
+
+/// Build the context JSON (without images). With an observation memory, the scene graph is
+/// built from it and `nearby_task_objects` lists only task objects the robot sees now (and
+/// reaches, or holds); without one, both come from the true world `st`.
+pub fn build_context_from(
+    es: &EpisodeStatic,
+    st: &SimState,
+    mem: Option<&ObservationMemory>,
     log: &[StepRecord],
     cfg: &MemoryConfig,
 ) -> Value {
@@ -112,12 +253,14 @@ pub fn build_context(
         .iter()
         .map(|n| (n.clone(), json!(abilities_of(es, n))))
         .collect();
+    let seen_now = mem.map(|_| dynaplan_memory::visible(es, st));
     let nearby: Vec<&String> = objects
         .iter()
         .filter(|n| {
-            es.by_name
-                .get(n.as_str())
-                .is_some_and(|&o| st.is_held(o) || es.robot.reaches(&st.robot, &st.aabb(es, o)))
+            es.by_name.get(n.as_str()).is_some_and(|&o| {
+                seen_now.as_ref().is_none_or(|v| v[o as usize])
+                    && (st.is_held(o) || es.robot.reaches(&st.robot, &st.aabb(es, o)))
+            })
         })
         .collect();
     let held = st.robot.held.map(|h| es.objs[h as usize].name.clone());
@@ -157,10 +300,10 @@ pub fn build_context(
     } else {
         (vec![], vec![])
     };
-    let scene_graph = if cfg.scene_graph {
-        dynaplan_memory::scene_graph(es, st)
-    } else {
-        Value::Null
+    let scene_graph = match (cfg.scene_graph, mem) {
+        (false, _) => Value::Null,
+        (true, Some(m)) => dynaplan_memory::observed_scene_graph(es, st, m),
+        (true, None) => dynaplan_memory::scene_graph(es, st),
     };
     json!({
         "task_instruction": side.instruction,
@@ -202,29 +345,57 @@ pub fn build_contexts(
             &mut Kernel,
             &StepLog,
             &mut PlannerContext,
+            &mut Observation,
         ),
         With<NeedsContext>,
     >,
     objects: Query<(&mut WorldPose, &mut ObjectState), Without<RobotLink>>,
 ) {
-    for (ep, data, members, robot, mut kernel, log, mut ctx) in &mut episodes {
+    for (ep, data, members, robot, mut kernel, log, mut ctx, mut obs) in &mut episodes {
         if ep.phase != Phase::NeedsDecision || ctx.step == Some(ep.step) {
             continue;
         }
         let es = &data.0;
         let k = &mut kernel.0;
         dynaplan_core::episode::gather(members, robot, ep.ticks, &objects, es.objs.len(), k);
-        ctx.json = build_context(es, k, &log.0, &cfg);
-        let opts = dynaplan_memory::MemoryOptions {
-            semantic_map: cfg.semantic_map && cfg.images,
-            scene_graph: false,
-            images: cfg.images,
-            map_size: cfg.map_size,
-            view_size: cfg.view_size,
+        let mem = match cfg.observability {
+            Observability::Observed => {
+                // The first look (step 0, right after grounding); later ones happened after
+                // physics and make this a no-op.
+                obs.0.observe(es, k, ep.step);
+                Some(&obs.0)
+            }
+            Observability::Full => None,
         };
-        let view = dynaplan_memory::build(es, k, &opts);
-        ctx.semantic_map = view.semantic_map;
-        ctx.egocentric = view.egocentric;
+        let mut json = build_context_from(es, k, mem, &log.0, &cfg);
+        // Episodic frames: the view the previous context showed decided the step after it.
+        if let (Some(s), Some(png)) = (ctx.step, ctx.egocentric.take()) {
+            ctx.history.push((s + 1, png));
+        }
+        let tail: Vec<u32> = if cfg.episodic && cfg.images {
+            dynaplan_core::episode::last_steps(&log.0, cfg.k)
+                .iter()
+                .map(|s| s.step)
+                .collect()
+        } else {
+            vec![]
+        };
+        ctx.history.retain(|(s, _)| tail.contains(s));
+        ctx.semantic_map = (cfg.semantic_map && cfg.images).then(|| match mem {
+            Some(m) => dynaplan_memory::observed_semantic_map_png(es, k, m, cfg.map_size),
+            None => dynaplan_memory::semantic_map_png(es, k, cfg.map_size),
+        });
+        // The camera sees the true scene in view (never what is shut in closed containers).
+        ctx.egocentric = cfg
+            .images
+            .then(|| dynaplan_memory::egocentric_png(es, k, cfg.view_size.0, cfg.view_size.1));
+        json["attached_images"] = Value::Array(
+            ctx.images()
+                .iter()
+                .map(|(n, _)| Value::String(image_description(n)))
+                .collect(),
+        );
+        ctx.json = json;
         ctx.step = Some(ep.step);
     }
 }
@@ -256,5 +427,54 @@ pub fn save_contexts(mut episodes: Query<(&Episode, &PlannerContext, &mut Contex
                 egocentric: ctx.egocentric.clone(),
             });
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn observed_by_default_and_full_for_specs_recorded_before_it_existed() {
+        assert_eq!(
+            MemoryConfig::default().observability,
+            Observability::Observed
+        );
+        let old: MemoryConfig =
+            serde_json::from_value(json!({"semantic_map": true, "k": 3})).unwrap();
+        assert_eq!(old.observability, Observability::Full);
+        assert_eq!(old.k, 3);
+        let now = serde_json::to_value(MemoryConfig::default()).unwrap();
+        assert_eq!(now["observability"], "observed");
+        let back: MemoryConfig = serde_json::from_value(now).unwrap();
+        assert_eq!(back, MemoryConfig::default());
+        for o in [Observability::Observed, Observability::Full] {
+            assert_eq!(Observability::parse(o.as_str()), Some(o));
+        }
+        assert_eq!(Observability::parse("partial"), None);
+    }
+
+    #[test]
+    fn images_are_listed_in_attachment_order() {
+        let ctx = PlannerContext {
+            semantic_map: Some(vec![1]),
+            egocentric: Some(vec![2]),
+            history: vec![(3, vec![3]), (4, vec![4])],
+            ..Default::default()
+        };
+        let names: Vec<String> = ctx.images().into_iter().map(|(n, _)| n).collect();
+        assert_eq!(
+            names,
+            [
+                "semantic_map",
+                "egocentric",
+                "egocentric_before_step_3",
+                "egocentric_before_step_4"
+            ]
+        );
+        assert_eq!(
+            image_description("egocentric_before_step_3"),
+            "first-person view before step 3"
+        );
     }
 }

@@ -49,6 +49,10 @@ impl Plugin for AgentsPlugin {
                 )
                     .in_set(EpisodeSystems::Decide),
             )
+            .add_systems(
+                Update,
+                context::observe_episodes.in_set(EpisodeSystems::Observe),
+            )
             .add_systems(Update, context::save_contexts.in_set(EpisodeSystems::Guard));
     }
 }

@@ -1,6 +1,9 @@
 //! The `openai` planner: any OpenAI-compatible chat model behind `dynaplan_llm`'s non-blocking
 //! pool. Requests are submitted in the Decide set and the episode waits (costing nothing) until
 //! the reply arrives; faults and unusable outputs become PARSE_ERROR steps, counted per episode.
+//! A request is the system prompt and one user turn: the context JSON as text first, then the
+//! images in [`PlannerContext::images`] order (semantic map, current first-person view, the
+//! episodic frames oldest first).
 
 use crate::context::{MemoryConfig, PlannerContext, object_list};
 use bevy_ecs::prelude::*;
@@ -11,7 +14,7 @@ use serde_json::Value;
 /// The planner's system prompt (own text, to the paper's JSON contract).
 pub const PLANNER_SYSTEM_PROMPT: &str = r#"You control a household humanoid robot, one high-level action at a time, in a world that can change while you work.
 
-Each turn you receive the task context as JSON (and, when available, a top-down semantic map and the robot's first-person view). Choose the single next primitive action.
+Each turn you receive the task context as JSON and, when available, images listed in "attached_images" in the order they follow: a top-down semantic map, the robot's first-person view now, and the first-person views the last steps of "execution_history_tail" were decided from. A scene-graph entry with "last_seen_step" shows the object as the robot last saw it; things out of sight may have changed, and objects never seen are not listed. Choose the single next primitive action.
 
 Answer with one JSON object and nothing else:
 {"primitive": "NAME", "args": ["object_id", ...], "confidence": 0.0-1.0, "rationale": "one or two sentences on why this is the right next step"}
@@ -203,13 +206,12 @@ pub fn decide_openai(
                 let mut images = vec![];
                 let mut req = ChatRequest::new(backend.system_prompt.clone(), user.clone());
                 if mem.images {
-                    if let Some(m) = &ctx.semantic_map {
-                        req = req.with_image(ImagePng::new(m.clone()));
-                        images.push("semantic_map");
-                    }
-                    if let Some(v) = &ctx.egocentric {
-                        req = req.with_image(ImagePng::new(v.clone()));
-                        images.push("egocentric");
+                    // Text first, then the images in `PlannerContext::images` order (semantic
+                    // map, current view, episodic frames oldest first), as listed in the JSON's
+                    // `attached_images`.
+                    for (name, png) in ctx.images() {
+                        req = req.with_image(ImagePng::new(png.to_vec()));
+                        images.push(name);
                     }
                 }
                 oa.requests.push((

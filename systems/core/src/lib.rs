@@ -3,7 +3,7 @@
 //!
 //! One tick advances every live episode through [`EpisodeSystems`], in this order:
 //! build context → decide → guard → perturb execution → execute → perturb world → physics →
-//! evaluate → record. Episodes that are waiting on a planner or a guard skip every stage.
+//! observe → evaluate → record. Episodes that are waiting on a planner or a guard skip every stage.
 //! Environment perturbations "before planning step t+1" run in `PerturbWorld` of tick t, after
 //! step t executed, so physics settles them before the planner looks.
 
@@ -63,6 +63,8 @@ pub enum EpisodeSystems {
     /// decision.
     PerturbWorld,
     Physics,
+    /// The robot looks at the settled world (observation memory of context-based planners).
+    Observe,
     Evaluate,
     Record,
 }
@@ -117,6 +119,7 @@ impl Plugin for CorePlugin {
                     EpisodeSystems::Execute,
                     EpisodeSystems::PerturbWorld,
                     EpisodeSystems::Physics,
+                    EpisodeSystems::Observe,
                     EpisodeSystems::Evaluate,
                     EpisodeSystems::Record,
                 )

@@ -1,5 +1,6 @@
 //! The scene graph: rooms, objects with their symbolic states, live relations, the agent.
 
+use crate::observe::ObservationMemory;
 use crate::style::{Category, category_of};
 use dynaplan_core::state::{ObjId, SimState, flags};
 use dynaplan_core::world::{EpisodeStatic, ObjKind};
@@ -104,8 +105,16 @@ pub fn object_states(es: &EpisodeStatic, st: &SimState, o: ObjId) -> Map<String,
 /// least one movable, so the static layout of the furniture does not drown the live facts.
 /// Held objects are in no relation.
 pub fn relations(es: &EpisodeStatic, st: &SimState) -> Vec<[String; 3]> {
-    let n = es.objs.len() as ObjId;
     let name = |o: ObjId| es.objs[o as usize].name.clone();
+    relation_ids(es, st)
+        .into_iter()
+        .map(|(a, r, b)| [name(a), r.to_string(), name(b)])
+        .collect()
+}
+
+/// [`relations`] by object index: `(subject, "ontop" | "inside" | "nextto", object)`.
+pub fn relation_ids(es: &EpisodeStatic, st: &SimState) -> Vec<(ObjId, &'static str, ObjId)> {
+    let n = es.objs.len() as ObjId;
     let mut out = vec![];
     for a in 0..n {
         let sa = &es.objs[a as usize];
@@ -119,12 +128,12 @@ pub fn relations(es: &EpisodeStatic, st: &SimState) -> Vec<[String; 3]> {
                 continue;
             }
             if (sb.kind != ObjKind::Floor || movable_a) && st.on_top(es, a, b) {
-                out.push([name(a), "ontop".into(), name(b)]);
+                out.push((a, "ontop", b));
             }
         }
         for b in 0..n {
             if b != a && es.objs[b as usize].interior.is_some() && st.inside(es, a, b) {
-                out.push([name(a), "inside".into(), name(b)]);
+                out.push((a, "inside", b));
             }
         }
         for b in a + 1..n {
@@ -133,7 +142,7 @@ pub fn relations(es: &EpisodeStatic, st: &SimState) -> Vec<[String; 3]> {
                 continue;
             }
             if (movable_a || sb.kind == ObjKind::Movable) && st.next_to(es, a, b) {
-                out.push([name(a), "nextto".into(), name(b)]);
+                out.push((a, "nextto", b));
             }
         }
     }
@@ -146,29 +155,99 @@ pub fn relations(es: &EpisodeStatic, st: &SimState) -> Vec<[String; 3]> {
 /// Objects are in episode order, relations as in [`relations`]; the output is a pure function
 /// of the inputs.
 pub fn scene_graph(es: &EpisodeStatic, st: &SimState) -> Value {
-    let room_name = |r: Option<usize>| -> Value {
-        r.and_then(|r| es.scene.rooms.get(r))
-            .map_or(Value::Null, |r| Value::String(r.name.clone()))
-    };
+    let objects: Vec<Value> = (0..es.objs.len() as ObjId)
+        .map(|o| {
+            object_entry(
+                es,
+                o,
+                object_room(es, st, o),
+                object_states(es, st, o),
+                None,
+            )
+        })
+        .collect();
+    let relations: Vec<[String; 3]> = relations(es, st);
+    graph_json(es, st, objects, relations)
+}
+
+/// The scene graph built from what the robot has seen ([`ObservationMemory`]), not from the
+/// world: the same shape as [`scene_graph`], each object entry with a `last_seen_step` (null for
+/// a fixture or floor never seen, whose `states` are then empty). Never-seen movables are left
+/// out; a movable found missing from where it was seen has `room: null`. Rooms, fixtures and
+/// floors come from the prior map; relations are those last seen; the agent entry is the robot's
+/// own (true) pose and hand.
+pub fn observed_scene_graph(es: &EpisodeStatic, st: &SimState, mem: &ObservationMemory) -> Value {
+    let snap = mem.snapshot(st);
+    let listed: Vec<bool> = mem
+        .objs
+        .iter()
+        .zip(&es.objs)
+        .map(|(e, s)| s.kind != ObjKind::Movable || e.last_seen_step.is_some())
+        .collect();
+    let name = |o: ObjId| es.objs[o as usize].name.clone();
+    let mut objects = vec![];
+    let mut rels = vec![];
+    for (o, e) in mem.objs.iter().enumerate() {
+        if !listed[o] {
+            continue;
+        }
+        let id = o as ObjId;
+        let states = if e.last_seen_step.is_some() {
+            object_states(es, &snap, id)
+        } else {
+            Map::new()
+        };
+        objects.push(object_entry(es, id, e.room, states, Some(e.last_seen_step)));
+        for &(r, b) in &e.relations {
+            if listed[b as usize] {
+                rels.push([name(id), r.to_string(), name(b)]);
+            }
+        }
+    }
+    graph_json(es, st, objects, rels)
+}
+
+fn room_name(es: &EpisodeStatic, r: Option<usize>) -> Value {
+    r.and_then(|r| es.scene.rooms.get(r))
+        .map_or(Value::Null, |r| Value::String(r.name.clone()))
+}
+
+/// One object entry; `last_seen` adds the `last_seen_step` key (observed graphs).
+fn object_entry(
+    es: &EpisodeStatic,
+    o: ObjId,
+    room: Option<usize>,
+    states: Map<String, Value>,
+    last_seen: Option<Option<u32>>,
+) -> Value {
+    let s = &es.objs[o as usize];
+    let mut m = Map::new();
+    m.insert("name".into(), Value::String(s.name.clone()));
+    m.insert("category".into(), Value::String(s.synset.clone()));
+    m.insert("kind".into(), Value::String(kind_name(es, o).into()));
+    m.insert("room".into(), room_name(es, room));
+    m.insert("states".into(), Value::Object(states));
+    if let Some(seen) = last_seen {
+        m.insert("last_seen_step".into(), seen.map_or(Value::Null, Value::from));
+    }
+    Value::Object(m)
+}
+
+/// The graph's top level around its objects and relations; rooms and agent from the floor plan
+/// and the robot's own state.
+fn graph_json(
+    es: &EpisodeStatic,
+    st: &SimState,
+    objects: Vec<Value>,
+    relations: Vec<[String; 3]>,
+) -> Value {
     let rooms: Vec<Value> = es
         .scene
         .rooms
         .iter()
         .map(|r| json!({"name": r.name, "kind": r.kind}))
         .collect();
-    let objects: Vec<Value> = (0..es.objs.len() as ObjId)
-        .map(|o| {
-            let s = &es.objs[o as usize];
-            let mut m = Map::new();
-            m.insert("name".into(), Value::String(s.name.clone()));
-            m.insert("category".into(), Value::String(s.synset.clone()));
-            m.insert("kind".into(), Value::String(kind_name(es, o).into()));
-            m.insert("room".into(), room_name(object_room(es, st, o)));
-            m.insert("states".into(), Value::Object(object_states(es, st, o)));
-            Value::Object(m)
-        })
-        .collect();
-    let relations: Vec<Value> = relations(es, st)
+    let relations: Vec<Value> = relations
         .into_iter()
         .map(|t| Value::Array(t.into_iter().map(Value::String).collect()))
         .collect();
@@ -178,7 +257,7 @@ pub fn scene_graph(es: &EpisodeStatic, st: &SimState) -> Value {
         .and_then(|h| es.objs.get(h as usize))
         .map_or(Value::Null, |s| Value::String(s.name.clone()));
     let mut agent = Map::new();
-    agent.insert("room".into(), room_name(room_at(es, r.x, r.y)));
+    agent.insert("room".into(), room_name(es, room_at(es, r.x, r.y)));
     agent.insert("held".into(), held);
     agent.insert(
         "pose".into(),
@@ -286,6 +365,58 @@ mod tests {
         );
         assert_eq!(g["objects"][fridge as usize]["kind"], "appliance");
         assert_eq!(g["rooms"].as_array().unwrap().len(), es.scene.rooms.len());
+    }
+
+    #[test]
+    fn observed_graph_lists_what_was_seen_and_the_prior_map() {
+        use crate::observe::{ObservationMemory, visible};
+        let (es, mut st) = fixture::episode();
+        let r = &es.scene.rooms[0];
+        st.robot.x = (r.min.0 + r.max.0) / 2.0;
+        st.robot.y = (r.min.1 + r.max.1) / 2.0;
+        let mem = ObservationMemory::observed(&es, &st, 0);
+        let g = observed_scene_graph(&es, &st, &mem);
+        let truth = scene_graph(&es, &st);
+        assert_eq!(g["rooms"], truth["rooms"]);
+        assert_eq!(g["agent"], truth["agent"]);
+        let vis = visible(&es, &st);
+        let listed: Vec<&str> = g["objects"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|o| o["name"].as_str().unwrap())
+            .collect();
+        for (o, s) in es.objs.iter().enumerate() {
+            let e = g["objects"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|e| e["name"] == s.name.as_str());
+            match (s.kind, vis[o]) {
+                (_, true) => {
+                    let e = e.expect("seen objects are listed");
+                    assert_eq!(e["last_seen_step"], 0);
+                    assert_eq!(*e, {
+                        let mut t = truth["objects"][o].clone();
+                        t["last_seen_step"] = 0.into();
+                        t
+                    });
+                }
+                (ObjKind::Movable, false) => assert!(e.is_none(), "{} unseen", s.name),
+                (_, false) => {
+                    let e = e.expect("prior map");
+                    assert_eq!(e["last_seen_step"], Value::Null);
+                    assert_eq!(e["states"], json!({}));
+                    assert_eq!(e["room"], truth["objects"][o]["room"]);
+                }
+            }
+        }
+        // Only relations between listed objects, each of them true now.
+        for t in g["relations"].as_array().unwrap() {
+            assert!(listed.contains(&t[0].as_str().unwrap()));
+            assert!(listed.contains(&t[2].as_str().unwrap()));
+            assert!(truth["relations"].as_array().unwrap().contains(t), "{t}");
+        }
     }
 
     #[test]

@@ -1,14 +1,18 @@
 //! Semantic memory for dynaplan planners (SPEC §4): the scene graph (JSON), the top-down
 //! semantic map (PNG) and the first-person view from the head camera (PNG), all pure functions
-//! of an episode's static data and a state snapshot.
+//! of an episode's static data and a state snapshot (or of what the robot has observed).
 //!
-//! - [`scene_graph`]: rooms, objects with symbolic states, live `[a, rel, b]` relations, the agent.
+//! - [`observe`]: the observation model ([`visible`]) and the robot's [`ObservationMemory`] of
+//!   what it has seen, as last seen.
+//! - [`scene_graph`]: rooms, objects with symbolic states, live `[a, rel, b]` relations, the agent;
+//!   [`observed_scene_graph`]: the same shape from an [`ObservationMemory`], with `last_seen_step`.
 //! - [`semantic_map_png`]: rooms filled by kind, walls, objects coloured by category with state
 //!   cues (outline green = open, orange-red = toggled on, yellow = held; brown dot = covered or
 //!   saturated, blue dot = filled; fill tinted by cooked/burnt/frozen/hot/sliced), 3×5 labels, the
-//!   agent as a triangle along its heading.
+//!   agent as a triangle along its heading; [`observed_semantic_map_png`] draws the memory.
 //! - [`egocentric_png`]: a CPU-rasterized, flat-shaded, depth-tested view of every object, floor
-//!   and wall as a box, from the head camera pitched down 20° with a 90° horizontal field of view.
+//!   and wall as a box, from the head camera pitched down 20° with a 90° horizontal field of view
+//!   (objects shut in closed containers are not drawn).
 //!
 //! Images are encoded with fixed settings and no metadata, so the same state gives the same
 //! bytes.
@@ -17,12 +21,16 @@ pub mod font;
 pub mod graph;
 pub mod image;
 pub mod map;
+pub mod observe;
 pub mod style;
 pub mod view;
 
-pub use graph::{relations, scene_graph};
+pub use graph::{observed_scene_graph, relations, scene_graph};
 pub use image::RgbImage;
-pub use map::{semantic_map_image, semantic_map_png};
+pub use map::{
+    observed_semantic_map_image, observed_semantic_map_png, semantic_map_image, semantic_map_png,
+};
+pub use observe::{ObservationMemory, visible};
 pub use view::{egocentric_image, egocentric_png};
 
 use dynaplan_core::state::SimState;

@@ -3,6 +3,7 @@
 
 use crate::font;
 use crate::image::RgbImage;
+use crate::observe::ObservationMemory;
 use crate::style::{self, Rgb};
 use dynaplan_core::state::{ObjId, SimState, flags};
 use dynaplan_core::world::{EpisodeStatic, ObjKind};
@@ -129,6 +130,33 @@ fn draw_text(pm: &mut Pixmap, text: &str, x: i32, y: i32, c: Rgb) {
 
 /// Render the semantic map into an RGB image whose longer side is `size` pixels.
 pub fn semantic_map_image(es: &EpisodeStatic, st: &SimState, size: u32) -> RgbImage {
+    semantic_map_image_of(es, st, &vec![true; es.objs.len()], size)
+}
+
+/// The semantic map of what the robot has seen: the floor plan and fixtures (prior map) with
+/// their states as last seen, movables where they were last seen (never-seen or missing ones are
+/// not drawn), the robot where it is.
+pub fn observed_semantic_map_image(
+    es: &EpisodeStatic,
+    st: &SimState,
+    mem: &ObservationMemory,
+    size: u32,
+) -> RgbImage {
+    semantic_map_image_of(es, &mem.snapshot(st), &mem.known(es), size)
+}
+
+/// [`observed_semantic_map_image`] as PNG bytes.
+pub fn observed_semantic_map_png(
+    es: &EpisodeStatic,
+    st: &SimState,
+    mem: &ObservationMemory,
+    size: u32,
+) -> Vec<u8> {
+    observed_semantic_map_image(es, st, mem, size).to_png()
+}
+
+/// The map of `st` drawing only the objects with `shown[o]` (floors' dirt cues included).
+fn semantic_map_image_of(es: &EpisodeStatic, st: &SimState, shown: &[bool], size: u32) -> RgbImage {
     let f = MapFrame::fit(es, size);
     let mut pm = Pixmap::new(f.width, f.height).expect("map size is positive");
     let o = style::OUTSIDE_MAP;
@@ -148,6 +176,7 @@ pub fn semantic_map_image(es: &EpisodeStatic, st: &SimState, size: u32) -> RgbIm
     // A dirty floor gets a dot in its room's corner.
     for (i, s) in es.objs.iter().enumerate() {
         if s.kind == ObjKind::Floor
+            && shown[i]
             && st.st(i as ObjId).covered != 0
             && let Some(r) = s.room.and_then(|r| es.scene.rooms.get(r))
         {
@@ -162,7 +191,7 @@ pub fn semantic_map_image(es: &EpisodeStatic, st: &SimState, size: u32) -> RgbIm
 
     // Objects from low to high so that things on top stay visible.
     let mut order: Vec<(f32, ObjId)> = (0..es.objs.len() as ObjId)
-        .filter(|&i| es.objs[i as usize].kind != ObjKind::Floor)
+        .filter(|&i| es.objs[i as usize].kind != ObjKind::Floor && shown[i as usize])
         .map(|i| (st.aabb(es, i).max.z, i))
         .collect();
     order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));

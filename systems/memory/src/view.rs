@@ -268,6 +268,28 @@ impl Raster {
     }
 }
 
+/// Whether `o` is shut inside a closed container, at any nesting depth. The camera cannot see
+/// it, so it is not drawn (its container's box would hide it anyway; skipping it keeps the view
+/// from depending on what is shut away even where boxes touch).
+pub fn in_closed_container(es: &EpisodeStatic, st: &SimState, o: ObjId) -> bool {
+    if es.objs[o as usize].kind != dynaplan_core::world::ObjKind::Movable || st.is_held(o) {
+        return false;
+    }
+    let mut cur = o;
+    for _ in 0..8 {
+        let Some(c) = st.container_of(es, cur) else {
+            return false;
+        };
+        if es.objs[c as usize].abilities.openable
+            && !st.st(c).has(dynaplan_core::state::flags::OPEN)
+        {
+            return true;
+        }
+        cur = c;
+    }
+    false
+}
+
 /// Render the first-person view into an RGB image of `width` × `height` pixels.
 pub fn egocentric_image(es: &EpisodeStatic, st: &SimState, width: u32, height: u32) -> RgbImage {
     let cam = Camera::head(es, st);
@@ -276,6 +298,9 @@ pub fn egocentric_image(es: &EpisodeStatic, st: &SimState, width: u32, height: u
         r.draw_aabb(&cam, w, style::WALL_VIEW);
     }
     for o in 0..es.objs.len() as ObjId {
+        if in_closed_container(es, st, o) {
+            continue;
+        }
         let c = style::fill_rgb(es, st, o, true);
         r.draw_box(
             &cam,
@@ -497,6 +522,30 @@ mod tests {
                     egocentric_png(&es, &st, 224, 224)
                 );
             }
+        }
+
+        #[test]
+        fn objects_shut_in_a_closed_container_are_not_drawn() {
+            let (es, st, cam) = open_view();
+            let fridge = fixture::synset(&es, "electric_refrigerator.n.01");
+            let o = fixture::movable(&es);
+            let mut st = st.clone();
+            put_ahead(&mut st, &cam, fridge, 1.2);
+            let cavity = st.geom(&es, fridge).interior.expect("cavity");
+            let c = cavity.center();
+            let h = es.objs[o as usize].half;
+            st.objs[o as usize].pose = Pose::at(c.x, c.y, cavity.min.z + h.z + 0.005);
+            assert!(st.inside(&es, o, fridge));
+            let mut empty = st.clone();
+            empty.objs[o as usize].pose.pos.z = -10.0;
+            assert!(in_closed_container(&es, &st, o));
+            assert_eq!(
+                egocentric_image(&es, &st, 224, 224),
+                egocentric_image(&es, &empty, 224, 224),
+                "what is shut in the fridge leaves no trace"
+            );
+            st.st_mut(fridge).set(flags::OPEN, true);
+            assert!(!in_closed_container(&es, &st, o));
         }
 
         #[test]
