@@ -60,11 +60,20 @@ fn requests_and_sft_samples_carry_the_last_k_first_person_frames() {
     for (i, (text_first, urls)) in all.iter().enumerate() {
         assert!(text_first, "request {i}: text first");
         let hist = i.min(k);
-        assert_eq!(urls.len(), 2 + hist, "request {i}: map, view, {hist} frames");
+        assert_eq!(
+            urls.len(),
+            2 + hist,
+            "request {i}: map, view, {hist} frames"
+        );
         // Frame j is the current view (second image) of the request that decided that step.
         for (j, url) in urls[2..].iter().enumerate() {
             let from = i - hist + j;
-            assert_eq!(url, &all[from].1[1], "request {i} frame {j} is step {}'s view", from + 1);
+            assert_eq!(
+                url,
+                &all[from].1[1],
+                "request {i} frame {j} is step {}'s view",
+                from + 1
+            );
         }
         let ctx = context_of(&reqs[i]);
         let listed: Vec<&str> = ctx["attached_images"]
@@ -75,7 +84,10 @@ fn requests_and_sft_samples_carry_the_last_k_first_person_frames() {
             .collect();
         assert_eq!(listed.len(), urls.len());
         for (j, l) in listed[2..].iter().enumerate() {
-            assert_eq!(*l, format!("first-person view before step {}", i - hist + j + 1));
+            assert_eq!(
+                *l,
+                format!("first-person view before step {}", i - hist + j + 1)
+            );
         }
     }
     // SFT samples: the same images as files, in the same order.
@@ -91,7 +103,10 @@ fn requests_and_sft_samples_carry_the_last_k_first_person_frames() {
             .collect();
         assert_eq!(names.len(), 2 + i.min(k), "sample {i}");
         for n in &names {
-            assert!(files.contains_key(n.strip_prefix("images/").unwrap()), "{n}");
+            assert!(
+                files.contains_key(n.strip_prefix("images/").unwrap()),
+                "{n}"
+            );
         }
         for (j, n) in names[2..].iter().enumerate() {
             let step = i - i.min(k) + j + 1;

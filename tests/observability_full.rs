@@ -98,5 +98,8 @@ fn full_mode_is_the_true_worlds_memory_and_observed_is_not() {
     assert_eq!(nearby, checked, "full: nearby objects of the true world");
     let (checked, same, _) = tally(Observability::Observed);
     assert!(checked >= 20);
-    assert!(same < checked, "observed differs from the truth at some decision");
+    assert!(
+        same < checked,
+        "observed differs from the truth at some decision"
+    );
 }

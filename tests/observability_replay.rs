@@ -22,7 +22,10 @@ fn graphs_have_last_seen(r: &dynaplan::runner::EpisodeResult) -> bool {
 fn replay_honours_the_recorded_observability() {
     let lib = lib();
     let tmp = tempfile::tempdir().unwrap();
-    for (mode, name) in [(Observability::Full, "full"), (Observability::Observed, "observed")] {
+    for (mode, name) in [
+        (Observability::Full, "full"),
+        (Observability::Observed, "observed"),
+    ] {
         let dir = tmp.path().join(name);
         let base = RunConfig {
             planner: PlannerKind::Belief { noise: 0.3 },
@@ -43,7 +46,10 @@ fn replay_honours_the_recorded_observability() {
         assert_eq!(cfg.record_meta["memory"]["observability"], name);
         let (results, _) = jobs::synthesize(&lib, &cfg, &dir, |_| {}).unwrap();
         let log = dynaplan_record::read_log(&dir.join("episodes.mcap")).unwrap();
-        assert_eq!(log.meta["memory"]["observability"], name, "recorded in the spec");
+        assert_eq!(
+            log.meta["memory"]["observability"], name,
+            "recorded in the spec"
+        );
         let rep = jobs::replay(&lib, &dir.join("episodes.mcap"), true).unwrap();
         assert_eq!(rep.divergence, None, "{name}: replay diverged");
         assert_eq!(rep.episodes, 3);

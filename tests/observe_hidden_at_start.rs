@@ -67,12 +67,20 @@ fn object_in_a_closed_fridge_is_absent_until_the_fridge_is_opened() {
 
     let full = contexts(ci, Observability::Full);
     assert!(entry(&full[0], chicken).is_some(), "full: listed at step 0");
-    assert!(entry(&full[0], chicken).unwrap().get("last_seen_step").is_none());
+    assert!(
+        entry(&full[0], chicken)
+            .unwrap()
+            .get("last_seen_step")
+            .is_none()
+    );
 
     let obs = contexts(ci, Observability::Observed);
     let first = &obs[0];
     assert_eq!(first.step, 1);
-    assert!(entry(first, chicken).is_none(), "observed: hidden at step 0");
+    assert!(
+        entry(first, chicken).is_none(),
+        "observed: hidden at step 0"
+    );
     assert!(
         !first.json["scene_graph"]["relations"]
             .as_array()

@@ -28,7 +28,10 @@ fn relocate(
     for (ep, members) in &episodes {
         if ep.step == 1 && !*done {
             *done = true;
-            poses.get_mut(members.entities()[reloc.obj as usize]).unwrap().0 = reloc.pose;
+            poses
+                .get_mut(members.entities()[reloc.obj as usize])
+                .unwrap()
+                .0 = reloc.pose;
         }
     }
 }
@@ -135,7 +138,11 @@ fn relocation_out_of_view_stays_unseen_until_the_robot_looks_again() {
         ..Default::default()
     };
     let r = run(&lib, &cfg, |_| {}).unwrap().remove(0);
-    let steps: Vec<_> = r.steps.iter().map(|s| (s.action.clone(), s.status)).collect();
+    let steps: Vec<_> = r
+        .steps
+        .iter()
+        .map(|s| (s.action.clone(), s.status))
+        .collect();
     assert!(
         r.steps[..3].iter().all(|s| s.status != Status::Failure),
         "{steps:?}"

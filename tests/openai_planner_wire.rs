@@ -49,7 +49,15 @@ fn episodes_complete_and_requests_have_the_wire_format() {
             .iter()
             .map(|p| p["image_url"]["url"].as_str().unwrap())
             .collect();
-        assert_eq!(images.len(), 2, "semantic map and first-person view");
+        let tail = context_of(q)["execution_history_tail"]
+            .as_array()
+            .unwrap()
+            .len();
+        assert_eq!(
+            images.len(),
+            2 + tail,
+            "semantic map, first-person view, then one episodic frame per history-tail step"
+        );
         assert!(
             images
                 .iter()

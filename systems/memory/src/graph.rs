@@ -228,7 +228,10 @@ fn object_entry(
     m.insert("room".into(), room_name(es, room));
     m.insert("states".into(), Value::Object(states));
     if let Some(seen) = last_seen {
-        m.insert("last_seen_step".into(), seen.map_or(Value::Null, Value::from));
+        m.insert(
+            "last_seen_step".into(),
+            seen.map_or(Value::Null, Value::from),
+        );
     }
     Value::Object(m)
 }

@@ -264,7 +264,10 @@ mod tests {
                 return;
             }
         }
-        panic!("no standing point within reach of {}", es.objs[c as usize].name);
+        panic!(
+            "no standing point within reach of {}",
+            es.objs[c as usize].name
+        );
     }
 
     #[test]
@@ -301,7 +304,10 @@ mod tests {
         st.robot.x = far.0;
         st.robot.y = far.1;
         let v = visible(&es, &st);
-        assert!(v[fridge as usize] && !v[item as usize], "open, out of reach");
+        assert!(
+            v[fridge as usize] && !v[item as usize],
+            "open, out of reach"
+        );
     }
 
     #[test]
@@ -341,8 +347,7 @@ mod tests {
         let o = fixture::find(&es, |s| s.kind == ObjKind::Movable);
         let o = (o..es.objs.len() as ObjId)
             .find(|&i| {
-                es.objs[i as usize].kind == ObjKind::Movable
-                    && st0.container_of(&es, i).is_none()
+                es.objs[i as usize].kind == ObjKind::Movable && st0.container_of(&es, i).is_none()
             })
             .expect("a movable in the open");
         let home = object_room(&es, &st0, o).expect("room");
@@ -360,7 +365,10 @@ mod tests {
         // Walk away, then the object is moved: the memory keeps the old place.
         (st.robot.x, st.robot.y) = centre(other);
         assert!(m.observe(&es, &st, 1));
-        assert!(!m.observe(&es, &st, 1), "same step and state: nothing to do");
+        assert!(
+            !m.observe(&es, &st, 1),
+            "same step and state: nothing to do"
+        );
         st.objs[o as usize].pose.pos.x += 0.05;
         m.observe(&es, &st, 2);
         assert_eq!(m.objs[o as usize].last_seen_step, Some(0));
