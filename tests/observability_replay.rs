@@ -45,7 +45,7 @@ fn replay_honours_the_recorded_observability() {
         cfg.record_meta = serde_json::to_value(RunSpec::of(&cfg, "synthesize", None)).unwrap();
         assert_eq!(cfg.record_meta["memory"]["observability"], name);
         let (results, _) = jobs::synthesize(&lib, &cfg, &dir, |_| {}).unwrap();
-        let log = dynaplan_record::read_log(&dir.join("episodes.mcap")).unwrap();
+        let log = dynaplan_record::read_log(dir.join("episodes.mcap")).unwrap();
         assert_eq!(
             log.meta["memory"]["observability"], name,
             "recorded in the spec"
