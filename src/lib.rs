@@ -4,6 +4,7 @@
 pub mod alloc;
 pub mod bench;
 pub mod demo;
+pub mod experiment;
 pub mod isbench;
 pub mod jobs;
 pub mod runner;

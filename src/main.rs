@@ -32,8 +32,8 @@ struct Common {
 
 #[derive(clap::Args, Clone)]
 struct PlannerArgs {
-    /// Planner: oracle (privileged search), belief (context only), openai (chat model).
-    /// Default: oracle for run, belief for synthesize and eval.
+    /// Planner: oracle (privileged search), belief (context only), openai (chat model),
+    /// model:DIR (a checkpoint of `dynaplan train`, in-process). Default: oracle for run, belief for synthesize and eval.
     #[arg(long)]
     planner: Option<String>,
     /// belief: rate of random actions (0..1). Default: 0 (synthesize: 0.3).
@@ -114,7 +114,19 @@ impl PlannerArgs {
                 c.json_mode = true;
                 PlannerKind::OpenAi(Box::new(c))
             }
-            other => bail!("unknown planner `{other}` (available: oracle, belief, openai)"),
+            m if m.starts_with("model:") => {
+                let dir = PathBuf::from(&m["model:".len()..]);
+                if !dir.join("model.safetensors").is_file() {
+                    bail!(
+                        "--planner {m}: {} has no model.safetensors (train one with `dynaplan train`)",
+                        dir.display()
+                    );
+                }
+                PlannerKind::Model { dir }
+            }
+            other => {
+                bail!("unknown planner `{other}` (available: oracle, belief, openai, model:DIR)")
+            }
         })
     }
 
@@ -258,7 +270,8 @@ impl VariantArgs {
 /// Guard flags of `synthesize`.
 #[derive(clap::Args, Clone)]
 struct GuardArgs {
-    /// Guard backend: builtin (privileged review) or openai (chat model; built-in fallback).
+    /// Guard backend: builtin (privileged review), openai (chat model; built-in fallback) or
+    /// none (no review: the planner's own proposals are the targets; the component ablation).
     #[arg(long, default_value = "builtin")]
     guard: String,
     #[arg(long)]
@@ -274,8 +287,9 @@ struct GuardArgs {
 }
 
 impl GuardArgs {
-    fn guard(&self) -> Result<runner::GuardKind> {
-        Ok(match self.guard.as_str() {
+    fn guard(&self) -> Result<Option<runner::GuardKind>> {
+        Ok(Some(match self.guard.as_str() {
+            "none" => return Ok(None),
             "builtin" => runner::GuardKind::Builtin,
             "openai" => {
                 let (Some(url), Some(model)) = (&self.guard_base_url, &self.guard_model) else {
@@ -287,8 +301,8 @@ impl GuardArgs {
                 c.json_mode = true;
                 runner::GuardKind::OpenAi(Box::new(c))
             }
-            other => bail!("unknown guard `{other}` (available: builtin, openai)"),
-        })
+            other => bail!("unknown guard `{other}` (available: builtin, openai, none)"),
+        }))
     }
 }
 
@@ -549,6 +563,44 @@ enum Cmd {
         #[command(flatten)]
         common: Common,
     },
+    /// Train DynaPlanner-small (a compact transformer policy, CPU) on SFT samples of
+    /// `synthesize`; writes MODEL/{model.safetensors, config.json, vocab.json}.
+    Train {
+        /// Synthesis folders (or their sft/ folders, or .jsonl files); repeatable.
+        #[arg(long, num_args = 1.., required = true)]
+        data: Vec<PathBuf>,
+        /// Checkpoint folder to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Start from this checkpoint (staged SFT: stage 2 from stage 1).
+        #[arg(long)]
+        init: Option<PathBuf>,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value_t = 20)]
+        epochs: usize,
+        /// Mini-batch size.
+        #[arg(long, default_value_t = 32)]
+        batch: usize,
+        /// AdamW learning rate.
+        #[arg(long, default_value_t = 2e-3)]
+        lr: f64,
+    },
+    /// Serve a checkpoint as an OpenAI-compatible API (/v1/chat/completions, /v1/models).
+    Serve {
+        /// Checkpoint folder of `dynaplan train`.
+        #[arg(long)]
+        model: PathBuf,
+        #[arg(long, default_value_t = 8000)]
+        port: u16,
+        #[arg(long, default_value = "127.0.0.1")]
+        host: String,
+    },
+    /// Experiments run end to end offline.
+    Experiment {
+        #[command(subcommand)]
+        cmd: ExperimentCmd,
+    },
     /// Knowledge base tools.
     Kb {
         #[command(subcommand)]
@@ -582,6 +634,33 @@ enum ImportCmd {
         #[arg(long)]
         json: bool,
         /// Where scene templates, kb/ and robots/ come from (default: the bundled assets).
+        #[command(flatten)]
+        common: Common,
+    },
+}
+
+#[derive(Subcommand)]
+enum ExperimentCmd {
+    /// Staged SFT of DynaPlanner-small: stage-1 synthesis on the train split, training, stage-2
+    /// synthesis with the stage-1 model under guard and DynaPerturb, training from stage 1, the
+    /// guard ablation, and the paired evaluation of base / stage 1 / stage 2 on val and test.
+    StagedSft {
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Training epochs per stage.
+        #[arg(long, default_value_t = 20)]
+        epochs: usize,
+        /// Episodes per synthesis stage (default: one per train combination).
+        #[arg(long)]
+        episodes: Option<usize>,
+        /// Evaluation episodes per combination of val and test.
+        #[arg(long, default_value_t = 1)]
+        eval_repeats: usize,
+        /// Bootstrap resamples.
+        #[arg(long, default_value_t = 2000)]
+        bootstrap: usize,
         #[command(flatten)]
         common: Common,
     },
@@ -813,7 +892,13 @@ fn real_main(cli: Cli) -> Result<()> {
             base.record = Some(job.out.join("episodes.mcap"));
             std::fs::create_dir_all(&job.out)
                 .with_context(|| format!("creating {}", job.out.display()))?;
-            let cfg = dynaplan::jobs::synthesis_config(base, stage, guard.guard()?);
+            let guard = guard.guard()?;
+            let mut cfg = dynaplan::jobs::synthesis_config(
+                base,
+                stage,
+                guard.clone().unwrap_or(runner::GuardKind::Builtin),
+            );
+            cfg.guard = guard;
             let mut spec = runner::RunSpec::of(&cfg, "synthesize", job.common.assets.as_deref());
             spec.plugins = job.plugins.clone();
             let cfg = RunConfig {
@@ -866,6 +951,78 @@ fn real_main(cli: Cli) -> Result<()> {
             println!(
                 "wrote {}/metrics.json, report.md, report.html",
                 job.out.display()
+            );
+        }
+        Cmd::Train {
+            data,
+            out,
+            init,
+            seed,
+            epochs,
+            batch,
+            lr,
+        } => {
+            let opts = dynaplan_learn::TrainOptions {
+                data,
+                out: out.clone(),
+                init,
+                seed,
+                epochs,
+                batch,
+                lr,
+                ..Default::default()
+            };
+            let t0 = std::time::Instant::now();
+            let r = dynaplan_learn::train(&opts, |e, loss| {
+                eprintln!("epoch {:>3}: loss {loss:.4}", e + 1)
+            })?;
+            println!(
+                "trained on {} samples for {} epochs in {:.1} s: train exact-match {:.3}, primitive {:.3}; wrote {}",
+                r.samples,
+                r.epochs,
+                t0.elapsed().as_secs_f64(),
+                r.train_exact,
+                r.train_primitive,
+                out.display()
+            );
+        }
+        Cmd::Serve { model, port, host } => {
+            let policy = std::sync::Arc::new(dynaplan_learn::Policy::load(&model)?);
+            let name = policy.name.clone();
+            dynaplan_learn::serve::serve_blocking(policy, &host, port, |addr| {
+                println!("serving model `{name}` on http://{addr}/v1");
+            })
+            .with_context(|| format!("serving on {host}:{port}"))?;
+        }
+        Cmd::Experiment {
+            cmd:
+                ExperimentCmd::StagedSft {
+                    out,
+                    seed,
+                    epochs,
+                    episodes,
+                    eval_repeats,
+                    bootstrap,
+                    common,
+                },
+        } => {
+            let lib = load_library(&assets(&common))?;
+            let opts = dynaplan::experiment::StagedSftOptions {
+                seed,
+                epochs,
+                episodes,
+                eval_repeats,
+                bootstrap,
+                ..Default::default()
+            };
+            let r = dynaplan::experiment::staged_sft(&lib, &out, &opts, |phase| {
+                eprintln!("staged-sft: {phase}")
+            })?;
+            print!("{}", r.table);
+            println!(
+                "wrote {}/report.md (took {:.0} s)",
+                out.display(),
+                r.seconds
             );
         }
         Cmd::Compare {

@@ -36,6 +36,8 @@ pub enum PlannerKind {
         model: String,
         replies: Arc<dynaplan_agents::replay::Replies>,
     },
+    /// A trained `dynaplan_learn` checkpoint folder, run in-process (`--planner model:DIR`).
+    Model { dir: std::path::PathBuf },
 }
 
 impl PlannerKind {
@@ -45,6 +47,7 @@ impl PlannerKind {
             Self::Belief { .. } => "belief".into(),
             Self::OpenAi(c) => format!("openai:{}", c.model),
             Self::Replay { model, .. } => format!("openai:{model}"),
+            Self::Model { dir } => format!("model:{}", dir.display()),
         }
     }
 }
@@ -384,8 +387,17 @@ pub fn run(
         .num_threads(cfg.threads.max(1))
         .build()
         .expect("thread pool");
+    let policy = match &cfg.planner {
+        PlannerKind::Model { dir } => Some(Arc::new(dynaplan_learn::Policy::load(dir).map_err(
+            |e| RunError::Agent(format!("--planner model:{}: {e}", dir.display())),
+        )?)),
+        _ => None,
+    };
     let mut app = build_app_with(cfg.mode, |app| {
         cfg.setup.apply(app);
+        if policy.is_some() {
+            app.add_plugins(dynaplan_learn::LearnPlugin);
+        }
         if let Some(path) = &cfg.record {
             app.add_plugins(dynaplan_record::RecordPlugin {
                 path: path.clone(),
@@ -403,6 +415,9 @@ pub fn run(
             system_prompt: PLANNER_SYSTEM_PROMPT.to_string(),
             model: c.model.clone(),
         });
+    }
+    if let Some(policy) = policy {
+        app.insert_resource(dynaplan_learn::ModelBackend { policy });
     }
     if let PlannerKind::Replay { model, replies } = &cfg.planner {
         app.insert_resource(dynaplan_agents::replay::ReplayBackend {
@@ -497,6 +512,13 @@ pub fn run(
                 PlannerKind::OpenAi(_) => {
                     em.insert((
                         OpenAiPlanner::default(),
+                        NeedsContext,
+                        PlannerContext::default(),
+                    ));
+                }
+                PlannerKind::Model { .. } => {
+                    em.insert((
+                        dynaplan_learn::ModelPlanner::default(),
                         NeedsContext,
                         PlannerContext::default(),
                     ));

@@ -1,0 +1,453 @@
+//! From a planner context (SPEC §4 JSON) to the model's input tokens.
+//!
+//! Only fields of the context are read, and every one of them is optional: a missing or
+//! differently shaped field contributes no token instead of an error. The sequence is
+//!
+//! 1. `CLS` (carries the task instruction's words),
+//! 2. one `OBJ` token per `object_list` entry, in list order (the argument pointers score these
+//!    positions; an entry's slot id is its list index, so every later mention of the object
+//!    carries the same slot embedding),
+//! 3. `GOAL` atoms of the BDDL goal (`(pred a b)`, negation as a word),
+//! 4. `HIST` steps of `execution_history_tail` (primitive, status, reason, age, argument slots),
+//! 5. `HAND` (the held object), `AGENT` (the room the scene graph puts the robot in),
+//! 6. `REL` scene-graph relations touching a task object (at most [`MAX_RELATIONS`]),
+//! 7. `SAFETY` obligations (the primitive they apply to and its target slot).
+//!
+//! Words are lower-case alphanumeric pieces of names and values (`apple.n.01_1` → `apple`);
+//! digits and synset markers are dropped, so instance identity lives in the slot ids.
+
+use serde_json::Value;
+use std::collections::BTreeSet;
+
+/// Flags per token (a small dense vector projected into the embedding).
+pub const NUM_FLAGS: usize = 16;
+/// Words kept per token (the rest are dropped).
+pub const MAX_WORDS: usize = 12;
+/// Relation tokens kept per context.
+pub const MAX_RELATIONS: usize = 40;
+/// History steps read from the tail (the newest ones).
+pub const MAX_HISTORY: usize = 8;
+
+/// Token kinds (embedding rows).
+pub mod kind {
+    pub const CLS: u32 = 0;
+    pub const OBJ: u32 = 1;
+    pub const GOAL: u32 = 2;
+    pub const HIST: u32 = 3;
+    pub const HAND: u32 = 4;
+    pub const AGENT: u32 = 5;
+    pub const REL: u32 = 6;
+    pub const SAFETY: u32 = 7;
+    pub const COUNT: usize = 8;
+}
+
+/// One input token before vocabulary lookup.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Token {
+    pub kind: u32,
+    pub words: Vec<String>,
+    /// Object slots (0 = none, i + 1 = `object_list[i]`).
+    pub slots: [u32; 2],
+    pub flags: [f32; NUM_FLAGS],
+}
+
+impl Token {
+    fn new(kind: u32) -> Self {
+        Self {
+            kind,
+            words: vec![],
+            slots: [0, 0],
+            flags: [0.0; NUM_FLAGS],
+        }
+    }
+}
+
+/// A context as tokens; `objects` is its `object_list` (tokens 1..=objects.len() are theirs).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Encoded {
+    pub objects: Vec<String>,
+    pub tokens: Vec<Token>,
+}
+
+/// Lower-case alphanumeric pieces of a name or phrase, digits and synset markers dropped.
+pub fn words(s: &str) -> Vec<String> {
+    s.split(|c: char| !c.is_ascii_alphanumeric())
+        .filter(|w| !w.is_empty() && !w.chars().all(|c| c.is_ascii_digit()) && *w != "n")
+        .map(|w| w.to_ascii_lowercase())
+        .collect()
+}
+
+/// An action string `NAME(a, b)` as (primitive, args).
+pub fn parse_action(s: &str) -> (String, Vec<String>) {
+    let s = s.trim();
+    match (s.find('('), s.rfind(')')) {
+        (Some(o), Some(c)) if c > o => {
+            let args = s[o + 1..c]
+                .split(',')
+                .map(|a| a.trim().to_string())
+                .filter(|a| !a.is_empty())
+                .collect();
+            (s[..o].trim().to_ascii_uppercase(), args)
+        }
+        _ => (s.to_ascii_uppercase(), vec![]),
+    }
+}
+
+fn str_list(v: &Value) -> Vec<String> {
+    v.as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|x| x.as_str().map(str::to_string))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Atoms `(pred args...)` of a BDDL expression, each with whether it sits under a `not`.
+fn goal_atoms(bddl: &str) -> Vec<(bool, Vec<String>)> {
+    // Tokenise into parens and symbols, then walk with a stack of open lists.
+    let mut toks = vec![];
+    let mut cur = String::new();
+    for c in bddl.chars() {
+        if c == '(' || c == ')' || c.is_whitespace() {
+            if !cur.is_empty() {
+                toks.push(std::mem::take(&mut cur));
+            }
+            if c != ' ' && !c.is_whitespace() {
+                toks.push(c.to_string());
+            }
+        } else {
+            cur.push(c);
+        }
+    }
+    if !cur.is_empty() {
+        toks.push(cur);
+    }
+    let mut out = vec![];
+    let mut stack: Vec<(Vec<String>, bool)> = vec![]; // (symbols, has a nested list)
+    for t in toks {
+        match t.as_str() {
+            "(" => {
+                if let Some(top) = stack.last_mut() {
+                    top.1 = true;
+                }
+                stack.push((vec![], false));
+            }
+            ")" => {
+                let Some((syms, nested)) = stack.pop() else {
+                    continue;
+                };
+                if !nested && !syms.is_empty() {
+                    let negated = stack
+                        .last()
+                        .is_some_and(|(s, _)| s.first().is_some_and(|h| h == "not"));
+                    out.push((negated, syms));
+                }
+            }
+            _ => {
+                if let Some(top) = stack.last_mut() {
+                    top.0.push(t);
+                }
+            }
+        }
+    }
+    out
+}
+
+fn push_words(t: &mut Token, ws: impl IntoIterator<Item = String>) {
+    for w in ws {
+        if t.words.len() < MAX_WORDS {
+            t.words.push(w);
+        }
+    }
+}
+
+/// Encode a context. Never fails: unknown shapes give fewer tokens.
+pub fn encode(ctx: &Value) -> Encoded {
+    let objects = str_list(&ctx["object_list"]);
+    let slot = |name: &str| -> u32 {
+        let n = name.trim().trim_start_matches('?');
+        objects
+            .iter()
+            .position(|o| o == n)
+            .map_or(0, |i| i as u32 + 1)
+    };
+    let mut tokens = vec![];
+
+    // CLS: the instruction.
+    let mut cls = Token::new(kind::CLS);
+    push_words(
+        &mut cls,
+        words(ctx["task_instruction"].as_str().unwrap_or_default()),
+    );
+    cls.flags[0] = 1.0;
+    tokens.push(cls);
+
+    // Facts about objects gathered from the other fields.
+    let nearby: BTreeSet<String> = str_list(&ctx["nearby_task_objects"]).into_iter().collect();
+    let held = ctx["current_hand_state"]["holding"]
+        .as_str()
+        .map(str::to_string);
+    let goal = ctx["goal_condition"]["bddl"].as_str().unwrap_or_default();
+    let atoms = goal_atoms(goal);
+    let in_goal: BTreeSet<u32> = atoms
+        .iter()
+        .flat_map(|(_, s)| s.iter().map(|x| slot(x)))
+        .filter(|&s| s > 0)
+        .collect();
+    let tail: Vec<&Value> = ctx["execution_history_tail"]
+        .as_array()
+        .map(|a| a.iter().collect())
+        .unwrap_or_default();
+    let tail = &tail[tail.len().saturating_sub(MAX_HISTORY)..];
+    let now_step = tail.last().and_then(|s| s["step"].as_u64()).unwrap_or(0) + 1;
+    let last = tail.last().map(|s| {
+        let (_, args) = parse_action(s["action"].as_str().unwrap_or_default());
+        let failed = s["status"].as_str().is_some_and(|x| x == "Failure");
+        (args, failed)
+    });
+    let in_history: BTreeSet<u32> = tail
+        .iter()
+        .flat_map(|s| parse_action(s["action"].as_str().unwrap_or_default()).1)
+        .map(|a| slot(&a))
+        .filter(|&s| s > 0)
+        .collect();
+    let sg = &ctx["scene_graph"];
+    let agent_room = sg["agent"]["room"].as_str().map(str::to_string);
+    let sg_objects: Vec<&Value> = sg["objects"]
+        .as_array()
+        .map(|a| a.iter().collect())
+        .unwrap_or_default();
+    let relations: Vec<Vec<String>> = sg["relations"]
+        .as_array()
+        .map(|a| a.iter().map(str_list).filter(|r| r.len() == 3).collect())
+        .unwrap_or_default();
+    let in_relation: BTreeSet<u32> = relations
+        .iter()
+        .flat_map(|r| [slot(&r[0]), slot(&r[2])])
+        .filter(|&s| s > 0)
+        .collect();
+    let obligations: Vec<(String, Vec<String>)> = ctx["process_safety_obligations"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .map(|o| parse_action(o["applies_to"].as_str().unwrap_or_default()))
+                .collect()
+        })
+        .unwrap_or_default();
+    let in_safety: BTreeSet<u32> = obligations
+        .iter()
+        .flat_map(|(_, a)| a.iter().map(|x| slot(x)))
+        .filter(|&s| s > 0)
+        .collect();
+
+    // OBJ tokens.
+    for (i, name) in objects.iter().enumerate() {
+        let s = i as u32 + 1;
+        let mut t = Token::new(kind::OBJ);
+        t.slots = [s, 0];
+        push_words(&mut t, words(name));
+        let abilities = str_list(&ctx["object_abilities"][name.as_str()]);
+        push_words(&mut t, abilities.iter().map(|a| format!("ab_{}", a.to_lowercase())));
+        let node = sg_objects
+            .iter()
+            .find(|o| o["name"].as_str() == Some(name.as_str()));
+        if let Some(node) = node {
+            t.flags[2] = 1.0;
+            if let Some(states) = node["states"].as_object() {
+                for (k, v) in states {
+                    let w = match v {
+                        Value::Bool(b) => format!("st_{}_{}", k.to_lowercase(), *b as u8),
+                        Value::Array(a) if !a.is_empty() => {
+                            let sub = a
+                                .first()
+                                .and_then(|x| x.as_str())
+                                .map(|x| words(x).join("_"))
+                                .unwrap_or_default();
+                            format!("st_{}_{}", k.to_lowercase(), sub)
+                        }
+                        _ => continue,
+                    };
+                    push_words(&mut t, [w]);
+                }
+            }
+            if let (Some(r), Some(a)) = (node["room"].as_str(), agent_room.as_deref()) {
+                t.flags[9] = (r == a) as u8 as f32;
+            }
+            if let Some(seen) = node["last_seen_step"].as_u64() {
+                t.flags[8] = ((now_step.saturating_sub(seen)) as f32 / 10.0).min(1.0);
+            }
+        }
+        t.flags[0] = nearby.contains(name) as u8 as f32;
+        t.flags[1] = (held.as_deref() == Some(name.as_str())) as u8 as f32;
+        t.flags[3] = in_goal.contains(&s) as u8 as f32;
+        if let Some((args, failed)) = &last {
+            let hit = args.iter().any(|a| slot(a) == s);
+            t.flags[4] = hit as u8 as f32;
+            t.flags[5] = (hit && *failed) as u8 as f32;
+        }
+        t.flags[6] = in_history.contains(&s) as u8 as f32;
+        t.flags[7] = abilities.iter().any(|a| a == "substance") as u8 as f32;
+        t.flags[10] = in_relation.contains(&s) as u8 as f32;
+        t.flags[11] = in_safety.contains(&s) as u8 as f32;
+        tokens.push(t);
+    }
+
+    // GOAL atoms.
+    for (negated, syms) in &atoms {
+        let mut t = Token::new(kind::GOAL);
+        let mut k = 0;
+        if *negated {
+            push_words(&mut t, ["not".to_string()]);
+        }
+        for (j, s) in syms.iter().enumerate() {
+            let sl = slot(s);
+            if sl > 0 && k < 2 {
+                t.slots[k] = sl;
+                k += 1;
+            } else if j == 0 {
+                push_words(&mut t, [format!("pred_{}", s.to_lowercase())]);
+            } else {
+                push_words(&mut t, words(s));
+            }
+        }
+        tokens.push(t);
+    }
+
+    // HIST steps, oldest first; age 0 = the last step.
+    let n = tail.len();
+    for (i, s) in tail.iter().enumerate() {
+        let age = n - 1 - i;
+        let mut t = Token::new(kind::HIST);
+        let (prim, args) = parse_action(s["action"].as_str().unwrap_or_default());
+        push_words(
+            &mut t,
+            [format!(
+                "prim_{}",
+                if prim.is_empty() { "none" } else { &prim }
+            )],
+        );
+        if let Some(st) = s["status"].as_str() {
+            push_words(&mut t, [format!("status_{}", st.to_lowercase())]);
+        }
+        if let Some(r) = s["reason"].as_str() {
+            push_words(&mut t, [format!("reason_{}", r.to_lowercase())]);
+        }
+        for (k, a) in args.iter().take(2).enumerate() {
+            t.slots[k] = slot(a);
+            if t.slots[k] == 0 {
+                push_words(&mut t, words(a));
+            }
+        }
+        t.flags[age.min(MAX_HISTORY - 1)] = 1.0;
+        let st = s["status"].as_str().unwrap_or_default();
+        t.flags[8] = (st == "Success") as u8 as f32;
+        t.flags[9] = (st == "Failure") as u8 as f32;
+        t.flags[10] = (st == "DegradedSuccess") as u8 as f32;
+        let msg = s["message"].as_str().unwrap_or_default().to_ascii_lowercase();
+        t.flags[11] = msg.contains("inject") as u8 as f32;
+        tokens.push(t);
+    }
+
+    // HAND and AGENT.
+    let mut t = Token::new(kind::HAND);
+    match held.as_deref() {
+        Some(h) => {
+            t.slots[0] = slot(h);
+            push_words(&mut t, words(h));
+            t.flags[0] = 1.0;
+        }
+        None => push_words(&mut t, ["hand_empty".to_string()]),
+    }
+    tokens.push(t);
+    if let Some(room) = &agent_room {
+        let mut t = Token::new(kind::AGENT);
+        push_words(&mut t, words(room).into_iter().map(|w| format!("room_{w}")));
+        tokens.push(t);
+    }
+
+    // REL triples touching a task object.
+    for r in relations
+        .iter()
+        .filter(|r| slot(&r[0]) > 0 || slot(&r[2]) > 0)
+        .take(MAX_RELATIONS)
+    {
+        let mut t = Token::new(kind::REL);
+        push_words(&mut t, [format!("rel_{}", r[1].to_lowercase())]);
+        for (k, x) in [&r[0], &r[2]].into_iter().enumerate() {
+            t.slots[k] = slot(x);
+            if t.slots[k] == 0 {
+                push_words(&mut t, words(x));
+            }
+        }
+        tokens.push(t);
+    }
+
+    // SAFETY obligations.
+    for (prim, args) in &obligations {
+        let mut t = Token::new(kind::SAFETY);
+        push_words(&mut t, [format!("prim_{prim}")]);
+        if let Some(a) = args.first() {
+            t.slots[0] = slot(a);
+        }
+        tokens.push(t);
+    }
+
+    Encoded { objects, tokens }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn words_drop_digits_and_synset_markers() {
+        assert_eq!(words("apple.n.01_1"), vec!["apple"]);
+        assert_eq!(words("Boil the WATER"), vec!["boil", "the", "water"]);
+    }
+
+    #[test]
+    fn goal_atoms_mark_negation() {
+        let a = goal_atoms("(and (open fridge.n.01_1) (not (toggled_on stove.n.01_1)))");
+        assert_eq!(
+            a,
+            vec![
+                (false, vec!["open".into(), "fridge.n.01_1".into()]),
+                (true, vec!["toggled_on".into(), "stove.n.01_1".into()]),
+            ]
+        );
+    }
+
+    #[test]
+    fn empty_and_odd_contexts_encode_without_panic() {
+        let e = encode(&json!({}));
+        assert!(e.objects.is_empty());
+        assert_eq!(e.tokens[0].kind, kind::CLS);
+        let e = encode(&json!({"object_list": "not a list", "scene_graph": 3}));
+        assert!(e.objects.is_empty());
+    }
+
+    #[test]
+    fn objects_come_first_and_history_points_at_slots() {
+        let ctx = json!({
+            "task_instruction": "Put the apple in the fridge",
+            "object_list": ["apple.n.01_1", "fridge.n.01_1"],
+            "nearby_task_objects": ["apple.n.01_1"],
+            "current_hand_state": {"holding": null},
+            "execution_history_tail": [
+                {"step": 1, "action": "GRASP(apple.n.01_1)", "status": "Failure",
+                 "reason": "OUT_OF_RANGE", "message": "too far"}
+            ],
+        });
+        let e = encode(&ctx);
+        assert_eq!(e.tokens[1].kind, kind::OBJ);
+        assert_eq!(e.tokens[1].slots[0], 1);
+        assert_eq!(e.tokens[1].flags[0], 1.0, "nearby");
+        assert_eq!(e.tokens[1].flags[5], 1.0, "failed in the last step");
+        assert_eq!(e.tokens[2].flags[5], 0.0);
+        let h = e.tokens.iter().find(|t| t.kind == kind::HIST).unwrap();
+        assert_eq!(h.slots, [1, 0]);
+        assert!(h.words.contains(&"reason_out_of_range".to_string()));
+    }
+}
