@@ -30,3 +30,7 @@ for s in ("stage1", "stage2"):
           "kept_recovery_steps", j["kept_recovery_steps"], "perturbations", j["perturbations"],
           "guard", j["guard"]["per_category"])
 PY
+# 5. Staged SFT of DynaPlanner-small (dynaplan_learn): stage-1 data -> train -> stage-2 data with
+#    the stage-1 model (guard + DynaPerturb) -> train from stage 1, plus the guard ablation;
+#    base / stage 1 / stage 2 evaluated paired on val and test. Table: $out/staged_sft/report.md.
+$d experiment staged-sft --seed 1 --out "$out/staged_sft"
