@@ -294,7 +294,7 @@ pub fn report(val: &[Run], test: &[Run], mcfg: &MetricsConfig) -> Result<String,
     // Paired differences on the test split.
     let pairs: [(usize, usize); 3] = [(0, 1), (1, 2), (2, 3)];
     let mut groups: Vec<(String, Box<dyn Fn(&Trajectory) -> bool>)> =
-        vec![("all".into(), Box::new(|_| true))];
+        vec![("all".into(), Box::new(|_: &Trajectory| true))];
     for r in ["IID", "CG-Scene", "CG-Task", "OOD"] {
         groups.push((
             format!("regime {r}"),
