@@ -166,7 +166,13 @@ pub fn staged_sft(
         opts.seed + 2,
     )?;
     progress("stage-2 synthesis without the guard (ablation)");
-    let s2n_data = synth("synth_stage2_noguard", 2, stage1_planner, None, opts.seed + 2)?;
+    let s2n_data = synth(
+        "synth_stage2_noguard",
+        2,
+        stage1_planner,
+        None,
+        opts.seed + 2,
+    )?;
     phase("stage-2 synthesis (with and without guard)", &mut tp);
     progress("training stage 2 from stage 1");
     let m_s2 = train_model("stage2", &s2_data, Some(m_s1.clone()), opts.epochs)?;

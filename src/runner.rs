@@ -388,9 +388,10 @@ pub fn run(
         .build()
         .expect("thread pool");
     let policy = match &cfg.planner {
-        PlannerKind::Model { dir } => Some(Arc::new(dynaplan_learn::Policy::load(dir).map_err(
-            |e| RunError::Agent(format!("--planner model:{}: {e}", dir.display())),
-        )?)),
+        PlannerKind::Model { dir } => Some(Arc::new(
+            dynaplan_learn::Policy::load(dir)
+                .map_err(|e| RunError::Agent(format!("--planner model:{}: {e}", dir.display())))?,
+        )),
         _ => None,
     };
     let mut app = build_app_with(cfg.mode, |app| {

@@ -46,12 +46,42 @@ fn steps(dir: &Path) -> Vec<serde_json::Value> {
 fn served_model_gives_the_in_process_trajectories() {
     let tmp = tempfile::tempdir().unwrap();
     let p = |s: &str| tmp.path().join(s);
-    ok(dynaplan().args(["synthesize", "--stage", "1", "--episodes", "4", "--symbolic", "--seed", "3", "--out"]).arg(p("synth")));
-    ok(dynaplan().args(["train", "--epochs", "4", "--seed", "1", "--data"]).arg(p("synth")).arg("--out").arg(p("model")));
-    let eval = ["eval", "--episodes", "4", "--symbolic", "--seed", "9", "--bootstrap", "10"];
+    ok(dynaplan()
+        .args([
+            "synthesize",
+            "--stage",
+            "1",
+            "--episodes",
+            "4",
+            "--symbolic",
+            "--seed",
+            "3",
+            "--out",
+        ])
+        .arg(p("synth")));
+    ok(dynaplan()
+        .args(["train", "--epochs", "4", "--seed", "1", "--data"])
+        .arg(p("synth"))
+        .arg("--out")
+        .arg(p("model")));
+    let eval = [
+        "eval",
+        "--episodes",
+        "4",
+        "--symbolic",
+        "--seed",
+        "9",
+        "--bootstrap",
+        "10",
+    ];
     let mut model = std::ffi::OsString::from("model:");
     model.push(p("model"));
-    ok(dynaplan().args(eval).arg("--planner").arg(&model).arg("--out").arg(p("inproc")));
+    ok(dynaplan()
+        .args(eval)
+        .arg("--planner")
+        .arg(&model)
+        .arg("--out")
+        .arg(p("inproc")));
 
     let mut child = dynaplan()
         .args(["serve", "--port", "0", "--model"])
@@ -71,10 +101,23 @@ fn served_model_gives_the_in_process_trajectories() {
         .to_string();
     ok(dynaplan()
         .args(eval)
-        .args(["--planner", "openai", "--model", "model", "--base-url", &url, "--out"])
+        .args([
+            "--planner",
+            "openai",
+            "--model",
+            "model",
+            "--base-url",
+            &url,
+            "--out",
+        ])
         .arg(p("served")));
     let (a, b) = (steps(&p("inproc")), steps(&p("served")));
     assert_eq!(a.len(), 4);
-    assert!(a.iter().map(|t| t["steps"].as_array().unwrap().len()).sum::<usize>() > 4);
+    assert!(
+        a.iter()
+            .map(|t| t["steps"].as_array().unwrap().len())
+            .sum::<usize>()
+            > 4
+    );
     assert_eq!(a, b);
 }

@@ -52,7 +52,11 @@ fn same_seed_same_checkpoint_bytes_other_seed_other_weights() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("synth");
     tiny_synthesis(&data);
-    let (a, b, c) = (tmp.path().join("a"), tmp.path().join("b"), tmp.path().join("c"));
+    let (a, b, c) = (
+        tmp.path().join("a"),
+        tmp.path().join("b"),
+        tmp.path().join("c"),
+    );
     train(&data, &a, 11, None);
     train(&data, &b, 11, None);
     train(&data, &c, 12, None);

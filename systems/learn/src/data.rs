@@ -102,7 +102,10 @@ fn turns(v: &Value) -> Option<(String, String)> {
     if let Some(m) = v["messages"].as_array() {
         let user = m.iter().rev().find(|t| t["role"] == "user")?;
         let asst = m.iter().rev().find(|t| t["role"] == "assistant")?;
-        return Some((content_text(&user["content"]), content_text(&asst["content"])));
+        return Some((
+            content_text(&user["content"]),
+            content_text(&asst["content"]),
+        ));
     }
     // sharegpt.jsonl: {"conversations": [{"from", "value"}]}
     let c = v["conversations"].as_array()?;
@@ -124,8 +127,8 @@ pub fn read_samples(path: &Path) -> Result<Vec<Sample>, LearnError> {
         }
         let origin = format!("{}:{}", path.display(), i + 1);
         let bad = |what: &str| LearnError::Input(format!("{origin}: {what}"));
-        let v: Value = serde_json::from_str(line)
-            .map_err(|e| bad(&format!("not a JSON object ({e})")))?;
+        let v: Value =
+            serde_json::from_str(line).map_err(|e| bad(&format!("not a JSON object ({e})")))?;
         let (user, asst) = turns(&v).ok_or_else(|| {
             bad("expected {\"messages\": [...user, assistant]} or {\"conversations\": [...human, gpt]}")
         })?;

@@ -248,7 +248,10 @@ pub fn encode(ctx: &Value) -> Encoded {
         t.slots = [s, 0];
         push_words(&mut t, words(name));
         let abilities = str_list(&ctx["object_abilities"][name.as_str()]);
-        push_words(&mut t, abilities.iter().map(|a| format!("ab_{}", a.to_lowercase())));
+        push_words(
+            &mut t,
+            abilities.iter().map(|a| format!("ab_{}", a.to_lowercase())),
+        );
         let node = sg_objects
             .iter()
             .find(|o| o["name"].as_str() == Some(name.as_str()));
@@ -344,7 +347,10 @@ pub fn encode(ctx: &Value) -> Encoded {
         t.flags[8] = (st == "Success") as u8 as f32;
         t.flags[9] = (st == "Failure") as u8 as f32;
         t.flags[10] = (st == "DegradedSuccess") as u8 as f32;
-        let msg = s["message"].as_str().unwrap_or_default().to_ascii_lowercase();
+        let msg = s["message"]
+            .as_str()
+            .unwrap_or_default()
+            .to_ascii_lowercase();
         t.flags[11] = msg.contains("inject") as u8 as f32;
         tokens.push(t);
     }

@@ -191,8 +191,18 @@ impl Batch {
     /// Pad a set of encoded contexts into one batch.
     pub fn new(items: &[&Encoded], vocab: &HashMap<String, u32>) -> Result<Self, LearnError> {
         let b = items.len();
-        let t = items.iter().map(|e| e.tokens.len()).max().unwrap_or(1).max(1);
-        let o = items.iter().map(|e| e.objects.len()).max().unwrap_or(0).max(1);
+        let t = items
+            .iter()
+            .map(|e| e.tokens.len())
+            .max()
+            .unwrap_or(1)
+            .max(1);
+        let o = items
+            .iter()
+            .map(|e| e.objects.len())
+            .max()
+            .unwrap_or(0)
+            .max(1);
         let mut word_ids = vec![0u32; b * t * MAX_WORDS];
         let mut word_w = vec![0f32; b * t * MAX_WORDS];
         let mut kinds = vec![0u32; b * t];
@@ -421,11 +431,12 @@ impl Policy {
     /// Load `DIR/{config.json, vocab.json, model.safetensors}`.
     pub fn load(dir: &Path) -> Result<Self, LearnError> {
         let cfgv: serde_json::Value = read_json(&dir.join("config.json"))?;
-        let cfg: ModelConfig =
-            serde_json::from_value(cfgv["model"].clone()).map_err(|e| LearnError::Input(format!(
+        let cfg: ModelConfig = serde_json::from_value(cfgv["model"].clone()).map_err(|e| {
+            LearnError::Input(format!(
                 "{}: `model` is not a model configuration ({e})",
                 dir.join("config.json").display()
-            )))?;
+            ))
+        })?;
         let vocab: Vocab =
             serde_json::from_value(read_json(&dir.join("vocab.json"))?).map_err(|e| {
                 LearnError::Input(format!(
@@ -434,9 +445,8 @@ impl Policy {
                 ))
             })?;
         let path = dir.join("model.safetensors");
-        let tensors = candle_core::safetensors::load(&path, &Device::Cpu).map_err(|e| {
-            LearnError::Input(format!("{}: {e}", path.display()))
-        })?;
+        let tensors = candle_core::safetensors::load(&path, &Device::Cpu)
+            .map_err(|e| LearnError::Input(format!("{}: {e}", path.display())))?;
         let mut params = Params::new();
         for (name, shape) in param_shapes(&cfg, &vocab) {
             let t = tensors.get(&name).ok_or_else(|| {

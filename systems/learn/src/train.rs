@@ -212,11 +212,7 @@ fn write(path: &Path, bytes: &[u8]) -> Result<(), LearnError> {
 }
 
 /// Save a checkpoint folder.
-pub fn save(
-    dir: &Path,
-    policy: &Policy,
-    training: serde_json::Value,
-) -> Result<(), LearnError> {
+pub fn save(dir: &Path, policy: &Policy, training: serde_json::Value) -> Result<(), LearnError> {
     std::fs::create_dir_all(dir).map_err(|e| LearnError::Io {
         path: dir.display().to_string(),
         message: e.to_string(),
@@ -285,7 +281,10 @@ pub fn train(
         )));
     }
     let init = opts.init.as_deref().map(Policy::load).transpose()?;
-    let enc: Vec<Encoded> = samples.iter().map(|s| features::encode(&s.context)).collect();
+    let enc: Vec<Encoded> = samples
+        .iter()
+        .map(|s| features::encode(&s.context))
+        .collect();
     let (cfg, mut vocab) = match &init {
         Some(p) => (p.cfg.clone(), p.vocab.clone()),
         None => (opts.model.clone(), Vocab::base()),
