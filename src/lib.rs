@@ -5,6 +5,7 @@ pub mod alloc;
 pub mod behavior;
 pub mod bench;
 pub mod demo;
+pub mod experiment;
 pub mod isbench;
 pub mod jobs;
 pub mod reach;
