@@ -657,6 +657,13 @@ fn reconcile_last_step(w: &mut Work<'_>, mem: &mut BeliefMemory, ctx: &Value) {
                 if !is_movable(es, o) {
                     continue;
                 }
+                if h.reason.as_deref() == Some("OUT_OF_RANGE") {
+                    // Where it stands, not where the object is, was wrong.
+                    if let Some(p) = believed_place(es, &w.st, &w.located, o) {
+                        what.push_str(&format!("; {a} is still {}", place_text(es, p)));
+                    }
+                    continue;
+                }
                 let n = mem.doubt.entry(o).or_insert(0);
                 *n += 1;
                 if *n >= 2 {
@@ -840,28 +847,38 @@ fn observe_nearby(w: &mut Work<'_>, mem: &mut BeliefMemory, ctx: &Value, has_gra
         .filter_map(Value::as_str)
         .filter_map(|n| es.by_name.get(n).copied())
         .collect();
-    for o in names {
-        if !is_movable(es, o) || w.st.is_held(o) {
+    // Located task objects whose believed spot disagrees with the nearby list: move them to
+    // the nearest spot of the same support that agrees (in reach or out of it).
+    for o in 0..es.objs.len() as ObjId {
+        let s = &es.objs[o as usize];
+        if s.kind != ObjKind::Movable
+            || !s.task_object
+            || !w.located[o as usize]
+            || w.st.is_held(o)
+        {
             continue;
         }
-        if w.located[o as usize] {
-            // It is in reach: if the belief has it at a spot out of reach, move it to the
-            // nearest spot of the same support that is in reach.
-            let r = w.st.robot;
-            if !es.robot.reaches(&r, &w.st.aabb(es, o))
-                && let Some((dest, inside)) = believed_place(es, &w.st, &w.located, o)
-            {
-                let half = es.objs[o as usize].half;
-                let mut spots: Vec<Pose> = place::free_spots(&w.st, es, dest, o, inside)
-                    .into_iter()
-                    .filter(|p| es.robot.reaches(&r, &Aabb::from_pose(p, &half)))
-                    .collect();
-                let d = |p: &Pose| (p.pos.x - r.x).hypot(p.pos.y - r.y);
-                spots.sort_by(|a, b| d(a).total_cmp(&d(b)));
-                if let Some(p) = spots.first() {
-                    w.st.objs[o as usize].pose = *p;
-                }
-            }
+        let r = w.st.robot;
+        let near = names.contains(&o);
+        if es.robot.reaches(&r, &w.st.aabb(es, o)) == near {
+            continue;
+        }
+        let Some((dest, inside)) = believed_place(es, &w.st, &w.located, o) else {
+            continue;
+        };
+        let half = s.half;
+        let mut spots: Vec<Pose> = place::free_spots(&w.st, es, dest, o, inside)
+            .into_iter()
+            .filter(|p| es.robot.reaches(&r, &Aabb::from_pose(p, &half)) == near)
+            .collect();
+        let d = |p: &Pose| (p.pos.x - r.x).hypot(p.pos.y - r.y);
+        spots.sort_by(|a, b| d(a).total_cmp(&d(b)));
+        if let Some(p) = spots.first() {
+            w.st.objs[o as usize].pose = *p;
+        }
+    }
+    for o in names {
+        if !is_movable(es, o) || w.st.is_held(o) || w.located[o as usize] {
             continue;
         }
         // Fixtures in reach, nearest first.
