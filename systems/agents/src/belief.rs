@@ -851,10 +851,7 @@ fn observe_nearby(w: &mut Work<'_>, mem: &mut BeliefMemory, ctx: &Value, has_gra
     // the nearest spot of the same support that agrees (in reach or out of it).
     for o in 0..es.objs.len() as ObjId {
         let s = &es.objs[o as usize];
-        if s.kind != ObjKind::Movable
-            || !s.task_object
-            || !w.located[o as usize]
-            || w.st.is_held(o)
+        if s.kind != ObjKind::Movable || !s.task_object || !w.located[o as usize] || w.st.is_held(o)
         {
             continue;
         }
