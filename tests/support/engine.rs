@@ -67,9 +67,9 @@ pub fn dry_ok(reg: &PrimitiveRegistry, es: &EpisodeStatic, st: &SimState, a: &Ac
     step(reg, es, &mut st.clone(), a).is_ok()
 }
 
-/// The oracle's plan from `st` (the guard's limits).
+/// The shortest plan from `st` (breadth-first within the guard's limits, as the guard searches).
 pub fn oracle_plan(reg: &PrimitiveRegistry, es: &EpisodeStatic, st: &SimState) -> Vec<Action> {
-    oracle::plan(reg, es, st, dynaplan_guard::builtin::LIMITS).expect("the oracle solves it")
+    oracle::plan_bfs(reg, es, st, dynaplan_guard::builtin::LIMITS).expect("the oracle solves it")
 }
 
 /// Follow the oracle from `st` until (not including) the first action `stop` accepts; returns

@@ -13,6 +13,12 @@ pub const LIMITS: oracle::SearchLimits = oracle::SearchLimits {
     max_nodes: 200_000,
 };
 
+/// The guard compares plan lengths before and after a proposal, so it needs true distances:
+/// breadth-first search (shortest plans) within [`LIMITS`], through the episode's memo.
+pub fn search_options() -> oracle::SearchOptions {
+    oracle::SearchOptions::bfs(LIMITS)
+}
+
 /// What a review looks at.
 pub struct ReviewInput<'a> {
     pub es: &'a EpisodeStatic,
@@ -47,7 +53,7 @@ impl Guarded {
                 self.plan.drain(..=i);
             } else {
                 self.plan.clear();
-                if let Some(p) = self.search.plan(reg, es, st, LIMITS) {
+                if let Some(p) = self.search.plan_with(reg, es, st, &search_options()) {
                     let keys = oracle::predict(reg, es, st, &p);
                     self.plan = p.into_iter().zip(keys).collect();
                 }
@@ -253,7 +259,7 @@ pub fn review(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
     let after_key = oracle::abstract_key(es, &after);
     let dist_after = g
         .search
-        .plan(inp.registry, es, &after, LIMITS)
+        .plan_with(inp.registry, es, &after, &search_options())
         .map(|p| p.len());
     let verdict = match dist_after {
         None => Some(replace(
