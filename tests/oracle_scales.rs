@@ -58,7 +58,7 @@ fn replays(reg: &PrimitiveRegistry, es: &EpisodeStatic, st: &SimState, plan: &[A
 
 const LIMITS: SearchLimits = SearchLimits {
     max_depth: 40,
-    max_nodes: 5_000,
+    max_nodes: 8_000,
 };
 
 #[test]

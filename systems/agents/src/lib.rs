@@ -26,7 +26,8 @@ pub struct OraclePlanner {
     pub expect: Option<u64>,
     /// Number of searches run for this episode.
     pub searches: u32,
-    /// The episode's search memo (shared with the guard and the perturber by the runner).
+    /// The episode's search memo (shared with the guard and the perturber by the runner);
+    /// used for a fresh plan, bypassed when the world surprised the current one.
     pub cache: oracle::SearchCache,
 }
 
@@ -82,13 +83,19 @@ pub fn decide_oracle(
         let k = &mut kernel.0;
         gather(members, robot, ep.ticks, &objects, es.objs.len(), k);
         let now = oracle::abstract_key(es, k);
-        if oracle.expect.is_some_and(|e| e != now) || oracle.plan.is_empty() {
+        let surprised = oracle.expect.is_some_and(|e| e != now);
+        if surprised || oracle.plan.is_empty() {
             oracle.searches += 1;
             oracle.plan.clear();
-            if let Some(p) = oracle
-                .cache
-                .plan(&registry, es, k, oracle::SearchLimits::default())
-            {
+            let limits = oracle::SearchLimits::default();
+            // After a surprise the world left the plan's prediction: search from the state
+            // as it is (a memoised plan for the same abstract state may be what just failed).
+            let found = if surprised {
+                oracle::plan(&registry, es, k, limits)
+            } else {
+                oracle.cache.plan(&registry, es, k, limits)
+            };
+            if let Some(p) = found {
                 let keys = oracle::predict(&registry, es, k, &p);
                 oracle.plan = p.into_iter().zip(keys).collect();
             }

@@ -252,6 +252,15 @@ pub fn plan_with_report(
             r
         }
         Strategy::Heuristic { weight_tenths } => {
+            // Small problems first get the shortest plan: breadth-first within a small budget.
+            let first = BFS_FIRST.min(opts.limits.max_nodes);
+            let b = search(reg, es, st, &full, None, 10, opts.limits, first, deadline);
+            if b.outcome != SearchOutcome::Budget || first >= opts.limits.max_nodes {
+                return SearchReport {
+                    pool: (n_full, n_full),
+                    ..b
+                };
+            }
             let model = heuristic::GoalModel::new(&es.task);
             let pool = relevant_pool(es, &model);
             let mut r = search(
@@ -262,9 +271,11 @@ pub fn plan_with_report(
                 Some(&model),
                 weight_tenths,
                 opts.limits,
-                opts.limits.max_nodes,
+                opts.limits.max_nodes - first,
                 deadline,
             );
+            r.nodes += b.nodes;
+            r.expanded += b.expanded;
             r.pruned = true;
             r.pool = (pool.len(), n_full);
             if r.outcome == SearchOutcome::Exhausted && pool.len() < n_full {
@@ -289,6 +300,10 @@ pub fn plan_with_report(
         }
     }
 }
+
+/// Nodes the default strategy first spends on breadth-first search (shortest plans for small
+/// problems) before the heuristic passes.
+pub const BFS_FIRST: usize = 5_000;
 
 struct Node {
     parent: u32,
