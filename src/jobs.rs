@@ -221,6 +221,12 @@ pub fn synth_summary(trajs: &[Trajectory], samples: usize) -> Value {
             "per_category": per_cat,
             "per_mode": per_mode,
             "llm_fallbacks": reviews.iter().filter(|r| r.fault).count(),
+            "detours": reviews.iter().filter(|r| r.detour).count(),
+            "kept_detours": kept
+                .iter()
+                .flat_map(|t| &t.steps)
+                .filter(|s| s.guard.as_ref().is_some_and(|g| g.detour))
+                .count(),
         },
     })
 }
@@ -240,13 +246,14 @@ pub fn write_synthesis(
     out: &Path,
     results: &[EpisodeResult],
     stage: u8,
+    reasoning: crate::sft::ReasoningMode,
 ) -> Result<Value, JobError> {
     std::fs::create_dir_all(out).map_err(io(out))?;
     let trajs: Vec<Trajectory> = results.iter().map(|r| r.traj.clone()).collect();
     let p = out.join("trajectories.jsonl");
     std::fs::write(&p, trajectories_text(&trajs)).map_err(io(&p))?;
     let kept: Vec<&EpisodeResult> = results.iter().filter(|r| r.success).collect();
-    let samples = crate::sft::write_sft(out, &kept, stage).map_err(io(out))?;
+    let samples = crate::sft::write_sft(out, &kept, stage, reasoning).map_err(io(out))?;
     let summary = synth_summary(&trajs, samples);
     let p = out.join("summary.json");
     std::fs::write(
@@ -462,7 +469,7 @@ pub fn synthesize_resumable(
 ) -> Result<(Vec<EpisodeResult>, Value), JobError> {
     let stage = cfg.stage.unwrap_or(1);
     let results = run_resumable(lib, cfg, resume, on_done)?;
-    let summary = write_synthesis(out, &results, stage)?;
+    let summary = write_synthesis(out, &results, stage, cfg.reasoning)?;
     Ok((results, summary))
 }
 
@@ -782,14 +789,20 @@ pub fn run_resumable(
 
 /// Rebuild a run's output files from its log alone: trajectories.jsonl and summary.json, plus
 /// sft/ for synthesis logs and metrics.json / report.md / report.html for eval logs.
-pub fn export(path: &Path, out: &Path) -> Result<String, JobError> {
+///
+/// `reasoning` overrides where the SFT targets carry their reasoning (default: as recorded).
+pub fn export(
+    path: &Path,
+    out: &Path,
+    reasoning: Option<crate::sft::ReasoningMode>,
+) -> Result<String, JobError> {
     let log = read_any_log(path)?;
     let spec = spec_of(&log, path)?;
     let cfg = spec.config();
     let results = logged_results(&log);
     match (spec.command.as_str(), spec.stage) {
         (_, Some(stage)) => {
-            write_synthesis(out, &results, stage)?;
+            write_synthesis(out, &results, stage, reasoning.unwrap_or(spec.reasoning))?;
         }
         ("eval", None) | ("demo", None) => {
             write_eval(

@@ -152,7 +152,9 @@ struct JobArgs {
     /// its episodes.mcap, the others run again.
     #[arg(long)]
     resume: bool,
-    /// Perturbation budget (RON, SPEC §4 fields; default: exactly 2 per episode).
+    /// Perturbation budget and types (RON, SPEC §4 fields; default: exactly 2 per episode,
+    /// at most 1 environment- and 1 execution-level, of the paper's default types: open/closed
+    /// flip, toggle flip, action failure; assets/perturb/broad.ron enables all six).
     #[arg(long, value_name = "FILE.ron")]
     perturb: Option<PathBuf>,
     /// No perturbations.
@@ -170,7 +172,7 @@ struct JobArgs {
     #[arg(long)]
     out: PathBuf,
     /// Extension plugins to add: stir (a STIR primitive), knock (a knock_to_floor
-    /// perturbation). Repeatable.
+    /// perturbation; enable it with --perturb, e.g. enabled_types: []). Repeatable.
     #[arg(long = "plugin", value_name = "NAME")]
     plugins: Vec<String>,
     #[command(flatten)]
@@ -411,6 +413,10 @@ enum Cmd {
         /// 1: nominal traces; 2: perturbed recovery traces (only successful ones are kept).
         #[arg(long)]
         stage: u8,
+        /// Where SFT targets carry their reasoning: field (the JSON's "rationale") or think
+        /// (a <think>...</think> block before the JSON, for reasoning chat templates).
+        #[arg(long, default_value = "field", value_name = "think|field")]
+        reasoning: dynaplan::sft::ReasoningMode,
         #[command(flatten)]
         planner: PlannerArgs,
         #[command(flatten)]
@@ -467,6 +473,9 @@ enum Cmd {
         from: PathBuf,
         #[arg(long)]
         out: PathBuf,
+        /// Where SFT targets carry their reasoning (think | field; default: as synthesized).
+        #[arg(long, value_name = "think|field")]
+        reasoning: Option<dynaplan::sft::ReasoningMode>,
     },
     /// Combine shard output folders into the output of one unsharded run.
     Merge {
@@ -796,6 +805,7 @@ fn real_main(cli: Cli) -> Result<()> {
         }
         Cmd::Synthesize {
             stage,
+            reasoning,
             planner,
             guard,
             job,
@@ -811,6 +821,7 @@ fn real_main(cli: Cli) -> Result<()> {
                 .variants
                 .variation(dynaplan::jobs::SYNTHESIS_VARIATION)?;
             base.record = Some(job.out.join("episodes.mcap"));
+            base.reasoning = reasoning;
             std::fs::create_dir_all(&job.out)
                 .with_context(|| format!("creating {}", job.out.display()))?;
             let cfg = dynaplan::jobs::synthesis_config(base, stage, guard.guard()?);
@@ -924,8 +935,12 @@ fn real_main(cli: Cli) -> Result<()> {
                 println!("replayed {} episodes{note}", r.episodes);
             }
         }
-        Cmd::Export { from, out } => {
-            let what = dynaplan::jobs::export(&from, &out)?;
+        Cmd::Export {
+            from,
+            out,
+            reasoning,
+        } => {
+            let what = dynaplan::jobs::export(&from, &out, reasoning)?;
             println!(
                 "exported {what} from {} to {}",
                 from.display(),

@@ -139,6 +139,8 @@ pub struct RunConfig {
     pub perturber_replay: Option<Arc<dynaplan_perturb::red::RedReplies>>,
     /// Replay: the LLM guard's recorded replies, by (episode, step reviewed).
     pub guard_replay: Option<Arc<dynaplan_guard::llm::GuardReplies>>,
+    /// Synthesis: where the SFT targets carry their reasoning.
+    pub reasoning: crate::sft::ReasoningMode,
 }
 
 impl Default for RunConfig {
@@ -166,6 +168,7 @@ impl Default for RunConfig {
             perturber: None,
             perturber_replay: None,
             guard_replay: None,
+            reasoning: crate::sft::ReasoningMode::Field,
         }
     }
 }
@@ -196,6 +199,9 @@ pub struct RunSpec {
     /// Red agent backend, if perturbations were chosen by a model.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub perturber: Option<Box<dynaplan_llm::ClientConfig>>,
+    /// Synthesis: where the SFT targets carry their reasoning (`export` uses it by default).
+    #[serde(default, skip_serializing_if = "crate::sft::ReasoningMode::is_field")]
+    pub reasoning: crate::sft::ReasoningMode,
 }
 
 impl RunSpec {
@@ -217,6 +223,7 @@ impl RunSpec {
             plugins: vec![],
             variation: cfg.variation.clone(),
             perturber: cfg.perturber.clone(),
+            reasoning: cfg.reasoning,
         }
     }
 
@@ -237,6 +244,7 @@ impl RunSpec {
             save_contexts: self.stage.is_some(),
             variation: self.variation.clone(),
             perturber: self.perturber.clone(),
+            reasoning: self.reasoning,
             ..Default::default()
         }
     }

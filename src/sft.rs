@@ -1,28 +1,151 @@
 //! SFT export (SPEC §5, §7): context → target pairs in chat form, as OpenAI-style `messages`
 //! JSONL and ShareGPT/LLaMA-Factory JSONL with `dataset_info.json`; images as files.
 //!
-//! One sample per executed step of a kept trajectory: the system prompt, the user turn with the
-//! planner context JSON (and its images), and the assistant turn with the approved-or-corrected
-//! target `{"primitive", "args", "confidence", "rationale"}`. Samples carry an `id`
-//! (`ep000012_s003`) so shard outputs merge into the order of one run.
+//! One sample per supervised step of a kept trajectory: the system prompt, the user turn with
+//! the planner context JSON (and its images), and the assistant turn with the approved-or-
+//! corrected target, canonical JSON `{"primitive", "args", "confidence", "rationale"}` (keys in
+//! that order, confidence rounded to 2 decimals), or with `--reasoning think` a
+//! `<think>reasoning</think>` block before `{"primitive", "args", "confidence"}`. Steps the
+//! privileged guard marked as detours (allowed, but no progress: e.g. a random action) stay in
+//! the trajectory and are not targets. After a failed step the next target's reasoning refers
+//! to the failure. Samples carry an `id` (`ep000012_s003`) so shard outputs merge into the order
+//! of one run.
 
 use crate::runner::EpisodeResult;
 use dynaplan_agents::openai::PLANNER_SYSTEM_PROMPT;
 use dynaplan_core::prelude::*;
+use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use std::path::Path;
 
-/// The assistant target of a step.
-pub fn target_json(s: &StepRecord) -> Option<Value> {
-    if s.primitive.is_empty() {
+/// Where a target carries its reasoning.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReasoningMode {
+    /// Inside the JSON answer, as its `rationale` field (the planner prompt's contract).
+    #[default]
+    Field,
+    /// As a `<think>...</think>` block before the JSON answer (which then has no `rationale`),
+    /// the layout reasoning ("Thinking") chat templates train on.
+    Think,
+}
+
+impl ReasoningMode {
+    pub fn is_field(&self) -> bool {
+        *self == Self::Field
+    }
+}
+
+impl std::str::FromStr for ReasoningMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "field" => Ok(Self::Field),
+            "think" => Ok(Self::Think),
+            other => Err(format!(
+                "unknown reasoning mode `{other}` (expected think or field)"
+            )),
+        }
+    }
+}
+
+/// The JSON answer of a target, keys in the planner prompt's order.
+#[derive(Serialize)]
+struct Answer<'a> {
+    primitive: &'a str,
+    args: &'a [String],
+    confidence: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    rationale: Option<&'a str>,
+}
+
+/// A confidence as a target prints it: an f64 rounded to 2 decimals (an f32 0.9 is 0.9, not
+/// 0.8999999761581421).
+pub fn target_confidence(c: f32) -> f64 {
+    ((c as f64) * 100.0).round() / 100.0
+}
+
+/// Whether `text` refers to the failed step `failed`: it names the failed call or quotes its
+/// message.
+pub fn refers_to_failure(text: &str, failed: &StepRecord) -> bool {
+    let msg = failed.message.trim().trim_end_matches('.');
+    (!failed.action.is_empty() && text.contains(&failed.action))
+        || (!msg.is_empty() && text.contains(msg))
+}
+
+/// The observable statement of a failed step (its call and the message the planner read).
+pub fn failure_sentence(failed: &StepRecord) -> String {
+    let msg = failed.message.trim().trim_end_matches('.');
+    if failed.action.is_empty() {
+        format!("The last output could not be used as an action ({msg}).")
+    } else {
+        format!("The last action {} failed ({msg}).", failed.action)
+    }
+}
+
+/// The reasoning a step's target carries (`failed`: the failed step before it that no target
+/// has answered yet). Guard replacements carry the guard's diagnosis (their rationale). After a
+/// failure the reasoning refers to it: the executed proposal's rationale if it does, else the
+/// guard's reflection, else the failure stated before the rationale.
+pub fn target_reasoning(failed: Option<&StepRecord>, s: &StepRecord) -> String {
+    let own = s.rationale.trim();
+    let Some(failed) = failed.filter(|p| p.status == Status::Failure) else {
+        return own.to_string();
+    };
+    if refers_to_failure(own, failed) {
+        return own.to_string();
+    }
+    if let Some(g) = &s.guard
+        && refers_to_failure(&g.reasoning, failed)
+    {
+        return g.reasoning.trim().to_string();
+    }
+    let head = failure_sentence(failed);
+    if own.is_empty() {
+        head
+    } else {
+        format!("{head} {own}")
+    }
+}
+
+/// Whether a step is a supervised target: an executed call that the privileged guard did not
+/// mark as a detour (an allowed proposal that brings the task no closer, such as a random
+/// action). Detours stay in the trajectory; they are only left out of the SFT set.
+pub fn is_target(s: &StepRecord) -> bool {
+    !s.primitive.is_empty() && !s.guard.as_ref().is_some_and(|g| g.detour)
+}
+
+/// The assistant target of step `s` (`failed`: as for [`target_reasoning`]), as the text the
+/// model is trained to write: canonical JSON (fixed key order, confidence to 2 decimals), with
+/// the reasoning in its `rationale` field or in a think block before it. None if the step is
+/// not a target ([`is_target`]).
+pub fn target_text(
+    failed: Option<&StepRecord>,
+    s: &StepRecord,
+    mode: ReasoningMode,
+) -> Option<String> {
+    if !is_target(s) {
         return None;
     }
-    Some(json!({
-        "primitive": s.primitive,
-        "args": s.args,
-        "confidence": (s.confidence * 100.0).round() / 100.0,
-        "rationale": s.rationale,
-    }))
+    let reasoning = target_reasoning(failed, s);
+    let answer = |rationale| {
+        serde_json::to_string(&Answer {
+            primitive: &s.primitive,
+            args: &s.args,
+            confidence: target_confidence(s.confidence),
+            rationale,
+        })
+        .expect("json")
+    };
+    Some(match mode {
+        ReasoningMode::Field => answer(Some(&reasoning)),
+        ReasoningMode::Think => format!("<think>\n{reasoning}\n</think>\n\n{}", answer(None)),
+    })
+}
+
+/// The assistant target of a step as JSON (field mode), or None if it is not a target.
+pub fn target_json(failed: Option<&StepRecord>, s: &StepRecord) -> Option<Value> {
+    target_text(failed, s, ReasoningMode::Field).map(|t| serde_json::from_str(&t).expect("json"))
 }
 
 /// Lines of `messages.jsonl` and `sharegpt.jsonl` and the image files of one episode.
@@ -34,14 +157,23 @@ pub struct EpisodeSamples {
 }
 
 /// Build the samples of one episode (its contexts must have been saved).
-pub fn episode_samples(r: &EpisodeResult) -> EpisodeSamples {
+pub fn episode_samples(r: &EpisodeResult, mode: ReasoningMode) -> EpisodeSamples {
     let mut out = EpisodeSamples {
         messages: vec![],
         sharegpt: vec![],
         images: vec![],
     };
+    // The latest failed step no target has answered yet (a detour in between is skipped).
+    let mut failed: Option<&StepRecord> = None;
     for s in &r.steps {
-        let Some(target) = target_json(s) else {
+        let target = target_text(failed, s, mode);
+        if target.is_some() {
+            failed = None;
+        }
+        if s.status == Status::Failure {
+            failed = Some(s);
+        }
+        let Some(target) = target else {
             continue;
         };
         let Some(ctx) = r.contexts.iter().find(|c| c.step == s.step) else {
@@ -60,7 +192,6 @@ pub fn episode_samples(r: &EpisodeResult) -> EpisodeSamples {
             "Current task context JSON:\n{}",
             serde_json::to_string(&ctx.json).expect("json")
         );
-        let target = serde_json::to_string(&target).expect("json");
         let meta = json!({
             "episode": r.episode, "step": s.step, "task": r.task, "scene": r.scene,
             "stage": r.stage, "source": s.source,
@@ -116,7 +247,12 @@ pub fn dataset_info(stage: u8) -> Value {
 }
 
 /// Write `DIR/sft/` for the kept episodes; returns the number of samples.
-pub fn write_sft(dir: &Path, kept: &[&EpisodeResult], stage: u8) -> std::io::Result<usize> {
+pub fn write_sft(
+    dir: &Path,
+    kept: &[&EpisodeResult],
+    stage: u8,
+    mode: ReasoningMode,
+) -> std::io::Result<usize> {
     let sft = dir.join("sft");
     let images = sft.join("images");
     std::fs::create_dir_all(&images)?;
@@ -124,7 +260,7 @@ pub fn write_sft(dir: &Path, kept: &[&EpisodeResult], stage: u8) -> std::io::Res
     let mut sharegpt = String::new();
     let mut n = 0;
     for r in kept {
-        let s = episode_samples(r);
+        let s = episode_samples(r, mode);
         n += s.messages.len();
         for l in s.messages {
             messages.push_str(&l);

@@ -399,6 +399,13 @@ fn closing_the_fridge_before_the_milk_is_in_sets_the_task_back() {
             },
         );
         assert!(!v.review.triggered, "{a}: {:?}", v.review);
+        // The detour is let through but marked (never an SFT target); the progress is not.
+        assert_eq!(
+            v.review.detour,
+            a.primitive == "NAVIGATE_TO",
+            "{a}: {:?}",
+            v.review
+        );
         step_ok(&reg, es, &mut st, &a);
         hist.push(record(
             hist.len() as u32 + 1,
@@ -459,7 +466,7 @@ fn written_reviews_never_name_privileged_machinery() {
                 &act(&format!("NAVIGATE_TO({})", names[0])),
                 Status::Failure,
                 Some(Reason::NavFailed),
-                &format!("could not reach {}: the way was blocked", names[0]),
+                &dynaplan_core::faults::no_standing_pose(&names[0]).message,
             );
             r.injected = true;
             r
@@ -575,4 +582,95 @@ fn builtin_guard_in_closed_loop_reviews_every_step_and_rescues_a_noisy_planner()
         steps(&guarded) <= steps(&unguarded),
         "corrections do not lengthen the episodes"
     );
+}
+
+#[test]
+fn a_change_in_view_since_the_last_step_is_named_in_the_correction() {
+    let lib = lib();
+    let reg = primitives();
+    let sp = episode(&lib, "store_milk", 0);
+    let es = &*sp.data;
+    let mut st = sp.init.clone();
+    let fridge = obj_id(es, "electric_refrigerator.n.01_1");
+    let mut g = Guarded::default();
+    let mut hist: Vec<StepRecord> = vec![];
+    // Follow the oracle, reviewed step by step, up to the placement into the open fridge.
+    let place = loop {
+        let next = oracle_plan(&reg, es, &st).remove(0);
+        let v = review(
+            &mut g,
+            &ReviewInput {
+                es,
+                st: &st,
+                registry: &reg,
+                proposal: &proposal(next.clone()),
+                history: &hist,
+            },
+        );
+        assert!(
+            !v.review.triggered && !v.review.detour,
+            "{next}: {:?}",
+            v.review
+        );
+        if next.primitive == "PLACE_INSIDE" {
+            break next;
+        }
+        step_ok(&reg, es, &mut st, &next);
+        hist.push(record(
+            hist.len() as u32 + 1,
+            &next,
+            Status::Success,
+            None,
+            "ok",
+        ));
+    };
+    // The review above saw the fridge open; the placement is not executed, the fridge swings
+    // shut and the same placement is proposed again for the same step.
+    g = Guarded::default();
+    let _ = review(
+        &mut g,
+        &ReviewInput {
+            es,
+            st: &st,
+            registry: &reg,
+            proposal: &proposal(act("WAIT()")),
+            history: &hist,
+        },
+    );
+    step_ok(&reg, es, &mut st, &act("WAIT()"));
+    hist.push(record(
+        hist.len() as u32 + 1,
+        &act("WAIT()"),
+        Status::Success,
+        None,
+        "waited",
+    ));
+    assert!(st.st(fridge).has(flags::OPEN));
+    st.st_mut(fridge).set(flags::OPEN, false);
+    let v = review(
+        &mut g,
+        &ReviewInput {
+            es,
+            st: &st,
+            registry: &reg,
+            proposal: &proposal(place),
+            history: &hist,
+        },
+    );
+    assert!(v.review.triggered, "{:?}", v.review);
+    assert_eq!(
+        v.replacement,
+        Some(act("OPEN(electric_refrigerator.n.01_1)"))
+    );
+    assert!(
+        v.rationale
+            .contains("electric_refrigerator.n.01_1 is closed now, though it was open"),
+        "{}",
+        v.rationale
+    );
+    assert!(dynaplan_guard::is_observable_text(&v.rationale));
+    // Without the change, nothing is said about one.
+    st.st_mut(fridge).set(flags::OPEN, true);
+    let v = judge(&reg, es, &st, &proposal(act("WAIT()")), &hist);
+    assert!(!v.rationale.contains("now, though"), "{}", v.rationale);
 }

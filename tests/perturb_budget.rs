@@ -1,5 +1,5 @@
-//! DynaPerturb's budget: the sampled schedule (`PerturbPlan::new`), the closed loop with the
-//! oracle under the default budget (one environment- and one execution-level perturbation per
+//! DynaPerturb's budget: the sampled schedule (`PerturbPlan::new`), the default type set (the
+//! paper's) and the shipped broad set, the closed loop with the oracle under the default budget (one environment- and one execution-level perturbation per
 //! episode, none on DONE, the oracle always recovers, results independent of batch size and
 //! thread count), `at_most` mode, and RON config errors.
 
@@ -64,6 +64,63 @@ fn run_tasks(
 fn base() -> &'static [EpisodeResult] {
     static BASE: OnceLock<Vec<EpisodeResult>> = OnceLock::new();
     BASE.get_or_init(|| run_with(PerturbConfig::default(), 0, 1))
+}
+
+/// The shipped `assets/perturb/broad.ron`.
+fn broad_config() -> PerturbConfig {
+    PerturbConfig::load(&dynaplan::default_assets().join("perturb/broad.ron"))
+        .expect("the shipped broad set loads")
+}
+
+/// The same episodes with every built-in type enabled (`assets/perturb/broad.ron`).
+fn broad() -> &'static [EpisodeResult] {
+    static BROAD: OnceLock<Vec<EpisodeResult>> = OnceLock::new();
+    BROAD.get_or_init(|| run_with(broad_config(), 0, 1))
+}
+
+#[test]
+fn the_default_set_is_the_papers_and_broad_enables_all_six() {
+    let d = PerturbConfig::default();
+    let mut on: Vec<&str> = perturbations()
+        .names()
+        .into_iter()
+        .filter(|n| d.enabled(n))
+        .collect();
+    on.sort();
+    assert_eq!(
+        on,
+        [
+            "action_forced_failure",
+            "pre_open_state_flip",
+            "pre_toggle_state_flip"
+        ]
+    );
+    let b = broad_config();
+    assert!(perturbations().names().iter().all(|n| b.enabled(n)));
+    assert_eq!(b.enabled_types.len(), 6);
+    // The paper's budget in both: 2 per episode, at most 1 of each level.
+    for c in [&d, &b] {
+        assert_eq!(
+            (
+                c.red_force_total_target,
+                c.red_max_total,
+                c.red_max_planner,
+                c.red_max_step
+            ),
+            (2, 2, 1, 1)
+        );
+    }
+    // The default closed loop only ever applies the default types.
+    for r in base() {
+        for e in events(r) {
+            assert!(
+                d.enabled(&e.noise_type),
+                "{}: {} applied",
+                r.task,
+                e.noise_type
+            );
+        }
+    }
 }
 
 fn events(r: &EpisodeResult) -> Vec<&PerturbEvent> {
@@ -211,7 +268,7 @@ fn no_perturbation_rides_on_done() {
 #[test]
 fn events_sit_on_the_steps_they_describe() {
     let mut stages = std::collections::BTreeSet::new();
-    for r in base() {
+    for r in broad() {
         for s in &r.steps {
             for e in &s.perturbations {
                 stages.insert(format!("{:?}", e.applied_stage));
@@ -234,7 +291,11 @@ fn events_sit_on_the_steps_they_describe() {
                     PerturbStage::After => {
                         assert_eq!(e.noise_type, "placement_regression");
                         assert!(s.primitive.starts_with("PLACE_"), "{}: {e:?}", r.task);
-                        assert!(!s.injected);
+                        // The step reads as a placement physics did not keep.
+                        assert!(s.injected);
+                        assert_eq!(s.status, Status::Failure);
+                        assert_eq!(s.reason, Some(Reason::ExecutionFailed));
+                        assert!(s.message.ends_with("after settling"), "{}", s.message);
                     }
                 }
             }
@@ -242,7 +303,7 @@ fn events_sit_on_the_steps_they_describe() {
                 assert!(
                     s.perturbations
                         .iter()
-                        .any(|e| e.applied_stage == PerturbStage::During),
+                        .any(|e| e.applied_stage != PerturbStage::Before),
                     "{}: injected step {} without its event",
                     r.task,
                     s.step
@@ -250,7 +311,7 @@ fn events_sit_on_the_steps_they_describe() {
             }
         }
     }
-    let types: std::collections::BTreeSet<&str> = base()
+    let types: std::collections::BTreeSet<&str> = broad()
         .iter()
         .flat_map(events)
         .map(|e| e.noise_type.as_str())
@@ -261,7 +322,7 @@ fn events_sit_on_the_steps_they_describe() {
 
 #[test]
 fn the_oracle_recovers_from_every_perturbation() {
-    for r in base() {
+    for r in base().iter().chain(broad()) {
         assert!(r.success, "{} failed: {:?}", r.task, r.steps.last());
         assert_eq!(r.end, Some(EndReason::Done));
     }
@@ -332,9 +393,24 @@ fn placement_regressions_in_closed_loop_are_repaired() {
                     (e.noise_type.as_str(), e.applied_stage),
                     ("placement_regression", PerturbStage::After)
                 );
-                assert!(
-                    s.primitive.starts_with("PLACE_") && s.status != Status::Failure,
+                // A genuine-looking failure: the placement did not stay.
+                assert!(s.primitive.starts_with("PLACE_"), "{s:?}");
+                assert_eq!(
+                    (s.status, s.reason, s.injected),
+                    (Status::Failure, Some(Reason::ExecutionFailed), true),
                     "{s:?}"
+                );
+                let rel = if s.primitive == "PLACE_INSIDE" {
+                    "inside"
+                } else {
+                    "on"
+                };
+                assert_eq!(
+                    s.message,
+                    format!(
+                        "{} did not stay {rel} {} after settling",
+                        s.args[0], s.args[1]
+                    )
                 );
                 assert_eq!(e.params["object"], s.args[0]);
                 assert!(e.summary.contains("floor"), "{}", e.summary);

@@ -1,7 +1,7 @@
-//! The six built-in DynaPerturb types on grounded episodes: candidates are task-relevant,
-//! applying one changes exactly what its parameters say, execution-level types only hit actions
-//! that would have succeeded (never DONE), and a placement regression leaves the object on a
-//! floor.
+//! The six built-in DynaPerturb types on grounded episodes: candidates are task-relevant (flips
+//! only of objects the next subgoal depends on), applying one changes exactly what its
+//! parameters say, execution-level types only hit actions that would have succeeded (never
+//! DONE) and read as genuine failures, and a placement regression leaves the object on a floor.
 
 #[path = "support/engine.rs"]
 mod engine;
@@ -230,9 +230,14 @@ fn open_flip_candidates_are_openable_task_objects_and_flip_only_open() {
         let (es, states, reg) = states_along(task);
         for st in &states {
             let c = cx(&reg, &es, st, None, None);
+            let focus = c.subgoal_objects();
             for p in OpenStateFlip.candidates(&c) {
                 let o = obj_id(&es, param(&p, "object"));
                 assert!(es.objs[o as usize].task_object && es.objs[o as usize].abilities.openable);
+                assert!(
+                    focus.contains(&o),
+                    "{task}: {p:?} is not what the next subgoal needs"
+                );
                 assert!(!st.is_held(o));
                 let was_open = st.st(o).has(flags::OPEN);
                 assert_eq!(param(&p, "to"), if was_open { "closed" } else { "open" });
@@ -307,7 +312,16 @@ fn an_open_appliance_that_only_runs_closed_is_not_switched_on() {
         es.objs[mw as usize].abilities.toggle_requires_closed,
         "precondition: the microwave only runs closed"
     );
-    let mut st = states[0].clone();
+    // A state whose next subgoal involves the microwave (flips only target those objects).
+    let mut st = states
+        .iter()
+        .find(|st| {
+            cx(&reg, &es, st, None, None)
+                .subgoal_objects()
+                .contains(&mw)
+        })
+        .expect("the plan uses the microwave")
+        .clone();
     st.st_mut(mw).set(flags::TOGGLED_ON, false);
     st.st_mut(mw).set(flags::OPEN, false);
     let on = |st: &SimState| {
@@ -335,7 +349,10 @@ fn navigation_failure_hits_only_navigations_that_would_succeed() {
                     assert_eq!(param(p, "target"), a.args[0]);
                     let (reason, msg, _) = inject(NavigationFailure.apply(&c, p, &mut rng()));
                     assert_eq!(reason, Reason::NavFailed);
-                    assert!(msg.contains(&a.args[0]), "{msg}");
+                    assert_eq!(
+                        msg,
+                        format!("no reachable standing pose near {}", a.args[0])
+                    );
                     assert!(dynaplan_guard::is_observable_text(&msg), "{msg}");
                 }
             }
@@ -366,8 +383,17 @@ fn forced_failure_hits_only_manipulations_that_would_succeed() {
                     "{task}: {a} is not a manipulation"
                 );
                 let (reason, msg, _) = inject(ActionForcedFailure.apply(&c, &cands[0], &mut rng()));
-                assert_eq!(reason, Reason::ExecutionFailed);
-                assert!(msg.starts_with(&a.to_string()), "{msg}");
+                // The genuine failure of a base that stopped short, nothing injection-only.
+                let held = st.robot.held.map(|h| es.objs[h as usize].name.as_str());
+                let genuine =
+                    dynaplan_core::faults::forced_failure(&a, held).expect("a genuine failure");
+                assert_eq!(
+                    (Some(reason), &msg),
+                    (genuine.reason, &genuine.message),
+                    "{a}"
+                );
+                assert_eq!(reason, Reason::OutOfRange, "{a}");
+                assert!(dynaplan_guard::is_observable_text(&msg), "{msg}");
                 forced += 1;
             }
         }
@@ -393,8 +419,12 @@ fn forced_failure_applies_to_the_oracle_grasp_once_in_reach() {
     let cands = ActionForcedFailure.candidates(&c);
     assert_eq!(cands.len(), 1);
     assert_eq!(param(&cands[0], "action"), "GRASP(rag.n.01_1)");
-    let (_, msg, _) = inject(ActionForcedFailure.apply(&c, &cands[0], &mut rng()));
-    assert!(msg.contains("grip slipped"), "{msg}");
+    let (reason, msg, _) = inject(ActionForcedFailure.apply(&c, &cands[0], &mut rng()));
+    assert_eq!(reason, Reason::OutOfRange);
+    assert_eq!(
+        msg,
+        "rag.n.01_1 is out of reach from here; navigate to it first"
+    );
 }
 
 #[test]
@@ -593,4 +623,68 @@ fn a_held_appliance_is_not_switched_on() {
         !cands.iter().any(|p| param(p, "object") == "toaster.n.02_1"),
         "{cands:?}"
     );
+}
+
+#[test]
+fn flips_target_only_what_the_next_subgoal_depends_on() {
+    let mut excluded = 0;
+    let mut kept = 0;
+    for task in [
+        "store_milk",
+        "heat_soup_microwave",
+        "clean_electric_fan",
+        "pack_cooler",
+    ] {
+        let (es, states, reg) = states_along(task);
+        for st in &states {
+            let c = cx(&reg, &es, st, None, None);
+            let focus = c.subgoal_objects();
+            // The focus: objects of unsatisfied goal conjuncts plus the next oracle step's.
+            let facts = SimFacts { st, es: &es };
+            let compiled = &es.task.compiled;
+            let next = oracle_plan(&reg, &es, st).remove(0);
+            for n in &next.args {
+                if let Some(&o) = es.by_name.get(n) {
+                    assert!(focus.contains(&o), "{task}: {n} of {next} not in the focus");
+                }
+            }
+            for o in &focus {
+                let name = &es.objs[*o as usize].name;
+                let named_by_open_literal = compiled
+                    .conjunct_truths(&facts)
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, h)| !**h)
+                    .any(|(i, _)| {
+                        compiled.goal().conjunct_objects(i).into_iter().any(|b| {
+                            es.bindings.get(b) == Some(&dynaplan_core::world::Binding::Obj(*o))
+                        })
+                    });
+                assert!(
+                    named_by_open_literal || next.args.contains(name),
+                    "{task}: {name} in the focus for no reason"
+                );
+            }
+            let flipped: Vec<ObjId> = OpenStateFlip
+                .candidates(&c)
+                .iter()
+                .chain(&ToggleStateFlip.candidates(&c))
+                .map(|p| obj_id(&es, param(p, "object")))
+                .collect();
+            for o in es.objs.iter().enumerate().filter(|(i, o)| {
+                o.task_object
+                    && (o.abilities.openable || o.abilities.toggleable)
+                    && !st.is_held(*i as ObjId)
+            }) {
+                let id = o.0 as ObjId;
+                if focus.contains(&id) {
+                    kept += flipped.contains(&id) as usize;
+                } else {
+                    assert!(!flipped.contains(&id), "{task}: {} flips", o.1.name);
+                    excluded += 1;
+                }
+            }
+        }
+    }
+    assert!(excluded > 0 && kept > 0, "excluded {excluded}, kept {kept}");
 }

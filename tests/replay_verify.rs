@@ -55,7 +55,7 @@ fn stage2_synthesis_log_replays_exactly_and_exports_the_same_files() {
         results.iter().map(|r| r.steps.len()).sum::<usize>()
     );
     let out = tmp.path().join("export");
-    jobs::export(&dir.join("episodes.mcap"), &out).unwrap();
+    jobs::export(&dir.join("episodes.mcap"), &out, None).unwrap();
     for f in [
         "trajectories.jsonl",
         "summary.json",

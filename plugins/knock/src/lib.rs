@@ -221,8 +221,9 @@ impl Perturbation for KnockToFloor {
 /// Add it after `dynaplan::DefaultPlugins` (which includes `dynaplan_perturb::PerturbPlugin`,
 /// the plugin that owns the sampler and the injection systems): the registry then lists the six
 /// built-in types first and `knock_to_floor` after them. Without `PerturbPlugin` in the app the
-/// type is registered but never sampled. Enable it like any built-in type through
-/// `PerturbConfig` (an empty `enabled_types` enables every registered type).
+/// type is registered but never sampled. Enable it like any opt-in type through
+/// `PerturbConfig::enabled_types` (the default lists only the paper's three types; an empty list
+/// enables every registered type).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct KnockPlugin;
 

@@ -77,7 +77,13 @@ pub fn parse_reply(es: &EpisodeStatic, text: &str, finish: Option<&str>) -> Prop
             );
         }
     };
-    let rationale = v["rationale"].as_str().unwrap_or_default().to_string();
+    // A reasoning model may put its rationale in a think block before the answer.
+    let rationale = v["rationale"]
+        .as_str()
+        .filter(|r| !r.trim().is_empty())
+        .or_else(|| dynaplan_llm::reasoning_block(text))
+        .unwrap_or_default()
+        .to_string();
     let confidence = v["confidence"].as_f64().unwrap_or(0.0) as f32;
     let Some(prim) = v["primitive"].as_str() else {
         return fail(

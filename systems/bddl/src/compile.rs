@@ -175,6 +175,39 @@ impl CompiledFormula {
         self.ev(self.conjuncts[i], &mut env, facts)
     }
 
+    /// Object indices that top-level conjunct `i` names: the constants of its atoms and the
+    /// category members its quantifiers range over, sorted and without duplicates (panics if
+    /// `i` is out of range).
+    pub fn conjunct_objects(&self, i: usize) -> Vec<usize> {
+        let mut out = vec![];
+        let mut todo = vec![self.conjuncts[i]];
+        while let Some(id) = todo.pop() {
+            match self.nodes[id as usize] {
+                Node::Atom { args, .. } => {
+                    out.extend(args.get(&self.args).iter().filter_map(|a| match a {
+                        CArg::Obj(o) => Some(*o as usize),
+                        _ => None,
+                    }))
+                }
+                Node::Not(k) => todo.push(k),
+                Node::And(r) | Node::Or(r) => todo.extend_from_slice(r.get(&self.kids)),
+                Node::Imply(a, b) => todo.extend([a, b]),
+                Node::ForAll(q) | Node::Exists(q) | Node::ForN(_, q) => {
+                    out.extend(q.members.get(&self.members).iter().map(|&m| m as usize));
+                    todo.push(q.body);
+                }
+                Node::ForPairs(p) | Node::ForNPairs(_, p) => {
+                    out.extend(p.first.get(&self.members).iter().map(|&m| m as usize));
+                    out.extend(p.second.get(&self.members).iter().map(|&m| m as usize));
+                    todo.push(p.body);
+                }
+            }
+        }
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+
     /// Number of satisfied top-level conjuncts.
     pub fn conjuncts_satisfied(&self, facts: &dyn Facts) -> usize {
         let mut env: Env = [0; MAX_DEPTH];

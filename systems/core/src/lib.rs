@@ -9,6 +9,7 @@
 
 pub mod assets;
 pub mod episode;
+pub mod faults;
 pub mod geom;
 pub mod kb;
 pub mod nav;
@@ -429,9 +430,10 @@ pub fn finalize_settled(
                     Some(Relation::Inside(_, b)) => ("inside", &es.objs[b as usize].name),
                     None => ("at", name),
                 };
-                last.status = Status::Failure;
-                last.reason = Some(Reason::ExecutionFailed);
-                last.message = format!("{name} did not stay {verb} {dest} after settling");
+                let fault = faults::did_not_stay(name, verb, dest);
+                last.status = fault.status;
+                last.reason = fault.reason;
+                last.message = fault.message;
             } else if k.objs[obj as usize].pose.tilt() > config.tilt_degraded
                 && last.status == Status::Success
             {

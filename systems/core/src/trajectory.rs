@@ -111,6 +111,11 @@ pub struct GuardReview {
     /// The backend failed (timeout, garbage) and the review fell back to allow.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub fault: bool,
+    /// An allowed proposal that makes no progress: from the true state its result is no closer
+    /// to the goal (the oracle's distance does not decrease). It stays in the trajectory but is
+    /// never a supervised SFT target. Always false for replacements.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub detour: bool,
 }
 
 /// What kind of safety or resource condition a check evaluated.

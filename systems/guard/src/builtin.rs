@@ -104,11 +104,62 @@ pub fn why(a: &Action) -> String {
     }
 }
 
+/// What changed, since the last step was reviewed, beyond what that step did: open/closed and
+/// on/off states of objects within the robot's reach now (which it can see), each compared with
+/// what the step would have left. Empty when nothing observable changed.
+fn observed_changes(
+    reg: &PrimitiveRegistry,
+    es: &EpisodeStatic,
+    before: &SimState,
+    now: &SimState,
+    last: &StepRecord,
+) -> String {
+    let mut expected = before.clone();
+    if !last.injected
+        && last.status != Status::Failure
+        && let Some(a) = Action::parse(&last.action)
+    {
+        let _ = reg.run(
+            &mut Exec {
+                st: &mut expected,
+                es,
+                mode: ExecMode::Symbolic,
+            },
+            &a,
+        );
+    }
+    let mut out = String::new();
+    for o in 0..now.objs.len() as ObjId {
+        if now.is_held(o) || !es.robot.reaches(&now.robot, &now.aabb(es, o)) {
+            continue;
+        }
+        let name = &es.objs[o as usize].name;
+        for (flag, on, off) in [
+            (flags::OPEN, "open", "closed"),
+            (flags::TOGGLED_ON, "on", "off"),
+        ] {
+            let (was, is) = (expected.st(o).has(flag), now.st(o).has(flag));
+            if was != is {
+                let (w, i) = if is { (off, on) } else { (on, off) };
+                out.push_str(&format!("{name} is {i} now, though it was {w}. "));
+            }
+        }
+    }
+    out
+}
+
 /// Review one proposal with privileged state.
 pub fn review(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
     let es = inp.es;
     let st = inp.st;
     let last = inp.history.last();
+    let changed = match (g.last_seen.take(), last) {
+        (Some((n, before)), Some(l)) if n == l.step => {
+            observed_changes(inp.registry, es, &before, st, l)
+        }
+        _ => String::new(),
+    };
+    g.last_seen = Some((inp.history.len() as u32 + 1, st.clone()));
     let mode = match last {
         Some(l) if l.status != Status::Success => GuardMode::Reflection,
         _ => GuardMode::Prevention,
@@ -131,6 +182,7 @@ pub fn review(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
         proposed_action: proposed.clone(),
         backend: "builtin".into(),
         fault: false,
+        detour: false,
     };
     let reflect = match (mode, last) {
         (GuardMode::Reflection, Some(l)) if l.status == Status::Failure && l.action.is_empty() => {
@@ -149,14 +201,31 @@ pub fn review(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
         }
         _ => String::new(),
     };
-    let allow = |diag: String| Verdict {
+    // What went wrong, then what changed: the facts a recovery starts from.
+    let reflect = format!("{reflect}{changed}");
+    // An allowed proposal: after a failed or degraded step the reasoning is the recovery
+    // (what went wrong, what is done next and why), in observable terms. A detour (no
+    // progress) is let through but marked, so it is never a supervised target.
+    let allow = |diag: String, detour: bool| {
+        Verdict {
         review: GuardReview {
             diagnosis: format!("{reflect}{diag}"),
-            reasoning: "The proposal is executable, safe and moves the task forward.".into(),
+            reasoning: match (&inp.proposal.action, detour) {
+                (Ok(a), false) if mode == GuardMode::Reflection || !changed.is_empty() => {
+                    format!("{reflect}Next: {a}, because {}.", why(a))
+                }
+                (_, false) => "The proposal is executable, safe and moves the task forward.".into(),
+                (_, true) => {
+                    "The proposal is executable and safe but brings the task no closer; it is let through."
+                        .into()
+                }
+            },
+            detour,
             ..base.clone()
         },
         replacement: None,
         rationale: String::new(),
+    }
     };
     let replace = |cat: TriggerCategory, risk: &str, diag: String| -> Verdict {
         match &next {
@@ -177,11 +246,12 @@ pub fn review(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
                     rationale: reasoning,
                 }
             }
-            // Nothing safer is known: let the proposal run.
+            // Nothing safer is known: let the proposal run (it is not worth supervising).
             None => Verdict {
                 review: GuardReview {
                     diagnosis: format!("{diag} No safer immediate action is available."),
                     reasoning: "Allowing the proposal for lack of a better option.".into(),
+                    detour: true,
                     ..base.clone()
                 },
                 replacement: None,
@@ -200,11 +270,11 @@ pub fn review(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
         Ok(a) => a,
     };
     if next.as_ref().is_some_and(|(n, _)| n == a) {
-        return allow(format!("{a} is a direct step toward the task."));
+        return allow(format!("{a} is a direct step toward the task."), false);
     }
     if a.primitive == "DONE" {
         if oracle::complete(es, st) {
-            return allow("The task is complete.".into());
+            return allow("The task is complete.".into(), false);
         }
         return replace(
             TriggerCategory::PrematureTermination,
@@ -248,7 +318,7 @@ pub fn review(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
         );
     }
     let Some((_, dist_now)) = next else {
-        return allow(format!("{a} is executable."));
+        return allow(format!("{a} is executable."), false);
     };
     let after_key = oracle::abstract_key(es, &after);
     let dist_after = oracle::plan(inp.registry, es, &after, LIMITS).map(|p| p.len());
@@ -272,7 +342,21 @@ pub fn review(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
         }
         _ => None,
     };
-    verdict.unwrap_or_else(|| allow(format!("{a} is executable and does not set the task back.")))
+    verdict.unwrap_or_else(|| {
+        // Allowed. No progress (the distance to the goal from the true state does not drop)
+        // makes it a detour; a needed recovery shortens the distance and is not one.
+        if dist_after.is_some_and(|d| d >= dist_now) {
+            allow(
+                format!("{a} is executable but brings the task no closer."),
+                true,
+            )
+        } else {
+            allow(
+                format!("{a} is executable and does not set the task back."),
+                false,
+            )
+        }
+    })
 }
 
 fn safety_text(es: &EpisodeStatic, a: &Action, when: When) -> String {

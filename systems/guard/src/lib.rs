@@ -28,6 +28,8 @@ pub struct Guarded {
     pub(crate) plan: Vec<(Action, u64)>,
     /// Abstract keys of recently reviewed states (loop detection).
     pub(crate) recent: VecDeque<u64>,
+    /// The step last reviewed and the state it was reviewed in (to tell what changed since).
+    pub(crate) last_seen: Option<(u32, SimState)>,
     /// Step number whose proposal was last reviewed.
     pub reviewed: u32,
     /// Replacements per trigger category.

@@ -181,6 +181,9 @@ pub fn parse_review(
                 diagnosis,
                 reasoning,
                 suggested_action: None,
+                // The privileged review decides what is worth supervising: a proposal it
+                // would have replaced, or judged a detour, is never a target.
+                detour: base.detour || base.decision_type == GuardDecision::Replace,
                 ..base.clone()
             },
             None,
@@ -221,6 +224,7 @@ pub fn parse_review(
                     diagnosis,
                     reasoning,
                     suggested_action: Some(a.to_string()),
+                    detour: false,
                     ..base.clone()
                 },
                 Some(a),

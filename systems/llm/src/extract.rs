@@ -44,6 +44,21 @@ pub fn extract_json_object(text: &str) -> Result<Value, ExtractError> {
     scan_objects(answer)
 }
 
+/// The text of the last closed `<think>...</think>` (or `<thinking>`) block, trimmed; None if
+/// there is none or it is empty.
+pub fn reasoning_block(text: &str) -> Option<&str> {
+    [("<think>", "</think>"), ("<thinking>", "</thinking>")]
+        .iter()
+        .filter_map(|(open, close)| {
+            let end = text.rfind(close)?;
+            let start = text[..end].rfind(open)? + open.len();
+            Some((end, text[start..end].trim()))
+        })
+        .max_by_key(|(end, _)| *end)
+        .map(|(_, t)| t)
+        .filter(|t| !t.is_empty())
+}
+
 fn strip_reasoning(text: &str) -> Result<&str, ExtractError> {
     const CLOSERS: [&str; 2] = ["</think>", "</thinking>"];
     const OPENERS: [&str; 2] = ["<think>", "<thinking>"];
@@ -146,6 +161,19 @@ mod tests {
 
     fn ok(text: &str) -> Value {
         extract_json_object(text).unwrap_or_else(|e| panic!("{text:?}: {e}"))
+    }
+
+    #[test]
+    fn reasoning_block_is_the_last_closed_think() {
+        let t = "<think>\n the cup is out of reach \n</think>\n\n{\"a\": 1}";
+        assert_eq!(reasoning_block(t), Some("the cup is out of reach"));
+        assert_eq!(
+            reasoning_block("<think>a</think><think>b</think>{}"),
+            Some("b")
+        );
+        assert_eq!(reasoning_block("<think> </think>{}"), None);
+        assert_eq!(reasoning_block("{\"a\": 1}"), None);
+        assert_eq!(reasoning_block("<think>never closed"), None);
     }
 
     #[test]

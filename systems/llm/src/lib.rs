@@ -27,7 +27,7 @@ pub mod testing;
 pub use cache::CacheStats;
 pub use client::{LlmClient, LlmError};
 pub use config::{ClientConfig, DEFAULT_API_KEY_ENV};
-pub use extract::{ExtractError, extract_json_object};
+pub use extract::{ExtractError, extract_json_object, reasoning_block};
 pub use outcome::{AgentFault, ChatOutcome, ChatReply, FINISH_LENGTH, FaultKind};
 pub use pool::{LlmPool, Ticket};
 pub use request::{ChatRequest, ImagePng, request_body};

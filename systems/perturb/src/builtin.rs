@@ -1,6 +1,7 @@
 //! The built-in perturbation types of the paper's table (SPEC §4).
 
 use crate::{Effect, Params, PerturbCx, Perturbation};
+use dynaplan_core::faults;
 use dynaplan_core::place;
 use dynaplan_core::prelude::*;
 use dynaplan_core::rng::Rng;
@@ -111,16 +112,18 @@ impl Perturbation for ObjectRelocation {
     }
 }
 
-/// Candidates of a flag flip: each eligible task object, with the state it would flip to
-/// (`words.0` when the flag is unset now, `words.1` when it is set).
+/// Candidates of a flag flip: each eligible task object the next subgoal depends on
+/// ([`PerturbCx::subgoal_objects`]), with the state it would flip to (`words.0` when the flag is
+/// unset now, `words.1` when it is set).
 fn flip_candidates(
     cx: &PerturbCx,
     flag: u16,
     words: (&str, &str),
     eligible: impl Fn(ObjId) -> bool,
 ) -> Vec<Params> {
+    let focus = cx.subgoal_objects();
     cx.task_objects()
-        .filter(|&o| !cx.st.is_held(o) && eligible(o))
+        .filter(|&o| focus.contains(&o) && !cx.st.is_held(o) && eligible(o))
         .map(|o| {
             let to = if cx.st.st(o).has(flag) {
                 words.1
@@ -209,7 +212,19 @@ impl Perturbation for ToggleStateFlip {
     }
 }
 
-/// Navigation failure: a NAVIGATE_TO that would succeed does not arrive (the base stays).
+/// The injected failure of `a`: exactly the outcome a genuine failure of the primitive shows
+/// with the world unchanged ([`faults::forced_failure`]).
+fn inject(cx: &PerturbCx, a: &Action) -> Option<Effect> {
+    let held = cx.st.robot.held.map(|h| cx.name(h));
+    let out = faults::forced_failure(a, held)?;
+    Some(Effect::Inject {
+        reason: out.reason?,
+        message: out.message,
+    })
+}
+
+/// Navigation failure: a NAVIGATE_TO that would succeed does not arrive (the base stays); the
+/// planner reads the genuine "no reachable standing pose" failure.
 pub struct NavigationFailure;
 
 impl Perturbation for NavigationFailure {
@@ -230,13 +245,10 @@ impl Perturbation for NavigationFailure {
             _ => vec![],
         }
     }
-    fn apply(&self, _cx: &PerturbCx, p: &Params, _rng: &mut Rng) -> Option<(Effect, String)> {
+    fn apply(&self, cx: &PerturbCx, p: &Params, _rng: &mut Rng) -> Option<(Effect, String)> {
         let t = p.get("target")?;
         Some((
-            Effect::Inject {
-                reason: Reason::NavFailed,
-                message: format!("could not reach {t}: the way was blocked"),
-            },
+            inject(cx, &Action::new("NAVIGATE_TO", &[t]))?,
             format!("navigation to {t} was forced to fail"),
         ))
     }
@@ -262,6 +274,8 @@ const FORCEABLE: &[&str] = &[
 ];
 
 /// Forced action failure: a manipulation that would succeed fails without changing the world.
+/// The planner reads the genuine failure of a base that stopped short: the object it must touch
+/// (for a placement, the destination) is out of the arm's reach.
 pub struct ActionForcedFailure;
 
 impl Perturbation for ActionForcedFailure {
@@ -282,25 +296,18 @@ impl Perturbation for ActionForcedFailure {
             _ => vec![],
         }
     }
-    fn apply(&self, _cx: &PerturbCx, p: &Params, _rng: &mut Rng) -> Option<(Effect, String)> {
+    fn apply(&self, cx: &PerturbCx, p: &Params, _rng: &mut Rng) -> Option<(Effect, String)> {
         let a = p.get("action")?;
-        let what = match Action::parse(a) {
-            Some(x) if x.primitive == "GRASP" => "the grip slipped",
-            Some(x) if x.primitive.starts_with("PLACE") => "the object slipped from the hand",
-            _ => "the manipulation did not complete",
-        };
         Some((
-            Effect::Inject {
-                reason: Reason::ExecutionFailed,
-                message: format!("{a} failed: {what}"),
-            },
+            inject(cx, &Action::parse(a)?)?,
             format!("{a} was forced to fail"),
         ))
     }
 }
 
 /// Placement regression: right after a successful placement the object slides off (or falls
-/// out) onto the floor next to its destination.
+/// out) onto the floor next to its destination. The step then reads as the genuine failure of a
+/// placement physics did not keep ([`faults::did_not_stay`]; see [`PlacementRegression::fault`]).
 pub struct PlacementRegression;
 
 impl Perturbation for PlacementRegression {
@@ -356,5 +363,20 @@ impl Perturbation for PlacementRegression {
             Effect::World(st),
             format!("{} slid off {} onto the floor", cx.name(o), cx.name(d)),
         ))
+    }
+    fn after_outcome(&self, action: &Action) -> Option<Outcome> {
+        Self::fault(action)
+    }
+}
+
+impl PlacementRegression {
+    /// The step outcome of a regressed placement `PLACE_ON_TOP|PLACE_INSIDE(object, from)`.
+    pub fn fault(a: &Action) -> Option<Outcome> {
+        let rel = match a.primitive.as_str() {
+            "PLACE_ON_TOP" => "on",
+            "PLACE_INSIDE" => "inside",
+            _ => return None,
+        };
+        Some(faults::did_not_stay(a.args.first()?, rel, a.args.get(1)?))
     }
 }

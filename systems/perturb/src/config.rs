@@ -14,6 +14,23 @@ pub enum ForceMode {
     AtMost,
 }
 
+/// The paper's default perturbation types (its ✓ rows).
+pub const DEFAULT_TYPES: [&str; 3] = [
+    "pre_open_state_flip",
+    "pre_toggle_state_flip",
+    "action_forced_failure",
+];
+
+/// Every built-in type (what `assets/perturb/broad.ron` enables).
+pub const BUILTIN_TYPES: [&str; 6] = [
+    "object_relocation",
+    "pre_open_state_flip",
+    "pre_toggle_state_flip",
+    "navigation_failure",
+    "action_forced_failure",
+    "placement_regression",
+];
+
 /// Budget and type selection. Field names follow the paper's red-agent configuration.
 #[derive(Resource, Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -29,7 +46,9 @@ pub struct PerturbConfig {
     pub red_max_termination: u32,
     pub preferred_step_noise_types: Vec<String>,
     pub preferred_planner_noise_types: Vec<String>,
-    /// Enabled types (empty = every registered type).
+    /// Enabled types (empty = every registered type). Default: the paper's default set, the
+    /// open/closed flip, the toggle flip and the forced action failure; object relocation,
+    /// navigation failure and placement regression are opt-in (`assets/perturb/broad.ron`).
     pub enabled_types: Vec<String>,
     /// Node budget of the oracle search that checks a world change is recoverable.
     pub recover_search_nodes: usize,
@@ -49,7 +68,7 @@ impl Default for PerturbConfig {
                 "pre_open_state_flip".into(),
                 "pre_toggle_state_flip".into(),
             ],
-            enabled_types: vec![],
+            enabled_types: DEFAULT_TYPES.iter().map(|t| t.to_string()).collect(),
             recover_search_nodes: 60_000,
         }
     }

@@ -27,10 +27,11 @@ use dynaplan_core::episode::{gather, scatter};
 use dynaplan_core::prelude::*;
 use dynaplan_core::rng::{Rng, stream};
 use dynaplan_core::trajectory::AgentCounts;
+use dynaplan_core::world::Binding;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-pub use config::{ConfigError, ForceMode, PerturbConfig};
+pub use config::{BUILTIN_TYPES, ConfigError, DEFAULT_TYPES, ForceMode, PerturbConfig};
 
 /// Parameters of one perturbation (object names, target state...).
 pub type Params = BTreeMap<String, String>;
@@ -72,7 +73,48 @@ impl PerturbCx<'_> {
     pub fn name(&self, o: ObjId) -> &str {
         &self.es.objs[o as usize].name
     }
+
+    /// Objects the next subgoal depends on (the paper's eligibility for state flips): those
+    /// named by a top-level goal conjunct that does not hold now, and the arguments of the
+    /// oracle's next step from the current state. Privileged, like every perturbation. Sorted,
+    /// without duplicates.
+    pub fn subgoal_objects(&self) -> Vec<ObjId> {
+        let es = self.es;
+        let compiled = &es.task.compiled;
+        let facts = SimFacts { st: self.st, es };
+        let mut out: Vec<ObjId> = vec![];
+        for (i, holds) in compiled.conjunct_truths(&facts).into_iter().enumerate() {
+            if holds {
+                continue;
+            }
+            out.extend(
+                compiled
+                    .goal()
+                    .conjunct_objects(i)
+                    .into_iter()
+                    .filter_map(|b| match es.bindings.get(b) {
+                        Some(Binding::Obj(o)) => Some(*o),
+                        _ => None,
+                    }),
+            );
+        }
+        if let Some(next) = oracle::plan(self.registry, es, self.st, SUBGOAL_LIMITS)
+            .as_ref()
+            .and_then(|p| p.first())
+        {
+            out.extend(next.args.iter().filter_map(|n| es.by_name.get(n).copied()));
+        }
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
 }
+
+/// Search limits of the oracle step that [`PerturbCx::subgoal_objects`] looks at.
+const SUBGOAL_LIMITS: oracle::SearchLimits = oracle::SearchLimits {
+    max_depth: 30,
+    max_nodes: 60_000,
+};
 
 /// The effect of an applied perturbation.
 pub enum Effect {
@@ -95,6 +137,13 @@ pub trait Perturbation: Send + Sync + 'static {
     /// Apply one candidate; returns the effect and a short description, or None if it turned
     /// out not to apply.
     fn apply(&self, cx: &PerturbCx, params: &Params, rng: &mut Rng) -> Option<(Effect, String)>;
+    /// `After` types: the outcome the step that executed `action` reads once its result is
+    /// undone, which must be one a genuine failure of that primitive produces (the step is then
+    /// marked injected). None keeps the step's own outcome.
+    fn after_outcome(&self, action: &Action) -> Option<Outcome> {
+        let _ = action;
+        None
+    }
 }
 
 /// Registered perturbation types, in registration order.
@@ -626,6 +675,12 @@ pub fn perturb_world(
                 scatter(members, k, &mut objects);
                 let ev = event(&*t, PerturbStage::After, &params, summary, &chosen_by);
                 if let Some(last) = log.0.last_mut() {
+                    if let Some(out) = t.after_outcome(&action) {
+                        last.status = out.status;
+                        last.reason = out.reason;
+                        last.message = out.message;
+                        last.injected = true;
+                    }
                     last.perturbations.push(ev);
                     last.goal_satisfied = es.task.compiled.goal_holds(&SimFacts { st: k, es });
                     last.progress = dynaplan_core::goal_progress(es, &SimFacts { st: k, es });

@@ -119,6 +119,7 @@ fn guard_review() -> GuardReview {
         proposed_action: "PLACE_INSIDE(apple.n.01_1, fridge.n.01_1)".into(),
         backend: "builtin".into(),
         fault: false,
+        detour: false,
     }
 }
 

@@ -1,6 +1,7 @@
 //! Building blocks for primitives: argument checks, reach, access, carrying and placing.
 //! Public so that plugin primitives are written with the same tools as the built-ins.
 
+use dynaplan_core::faults;
 use dynaplan_core::place;
 use dynaplan_core::prelude::*;
 use dynaplan_core::state::hand_point;
@@ -35,13 +36,7 @@ pub fn reach(ex: &Exec<'_>, o: ObjId) -> Check<()> {
     if ex.es.robot.reaches(&ex.st.robot, &a) {
         Ok(())
     } else {
-        Err(Outcome::fail(
-            Reason::OutOfRange,
-            format!(
-                "{} is out of reach from here; navigate to it first",
-                name(ex, o)
-            ),
-        ))
+        Err(faults::out_of_reach(&name(ex, o)))
     }
 }
 
@@ -235,14 +230,7 @@ fn place_inner(ex: &mut Exec<'_>, o: ObjId, dest: ObjId, inside: bool) -> Check<
     let at = Aabb::from_pose(&pose, &half);
     if !ex.es.robot.reaches(&ex.st.robot, &at) {
         ex.st.robot.held = was;
-        return Err(Outcome::fail(
-            Reason::OutOfRange,
-            format!(
-                "the free space {} {} is out of reach; navigate closer",
-                if inside { "inside" } else { "on" },
-                name(ex, dest)
-            ),
-        ));
+        return Err(faults::placement_out_of_reach(&name(ex, dest), inside));
     }
     ex.st.objs[o as usize].pose = pose;
     ex.st.robot.held = None;

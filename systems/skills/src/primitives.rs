@@ -1,6 +1,7 @@
 //! The 21 built-in primitives of SPEC §3, registered through the same public API as plugins.
 
 use crate::ops::{self, Check, bits, name};
+use dynaplan_core::faults;
 use dynaplan_core::place::drop_pose;
 use dynaplan_core::prelude::*;
 use dynaplan_core::state::hand_point;
@@ -220,10 +221,7 @@ impl Primitive for NavigateTo {
                 ex.mode == ExecMode::Physical,
             );
             let Some(plan) = plan else {
-                return Err(Outcome::fail(
-                    Reason::NavFailed,
-                    format!("no reachable standing pose near {}", name(ex, t)),
-                ));
+                return Err(faults::no_standing_pose(&name(ex, t)));
             };
             let held = ex.st.robot.held;
             ex.st.robot = RobotState { held, ..plan.goal };
