@@ -118,6 +118,7 @@ fn collect() -> Sets {
                 registry: &reg,
                 action: Some(a),
                 last: None,
+                subgoal: Default::default(),
             };
             let during: [&dyn Perturbation; 2] = [&NavigationFailure, &ActionForcedFailure];
             for t in during {

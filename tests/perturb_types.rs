@@ -22,13 +22,7 @@ fn cx<'a>(
     action: Option<&'a Action>,
     last: Option<&'a StepRecord>,
 ) -> PerturbCx<'a> {
-    PerturbCx {
-        es,
-        st,
-        registry: reg,
-        action,
-        last,
-    }
+    PerturbCx::new(es, st, reg, action, last)
 }
 
 fn rng() -> Rng {
@@ -648,7 +642,7 @@ fn flips_target_only_what_the_next_subgoal_depends_on() {
                     assert!(focus.contains(&o), "{task}: {n} of {next} not in the focus");
                 }
             }
-            for o in &focus {
+            for o in focus {
                 let name = &es.objs[*o as usize].name;
                 let named_by_open_literal = compiled
                     .conjunct_truths(&facts)

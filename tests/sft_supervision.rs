@@ -122,14 +122,15 @@ fn every_target_makes_progress_on_the_true_state() {
         let mut st = sp.init.clone();
         for x in &r.steps {
             for e in &x.perturbations {
+                let flag = match e.noise_type.as_str() {
+                    "pre_open_state_flip" => flags::OPEN,
+                    "pre_toggle_state_flip" => flags::TOGGLED_ON,
+                    "action_forced_failure" => continue,
+                    other => panic!("{other} is not in the default set"),
+                };
                 let o = es.by_name[&e.params["object"]];
                 let to = e.params["to"].as_str();
-                match e.noise_type.as_str() {
-                    "pre_open_state_flip" => st.st_mut(o).set(flags::OPEN, to == "open"),
-                    "pre_toggle_state_flip" => st.st_mut(o).set(flags::TOGGLED_ON, to == "on"),
-                    "action_forced_failure" => {}
-                    other => panic!("{other} is not in the default set"),
-                }
+                st.st_mut(o).set(flag, to == "open" || to == "on");
             }
             let a = Action::parse(&x.action);
             if s.field.iter().any(|(k, _)| *k == (r.episode, x.step)) && x.primitive != "DONE" {

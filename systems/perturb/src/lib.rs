@@ -46,6 +46,27 @@ pub struct PerturbCx<'a> {
     pub action: Option<&'a Action>,
     /// `After`: the step record of the action that just executed (None while predicting).
     pub last: Option<&'a StepRecord>,
+    /// Cache of [`PerturbCx::subgoal_objects`] (leave it empty: `Default::default()`).
+    pub subgoal: std::cell::OnceCell<Vec<ObjId>>,
+}
+
+impl<'a> PerturbCx<'a> {
+    pub fn new(
+        es: &'a EpisodeStatic,
+        st: &'a SimState,
+        registry: &'a PrimitiveRegistry,
+        action: Option<&'a Action>,
+        last: Option<&'a StepRecord>,
+    ) -> Self {
+        Self {
+            es,
+            st,
+            registry,
+            action,
+            last,
+            subgoal: Default::default(),
+        }
+    }
 }
 
 impl PerturbCx<'_> {
@@ -77,8 +98,12 @@ impl PerturbCx<'_> {
     /// Objects the next subgoal depends on (the paper's eligibility for state flips): those
     /// named by a top-level goal conjunct that does not hold now, and the arguments of the
     /// oracle's next step from the current state. Privileged, like every perturbation. Sorted,
-    /// without duplicates.
-    pub fn subgoal_objects(&self) -> Vec<ObjId> {
+    /// without duplicates; computed once per context.
+    pub fn subgoal_objects(&self) -> &[ObjId] {
+        self.subgoal.get_or_init(|| self.find_subgoal_objects())
+    }
+
+    fn find_subgoal_objects(&self) -> Vec<ObjId> {
         let es = self.es;
         let compiled = &es.task.compiled;
         let facts = SimFacts { st: self.st, es };
@@ -523,6 +548,7 @@ pub fn perturb_execution(
             registry: &registry,
             action: Some(action),
             last: None,
+            subgoal: Default::default(),
         };
         let options = applicable(&types, &cfg, PerturbLevel::Execution, &cx);
         let plan = &mut *plan;
@@ -661,6 +687,7 @@ pub fn perturb_world(
                 registry: &registry,
                 action: Some(&action),
                 last: Some(last),
+                subgoal: Default::default(),
             };
             let cands = t.candidates(&cx);
             if let Some((params, next, summary)) =
@@ -716,6 +743,7 @@ pub fn perturb_world(
             registry: &registry,
             action: None,
             last: log.0.last(),
+            subgoal: Default::default(),
         };
         let mut options = applicable(&types, &cfg, PerturbLevel::Environment, &cx);
         let mut applied = None;
