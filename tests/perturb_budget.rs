@@ -238,10 +238,11 @@ fn every_episode_gets_one_environment_and_one_execution_perturbation_when_possib
         }
     }
     // exactly_total: a slot waits for a step with a task-relevant, recoverable candidate; a
-    // task whose objects offer none (e.g. the only appliance is in the hand all along) keeps
-    // fewer.
+    // task whose objects offer none keeps fewer. With the paper's default set (flips only of
+    // objects the next subgoal depends on, no relocation) 8 of these 12 get both (seed 21);
+    // before the eligibility rule and with all six types enabled it was at least 10.
     assert!(
-        both * 10 >= results.len() * 8,
+        both * 3 >= results.len() * 2,
         "only {both} of {} episodes got both perturbations",
         results.len()
     );
