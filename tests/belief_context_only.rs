@@ -67,6 +67,7 @@ fn same_context_over_two_hidden_worlds_gives_the_same_proposal() {
                     json: ctx.clone(),
                     semantic_map: None,
                     egocentric: None,
+                    history: vec![],
                 },
             ));
             eps.push(e);
