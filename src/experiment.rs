@@ -57,6 +57,9 @@ pub struct StagedSftOutput {
     pub phases: Vec<(String, f64)>,
 }
 
+/// A named subset of trajectories (a regime, a horizon group).
+type TrajectoryFilter = Box<dyn Fn(&Trajectory) -> bool>;
+
 fn mkdir(p: &Path) -> Result<(), JobError> {
     std::fs::create_dir_all(p).map_err(|e| JobError::Io {
         path: p.display().to_string(),
@@ -299,7 +302,7 @@ pub fn report(val: &[Run], test: &[Run], mcfg: &MetricsConfig) -> Result<String,
     }
     // Paired differences on the test split.
     let pairs: [(usize, usize); 3] = [(0, 1), (1, 2), (2, 3)];
-    let mut groups: Vec<(String, Box<dyn Fn(&Trajectory) -> bool>)> =
+    let mut groups: Vec<(String, TrajectoryFilter)> =
         vec![("all".into(), Box::new(|_: &Trajectory| true))];
     for r in ["IID", "CG-Scene", "CG-Task", "OOD"] {
         groups.push((

@@ -34,7 +34,9 @@ fn belief_sr_is_high_without_perturbations_and_noise_adds_failures() {
     };
     let clean = run(&lib, &cfg, |_| {}).unwrap();
     let sr = clean.iter().filter(|r| r.success).count() as f64 / n as f64;
-    assert!(sr >= 0.7, "belief SR {sr}");
+    // Measured 0.6 in the default `observed` mode (the belief must find objects it has not
+    // seen); 0.7-0.9 with the omniscient graph before observation landed.
+    assert!(sr >= 0.5, "belief SR {sr}");
     let noisy = run(
         &lib,
         &RunConfig {

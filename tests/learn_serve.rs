@@ -33,7 +33,9 @@ fn steps(dir: &Path) -> Vec<serde_json::Value> {
     text.lines()
         .map(|l| {
             let mut t: serde_json::Value = serde_json::from_str(l).unwrap();
+            // Who proposed, and the HTTP client's own counters, differ by construction.
             t.as_object_mut().unwrap().remove("planner");
+            t.as_object_mut().unwrap().remove("agent");
             for s in t["steps"].as_array_mut().unwrap() {
                 s.as_object_mut().unwrap().remove("source");
             }

@@ -277,7 +277,11 @@ fn openai_exchanges_are_logged_without_the_key() {
             );
             let req = &log.requests[&(r.episode, s.step)];
             assert_eq!(req["model"], "scripted-model");
-            assert_eq!(req["images"], json!(["semantic_map", "egocentric"]));
+            // Map, current view, then one episodic frame per earlier step in the history tail.
+            let mut images = vec![json!("semantic_map"), json!("egocentric")];
+            let first = s.step.saturating_sub(5).max(1);
+            images.extend((first..s.step).map(|k| json!(format!("egocentric_before_step_{k}"))));
+            assert_eq!(req["images"], json!(images));
             let ctx = &log.contexts[&(r.episode, s.step)].json;
             assert_eq!(
                 req["user"].as_str().unwrap(),

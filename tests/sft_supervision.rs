@@ -204,21 +204,21 @@ fn after_every_failed_step_the_next_target_refers_to_the_failure() {
                 .iter()
                 .find(|(k, _)| *k == (r.episode, x.step))
                 .map(|(_, t)| t);
-            if let Some(t) = target {
-                if let Some(f) = failed.take() {
-                    let why = rationale_of(t);
-                    let msg = f.message.trim_end_matches('.');
-                    assert!(
-                        (!f.action.is_empty() && why.contains(&f.action)) || why.contains(msg),
-                        "ep {} step {}: after `{}` failed ({}), the target says: {why}",
-                        r.episode,
-                        x.step,
-                        f.action,
-                        f.message
-                    );
-                    assert!(dynaplan_guard::is_observable_text(&why), "{why}");
-                    after_failure += 1;
-                }
+            if let Some(t) = target
+                && let Some(f) = failed.take()
+            {
+                let why = rationale_of(t);
+                let msg = f.message.trim_end_matches('.');
+                assert!(
+                    (!f.action.is_empty() && why.contains(&f.action)) || why.contains(msg),
+                    "ep {} step {}: after `{}` failed ({}), the target says: {why}",
+                    r.episode,
+                    x.step,
+                    f.action,
+                    f.message
+                );
+                assert!(dynaplan_guard::is_observable_text(&why), "{why}");
+                after_failure += 1;
             }
             if x.status == Status::Failure {
                 failed = Some(x);

@@ -365,7 +365,7 @@ fn search(
             continue;
         }
         report.expanded += 1;
-        if report.expanded % 64 == 0 && deadline.is_some_and(|d| Instant::now() >= d) {
+        if report.expanded.is_multiple_of(64) && deadline.is_some_and(|d| Instant::now() >= d) {
             report.outcome = SearchOutcome::Time;
             return report;
         }
