@@ -81,10 +81,16 @@ fn every_sft_target_parses_into_a_valid_primitive_for_its_step() {
     let sft = dir.path().join("sft");
     let messages = std::fs::read_to_string(sft.join("messages.jsonl")).unwrap();
     let sharegpt = std::fs::read_to_string(sft.join("sharegpt.jsonl")).unwrap();
+    // One sample per supervised step: detours the guard marked stay out of the SFT set.
     let kept_steps: usize = results
         .iter()
         .filter(|r| r.success)
-        .map(|r| r.steps.len())
+        .map(|r| {
+            r.steps
+                .iter()
+                .filter(|s| dynaplan::sft::is_target(s))
+                .count()
+        })
         .sum();
     assert!(kept_steps > 0);
     assert_eq!(messages.lines().count(), kept_steps);
