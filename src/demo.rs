@@ -89,11 +89,7 @@ pub fn run(
             record: Some(dir.join("episodes.mcap")),
             ..Default::default()
         };
-        let cfg = RunConfig {
-            record_meta: serde_json::to_value(runner::RunSpec::of(&cfg, "eval", None))
-                .expect("json"),
-            ..cfg
-        };
+        let cfg = cfg.with_spec("eval", None);
         let results = runner::run(lib, &cfg, |_| {})?;
         jobs::write_eval(
             &dir,

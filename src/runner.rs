@@ -207,6 +207,18 @@ pub struct RunSpec {
     pub reasoning: crate::sft::ReasoningMode,
 }
 
+impl RunConfig {
+    /// The config with its run spec (`RunSpec::of`) recorded as the log's `record_meta`.
+    pub fn with_spec(self, command: &str, assets: Option<&std::path::Path>) -> Self {
+        let record_meta =
+            serde_json::to_value(RunSpec::of(&self, command, assets)).expect("a run spec is JSON");
+        Self {
+            record_meta,
+            ..self
+        }
+    }
+}
+
 impl RunSpec {
     pub fn of(cfg: &RunConfig, command: &str, assets: Option<&std::path::Path>) -> Self {
         Self {
