@@ -618,7 +618,7 @@ enum Cmd {
         #[arg(long, default_value = "127.0.0.1")]
         host: String,
     },
-    /// Experiments run end to end offline.
+    /// Experiments as one offline command (staged SFT: synthesize, train, evaluate, report).
     Experiment {
         #[command(subcommand)]
         cmd: ExperimentCmd,
