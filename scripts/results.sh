@@ -1,11 +1,16 @@
 #!/usr/bin/env bash
 # Reproduces the findings of docs/results.md with the built-in agents (offline).
-# Usage: scripts/results.sh [OUT_DIR]   (release build; ~10 min on 2 cores)
+# Usage: scripts/results.sh [OUT_DIR]   (release build; set DYNAPLAN=path/to/dynaplan to use an
+# already built binary instead)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-out/results}
-cargo build --release --quiet
-d=./target/release/dynaplan
+if [[ -n ${DYNAPLAN:-} ]]; then
+  d=$DYNAPLAN
+else
+  cargo build --release --quiet
+  d=./target/release/dynaplan
+fi
 common=(--split all --seed 1)
 mkdir -p "$out"
 # 1. The privileged oracle under perturbation.
@@ -18,7 +23,10 @@ $d compare "$out/belief_unperturbed" "$out/belief_perturbed" --markdown "$out/co
 $d eval --planner belief "${common[@]}" --out "$out/belief_memory"
 $d eval --planner belief "${common[@]}" --no-episodic-memory --out "$out/belief_no_episodic"
 $d compare "$out/belief_memory" "$out/belief_no_episodic" --markdown "$out/compare_episodic.md"
-# 4. Stage-1 vs stage-2 synthesis on the same training episodes.
+# 4. What partial observability costs: the same belief planner given the omniscient scene graph.
+$d eval --planner belief "${common[@]}" --observability full --out "$out/belief_full"
+$d compare "$out/belief_memory" "$out/belief_full" --markdown "$out/compare_observability.md"
+# 5. Stage-1 vs stage-2 synthesis on the same training episodes.
 $d synthesize --stage 1 --split train --seed 1 --out "$out/stage1"
 $d synthesize --stage 2 --split train --seed 1 --out "$out/stage2"
 python3 - "$out" <<'PY'
@@ -30,7 +38,15 @@ for s in ("stage1", "stage2"):
           "kept_recovery_steps", j["kept_recovery_steps"], "perturbations", j["perturbations"],
           "guard", j["guard"]["per_category"])
 PY
-# 5. Staged SFT of DynaPlanner-small (dynaplan_learn): stage-1 data -> train -> stage-2 data with
+# 6. Staged SFT of DynaPlanner-small (dynaplan_learn): stage-1 data -> train -> stage-2 data with
 #    the stage-1 model (guard + DynaPerturb) -> train from stage 1, plus the guard ablation;
 #    base / stage 1 / stage 2 evaluated paired on val and test. Table: $out/staged_sft/report.md.
-$d experiment staged-sft --seed 1 --out "$out/staged_sft"
+if [[ -z ${SKIP_EXPERIMENT:-} ]]; then
+  $d experiment staged-sft --seed 1 --out "$out/staged_sft"
+fi
+# 7. BEHAVIOR-1K: every activity of the installed bddl package grounded in a synthesized scene and
+#    solved by the heuristic oracle (default budget 20000 nodes, depth 24).
+if [[ -z ${SKIP_BEHAVIOR:-} ]]; then
+  $d behavior solve --json > "$out/behavior_solve.json"
+  python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['summary'])" "$out/behavior_solve.json"
+fi
