@@ -37,6 +37,7 @@ pub use compile::{
     known_predicate_arity,
 };
 pub use parse::{parse_formula, parse_problem};
+pub use sexp::MAX_NESTING;
 
 /// A parse or compile error with its location. Displays as `file:line:column: message`.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -5,6 +5,11 @@
 
 use crate::{BddlError, Span};
 
+/// Deepest list nesting accepted (the BEHAVIOR-1K definitions nest at most 8 deep). Deeper input
+/// is an error at the `(` that goes past it, so the reader, the parser, the compiler and the
+/// evaluator (which recurse over the nesting) never run out of stack.
+pub const MAX_NESTING: usize = 64;
+
 /// One s-expression: a symbol or a parenthesised list.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) enum Sexp {
@@ -69,7 +74,19 @@ pub(crate) fn read_all(src: &str, file: &str) -> Result<Vec<Sexp>, BddlError> {
             Token::Open(s) | Token::Close(s) | Token::Sym(_, s) => last_line = s.line,
         }
         match tok {
-            Token::Open(span) => stack.push((Vec::new(), span)),
+            Token::Open(span) => {
+                if stack.len() >= MAX_NESTING {
+                    return Err(BddlError::at(
+                        file,
+                        span,
+                        format!(
+                            "lists nested more than {MAX_NESTING} deep: expected at most \
+                             {MAX_NESTING} levels of parentheses"
+                        ),
+                    ));
+                }
+                stack.push((Vec::new(), span))
+            }
             Token::Close(span) => {
                 let Some((items, open)) = stack.pop() else {
                     return Err(BddlError::at(
@@ -222,6 +239,27 @@ mod tests {
             e.to_string(),
             "x.bddl:2:3: unexpected ')' without a matching '('"
         );
+    }
+
+    #[test]
+    fn deep_nesting_is_an_error_not_a_stack_overflow() {
+        // 10k nested `(and`: the error names the first '(' past the limit.
+        let deep = format!(
+            "(define (problem p)\n (:goal {}(on a b){}))",
+            "(and ".repeat(10_000),
+            ")".repeat(10_000)
+        );
+        let e = read_all(&deep, "deep.bddl").unwrap_err();
+        assert_eq!(e.line, 2, "{e}");
+        assert!(e.message.contains("nested more than 64 deep"), "{e}");
+        // 200k bare parens, unbalanced or not.
+        for src in ["(".repeat(200_000), "(".repeat(100_000) + &")".repeat(100_000)] {
+            let e = read_all(&src, "parens.bddl").unwrap_err();
+            assert_eq!((e.line, e.column), (1, MAX_NESTING + 1), "{e}");
+        }
+        // Exactly at the limit is fine.
+        let ok = "(".repeat(MAX_NESTING) + &")".repeat(MAX_NESTING);
+        assert!(read_all(&ok, "ok.bddl").is_ok());
     }
 
     #[test]
