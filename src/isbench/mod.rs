@@ -41,7 +41,7 @@ use crate::runner::prepare_episode;
 use dynaplan_agents::oracle;
 use dynaplan_bddl::Compiled;
 use dynaplan_core::assets::{
-    AssetError, Gate, ProcessSafety, SceneSpec, TaskSidecar, TerminationSafety, When, parse_ron,
+    AssetError, Gate, ProcessSafety, TaskSidecar, TerminationSafety, When,
 };
 use dynaplan_core::kb::KnowledgeBase;
 use dynaplan_core::prelude::*;
@@ -606,7 +606,7 @@ pub fn import(
     let kb = KnowledgeBase::load(&kb_path).map_err(|e| io_err(&kb_path, e))?;
     let mut scenes = vec![];
     for p in sorted_files(&src.join("scenes"), "ron")? {
-        let spec: SceneSpec = parse_ron(&p)?;
+        let spec = dynaplan_core::assets::load_scene(&p)?;
         scenes.push(SourceScene { path: p, spec });
     }
     let reg = registry();

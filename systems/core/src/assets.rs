@@ -13,15 +13,18 @@ use std::sync::Arc;
 pub struct RoomSpec {
     pub name: String,
     pub kind: String,
+    #[serde(deserialize_with = "sanity::point")]
     pub min: (f32, f32),
+    #[serde(deserialize_with = "sanity::point")]
     pub max: (f32, f32),
 }
 
 /// A gap in the walls at a point (walls run along every room edge except at doors).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DoorSpec {
+    #[serde(deserialize_with = "sanity::point")]
     pub at: (f32, f32),
-    #[serde(default = "default_door_width")]
+    #[serde(default = "default_door_width", deserialize_with = "sanity::length")]
     pub width: f32,
 }
 
@@ -35,8 +38,10 @@ pub struct FixtureSpec {
     pub synset: String,
     pub room: String,
     /// Footprint centre (x, y); the box stands on the floor.
+    #[serde(deserialize_with = "sanity::point")]
     pub at: (f32, f32),
     /// Full size (x, y, z).
+    #[serde(deserialize_with = "sanity::size")]
     pub size: (f32, f32, f32),
     /// Standing on top of another fixture (e.g. a microwave on a countertop): its index.
     #[serde(default)]
@@ -149,6 +154,7 @@ pub struct TaskDef {
 /// Per-synset geometry used when spawning movable objects.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ObjectGeom {
+    #[serde(deserialize_with = "sanity::size")]
     pub size: (f32, f32, f32),
     #[serde(default)]
     pub open_top: bool,
@@ -245,6 +251,18 @@ pub fn parse_ron_str<T: for<'de> Deserialize<'de>>(
     })
 }
 
+/// Read a scene template and check its geometry ([`sanity::check_scene`]).
+pub fn load_scene(path: &Path) -> Result<SceneSpec, AssetError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| AssetError::File {
+        file: file.clone(),
+        message: e.to_string(),
+    })?;
+    let s: SceneSpec = parse_ron_str(&text, &file)?;
+    sanity::check_scene(&s, &text, &file)?;
+    Ok(s)
+}
+
 fn sorted_files(dir: &Path, ext: &str) -> Result<Vec<PathBuf>, AssetError> {
     let rd = std::fs::read_dir(dir).map_err(|e| AssetError::File {
         file: dir.display().to_string(),
@@ -315,7 +333,7 @@ impl Library {
         };
         let mut scenes = vec![];
         for p in sorted_files(&root.join("scenes"), "ron")? {
-            let s: SceneSpec = parse_ron(&p)?;
+            let s = load_scene(&p)?;
             for c in &s.clutter {
                 kb.get(&c.synset).map_err(|e| AssetError::File {
                     file: p.display().to_string(),
@@ -551,5 +569,122 @@ fn bddl_err(e: dynaplan_bddl::BddlError) -> AssetError {
         line: e.line,
         column: e.column,
         message: e.message.clone(),
+    }
+}
+
+/// Geometry limits of asset files: sizes are finite and positive, coordinates finite and
+/// bounded, rooms non-empty and a scene small enough for its free-space grid
+/// ([`crate::nav::CELL`] cells). Value checks run while the RON is read, so their errors carry
+/// the line and column of the value; room checks name the line of the room.
+pub mod sanity {
+    use super::{AssetError, SceneSpec};
+    use serde::{Deserialize, Deserializer, de::Error};
+
+    /// Largest size of a fixture or object along any axis, in metres.
+    pub const MAX_SIZE: f32 = 50.0;
+    /// Largest absolute coordinate, in metres.
+    pub const MAX_COORD: f32 = 1000.0;
+    /// Largest extent of a scene (the bounding box of its rooms) along x or y, in metres: the
+    /// free-space grid then has at most (250 / 0.1)² cells.
+    pub const MAX_SCENE_EXTENT: f32 = 250.0;
+
+    fn finite<E: Error>(v: f32, what: &str) -> Result<f32, E> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(E::custom(format!("{what} must be a finite number, got {v}")))
+        }
+    }
+
+    /// An (x, y) position: finite, within ±[`MAX_COORD`].
+    pub fn point<'de, D: Deserializer<'de>>(d: D) -> Result<(f32, f32), D::Error> {
+        let (x, y) = <(f32, f32)>::deserialize(d)?;
+        for v in [x, y] {
+            finite::<D::Error>(v, "a coordinate")?;
+            if v.abs() > MAX_COORD {
+                return Err(D::Error::custom(format!(
+                    "coordinate {v} is out of range: expected within ±{MAX_COORD} m"
+                )));
+            }
+        }
+        Ok((x, y))
+    }
+
+    /// A full size (x, y, z): each finite, > 0 and at most [`MAX_SIZE`].
+    pub fn size<'de, D: Deserializer<'de>>(d: D) -> Result<(f32, f32, f32), D::Error> {
+        let (x, y, z) = <(f32, f32, f32)>::deserialize(d)?;
+        for v in [x, y, z] {
+            check_length::<D::Error>(v, "a size")?;
+        }
+        Ok((x, y, z))
+    }
+
+    /// A length (a door width): finite, > 0 and at most [`MAX_SIZE`].
+    pub fn length<'de, D: Deserializer<'de>>(d: D) -> Result<f32, D::Error> {
+        let v = f32::deserialize(d)?;
+        check_length::<D::Error>(v, "a width")
+    }
+
+    fn check_length<E: Error>(v: f32, what: &str) -> Result<f32, E> {
+        finite::<E>(v, what)?;
+        if v <= 0.0 || v > MAX_SIZE {
+            return Err(E::custom(format!(
+                "{what} must be greater than 0 and at most {MAX_SIZE} m, got {v}"
+            )));
+        }
+        Ok(v)
+    }
+
+    /// 1-based line of the first occurrence of `needle` in `text` (1 if absent).
+    fn line_of(text: &str, needle: &str) -> usize {
+        text.find(needle)
+            .map_or(1, |i| text[..i].matches('\n').count() + 1)
+    }
+
+    /// Rooms have min < max on both axes, and the rooms together span at most
+    /// [`MAX_SCENE_EXTENT`] along x and y. `text` is the file's RON (for the line of a room).
+    pub fn check_scene(s: &SceneSpec, text: &str, file: &str) -> Result<(), AssetError> {
+        let at = |name: &str, message: String| AssetError::Located {
+            file: file.to_string(),
+            line: line_of(text, &format!("\"{name}\"")),
+            column: 1,
+            message,
+        };
+        for r in &s.rooms {
+            if !(r.min.0 < r.max.0 && r.min.1 < r.max.1) {
+                return Err(at(
+                    &r.name,
+                    format!(
+                        "room `{}`: min {:?} must be below max {:?} on both axes",
+                        r.name, r.min, r.max
+                    ),
+                ));
+            }
+        }
+        let lo = |f: fn(&super::RoomSpec) -> f32| s.rooms.iter().map(f).fold(f32::MAX, f32::min);
+        let hi = |f: fn(&super::RoomSpec) -> f32| s.rooms.iter().map(f).fold(f32::MIN, f32::max);
+        let span = (hi(|r| r.max.0) - lo(|r| r.min.0)).max(hi(|r| r.max.1) - lo(|r| r.min.1));
+        if span > MAX_SCENE_EXTENT {
+            // Name the largest room.
+            let far = s
+                .rooms
+                .iter()
+                .max_by(|a, b| {
+                    let d = |r: &super::RoomSpec| (r.max.0 - r.min.0).max(r.max.1 - r.min.1);
+                    d(a).total_cmp(&d(b))
+                })
+                .expect("a scene with a span has rooms");
+            return Err(at(
+                &far.name,
+                format!(
+                    "the rooms span {span} m: expected at most {MAX_SCENE_EXTENT} m along x and y \
+                     (room `{}` is {} x {} m)",
+                    far.name,
+                    far.max.0 - far.min.0,
+                    far.max.1 - far.min.1
+                ),
+            ));
+        }
+        Ok(())
     }
 }
