@@ -299,6 +299,8 @@ pub enum RunError {
     NoCombos,
     #[error("agent backend: {0}")]
     Agent(String),
+    #[error(transparent)]
+    Perturb(#[from] dynaplan_perturb::ConfigError),
 }
 
 /// The engine app with the default plugins, ready to be updated by hand.
@@ -402,6 +404,10 @@ pub fn run(
         .unwrap_or_else(|| (0..lib.combos.len()).collect());
     if combos.is_empty() {
         return Err(RunError::NoCombos);
+    }
+    // A budget the schedule cannot honour is refused, also when the config is built in code.
+    if let Some(p) = &cfg.perturb {
+        p.check("perturbation config")?;
     }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(cfg.threads.max(1))

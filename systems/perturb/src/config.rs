@@ -74,6 +74,9 @@ impl Default for PerturbConfig {
     }
 }
 
+/// Largest node budget of the recoverability search (`recover_search_nodes`).
+pub const MAX_RECOVER_SEARCH_NODES: usize = 5_000_000;
+
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     #[error("{path}: {message}")]
@@ -127,6 +130,32 @@ impl PerturbConfig {
             return bad(
                 "red_max_termination: only 0 is supported (no perturbation of DONE)".into(),
             );
+        }
+        // One schedule slot per level (`PerturbPlan`): a larger budget would be cut silently.
+        for (field, n, level) in [
+            ("red_max_step", self.red_max_step, "execution-level"),
+            ("red_max_planner", self.red_max_planner, "environment-level"),
+        ] {
+            if n > 1 {
+                return bad(format!(
+                    "{field}: {n} is not supported: an episode has at most 1 {level} \
+                     perturbation (the schedule has one slot per level); use 0 or 1"
+                ));
+            }
+        }
+        let slots = self.red_max_step + self.red_max_planner;
+        if self.red_max_total > slots {
+            return bad(format!(
+                "red_max_total ({}) exceeds red_max_step + red_max_planner ({slots}): \
+                 the extra perturbations could never be scheduled",
+                self.red_max_total
+            ));
+        }
+        if !(1..=MAX_RECOVER_SEARCH_NODES).contains(&self.recover_search_nodes) {
+            return bad(format!(
+                "recover_search_nodes must be within 1..={MAX_RECOVER_SEARCH_NODES}, got {}",
+                self.recover_search_nodes
+            ));
         }
         if self.red_force_total_target > self.red_max_total {
             return bad(format!(
@@ -185,6 +214,53 @@ mod tests {
     #[test]
     fn unknown_field_is_an_error() {
         assert!(PerturbConfig::parse("(red_max_totl: 2)", "c.ron").is_err());
+    }
+
+    #[test]
+    fn budgets_beyond_one_slot_per_level_are_rejected_not_cut() {
+        // 2 + 2 used to be cut to 1 + 1 without a word.
+        let e = PerturbConfig::parse(
+            "(red_force_total_target: 4, red_max_total: 4, red_max_step: 2, red_max_planner: 2)",
+            "four.ron",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.starts_with("four.ron: red_max_step: 2"), "{e}");
+        let e = PerturbConfig::parse("(red_max_planner: 2)", "p.ron").unwrap_err();
+        assert!(e.to_string().contains("red_max_planner: 2"), "{e}");
+        let e = PerturbConfig::parse("(red_max_total: 3, red_force_mode: at_most)", "t.ron")
+            .unwrap_err();
+        assert!(e.to_string().contains("red_max_total (3) exceeds"), "{e}");
+        let e = PerturbConfig::parse("(red_max_step: 0, red_max_total: 2)", "s.ron").unwrap_err();
+        assert!(e.to_string().contains("exceeds red_max_step + red_max_planner (1)"), "{e}");
+        // The paper's budget and smaller ones stay valid.
+        for ok in [
+            "()",
+            "(red_max_step: 0, red_max_total: 1, red_force_total_target: 1)",
+            "(red_max_total: 0, red_force_total_target: 0)",
+        ] {
+            PerturbConfig::parse(ok, "ok.ron").unwrap();
+        }
+    }
+
+    #[test]
+    fn budget_fields_at_their_maximum_are_rejected() {
+        let max = u32::MAX;
+        for field in [
+            "red_max_step",
+            "red_max_planner",
+            "red_max_total",
+            "red_force_total_target",
+            "red_max_termination",
+        ] {
+            let e = PerturbConfig::parse(&format!("({field}: {max})"), "max.ron").unwrap_err();
+            assert!(matches!(e, ConfigError::Invalid { .. }), "{field}: {e}");
+        }
+        let e = PerturbConfig::parse(&format!("(recover_search_nodes: {})", usize::MAX), "n.ron")
+            .unwrap_err();
+        assert!(e.to_string().contains("recover_search_nodes"), "{e}");
+        let e = PerturbConfig::parse("(recover_search_nodes: 0)", "n.ron").unwrap_err();
+        assert!(e.to_string().contains("recover_search_nodes"), "{e}");
     }
 
     #[test]
