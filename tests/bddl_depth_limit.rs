@@ -10,8 +10,8 @@ fn check(path: &std::path::Path) -> (bool, String) {
         .arg(path)
         .output()
         .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout).to_string()
-        + &String::from_utf8_lossy(&out.stderr);
+    let text =
+        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
     // A stack overflow kills the process with a signal: no exit code.
     assert!(out.status.code().is_some(), "killed by a signal: {text}");
     (out.status.success(), text)

@@ -13,7 +13,14 @@ fn eval_with(ron: &str) -> (Option<i32>, String, Duration) {
     std::fs::write(&f, ron).unwrap();
     let t = Instant::now();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_dynaplan"))
-        .args(["eval", "--planner", "oracle", "--symbolic", "--episodes", "1"])
+        .args([
+            "eval",
+            "--planner",
+            "oracle",
+            "--symbolic",
+            "--episodes",
+            "1",
+        ])
         .arg("--perturb")
         .arg(&f)
         .arg("--out")
@@ -30,7 +37,10 @@ fn two_plus_two_is_refused_naming_the_file_and_field() {
         "(red_force_total_target: 4, red_max_total: 4, red_max_step: 2, red_max_planner: 2)",
     );
     assert_eq!(code, Some(1), "{err}");
-    assert!(err.contains("budget.ron: red_max_step: 2 is not supported"), "{err}");
+    assert!(
+        err.contains("budget.ron: red_max_step: 2 is not supported"),
+        "{err}"
+    );
 }
 
 #[test]

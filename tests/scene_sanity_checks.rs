@@ -40,7 +40,11 @@ fn small_assets() -> tempfile::TempDir {
     let side = std::fs::read_to_string(src.join("tasks/store_milk.ron")).unwrap();
     let start = side.find("scenes:").unwrap();
     let end = start + side[start..].find(']').unwrap() + 1;
-    let side = format!("{}scenes: [\"apartment_a\"]{}", &side[..start], &side[end..]);
+    let side = format!(
+        "{}scenes: [\"apartment_a\"]{}",
+        &side[..start],
+        &side[end..]
+    );
     std::fs::write(d.path().join("tasks/store_milk.ron"), side).unwrap();
     d
 }
@@ -49,7 +53,9 @@ fn small_assets() -> tempfile::TempDir {
 fn edit(dir: &Path, rel: &str, from: &str, to: &str) -> usize {
     let p = dir.join(rel);
     let s = std::fs::read_to_string(&p).unwrap();
-    let at = s.find(from).unwrap_or_else(|| panic!("{from} not in {rel}"));
+    let at = s
+        .find(from)
+        .unwrap_or_else(|| panic!("{from} not in {rel}"));
     std::fs::write(&p, s.replacen(from, to, 1)).unwrap();
     s[..at].matches('\n').count() + 1
 }

@@ -253,7 +253,10 @@ mod tests {
         assert_eq!(e.line, 2, "{e}");
         assert!(e.message.contains("nested more than 64 deep"), "{e}");
         // 200k bare parens, unbalanced or not.
-        for src in ["(".repeat(200_000), "(".repeat(100_000) + &")".repeat(100_000)] {
+        for src in [
+            "(".repeat(200_000),
+            "(".repeat(100_000) + &")".repeat(100_000),
+        ] {
             let e = read_all(&src, "parens.bddl").unwrap_err();
             assert_eq!((e.line, e.column), (1, MAX_NESTING + 1), "{e}");
         }

@@ -592,7 +592,9 @@ pub mod sanity {
         if v.is_finite() {
             Ok(v)
         } else {
-            Err(E::custom(format!("{what} must be a finite number, got {v}")))
+            Err(E::custom(format!(
+                "{what} must be a finite number, got {v}"
+            )))
         }
     }
 

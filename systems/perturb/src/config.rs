@@ -232,7 +232,11 @@ mod tests {
             .unwrap_err();
         assert!(e.to_string().contains("red_max_total (3) exceeds"), "{e}");
         let e = PerturbConfig::parse("(red_max_step: 0, red_max_total: 2)", "s.ron").unwrap_err();
-        assert!(e.to_string().contains("exceeds red_max_step + red_max_planner (1)"), "{e}");
+        assert!(
+            e.to_string()
+                .contains("exceeds red_max_step + red_max_planner (1)"),
+            "{e}"
+        );
         // The paper's budget and smaller ones stay valid.
         for ok in [
             "()",
