@@ -463,6 +463,13 @@ pub(crate) fn visit_raw(
     read(path, opts, Some(&mut visit))
 }
 
+/// Largest uncompressed size a chunk of `compressed` bytes may declare: 1024 times its
+/// compressed size (zstd reaches that only on degenerate input; the writer's chunks are
+/// [`CHUNK_SIZE`](crate::CHUNK_SIZE) of JSON and PNG), and never less than 64 MiB.
+pub(crate) fn chunk_size_limit(compressed: u64) -> u64 {
+    compressed.saturating_mul(1024).max(64 << 20)
+}
+
 fn read<'v>(
     path: &Path,
     opts: &ReadOptions,
@@ -509,6 +516,18 @@ fn read<'v>(
                     }
                 };
                 if let Record::Chunk { header, data } = rec {
+                    // The decompressor allocates the declared size up front: a damaged header
+                    // must not make it allocate more than any real chunk of this file needs.
+                    let limit = chunk_size_limit(data.len() as u64);
+                    if header.uncompressed_size > limit {
+                        cut = Some(format!(
+                            "bad chunk at byte {valid}: it declares {} bytes uncompressed from {} \
+                             compressed (at most {limit} expected; damaged chunk header?)",
+                            header.uncompressed_size,
+                            data.len()
+                        ));
+                        break;
+                    }
                     // Decode the whole chunk before using any of it: a damaged chunk counts as
                     // the cut, never as half an episode.
                     let inner: Result<Vec<Record>, _> =

@@ -628,3 +628,51 @@ fn finish_without_a_recorder_is_a_no_op() {
 }
 
 mod resume;
+
+/// Byte offsets of the `uncompressed_size` field of every chunk record of an MCAP file.
+fn chunk_size_fields(bytes: &[u8]) -> Vec<usize> {
+    let mut out = vec![];
+    let mut at = 8;
+    while at + 9 <= bytes.len() {
+        let op = bytes[at];
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        if op == 0x06 {
+            // Chunk body: message_start_time, message_end_time, then uncompressed_size.
+            out.push(at + 9 + 16);
+        }
+        if op == 0x02 {
+            break; // footer
+        }
+        at += 9 + len;
+    }
+    out
+}
+
+#[test]
+fn a_bit_flip_in_a_chunk_header_is_a_clear_error_not_a_huge_allocation() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("full.mcap");
+    scenario(&path, false);
+    let bytes = std::fs::read(&path).unwrap();
+    let fields = chunk_size_fields(&bytes);
+    assert!(fields.len() >= 2, "{} chunks", fields.len());
+    let bad = dir.path().join("flipped.mcap");
+    for (i, &f) in fields.iter().enumerate() {
+        // One bit high in the declared size: ~1e18 bytes (bit 59), and a moderate 2^40.
+        for bit in [59u32, 40] {
+            let mut b = bytes.clone();
+            let size = u64::from_le_bytes(b[f..f + 8].try_into().unwrap()) ^ (1u64 << bit);
+            b[f..f + 8].copy_from_slice(&size.to_le_bytes());
+            std::fs::write(&bad, &b).unwrap();
+            let e = read_log(&bad).unwrap_err().to_string();
+            assert!(
+                e.contains("bad chunk") && e.contains(&format!("declares {size} bytes")),
+                "chunk {i}, bit {bit}: {e}"
+            );
+            // Tolerant readers keep the complete chunks before it and stop there.
+            let log = read_log_partial(&bad).unwrap();
+            assert!(log.truncated, "chunk {i}");
+            assert!(finished_episodes(&bad).is_ok(), "chunk {i}");
+        }
+    }
+}
