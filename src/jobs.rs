@@ -720,20 +720,155 @@ pub fn logged_results(log: &dynaplan_record::LogContents) -> Vec<EpisodeResult> 
         .collect()
 }
 
+/// Keys of a recorded run spec that do not change what a run produces (how an agent client
+/// waits, retries and caches): a resume may change them.
+const OPERATIONAL_KEYS: [&str; 7] = [
+    "timeout",
+    "max_retries",
+    "backoff_base",
+    "max_backoff",
+    "max_in_flight",
+    "cache_path",
+    "api_key_env",
+];
+
+fn without_operational(v: &Value) -> Value {
+    match v {
+        Value::Object(m) => Value::Object(
+            m.iter()
+                .filter(|(k, _)| !OPERATIONAL_KEYS.contains(&k.as_str()))
+                .map(|(k, v)| (k.clone(), without_operational(v)))
+                .collect(),
+        ),
+        Value::Array(a) => Value::Array(a.iter().map(without_operational).collect()),
+        other => other.clone(),
+    }
+}
+
+/// Refuse to resume a log recorded with another run spec (seed, stage, planner, split...):
+/// its episodes would be mixed with episodes of this configuration. Lists what differs.
+pub fn check_resume_spec(log_meta: &Value, now: &Value, log: &Path) -> Result<(), JobError> {
+    if log_meta.is_null() || now.is_null() {
+        return Ok(());
+    }
+    let (a, b) = (without_operational(log_meta), without_operational(now));
+    if a == b {
+        return Ok(());
+    }
+    let empty = serde_json::Map::new();
+    let (ma, mb) = (
+        a.as_object().unwrap_or(&empty),
+        b.as_object().unwrap_or(&empty),
+    );
+    let mut keys: Vec<&String> = ma.keys().chain(mb.keys()).collect();
+    keys.sort();
+    keys.dedup();
+    let diff: Vec<String> = keys
+        .into_iter()
+        .filter(|k| ma.get(*k) != mb.get(*k))
+        .map(|k| {
+            let show = |v: Option<&Value>| {
+                let t = v.map_or("(absent)".to_string(), Value::to_string);
+                if t.len() > 80 {
+                    format!("{}...", &t[..t.floor_char_boundary(77)])
+                } else {
+                    t
+                }
+            };
+            format!(
+                "{k}: {} in the log, {} now",
+                show(ma.get(k)),
+                show(mb.get(k))
+            )
+        })
+        .collect();
+    Err(JobError::Input(format!(
+        "{}: --resume refused: the log was recorded with another run configuration ({}); resume \
+         with the same flags, or write to another --out",
+        log.display(),
+        if diff.is_empty() {
+            "its run spec differs".to_string()
+        } else {
+            diff.join("; ")
+        }
+    )))
+}
+
+/// Where `--resume` keeps the log it continues from.
+pub fn interrupted_path(log: &Path) -> PathBuf {
+    log.with_extension("mcap.interrupted")
+}
+
+/// A name next to `log` that no file has yet (`episodes.mcap.partial`, `.partial.2`, ...).
+fn unused_partial_path(log: &Path) -> PathBuf {
+    let first = log.with_extension("mcap.partial");
+    if !first.exists() {
+        return first;
+    }
+    (2..)
+        .map(|i| log.with_extension(format!("mcap.partial.{i}")))
+        .find(|p| !p.exists())
+        .expect("some name is free")
+}
+
 /// Run a job, resuming from its interrupted log when `resume` is set: the log is moved to
 /// `episodes.mcap.interrupted`, its finished episodes are carried into the new log and into
 /// the results, and only the others run. The results equal those of an uninterrupted run.
+///
+/// The interrupted log is never overwritten by a log with fewer finished episodes: when a
+/// previous `--resume` was itself killed (both `episodes.mcap` and `episodes.mcap.interrupted`
+/// exist), the new `episodes.mcap` replaces the interrupted one only if it holds every episode
+/// the interrupted one finished; otherwise it is kept as `episodes.mcap.partial[.N]` and the run
+/// resumes from the interrupted log again. A log recorded with another run spec (seed, stage,
+/// planner, ...; see [`check_resume_spec`]) is refused before any file is moved.
 pub fn run_resumable(
     lib: &Library,
     cfg: &RunConfig,
     resume: bool,
     mut on_done: impl FnMut(&EpisodeResult),
 ) -> Result<Vec<EpisodeResult>, JobError> {
-    let Some(path) = cfg.record.clone().filter(|p| resume && p.exists()) else {
+    let Some(path) = cfg.record.clone().filter(|_| resume) else {
         return Ok(runner::run(lib, cfg, on_done)?);
     };
-    let old = path.with_extension("mcap.interrupted");
-    std::fs::rename(&path, &old).map_err(io(&path))?;
+    let old = interrupted_path(&path);
+    // What each log finished (None: no such file; a log cut inside its header has nothing
+    // finished and no spec), and the spec checks, before anything moves.
+    let finished = |p: &Path| -> Result<Option<std::collections::BTreeSet<u64>>, JobError> {
+        if !p.exists() {
+            return Ok(None);
+        }
+        Ok(Some(match dynaplan_record::finished_episodes(p) {
+            Ok((log, done)) => {
+                check_resume_spec(&log.meta, &cfg.record_meta, p)?;
+                done
+            }
+            Err(_) => Default::default(),
+        }))
+    };
+    let (now, before) = (finished(&path)?, finished(&old)?);
+    match (now, before) {
+        (None, None) => return Ok(runner::run(lib, cfg, on_done)?),
+        (Some(_), None) => std::fs::rename(&path, &old).map_err(io(&path))?,
+        (Some(new), Some(prev)) => {
+            if new.is_superset(&prev) {
+                // The newer log holds every episode the interrupted one has: it may replace it.
+                std::fs::rename(&path, &old).map_err(io(&path))?;
+            } else {
+                // A resume killed during its copy-over: keep both, continue from the old one.
+                let keep = unused_partial_path(&path);
+                std::fs::rename(&path, &keep).map_err(io(&path))?;
+                eprintln!(
+                    "resume: {} holds fewer finished episodes than {} (a resume was interrupted); \
+                     kept it as {} and resuming from {}",
+                    path.display(),
+                    old.display(),
+                    keep.display(),
+                    old.display()
+                );
+            }
+        }
+        (None, Some(_)) => {}
+    }
     let (carry, carried) = match dynaplan_record::CarryOver::finished_in(&old) {
         Ok((c, _)) => {
             // Read again with the images (the SFT export needs them).
@@ -834,4 +969,133 @@ pub fn export(
             ""
         }
     ))
+}
+
+/// What each command writes into its output folder (`--out`): file and folder names, a
+/// trailing `*` matching a prefix. `--force` removes these (and nothing else) before writing.
+pub mod outputs {
+    pub const RUN: &[&str] = &[
+        "trajectories.jsonl",
+        "summary.json",
+        "episodes.mcap",
+        "steps",
+    ];
+    pub const SYNTHESIZE: &[&str] = &[
+        "trajectories.jsonl",
+        "summary.json",
+        "sft",
+        "episodes.mcap",
+        "episodes.mcap.interrupted",
+        "episodes.mcap.partial*",
+    ];
+    pub const EVAL: &[&str] = &[
+        "trajectories.jsonl",
+        "summary.json",
+        "metrics.json",
+        "report.md",
+        "report.html",
+        "episodes.mcap",
+        "episodes.mcap.interrupted",
+        "episodes.mcap.partial*",
+    ];
+    /// `export` and `merge`: the files of a synthesis or an eval folder, without the log.
+    pub const EXPORT: &[&str] = &[
+        "trajectories.jsonl",
+        "summary.json",
+        "sft",
+        "metrics.json",
+        "report.md",
+        "report.html",
+    ];
+    pub const REPLAY: &[&str] = &["trajectories.jsonl"];
+    pub const DEMO: &[&str] = &[
+        "stage1",
+        "stage2",
+        "eval_belief",
+        "eval_belief_no_episodic",
+        "comparison.md",
+    ];
+    pub const EXPERIMENT: &[&str] = &["models", "synth_*", "eval_*", "report.md"];
+}
+
+fn owned_by(name: &str, owned: &[&str]) -> bool {
+    owned.iter().any(|o| match o.strip_suffix('*') {
+        Some(prefix) => name.starts_with(prefix),
+        None => name == *o,
+    })
+}
+
+/// Make `dir` ready for a command's outputs. A missing or empty folder is created / used; with
+/// `resume`, the folder is continued as it is. A non-empty folder is refused (an old results
+/// folder would keep stale files, such as `sft/images` of a larger run) unless `force`: then
+/// the entries the command writes (`owned`, see [`outputs`]) are removed first and every other
+/// entry is left alone.
+pub fn prepare_out(dir: &Path, owned: &[&str], force: bool, resume: bool) -> Result<(), JobError> {
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    if resume {
+        return Ok(());
+    }
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .map_err(io(dir))?
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    if names.is_empty() {
+        return Ok(());
+    }
+    names.sort();
+    if !force {
+        let shown: Vec<&str> = names.iter().take(5).map(String::as_str).collect();
+        return Err(JobError::Input(format!(
+            "{} is not empty ({}{}): refusing to write over an old results folder (its stale \
+             files would stay); choose another --out, or pass --force to delete this command's \
+             outputs there ({}) first",
+            dir.display(),
+            shown.join(", "),
+            if names.len() > shown.len() {
+                ", ..."
+            } else {
+                ""
+            },
+            owned.join(", ")
+        )));
+    }
+    for n in names.iter().filter(|n| owned_by(n, owned)) {
+        let p = dir.join(n);
+        let r = if p.is_dir() && !p.is_symlink() {
+            std::fs::remove_dir_all(&p)
+        } else {
+            std::fs::remove_file(&p)
+        };
+        r.map_err(io(&p))?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod out_tests {
+    use super::*;
+
+    #[test]
+    fn owned_names_match_exactly_or_by_prefix() {
+        assert!(owned_by("sft", outputs::SYNTHESIZE));
+        assert!(owned_by("episodes.mcap.partial.2", outputs::SYNTHESIZE));
+        assert!(!owned_by("sft2", outputs::SYNTHESIZE));
+        assert!(owned_by("eval_test_base", outputs::EXPERIMENT));
+        assert!(!owned_by("notes.txt", outputs::EVAL));
+    }
+
+    #[test]
+    fn resume_specs_compare_without_operational_keys() {
+        let a = json!({"seed": 1, "planner": {"OpenAi": {"model": "m", "timeout": {"secs": 60}}}});
+        let b = json!({"seed": 1, "planner": {"OpenAi": {"model": "m", "timeout": {"secs": 5}}}});
+        check_resume_spec(&a, &b, Path::new("x.mcap")).unwrap();
+        let c = json!({"seed": 2, "planner": {"OpenAi": {"model": "m", "timeout": {"secs": 5}}}});
+        let e = check_resume_spec(&a, &c, Path::new("x.mcap"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("seed: 1 in the log, 2 now"), "{e}");
+        assert!(!e.contains("planner"), "{e}");
+        check_resume_spec(&Value::Null, &c, Path::new("x.mcap")).unwrap();
+    }
 }
