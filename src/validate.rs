@@ -5,10 +5,22 @@
 //! the report.
 
 use crate::runner::{ground_variant, prepare_episode};
+use dynaplan_agents::oracle::{SearchLimits, SearchOptions, SearchOutcome};
 use dynaplan_core::assets::{Library, LoadStage, TaskLoadError};
 use dynaplan_core::prelude::*;
 use dynaplan_core::variant::SceneVariation;
 use serde::Serialize;
+
+/// How `validate` words a search that ended without a plan: `budget` (the node budget ran out),
+/// `time` (the wall-clock guard fired first) or `exhausted` (no plan within the depth limit).
+pub fn outcome_name(o: SearchOutcome) -> &'static str {
+    match o {
+        SearchOutcome::Solved => "solved",
+        SearchOutcome::Exhausted => "exhausted",
+        SearchOutcome::Budget => "budget",
+        SearchOutcome::Time => "time",
+    }
+}
 
 #[derive(Clone, Debug, Serialize)]
 pub struct ComboReport {
@@ -27,6 +39,9 @@ pub struct ComboReport {
     pub reference_plan_inserted: usize,
     pub oracle_ok: bool,
     pub oracle_length: Option<usize>,
+    /// How the oracle's search ended: solved, budget (node budget ran out: "unsolved:
+    /// budget"), time (wall-clock guard) or exhausted (no plan within the depth limit).
+    pub oracle_outcome: Option<&'static str>,
     /// Wall time of the oracle's search, in milliseconds.
     pub oracle_ms: f64,
     /// Seeded scene variants checked (ground, reference plan, oracle) and how many passed.
@@ -142,15 +157,28 @@ fn check_episode(
     ci: usize,
     es: &EpisodeStatic,
     st: &SimState,
-) -> (Result<usize, String>, Result<usize, String>, f64) {
+    limits: SearchLimits,
+) -> (
+    Result<usize, String>,
+    Result<usize, String>,
+    f64,
+    &'static str,
+) {
     let task = &lib.tasks[lib.combos[ci].task];
     let replayed = replay_reference(reg, task, es, st);
     let t = std::time::Instant::now();
-    let plan = dynaplan_agents::oracle::plan(reg, es, st, Default::default());
+    let report =
+        dynaplan_agents::oracle::plan_with_report(reg, es, st, &SearchOptions::new(limits));
     let ms = t.elapsed().as_secs_f64() * 1000.0;
     // The oracle's plan must itself replay to the completed task and an accepted DONE.
-    let oracle = match plan {
-        None => Err("the oracle found no plan".to_string()),
+    let oracle = match report.plan {
+        None => Err(format!(
+            "the oracle found no plan: unsolved: {} ({} search nodes, limit {}, depth {})",
+            outcome_name(report.outcome),
+            report.nodes,
+            limits.max_nodes,
+            limits.max_depth
+        )),
         Some(p) => {
             let texts: Vec<String> = p.iter().map(|a| a.to_string()).collect();
             replay(reg, es, st, &texts)
@@ -158,7 +186,7 @@ fn check_episode(
                 .map(|()| p.len())
         }
     };
-    (oracle, replayed, ms)
+    (oracle, replayed, ms, outcome_name(report.outcome))
 }
 
 /// Like [`validate`], also checking `variants` seeded variants of every combination's scene
@@ -180,6 +208,7 @@ fn row(task: &str, scene: &str) -> ComboReport {
         reference_plan_inserted: 0,
         oracle_ok: false,
         oracle_length: None,
+        oracle_outcome: None,
         oracle_ms: 0.0,
         variants_checked: 0,
         variants_ok: 0,
@@ -198,6 +227,19 @@ pub fn validate_all(
     variants: usize,
     variation: &SceneVariation,
 ) -> Report {
+    validate_limited(lib, skipped, variants, variation, SearchLimits::default())
+}
+
+/// [`validate_all`] with the oracle's search limits: every search of every combination stops
+/// at `limits.max_nodes` (and at the default wall-clock guard); an unsolved combination's
+/// error says why (`unsolved: budget`, `unsolved: time`, `unsolved: exhausted`).
+pub fn validate_limited(
+    lib: &Library,
+    skipped: &[TaskLoadError],
+    variants: usize,
+    variation: &SceneVariation,
+    limits: SearchLimits,
+) -> Report {
     let reg = registry();
     let mut combos = vec![];
     for (ci, c) in lib.combos.iter().enumerate() {
@@ -208,8 +250,10 @@ pub fn validate_all(
             Err(e) => r.error = Some(e.to_string()),
             Ok(s) => {
                 r.grounded = true;
-                let (oracle, replayed, ms) = check_episode(&reg, lib, ci, &s.data, &s.init);
+                let (oracle, replayed, ms, outcome) =
+                    check_episode(&reg, lib, ci, &s.data, &s.init, limits);
                 r.oracle_ms = ms;
+                r.oracle_outcome = Some(outcome);
                 match replayed {
                     Ok(n) => {
                         r.reference_plan_ok = true;
@@ -235,7 +279,8 @@ pub fn validate_all(
                 let outcome = ground_variant(lib, ci, seed, 0, variation)
                     .map_err(|e| e.to_string())
                     .and_then(|(es, st)| {
-                        let (oracle, replayed, _) = check_episode(&reg, lib, ci, &es, &st);
+                        let (oracle, replayed, _, _) =
+                            check_episode(&reg, lib, ci, &es, &st, limits);
                         replayed.and(oracle).map(|_| ())
                     });
                 match outcome {
