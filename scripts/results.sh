@@ -6,7 +6,8 @@ cd "$(dirname "$0")/.."
 out=${1:-out/results}
 cargo build --release --quiet
 d=./target/release/dynaplan
-common=(--split all --seed 1)
+# --force: re-running replaces the previous outputs in place (see docs/reliability.md).
+common=(--split all --seed 1 --force)
 mkdir -p "$out"
 # 1. The privileged oracle under perturbation.
 $d eval --planner oracle "${common[@]}" --out "$out/oracle_perturbed"
@@ -19,8 +20,8 @@ $d eval --planner belief "${common[@]}" --out "$out/belief_memory"
 $d eval --planner belief "${common[@]}" --no-episodic-memory --out "$out/belief_no_episodic"
 $d compare "$out/belief_memory" "$out/belief_no_episodic" --markdown "$out/compare_episodic.md"
 # 4. Stage-1 vs stage-2 synthesis on the same training episodes.
-$d synthesize --stage 1 --split train --seed 1 --out "$out/stage1"
-$d synthesize --stage 2 --split train --seed 1 --out "$out/stage2"
+$d synthesize --stage 1 --split train --seed 1 --force --out "$out/stage1"
+$d synthesize --stage 2 --split train --seed 1 --force --out "$out/stage2"
 python3 - "$out" <<'PY'
 import json, sys
 o = sys.argv[1]
@@ -33,4 +34,4 @@ PY
 # 5. Staged SFT of DynaPlanner-small (dynaplan_learn): stage-1 data -> train -> stage-2 data with
 #    the stage-1 model (guard + DynaPerturb) -> train from stage 1, plus the guard ablation;
 #    base / stage 1 / stage 2 evaluated paired on val and test. Table: $out/staged_sft/report.md.
-$d experiment staged-sft --seed 1 --out "$out/staged_sft"
+$d experiment staged-sft --seed 1 --force --out "$out/staged_sft"

@@ -23,6 +23,57 @@ struct Cli {
     cmd: Cmd,
 }
 
+/// Most episodes one command runs (`--episodes`); larger runs are split with `--shard`.
+const MAX_EPISODES: usize = 1_000_000;
+/// Most worker threads (`--threads`).
+const MAX_THREADS: usize = 256;
+/// Longest per-attempt timeout of a model request (`--timeout`), in seconds (one day).
+const MAX_TIMEOUT_S: f64 = 86_400.0;
+/// Largest oracle node budget a command accepts (`--max-nodes`).
+const MAX_SEARCH_NODES: usize = 50_000_000;
+/// Most model requests in flight (`--max-in-flight`).
+const MAX_IN_FLIGHT: usize = 65_536;
+
+fn parse_bounded(s: &str, flag: &str, lo: usize, hi: usize) -> Result<usize, String> {
+    let n: u128 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{flag} expects a whole number in {lo}..={hi}, got `{s}`"))?;
+    if n < lo as u128 || n > hi as u128 {
+        return Err(format!("{flag} must be within {lo}..={hi}, got {n}"));
+    }
+    Ok(n as usize)
+}
+
+fn parse_episodes(s: &str) -> Result<usize, String> {
+    parse_bounded(s, "--episodes", 1, MAX_EPISODES)
+}
+
+fn parse_threads(s: &str) -> Result<usize, String> {
+    parse_bounded(s, "--threads", 1, MAX_THREADS)
+}
+
+fn parse_in_flight(s: &str) -> Result<usize, String> {
+    parse_bounded(s, "--max-in-flight", 1, MAX_IN_FLIGHT)
+}
+
+fn parse_max_nodes(s: &str) -> Result<usize, String> {
+    parse_bounded(s, "--max-nodes", 2, MAX_SEARCH_NODES)
+}
+
+fn parse_timeout(s: &str) -> Result<f64, String> {
+    let t: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("--timeout expects seconds (a number), got `{s}`"))?;
+    if !t.is_finite() || t <= 0.0 || t > MAX_TIMEOUT_S {
+        return Err(format!(
+            "--timeout must be a finite number of seconds in (0, {MAX_TIMEOUT_S}], got {s}"
+        ));
+    }
+    Ok(t)
+}
+
 #[derive(clap::Args, Clone)]
 struct Common {
     /// Assets folder (default: the bundled one).
@@ -49,13 +100,13 @@ struct PlannerArgs {
     #[arg(long, default_value = "OPENAI_API_KEY")]
     api_key_env: String,
     /// openai: per-attempt timeout in seconds.
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, value_parser = parse_timeout)]
     timeout: f64,
     /// openai: retries on 429/5xx/timeouts.
     #[arg(long, default_value_t = 3)]
     retries: u32,
     /// openai: requests in flight at most.
-    #[arg(long, default_value_t = 256)]
+    #[arg(long, default_value_t = 256, value_parser = parse_in_flight)]
     max_in_flight: usize,
     /// openai: persistent response cache (an embedded database file).
     #[arg(long)]
@@ -154,7 +205,7 @@ impl PlannerArgs {
 struct JobArgs {
     /// Episodes to run (default: one per selected combination). Episode i runs combination
     /// i mod (number selected).
-    #[arg(long)]
+    #[arg(long, value_parser = parse_episodes)]
     episodes: Option<usize>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -169,8 +220,12 @@ struct JobArgs {
     shard: Option<String>,
     /// Continue an interrupted run in the same --out folder: finished episodes are taken from
     /// its episodes.mcap, the others run again.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "force")]
     resume: bool,
+    /// Write into a non-empty --out folder: first delete what this command writes there
+    /// (other files stay). Without it a non-empty folder is refused.
+    #[arg(long)]
+    force: bool,
     /// Perturbation budget and types (RON, SPEC §4 fields; default: exactly 2 per episode,
     /// at most 1 environment- and 1 execution-level, of the paper's default types: open/closed
     /// flip, toggle flip, action failure; assets/perturb/broad.ron enables all six).
@@ -182,8 +237,8 @@ struct JobArgs {
     /// Most episodes alive in the world at once (default: all).
     #[arg(long, default_value_t = 0)]
     batch: usize,
-    /// Worker threads for parallel stages.
-    #[arg(long, default_value_t = 2)]
+    /// Worker threads for parallel stages (1..=256).
+    #[arg(long, default_value_t = 2, value_parser = parse_threads)]
     threads: usize,
     /// Skip physics settling (symbolic execution).
     #[arg(long)]
@@ -397,6 +452,10 @@ enum Cmd {
     Demo {
         #[arg(long, default_value = "out/demo")]
         out: PathBuf,
+        /// Write into a non-empty --out folder: first delete what this command writes there
+        /// (other files stay). Without it a non-empty folder is refused.
+        #[arg(long)]
+        force: bool,
         #[command(flatten)]
         common: Common,
     },
@@ -407,21 +466,25 @@ enum Cmd {
         /// Also write every step's planner context and images under DIR/steps/.
         #[arg(long)]
         save_contexts: bool,
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = 1, value_parser = parse_episodes)]
         episodes: usize,
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Most episodes alive in the world at once (default: all).
         #[arg(long, default_value_t = 0)]
         batch: usize,
-        /// Worker threads for parallel stages.
-        #[arg(long, default_value_t = 2)]
+        /// Worker threads for parallel stages (1..=256).
+        #[arg(long, default_value_t = 2, value_parser = parse_threads)]
         threads: usize,
         /// Skip physics settling (symbolic execution).
         #[arg(long)]
         symbolic: bool,
         #[arg(long)]
         out: PathBuf,
+        /// Write into a non-empty --out folder: first delete what this command writes there
+        /// (other files stay). Without it a non-empty folder is refused.
+        #[arg(long)]
+        force: bool,
         #[command(flatten)]
         variants: VariantArgs,
         #[command(flatten)]
@@ -483,6 +546,10 @@ enum Cmd {
         /// Also write the replayed trajectories.jsonl here.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Write into a non-empty --out folder: first delete what this command writes there
+        /// (other files stay). Without it a non-empty folder is refused.
+        #[arg(long, requires = "out")]
+        force: bool,
         /// Assets folder (default: the one recorded in the log, else the bundled one).
         #[arg(long)]
         assets: Option<PathBuf>,
@@ -494,6 +561,10 @@ enum Cmd {
         from: PathBuf,
         #[arg(long)]
         out: PathBuf,
+        /// Write into a non-empty --out folder: first delete what this command writes there
+        /// (other files stay). Without it a non-empty folder is refused.
+        #[arg(long)]
+        force: bool,
         /// Where SFT targets carry their reasoning (think | field; default: as synthesized).
         #[arg(long, value_name = "think|field")]
         reasoning: Option<dynaplan::sft::ReasoningMode>,
@@ -504,6 +575,10 @@ enum Cmd {
         dirs: Vec<PathBuf>,
         #[arg(long)]
         out: PathBuf,
+        /// Write into a non-empty --out folder: first delete what this command writes there
+        /// (other files stay). Without it a non-empty folder is refused.
+        #[arg(long)]
+        force: bool,
     },
     /// List tasks, scenes, primitives, perturbations or combos.
     List {
@@ -548,6 +623,10 @@ enum Cmd {
         /// --clutter, default: synthesize's variation).
         #[arg(long, default_value_t = 0)]
         variants: usize,
+        /// Oracle budget per combination (and per variant): search nodes. A combination the
+        /// oracle cannot solve within it is reported as "unsolved: budget".
+        #[arg(long, default_value_t = 400_000, value_parser = parse_max_nodes)]
+        max_nodes: usize,
         #[command(flatten)]
         variation: VariantArgs,
         #[command(flatten)]
@@ -660,7 +739,7 @@ enum BehaviorCmd {
         #[arg(long, value_name = "K", default_value_t = 1)]
         every: usize,
         /// Oracle budget: search nodes per activity.
-        #[arg(long, default_value_t = 20_000)]
+        #[arg(long, default_value_t = 20_000, value_parser = parse_max_nodes)]
         max_nodes: usize,
         /// Oracle budget: plan depth.
         #[arg(long, default_value_t = 24)]
@@ -668,8 +747,8 @@ enum BehaviorCmd {
         /// Seed of scene synthesis and grounding.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Worker threads.
-        #[arg(long, default_value_t = 2)]
+        /// Worker threads (1..=256).
+        #[arg(long, default_value_t = 2, value_parser = parse_threads)]
         threads: usize,
         /// Print the full report (every activity and the summary) as JSON.
         #[arg(long)]
@@ -722,13 +801,17 @@ enum ExperimentCmd {
     StagedSft {
         #[arg(long)]
         out: PathBuf,
+        /// Write into a non-empty --out folder: first delete what this command writes there
+        /// (other files stay). Without it a non-empty folder is refused.
+        #[arg(long)]
+        force: bool,
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Training epochs per stage.
         #[arg(long, default_value_t = 20)]
         epochs: usize,
         /// Episodes per synthesis stage (default: one per train combination).
-        #[arg(long)]
+        #[arg(long, value_parser = parse_episodes)]
         episodes: Option<usize>,
         /// Evaluation episodes per combination of val and test.
         #[arg(long, default_value_t = 1)]
@@ -855,8 +938,9 @@ fn run_with_progress(
 
 fn real_main(cli: Cli) -> Result<()> {
     match cli.cmd {
-        Cmd::Demo { out, common } => {
+        Cmd::Demo { out, force, common } => {
             let lib = load_library(&assets(&common))?;
+            dynaplan::jobs::prepare_out(&out, dynaplan::jobs::outputs::DEMO, force, false)?;
             let t0 = std::time::Instant::now();
             let d = dynaplan::demo::run(&lib, &out, |phase| eprintln!("demo: {phase}..."))?;
             for (i, s) in d.stage_summaries.iter().enumerate() {
@@ -900,6 +984,7 @@ fn real_main(cli: Cli) -> Result<()> {
             threads,
             symbolic,
             out,
+            force,
             variants,
             common,
         } => {
@@ -933,7 +1018,7 @@ fn real_main(cli: Cli) -> Result<()> {
                 ))?,
                 ..cfg
             };
-            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+            dynaplan::jobs::prepare_out(&out, dynaplan::jobs::outputs::RUN, force, false)?;
             let results = run_with_progress(&lib, &cfg)?;
             write_run(&out, &results, &cfg)?;
             if save_contexts {
@@ -967,8 +1052,12 @@ fn real_main(cli: Cli) -> Result<()> {
                 .variation(dynaplan::jobs::SYNTHESIS_VARIATION)?;
             base.record = Some(job.out.join("episodes.mcap"));
             base.reasoning = reasoning;
-            std::fs::create_dir_all(&job.out)
-                .with_context(|| format!("creating {}", job.out.display()))?;
+            dynaplan::jobs::prepare_out(
+                &job.out,
+                dynaplan::jobs::outputs::SYNTHESIZE,
+                job.force,
+                job.resume,
+            )?;
             let guard = guard.guard()?;
             let mut cfg = dynaplan::jobs::synthesis_config(
                 base,
@@ -1013,8 +1102,12 @@ fn real_main(cli: Cli) -> Result<()> {
             let mut spec = runner::RunSpec::of(&cfg, "eval", job.common.assets.as_deref());
             spec.plugins = job.plugins.clone();
             cfg.record_meta = serde_json::to_value(spec)?;
-            std::fs::create_dir_all(&job.out)
-                .with_context(|| format!("creating {}", job.out.display()))?;
+            dynaplan::jobs::prepare_out(
+                &job.out,
+                dynaplan::jobs::outputs::EVAL,
+                job.force,
+                job.resume,
+            )?;
             let pb = progress(cfg.only.as_ref().map_or(cfg.episodes, Vec::len));
             let results = dynaplan::jobs::run_resumable(&lib, &cfg, job.resume, |_| pb.inc(1))?;
             pb.finish_and_clear();
@@ -1075,6 +1168,7 @@ fn real_main(cli: Cli) -> Result<()> {
             cmd:
                 ExperimentCmd::StagedSft {
                     out,
+                    force,
                     seed,
                     epochs,
                     episodes,
@@ -1084,6 +1178,7 @@ fn real_main(cli: Cli) -> Result<()> {
                 },
         } => {
             let lib = load_library(&assets(&common))?;
+            dynaplan::jobs::prepare_out(&out, dynaplan::jobs::outputs::EXPERIMENT, force, false)?;
             let opts = dynaplan::experiment::StagedSftOptions {
                 seed,
                 epochs,
@@ -1131,11 +1226,14 @@ fn real_main(cli: Cli) -> Result<()> {
             file,
             verify,
             out,
+            force,
             assets,
         } => {
+            if let Some(out) = &out {
+                dynaplan::jobs::prepare_out(out, dynaplan::jobs::outputs::REPLAY, force, false)?;
+            }
             let r = dynaplan::jobs::replay_file(&file, assets.as_deref(), verify)?;
             if let Some(out) = out {
-                std::fs::create_dir_all(&out)?;
                 std::fs::write(
                     out.join("trajectories.jsonl"),
                     runner::trajectories_jsonl(&r.results),
@@ -1161,8 +1259,10 @@ fn real_main(cli: Cli) -> Result<()> {
         Cmd::Export {
             from,
             out,
+            force,
             reasoning,
         } => {
+            dynaplan::jobs::prepare_out(&out, dynaplan::jobs::outputs::EXPORT, force, false)?;
             let what = dynaplan::jobs::export(&from, &out, reasoning)?;
             println!(
                 "exported {what} from {} to {}",
@@ -1170,7 +1270,8 @@ fn real_main(cli: Cli) -> Result<()> {
                 out.display()
             );
         }
-        Cmd::Merge { dirs, out } => {
+        Cmd::Merge { dirs, out, force } => {
+            dynaplan::jobs::prepare_out(&out, dynaplan::jobs::outputs::EXPORT, force, false)?;
             let summary = dynaplan::jobs::merge(&dirs, &out)?;
             println!(
                 "merged {} folders: {} episodes; wrote {}",
@@ -1376,6 +1477,7 @@ fn real_main(cli: Cli) -> Result<()> {
         Cmd::Validate {
             json,
             variants,
+            max_nodes,
             variation,
             common,
         } => {
@@ -1383,7 +1485,12 @@ fn real_main(cli: Cli) -> Result<()> {
             let (lib, skipped) = dynaplan::load_library_lenient(&root)
                 .with_context(|| format!("loading {}", root.display()))?;
             let variation = variation.variation(dynaplan::jobs::SYNTHESIS_VARIATION)?;
-            let report = dynaplan::validate::validate_all(&lib, &skipped, variants, &variation);
+            let limits = dynaplan_agents::oracle::SearchLimits {
+                max_nodes,
+                ..Default::default()
+            };
+            let report =
+                dynaplan::validate::validate_limited(&lib, &skipped, variants, &variation, limits);
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
