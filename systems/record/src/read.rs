@@ -470,6 +470,39 @@ pub(crate) fn chunk_size_limit(compressed: u64) -> u64 {
     compressed.saturating_mul(1024).max(64 << 20)
 }
 
+/// The records of one chunk record (`body`: the chunk record without opcode and length), read
+/// by a linear reader whose record length limit is `limit`: the declared uncompressed size and
+/// every record inside must fit, so no damaged length field can make it allocate more.
+fn decode_chunk(body: &[u8], limit: u64) -> Result<Vec<Record<'static>>, mcap::McapError> {
+    let mut stream = Vec::with_capacity(9 + body.len());
+    stream.push(mcap::records::op::CHUNK);
+    stream.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    stream.extend_from_slice(body);
+    let limit = usize::try_from(limit).unwrap_or(usize::MAX).max(stream.len());
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_skip_start_magic(true)
+            .with_skip_end_magic(true)
+            .with_record_length_limit(limit),
+    );
+    let mut rest = &stream[..];
+    let mut out = vec![];
+    while let Some(ev) = reader.next_event() {
+        match ev? {
+            LinearReadEvent::ReadRequest(n) => {
+                let k = n.min(rest.len());
+                reader.insert(k).copy_from_slice(&rest[..k]);
+                reader.notify_read(k);
+                rest = &rest[k..];
+            }
+            LinearReadEvent::Record { data, opcode } => {
+                out.push(mcap::parse_record(opcode, data)?.into_owned());
+            }
+        }
+    }
+    Ok(out)
+}
+
 fn read<'v>(
     path: &Path,
     opts: &ReadOptions,
@@ -508,6 +541,7 @@ fn read<'v>(
             }
             Ok(LinearReadEvent::Record { data, opcode }) => {
                 let size = 9 + data.len() as u64;
+                let raw_chunk = (opcode == mcap::records::op::CHUNK).then(|| data.to_vec());
                 let rec = match mcap::parse_record(opcode, data) {
                     Ok(r) => r,
                     Err(e) => {
@@ -530,8 +564,8 @@ fn read<'v>(
                     }
                     // Decode the whole chunk before using any of it: a damaged chunk counts as
                     // the cut, never as half an episode.
-                    let inner: Result<Vec<Record>, _> =
-                        mcap::read::ChunkReader::new(header, &data[..]).and_then(|r| r.collect());
+                    // Every record inside is bounded by the same limit.
+                    let inner = decode_chunk(raw_chunk.as_deref().unwrap_or_default(), limit);
                     match inner {
                         Ok(records) => {
                             for r in records {
