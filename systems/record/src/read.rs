@@ -478,7 +478,9 @@ fn decode_chunk(body: &[u8], limit: u64) -> Result<Vec<Record<'static>>, mcap::M
     stream.push(mcap::records::op::CHUNK);
     stream.extend_from_slice(&(body.len() as u64).to_le_bytes());
     stream.extend_from_slice(body);
-    let limit = usize::try_from(limit).unwrap_or(usize::MAX).max(stream.len());
+    let limit = usize::try_from(limit)
+        .unwrap_or(usize::MAX)
+        .max(stream.len());
     let mut reader = LinearReader::new_with_options(
         LinearReaderOptions::default()
             .with_skip_start_magic(true)
