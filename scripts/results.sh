@@ -11,7 +11,8 @@ else
   cargo build --release --quiet
   d=./target/release/dynaplan
 fi
-common=(--split all --seed 1)
+# --force: re-running replaces the previous outputs in place (see docs/reliability.md).
+common=(--split all --seed 1 --force)
 mkdir -p "$out"
 # 1. The privileged oracle under perturbation.
 $d eval --planner oracle "${common[@]}" --out "$out/oracle_perturbed"
@@ -27,8 +28,8 @@ $d compare "$out/belief_memory" "$out/belief_no_episodic" --markdown "$out/compa
 $d eval --planner belief "${common[@]}" --observability full --out "$out/belief_full"
 $d compare "$out/belief_memory" "$out/belief_full" --markdown "$out/compare_observability.md"
 # 5. Stage-1 vs stage-2 synthesis on the same training episodes.
-$d synthesize --stage 1 --split train --seed 1 --out "$out/stage1"
-$d synthesize --stage 2 --split train --seed 1 --out "$out/stage2"
+$d synthesize --stage 1 --split train --seed 1 --force --out "$out/stage1"
+$d synthesize --stage 2 --split train --seed 1 --force --out "$out/stage2"
 python3 - "$out" <<'PY'
 import json, sys
 o = sys.argv[1]
@@ -42,7 +43,7 @@ PY
 #    the stage-1 model (guard + DynaPerturb) -> train from stage 1, plus the guard ablation;
 #    base / stage 1 / stage 2 evaluated paired on val and test. Table: $out/staged_sft/report.md.
 if [[ -z ${SKIP_EXPERIMENT:-} ]]; then
-  $d experiment staged-sft --seed 1 --out "$out/staged_sft"
+  $d experiment staged-sft --seed 1 --force --out "$out/staged_sft"
 fi
 # 7. BEHAVIOR-1K: every activity of the installed bddl package grounded in a synthesized scene and
 #    solved by the heuristic oracle (default budget 20000 nodes, depth 24).
