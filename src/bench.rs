@@ -29,7 +29,7 @@ pub struct BenchRow {
 
 /// Oracle plans of every combination that grounds (seed 0, episode 0) and is solved, computed
 /// once; the others are left out of the throughput measurement.
-fn plans(lib: &Library) -> Vec<(usize, Vec<Action>)> {
+pub fn plans(lib: &Library) -> Vec<(usize, Vec<Action>)> {
     let reg = registry();
     (0..lib.combos.len())
         .filter_map(|ci| {
@@ -60,43 +60,51 @@ fn restore(app: &mut bevy_app::App, e: bevy_ecs::entity::Entity, init: &SimState
     em.get_mut::<Episode>().unwrap().ticks = 0;
 }
 
-/// Run `n` episodes in one world, each executing its combination's oracle plan step by step
+/// `n` episodes in one world, each executing its combination's oracle plan step by step
 /// (one primitive per episode per tick) and restarting from its initial state when the plan is
-/// done; returns primitives resolved per second.
-fn throughput(
-    lib: &Library,
-    plans: &[(usize, Vec<Action>)],
-    n: usize,
-    mode: ExecMode,
-    min_steps: usize,
-) -> (f64, u64) {
-    if plans.is_empty() {
-        return (0.0, 0);
+/// done: the core's tick without planners.
+pub struct CoreWorld<'p> {
+    pub app: bevy_app::App,
+    plans: &'p [(usize, Vec<Action>)],
+    eps: Vec<(bevy_ecs::entity::Entity, usize, SimState)>,
+    cursor: Vec<usize>,
+}
+
+impl<'p> CoreWorld<'p> {
+    /// Spawn `n` episodes (episode i replays plan i mod the number of plans) and build their
+    /// physics worlds. `plans` must not be empty.
+    pub fn new(lib: &Library, plans: &'p [(usize, Vec<Action>)], n: usize, mode: ExecMode) -> Self {
+        assert!(!plans.is_empty(), "no plans to replay");
+        let mut app = build_app(mode);
+        let mut eps = vec![];
+        for i in 0..n {
+            // Episode i of combination c uses the grounding the plan was made for.
+            let k = i % plans.len();
+            let ci = plans[k].0;
+            let s = prepare_episode(lib, &[ci], 0, 0).expect("grounded when planned");
+            let init = s.init.clone();
+            eps.push((spawn_episode(app.world_mut(), s), k, init));
+        }
+        app.update(); // builds physics worlds
+        Self {
+            app,
+            plans,
+            eps,
+            cursor: vec![0; n],
+        }
     }
-    let mut app = build_app(mode);
-    let mut eps = vec![];
-    for i in 0..n {
-        // Episode i of combination c uses the grounding the plan was made for.
-        let k = i % plans.len();
-        let ci = plans[k].0;
-        let s = prepare_episode(lib, &[ci], 0, 0).expect("grounded when planned");
-        let init = s.init.clone();
-        eps.push((spawn_episode(app.world_mut(), s), k, init));
-    }
-    app.update(); // builds physics worlds
-    let mut steps = 0usize;
-    let mut cursor = vec![0usize; n];
-    let start = Instant::now();
-    while steps < min_steps {
-        for (k, (e, ci, init)) in eps.iter().enumerate() {
-            let plan = &plans[*ci].1;
-            if cursor[k] == plan.len() {
-                cursor[k] = 0;
-                restore(&mut app, *e, init);
+
+    /// One tick: every episode executes its next primitive. Returns the primitives resolved.
+    pub fn tick(&mut self) -> usize {
+        for (k, (e, ci, init)) in self.eps.iter().enumerate() {
+            let plan = &self.plans[*ci].1;
+            if self.cursor[k] == plan.len() {
+                self.cursor[k] = 0;
+                restore(&mut self.app, *e, init);
             }
-            let a = plan[cursor[k]].clone();
-            cursor[k] += 1;
-            let mut em = app.world_mut().entity_mut(*e);
+            let a = plan[self.cursor[k]].clone();
+            self.cursor[k] += 1;
+            let mut em = self.app.world_mut().entity_mut(*e);
             let mut ep = em.get_mut::<Episode>().unwrap();
             ep.phase = Phase::Proposed;
             ep.max_steps = u32::MAX;
@@ -108,17 +116,49 @@ fn throughput(
                 source: "bench".into(),
             });
         }
-        app.update();
-        steps += n;
+        self.app.update();
         // Keep step logs from growing without bound.
-        for (e, _, _) in &eps {
-            app.world_mut().get_mut::<StepLog>(*e).unwrap().0.clear();
+        for (e, _, _) in &self.eps {
+            self.app
+                .world_mut()
+                .get_mut::<StepLog>(*e)
+                .unwrap()
+                .0
+                .clear();
         }
+        self.eps.len()
+    }
+
+    /// Rapier simulation steps taken so far (all episodes).
+    pub fn rapier_steps(&mut self) -> u64 {
+        let mut q = self
+            .app
+            .world_mut()
+            .query::<&dynaplan_physics::EpisodePhysics>();
+        q.iter(self.app.world()).map(|p| p.steps).sum()
+    }
+}
+
+/// Run `n` episodes of [`CoreWorld`] for at least `min_steps` primitives; returns primitives
+/// resolved per second and the rapier steps taken.
+fn throughput(
+    lib: &Library,
+    plans: &[(usize, Vec<Action>)],
+    n: usize,
+    mode: ExecMode,
+    min_steps: usize,
+) -> (f64, u64) {
+    if plans.is_empty() {
+        return (0.0, 0);
+    }
+    let mut w = CoreWorld::new(lib, plans, n, mode);
+    let mut steps = 0usize;
+    let start = Instant::now();
+    while steps < min_steps {
+        steps += w.tick();
     }
     let rate = steps as f64 / start.elapsed().as_secs_f64();
-    let mut q = app.world_mut().query::<&dynaplan_physics::EpisodePhysics>();
-    let sim_steps = q.iter(app.world()).map(|p| p.steps).sum();
-    (rate, sim_steps)
+    (rate, w.rapier_steps())
 }
 
 fn reset_and_bytes(lib: &Library, n: usize) -> (f64, Option<f64>, usize) {
@@ -168,4 +208,162 @@ pub fn run_bench(lib: &Library, sizes: &[usize], min_steps: usize) -> Vec<BenchR
             }
         })
         .collect()
+}
+
+/// End-to-end figures: whole episodes through the runner, as `eval` and `synthesize` run them.
+#[derive(Clone, Debug, Serialize)]
+pub struct EndToEnd {
+    /// Episodes of each end-to-end measurement.
+    pub episodes: usize,
+    /// Worker threads of the runs.
+    pub threads: usize,
+    /// `eval` as shipped: oracle planner, default DynaPerturb, physics, MCAP recording.
+    pub eval_episodes_per_s: f64,
+    /// Primitives per second in that run (all episodes).
+    pub eval_steps_per_s: f64,
+    /// Stage-2 synthesis: belief planner (noise 0.3), built-in guard, default DynaPerturb,
+    /// seeded variants, physics, MCAP recording and the SFT export.
+    pub synth_episodes_per_s: f64,
+    pub synth_steps_per_s: f64,
+    /// CPU milliseconds to build one planner context (JSON, semantic map and first-person
+    /// view PNGs), averaged over every combination.
+    pub context_ms_per_call: f64,
+}
+
+/// Everything `dynaplan bench` reports.
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchReport {
+    /// `/proc/loadavg` (1, 5, 15 minutes) when the measurement started, where readable: the
+    /// machine may be shared, and the figures are wall clock.
+    pub load_average: Option<[f64; 3]>,
+    pub core: Vec<BenchRow>,
+    /// Per-episode step cost at 4096 episodes over the cost at 64 (symbolic), when both sizes
+    /// were measured (1.0: no growth).
+    pub symbolic_cost_ratio_4096_vs_64: Option<f64>,
+    /// The same for physics.
+    pub physics_cost_ratio_4096_vs_64: Option<f64>,
+    /// None when skipped (`--e2e 0`).
+    pub end_to_end: Option<EndToEnd>,
+}
+
+/// The 1-, 5- and 15-minute load averages, if the system reports them.
+pub fn load_average() -> Option<[f64; 3]> {
+    let s = std::fs::read_to_string("/proc/loadavg").ok()?;
+    let mut it = s.split_whitespace().map(|x| x.parse::<f64>().ok());
+    Some([it.next()??, it.next()??, it.next()??])
+}
+
+fn cost_ratio(rows: &[BenchRow], f: impl Fn(&BenchRow) -> f64) -> Option<f64> {
+    let at = |n| rows.iter().find(|r| r.episodes == n).map(&f);
+    match (at(64), at(4096)) {
+        // Cost per step is the inverse of the rate.
+        (Some(a), Some(b)) if a > 0.0 && b > 0.0 => Some(a / b),
+        _ => None,
+    }
+}
+
+/// A scratch folder for one measurement (removed by the caller).
+fn scratch(label: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("dynaplan-bench-{}-{label}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("a scratch folder in the temp dir");
+    d
+}
+
+/// `eval` as shipped on `episodes` episodes over every combination: (episodes/s, steps/s).
+pub fn eval_rate(lib: &Library, episodes: usize, threads: usize) -> (f64, f64) {
+    let dir = scratch("eval");
+    let cfg = crate::runner::RunConfig {
+        planner: crate::runner::PlannerKind::Oracle,
+        episodes,
+        threads,
+        mode: ExecMode::Physical,
+        perturb: Some(dynaplan_perturb::PerturbConfig::default()),
+        record: Some(dir.join("episodes.mcap")),
+        ..Default::default()
+    };
+    let start = Instant::now();
+    let results = crate::runner::run(lib, &cfg, |_| {}).expect("eval run");
+    let s = start.elapsed().as_secs_f64();
+    let _ = std::fs::remove_dir_all(&dir);
+    let steps: u64 = results.iter().map(|r| r.num_steps as u64).sum();
+    (episodes as f64 / s, steps as f64 / s)
+}
+
+/// Stage-2 synthesis as shipped on `episodes` episodes, SFT export included: (episodes/s,
+/// steps/s).
+pub fn synth_rate(lib: &Library, episodes: usize, threads: usize) -> (f64, f64) {
+    let dir = scratch("synth");
+    let base = crate::runner::RunConfig {
+        planner: crate::runner::PlannerKind::Belief { noise: 0.3 },
+        episodes,
+        threads,
+        mode: ExecMode::Physical,
+        perturb: Some(dynaplan_perturb::PerturbConfig::default()),
+        record: Some(dir.join("episodes.mcap")),
+        variation: crate::jobs::SYNTHESIS_VARIATION,
+        ..Default::default()
+    };
+    let cfg = crate::jobs::synthesis_config(base, 2, crate::runner::GuardKind::Builtin);
+    let start = Instant::now();
+    let (results, _) = crate::jobs::synthesize(lib, &cfg, &dir, |_| {}).expect("synthesis run");
+    let s = start.elapsed().as_secs_f64();
+    let _ = std::fs::remove_dir_all(&dir);
+    let steps: u64 = results.iter().map(|r| r.num_steps as u64).sum();
+    (episodes as f64 / s, steps as f64 / s)
+}
+
+/// Milliseconds to build one planner context with both images (default memory settings),
+/// over the initial state of every combination that grounds (seed 0, episode 0), `rounds`
+/// times each.
+pub fn context_ms(lib: &Library, rounds: usize) -> f64 {
+    let cfg = dynaplan_agents::context::MemoryConfig::default();
+    let eps: Vec<_> = (0..lib.combos.len())
+        .filter_map(|ci| prepare_episode(lib, &[ci], 0, 0).ok())
+        .collect();
+    if eps.is_empty() {
+        return 0.0;
+    }
+    let mut calls = 0usize;
+    let start = Instant::now();
+    for _ in 0..rounds.max(1) {
+        for s in &eps {
+            let c = dynaplan_agents::context::context_with_images(&s.data, &s.init, &[], &cfg);
+            std::hint::black_box(c);
+            calls += 1;
+        }
+    }
+    start.elapsed().as_secs_f64() * 1000.0 / calls as f64
+}
+
+/// Measure the core at each world size and, unless `e2e_episodes` is 0, the end-to-end rates.
+pub fn run_report(
+    lib: &Library,
+    sizes: &[usize],
+    min_steps: usize,
+    e2e_episodes: usize,
+    threads: usize,
+) -> BenchReport {
+    let load_average = load_average();
+    let core = run_bench(lib, sizes, min_steps);
+    let end_to_end = (e2e_episodes > 0).then(|| {
+        let (eval, eval_steps) = eval_rate(lib, e2e_episodes, threads);
+        let (synth, synth_steps) = synth_rate(lib, e2e_episodes, threads);
+        EndToEnd {
+            episodes: e2e_episodes,
+            threads,
+            eval_episodes_per_s: eval,
+            eval_steps_per_s: eval_steps,
+            synth_episodes_per_s: synth,
+            synth_steps_per_s: synth_steps,
+            context_ms_per_call: context_ms(lib, 3),
+        }
+    });
+    BenchReport {
+        load_average,
+        symbolic_cost_ratio_4096_vs_64: cost_ratio(&core, |r| r.symbolic_steps_per_s),
+        physics_cost_ratio_4096_vs_64: cost_ratio(&core, |r| r.physics_steps_per_s),
+        core,
+        end_to_end,
+    }
 }

@@ -558,11 +558,19 @@ enum Cmd {
         #[arg(long)]
         json: bool,
         /// World sizes (concurrent episodes).
-        #[arg(long, value_delimiter = ',', default_value = "1,64,1024")]
+        #[arg(long, value_delimiter = ',', default_value = "1,64,1024,4096")]
         sizes: Vec<usize>,
         /// Symbolic steps to measure per size (physics measures a tenth of it).
         #[arg(long, default_value_t = 20000)]
         steps: usize,
+        /// Episodes of each end-to-end measurement (an oracle `eval` and a stage-2
+        /// `synthesize`, both as shipped); 0 skips them. Default: --steps / 625, at least 2
+        /// (32 at the default --steps).
+        #[arg(long)]
+        e2e: Option<usize>,
+        /// Worker threads of the end-to-end runs.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
         #[command(flatten)]
         common: Common,
     },
@@ -1423,15 +1431,21 @@ fn real_main(cli: Cli) -> Result<()> {
             json,
             sizes,
             steps,
+            e2e,
+            threads,
             common,
         } => {
             let lib = load_library(&assets(&common))?;
-            let rows = dynaplan::bench::run_bench(&lib, &sizes, steps);
+            let e2e = e2e.unwrap_or((steps / 625).max(2));
+            let report = dynaplan::bench::run_report(&lib, &sizes, steps, e2e, threads);
             if json {
-                println!("{}", serde_json::to_string_pretty(&rows)?);
+                println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
+                if let Some([a, b, c]) = report.load_average {
+                    println!("load average at start: {a:.2} {b:.2} {c:.2}");
+                }
                 println!("episodes  symbolic_steps/s  physics_steps/s  reset_ms/ep  bytes/ep");
-                for r in rows {
+                for r in &report.core {
                     println!(
                         "{:>8}  {:>16.0}  {:>15.0}  {:>11.3}  {:>8}",
                         r.episodes,
@@ -1441,6 +1455,22 @@ fn real_main(cli: Cli) -> Result<()> {
                         r.bytes_per_episode
                             .map(|b| format!("{b:.0}"))
                             .unwrap_or("-".into())
+                    );
+                }
+                if let Some(x) = report.symbolic_cost_ratio_4096_vs_64 {
+                    println!("per-episode step cost, 4096 vs 64 episodes: symbolic {x:.2}x");
+                }
+                if let Some(x) = report.physics_cost_ratio_4096_vs_64 {
+                    println!("per-episode step cost, 4096 vs 64 episodes: physics {x:.2}x");
+                }
+                if let Some(e) = &report.end_to_end {
+                    println!(
+                        "end to end ({} episodes, {} threads): eval {:.2} episodes/s, synthesize stage 2 {:.2} episodes/s, context {:.3} ms/call",
+                        e.episodes,
+                        e.threads,
+                        e.eval_episodes_per_s,
+                        e.synth_episodes_per_s,
+                        e.context_ms_per_call
                     );
                 }
             }

@@ -400,6 +400,40 @@ pub fn build_contexts(
     }
 }
 
+/// One planner context from scratch, as [`build_contexts`] builds it for a robot that looks
+/// only now (no episodic frames): the JSON and, as `cfg` asks, the semantic map and the
+/// first-person view. For benchmarks and tools; the engine builds contexts in the schedule.
+pub fn context_with_images(
+    es: &EpisodeStatic,
+    st: &SimState,
+    log: &[StepRecord],
+    cfg: &MemoryConfig,
+) -> PlannerContext {
+    let step = log.last().map_or(0, |s| s.step);
+    let mem = (cfg.observability == Observability::Observed)
+        .then(|| ObservationMemory::observed(es, st, step));
+    let mut json = build_context_from(es, st, mem.as_ref(), log, cfg);
+    let mut ctx = PlannerContext {
+        step: Some(step),
+        semantic_map: (cfg.semantic_map && cfg.images).then(|| match &mem {
+            Some(m) => dynaplan_memory::observed_semantic_map_png(es, st, m, cfg.map_size),
+            None => dynaplan_memory::semantic_map_png(es, st, cfg.map_size),
+        }),
+        egocentric: cfg
+            .images
+            .then(|| dynaplan_memory::egocentric_png(es, st, cfg.view_size.0, cfg.view_size.1)),
+        ..Default::default()
+    };
+    json["attached_images"] = Value::Array(
+        ctx.images()
+            .iter()
+            .map(|(n, _)| Value::String(image_description(n)))
+            .collect(),
+    );
+    ctx.json = json;
+    ctx
+}
+
 /// A planner context as it was used for one step.
 #[derive(Clone, Debug)]
 pub struct SavedContext {
