@@ -8,6 +8,91 @@ use crate::world::EpisodeStatic;
 const STEP: f32 = 0.05;
 const MARGIN: f32 = 0.01;
 
+/// The sampling grid of a region: candidate positions in grid order (rows of y, x within a
+/// row) and what could be in the way, gathered once.
+struct Grid {
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    z: f32,
+    half: Vec3,
+    others: Vec<Aabb>,
+}
+
+impl Grid {
+    fn new(
+        st: &SimState,
+        es: &EpisodeStatic,
+        region: &Aabb,
+        floor_z: f32,
+        support: ObjId,
+        obj: ObjId,
+    ) -> Self {
+        let half = es.objs[obj as usize].half;
+        let (x0, x1) = (
+            region.min.x + half.x + MARGIN,
+            region.max.x - half.x - MARGIN,
+        );
+        let (y0, y1) = (
+            region.min.y + half.y + MARGIN,
+            region.max.y - half.y - MARGIN,
+        );
+        let xs: Vec<f32> = if x1 < x0 {
+            vec![(region.min.x + region.max.x) / 2.0]
+        } else {
+            let n = ((x1 - x0) / STEP).floor() as usize;
+            (0..=n).map(|i| x0 + i as f32 * STEP).collect()
+        };
+        let ys: Vec<f32> = if y1 < y0 {
+            vec![(region.min.y + region.max.y) / 2.0]
+        } else {
+            let n = ((y1 - y0) / STEP).floor() as usize;
+            (0..=n).map(|i| y0 + i as f32 * STEP).collect()
+        };
+        let z = floor_z + half.z + 0.001;
+        let others: Vec<Aabb> = (0..st.objs.len() as ObjId)
+            .filter(|&o| o != obj && o != support && !st.is_held(o))
+            .map(|o| st.aabb(es, o))
+            .filter(|a| a.max.z > floor_z + 0.002 && a.min.z < z + half.z && a.overlaps_xy(region))
+            .collect();
+        Self {
+            xs,
+            ys,
+            z,
+            half,
+            others,
+        }
+    }
+
+    /// Every candidate pose, in grid order.
+    fn poses(&self) -> impl Iterator<Item = Pose> + '_ {
+        self.ys
+            .iter()
+            .flat_map(move |&y| self.xs.iter().map(move |&x| Pose::at(x, y, self.z)))
+    }
+
+    fn free(&self, pose: &Pose) -> bool {
+        let a = Aabb::from_pose(pose, &self.half).shrink(0.002);
+        !self.others.iter().any(|o| o.overlaps(&a))
+    }
+
+    /// The free candidate nearest to `p` (in the xy plane), the first of equals in grid
+    /// order: the one choosing over every free candidate would pick, testing for collisions
+    /// only the candidates nearer than the best so far.
+    fn nearest_free(&self, p: Vec3) -> Option<Pose> {
+        let mut best: Option<(f32, Pose)> = None;
+        for pose in self.poses() {
+            let d = (pose.pos.xy() - p.xy()).norm_squared();
+            if best.is_some_and(|(b, _)| d.total_cmp(&b).is_ge()) {
+                continue;
+            }
+            if self.free(&pose) {
+                best = Some((d, pose));
+            }
+        }
+        best.map(|(_, pose)| pose)
+    }
+}
+
 fn candidates(
     st: &SimState,
     es: &EpisodeStatic,
@@ -16,58 +101,19 @@ fn candidates(
     support: ObjId,
     obj: ObjId,
 ) -> Vec<Pose> {
-    let half = es.objs[obj as usize].half;
-    let (x0, x1) = (
-        region.min.x + half.x + MARGIN,
-        region.max.x - half.x - MARGIN,
-    );
-    let (y0, y1) = (
-        region.min.y + half.y + MARGIN,
-        region.max.y - half.y - MARGIN,
-    );
-    let xs: Vec<f32> = if x1 < x0 {
-        vec![(region.min.x + region.max.x) / 2.0]
-    } else {
-        let n = ((x1 - x0) / STEP).floor() as usize;
-        (0..=n).map(|i| x0 + i as f32 * STEP).collect()
-    };
-    let ys: Vec<f32> = if y1 < y0 {
-        vec![(region.min.y + region.max.y) / 2.0]
-    } else {
-        let n = ((y1 - y0) / STEP).floor() as usize;
-        (0..=n).map(|i| y0 + i as f32 * STEP).collect()
-    };
-    let z = floor_z + half.z + 0.001;
-    // Everything that could be in the way, gathered once.
-    let others: Vec<Aabb> = (0..st.objs.len() as ObjId)
-        .filter(|&o| o != obj && o != support && !st.is_held(o))
-        .map(|o| st.aabb(es, o))
-        .filter(|a| a.max.z > floor_z + 0.002 && a.min.z < z + half.z && a.overlaps_xy(region))
-        .collect();
-    let mut out = vec![];
-    for &y in &ys {
-        for &x in &xs {
-            let pose = Pose::at(x, y, z);
-            let a = Aabb::from_pose(&pose, &half).shrink(0.002);
-            if !others.iter().any(|o| o.overlaps(&a)) {
-                out.push(pose);
-            }
-        }
-    }
-    out
+    let g = Grid::new(st, es, region, floor_z, support, obj);
+    g.poses().filter(|p| g.free(p)).collect()
 }
 
-fn choose(mut c: Vec<Pose>, prefer: Option<Vec3>, rng: Option<&mut Rng>) -> Option<Pose> {
+/// A free pose from `g`: nearest to `prefer` if given, else drawn from `rng`, else the middle
+/// candidate.
+fn choose(g: Grid, prefer: Option<Vec3>, rng: Option<&mut Rng>) -> Option<Pose> {
+    if let Some(p) = prefer {
+        return g.nearest_free(p);
+    }
+    let c: Vec<Pose> = g.poses().filter(|p| g.free(p)).collect();
     if c.is_empty() {
         return None;
-    }
-    if let Some(p) = prefer {
-        c.sort_by(|a, b| {
-            let da = (a.pos.xy() - p.xy()).norm_squared();
-            let db = (b.pos.xy() - p.xy()).norm_squared();
-            da.total_cmp(&db)
-        });
-        return Some(c[0]);
     }
     match rng {
         Some(r) => {
@@ -89,8 +135,7 @@ pub fn spot_on_top(
     rng: Option<&mut Rng>,
 ) -> Option<Pose> {
     let a = st.aabb(es, support);
-    let c = candidates(st, es, &a, a.max.z, support, obj);
-    choose(c, prefer, rng)
+    choose(Grid::new(st, es, &a, a.max.z, support, obj), prefer, rng)
 }
 
 /// A free pose for `obj` inside `container`'s cavity, resting on its floor; None if the
@@ -114,8 +159,11 @@ pub fn spot_inside(
     if 2.0 * half.z > cap {
         return None;
     }
-    let c = candidates(st, es, &int, int.min.z, container, obj);
-    choose(c, prefer, rng)
+    choose(
+        Grid::new(st, es, &int, int.min.z, container, obj),
+        prefer,
+        rng,
+    )
 }
 
 /// Where a released object comes to rest below the hand: on the highest surface under it.
