@@ -249,11 +249,24 @@ pub fn write_synthesis(
     reasoning: crate::sft::ReasoningMode,
 ) -> Result<Value, JobError> {
     std::fs::create_dir_all(out).map_err(io(out))?;
+    let mut sft = crate::sft::SftWriter::new(out, stage, reasoning).map_err(io(out))?;
+    for (i, r) in results.iter().filter(|r| r.success).enumerate() {
+        sft.add(i, r).map_err(io(out))?;
+    }
+    finish_synthesis(out, results, sft)
+}
+
+/// Write trajectories.jsonl, the SFT lines and summary.json of a synthesis whose kept
+/// episodes were added to `sft`.
+fn finish_synthesis(
+    out: &Path,
+    results: &[EpisodeResult],
+    sft: crate::sft::SftWriter,
+) -> Result<Value, JobError> {
     let trajs: Vec<Trajectory> = results.iter().map(|r| r.traj.clone()).collect();
     let p = out.join("trajectories.jsonl");
     std::fs::write(&p, trajectories_text(&trajs)).map_err(io(&p))?;
-    let kept: Vec<&EpisodeResult> = results.iter().filter(|r| r.success).collect();
-    let samples = crate::sft::write_sft(out, &kept, stage, reasoning).map_err(io(out))?;
+    let samples = sft.finish().map_err(io(out))?;
     let summary = synth_summary(&trajs, samples);
     let p = out.join("summary.json");
     std::fs::write(
@@ -449,7 +462,8 @@ pub fn synthesis_config(base: RunConfig, stage: u8, guard: GuardKind) -> RunConf
     }
 }
 
-/// Run a synthesis job and write its folder.
+/// Run a synthesis job and write its folder. Kept episodes' SFT images are written as each
+/// episode finishes; the returned results keep their contexts' JSON, not their images.
 pub fn synthesize(
     lib: &Library,
     cfg: &RunConfig,
@@ -468,8 +482,42 @@ pub fn synthesize_resumable(
     on_done: impl FnMut(&EpisodeResult),
 ) -> Result<(Vec<EpisodeResult>, Value), JobError> {
     let stage = cfg.stage.unwrap_or(1);
-    let results = run_resumable(lib, cfg, resume, on_done)?;
-    let summary = write_synthesis(out, &results, stage, cfg.reasoning)?;
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    // Kept episodes go to sft/ as they finish (their images are not held until the end; the
+    // returned results keep the context JSON only).
+    let mut sft = crate::sft::SftWriter::new(out, stage, cfg.reasoning).map_err(io(out))?;
+    let order: Vec<u64> = cfg
+        .only
+        .clone()
+        .unwrap_or_else(|| (0..cfg.episodes as u64).collect());
+    let pos: std::collections::HashMap<u64, usize> =
+        order.iter().enumerate().map(|(i, &e)| (e, i)).collect();
+    let mut failed = None;
+    let mut on_done = on_done;
+    let streamed = RunConfig {
+        stream_images: true,
+        ..cfg.clone()
+    };
+    let results = run_resumable(lib, &streamed, resume, |r| {
+        if r.success
+            && failed.is_none()
+            && let Err(e) = sft.add(pos[&r.episode], r)
+        {
+            failed = Some(e);
+        }
+        on_done(r)
+    })?;
+    if let Some(e) = failed {
+        return Err(io(out)(e));
+    }
+    // Episodes carried over from an interrupted log come back with their contexts.
+    for r in &results {
+        let p = pos[&r.episode];
+        if r.success && !sft.has(p) {
+            sft.add(p, r).map_err(io(out))?;
+        }
+    }
+    let summary = finish_synthesis(out, &results, sft)?;
     Ok((results, summary))
 }
 

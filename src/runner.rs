@@ -144,6 +144,10 @@ pub struct RunConfig {
     pub guard_replay: Option<Arc<dynaplan_guard::llm::GuardReplies>>,
     /// Synthesis: where the SFT targets carry their reasoning.
     pub reasoning: crate::sft::ReasoningMode,
+    /// Saved context images go to `on_done` only: the returned results keep each context's
+    /// JSON but not its images, so a caller that writes the images as episodes finish (the
+    /// SFT export) does not hold every image until the run ends.
+    pub stream_images: bool,
 }
 
 impl Default for RunConfig {
@@ -172,6 +176,7 @@ impl Default for RunConfig {
             perturber_replay: None,
             guard_replay: None,
             reasoning: crate::sft::ReasoningMode::Field,
+            stream_images: false,
         }
     }
 }
@@ -586,12 +591,18 @@ pub fn run(
         }
         tick(&mut app, &pool);
         wait_for_agents(&mut app);
-        for r in collect_done(app.world_mut(), lib, cfg) {
+        for mut r in collect_done(app.world_mut(), lib, cfg) {
             if cfg.record.is_some() {
                 dynaplan_record::episode_finished(app.world_mut(), &r.traj);
             }
             live -= 1;
             on_done(&r);
+            if cfg.stream_images {
+                for c in &mut r.contexts {
+                    c.semantic_map = None;
+                    c.egocentric = None;
+                }
+            }
             let i = slot[&r.episode];
             results[i] = Some(r);
         }

@@ -278,32 +278,78 @@ pub fn write_sft(
     stage: u8,
     mode: ReasoningMode,
 ) -> std::io::Result<usize> {
-    let sft = dir.join("sft");
-    let images = sft.join("images");
-    std::fs::create_dir_all(&images)?;
-    let mut messages = String::new();
-    let mut sharegpt = String::new();
-    let mut n = 0;
-    for r in kept {
-        let s = episode_samples(r, mode);
-        n += s.messages.len();
-        for l in s.messages {
-            messages.push_str(&l);
-            messages.push('\n');
-        }
-        for l in s.sharegpt {
-            sharegpt.push_str(&l);
-            sharegpt.push('\n');
-        }
-        for (name, png) in s.images {
-            std::fs::write(images.join(name), png)?;
-        }
+    let mut w = SftWriter::new(dir, stage, mode)?;
+    for (i, r) in kept.iter().enumerate() {
+        w.add(i, r)?;
     }
-    std::fs::write(sft.join("messages.jsonl"), messages)?;
-    std::fs::write(sft.join("sharegpt.jsonl"), sharegpt)?;
-    std::fs::write(
-        sft.join("dataset_info.json"),
-        serde_json::to_string_pretty(&dataset_info(stage)).expect("json") + "\n",
-    )?;
-    Ok(n)
+    w.finish()
+}
+
+/// Writes `DIR/sft/` while a run goes on: each kept episode's image files as soon as it is
+/// added (so its PNGs need not be held until the run ends), its JSONL lines at
+/// [`SftWriter::finish`], ordered by the position given with it. The files equal those of
+/// [`write_sft`] for the same episodes in that order.
+pub struct SftWriter {
+    sft: std::path::PathBuf,
+    images: std::path::PathBuf,
+    stage: u8,
+    mode: ReasoningMode,
+    /// (messages lines, sharegpt lines) by position.
+    lines: std::collections::BTreeMap<usize, (Vec<String>, Vec<String>)>,
+}
+
+impl SftWriter {
+    pub fn new(dir: &Path, stage: u8, mode: ReasoningMode) -> std::io::Result<Self> {
+        let sft = dir.join("sft");
+        let images = sft.join("images");
+        std::fs::create_dir_all(&images)?;
+        Ok(Self {
+            sft,
+            images,
+            stage,
+            mode,
+            lines: Default::default(),
+        })
+    }
+
+    /// Add a kept episode at position `pos` of the output (its contexts must have been
+    /// saved); writes its images now.
+    pub fn add(&mut self, pos: usize, r: &EpisodeResult) -> std::io::Result<()> {
+        let s = episode_samples(r, self.mode);
+        for (name, png) in &s.images {
+            std::fs::write(self.images.join(name), png)?;
+        }
+        self.lines.insert(pos, (s.messages, s.sharegpt));
+        Ok(())
+    }
+
+    /// Whether an episode was added at `pos`.
+    pub fn has(&self, pos: usize) -> bool {
+        self.lines.contains_key(&pos)
+    }
+
+    /// Write the JSONL files and `dataset_info.json`; returns the number of samples.
+    pub fn finish(self) -> std::io::Result<usize> {
+        let mut messages = String::new();
+        let mut sharegpt = String::new();
+        let mut n = 0;
+        for (m, g) in self.lines.values() {
+            n += m.len();
+            for l in m {
+                messages.push_str(l);
+                messages.push('\n');
+            }
+            for l in g {
+                sharegpt.push_str(l);
+                sharegpt.push('\n');
+            }
+        }
+        std::fs::write(self.sft.join("messages.jsonl"), messages)?;
+        std::fs::write(self.sft.join("sharegpt.jsonl"), sharegpt)?;
+        std::fs::write(
+            self.sft.join("dataset_info.json"),
+            serde_json::to_string_pretty(&dataset_info(self.stage)).expect("json") + "\n",
+        )?;
+        Ok(n)
+    }
 }
