@@ -161,10 +161,19 @@ impl SimState {
 
     /// The container whose cavity holds `o`, if any (innermost by volume).
     pub fn container_of(&self, es: &EpisodeStatic, o: ObjId) -> Option<ObjId> {
+        // `inside` with `o`'s geometry computed once.
+        if self.is_held(o) {
+            return None;
+        }
+        let go = self.geom(es, o);
         let mut best: Option<(f32, ObjId)> = None;
         for c in 0..self.objs.len() as ObjId {
-            if es.objs[c as usize].interior.is_some() && self.inside(es, o, c) {
-                let a = self.aabb(es, c);
+            if c == o || es.objs[c as usize].interior.is_none() {
+                continue;
+            }
+            let gc = self.geom(es, c);
+            if crate::geom::inside(&go, &gc) {
+                let a = gc.aabb;
                 let v = (a.max - a.min).product();
                 if best.is_none_or(|(bv, _)| v < bv) {
                     best = Some((v, c));
@@ -176,10 +185,19 @@ impl SimState {
 
     /// The object `o` rests on, if any (highest support).
     pub fn support_of(&self, es: &EpisodeStatic, o: ObjId) -> Option<ObjId> {
+        // `on_top` with `o`'s geometry computed once.
+        if self.is_held(o) {
+            return None;
+        }
+        let go = self.geom(es, o);
         let mut best: Option<(f32, ObjId)> = None;
         for s in 0..self.objs.len() as ObjId {
-            if self.on_top(es, o, s) {
-                let top = self.aabb(es, s).max.z;
+            if s == o || self.is_held(s) {
+                continue;
+            }
+            let gs = self.geom(es, s);
+            if crate::geom::on_top(&go, &gs) {
+                let top = gs.aabb.max.z;
                 if best.is_none_or(|(bt, _)| top > bt) {
                     best = Some((top, s));
                 }
