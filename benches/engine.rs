@@ -1,4 +1,8 @@
-//! Criterion benches of the engine's hot paths (grouped by module).
+//! Criterion benches of the engine's hot paths (grouped by module): grounding, the core tick
+//! (64 episodes, symbolic and physics), a symbolic plan replay, planner context building with
+//! its images, the oracle, a guard review, physics settling, and whole episodes as `eval` and
+//! stage-2 `synthesize` run them. `cargo bench --no-run` builds them; `cargo test` does not
+//! run them (`harness = false`).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use dynaplan::runner::{prepare_episode, prepare_episode_with};
@@ -50,6 +54,65 @@ fn benches(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_function("oracle_plan", |b| {
         b.iter(|| dynaplan_agents::oracle::plan(&reg, &s.data, &s.init, Default::default()))
+    });
+    g.finish();
+    let mut g = c.benchmark_group("memory");
+    let mcfg = dynaplan_agents::context::MemoryConfig::default();
+    g.bench_function("context_with_images", |b| {
+        b.iter(|| dynaplan_agents::context::context_with_images(&s.data, &s.init, &[], &mcfg))
+    });
+    g.bench_function("context_json_only", |b| {
+        let no_images = dynaplan_agents::context::MemoryConfig {
+            images: false,
+            ..mcfg.clone()
+        };
+        b.iter(|| dynaplan_agents::context::context_with_images(&s.data, &s.init, &[], &no_images))
+    });
+    g.finish();
+    let mut g = c.benchmark_group("guard");
+    g.sample_size(10);
+    // A proposal that is not the oracle's next step: the review dry-runs it and measures the
+    // distance to the goal after it (a fresh memo each time, so the searches run).
+    let off_plan = Proposal {
+        action: Ok(Action::new("WAIT", &[])),
+        rationale: String::new(),
+        confidence: 1.0,
+        source: "bench".into(),
+    };
+    g.bench_function("review_off_plan_proposal", |b| {
+        b.iter(|| {
+            let mut guarded = dynaplan_guard::Guarded::default();
+            dynaplan_guard::builtin::review(
+                &mut guarded,
+                &dynaplan_guard::builtin::ReviewInput {
+                    es: &s.data,
+                    st: &s.init,
+                    registry: &reg,
+                    proposal: &off_plan,
+                    history: &[],
+                },
+            )
+        })
+    });
+    g.finish();
+    let plans = dynaplan::bench::plans(&lib);
+    let mut g = c.benchmark_group("core");
+    g.sample_size(20);
+    for (label, mode) in [
+        ("tick_64_symbolic", ExecMode::Symbolic),
+        ("tick_64_physics", ExecMode::Physical),
+    ] {
+        let mut w = dynaplan::bench::CoreWorld::new(&lib, &plans, 64, mode);
+        g.bench_function(label, |b| b.iter(|| w.tick()));
+    }
+    g.finish();
+    let mut g = c.benchmark_group("episode");
+    g.sample_size(10);
+    g.bench_function("eval_oracle_perturbed_recorded_x4", |b| {
+        b.iter(|| dynaplan::bench::eval_rate(&lib, 4, 1))
+    });
+    g.bench_function("synthesize_stage2_x4", |b| {
+        b.iter(|| dynaplan::bench::synth_rate(&lib, 4, 1))
     });
     g.finish();
     let mut g = c.benchmark_group("physics");
