@@ -168,7 +168,12 @@ fn check_episode(
     let replayed = replay_reference(reg, task, es, st);
     let t = std::time::Instant::now();
     let report =
-        dynaplan_agents::oracle::plan_with_report(reg, es, st, &SearchOptions::new(limits));
+        dynaplan_agents::oracle::plan_with_report(
+        reg,
+        es,
+        st,
+        &SearchOptions::new(limits).with_time_guard(std::time::Duration::from_secs(30)),
+    );
     let ms = t.elapsed().as_secs_f64() * 1000.0;
     // The oracle's plan must itself replay to the completed task and an accepted DONE.
     let oracle = match report.plan {

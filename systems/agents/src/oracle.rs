@@ -15,9 +15,11 @@
 //!   count (the first path to reach an abstract state is the one kept). Kept for tests and as
 //!   the reference the heuristic plans are measured against.
 //!
-//! Both stop at a node budget ([`SearchLimits::max_nodes`], deterministic) and, as a fallback
-//! only, at a wall-clock guard ([`SearchOptions::time_guard`]); [`plan_with_report`] says which
-//! ([`SearchOutcome`]). Also the distance-to-goal used by metrics.
+//! Both stop at a node budget ([`SearchLimits::max_nodes`], deterministic). Offline tools
+//! (`validate`) may add a wall-clock guard ([`SearchOptions::with_time_guard`]); the searches
+//! inside episodes (planners, guard, perturber) never do, since a guard that fires on a loaded
+//! machine would make the same seed give a different trajectory. [`plan_with_report`] says how
+//! a search ended ([`SearchOutcome`]). Also the distance-to-goal used by metrics.
 
 pub mod heuristic;
 
@@ -65,7 +67,8 @@ impl Default for Strategy {
 pub struct SearchOptions {
     pub limits: SearchLimits,
     pub strategy: Strategy,
-    /// Wall-clock fallback (not deterministic; the node budget is the real limit). None: off.
+    /// Wall-clock fallback (not deterministic; the node budget is the real limit). None: off,
+    /// as in every search an episode runs.
     pub time_guard: Option<Duration>,
 }
 
@@ -76,12 +79,21 @@ impl Default for SearchOptions {
 }
 
 impl SearchOptions {
-    /// The default strategy within `limits`, with a 30 s time guard.
+    /// The default strategy within `limits`, bounded by the node budget only (deterministic).
     pub fn new(limits: SearchLimits) -> Self {
         Self {
             limits,
             strategy: Strategy::default(),
-            time_guard: Some(Duration::from_secs(30)),
+            time_guard: None,
+        }
+    }
+
+    /// The same search, also stopped after `d` of wall-clock time (offline tools only: the
+    /// outcome then depends on the machine's load).
+    pub fn with_time_guard(self, d: Duration) -> Self {
+        Self {
+            time_guard: Some(d),
+            ..self
         }
     }
 
