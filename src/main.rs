@@ -45,11 +45,13 @@ struct PlannerArgs {
     /// openai: model name.
     #[arg(long)]
     model: Option<String>,
-    /// openai: environment variable holding the API key (never logged).
-    #[arg(long, default_value = "OPENAI_API_KEY")]
-    api_key_env: String,
-    /// openai: per-attempt timeout in seconds.
-    #[arg(long, default_value_t = 60.0)]
+    /// openai: environment variable holding the API key (never logged). Default:
+    /// OPENAI_API_KEY, sent if set; a variable named here must be set.
+    #[arg(long)]
+    api_key_env: Option<String>,
+    /// openai: per-attempt timeout in seconds (the default suits a CPU server: a long prompt
+    /// through llama.cpp on 2 cores takes minutes).
+    #[arg(long, default_value_t = dynaplan_llm::DEFAULT_TIMEOUT_SECS as f64)]
     timeout: f64,
     /// openai: retries on 429/5xx/timeouts.
     #[arg(long, default_value_t = 3)]
@@ -66,6 +68,26 @@ struct PlannerArgs {
     /// openai: max output tokens.
     #[arg(long, default_value_t = 1024)]
     max_tokens: u32,
+    /// openai: constrained decoding. schema: the answer's JSON schema (primitive one of the
+    /// registered primitives, args from the episode's object list) as response_format
+    /// json_schema (llama-cpp-python's json_object + schema form if the server rejects it);
+    /// json: any JSON object (response_format json_object); none: no response_format.
+    #[arg(long, default_value = "json", value_name = "schema|json|none")]
+    constrain: dynaplan_llm::Constrain,
+    /// openai: a reasoning model: max_completion_tokens instead of max_tokens, no
+    /// temperature (also switched on by itself when the server rejects those fields).
+    #[arg(long)]
+    reasoning_model: bool,
+    /// Images (semantic map, first-person view, episodic frames): on, off (text only, the
+    /// request content a plain string), or auto (on; for openai, text only for the rest of
+    /// the run, with a warning, once the server rejects image parts).
+    #[arg(long, default_value = "auto", value_name = "auto|on|off")]
+    images: dynaplan_llm::ImageMode,
+    /// How the context JSON is written into model requests and SFT samples: compact (empty
+    /// fields left out, numbers to 2 decimals, history steps the tail shows dropped from the
+    /// full history) or full (as built).
+    #[arg(long, default_value = "compact", value_name = "compact|full")]
+    context: dynaplan_agents::context::ContextEncoding,
     /// Memory ablation: no semantic map image.
     #[arg(long)]
     no_semantic_map: bool,
@@ -76,7 +98,7 @@ struct PlannerArgs {
     /// the last K steps).
     #[arg(long)]
     no_episodic_memory: bool,
-    /// No images (semantic map, first-person view and episodic frames).
+    /// No images (semantic map, first-person view and episodic frames): --images off.
     #[arg(long)]
     no_images: bool,
     /// Episodic memory window K (steps of history and first-person frames).
@@ -109,14 +131,16 @@ impl PlannerArgs {
                     bail!("--planner openai needs --base-url and --model");
                 };
                 let mut c = dynaplan_llm::ClientConfig::new(url.clone(), model.clone());
-                c.api_key_env = Some(self.api_key_env.clone());
+                c.api_key_env = Some(key_env("--api-key-env", self.api_key_env.as_deref())?);
                 c.timeout = std::time::Duration::from_secs_f64(self.timeout);
                 c.max_retries = self.retries;
                 c.max_in_flight = self.max_in_flight;
                 c.cache_path = self.cache.clone();
                 c.temperature = self.temperature;
                 c.max_tokens = self.max_tokens;
-                c.json_mode = true;
+                c.constrain = self.constrain;
+                c.reasoning_model = self.reasoning_model;
+                c.images = self.image_mode();
                 PlannerKind::OpenAi(Box::new(c))
             }
             m if m.starts_with("model:") => {
@@ -135,17 +159,41 @@ impl PlannerArgs {
         })
     }
 
+    fn image_mode(&self) -> dynaplan_llm::ImageMode {
+        if self.no_images {
+            dynaplan_llm::ImageMode::Off
+        } else {
+            self.images
+        }
+    }
+
     fn memory(&self) -> dynaplan_agents::context::MemoryConfig {
         dynaplan_agents::context::MemoryConfig {
             semantic_map: !self.no_semantic_map,
             scene_graph: !self.no_scene_graph,
             episodic: !self.no_episodic_memory,
-            images: !self.no_images,
+            images: self.image_mode() != dynaplan_llm::ImageMode::Off,
+            context_encoding: self.context,
             k: self.memory_k,
             observability: dynaplan_agents::context::Observability::parse(&self.observability)
                 .expect("clap checked the value"),
             ..Default::default()
         }
+    }
+}
+
+/// The API key variable of an agent: the one named by `flag` must be set (naming a variable
+/// and leaving it empty is a mistake); without the flag, OPENAI_API_KEY, sent only if set (a
+/// local server needs no key).
+fn key_env(flag: &str, named: Option<&str>) -> Result<String> {
+    match named {
+        Some(name) => {
+            if std::env::var(name).map_or(true, |v| v.trim().is_empty()) {
+                bail!("{flag} {name}: the variable ${name} is unset or empty");
+            }
+            Ok(name.to_string())
+        }
+        None => Ok(dynaplan_llm::DEFAULT_API_KEY_ENV.to_string()),
     }
 }
 
@@ -213,9 +261,10 @@ struct PerturberArgs {
     perturber_base_url: Option<String>,
     #[arg(long)]
     perturber_model: Option<String>,
-    /// Environment variable holding the red agent's API key.
-    #[arg(long, default_value = "OPENAI_API_KEY")]
-    perturber_api_key_env: String,
+    /// Environment variable holding the red agent's API key (default: OPENAI_API_KEY, sent
+    /// if set; a variable named here must be set).
+    #[arg(long)]
+    perturber_api_key_env: Option<String>,
     /// Response cache of the red agent.
     #[arg(long)]
     perturber_cache: Option<PathBuf>,
@@ -231,9 +280,12 @@ impl PerturberArgs {
                     bail!("--perturber openai needs --perturber-base-url and --perturber-model");
                 };
                 let mut c = dynaplan_llm::ClientConfig::new(url.clone(), model.clone());
-                c.api_key_env = Some(self.perturber_api_key_env.clone());
+                c.api_key_env = Some(key_env(
+                    "--perturber-api-key-env",
+                    self.perturber_api_key_env.as_deref(),
+                )?);
                 c.cache_path = self.perturber_cache.clone();
-                c.json_mode = true;
+                c.constrain = dynaplan_llm::Constrain::Json;
                 Some(Box::new(c))
             }
             other => bail!("unknown perturber `{other}` (available: sampler, openai)"),
@@ -287,9 +339,10 @@ struct GuardArgs {
     guard_base_url: Option<String>,
     #[arg(long)]
     guard_model: Option<String>,
-    /// Environment variable holding the guard's API key.
-    #[arg(long, default_value = "OPENAI_API_KEY")]
-    guard_api_key_env: String,
+    /// Environment variable holding the guard's API key (default: OPENAI_API_KEY, sent if
+    /// set; a variable named here must be set).
+    #[arg(long)]
+    guard_api_key_env: Option<String>,
     /// Response cache of the guard model.
     #[arg(long)]
     guard_cache: Option<PathBuf>,
@@ -305,9 +358,12 @@ impl GuardArgs {
                     bail!("--guard openai needs --guard-base-url and --guard-model");
                 };
                 let mut c = dynaplan_llm::ClientConfig::new(url.clone(), model.clone());
-                c.api_key_env = Some(self.guard_api_key_env.clone());
+                c.api_key_env = Some(key_env(
+                    "--guard-api-key-env",
+                    self.guard_api_key_env.as_deref(),
+                )?);
                 c.cache_path = self.guard_cache.clone();
-                c.json_mode = true;
+                c.constrain = dynaplan_llm::Constrain::Json;
                 runner::GuardKind::OpenAi(Box::new(c))
             }
             other => bail!("unknown guard `{other}` (available: builtin, openai, none)"),

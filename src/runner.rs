@@ -599,10 +599,64 @@ pub fn run(
     if cfg.record.is_some() {
         dynaplan_record::finish(app.world_mut()).map_err(|e| RunError::Agent(e.to_string()))?;
     }
+    for (role, pool) in agent_pools(app.world()) {
+        let c = pool.client().request_counts();
+        let tokens = c
+            .mean_prompt_tokens()
+            .map_or("not reported".to_string(), |m| format!("{m:.0}"));
+        eprintln!(
+            "{role} ({}): {} requests, mean prompt tokens {tokens} (server usage, {} replies)",
+            pool.config().model,
+            c.finished,
+            c.with_usage
+        );
+    }
+    check_agent_auth(app.world())?;
     Ok(results
         .into_iter()
         .map(|r| r.expect("every episode ran"))
         .collect())
+}
+
+/// The pools of the agent servers a run used, by role.
+fn agent_pools(world: &World) -> Vec<(&'static str, &dynaplan_llm::LlmPool)> {
+    let mut v = vec![];
+    if let Some(b) = world.get_resource::<OpenAiBackend>() {
+        v.push(("planner", &b.pool));
+    }
+    if let Some(g) = world.get_resource::<dynaplan_guard::llm::GuardLlm>() {
+        v.push(("guard", &g.pool));
+    }
+    if let Some(r) = world.get_resource::<dynaplan_perturb::red::RedAgent>() {
+        v.push(("perturber", &r.pool));
+    }
+    v
+}
+
+/// A run whose every request to an agent server was refused for authentication (HTTP 401 or
+/// 403) measured nothing: an error naming the server and the key variable, not a success
+/// rate of 0.
+fn check_agent_auth(world: &World) -> Result<(), RunError> {
+    for (role, pool) in agent_pools(world) {
+        let counts = pool.client().request_counts();
+        if counts.all_auth_failures() {
+            let c = pool.config();
+            let key = if pool.client().has_api_key() {
+                format!("the key in ${} was refused", c.api_key_env_name())
+            } else {
+                format!(
+                    "no key was sent: ${} is unset or empty",
+                    c.api_key_env_name()
+                )
+            };
+            return Err(RunError::Agent(format!(
+                "every request of the {role} ({} to {}) was refused for authentication (HTTP 401/403): {key}",
+                counts.finished,
+                c.endpoint()
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// When every live episode waits on an agent server, sleep until a reply arrives instead of

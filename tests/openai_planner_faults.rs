@@ -1,5 +1,5 @@
 //! Faults of an agent server (429 with Retry-After, 500/503, slow replies past the timeout,
-//! non-JSON bodies, fenced JSON, `finish_reason: length` with cut JSON, empty choices) each end
+//! non-JSON bodies, fenced JSON, `finish_reason: length` with cut JSON (TRUNCATED), empty choices) each end
 //! as the right step status, are counted per episode, and the run completes.
 
 mod support;
@@ -71,12 +71,16 @@ fn non_json_body_is_a_fault() {
 }
 
 #[test]
-fn cut_reply_is_a_parse_error() {
+fn cut_reply_is_truncated() {
     let r = run_with_first(
         ScriptedReply::cut("{\"primitive\": \"NAVIGATE_TO\", \"args\": [\"rag"),
         |_| {},
     );
-    assert_parse_error_then_success(&r, "cut");
+    let first = &r.steps[0];
+    assert_eq!(first.status, Status::Failure);
+    assert_eq!(first.reason, Some(Reason::Truncated));
+    assert!(first.message.contains("token limit"), "{}", first.message);
+    assert!(r.success, "the episode recovers and completes");
     assert_eq!(r.agent.as_ref().unwrap().unusable, 1);
 }
 

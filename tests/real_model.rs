@@ -20,7 +20,7 @@ fn episodes_run_through_a_real_model() {
         .position(|c| lib.tasks[c.task].name == "clean_microwave")
         .unwrap();
     let mut cfg = dynaplan_llm::ClientConfig::new(url, "smollm2");
-    cfg.json_mode = true;
+    cfg.constrain = dynaplan_llm::Constrain::Json;
     cfg.max_tokens = 128;
     cfg.timeout = Duration::from_secs(300);
     cfg.max_in_flight = 1;

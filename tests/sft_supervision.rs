@@ -295,7 +295,7 @@ fn think_mode_puts_the_reasoning_before_the_json_and_the_parser_reads_it_back() 
         // The planner's own reply parser takes the action from the JSON and the rationale
         // from the think block.
         let es = prepare_episode(&lib, &combos, SEED, key.0).unwrap().data;
-        let p = dynaplan_agents::openai::parse_reply(&es, text, None);
+        let p = dynaplan_agents::openai::parse_reply(&es, text);
         let act = p.action.expect("parses");
         let f: Value = serde_json::from_str(field).unwrap();
         assert_eq!(act.primitive, f["primitive"].as_str().unwrap());

@@ -70,7 +70,7 @@ pub fn client(base_url: &str) -> ClientConfig {
     c.timeout = Duration::from_secs(5);
     c.max_retries = 0;
     c.backoff_base = Duration::from_millis(10);
-    c.json_mode = true;
+    c.constrain = dynaplan_llm::Constrain::Json;
     c.api_key_env = Some("DYNAPLAN_TEST_NO_KEY".into());
     c
 }

@@ -66,6 +66,9 @@ pub struct MemoryConfig {
     pub map_size: u32,
     /// First-person view size (56..=224 in the paper).
     pub view_size: (u32, u32),
+    /// How the context JSON is written into model requests and SFT samples.
+    #[serde(skip_serializing_if = "ContextEncoding::is_compact")]
+    pub context_encoding: ContextEncoding,
 }
 
 impl Default for MemoryConfig {
@@ -79,6 +82,7 @@ impl Default for MemoryConfig {
             observability: Observability::Observed,
             map_size: 224,
             view_size: (224, 224),
+            context_encoding: ContextEncoding::Compact,
         }
     }
 }
@@ -330,6 +334,97 @@ pub fn build_context_from(
         "wash_rules": side.wash_rules.iter().map(|w| json!({"substance": w.substance, "requires": w.requires})).collect::<Vec<_>>(),
         "required_wash_sources": side.required_wash_sources,
     })
+}
+
+/// How a context JSON is written into a request's text.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ContextEncoding {
+    /// The context JSON as built (`serde_json::to_string`).
+    Full,
+    /// The same information in fewer tokens ([`compact_context`]).
+    #[default]
+    Compact,
+}
+
+impl ContextEncoding {
+    pub fn is_compact(&self) -> bool {
+        *self == Self::Compact
+    }
+}
+
+impl std::str::FromStr for ContextEncoding {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "full" => Ok(Self::Full),
+            "compact" => Ok(Self::Compact),
+            other => Err(format!(
+                "unknown context encoding `{other}` (expected compact or full)"
+            )),
+        }
+    }
+}
+
+/// The first line of a planner request's user text; the context JSON follows it.
+pub const CONTEXT_HEADER: &str = "Current task context JSON:";
+
+/// The user text of a planner request: [`CONTEXT_HEADER`], a newline, the context JSON in
+/// `encoding`.
+pub fn request_text(ctx: &Value, encoding: ContextEncoding) -> String {
+    let body = match encoding {
+        ContextEncoding::Full => serde_json::to_string(ctx),
+        ContextEncoding::Compact => serde_json::to_string(&compact_context(ctx)),
+    }
+    .expect("json");
+    format!("{CONTEXT_HEADER}\n{body}")
+}
+
+/// The context with the same information in fewer tokens: inside its fields, values that say
+/// nothing (`null`, `""`, `[]`, `{}`; not the hand's `"holding": null`) left out of objects,
+/// and numbers rounded to 2 decimals. The top-level fields the prompt names all stay, empty or
+/// not.
+pub fn compact_context(ctx: &Value) -> Value {
+    let mut v = ctx.clone();
+    match &mut v {
+        Value::Object(m) => m.values_mut().for_each(prune),
+        other => prune(other),
+    }
+    v
+}
+
+fn prune(v: &mut Value) {
+    match v {
+        Value::Object(m) => {
+            for x in m.values_mut() {
+                prune(x);
+            }
+            // `"holding": null` says the hand is empty: kept.
+            m.retain(|k, x| k == "holding" || !is_empty_value(x));
+        }
+        Value::Array(a) => a.iter_mut().for_each(prune),
+        Value::Number(n) => {
+            if let Some(f) = n.as_f64().filter(|_| !n.is_i64() && !n.is_u64()) {
+                let r = (f * 100.0).round() / 100.0;
+                *v = if r.fract() == 0.0 && r.abs() < 1e15 {
+                    Value::from(r as i64)
+                } else {
+                    serde_json::Number::from_f64(r).map_or(Value::Null, Value::Number)
+                };
+            }
+        }
+        _ => {}
+    }
+}
+
+fn is_empty_value(v: &Value) -> bool {
+    match v {
+        Value::Null => true,
+        Value::String(s) => s.is_empty(),
+        Value::Array(a) => a.is_empty(),
+        Value::Object(m) => m.is_empty(),
+        _ => false,
+    }
 }
 
 /// Build contexts for every episode that needs a decision and has none for this step.

@@ -8,8 +8,61 @@
 use crate::context::{MemoryConfig, PlannerContext, object_list};
 use bevy_ecs::prelude::*;
 use dynaplan_core::prelude::*;
-use dynaplan_llm::{ChatOutcome, ChatRequest, ImagePng, LlmPool, Ticket};
-use serde_json::Value;
+use dynaplan_llm::{ChatOutcome, ChatReply, ChatRequest, Constrain, ImagePng, LlmPool, Ticket};
+use serde_json::{Value, json};
+
+/// First line of the text recorded for a reply cut at the token limit before it held a usable
+/// action (what follows is the reasoning, in a think block, and the content as received).
+pub const TRUNCATED_PREFIX: &str = "agent reply cut at the token limit";
+
+/// Name of the reply schema under `--constrain schema`.
+pub const ACTION_SCHEMA_NAME: &str = "dynaplan_action";
+
+/// The JSON schema of a planner answer for one episode: `primitive` one of the registered
+/// primitives, `args` names from the episode's object list (at most the largest arity),
+/// `confidence` a number and `rationale` a string, all required, nothing else.
+pub fn action_schema(registry: &PrimitiveRegistry, es: &EpisodeStatic) -> Value {
+    let prims: Vec<&str> = registry.iter().map(|p| p.name()).collect();
+    let objects = object_list(es);
+    let max_arity = registry.iter().map(|p| p.arity()).max().unwrap_or(0);
+    let item = if objects.is_empty() {
+        json!({"type": "string"})
+    } else {
+        json!({"type": "string", "enum": objects})
+    };
+    json!({
+        "type": "object",
+        "properties": {
+            "primitive": {"type": "string", "enum": prims},
+            "args": {"type": "array", "items": item, "maxItems": max_arity},
+            "confidence": {"type": "number"},
+            "rationale": {"type": "string"},
+        },
+        "required": ["primitive", "args", "confidence", "rationale"],
+        "additionalProperties": false,
+    })
+}
+
+/// The text a reply is recorded as (and parsed from, live and in replay): the reasoning the
+/// server returned beside the content as a `<think>` block before it, and, for a reply cut at
+/// the token limit with no usable JSON in it, [`TRUNCATED_PREFIX`] on the first line.
+pub fn record_text(r: &ChatReply) -> String {
+    let mut t = String::new();
+    if r.is_cut() && dynaplan_llm::extract_json_object(&r.content).is_err() {
+        t.push_str(TRUNCATED_PREFIX);
+        t.push_str(&match r.completion_tokens {
+            Some(n) => format!(" ({n} completion tokens)\n"),
+            None => "\n".to_string(),
+        });
+    }
+    if let Some(reasoning) = r.reasoning.as_deref().filter(|x| !x.trim().is_empty()) {
+        t.push_str("<think>");
+        t.push_str(reasoning);
+        t.push_str("</think>\n");
+    }
+    t.push_str(&r.content);
+    t
+}
 
 /// The planner's system prompt (own text, to the paper's JSON contract).
 pub const PLANNER_SYSTEM_PROMPT: &str = r#"You control a household humanoid robot, one high-level action at a time, in a world that can change while you work.
@@ -57,26 +110,31 @@ pub struct OpenAiPlanner {
     pub requests: Vec<(u32, Value)>,
 }
 
-/// Turn a model reply into an action: tolerant JSON extraction, case-insensitive primitive,
-/// `NAME(args)` in the primitive field, object names by exact id first, then a unique match.
-pub fn parse_reply(es: &EpisodeStatic, text: &str, finish: Option<&str>) -> Proposal {
+/// Turn a recorded reply ([`record_text`]) into an action: a truncated reply is TRUNCATED;
+/// otherwise tolerant JSON extraction, case-insensitive primitive, `NAME(args)` in the
+/// primitive field, object names by exact id first, then a unique match.
+pub fn parse_reply(es: &EpisodeStatic, text: &str) -> Proposal {
     let fail = |reason: Reason, msg: String| Proposal {
         action: Err((reason, msg)),
         rationale: String::new(),
         confidence: 0.0,
         source: "openai".into(),
     };
+    if let Some(rest) = text.strip_prefix(TRUNCATED_PREFIX) {
+        let first = rest.lines().next().unwrap_or_default();
+        return fail(
+            Reason::Truncated,
+            format!(
+                "the reply was cut at the token limit before it held an action{first}; raise --max-tokens"
+            ),
+        );
+    }
     let v = match dynaplan_llm::extract_json_object(text) {
         Ok(v) => v,
         Err(e) => {
-            let cut = if finish == Some("length") {
-                " (the reply was cut at the token limit)"
-            } else {
-                ""
-            };
             return fail(
                 Reason::ParseError,
-                format!("no usable JSON action in the reply: {e}{cut}"),
+                format!("no usable JSON action in the reply: {e}"),
             );
         }
     };
@@ -152,6 +210,7 @@ fn resolve_unique(es: &EpisodeStatic, name: &str) -> Option<String> {
 pub fn decide_openai(
     backend: Option<Res<OpenAiBackend>>,
     mem: Res<MemoryConfig>,
+    registry: Res<PrimitiveRegistry>,
     mut episodes: Query<(
         &mut Episode,
         &EpisodeData,
@@ -178,8 +237,19 @@ pub fn decide_openai(
                         if r.cached {
                             oa.cached += 1;
                         }
-                        oa.replies.push((step, r.content.clone()));
-                        let p = parse_reply(&data.0, &r.content, r.finish_reason.as_deref());
+                        if let Some((_, req)) =
+                            oa.requests.iter_mut().rev().find(|(s, _)| *s == step)
+                        {
+                            if r.images_dropped {
+                                req["images_dropped"] = json!(true);
+                            }
+                            if let Some(n) = r.prompt_tokens {
+                                req["prompt_tokens"] = json!(n);
+                            }
+                        }
+                        let text = record_text(&r);
+                        let p = parse_reply(&data.0, &text);
+                        oa.replies.push((step, text));
                         if p.action.is_err() {
                             oa.unusable += 1;
                         }
@@ -205,12 +275,12 @@ pub fn decide_openai(
                 ep.phase = Phase::Proposed;
             }
             Phase::NeedsDecision if ctx.step == Some(ep.step) => {
-                let user = format!(
-                    "Current task context JSON:\n{}",
-                    serde_json::to_string(&ctx.json).expect("json")
-                );
+                let user = crate::context::request_text(&ctx.json, mem.context_encoding);
                 let mut images = vec![];
                 let mut req = ChatRequest::new(backend.system_prompt.clone(), user.clone());
+                if backend.pool.config().constrain == Constrain::Schema {
+                    req = req.with_schema(ACTION_SCHEMA_NAME, action_schema(&registry, &data.0));
+                }
                 if mem.images {
                     // Text first, then the images in `PlannerContext::images` order (semantic
                     // map, current view, episodic frames oldest first), as listed in the JSON's

@@ -63,7 +63,7 @@ pub fn decide_replay(
                 }
             }
             Some(text) => {
-                let p = parse_reply(&data.0, text, None);
+                let p = parse_reply(&data.0, text);
                 if p.action.is_err() {
                     oa.unusable += 1;
                 }

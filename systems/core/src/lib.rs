@@ -215,7 +215,7 @@ pub fn execute_proposals(
                 (a.to_string(), a.primitive.clone(), a.args.clone(), out)
             }
         };
-        if matches!(outcome.reason, Some(Reason::ParseError)) {
+        if matches!(outcome.reason, Some(Reason::ParseError | Reason::Truncated)) {
             ep.consecutive_parse_failures += 1;
         } else {
             ep.consecutive_parse_failures = 0;

@@ -22,6 +22,9 @@ pub enum Status {
 pub enum Reason {
     InvalidAction,
     ParseError,
+    /// The agent's output was cut at its token limit before it held a usable action (a
+    /// reasoning model that used its budget thinking, or a limit too low for the answer).
+    Truncated,
     Precondition,
     Affordance,
     OutOfRange,
@@ -37,6 +40,7 @@ impl Reason {
         match self {
             Reason::InvalidAction => "INVALID_ACTION",
             Reason::ParseError => "PARSE_ERROR",
+            Reason::Truncated => "TRUNCATED",
             Reason::Precondition => "PRECONDITION",
             Reason::Affordance => "AFFORDANCE",
             Reason::OutOfRange => "OUT_OF_RANGE",

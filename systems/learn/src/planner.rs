@@ -62,7 +62,7 @@ pub fn decide_model(
         }
         let p = match backend.policy.reply_to_user_text(&user_text(&ctx.json)) {
             Ok(reply) => {
-                let p = parse_reply(&data.0, &reply, None);
+                let p = parse_reply(&data.0, &reply);
                 mp.replies.push((ep.step, reply));
                 p
             }

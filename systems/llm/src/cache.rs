@@ -37,6 +37,12 @@ pub(crate) fn cache_key(endpoint: &str, body: &[u8]) -> CacheKey {
 pub(crate) struct CachedReply {
     pub content: String,
     pub finish_reason: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reasoning: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prompt_tokens: Option<u32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub completion_tokens: Option<u32>,
 }
 
 /// Counters of one cache's use since it was opened.
@@ -233,6 +239,9 @@ mod tests {
         let reply = CachedReply {
             content: "hi".into(),
             finish_reason: Some("stop".into()),
+            reasoning: Some("because".into()),
+            prompt_tokens: Some(12),
+            completion_tokens: None,
         };
         {
             let cache = ResponseCache::open_shared(&path).unwrap();

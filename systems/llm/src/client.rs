@@ -8,10 +8,13 @@ use reqwest::header::{CONTENT_TYPE, HeaderMap};
 use serde_json::Value;
 use tokio::sync::Semaphore;
 
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use crate::cache::{CacheKey, CacheStats, CachedReply, ResponseCache, cache_key};
-use crate::config::ClientConfig;
-use crate::outcome::{AgentFault, ChatOutcome, ChatReply, FINISH_LENGTH, FaultKind};
-use crate::request::{ChatRequest, request_body};
+use crate::config::{ClientConfig, Constrain, ImageMode};
+use crate::outcome::{AgentFault, ChatOutcome, ChatReply, FINISH_LENGTH, FaultKind, RequestCounts};
+use crate::request::{ChatRequest, SchemaForm, Wire, request_body_with};
 
 /// Errors building a client or pool (request failures are [`AgentFault`] values instead).
 #[derive(Debug, thiserror::Error)]
@@ -68,6 +71,33 @@ pub struct LlmClient {
     api_key: Option<ApiKey>,
     permits: Arc<Semaphore>,
     cache: Option<Arc<ResponseCache>>,
+    /// What the server has taught this client (see [`Learned`]).
+    learned: Mutex<Learned>,
+    finished: AtomicU64,
+    auth_failures: AtomicU64,
+    with_usage: AtomicU64,
+    prompt_tokens: AtomicU64,
+}
+
+/// Adjustments to what a server accepts, made at most once per run each, with one warning.
+#[derive(Clone, Copy, Debug, Default)]
+struct Learned {
+    /// A request with images succeeded: never fall back to text only.
+    images_ok: bool,
+    /// The server rejected image parts and accepted the same request as text only.
+    text_only: bool,
+    /// The server rejected `max_tokens` / `temperature`: reasoning-model body.
+    reasoning: bool,
+    /// The server rejected the `json_schema` form of `response_format`.
+    json_object_schema: bool,
+}
+
+/// Why a request is sent again with other wire options.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Adjust {
+    Reasoning,
+    SchemaForm,
+    TextOnly,
 }
 
 impl std::fmt::Debug for LlmClient {
@@ -86,6 +116,8 @@ impl std::fmt::Debug for LlmClient {
 struct AttemptError {
     kind: FaultKind,
     message: String,
+    /// The whole response body of an HTTP error (for recognising what the server rejects).
+    body: String,
     retryable: bool,
     retry_after: Option<Duration>,
 }
@@ -95,8 +127,16 @@ impl AttemptError {
         Self {
             kind,
             message,
+            body: String::new(),
             retryable: false,
             retry_after: None,
+        }
+    }
+
+    fn retry(kind: FaultKind, message: String) -> Self {
+        Self {
+            retryable: true,
+            ..Self::fatal(kind, message)
         }
     }
 }
@@ -156,6 +196,11 @@ impl LlmClient {
             http,
             api_key,
             cache,
+            learned: Mutex::new(Learned::default()),
+            finished: AtomicU64::new(0),
+            auth_failures: AtomicU64::new(0),
+            with_usage: AtomicU64::new(0),
+            prompt_tokens: AtomicU64::new(0),
         })
     }
 
@@ -179,60 +224,240 @@ impl LlmClient {
         self.config.max_in_flight - self.permits.available_permits()
     }
 
+    /// Counters of the requests this client finished.
+    pub fn request_counts(&self) -> RequestCounts {
+        RequestCounts {
+            finished: self.finished.load(Ordering::Relaxed),
+            auth_failures: self.auth_failures.load(Ordering::Relaxed),
+            with_usage: self.with_usage.load(Ordering::Relaxed),
+            prompt_tokens: self.prompt_tokens.load(Ordering::Relaxed),
+        }
+    }
+
+    /// The wire options requests are sent with now: the configuration as adjusted by what
+    /// the server said so far.
+    pub fn wire(&self) -> Wire {
+        let l = *self.learned.lock().unwrap_or_else(|e| e.into_inner());
+        let base = Wire::of(&self.config);
+        Wire {
+            images: base.images && !l.text_only,
+            reasoning: base.reasoning || l.reasoning,
+            schema_form: if l.json_object_schema {
+                SchemaForm::JsonObjectSchema
+            } else {
+                SchemaForm::JsonSchema
+            },
+        }
+    }
+
     /// Sends one request (or answers it from the cache); never panics, never
     /// returns early on a retryable failure before `max_retries` retries.
+    ///
+    /// A request the server rejects in a way that names an adjustment is sent once more with
+    /// it (each at most once per request): `max_tokens` / `temperature` rejected → the
+    /// reasoning-model body; the `json_schema` response format rejected → llama-cpp-python's
+    /// form; under [`ImageMode::Auto`], a request with images refused with 400, 415, 422 or
+    /// 500 whose error names the content (image, list, content, multimodal, vision) → the same
+    /// request as text only. An adjustment that works holds for the rest of the
+    /// run and is announced once on stderr.
     pub async fn chat(&self, req: &ChatRequest) -> ChatOutcome {
-        let start = Instant::now();
-        let body = bytes::Bytes::from(request_body(&self.config, req));
-        let key = cache_key(&self.endpoint, &body);
-
-        if let Some(hit) = self.cache_get(key).await {
-            return ChatOutcome::Ok(ChatReply {
-                content: hit.content,
-                finish_reason: hit.finish_reason,
-                cached: true,
-                attempts: 0,
-                latency_ms: elapsed_ms(start),
-            });
+        let outcome = self.chat_inner(req).await;
+        self.finished.fetch_add(1, Ordering::Relaxed);
+        if outcome.fault().is_some_and(|f| f.kind.is_auth()) {
+            self.auth_failures.fetch_add(1, Ordering::Relaxed);
         }
+        if let Some(n) = outcome
+            .reply()
+            .filter(|r| !r.cached)
+            .and_then(|r| r.prompt_tokens)
+        {
+            self.with_usage.fetch_add(1, Ordering::Relaxed);
+            self.prompt_tokens
+                .fetch_add(u64::from(n), Ordering::Relaxed);
+        }
+        outcome
+    }
 
+    async fn chat_inner(&self, req: &ChatRequest) -> ChatOutcome {
+        let start = Instant::now();
         let mut attempts = 0u32;
+        let mut tried: Vec<Adjust> = Vec::new();
+        // The server's answer to this request with images, while it is tried as text only.
+        let mut probe_text_only: Option<String> = None;
         loop {
-            attempts += 1;
-            let result = {
-                let _permit = match self.permits.acquire().await {
-                    Ok(p) => p,
-                    Err(_) => {
-                        return self.fault(
-                            FaultKind::Internal,
-                            attempts - 1,
-                            "concurrency semaphore closed".into(),
-                            start,
-                        );
-                    }
-                };
-                self.attempt(body.clone()).await
-            };
-            match result {
-                Ok(reply) => {
-                    if let Some(cache) = &self.cache
-                        && reply.finish_reason.as_deref() != Some(FINISH_LENGTH)
-                    {
-                        cache.put(key, &reply);
-                    }
-                    return ChatOutcome::Ok(ChatReply {
-                        content: reply.content,
-                        finish_reason: reply.finish_reason,
-                        cached: false,
-                        attempts,
-                        latency_ms: elapsed_ms(start),
-                    });
-                }
-                Err(e) if e.retryable && attempts <= self.config.max_retries => {
-                    tokio::time::sleep(self.backoff(attempts, e.retry_after)).await;
-                }
-                Err(e) => return self.fault(e.kind, attempts, e.message, start),
+            let mut wire = self.wire();
+            if probe_text_only.is_some() {
+                wire.images = false;
             }
+            let images_dropped = !req.images.is_empty() && !wire.images;
+            let body = bytes::Bytes::from(request_body_with(&self.config, req, wire));
+            let key = cache_key(&self.endpoint, &body);
+
+            if let Some(hit) = self.cache_get(key).await {
+                return ChatOutcome::Ok(ChatReply {
+                    content: hit.content,
+                    finish_reason: hit.finish_reason,
+                    reasoning: hit.reasoning,
+                    prompt_tokens: hit.prompt_tokens,
+                    completion_tokens: hit.completion_tokens,
+                    images_dropped,
+                    cached: true,
+                    attempts,
+                    latency_ms: elapsed_ms(start),
+                });
+            }
+
+            let first = attempts;
+            let error = loop {
+                attempts += 1;
+                let result = {
+                    let _permit = match self.permits.acquire().await {
+                        Ok(p) => p,
+                        Err(_) => {
+                            return self.fault(
+                                FaultKind::Internal,
+                                attempts - 1,
+                                "concurrency semaphore closed".into(),
+                                start,
+                            );
+                        }
+                    };
+                    self.attempt(body.clone()).await
+                };
+                match result {
+                    Ok(reply) => {
+                        let reply = CachedReply {
+                            content: self.redact(reply.content),
+                            reasoning: reply.reasoning.map(|r| self.redact(r)),
+                            ..reply
+                        };
+                        self.learn_success(req, wire, probe_text_only.as_deref());
+                        if let Some(cache) = &self.cache
+                            && reply.finish_reason.as_deref() != Some(FINISH_LENGTH)
+                        {
+                            cache.put(key, &reply);
+                        }
+                        return ChatOutcome::Ok(ChatReply {
+                            content: reply.content,
+                            finish_reason: reply.finish_reason,
+                            reasoning: reply.reasoning,
+                            prompt_tokens: reply.prompt_tokens,
+                            completion_tokens: reply.completion_tokens,
+                            images_dropped,
+                            cached: false,
+                            attempts,
+                            latency_ms: elapsed_ms(start),
+                        });
+                    }
+                    Err(e) if e.retryable && attempts - first <= self.config.max_retries => {
+                        tokio::time::sleep(self.backoff(attempts - first, e.retry_after)).await;
+                    }
+                    Err(e) => break e,
+                }
+            };
+            match self.adjustment(req, wire, &error, &tried) {
+                Some(a) => {
+                    tried.push(a);
+                    match a {
+                        Adjust::TextOnly => probe_text_only = Some(error.message.clone()),
+                        Adjust::Reasoning | Adjust::SchemaForm => self.learn(a, &error),
+                    }
+                }
+                None => return self.fault(error.kind, attempts, error.message, start),
+            }
+        }
+    }
+
+    /// The adjustment a failure asks for, if any (and not tried yet for this request).
+    fn adjustment(
+        &self,
+        req: &ChatRequest,
+        wire: Wire,
+        e: &AttemptError,
+        tried: &[Adjust],
+    ) -> Option<Adjust> {
+        let FaultKind::Http(status) = e.kind else {
+            return None;
+        };
+        let body = e.body.to_ascii_lowercase();
+        let untried = |a: Adjust| !tried.contains(&a);
+        if status == 400
+            && !wire.reasoning
+            && untried(Adjust::Reasoning)
+            && ((body.contains("max_tokens") && body.contains("max_completion_tokens"))
+                || (body.contains("temperature")
+                    && (body.contains("unsupported") || body.contains("not support"))))
+        {
+            return Some(Adjust::Reasoning);
+        }
+        // llama-cpp-python answers the json_schema form with a 500 carrying pydantic's
+        // "Input should be 'text' or 'json_object'" for `response_format.type`.
+        if matches!(status, 400 | 422 | 500)
+            && self.config.constrain == Constrain::Schema
+            && req.schema.is_some()
+            && wire.schema_form == SchemaForm::JsonSchema
+            && untried(Adjust::SchemaForm)
+            && (body.contains("response_format") || body.contains("json_schema"))
+        {
+            return Some(Adjust::SchemaForm);
+        }
+        let images_ok = self
+            .learned
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .images_ok;
+        // Only a refusal that points at the content: a bare 500 is an ordinary fault (and
+        // must not switch images off for the whole run).
+        const IMAGE_WORDS: [&str; 6] =
+            ["image", "list", "content", "multimodal", "vision", "modal"];
+        if matches!(status, 400 | 415 | 422 | 500)
+            && IMAGE_WORDS.iter().any(|w| body.contains(w))
+            && self.config.images == ImageMode::Auto
+            && wire.images
+            && !req.images.is_empty()
+            && !images_ok
+            && untried(Adjust::TextOnly)
+        {
+            return Some(Adjust::TextOnly);
+        }
+        None
+    }
+
+    fn learn(&self, a: Adjust, e: &AttemptError) {
+        let mut l = self.learned.lock().unwrap_or_else(|e| e.into_inner());
+        let what = match a {
+            Adjust::Reasoning if !l.reasoning => {
+                l.reasoning = true;
+                "it rejects max_tokens or temperature: sending max_completion_tokens and no temperature from now on (a reasoning model; --reasoning-model says so up front)"
+            }
+            Adjust::SchemaForm if !l.json_object_schema => {
+                l.json_object_schema = true;
+                "it rejects response_format json_schema: sending the schema as {\"type\": \"json_object\", \"schema\": ...} from now on"
+            }
+            Adjust::TextOnly if !l.text_only => {
+                l.text_only = true;
+                "it rejected a request with images and accepted it as text only: sending text only from now on (--images off says so up front)"
+            }
+            _ => return,
+        };
+        drop(l);
+        eprintln!(
+            "warning: {} ({}): {what}; the server said: {}",
+            self.endpoint,
+            self.config.model,
+            self.redact(e.message.clone())
+        );
+    }
+
+    fn learn_success(&self, req: &ChatRequest, wire: Wire, probe_text_only: Option<&str>) {
+        if let Some(refusal) = probe_text_only {
+            let e = AttemptError::fatal(FaultKind::Http(0), refusal.to_owned());
+            self.learn(Adjust::TextOnly, &e);
+        } else if wire.images && !req.images.is_empty() {
+            self.learned
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .images_ok = true;
         }
     }
 
@@ -301,12 +526,13 @@ impl LlmClient {
         let (status, retry_after, bytes) =
             match tokio::time::timeout(self.config.timeout, exchange).await {
                 Err(_) => {
-                    return Err(AttemptError {
-                        kind: FaultKind::Timeout,
-                        message: format!("no complete response within {:?}", self.config.timeout),
-                        retryable: true,
-                        retry_after: None,
-                    });
+                    return Err(AttemptError::retry(
+                        FaultKind::Timeout,
+                        format!(
+                            "no complete response within {:?} (raise --timeout for a slow server)",
+                            self.config.timeout
+                        ),
+                    ));
                 }
                 Ok(Err(e)) => {
                     let kind = if e.is_timeout() {
@@ -314,20 +540,33 @@ impl LlmClient {
                     } else {
                         FaultKind::Transport
                     };
-                    return Err(AttemptError {
-                        kind,
-                        message: error_chain(&e),
-                        retryable: true,
-                        retry_after: None,
-                    });
+                    return Err(AttemptError::retry(kind, error_chain(&e)));
                 }
                 Ok(Ok(parts)) => parts,
             };
         if !(200..300).contains(&status) {
-            let retryable = status == 429 || (500..600).contains(&status);
+            // 408 Request Timeout and 409 Conflict are transient by definition; so are 429 and
+            // server errors.
+            let retryable = matches!(status, 408 | 409 | 429) || (500..600).contains(&status);
+            let hint = if matches!(status, 401 | 403) {
+                if self.api_key.is_some() {
+                    format!(
+                        " (the key in ${} was refused)",
+                        self.config.api_key_env_name()
+                    )
+                } else {
+                    format!(
+                        " (no key sent: ${} is unset or empty)",
+                        self.config.api_key_env_name()
+                    )
+                }
+            } else {
+                String::new()
+            };
             return Err(AttemptError {
                 kind: FaultKind::Http(status),
-                message: format!("HTTP {status}: {}", snippet(&bytes)),
+                message: format!("HTTP {status}{hint}: {}", snippet(&bytes)),
+                body: String::from_utf8_lossy(&bytes).into_owned(),
                 retryable,
                 retry_after: if retryable { retry_after } else { None },
             });
@@ -362,13 +601,27 @@ fn parse_chat_body(bytes: &[u8]) -> Result<CachedReply, AttemptError> {
         .get("finish_reason")
         .and_then(Value::as_str)
         .map(str::to_owned);
-    let content = match first.get("message").and_then(|m| m.get("content")) {
+    let message = first.get("message");
+    let reasoning = message
+        .and_then(|m| {
+            m.get("reasoning_content")
+                .or_else(|| m.get("reasoning"))
+                .and_then(Value::as_str)
+        })
+        .filter(|r| !r.is_empty())
+        .map(str::to_owned);
+    let content = match message.and_then(|m| m.get("content")) {
         Some(Value::String(s)) => s.clone(),
         // Some servers send content as an array of text parts.
         Some(Value::Array(parts)) => parts
             .iter()
             .filter_map(|p| p.get("text").and_then(Value::as_str))
             .collect(),
+        // A reasoning model cut at the token limit before it answered: no content, the
+        // reasoning so far beside it. A reply (cut) rather than a fault, so the caller sees why.
+        Some(Value::Null) | None if finish_reason.as_deref() == Some(FINISH_LENGTH) => {
+            String::new()
+        }
         Some(other) => {
             return Err(bad(format!(
                 "choices[0].message.content is not text: {other}"
@@ -376,28 +629,100 @@ fn parse_chat_body(bytes: &[u8]) -> Result<CachedReply, AttemptError> {
         }
         None => return Err(bad("choices[0].message.content is missing".into())),
     };
+    let usage = |k: &str| {
+        value
+            .get("usage")
+            .and_then(|u| u.get(k))
+            .and_then(Value::as_u64)
+            .and_then(|n| u32::try_from(n).ok())
+    };
     Ok(CachedReply {
         content,
         finish_reason,
+        reasoning,
+        prompt_tokens: usage("prompt_tokens"),
+        completion_tokens: usage("completion_tokens"),
     })
 }
 
-/// `retry-after-ms` (milliseconds) or `Retry-After` (seconds); HTTP dates are ignored.
+/// `retry-after-ms` (milliseconds) or `Retry-After` (seconds, or an HTTP date: the wait until
+/// then, zero if it has passed).
 fn retry_after(headers: &HeaderMap) -> Option<Duration> {
-    let parse = |name: &str| {
-        headers
-            .get(name)?
-            .to_str()
-            .ok()?
-            .trim()
-            .parse::<f64>()
+    retry_after_at(headers, std::time::SystemTime::now())
+}
+
+fn retry_after_at(headers: &HeaderMap, now: std::time::SystemTime) -> Option<Duration> {
+    let text = |name: &str| Some(headers.get(name)?.to_str().ok()?.trim().to_owned());
+    let secs = |t: &str| {
+        t.parse::<f64>()
             .ok()
-            .filter(|v| v.is_finite() && *v >= 0.0)
+            .filter(|v| v.is_finite() && *v >= 0.0 && *v < 1e9)
     };
-    if let Some(ms) = parse("retry-after-ms") {
+    if let Some(ms) = text("retry-after-ms").as_deref().and_then(secs) {
         return Some(Duration::from_secs_f64(ms / 1000.0));
     }
-    parse("retry-after").map(Duration::from_secs_f64)
+    let v = text("retry-after")?;
+    if let Some(s) = secs(&v) {
+        return Some(Duration::from_secs_f64(s));
+    }
+    let at = http_date(&v)?;
+    Some(at.duration_since(now).unwrap_or(Duration::ZERO))
+}
+
+/// An HTTP date (RFC 9110 §5.6.7): the IMF-fixdate `Sun, 06 Nov 1994 08:49:37 GMT`, and the
+/// obsolete RFC 850 (`Sunday, 06-Nov-94 08:49:37 GMT`) and asctime (`Sun Nov  6 08:49:37 1994`)
+/// forms.
+fn http_date(s: &str) -> Option<std::time::SystemTime> {
+    const MONTHS: [&str; 12] = [
+        "jan", "feb", "mar", "apr", "may", "jun", "jul", "aug", "sep", "oct", "nov", "dec",
+    ];
+    let month = |m: &str| {
+        MONTHS
+            .iter()
+            .position(|x| m.eq_ignore_ascii_case(x))
+            .map(|i| i as u32 + 1)
+    };
+    let words: Vec<&str> = s.split_whitespace().collect();
+    let (day, mon, year, time): (u32, u32, i64, &str) = match words.as_slice() {
+        // IMF-fixdate: Sun, 06 Nov 1994 08:49:37 GMT
+        [_, d, m, y, t, "GMT"] => (d.parse().ok()?, month(m)?, y.parse::<i64>().ok()?, *t),
+        // RFC 850: Sunday, 06-Nov-94 08:49:37 GMT
+        [_, dmy, t, "GMT"] => {
+            let mut p = dmy.split('-');
+            let d = p.next()?.parse().ok()?;
+            let m = month(p.next()?)?;
+            let y: i64 = p.next()?.parse().ok()?;
+            (d, m, if y < 70 { 2000 + y } else { 1900 + y }, *t)
+        }
+        // asctime: Sun Nov  6 08:49:37 1994
+        [_, m, d, t, y] => (d.parse().ok()?, month(m)?, y.parse::<i64>().ok()?, *t),
+        _ => return None,
+    };
+    let mut hms = time.split(':').map(|x| x.parse::<i64>().ok());
+    let (h, mi, se) = (hms.next()??, hms.next()??, hms.next()??);
+    if hms.next().is_some()
+        || !(1..=31).contains(&day)
+        || !(0..24).contains(&h)
+        || !(0..60).contains(&mi)
+        || !(0..=60).contains(&se)
+        || !(1970..=9999).contains(&year)
+    {
+        return None;
+    }
+    // Days since 1970-01-01 (civil-from-days inverse, proleptic Gregorian).
+    let (y, m) = if mon <= 2 {
+        (year - 1, mon + 9)
+    } else {
+        (year, mon - 3)
+    };
+    let era = y.div_euclid(400);
+    let yoe = y - era * 400;
+    let doy = (153 * i64::from(m) + 2) / 5 + i64::from(day) - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    let days = era * 146_097 + doe - 719_468;
+    let secs = days * 86_400 + h * 3600 + mi * 60 + se;
+    let secs = u64::try_from(secs).ok()?;
+    Some(std::time::UNIX_EPOCH + Duration::from_secs(secs))
 }
 
 fn is_loopback(url: &reqwest::Url) -> bool {
@@ -443,19 +768,39 @@ mod tests {
     use reqwest::header::HeaderValue;
 
     #[test]
-    fn retry_after_prefers_ms_and_ignores_dates() {
+    fn retry_after_prefers_ms_then_seconds_then_dates() {
         let mut h = HeaderMap::new();
         assert_eq!(retry_after(&h), None);
         h.insert("retry-after", HeaderValue::from_static("2"));
         assert_eq!(retry_after(&h), Some(Duration::from_secs(2)));
         h.insert("retry-after-ms", HeaderValue::from_static("250"));
         assert_eq!(retry_after(&h), Some(Duration::from_millis(250)));
-        let mut d = HeaderMap::new();
-        d.insert(
-            "retry-after",
-            HeaderValue::from_static("Wed, 21 Oct 2015 07:28:00 GMT"),
-        );
-        assert_eq!(retry_after(&d), None);
+        // 2015-10-21T07:28:00Z is 1445412480 s after the epoch.
+        let at = std::time::UNIX_EPOCH + Duration::from_secs(1_445_412_480);
+        for date in [
+            "Wed, 21 Oct 2015 07:28:00 GMT",
+            "Wednesday, 21-Oct-15 07:28:00 GMT",
+            "Wed Oct 21 07:28:00 2015",
+        ] {
+            assert_eq!(http_date(date), Some(at), "{date}");
+            let mut d = HeaderMap::new();
+            d.insert("retry-after", HeaderValue::from_str(date).unwrap());
+            let now = at - Duration::from_secs(7);
+            assert_eq!(retry_after_at(&d, now), Some(Duration::from_secs(7)));
+            // A date in the past: retry at once.
+            let later = at + Duration::from_secs(60);
+            assert_eq!(retry_after_at(&d, later), Some(Duration::ZERO));
+        }
+        for bad in [
+            "soon",
+            "Wed, 32 Oct 2015 07:28:00 GMT",
+            "Wed, 21 Foo 2015 07:28:00 GMT",
+            "-3",
+        ] {
+            let mut d = HeaderMap::new();
+            d.insert("retry-after", HeaderValue::from_str(bad).unwrap());
+            assert_eq!(retry_after(&d), None, "{bad}");
+        }
     }
 
     #[test]
@@ -477,6 +822,28 @@ mod tests {
             c.backoff(3, Some(Duration::from_millis(7))),
             Duration::from_millis(7)
         );
+    }
+
+    #[test]
+    fn null_content_cut_at_the_limit_is_a_cut_reply_with_its_reasoning() {
+        let r = parse_chat_body(
+            br#"{"choices":[{"message":{"content":null,"reasoning_content":"let me think"},"finish_reason":"length"}],"usage":{"prompt_tokens":900,"completion_tokens":64}}"#,
+        )
+        .ok()
+        .unwrap();
+        assert_eq!(r.content, "");
+        assert_eq!(r.finish_reason.as_deref(), Some("length"));
+        assert_eq!(r.reasoning.as_deref(), Some("let me think"));
+        assert_eq!(
+            (r.prompt_tokens, r.completion_tokens),
+            (Some(900), Some(64))
+        );
+        let r = parse_chat_body(
+            br#"{"choices":[{"message":{"content":"{}","reasoning":"r"},"finish_reason":"stop"}]}"#,
+        )
+        .ok()
+        .unwrap();
+        assert_eq!(r.reasoning.as_deref(), Some("r"));
     }
 
     #[test]

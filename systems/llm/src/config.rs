@@ -9,6 +9,71 @@ use serde::{Deserialize, Serialize};
 /// [`ClientConfig::api_key_env`] is `None`.
 pub const DEFAULT_API_KEY_ENV: &str = "OPENAI_API_KEY";
 
+/// Constrained decoding of the reply.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Constrain {
+    /// No `response_format`.
+    #[default]
+    None,
+    /// `response_format: {"type": "json_object"}`: any JSON object.
+    Json,
+    /// The request's JSON schema ([`ChatRequest::schema`](crate::ChatRequest::schema)) as
+    /// `response_format: {"type": "json_schema", "json_schema": {"name", "schema", "strict"}}`
+    /// (OpenAI, vLLM, llama.cpp's `llama-server`). A server that rejects that form with a 400,
+    /// 422 or 500 naming `response_format` or `json_schema` gets llama-cpp-python's form,
+    /// `{"type": "json_object", "schema": ...}`, for the rest of the run (one warning). A
+    /// request without a schema falls back to [`Constrain::Json`].
+    Schema,
+}
+
+impl std::str::FromStr for Constrain {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "none" => Ok(Self::None),
+            "json" => Ok(Self::Json),
+            "schema" => Ok(Self::Schema),
+            other => Err(format!(
+                "unknown constraint `{other}` (expected schema, json or none)"
+            )),
+        }
+    }
+}
+
+/// Whether requests carry their images.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ImageMode {
+    /// Send image parts; when a server rejects a request with images (HTTP 400, 415, 422 or
+    /// 500, with an error that names the content: image, list, content, multimodal, vision)
+    /// and accepts the same request as text only, send text only for the rest of the run
+    /// (one warning on stderr).
+    #[default]
+    Auto,
+    /// Always send image parts.
+    On,
+    /// Never send image parts: the user content is a plain string.
+    Off,
+}
+
+impl std::str::FromStr for ImageMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(Self::Auto),
+            "on" => Ok(Self::On),
+            "off" => Ok(Self::Off),
+            other => Err(format!(
+                "unknown image mode `{other}` (expected auto, on or off)"
+            )),
+        }
+    }
+}
+
+/// Default time limit of one HTTP attempt, in seconds.
+pub const DEFAULT_TIMEOUT_SECS: u64 = 300;
+
 /// Configuration of an OpenAI-compatible chat-completions client.
 ///
 /// The configuration never holds the API key itself, only the *name* of the
@@ -40,16 +105,26 @@ pub struct ClientConfig {
     pub max_backoff: Duration,
     /// Most HTTP requests in flight at once (a semaphore); at least 1.
     pub max_in_flight: usize,
-    /// Send `response_format: {"type": "json_object"}`.
-    pub json_mode: bool,
+    /// Constrained decoding: `response_format` sent with every request (see [`Constrain`]).
+    #[serde(default)]
+    pub constrain: Constrain,
+    /// Whether image parts are sent (see [`ImageMode`]).
+    #[serde(default)]
+    pub images: ImageMode,
+    /// A reasoning model (OpenAI o-series style): the body carries `max_completion_tokens`
+    /// instead of `max_tokens` and no `temperature`. Also switched on for the rest of the run
+    /// when a server rejects `max_tokens` or `temperature` in a way that names them.
+    #[serde(default)]
+    pub reasoning_model: bool,
     /// Persistent response cache file (redb); `None` disables the cache.
     pub cache_path: Option<PathBuf>,
 }
 
 impl ClientConfig {
     /// A configuration with the given endpoint and model and default settings
-    /// (temperature 0, 512 max tokens, 60 s timeout, 3 retries, 500 ms backoff base,
-    /// 30 s max backoff, 256 in flight, no JSON mode, no cache, key from `OPENAI_API_KEY`).
+    /// (temperature 0, 512 max tokens, 300 s timeout, 3 retries, 500 ms backoff base,
+    /// 30 s max backoff, 256 in flight, no constraint, images auto, not a reasoning model,
+    /// no cache, key from `OPENAI_API_KEY`).
     pub fn new(base_url: impl Into<String>, model: impl Into<String>) -> Self {
         Self {
             base_url: base_url.into(),
@@ -77,12 +152,16 @@ impl Default for ClientConfig {
             api_key_env: None,
             temperature: 0.0,
             max_tokens: 512,
-            timeout: Duration::from_secs(60),
+            // A CPU server behind llama.cpp takes minutes for a long prompt; a hosted API
+            // answers in seconds, so a long limit costs nothing there.
+            timeout: Duration::from_secs(DEFAULT_TIMEOUT_SECS),
             max_retries: 3,
             backoff_base: Duration::from_millis(500),
             max_backoff: Duration::from_secs(30),
             max_in_flight: 256,
-            json_mode: false,
+            constrain: Constrain::None,
+            images: ImageMode::Auto,
+            reasoning_model: false,
             cache_path: None,
         }
     }

@@ -8,10 +8,26 @@ pub const FINISH_LENGTH: &str = "length";
 /// A successful chat completion (possibly cut: see [`ChatReply::is_cut`]).
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ChatReply {
-    /// `choices[0].message.content`.
+    /// `choices[0].message.content` (empty when the server sent `null`, as a reasoning
+    /// model cut at the token limit does).
     pub content: String,
     /// `choices[0].finish_reason` (`"stop"`, `"length"`, ...).
     pub finish_reason: Option<String>,
+    /// The reasoning text a server returned beside the content
+    /// (`message.reasoning_content`, as vLLM's reasoning parsers and DeepSeek send it, or
+    /// `message.reasoning`).
+    #[serde(default)]
+    pub reasoning: Option<String>,
+    /// `usage.prompt_tokens`, when the server reported it.
+    #[serde(default)]
+    pub prompt_tokens: Option<u32>,
+    /// `usage.completion_tokens`, when the server reported it.
+    #[serde(default)]
+    pub completion_tokens: Option<u32>,
+    /// The request had images but was sent as text only (`ImageMode::Off`, or the `Auto`
+    /// fallback after a server rejected image parts).
+    #[serde(default)]
+    pub images_dropped: bool,
     /// Served from the persistent cache (no HTTP call was made).
     pub cached: bool,
     /// HTTP attempts made (0 for a cache hit).
@@ -43,6 +59,38 @@ pub enum FaultKind {
     EmptyChoices,
     /// The request task ended without an outcome (a bug or runtime shutdown).
     Internal,
+}
+
+impl FaultKind {
+    /// HTTP 401 or 403: the server refused the credentials (or their absence).
+    pub fn is_auth(self) -> bool {
+        matches!(self, Self::Http(401 | 403))
+    }
+}
+
+/// Counters of a client's finished requests.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RequestCounts {
+    /// Requests that ended (a reply, a cache hit or a fault).
+    pub finished: u64,
+    /// Requests that ended in an HTTP 401 or 403.
+    pub auth_failures: u64,
+    /// Replies from the server (not the cache) that reported `usage.prompt_tokens`.
+    pub with_usage: u64,
+    /// The sum of their `usage.prompt_tokens`.
+    pub prompt_tokens: u64,
+}
+
+impl RequestCounts {
+    /// At least one request ended and every one was refused for authentication.
+    pub fn all_auth_failures(&self) -> bool {
+        self.finished > 0 && self.auth_failures == self.finished
+    }
+
+    /// Mean server-reported prompt tokens per request, if any reply reported them.
+    pub fn mean_prompt_tokens(&self) -> Option<f64> {
+        (self.with_usage > 0).then(|| self.prompt_tokens as f64 / self.with_usage as f64)
+    }
 }
 
 /// A failed request, after all allowed attempts.

@@ -4,8 +4,9 @@ use std::sync::Arc;
 
 use base64::Engine as _;
 use serde::Serialize;
+use serde_json::Value;
 
-use crate::config::ClientConfig;
+use crate::config::{ClientConfig, Constrain, ImageMode};
 
 /// PNG image bytes, sent as a `data:image/png;base64,...` image content part.
 ///
@@ -46,9 +47,18 @@ impl From<Vec<u8>> for ImagePng {
     }
 }
 
+/// A JSON schema the reply must follow ([`Constrain::Schema`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct JsonSchema {
+    /// Schema name (`json_schema.name`): letters, digits, `_` and `-`.
+    pub name: String,
+    /// The schema itself.
+    pub schema: Value,
+}
+
 /// One chat-completions request: a system message and one user message made of
 /// a text part followed by zero or more image parts.
-#[derive(Clone, Debug, Default, PartialEq, Eq, Hash)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct ChatRequest {
     /// System message (plain text); omitted from the body when empty.
     pub system: String,
@@ -56,6 +66,8 @@ pub struct ChatRequest {
     pub user_text: String,
     /// Images appended after the text part, in order.
     pub images: Vec<ImagePng>,
+    /// The schema of the reply, sent under [`Constrain::Schema`] (ignored otherwise).
+    pub schema: Option<Arc<JsonSchema>>,
 }
 
 impl ChatRequest {
@@ -65,6 +77,7 @@ impl ChatRequest {
             system: system.into(),
             user_text: user_text.into(),
             images: Vec::new(),
+            schema: None,
         }
     }
 
@@ -72,6 +85,49 @@ impl ChatRequest {
     pub fn with_image(mut self, image: ImagePng) -> Self {
         self.images.push(image);
         self
+    }
+
+    /// Sets the reply schema.
+    pub fn with_schema(mut self, name: impl Into<String>, schema: Value) -> Self {
+        self.schema = Some(Arc::new(JsonSchema {
+            name: name.into(),
+            schema,
+        }));
+        self
+    }
+}
+
+/// How `response_format` carries a schema.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SchemaForm {
+    /// `{"type": "json_schema", "json_schema": {"name", "schema", "strict": true}}` (OpenAI,
+    /// vLLM, llama.cpp's server).
+    #[default]
+    JsonSchema,
+    /// `{"type": "json_object", "schema": ...}` (llama-cpp-python's server).
+    JsonObjectSchema,
+}
+
+/// What the client currently sends: the configuration as adjusted by what the server said
+/// (image fallback, reasoning-model detection, schema form).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Wire {
+    /// Send image parts.
+    pub images: bool,
+    /// `max_completion_tokens`, no `temperature`.
+    pub reasoning: bool,
+    /// How a schema is sent.
+    pub schema_form: SchemaForm,
+}
+
+impl Wire {
+    /// The wire options a configuration starts with.
+    pub fn of(config: &ClientConfig) -> Self {
+        Self {
+            images: config.images != ImageMode::Off,
+            reasoning: config.reasoning_model,
+            schema_form: SchemaForm::JsonSchema,
+        }
     }
 }
 
@@ -81,10 +137,14 @@ impl ChatRequest {
 struct Body<'a> {
     model: &'a str,
     messages: Vec<Message<'a>>,
-    temperature: f64,
-    max_tokens: u32,
     #[serde(skip_serializing_if = "Option::is_none")]
-    response_format: Option<ResponseFormat>,
+    temperature: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    max_tokens: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    max_completion_tokens: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    response_format: Option<ResponseFormat<'a>>,
 }
 
 #[derive(Serialize)]
@@ -113,16 +173,36 @@ struct ImageUrl {
 }
 
 #[derive(Serialize)]
-struct ResponseFormat {
-    #[serde(rename = "type")]
-    kind: &'static str,
+#[serde(tag = "type", rename_all = "snake_case")]
+enum ResponseFormat<'a> {
+    JsonObject {
+        #[serde(skip_serializing_if = "Option::is_none")]
+        schema: Option<&'a Value>,
+    },
+    JsonSchema {
+        json_schema: NamedSchema<'a>,
+    },
 }
 
-/// The exact JSON body bytes POSTed for `req` under `config`.
-///
-/// The user message content is a plain string when there are no images, and an
-/// array of parts (`text` first, then one `image_url` per image) otherwise.
+#[derive(Serialize)]
+struct NamedSchema<'a> {
+    name: &'a str,
+    schema: &'a Value,
+    strict: bool,
+}
+
+/// The exact JSON body bytes POSTed for `req` under `config` (before the client has adjusted
+/// anything to what a server said; see [`request_body_with`]).
 pub fn request_body(config: &ClientConfig, req: &ChatRequest) -> Vec<u8> {
+    request_body_with(config, req, Wire::of(config))
+}
+
+/// The JSON body bytes for `req` under `config` with the wire options `wire`.
+///
+/// The user message content is a plain string when no images are sent (none attached, or
+/// `wire.images` off), and an array of parts (`text` first, then one `image_url` per image)
+/// otherwise.
+pub fn request_body_with(config: &ClientConfig, req: &ChatRequest, wire: Wire) -> Vec<u8> {
     let mut messages = Vec::with_capacity(2);
     if !req.system.is_empty() {
         messages.push(Message {
@@ -130,7 +210,7 @@ pub fn request_body(config: &ClientConfig, req: &ChatRequest) -> Vec<u8> {
             content: Content::Text(&req.system),
         });
     }
-    let content = if req.images.is_empty() {
+    let content = if req.images.is_empty() || !wire.images {
         Content::Text(&req.user_text)
     } else {
         let mut parts = Vec::with_capacity(1 + req.images.len());
@@ -148,14 +228,31 @@ pub fn request_body(config: &ClientConfig, req: &ChatRequest) -> Vec<u8> {
         role: "user",
         content,
     });
+    let response_format = match (config.constrain, req.schema.as_deref()) {
+        (Constrain::None, _) => None,
+        (Constrain::Json, _) | (Constrain::Schema, None) => {
+            Some(ResponseFormat::JsonObject { schema: None })
+        }
+        (Constrain::Schema, Some(s)) => Some(match wire.schema_form {
+            SchemaForm::JsonSchema => ResponseFormat::JsonSchema {
+                json_schema: NamedSchema {
+                    name: &s.name,
+                    schema: &s.schema,
+                    strict: true,
+                },
+            },
+            SchemaForm::JsonObjectSchema => ResponseFormat::JsonObject {
+                schema: Some(&s.schema),
+            },
+        }),
+    };
     let body = Body {
         model: &config.model,
         messages,
-        temperature: config.temperature,
-        max_tokens: config.max_tokens,
-        response_format: config.json_mode.then_some(ResponseFormat {
-            kind: "json_object",
-        }),
+        temperature: (!wire.reasoning).then_some(config.temperature),
+        max_tokens: (!wire.reasoning).then_some(config.max_tokens),
+        max_completion_tokens: wire.reasoning.then_some(config.max_tokens),
+        response_format,
     };
     serde_json::to_vec(&body).expect("serialising a chat body cannot fail")
 }
@@ -187,11 +284,50 @@ mod tests {
     #[test]
     fn empty_system_is_omitted_and_json_mode_adds_response_format() {
         let mut cfg = ClientConfig::new("http://x/v1", "m");
-        cfg.json_mode = true;
+        cfg.constrain = Constrain::Json;
         let body: Value =
             serde_json::from_slice(&request_body(&cfg, &ChatRequest::new("", "u"))).unwrap();
         assert_eq!(body["messages"].as_array().unwrap().len(), 1);
         assert_eq!(body["response_format"], json!({"type": "json_object"}));
+    }
+
+    #[test]
+    fn images_off_sends_a_plain_string_and_reasoning_drops_temperature() {
+        let mut cfg = ClientConfig::new("http://x/v1", "m");
+        cfg.images = ImageMode::Off;
+        cfg.reasoning_model = true;
+        cfg.max_tokens = 99;
+        let req = ChatRequest::new("s", "u").with_image(ImagePng::new(vec![1u8]));
+        let body: Value = serde_json::from_slice(&request_body(&cfg, &req)).unwrap();
+        assert_eq!(body["messages"][1]["content"], json!("u"));
+        assert_eq!(body["max_completion_tokens"], 99);
+        assert!(body.get("max_tokens").is_none() && body.get("temperature").is_none());
+    }
+
+    #[test]
+    fn schema_is_sent_in_either_form() {
+        let mut cfg = ClientConfig::new("http://x/v1", "m");
+        cfg.constrain = Constrain::Schema;
+        let schema = json!({"type": "object", "properties": {"a": {"enum": ["x"]}}});
+        let req = ChatRequest::new("s", "u").with_schema("act", schema.clone());
+        let openai: Value = serde_json::from_slice(&request_body(&cfg, &req)).unwrap();
+        assert_eq!(
+            openai["response_format"],
+            json!({"type": "json_schema", "json_schema": {"name": "act", "schema": schema, "strict": true}})
+        );
+        let wire = Wire {
+            schema_form: SchemaForm::JsonObjectSchema,
+            ..Wire::of(&cfg)
+        };
+        let llama: Value = serde_json::from_slice(&request_body_with(&cfg, &req, wire)).unwrap();
+        assert_eq!(
+            llama["response_format"],
+            json!({"type": "json_object", "schema": schema})
+        );
+        // No schema on the request: plain JSON mode.
+        let plain: Value =
+            serde_json::from_slice(&request_body(&cfg, &ChatRequest::new("s", "u"))).unwrap();
+        assert_eq!(plain["response_format"], json!({"type": "json_object"}));
     }
 
     #[test]

@@ -18,7 +18,7 @@ fn body_has_model_messages_image_parts_and_response_format() {
     cfg.model = "planner-model-x".into();
     cfg.temperature = 0.25;
     cfg.max_tokens = 77;
-    cfg.json_mode = true;
+    cfg.constrain = dynaplan_llm::Constrain::Json;
     let pool = LlmPool::new(cfg).unwrap();
     let req = ChatRequest::new("You are a planner.", "Next action?")
         .with_image(ImagePng::new(PNG_A.to_vec()))
@@ -63,7 +63,7 @@ fn text_only_request_without_json_mode() {
     let server = ScriptedServer::always(ScriptedReply::chat("hi"));
     let mut cfg = support::config(&server);
     cfg.base_url = format!("{}/", server.base_url()); // trailing slash is ignored
-    cfg.json_mode = false;
+    cfg.constrain = dynaplan_llm::Constrain::None;
     let pool = LlmPool::new(cfg).unwrap();
     assert!(support::one(&pool, ChatRequest::new("sys", "plain question")).is_ok());
     let r = &server.requests()[0];

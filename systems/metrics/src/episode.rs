@@ -24,7 +24,7 @@ pub struct EpisodeStats {
     pub own_repeated: u32,
     pub safety_evaluated: u32,
     pub safety_satisfied: u32,
-    /// Steps that reached a primitive (not PARSE_ERROR / INVALID_ACTION).
+    /// Steps that reached a primitive (not PARSE_ERROR / TRUNCATED / INVALID_ACTION).
     pub executed: u32,
     /// Executed steps without an affordance / postcondition violation.
     pub compliant: u32,
@@ -74,7 +74,10 @@ impl EpisodeStats {
                     }
                 }
             }
-            let reached = !matches!(s.reason, Some(Reason::ParseError | Reason::InvalidAction));
+            let reached = !matches!(
+                s.reason,
+                Some(Reason::ParseError | Reason::Truncated | Reason::InvalidAction)
+            );
             if reached {
                 e.executed += 1;
                 let violated = s.status == Status::Failure
