@@ -246,14 +246,14 @@ pub fn write_synthesis(
     out: &Path,
     results: &[EpisodeResult],
     stage: u8,
-    reasoning: crate::sft::ReasoningMode,
+    format: &crate::sft::SftFormat,
 ) -> Result<Value, JobError> {
     std::fs::create_dir_all(out).map_err(io(out))?;
     let trajs: Vec<Trajectory> = results.iter().map(|r| r.traj.clone()).collect();
     let p = out.join("trajectories.jsonl");
     std::fs::write(&p, trajectories_text(&trajs)).map_err(io(&p))?;
     let kept: Vec<&EpisodeResult> = results.iter().filter(|r| r.success).collect();
-    let samples = crate::sft::write_sft(out, &kept, stage, reasoning).map_err(io(out))?;
+    let samples = crate::sft::write_sft(out, &kept, stage, format).map_err(io(out))?;
     let summary = synth_summary(&trajs, samples);
     let p = out.join("summary.json");
     std::fs::write(
@@ -262,6 +262,16 @@ pub fn write_synthesis(
     )
     .map_err(io(&p))?;
     Ok(summary)
+}
+
+/// The SFT layout of a run: its image URLs and context encoding, with reasoning `mode`.
+fn sft_format(cfg: &RunConfig, mode: crate::sft::ReasoningMode) -> crate::sft::SftFormat {
+    crate::sft::SftFormat {
+        reasoning: mode,
+        image_urls: cfg.image_urls,
+        encoding: cfg.memory.context_encoding,
+        images_dir: None,
+    }
 }
 
 /// Read `trajectories.jsonl`; errors name the file and line.
@@ -338,11 +348,16 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Value, JobError> {
         let sft = out.join("sft");
         let images = sft.join("images");
         std::fs::create_dir_all(&images).map_err(io(&images))?;
+        let to_images = std::path::absolute(&images).map_err(io(&images))?;
         for file in ["messages.jsonl", "sharegpt.jsonl"] {
             let mut lines = vec![];
             for d in dirs {
                 let p = d.join("sft").join(file);
+                // messages.jsonl names images by absolute path: the merge's own folder.
+                let from = d.join("sft").join("images");
+                let from = std::path::absolute(&from).map_err(io(&from))?;
                 for (n, l) in read_lines(&p)?.into_iter().enumerate() {
+                    let l = crate::sft::rebase_images(&l, &from, &to_images);
                     lines.push((line_id(&p, n, &l)?, l));
                 }
             }
@@ -469,7 +484,7 @@ pub fn synthesize_resumable(
 ) -> Result<(Vec<EpisodeResult>, Value), JobError> {
     let stage = cfg.stage.unwrap_or(1);
     let results = run_resumable(lib, cfg, resume, on_done)?;
-    let summary = write_synthesis(out, &results, stage, cfg.reasoning)?;
+    let summary = write_synthesis(out, &results, stage, &sft_format(cfg, cfg.reasoning))?;
     Ok((results, summary))
 }
 
@@ -805,7 +820,8 @@ pub fn export(
     let results = logged_results(&log);
     match (spec.command.as_str(), spec.stage) {
         (_, Some(stage)) => {
-            write_synthesis(out, &results, stage, reasoning.unwrap_or(spec.reasoning))?;
+            let format = sft_format(&cfg, reasoning.unwrap_or(spec.reasoning));
+            write_synthesis(out, &results, stage, &format)?;
         }
         ("eval", None) | ("demo", None) => {
             write_eval(

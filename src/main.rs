@@ -494,6 +494,11 @@ enum Cmd {
         /// (a <think>...</think> block before the JSON, for reasoning chat templates).
         #[arg(long, default_value = "field", value_name = "think|field")]
         reasoning: dynaplan::sft::ReasoningMode,
+        /// How sft/messages.jsonl points at its images: file (file:// URLs of sft/images/, by
+        /// absolute path, and those paths in its `images` column) or data (base64 data URLs:
+        /// the file stands alone).
+        #[arg(long, default_value = "file", value_name = "file|data")]
+        image_urls: dynaplan::sft::ImageUrls,
         #[command(flatten)]
         planner: PlannerArgs,
         #[command(flatten)]
@@ -1007,6 +1012,7 @@ fn real_main(cli: Cli) -> Result<()> {
         Cmd::Synthesize {
             stage,
             reasoning,
+            image_urls,
             planner,
             guard,
             job,
@@ -1023,6 +1029,7 @@ fn real_main(cli: Cli) -> Result<()> {
                 .variation(dynaplan::jobs::SYNTHESIS_VARIATION)?;
             base.record = Some(job.out.join("episodes.mcap"));
             base.reasoning = reasoning;
+            base.image_urls = image_urls;
             std::fs::create_dir_all(&job.out)
                 .with_context(|| format!("creating {}", job.out.display()))?;
             let guard = guard.guard()?;

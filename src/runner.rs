@@ -144,6 +144,8 @@ pub struct RunConfig {
     pub guard_replay: Option<Arc<dynaplan_guard::llm::GuardReplies>>,
     /// Synthesis: where the SFT targets carry their reasoning.
     pub reasoning: crate::sft::ReasoningMode,
+    /// Synthesis: how `messages.jsonl` points at its images.
+    pub image_urls: crate::sft::ImageUrls,
 }
 
 impl Default for RunConfig {
@@ -172,6 +174,7 @@ impl Default for RunConfig {
             perturber_replay: None,
             guard_replay: None,
             reasoning: crate::sft::ReasoningMode::Field,
+            image_urls: crate::sft::ImageUrls::File,
         }
     }
 }
@@ -205,6 +208,9 @@ pub struct RunSpec {
     /// Synthesis: where the SFT targets carry their reasoning (`export` uses it by default).
     #[serde(default, skip_serializing_if = "crate::sft::ReasoningMode::is_field")]
     pub reasoning: crate::sft::ReasoningMode,
+    /// Synthesis: how `messages.jsonl` points at its images (`export` uses it).
+    #[serde(default, skip_serializing_if = "crate::sft::ImageUrls::is_file")]
+    pub image_urls: crate::sft::ImageUrls,
 }
 
 impl RunConfig {
@@ -239,6 +245,7 @@ impl RunSpec {
             variation: cfg.variation.clone(),
             perturber: cfg.perturber.clone(),
             reasoning: cfg.reasoning,
+            image_urls: cfg.image_urls,
         }
     }
 
@@ -260,6 +267,7 @@ impl RunSpec {
             variation: self.variation.clone(),
             perturber: self.perturber.clone(),
             reasoning: self.reasoning,
+            image_urls: self.image_urls,
             ..Default::default()
         }
     }

@@ -2,9 +2,14 @@
 //! JSONL and ShareGPT/LLaMA-Factory JSONL with `dataset_info.json`; images as files.
 //!
 //! One sample per supervised step of a kept trajectory: the system prompt, the user turn with
-//! the planner context JSON (and its images: semantic map, first-person view, then the episodic
-//! frames of the history tail oldest first, as listed in the context's `attached_images`), and
-//! the assistant turn with the approved-or-corrected target, canonical JSON `{"primitive",
+//! the planner context JSON as the live `openai` request writes it (same header, same
+//! encoding), then its images in the live request's order, after the text: semantic map,
+//! first-person view, then the episodic frames of the history tail oldest first, as listed in
+//! the context's `attached_images`. `messages.jsonl` has every content as an array of parts
+//! (`text`, `image_url` with a `file://` or `data:` URL) and an `images` column (the files);
+//! `sharegpt.jsonl` has the text followed by one `<image>` per image, and the relative paths.
+//! The assistant turn holds
+//! the approved-or-corrected target, canonical JSON `{"primitive",
 //! "args", "confidence", "rationale"}` (keys in that order, confidence rounded to 2 decimals),
 //! or with `--reasoning think` a `<think>reasoning</think>` block before `{"primitive", "args",
 //! "confidence"}`. Steps the privileged guard marked as detours (allowed, but no progress: e.g. a
@@ -48,6 +53,101 @@ impl std::str::FromStr for ReasoningMode {
             )),
         }
     }
+}
+
+/// How `messages.jsonl` points at its images.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ImageUrls {
+    /// `file://` URLs of the files in `sft/images/` (absolute: the folder's place at writing
+    /// time), and their absolute paths in the `images` column.
+    #[default]
+    File,
+    /// `data:image/png;base64,...` URLs: the file stands alone (the `images` column and
+    /// sharegpt.jsonl still name the files, relative to `sft/`).
+    Data,
+}
+
+impl ImageUrls {
+    pub fn is_file(&self) -> bool {
+        *self == Self::File
+    }
+}
+
+impl std::str::FromStr for ImageUrls {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "file" => Ok(Self::File),
+            "data" => Ok(Self::Data),
+            other => Err(format!(
+                "unknown image URL kind `{other}` (expected file or data)"
+            )),
+        }
+    }
+}
+
+/// The layout of the SFT files.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SftFormat {
+    /// Where targets carry their reasoning.
+    pub reasoning: ReasoningMode,
+    /// How `messages.jsonl` points at images.
+    pub image_urls: ImageUrls,
+    /// How the context JSON is written (as the live request writes it).
+    pub encoding: dynaplan_agents::context::ContextEncoding,
+    /// Absolute path of `sft/images/` (for `file://` URLs); `None` writes `images/NAME` paths
+    /// relative to `sft/` instead.
+    pub images_dir: Option<std::path::PathBuf>,
+}
+
+impl SftFormat {
+    /// The format with reasoning `mode` and the defaults otherwise.
+    pub fn with_reasoning(mode: ReasoningMode) -> Self {
+        Self {
+            reasoning: mode,
+            ..Default::default()
+        }
+    }
+
+    /// The URL of image file `name` (under `sft/images/`) in `messages.jsonl`, and its entry
+    /// in the `images` column.
+    fn image_ref(&self, name: &str, png: &[u8]) -> (String, String) {
+        let rel = format!("images/{name}");
+        let path = match &self.images_dir {
+            Some(d) => d.join(name).display().to_string(),
+            None => rel.clone(),
+        };
+        match (self.image_urls, &self.images_dir) {
+            (ImageUrls::Data, _) => (dynaplan_llm::ImagePng::new(png.to_vec()).data_url(), rel),
+            (ImageUrls::File, Some(_)) => (file_url(&path), path),
+            (ImageUrls::File, None) => (rel.clone(), rel),
+        }
+    }
+}
+
+/// A `messages.jsonl` line with the `file://` URLs and paths of images in folder `from`
+/// pointing into folder `to` instead (`merge`).
+pub fn rebase_images(line: &str, from: &Path, to: &Path) -> String {
+    let (f, t) = (from.display().to_string(), to.display().to_string());
+    line.replace(
+        &format!("\"{}/", file_url(&f)),
+        &format!("\"{}/", file_url(&t)),
+    )
+    .replace(&format!("\"{f}/"), &format!("\"{t}/"))
+}
+
+/// `file://` URL of an absolute path (bytes outside the unreserved set percent-encoded).
+pub fn file_url(path: &str) -> String {
+    let mut u = String::from("file://");
+    for b in path.bytes() {
+        if b.is_ascii_alphanumeric() || b"/-._~".contains(&b) {
+            u.push(b as char);
+        } else {
+            u.push_str(&format!("%{b:02X}"));
+        }
+    }
+    u
 }
 
 /// The JSON answer of a target, keys in the planner prompt's order.
@@ -158,16 +258,17 @@ pub struct EpisodeSamples {
 }
 
 /// Build the samples of one episode (its contexts must have been saved).
-pub fn episode_samples(r: &EpisodeResult, mode: ReasoningMode) -> EpisodeSamples {
+pub fn episode_samples(r: &EpisodeResult, format: &SftFormat) -> EpisodeSamples {
     let mut out = EpisodeSamples {
         messages: vec![],
         sharegpt: vec![],
         images: vec![],
     };
+    let text_part = |t: &str| json!([{"type": "text", "text": t}]);
     // The latest failed step no target has answered yet (a detour in between is skipped).
     let mut failed: Option<&StepRecord> = None;
     for s in &r.steps {
-        let target = target_text(failed, s, mode);
+        let target = target_text(failed, s, format.reasoning);
         if target.is_some() {
             failed = None;
         }
@@ -181,12 +282,13 @@ pub fn episode_samples(r: &EpisodeResult, mode: ReasoningMode) -> EpisodeSamples
             continue;
         };
         let id = format!("ep{:06}_s{:03}", r.episode, s.step);
-        let mut files = vec![];
+        // (file name under images/, PNG bytes), in the live request's order.
+        let mut files: Vec<(String, &[u8])> = vec![];
         for (kind, png) in [("map", &ctx.semantic_map), ("view", &ctx.egocentric)] {
             if let Some(png) = png {
                 let name = format!("{id}_{kind}.png");
                 out.images.push((name.clone(), png.clone()));
-                files.push(format!("images/{name}"));
+                files.push((name, png));
             }
         }
         // Episodic frames, oldest first: the views the tail's steps were decided from (each
@@ -210,36 +312,39 @@ pub fn episode_samples(r: &EpisodeResult, mode: ReasoningMode) -> EpisodeSamples
                 if !out.images.iter().any(|(n, _)| *n == name) {
                     out.images.push((name.clone(), png.clone()));
                 }
-                files.push(format!("images/{name}"));
+                files.push((name, png));
             }
         }
-        let text = format!(
-            "Current task context JSON:\n{}",
-            serde_json::to_string(&ctx.json).expect("json")
-        );
+        let text = dynaplan_agents::context::request_text(&ctx.json, format.encoding);
         let meta = json!({
             "episode": r.episode, "step": s.step, "task": r.task, "scene": r.scene,
             "stage": r.stage, "source": s.source,
             "guard": s.guard.as_ref().map(|g| g.decision_type),
             "perturbed": !s.perturbations.is_empty(),
         });
+        // Text first, then the images: the live request's layout.
         let mut content = vec![json!({"type": "text", "text": text})];
-        for f in &files {
-            content.push(json!({"type": "image_url", "image_url": {"url": f}}));
+        let mut images = vec![];
+        for (name, png) in &files {
+            let (url, path) = format.image_ref(name, png);
+            content.push(json!({"type": "image_url", "image_url": {"url": url}}));
+            images.push(path);
         }
         out.messages.push(
             serde_json::to_string(&json!({
                 "id": id,
                 "messages": [
-                    {"role": "system", "content": PLANNER_SYSTEM_PROMPT},
+                    {"role": "system", "content": text_part(PLANNER_SYSTEM_PROMPT)},
                     {"role": "user", "content": content},
-                    {"role": "assistant", "content": target},
+                    {"role": "assistant", "content": text_part(&target)},
                 ],
+                "images": images,
                 "metadata": meta,
             }))
             .expect("json"),
         );
-        let human = format!("{}{text}", "<image>".repeat(files.len()));
+        let human = format!("{text}{}", "<image>".repeat(files.len()));
+        let rel: Vec<String> = files.iter().map(|(n, _)| format!("images/{n}")).collect();
         out.sharegpt.push(
             serde_json::to_string(&json!({
                 "id": id,
@@ -248,7 +353,7 @@ pub fn episode_samples(r: &EpisodeResult, mode: ReasoningMode) -> EpisodeSamples
                     {"from": "human", "value": human},
                     {"from": "gpt", "value": target},
                 ],
-                "images": files,
+                "images": rel,
             }))
             .expect("json"),
         );
@@ -271,21 +376,26 @@ pub fn dataset_info(stage: u8) -> Value {
     })
 }
 
-/// Write `DIR/sft/` for the kept episodes; returns the number of samples.
+/// Write `DIR/sft/` for the kept episodes; returns the number of samples. `file://` URLs name
+/// `DIR/sft/images/` by its absolute path.
 pub fn write_sft(
     dir: &Path,
     kept: &[&EpisodeResult],
     stage: u8,
-    mode: ReasoningMode,
+    format: &SftFormat,
 ) -> std::io::Result<usize> {
     let sft = dir.join("sft");
     let images = sft.join("images");
     std::fs::create_dir_all(&images)?;
+    let format = SftFormat {
+        images_dir: Some(std::path::absolute(&images)?),
+        ..format.clone()
+    };
     let mut messages = String::new();
     let mut sharegpt = String::new();
     let mut n = 0;
     for r in kept {
-        let s = episode_samples(r, mode);
+        let s = episode_samples(r, &format);
         n += s.messages.len();
         for l in s.messages {
             messages.push_str(&l);

@@ -91,7 +91,10 @@ fn requests_and_sft_samples_carry_the_last_k_first_person_frames() {
         }
     }
     // SFT samples: the same images as files, in the same order.
-    let samples = dynaplan::sft::episode_samples(&r, dynaplan::sft::ReasoningMode::Field);
+    let samples = dynaplan::sft::episode_samples(
+        &r,
+        &dynaplan::sft::SftFormat::with_reasoning(dynaplan::sft::ReasoningMode::Field),
+    );
     let files: std::collections::BTreeMap<_, _> = samples.images.iter().cloned().collect();
     for (i, line) in samples.messages.iter().enumerate() {
         let v: Value = serde_json::from_str(line).unwrap();
@@ -126,7 +129,12 @@ fn no_episodic_memory_drops_the_frames() {
     for (i, req) in reqs.iter().enumerate() {
         assert_eq!(parts(req).1.len(), 2, "request {i}: map and view only");
     }
-    for line in dynaplan::sft::episode_samples(&r, dynaplan::sft::ReasoningMode::Field).messages {
+    for line in dynaplan::sft::episode_samples(
+        &r,
+        &dynaplan::sft::SftFormat::with_reasoning(dynaplan::sft::ReasoningMode::Field),
+    )
+    .messages
+    {
         let v: Value = serde_json::from_str(&line).unwrap();
         assert_eq!(v["messages"][1]["content"].as_array().unwrap().len(), 3);
     }

@@ -64,8 +64,8 @@ fn stage2_synthesis_log_replays_exactly_and_exports_the_same_files() {
         "sft/dataset_info.json",
     ] {
         assert_eq!(
-            std::fs::read(dir.join(f)).unwrap(),
-            std::fs::read(out.join(f)).unwrap(),
+            output_file(&dir, f),
+            output_file(&out, f),
             "{f} differs after export"
         );
     }

@@ -2,6 +2,7 @@
 //! trajectories, SFT files and summary as an uninterrupted run, and its log holds every episode
 //! exactly once.
 
+mod support;
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -78,8 +79,8 @@ fn killed_then_resumed_synthesis_equals_an_uninterrupted_one() {
         "sft/sharegpt.jsonl",
     ] {
         assert_eq!(
-            std::fs::read(whole.join(f)).unwrap(),
-            std::fs::read(cut.join(f)).unwrap(),
+            support::output_file(&whole, f),
+            support::output_file(&cut, f),
             "{f} differs after resume"
         );
     }

@@ -57,7 +57,7 @@ fn check_target(target: &str, ctx: &Value, where_: &str) {
 
 fn context_from_user(text: &str) -> Value {
     let json = text
-        .trim_start_matches("<image>")
+        .trim_end_matches("<image>")
         .split_once('\n')
         .expect("header")
         .1;
@@ -106,10 +106,12 @@ fn every_sft_target_parses_into_a_valid_primitive_for_its_step() {
         let ctx = context_from_user(parts[0]["text"].as_str().unwrap());
         for p in &parts[1..] {
             let url = p["image_url"]["url"].as_str().unwrap();
-            assert!(sft.join(url).is_file(), "missing image {url}");
+            let path = url.strip_prefix("file://").expect("a file:// URL");
+            assert!(std::path::Path::new(path).is_file(), "missing image {url}");
         }
+        assert_eq!(m[0]["content"][0]["type"], "text");
         check_target(
-            m[2]["content"].as_str().unwrap(),
+            m[2]["content"][0]["text"].as_str().unwrap(),
             &ctx,
             &format!("messages:{}", i + 1),
         );

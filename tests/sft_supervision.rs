@@ -53,7 +53,10 @@ fn synth() -> &'static Synth {
                         m["episode"].as_u64().unwrap(),
                         m["step"].as_u64().unwrap() as u32,
                     ),
-                    v["messages"][2]["content"].as_str().unwrap().to_string(),
+                    v["messages"][2]["content"][0]["text"]
+                        .as_str()
+                        .unwrap()
+                        .to_string(),
                 )
             })
             .collect();
@@ -271,13 +274,19 @@ fn think_mode_puts_the_reasoning_before_the_json_and_the_parser_reads_it_back() 
     let combos: Vec<usize> = (0..lib.combos.len()).collect();
     let dir = tempfile::tempdir().unwrap();
     let kept: Vec<&EpisodeResult> = kept(s).collect();
-    let n = sft::write_sft(dir.path(), &kept, 2, ReasoningMode::Think).unwrap();
+    let n = sft::write_sft(
+        dir.path(),
+        &kept,
+        2,
+        &sft::SftFormat::with_reasoning(ReasoningMode::Think),
+    )
+    .unwrap();
     assert_eq!(n, s.field.len());
     let msgs = std::fs::read_to_string(dir.path().join("sft/messages.jsonl")).unwrap();
     let share = std::fs::read_to_string(dir.path().join("sft/sharegpt.jsonl")).unwrap();
     for ((l, g), (key, field)) in msgs.lines().zip(share.lines()).zip(&s.field) {
         let v: Value = serde_json::from_str(l).unwrap();
-        let text = v["messages"][2]["content"].as_str().unwrap();
+        let text = v["messages"][2]["content"][0]["text"].as_str().unwrap();
         let g: Value = serde_json::from_str(g).unwrap();
         assert_eq!(g["conversations"][2]["value"].as_str().unwrap(), text);
         let rest = text.strip_prefix("<think>\n").expect("opens with <think>");

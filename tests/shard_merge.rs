@@ -17,7 +17,7 @@ fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
         "sft/sharegpt.jsonl",
         "sft/dataset_info.json",
     ] {
-        m.insert(rel.to_string(), std::fs::read(dir.join(rel)).unwrap());
+        m.insert(rel.to_string(), support::output_file(dir, rel));
     }
     for e in std::fs::read_dir(dir.join("sft/images")).unwrap() {
         let e = e.unwrap();

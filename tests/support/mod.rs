@@ -90,3 +90,20 @@ pub fn run_openai(
     };
     run(lib, &rc, |_| {}).unwrap()
 }
+
+/// A file of output folder `dir` for comparison with another folder's: in messages.jsonl the
+/// folder's own `sft/images/` (its `file://` URLs and absolute paths) reads `<SFT_IMAGES>`.
+pub fn output_file(dir: &std::path::Path, rel: &str) -> Vec<u8> {
+    let bytes = std::fs::read(dir.join(rel)).unwrap_or_else(|e| panic!("{rel}: {e}"));
+    if !rel.ends_with("messages.jsonl") {
+        return bytes;
+    }
+    let images = std::path::absolute(dir.join("sft/images")).unwrap();
+    let placeholder = std::path::Path::new("<SFT_IMAGES>");
+    String::from_utf8(bytes)
+        .unwrap()
+        .lines()
+        .map(|l| dynaplan::sft::rebase_images(l, &images, placeholder) + "\n")
+        .collect::<String>()
+        .into_bytes()
+}
