@@ -246,10 +246,10 @@ pub fn write_synthesis(
     out: &Path,
     results: &[EpisodeResult],
     stage: u8,
-    reasoning: crate::sft::ReasoningMode,
+    format: &crate::sft::SftFormat,
 ) -> Result<Value, JobError> {
     std::fs::create_dir_all(out).map_err(io(out))?;
-    let mut sft = crate::sft::SftWriter::new(out, stage, reasoning).map_err(io(out))?;
+    let mut sft = crate::sft::SftWriter::new(out, stage, format).map_err(io(out))?;
     for (i, r) in results.iter().filter(|r| r.success).enumerate() {
         sft.add(i, r).map_err(io(out))?;
     }
@@ -275,6 +275,16 @@ fn finish_synthesis(
     )
     .map_err(io(&p))?;
     Ok(summary)
+}
+
+/// The SFT layout of a run: its image URLs and context encoding, with reasoning `mode`.
+fn sft_format(cfg: &RunConfig, mode: crate::sft::ReasoningMode) -> crate::sft::SftFormat {
+    crate::sft::SftFormat {
+        reasoning: mode,
+        image_urls: cfg.image_urls,
+        encoding: cfg.memory.context_encoding,
+        images_dir: None,
+    }
 }
 
 /// Read `trajectories.jsonl`; errors name the file and line.
@@ -351,11 +361,16 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Value, JobError> {
         let sft = out.join("sft");
         let images = sft.join("images");
         std::fs::create_dir_all(&images).map_err(io(&images))?;
+        let to_images = std::path::absolute(&images).map_err(io(&images))?;
         for file in ["messages.jsonl", "sharegpt.jsonl"] {
             let mut lines = vec![];
             for d in dirs {
                 let p = d.join("sft").join(file);
+                // messages.jsonl names images by absolute path: the merge's own folder.
+                let from = d.join("sft").join("images");
+                let from = std::path::absolute(&from).map_err(io(&from))?;
                 for (n, l) in read_lines(&p)?.into_iter().enumerate() {
+                    let l = crate::sft::rebase_images(&l, &from, &to_images);
                     lines.push((line_id(&p, n, &l)?, l));
                 }
             }
@@ -485,7 +500,8 @@ pub fn synthesize_resumable(
     std::fs::create_dir_all(out).map_err(io(out))?;
     // Kept episodes go to sft/ as they finish (their images are not held until the end; the
     // returned results keep the context JSON only).
-    let mut sft = crate::sft::SftWriter::new(out, stage, cfg.reasoning).map_err(io(out))?;
+    let mut sft =
+        crate::sft::SftWriter::new(out, stage, &sft_format(cfg, cfg.reasoning)).map_err(io(out))?;
     let order: Vec<u64> = cfg
         .only
         .clone()
@@ -988,7 +1004,8 @@ pub fn export(
     let results = logged_results(&log);
     match (spec.command.as_str(), spec.stage) {
         (_, Some(stage)) => {
-            write_synthesis(out, &results, stage, reasoning.unwrap_or(spec.reasoning))?;
+            let format = sft_format(&cfg, reasoning.unwrap_or(spec.reasoning));
+            write_synthesis(out, &results, stage, &format)?;
         }
         ("eval", None) | ("demo", None) => {
             write_eval(

@@ -148,6 +148,8 @@ pub struct RunConfig {
     /// JSON but not its images, so a caller that writes the images as episodes finish (the
     /// SFT export) does not hold every image until the run ends.
     pub stream_images: bool,
+    /// Synthesis: how `messages.jsonl` points at its images.
+    pub image_urls: crate::sft::ImageUrls,
 }
 
 impl Default for RunConfig {
@@ -177,6 +179,7 @@ impl Default for RunConfig {
             guard_replay: None,
             reasoning: crate::sft::ReasoningMode::Field,
             stream_images: false,
+            image_urls: crate::sft::ImageUrls::File,
         }
     }
 }
@@ -210,6 +213,9 @@ pub struct RunSpec {
     /// Synthesis: where the SFT targets carry their reasoning (`export` uses it by default).
     #[serde(default, skip_serializing_if = "crate::sft::ReasoningMode::is_field")]
     pub reasoning: crate::sft::ReasoningMode,
+    /// Synthesis: how `messages.jsonl` points at its images (`export` uses it).
+    #[serde(default, skip_serializing_if = "crate::sft::ImageUrls::is_file")]
+    pub image_urls: crate::sft::ImageUrls,
 }
 
 impl RunConfig {
@@ -244,6 +250,7 @@ impl RunSpec {
             variation: cfg.variation.clone(),
             perturber: cfg.perturber.clone(),
             reasoning: cfg.reasoning,
+            image_urls: cfg.image_urls,
         }
     }
 
@@ -265,6 +272,7 @@ impl RunSpec {
             variation: self.variation.clone(),
             perturber: self.perturber.clone(),
             reasoning: self.reasoning,
+            image_urls: self.image_urls,
             ..Default::default()
         }
     }
@@ -616,10 +624,64 @@ pub fn run(
     if cfg.record.is_some() {
         dynaplan_record::finish(app.world_mut()).map_err(|e| RunError::Agent(e.to_string()))?;
     }
+    for (role, pool) in agent_pools(app.world()) {
+        let c = pool.client().request_counts();
+        let tokens = c
+            .mean_prompt_tokens()
+            .map_or("not reported".to_string(), |m| format!("{m:.0}"));
+        eprintln!(
+            "{role} ({}): {} requests, mean prompt tokens {tokens} (server usage, {} replies)",
+            pool.config().model,
+            c.finished,
+            c.with_usage
+        );
+    }
+    check_agent_auth(app.world())?;
     Ok(results
         .into_iter()
         .map(|r| r.expect("every episode ran"))
         .collect())
+}
+
+/// The pools of the agent servers a run used, by role.
+fn agent_pools(world: &World) -> Vec<(&'static str, &dynaplan_llm::LlmPool)> {
+    let mut v = vec![];
+    if let Some(b) = world.get_resource::<OpenAiBackend>() {
+        v.push(("planner", &b.pool));
+    }
+    if let Some(g) = world.get_resource::<dynaplan_guard::llm::GuardLlm>() {
+        v.push(("guard", &g.pool));
+    }
+    if let Some(r) = world.get_resource::<dynaplan_perturb::red::RedAgent>() {
+        v.push(("perturber", &r.pool));
+    }
+    v
+}
+
+/// A run whose every request to an agent server was refused for authentication (HTTP 401 or
+/// 403) measured nothing: an error naming the server and the key variable, not a success
+/// rate of 0.
+fn check_agent_auth(world: &World) -> Result<(), RunError> {
+    for (role, pool) in agent_pools(world) {
+        let counts = pool.client().request_counts();
+        if counts.all_auth_failures() {
+            let c = pool.config();
+            let key = if pool.client().has_api_key() {
+                format!("the key in ${} was refused", c.api_key_env_name())
+            } else {
+                format!(
+                    "no key was sent: ${} is unset or empty",
+                    c.api_key_env_name()
+                )
+            };
+            return Err(RunError::Agent(format!(
+                "every request of the {role} ({} to {}) was refused for authentication (HTTP 401/403): {key}",
+                counts.finished,
+                c.endpoint()
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// When every live episode waits on an agent server, sleep until a reply arrives instead of

@@ -167,8 +167,7 @@ fn check_episode(
     let task = &lib.tasks[lib.combos[ci].task];
     let replayed = replay_reference(reg, task, es, st);
     let t = std::time::Instant::now();
-    let report =
-        dynaplan_agents::oracle::plan_with_report(
+    let report = dynaplan_agents::oracle::plan_with_report(
         reg,
         es,
         st,

@@ -2,7 +2,7 @@
 //! the planner's reply parser (`openai::parse_reply`, on a real grounded episode) never panic
 //! on any model output; a JSON object wrapped in prose, code fences or a think block is found.
 
-use dynaplan_agents::openai::parse_reply;
+use dynaplan_agents::openai::{TRUNCATED_PREFIX, parse_reply};
 use dynaplan_llm::extract_json_object;
 use proptest::prelude::*;
 use serde_json::{Value, json};
@@ -66,18 +66,20 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
 
     #[test]
-    fn any_reply_is_handled(text in "\\PC{0,300}", finish in prop::option::of(prop::sample::select(&["stop", "length"][..]))) {
+    fn any_reply_is_handled(text in "\\PC{0,300}", cut in any::<bool>()) {
         if let Ok(v) = extract_json_object(&text) {
             prop_assert!(v.is_object());
         }
-        let _ = parse_reply(episode(), &text, finish);
+        // A reply cut at the token limit is recorded with the truncation line before it.
+        let recorded = if cut { format!("{TRUNCATED_PREFIX}\n{text}") } else { text.clone() };
+        let _ = parse_reply(episode(), &recorded);
     }
 
     #[test]
     fn brace_and_fence_soup_is_handled(parts in prop::collection::vec(prop::sample::select(NOISE), 0..80)) {
         let text = parts.concat();
         let _ = extract_json_object(&text);
-        let _ = parse_reply(episode(), &text, Some("length"));
+        let _ = parse_reply(episode(), &format!("{TRUNCATED_PREFIX}\n{text}"));
     }
 
     #[test]
@@ -98,6 +100,6 @@ proptest! {
         args in prop::collection::vec(json_value(), 0..4),
     ) {
         let reply = json!({"primitive": prim, "args": args, "rationale": "r", "confidence": 0.5});
-        let _ = parse_reply(episode(), &reply.to_string(), None);
+        let _ = parse_reply(episode(), &reply.to_string());
     }
 }

@@ -70,7 +70,7 @@ pub fn client(base_url: &str) -> ClientConfig {
     c.timeout = Duration::from_secs(5);
     c.max_retries = 0;
     c.backoff_base = Duration::from_millis(10);
-    c.json_mode = true;
+    c.constrain = dynaplan_llm::Constrain::Json;
     c.api_key_env = Some("DYNAPLAN_TEST_NO_KEY".into());
     c
 }
@@ -89,4 +89,21 @@ pub fn run_openai(
         ..Default::default()
     };
     run(lib, &rc, |_| {}).unwrap()
+}
+
+/// A file of output folder `dir` for comparison with another folder's: in messages.jsonl the
+/// folder's own `sft/images/` (its `file://` URLs and absolute paths) reads `<SFT_IMAGES>`.
+pub fn output_file(dir: &std::path::Path, rel: &str) -> Vec<u8> {
+    let bytes = std::fs::read(dir.join(rel)).unwrap_or_else(|e| panic!("{rel}: {e}"));
+    if !rel.ends_with("messages.jsonl") {
+        return bytes;
+    }
+    let images = std::path::absolute(dir.join("sft/images")).unwrap();
+    let placeholder = std::path::Path::new("<SFT_IMAGES>");
+    String::from_utf8(bytes)
+        .unwrap()
+        .lines()
+        .map(|l| dynaplan::sft::rebase_images(l, &images, placeholder) + "\n")
+        .collect::<String>()
+        .into_bytes()
 }
