@@ -283,11 +283,12 @@ fn openai_exchanges_are_logged_without_the_key() {
             images.extend((first..s.step).map(|k| json!(format!("egocentric_before_step_{k}"))));
             assert_eq!(req["images"], json!(images));
             let ctx = &log.contexts[&(r.episode, s.step)].json;
+            // The request carries the context in the default (compact) encoding.
             assert_eq!(
                 req["user"].as_str().unwrap(),
-                format!(
-                    "Current task context JSON:\n{}",
-                    serde_json::to_string(ctx).unwrap()
+                dynaplan_agents::context::request_text(
+                    ctx,
+                    dynaplan_agents::context::ContextEncoding::default()
                 )
             );
         }

@@ -4,6 +4,8 @@
 //! episode, and the result equals an uninterrupted run; `--resume` with another `--seed` or
 //! `--stage` is refused before any file is touched.
 
+mod support;
+
 use std::path::Path;
 use std::process::Command;
 
@@ -63,8 +65,8 @@ fn a_resume_killed_during_its_copy_over_loses_nothing() {
     );
     for f in ["trajectories.jsonl", "summary.json", "sft/messages.jsonl"] {
         assert_eq!(
-            std::fs::read(whole.join(f)).unwrap(),
-            std::fs::read(cut.join(f)).unwrap(),
+            support::output_file(&whole, f),
+            support::output_file(&cut, f),
             "{f} differs after the resume"
         );
     }
