@@ -113,29 +113,7 @@ impl Default for SolveOptions {
 
 /// `activity_definitions/` of the `bddl` package that `python` imports.
 pub fn installed_activities(python: &Path) -> Result<PathBuf, String> {
-    let out = std::process::Command::new(python)
-        .args([
-            "-c",
-            "import os, bddl; print(os.path.dirname(os.path.abspath(bddl.__file__)))",
-        ])
-        .output()
-        .map_err(|e| format!("cannot run {}: {e}", python.display()))?;
-    if !out.status.success() {
-        return Err(format!(
-            "{} cannot import bddl (pip install bddl==3.6.0): {}",
-            python.display(),
-            String::from_utf8_lossy(&out.stderr)
-                .lines()
-                .last()
-                .unwrap_or("")
-        ));
-    }
-    let dir =
-        PathBuf::from(String::from_utf8_lossy(&out.stdout).trim()).join("activity_definitions");
-    if !dir.is_dir() {
-        return Err(format!("{} is not a folder", dir.display()));
-    }
-    Ok(dir)
+    dynaplan_bddl::installed_package_dir(python).map(|d| d.join("activity_definitions"))
 }
 
 /// The interpreter to ask for `bddl`: `$DYNAPLAN_PYTHON`, else `.venv/bin/python` in the

@@ -118,3 +118,30 @@ pub fn compile_file(path: &Path) -> Result<(Problem, Compiled), BddlError> {
     let c = Compiled::new(&p, &path.display().to_string())?;
     Ok((p, c))
 }
+
+/// The folder of the BEHAVIOR `bddl` Python package that `python` imports (it holds
+/// `activity_definitions/`), or why it was not found.
+pub fn installed_package_dir(python: &std::path::Path) -> Result<std::path::PathBuf, String> {
+    let out = std::process::Command::new(python)
+        .args([
+            "-c",
+            "import os, bddl; print(os.path.dirname(os.path.abspath(bddl.__file__)))",
+        ])
+        .output()
+        .map_err(|e| format!("cannot run {}: {e}", python.display()))?;
+    if !out.status.success() {
+        return Err(format!(
+            "{} cannot import bddl (pip install bddl==3.6.0): {}",
+            python.display(),
+            String::from_utf8_lossy(&out.stderr)
+                .lines()
+                .last()
+                .unwrap_or("")
+        ));
+    }
+    let dir = std::path::PathBuf::from(String::from_utf8_lossy(&out.stdout).trim());
+    if !dir.join("activity_definitions").is_dir() {
+        return Err(format!("{} has no activity_definitions/", dir.display()));
+    }
+    Ok(dir)
+}

@@ -3,7 +3,6 @@
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 /// Root of the repository (two levels above this crate).
 pub fn repo_root() -> PathBuf {
@@ -25,28 +24,7 @@ pub fn python() -> PathBuf {
 
 /// Directory of the installed `bddl` package, or the reason it was not found.
 pub fn bddl_package_dir(python: &Path) -> Result<PathBuf, String> {
-    let out = Command::new(python)
-        .args([
-            "-c",
-            "import os, bddl; print(os.path.dirname(os.path.abspath(bddl.__file__)))",
-        ])
-        .output()
-        .map_err(|e| format!("cannot run {}: {e}", python.display()))?;
-    if !out.status.success() {
-        return Err(format!(
-            "{} cannot import bddl (pip install bddl==3.6.0): {}",
-            python.display(),
-            String::from_utf8_lossy(&out.stderr)
-                .lines()
-                .last()
-                .unwrap_or("")
-        ));
-    }
-    let dir = PathBuf::from(String::from_utf8_lossy(&out.stdout).trim());
-    if !dir.join("activity_definitions").is_dir() {
-        return Err(format!("{} has no activity_definitions/", dir.display()));
-    }
-    Ok(dir)
+    dynaplan_bddl::installed_package_dir(python)
 }
 
 /// Skips the test with `reason`, except on CI (`CI=true`) where it fails.
