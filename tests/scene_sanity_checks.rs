@@ -3,20 +3,10 @@
 //! room too large for the free-space grid (a 100000 m room used to abort on a 1 TB allocation)
 //! are errors naming the file and the line, and nothing runs.
 
-use std::path::Path;
+mod support;
 
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let p = e.path();
-        if p.is_dir() {
-            copy_dir(&p, &to.join(e.file_name()));
-        } else {
-            std::fs::copy(&p, to.join(e.file_name())).unwrap();
-        }
-    }
-}
+use std::path::Path;
+use support::copy_dir;
 
 /// A copy of the bundled kb/ and robots/ with one scene and one task.
 fn small_assets() -> tempfile::TempDir {

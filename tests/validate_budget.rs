@@ -3,21 +3,11 @@
 //! `"oracle_outcome": "budget"` (the error text is "the oracle found no plan: unsolved:
 //! budget (...)" unless the reference plan's failure comes first), instead of searching on.
 
+mod support;
+
 use std::path::Path;
 use std::process::Command;
-
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let p = e.path();
-        if p.is_dir() {
-            copy_dir(&p, &to.join(e.file_name()));
-        } else {
-            std::fs::copy(&p, to.join(e.file_name())).unwrap();
-        }
-    }
-}
+use support::copy_dir;
 
 #[test]
 fn an_unreachable_goal_is_unsolved_within_the_node_budget() {

@@ -107,3 +107,17 @@ pub fn output_file(dir: &std::path::Path, rel: &str) -> Vec<u8> {
         .collect::<String>()
         .into_bytes()
 }
+
+/// Copy folder `from` into `to`, recursively (for test asset folders).
+pub fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let p = e.path();
+        if p.is_dir() {
+            copy_dir(&p, &to.join(e.file_name()));
+        } else {
+            std::fs::copy(&p, to.join(e.file_name())).unwrap();
+        }
+    }
+}
