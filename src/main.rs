@@ -1079,14 +1079,7 @@ fn real_main(cli: Cli) -> Result<()> {
                 variation,
                 ..Default::default()
             };
-            let cfg = RunConfig {
-                record_meta: serde_json::to_value(runner::RunSpec::of(
-                    &cfg,
-                    "run",
-                    common.assets.as_deref(),
-                ))?,
-                ..cfg
-            };
+            let cfg = cfg.with_spec("run", common.assets.as_deref());
             dynaplan::jobs::prepare_out(&out, dynaplan::jobs::outputs::RUN, force, false)?;
             let results = run_with_progress(&lib, &cfg)?;
             write_run(&out, &results, &cfg)?;
