@@ -166,7 +166,7 @@ fn requests_follow_the_wire_contract_and_never_carry_the_key_in_the_context() {
         assert_eq!(body["response_format"]["type"], "json_object");
         let msgs = body["messages"].as_array().unwrap();
         assert_eq!(msgs[0]["role"], "system");
-        assert_eq!(msgs[0]["content"], dynaplan_guard::llm::GUARD_SYSTEM_PROMPT);
+        assert_eq!(msgs[0]["content"], builtin_guard_prompt());
         assert_eq!(msgs.last().unwrap()["role"], "user");
         let ctx = review_context(q);
         for k in [
@@ -387,7 +387,7 @@ fn allowing_an_unparseable_proposal_is_not_accepted() {
     // Planner and guard share the server: the planner babbles, the guard allows everything.
     let server = ScriptedServer::with_handler(|r| {
         let body = r.json().unwrap();
-        if body["messages"][0]["content"] == dynaplan_guard::llm::GUARD_SYSTEM_PROMPT {
+        if body["messages"][0]["content"] == builtin_guard_prompt() {
             allow()
         } else {
             ScriptedReply::chat("I would rather not.")
@@ -409,4 +409,13 @@ fn allowing_an_unparseable_proposal_is_not_accepted() {
         r.steps.iter().all(|s| s.reason != Some(Reason::ParseError)),
         "an unparseable proposal was executed"
     );
+}
+
+/// The guard's system prompt of the built-in primitives.
+fn builtin_guard_prompt() -> String {
+    let app = dynaplan::runner::build_app(dynaplan_core::prelude::ExecMode::Symbolic);
+    dynaplan_guard::llm::guard_system_prompt(
+        app.world()
+            .resource::<dynaplan_core::prelude::PrimitiveRegistry>(),
+    )
 }

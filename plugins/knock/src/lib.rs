@@ -37,7 +37,7 @@
 //!      any randomness so runs stay reproducible.
 //! 2. Register it from a bevy [`Plugin`] with
 //!    [`RegisterPerturbation::register_perturbation`], and add that plugin to the app after
-//!    `dynaplan::DefaultPlugins` (in a run: through `RunConfig::setup`).
+//!    `dynaplan::DynaplanPlugins` (in a run: through `RunConfig::setup`).
 //!
 //! What the engine does for you: it draws the per-episode budget and the step of each slot from
 //! the episode seed ([`dynaplan_perturb::PerturbPlan`]), picks a type among the enabled ones that
@@ -50,16 +50,13 @@
 //!
 //! ```no_run
 //! use dynaplan_plugin_knock::KnockPlugin;
-//! let app = dynaplan::runner::build_app_with(dynaplan_core::prelude::ExecMode::Symbolic, |app| {
+//! use dynaplan::prelude::*;
+//! let app = build_app_with(ExecMode::Symbolic, |app| {
 //!     app.add_plugins(KnockPlugin);
 //! });
 //! ```
 
-use bevy_app::{App, Plugin};
-use dynaplan_core::place;
-use dynaplan_core::prelude::*;
-use dynaplan_core::rng::Rng;
-use dynaplan_perturb::{Effect, Params, PerturbCx, Perturbation, RegisterPerturbation};
+use dynaplan::prelude::*;
 
 /// The `noise_type` of this perturbation.
 pub const NAME: &str = "knock_to_floor";
@@ -218,7 +215,7 @@ impl Perturbation for KnockToFloor {
 
 /// Registers [`KnockToFloor`] in the app's `PerturbationRegistry`.
 ///
-/// Add it after `dynaplan::DefaultPlugins` (which includes `dynaplan_perturb::PerturbPlugin`,
+/// Add it after `dynaplan::DynaplanPlugins` (which includes `dynaplan_perturb::PerturbPlugin`,
 /// the plugin that owns the sampler and the injection systems): the registry then lists the six
 /// built-in types first and `knock_to_floor` after them. Without `PerturbPlugin` in the app the
 /// type is registered but never sampled. Enable it like any opt-in type through
@@ -226,6 +223,11 @@ impl Perturbation for KnockToFloor {
 /// enables every registered type).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct KnockPlugin;
+
+/// The catalogue entry of this plugin (`--plugin knock`).
+pub fn entry() -> PluginEntry {
+    PluginEntry::of::<KnockPlugin>("knock", "the knock_to_floor perturbation")
+}
 
 impl Plugin for KnockPlugin {
     fn build(&self, app: &mut App) {

@@ -6,9 +6,7 @@
 //! `mixingTool` ability) stirs a reachable, open container holding a substance; stirring a
 //! vessel on an active heat source for a few ticks also heats its contents evenly.
 
-use bevy_app::{App, Plugin};
-use dynaplan_core::prelude::*;
-use dynaplan_skills::ops;
+use dynaplan::prelude::*;
 
 /// `STIR(container, tool)`.
 pub struct Stir;
@@ -63,6 +61,11 @@ impl Primitive for Stir {
         })();
         r.unwrap_or_else(|o| o)
     }
+}
+
+/// The catalogue entry of this plugin (`--plugin stir`).
+pub fn entry() -> PluginEntry {
+    PluginEntry::of::<StirPlugin>("stir", "the STIR(container, tool) primitive")
 }
 
 /// Adds `STIR` to the app's primitive registry.

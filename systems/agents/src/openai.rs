@@ -64,8 +64,8 @@ pub fn record_text(r: &ChatReply) -> String {
     t
 }
 
-/// The planner's system prompt (own text, to the paper's JSON contract).
-pub const PLANNER_SYSTEM_PROMPT: &str = r#"You control a household humanoid robot, one high-level action at a time, in a world that can change while you work.
+/// The planner's system prompt (own text, to the paper's JSON contract), up to the primitive list.
+const PLANNER_PROMPT_HEAD: &str = r#"You control a household humanoid robot, one high-level action at a time, in a world that can change while you work.
 
 Each turn you receive the task context as JSON and, when available, images listed in "attached_images" in the order they follow: a top-down semantic map, the robot's first-person view now, and the first-person views the last steps of "execution_history_tail" were decided from. A scene-graph entry with "last_seen_step" shows the object as the robot last saw it; things out of sight may have changed, and objects never seen are not listed. Choose the single next primitive action.
 
@@ -73,7 +73,10 @@ Answer with one JSON object and nothing else:
 {"primitive": "NAME", "args": ["object_id", ...], "confidence": 0.0-1.0, "rationale": "one or two sentences on why this is the right next step"}
 
 Primitives (argument counts are strict):
-GRASP(object) | PLACE_ON_TOP(object, surface) | PLACE_INSIDE(object, container) | NAVIGATE_TO(target) | RELEASE() | OPEN(object) | CLOSE(object) | TOGGLE_ON(object) | TOGGLE_OFF(object) | WAIT() | WAIT_FOR_COOKED(object) | WAIT_FOR_WASHED(object) | WAIT_FOR_FROZEN(object) | WIPE(target, tool) | CUT(object) | SOAK_UNDER(object, liquid_source) | SOAK_INSIDE(object, container) | FILL_WITH(container, source) | POUR_INTO(source, target) | SPREAD(substance, surface) | DONE()
+"#;
+
+/// The planner's system prompt after the primitive list.
+const PLANNER_PROMPT_RULES: &str = r#"
 
 Rules:
 - Name objects exactly as in "object_list". Never grasp a substance (water, dust, stain, mud, soap): use the object that holds or produces it.
@@ -84,6 +87,16 @@ Rules:
 - Read "execution_history_tail": if an action failed, do not repeat it unchanged; fix the cause shown in its message.
 - Honour "process_safety_obligations", "wash_rules" and "required_wash_sources".
 - Say DONE() only when the goal and the obligations hold."#;
+
+/// The planner's system prompt for the primitives of `registry` (built-in and plugin ones, by
+/// their signatures, in registration order).
+pub fn planner_system_prompt(registry: &PrimitiveRegistry) -> String {
+    let list: Vec<&str> = registry.iter().map(|p| p.signature()).collect();
+    format!(
+        "{PLANNER_PROMPT_HEAD}{}{PLANNER_PROMPT_RULES}",
+        list.join(" | ")
+    )
+}
 
 /// Shared client and prompt for all `openai` episodes of a run.
 #[derive(Resource)]

@@ -13,23 +13,39 @@ use dynaplan_core::state::flags;
 use dynaplan_llm::{ChatOutcome, ChatRequest, LlmPool, Ticket};
 use serde_json::{Value, json};
 
-/// The guard's system prompt (own text, to the paper's review contract).
-pub const GUARD_SYSTEM_PROMPT: &str = r#"You review one proposed action of a household robot before it runs. The robot works on a long task in a home that can change under it. You see more than the robot: use it to judge, but write as if you only saw what the robot can see (its view, the map, the action history and common sense).
+/// The guard's system prompt (own text, to the paper's review contract), up to the primitive
+/// list.
+const GUARD_PROMPT_HEAD: &str = r#"You review one proposed action of a household robot before it runs. The robot works on a long task in a home that can change under it. You see more than the robot: use it to judge, but write as if you only saw what the robot can see (its view, the map, the action history and common sense).
 
 Answer with one JSON object and nothing else:
 {"triggered": true|false, "decision_type": "allow"|"replace", "risk_type": "short_label" or null, "diagnosis": "what is wrong or fine, in one sentence", "reasoning": "why, and what to do instead", "suggested_action": "PRIMITIVE(arg, ...)" or null}
 
 Replace the proposal only when running it now would fail, be unsafe, skip a needed preparation, repeat something that made no progress, or end the task before it is finished. Then give exactly one executable action, the smallest safe correction; never a plan. Otherwise allow it (triggered false, suggested_action null), including harmless detours.
 
-Primitives: GRASP(object), PLACE_ON_TOP(object, surface), PLACE_INSIDE(object, container), NAVIGATE_TO(target), RELEASE(), OPEN(object), CLOSE(object), TOGGLE_ON(object), TOGGLE_OFF(object), WAIT(), WAIT_FOR_COOKED(object), WAIT_FOR_WASHED(object), WAIT_FOR_FROZEN(object), WIPE(target, tool), CUT(object), SOAK_UNDER(object, source), SOAK_INSIDE(object, container), FILL_WITH(container, source), POUR_INTO(source, target), SPREAD(substance, surface), DONE().
+Primitives: "#;
+
+/// The guard's system prompt after the primitive list.
+const GUARD_PROMPT_RULES: &str = r#"
 Use object names from "object_list". Never grasp a substance. Out of reach: NAVIGATE_TO first. Closed container: OPEN first. Full hand: place or release first. Appliances off before wet cleaning. DONE only when the task and its safety duties are complete.
 The fields "dry_run", "task_complete" and "reference_next_action" are internal checks: use them, never name them or mention hidden tools in what you write."#;
+
+/// The guard's system prompt for the primitives of `registry` (built-in and plugin ones, by
+/// their signatures, in registration order).
+pub fn guard_system_prompt(registry: &PrimitiveRegistry) -> String {
+    let list: Vec<&str> = registry.iter().map(|p| p.signature()).collect();
+    format!(
+        "{GUARD_PROMPT_HEAD}{}.{GUARD_PROMPT_RULES}",
+        list.join(", ")
+    )
+}
 
 /// Shared client for the LLM guard.
 #[derive(Resource)]
 pub struct GuardLlm {
     pub pool: LlmPool,
     pub model: String,
+    /// [`guard_system_prompt`] of the app's registry.
+    pub system_prompt: String,
 }
 
 fn object_digest(es: &EpisodeStatic, st: &SimState) -> Value {
@@ -128,7 +144,7 @@ pub fn submit(
 ) -> Ticket {
     let ctx = review_context(es, st, p, history, builtin);
     let req = ChatRequest::new(
-        GUARD_SYSTEM_PROMPT,
+        llm.system_prompt.clone(),
         format!(
             "Current review context JSON:\n{}",
             serde_json::to_string(&ctx).expect("json")

@@ -100,9 +100,17 @@ pub(crate) mod fixture {
     pub fn episode() -> (Arc<EpisodeStatic>, SimState) {
         static EP: OnceLock<(Arc<EpisodeStatic>, SimState)> = OnceLock::new();
         EP.get_or_init(|| {
-            let lib = dynaplan::load_library(&dynaplan::default_assets()).expect("assets");
-            let s = dynaplan::runner::prepare_episode(&lib, &[0], 1, 0).expect("episode");
-            (s.data, s.init)
+            // The bundled assets, loaded and grounded as the runner does (without depending on
+            // the `dynaplan` crate, which depends on this one).
+            let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets");
+            let robot = dynaplan_skills::humanoid::load_model(&root.join("robots/humanoid.urdf"))
+                .expect("humanoid");
+            let lib = dynaplan_core::assets::Library::load(&root, Arc::new(robot)).expect("assets");
+            let c = &lib.combos[0];
+            let mut rng = dynaplan_core::rng::Rng::new(1, 0, dynaplan_core::rng::stream::GROUND);
+            let (es, init) =
+                dynaplan_core::world::ground(&lib, c.task, c.scene, &mut rng).expect("episode");
+            (Arc::new(es), init)
         })
         .clone()
     }

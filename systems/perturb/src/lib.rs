@@ -31,6 +31,14 @@ use dynaplan_core::world::Binding;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
+/// The perturbation API for plugin crates (re-exported by `dynaplan::prelude`).
+pub mod prelude {
+    pub use crate::{
+        Effect, Params, PerturbConfig, PerturbCx, Perturbation, PerturbationRegistry,
+        RegisterPerturbation,
+    };
+}
+
 pub use config::{BUILTIN_TYPES, ConfigError, DEFAULT_TYPES, ForceMode, PerturbConfig};
 
 /// Parameters of one perturbation (object names, target state...).

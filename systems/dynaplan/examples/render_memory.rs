@@ -1,6 +1,6 @@
 //! Render the memory of episode 0 (combination 0, seed 1) to /tmp and time it.
 //!
-//! `cargo run --release -p dynaplan_memory --example render [iterations]`
+//! `cargo run --release -p dynaplan --example render_memory [iterations]`
 
 use dynaplan_memory::{MemoryOptions, build, egocentric_png, scene_graph, semantic_map_png};
 use std::time::Instant;

@@ -27,34 +27,6 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> JobError + '_ {
     }
 }
 
-/// The engine setup for the named example plugins (`stir`, `knock`).
-pub fn plugin_setup(names: &[String]) -> Result<runner::AppSetup, JobError> {
-    let mut stir = false;
-    let mut knock = false;
-    for n in names {
-        match n.as_str() {
-            "stir" => stir = true,
-            "knock" => knock = true,
-            other => {
-                return Err(JobError::Input(format!(
-                    "unknown plugin `{other}` (available: stir, knock)"
-                )));
-            }
-        }
-    }
-    if !stir && !knock {
-        return Ok(runner::AppSetup::default());
-    }
-    Ok(runner::AppSetup::new(move |app| {
-        if stir {
-            app.add_plugins(dynaplan_plugin_stir::StirPlugin);
-        }
-        if knock {
-            app.add_plugins(dynaplan_plugin_knock::KnockPlugin);
-        }
-    }))
-}
-
 /// Which combinations a job runs, with their split labels.
 #[derive(Clone, Debug)]
 pub struct Selection {
@@ -284,6 +256,12 @@ fn sft_format(cfg: &RunConfig, mode: crate::sft::ReasoningMode) -> crate::sft::S
         image_urls: cfg.image_urls,
         encoding: cfg.memory.context_encoding,
         images_dir: None,
+        system_prompt: Some(dynaplan_agents::openai::planner_system_prompt(
+            cfg.setup
+                .build_app(dynaplan_core::prelude::ExecMode::Symbolic)
+                .world()
+                .resource::<dynaplan_core::prelude::PrimitiveRegistry>(),
+        )),
     }
 }
 
@@ -658,6 +636,7 @@ pub fn replay_file(
     path: &Path,
     assets: Option<&Path>,
     verify: bool,
+    plugins: &crate::PluginCatalogue,
 ) -> Result<ReplayReport, JobError> {
     let log = read_log_for_replay(path)?;
     let root = match assets {
@@ -668,13 +647,24 @@ pub fn replay_file(
             .unwrap_or_else(crate::default_assets),
     };
     let lib = crate::load_library(&root).map_err(|e| JobError::Input(e.to_string()))?;
-    replay_log(&lib, &log, path, verify)
+    replay_log(&lib, &log, path, verify, plugins)
 }
 
 /// Re-run the finished episodes of a log from their seeds and the recorded agent replies (no
-/// agent server), and with `verify` compare every step's state hash with the log.
+/// agent server), and with `verify` compare every step's state hash with the log. A log
+/// recorded with `--plugin`s needs [`replay_with`] and a catalogue that has them.
 pub fn replay(lib: &Library, path: &Path, verify: bool) -> Result<ReplayReport, JobError> {
-    replay_log(lib, &read_log_for_replay(path)?, path, verify)
+    replay_with(lib, path, verify, &crate::PluginCatalogue::new())
+}
+
+/// [`replay`], resolving the log's plugin names through `plugins`.
+pub fn replay_with(
+    lib: &Library,
+    path: &Path,
+    verify: bool,
+    plugins: &crate::PluginCatalogue,
+) -> Result<ReplayReport, JobError> {
+    replay_log(lib, &read_log_for_replay(path)?, path, verify, plugins)
 }
 
 fn replay_log(
@@ -682,10 +672,11 @@ fn replay_log(
     log: &dynaplan_record::LogContents,
     path: &Path,
     verify: bool,
+    plugins: &crate::PluginCatalogue,
 ) -> Result<ReplayReport, JobError> {
     let spec = spec_of(log, path)?;
     let mut cfg = spec.config();
-    cfg.setup = plugin_setup(&spec.plugins)?;
+    cfg.setup = plugins.setup(&spec.plugins)?;
     if let runner::PlannerKind::OpenAi(c) = &cfg.planner {
         cfg.planner = runner::PlannerKind::Replay {
             model: c.model.clone(),

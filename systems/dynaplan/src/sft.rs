@@ -18,7 +18,6 @@
 //! outputs merge into the order of one run.
 
 use crate::runner::EpisodeResult;
-use dynaplan_agents::openai::PLANNER_SYSTEM_PROMPT;
 use dynaplan_core::prelude::*;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
@@ -99,6 +98,9 @@ pub struct SftFormat {
     /// Absolute path of `sft/images/` (for `file://` URLs); `None` writes `images/NAME` paths
     /// relative to `sft/` instead.
     pub images_dir: Option<std::path::PathBuf>,
+    /// The planner's system prompt of the run (with its plugin primitives); `None` is the
+    /// prompt of the built-in primitives.
+    pub system_prompt: Option<String>,
 }
 
 impl SftFormat {
@@ -107,6 +109,18 @@ impl SftFormat {
         Self {
             reasoning: mode,
             ..Default::default()
+        }
+    }
+
+    /// The system prompt the samples carry.
+    fn system_prompt(&self) -> std::borrow::Cow<'_, str> {
+        match &self.system_prompt {
+            Some(p) => p.as_str().into(),
+            None => {
+                let mut reg = PrimitiveRegistry::default();
+                dynaplan_skills::primitives::register_builtins(&mut reg);
+                dynaplan_agents::openai::planner_system_prompt(&reg).into()
+            }
         }
     }
 
@@ -265,6 +279,8 @@ pub fn episode_samples(r: &EpisodeResult, format: &SftFormat) -> EpisodeSamples 
         images: vec![],
     };
     let text_part = |t: &str| json!([{"type": "text", "text": t}]);
+    let system = format.system_prompt();
+    let system: &str = &system;
     // The latest failed step no target has answered yet (a detour in between is skipped).
     let mut failed: Option<&StepRecord> = None;
     for s in &r.steps {
@@ -334,7 +350,7 @@ pub fn episode_samples(r: &EpisodeResult, format: &SftFormat) -> EpisodeSamples 
             serde_json::to_string(&json!({
                 "id": id,
                 "messages": [
-                    {"role": "system", "content": text_part(PLANNER_SYSTEM_PROMPT)},
+                    {"role": "system", "content": text_part(system)},
                     {"role": "user", "content": content},
                     {"role": "assistant", "content": text_part(&target)},
                 ],
@@ -349,7 +365,7 @@ pub fn episode_samples(r: &EpisodeResult, format: &SftFormat) -> EpisodeSamples 
             serde_json::to_string(&json!({
                 "id": id,
                 "conversations": [
-                    {"from": "system", "value": PLANNER_SYSTEM_PROMPT},
+                    {"from": "system", "value": system},
                     {"from": "human", "value": human},
                     {"from": "gpt", "value": target},
                 ],

@@ -1,7 +1,7 @@
 //! Batch runner: spawns episodes into one world (at most `batch` alive at once), ticks the
 //! schedule until all end, and collects their trajectories in episode order.
 
-use crate::DefaultPlugins;
+use crate::DynaplanPlugins;
 use bevy_app::App;
 use bevy_ecs::prelude::*;
 use dynaplan_agents::OraclePlanner;
@@ -9,7 +9,7 @@ use dynaplan_agents::belief::BeliefPlanner;
 use dynaplan_agents::context::{
     ContextLog, MemoryConfig, NeedsContext, PlannerContext, SavedContext,
 };
-use dynaplan_agents::openai::{OpenAiBackend, OpenAiPlanner, PLANNER_SYSTEM_PROMPT};
+use dynaplan_agents::openai::{OpenAiBackend, OpenAiPlanner, planner_system_prompt};
 use dynaplan_core::assets::Library;
 use dynaplan_core::episode::{EpisodeSpawn, spawn_episode};
 use dynaplan_core::prelude::*;
@@ -324,7 +324,7 @@ pub fn build_app(mode: ExecMode) -> App {
 /// Like [`build_app`], with `extra` adding plugins before the app is finished.
 pub fn build_app_with(mode: ExecMode, extra: impl FnOnce(&mut App)) -> App {
     let mut app = App::new();
-    app.add_plugins(DefaultPlugins);
+    app.add_plugins(DynaplanPlugins);
     // The stages are a chain, so the multi-threaded executor has nothing to overlap; parallel
     // work happens inside systems (rayon), per episode.
     app.edit_schedule(bevy_app::Update, |s| {
@@ -452,7 +452,7 @@ pub fn run(
             .map_err(|e| RunError::Agent(e.to_string()))?;
         app.insert_resource(OpenAiBackend {
             pool,
-            system_prompt: PLANNER_SYSTEM_PROMPT.to_string(),
+            system_prompt: planner_system_prompt(app.world().resource::<PrimitiveRegistry>()),
             model: c.model.clone(),
         });
     }
@@ -497,9 +497,13 @@ pub fn run(
             let pool = dynaplan_llm::LlmPool::new((**c).clone())
                 .map_err(|e| RunError::Agent(e.to_string()))?;
             app.insert_resource(dynaplan_guard::GuardBackend::OpenAi);
+            let system_prompt = dynaplan_guard::llm::guard_system_prompt(
+                app.world().resource::<PrimitiveRegistry>(),
+            );
             app.insert_resource(dynaplan_guard::llm::GuardLlm {
                 pool,
                 model: c.model.clone(),
+                system_prompt,
             });
         }
         Some(GuardKind::Builtin) | None => {}

@@ -1,0 +1,425 @@
+//! The command tree (`dynaplan --help`).
+
+use crate::args::*;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "dynaplan",
+    version,
+    about = "Headless simulator and data engine for long-horizon embodied planning under a changing world"
+)]
+pub(crate) struct Cli {
+    #[command(subcommand)]
+    pub(crate) cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+pub(crate) enum Cmd {
+    /// Run the bundled default job offline and print where the output went.
+    Demo {
+        #[arg(long, default_value = "out/demo")]
+        out: PathBuf,
+        /// Write into a non-empty --out folder: first delete what this command writes there
+        /// (other files stay). Without it a non-empty folder is refused.
+        #[arg(long)]
+        force: bool,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Run episodes in closed loop and write trajectories.jsonl and summary.json.
+    Run {
+        #[command(flatten)]
+        planner: PlannerArgs,
+        /// Also write every step's planner context and images under DIR/steps/.
+        #[arg(long)]
+        save_contexts: bool,
+        #[arg(long, default_value_t = 1, value_parser = parse_episodes)]
+        episodes: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Most episodes alive in the world at once (default: all).
+        #[arg(long, default_value_t = 0)]
+        batch: usize,
+        /// Worker threads for parallel stages (1..=256).
+        #[arg(long, default_value_t = 2, value_parser = parse_threads)]
+        threads: usize,
+        /// Skip physics settling (symbolic execution).
+        #[arg(long)]
+        symbolic: bool,
+        #[arg(long)]
+        out: PathBuf,
+        /// Write into a non-empty --out folder: first delete what this command writes there
+        /// (other files stay). Without it a non-empty folder is refused.
+        #[arg(long)]
+        force: bool,
+        #[command(flatten)]
+        variants: VariantArgs,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Closed-loop data synthesis: planner proposals reviewed by DynaGuard; stage 2 adds
+    /// DynaPerturb. Writes trajectories.jsonl, sft/ (messages.jsonl, sharegpt.jsonl,
+    /// dataset_info.json, images/), episodes.mcap and summary.json.
+    Synthesize {
+        /// 1: nominal traces; 2: perturbed recovery traces (only successful ones are kept).
+        #[arg(long)]
+        stage: u8,
+        /// Where SFT targets carry their reasoning: field (the JSON's "rationale") or think
+        /// (a <think>...</think> block before the JSON, for reasoning chat templates).
+        #[arg(long, default_value = "field", value_name = "think|field")]
+        reasoning: dynaplan::sft::ReasoningMode,
+        /// How sft/messages.jsonl points at its images: file (file:// URLs of sft/images/, by
+        /// absolute path, and those paths in its `images` column) or data (base64 data URLs:
+        /// the file stands alone).
+        #[arg(long, default_value = "file", value_name = "file|data")]
+        image_urls: dynaplan::sft::ImageUrls,
+        #[command(flatten)]
+        planner: PlannerArgs,
+        #[command(flatten)]
+        guard: GuardArgs,
+        #[command(flatten)]
+        job: JobArgs,
+    },
+    /// Evaluate a planner under the DynaPerturb protocol (no guard) on a split: writes
+    /// trajectories.jsonl, summary.json, metrics.json, report.md, report.html, episodes.mcap.
+    Eval {
+        #[command(flatten)]
+        planner: PlannerArgs,
+        /// Recovery window W (decisions).
+        #[arg(long, default_value_t = 3)]
+        window: u32,
+        /// Bootstrap resamples for the confidence intervals.
+        #[arg(long, default_value_t = 2000)]
+        bootstrap: usize,
+        #[command(flatten)]
+        job: JobArgs,
+    },
+    /// Paired comparison of eval folders (same episodes): tables with bootstrap 95% CIs and
+    /// per-episode wins/losses against the first folder.
+    Compare {
+        /// Eval folders; the first is the baseline.
+        dirs: Vec<PathBuf>,
+        #[arg(long, default_value_t = 3)]
+        window: u32,
+        #[arg(long, default_value_t = 2000)]
+        bootstrap: usize,
+        /// Also write the tables as Markdown to this file.
+        #[arg(long)]
+        markdown: Option<PathBuf>,
+    },
+    /// Re-simulate the finished episodes of a log from their seeds and the recorded agent
+    /// replies (no agent server needed).
+    Replay {
+        /// The episodes.mcap of a run, synthesis or eval.
+        file: PathBuf,
+        /// Compare every step's state hash with the log; name the first divergence.
+        #[arg(long)]
+        verify: bool,
+        /// Also write the replayed trajectories.jsonl here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Write into a non-empty --out folder: first delete what this command writes there
+        /// (other files stay). Without it a non-empty folder is refused.
+        #[arg(long, requires = "out")]
+        force: bool,
+        /// Assets folder (default: the one recorded in the log, else the bundled one).
+        #[arg(long)]
+        assets: Option<PathBuf>,
+    },
+    /// Rebuild trajectories, summary and SFT files (synthesis) or metrics and reports (eval)
+    /// from a log alone.
+    Export {
+        #[arg(long = "from")]
+        from: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        /// Write into a non-empty --out folder: first delete what this command writes there
+        /// (other files stay). Without it a non-empty folder is refused.
+        #[arg(long)]
+        force: bool,
+        /// Where SFT targets carry their reasoning (think | field; default: as synthesized).
+        #[arg(long, value_name = "think|field")]
+        reasoning: Option<dynaplan::sft::ReasoningMode>,
+    },
+    /// Combine shard output folders into the output of one unsharded run.
+    Merge {
+        /// Shard folders.
+        dirs: Vec<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+        /// Write into a non-empty --out folder: first delete what this command writes there
+        /// (other files stay). Without it a non-empty folder is refused.
+        #[arg(long)]
+        force: bool,
+    },
+    /// List tasks, scenes, primitives, perturbations, combos or the plugins of `--plugin`.
+    List {
+        /// tasks | scenes | primitives | perturbations | combos | plugins
+        what: String,
+        /// Include extension plugins (stir, knock).
+        #[arg(long = "plugin", value_name = "NAME")]
+        plugins: Vec<String>,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Print a scene template, or one of its seeded variants, as RON (the format of
+    /// assets/scenes/; a printed variant can be saved there as a template of its own).
+    Scene {
+        /// Template name (see `dynaplan list scenes`); with --synthesize, the new scene's name
+        /// (default: synth_<file stem>).
+        #[arg(required_unless_present = "synthesize")]
+        name: Option<String>,
+        /// Instead, synthesize a scene from this BDDL problem's `:init` (rooms, fixtures and a
+        /// connected floor plan; seeded by --seed) and print it.
+        #[arg(long, value_name = "TASKFILE", conflicts_with_all = ["variant", "episode"])]
+        synthesize: Option<PathBuf>,
+        /// Variant id: a trajectory's `scene_variant`.
+        #[arg(long)]
+        variant: Option<u32>,
+        /// The variant episode I of a run with --seed uses (instead of --variant).
+        #[arg(long, value_name = "I", conflicts_with = "variant")]
+        episode: Option<u64>,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[command(flatten)]
+        variation: VariantArgs,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Check every task, scene and combination.
+    Validate {
+        /// Print one JSON object with a `combos` list.
+        #[arg(long)]
+        json: bool,
+        /// Also check this many seeded scene variants of every combination (with --jitter and
+        /// --clutter, default: synthesize's variation).
+        #[arg(long, default_value_t = 0)]
+        variants: usize,
+        /// Oracle budget per combination (and per variant): search nodes. A combination the
+        /// oracle cannot solve within it is reported as "unsolved: budget".
+        #[arg(long, default_value_t = 400_000, value_parser = parse_max_nodes)]
+        max_nodes: usize,
+        #[command(flatten)]
+        variation: VariantArgs,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Throughput figures.
+    Bench {
+        #[arg(long)]
+        json: bool,
+        /// World sizes (concurrent episodes).
+        #[arg(long, value_delimiter = ',', default_value = "1,64,1024,4096")]
+        sizes: Vec<usize>,
+        /// Symbolic steps to measure per size (physics measures a tenth of it).
+        #[arg(long, default_value_t = 20000)]
+        steps: usize,
+        /// Episodes of each end-to-end measurement (an oracle `eval` and a stage-2
+        /// `synthesize`, both as shipped); 0 skips them. Default: --steps / 625, at least 2
+        /// (32 at the default --steps).
+        #[arg(long)]
+        e2e: Option<usize>,
+        /// Worker threads of the end-to-end runs.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Import tasks from another benchmark into an assets folder.
+    Import {
+        #[command(subcommand)]
+        cmd: ImportCmd,
+    },
+    /// Split the task-scene combinations into train / val / test with held-out regimes
+    /// (IID, CG-Scene, CG-Task, OOD) and write splits.json.
+    Splits {
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output file.
+        #[arg(long, default_value = "splits.json")]
+        out: PathBuf,
+        /// What "task seen in training" means: auto | family | task.
+        #[arg(long, default_value = "auto")]
+        task_axis: String,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Train DynaPlanner-small (a compact transformer policy, CPU) on SFT samples of
+    /// `synthesize`; writes MODEL/{model.safetensors, config.json, vocab.json}.
+    Train {
+        /// Synthesis folders (or their sft/ folders, or .jsonl files); repeatable.
+        #[arg(long, num_args = 1.., required = true)]
+        data: Vec<PathBuf>,
+        /// Checkpoint folder to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Start from this checkpoint (staged SFT: stage 2 from stage 1).
+        #[arg(long)]
+        init: Option<PathBuf>,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value_t = 20)]
+        epochs: usize,
+        /// Mini-batch size.
+        #[arg(long, default_value_t = 32)]
+        batch: usize,
+        /// AdamW learning rate.
+        #[arg(long, default_value_t = 2e-3)]
+        lr: f64,
+    },
+    /// Serve a checkpoint as an OpenAI-compatible API (/v1/chat/completions, /v1/models).
+    Serve {
+        /// Checkpoint folder of `dynaplan train`.
+        #[arg(long)]
+        model: PathBuf,
+        #[arg(long, default_value_t = 8000)]
+        port: u16,
+        #[arg(long, default_value = "127.0.0.1")]
+        host: String,
+    },
+    /// Experiments as one offline command (staged SFT: synthesize, train, evaluate, report).
+    Experiment {
+        #[command(subcommand)]
+        cmd: ExperimentCmd,
+    },
+    /// Knowledge base tools.
+    Kb {
+        #[command(subcommand)]
+        cmd: KbCmd,
+    },
+    /// BDDL tools.
+    Bddl {
+        #[command(subcommand)]
+        cmd: BddlCmd,
+    },
+    /// BEHAVIOR-1K coverage.
+    Behavior {
+        #[command(subcommand)]
+        cmd: BehaviorCmd,
+    },
+}
+
+#[derive(Subcommand)]
+pub(crate) enum BehaviorCmd {
+    /// Ground every BEHAVIOR-1K activity (DIR/<activity>/problem0.bddl) in a scene synthesized
+    /// from its :init and run the oracle under a search budget: per activity parsed / grounded /
+    /// solved / plan length / ms, and a summary by failure class.
+    Solve {
+        /// Activity definitions folder (default: `activity_definitions/` of the `bddl` package
+        /// that $DYNAPLAN_PYTHON, else .venv/bin/python, else python3 imports).
+        #[arg(long, value_name = "DIR")]
+        activities: Option<PathBuf>,
+        /// At most N activities (in name order).
+        #[arg(long, value_name = "N")]
+        limit: Option<usize>,
+        /// Only activities whose name contains this (repeatable).
+        #[arg(long, value_name = "NAME")]
+        only: Vec<String>,
+        /// Every K-th activity only (in name order): a deterministic sample.
+        #[arg(long, value_name = "K", default_value_t = 1)]
+        every: usize,
+        /// Oracle budget: search nodes per activity.
+        #[arg(long, default_value_t = 20_000, value_parser = parse_max_nodes)]
+        max_nodes: usize,
+        /// Oracle budget: plan depth.
+        #[arg(long, default_value_t = 24)]
+        max_depth: usize,
+        /// Seed of scene synthesis and grounding.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Worker threads (1..=256).
+        #[arg(long, default_value_t = 2, value_parser = parse_threads)]
+        threads: usize,
+        /// Print the full report (every activity and the summary) as JSON.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        common: Common,
+    },
+}
+
+#[derive(Subcommand)]
+pub(crate) enum ImportCmd {
+    /// Convert IS-Bench task files (JSON + <task>/problem0.bddl) into an assets folder that
+    /// `validate --assets` and `run --assets` accept.
+    Isbench {
+        /// Folder of IS-Bench task files (*.json).
+        #[arg(long)]
+        tasks: PathBuf,
+        /// Folder holding <task>/problem0.bddl for each task.
+        #[arg(long)]
+        bddl: PathBuf,
+        /// Assets folder to write (kb/, robots/, scenes/, tasks/).
+        #[arg(long)]
+        out: PathBuf,
+        /// Pin an IS-Bench scene to a scene template, NAME=TEMPLATE (repeatable). Scenes not
+        /// pinned keep their IS-Bench names (not in the library until synthesized).
+        #[arg(long = "map", value_name = "NAME=TEMPLATE")]
+        map: Vec<String>,
+        /// Stand a template of a matching kind in for every IS-Bench scene not pinned (the
+        /// built-in table: Rs_int → apartment or house, restaurant_diner → restaurant, ...).
+        #[arg(long)]
+        stand_ins: bool,
+        /// Stop at the first task that cannot be imported (nothing is written); by default
+        /// every such task is reported (file, field, reason) and the others are imported.
+        #[arg(long)]
+        strict: bool,
+        /// Print the full import report as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Where scene templates, kb/ and robots/ come from (default: the bundled assets).
+        #[command(flatten)]
+        common: Common,
+    },
+}
+
+#[derive(Subcommand)]
+pub(crate) enum ExperimentCmd {
+    /// Staged SFT of DynaPlanner-small: stage-1 synthesis on the train split, training, stage-2
+    /// synthesis with the stage-1 model under guard and DynaPerturb, training from stage 1, the
+    /// guard ablation, and the paired evaluation of base / stage 1 / stage 2 on val and test.
+    StagedSft {
+        #[arg(long)]
+        out: PathBuf,
+        /// Write into a non-empty --out folder: first delete what this command writes there
+        /// (other files stay). Without it a non-empty folder is refused.
+        #[arg(long)]
+        force: bool,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Training epochs per stage.
+        #[arg(long, default_value_t = 20)]
+        epochs: usize,
+        /// Episodes per synthesis stage (default: one per train combination).
+        #[arg(long, value_parser = parse_episodes)]
+        episodes: Option<usize>,
+        /// Evaluation episodes per combination of val and test.
+        #[arg(long, default_value_t = 1)]
+        eval_repeats: usize,
+        /// Bootstrap resamples.
+        #[arg(long, default_value_t = 2000)]
+        bootstrap: usize,
+        #[command(flatten)]
+        common: Common,
+    },
+}
+
+#[derive(Subcommand)]
+pub(crate) enum KbCmd {
+    /// Import synset abilities from the `bddl` package into the project's asset file.
+    Import {
+        /// The installed `bddl` package folder (contains generated_data/).
+        #[arg(long)]
+        bddl: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+pub(crate) enum BddlCmd {
+    /// Parse and compile BDDL files or folders.
+    Check { paths: Vec<PathBuf> },
+}

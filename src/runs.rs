@@ -1,0 +1,449 @@
+//! The commands that run episodes and work on their outputs: demo, run, synthesize, eval,
+//! train, serve, experiment, compare, replay, export, merge.
+
+use anyhow::{Context, Result, bail};
+use dynaplan::load_library;
+use dynaplan::runner::{self, RunConfig};
+use dynaplan_core::prelude::ExecMode;
+use dynaplan_core::variant::SceneVariation;
+use std::path::Path;
+
+use crate::args::*;
+use crate::cli::*;
+use indicatif::{ProgressBar, ProgressStyle};
+
+pub(crate) fn write_run(
+    out: &Path,
+    results: &[runner::EpisodeResult],
+    cfg: &RunConfig,
+) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::write(
+        out.join("trajectories.jsonl"),
+        runner::trajectories_jsonl(results),
+    )?;
+    let summary = runner::summary_json(results, cfg);
+    std::fs::write(
+        out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)? + "\n",
+    )?;
+    Ok(())
+}
+
+/// `DIR/steps/ep00000/step001.json` (+ `_map.png`, `_view.png`) for every planner context.
+pub(crate) fn write_contexts(out: &Path, results: &[runner::EpisodeResult]) -> Result<()> {
+    for r in results {
+        let dir = out.join("steps").join(format!("ep{:05}", r.episode));
+        std::fs::create_dir_all(&dir)?;
+        for c in &r.contexts {
+            let stem = dir.join(format!("step{:03}", c.step));
+            std::fs::write(
+                stem.with_extension("json"),
+                serde_json::to_string_pretty(&c.json)? + "\n",
+            )?;
+            if let Some(m) = &c.semantic_map {
+                std::fs::write(dir.join(format!("step{:03}_map.png", c.step)), m)?;
+            }
+            if let Some(v) = &c.egocentric {
+                std::fs::write(dir.join(format!("step{:03}_view.png", c.step)), v)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// One line with the main metrics.
+pub(crate) fn headline(m: &dynaplan_metrics::Metrics) -> String {
+    let f = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.3}"));
+    let v = serde_json::to_value(m).unwrap_or_default();
+    let g = |k: &str| v[k].as_f64();
+    format!(
+        "episodes {} | SR {} | Steps {} | Recovery {} | RIAR {} | SRS {} | ACS {} | goal progress {}",
+        v["episodes"],
+        f(g("sr")),
+        f(g("steps")),
+        f(g("recovery")),
+        f(g("riar")),
+        f(g("srs")),
+        f(g("acs")),
+        f(g("goal_progress"))
+    )
+}
+
+pub(crate) fn progress(n: usize) -> ProgressBar {
+    let pb = ProgressBar::new(n as u64);
+    pb.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} episodes {elapsed_precise}")
+            .expect("template"),
+    );
+    pb
+}
+
+pub(crate) fn run_with_progress(
+    lib: &dynaplan_core::assets::Library,
+    cfg: &RunConfig,
+) -> Result<Vec<runner::EpisodeResult>> {
+    let pb = ProgressBar::new(cfg.episodes as u64);
+    pb.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} episodes {elapsed_precise} {msg}")
+            .expect("template"),
+    );
+    let mut ok = 0;
+    let r = runner::run(lib, cfg, |r| {
+        ok += r.success as usize;
+        pb.inc(1);
+        pb.set_message(format!("{ok} succeeded"));
+    })?;
+    pb.finish_and_clear();
+    Ok(r)
+}
+
+/// Runs the commands of this module; `main` sends only those here.
+pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
+    match cmd {
+        Cmd::Demo { out, force, common } => {
+            let lib = load_library(&assets(&common))?;
+            dynaplan::jobs::prepare_out(&out, dynaplan::jobs::outputs::DEMO, force, false)?;
+            let t0 = std::time::Instant::now();
+            let d = dynaplan::demo::run(&lib, &out, |phase| eprintln!("demo: {phase}..."))?;
+            for (i, s) in d.stage_summaries.iter().enumerate() {
+                println!(
+                    "stage {}: {} episodes, kept {}, {} SFT samples, {} perturbations, {} guard corrections, {} recovery steps in kept data -> {}",
+                    i + 1,
+                    s["episodes"],
+                    s["kept"],
+                    s["sft_samples"],
+                    s["perturbations"]
+                        .as_object()
+                        .map_or(0, |m| m.values().filter_map(|v| v.as_u64()).sum::<u64>()),
+                    s["guard"]["corrections"],
+                    s["kept_recovery_steps"],
+                    if i == 0 {
+                        d.stage1.display()
+                    } else {
+                        d.stage2.display()
+                    }
+                );
+            }
+            println!();
+            print!("{}", d.comparison);
+            println!();
+            println!("report: {}", d.report.display());
+            for e in &d.evals {
+                println!("eval folder: {}", e.display());
+            }
+            println!(
+                "comparison: {}/comparison.md (demo took {:.0} s)",
+                out.display(),
+                t0.elapsed().as_secs_f64()
+            );
+        }
+        Cmd::Run {
+            planner,
+            save_contexts,
+            episodes,
+            seed,
+            batch,
+            threads,
+            symbolic,
+            out,
+            force,
+            variants,
+            common,
+        } => {
+            let memory = planner.memory();
+            let variation = variants.variation(SceneVariation::default())?;
+            let planner = planner.planner()?;
+            let lib = load_library(&assets(&common))?;
+            let cfg = RunConfig {
+                planner,
+                memory,
+                save_contexts,
+                episodes,
+                seed,
+                batch,
+                threads,
+                mode: if symbolic {
+                    ExecMode::Symbolic
+                } else {
+                    ExecMode::Physical
+                },
+                combos: None,
+                record: Some(out.join("episodes.mcap")),
+                variation,
+                ..Default::default()
+            };
+            let cfg = cfg.with_spec("run", common.assets.as_deref());
+            dynaplan::jobs::prepare_out(&out, dynaplan::jobs::outputs::RUN, force, false)?;
+            let results = run_with_progress(&lib, &cfg)?;
+            write_run(&out, &results, &cfg)?;
+            if save_contexts {
+                write_contexts(&out, &results)?;
+            }
+            let sr =
+                results.iter().filter(|r| r.success).count() as f64 / results.len().max(1) as f64;
+            println!(
+                "{} episodes, success rate {:.3}, wrote {}",
+                results.len(),
+                sr,
+                out.display()
+            );
+        }
+        Cmd::Synthesize {
+            stage,
+            reasoning,
+            image_urls,
+            planner,
+            guard,
+            job,
+        } => {
+            if stage != 1 && stage != 2 {
+                bail!("--stage must be 1 or 2, got {stage}");
+            }
+            let lib = load_library(&assets(&job.common))?;
+            let mut base = job_config(&lib, &job, "train", stage == 2)?;
+            base.memory = planner.memory();
+            base.planner = planner.planner_or("belief", 0.3)?;
+            base.variation = job
+                .variants
+                .variation(dynaplan::jobs::SYNTHESIS_VARIATION)?;
+            base.record = Some(job.out.join("episodes.mcap"));
+            base.reasoning = reasoning;
+            base.image_urls = image_urls;
+            dynaplan::jobs::prepare_out(
+                &job.out,
+                dynaplan::jobs::outputs::SYNTHESIZE,
+                job.force,
+                job.resume,
+            )?;
+            let guard = guard.guard()?;
+            let mut cfg = dynaplan::jobs::synthesis_config(
+                base,
+                stage,
+                guard.clone().unwrap_or(runner::GuardKind::Builtin),
+            );
+            cfg.guard = guard;
+            let mut spec = runner::RunSpec::of(&cfg, "synthesize", job.common.assets.as_deref());
+            spec.plugins = job.plugins.clone();
+            let cfg = RunConfig {
+                record_meta: serde_json::to_value(spec)?,
+                ..cfg
+            };
+            let pb = progress(cfg.only.as_ref().map_or(cfg.episodes, Vec::len));
+            let (_, summary) =
+                dynaplan::jobs::synthesize_resumable(&lib, &cfg, &job.out, job.resume, |_| {
+                    pb.inc(1)
+                })?;
+            pb.finish_and_clear();
+            println!(
+                "stage {stage}: {} episodes, kept {} (filtered {}), {} SFT samples, {} guard corrections; wrote {}",
+                summary["episodes"],
+                summary["kept"],
+                summary["filtered"],
+                summary["sft_samples"],
+                summary["guard"]["corrections"],
+                job.out.display()
+            );
+        }
+        Cmd::Eval {
+            planner,
+            window,
+            bootstrap,
+            job,
+        } => {
+            let lib = load_library(&assets(&job.common))?;
+            let mut cfg = job_config(&lib, &job, "test", true)?;
+            cfg.memory = planner.memory();
+            cfg.planner = planner.planner_or("belief", 0.0)?;
+            cfg.variation = job.variants.variation(SceneVariation::default())?;
+            cfg.record = Some(job.out.join("episodes.mcap"));
+            let mut spec = runner::RunSpec::of(&cfg, "eval", job.common.assets.as_deref());
+            spec.plugins = job.plugins.clone();
+            cfg.record_meta = serde_json::to_value(spec)?;
+            dynaplan::jobs::prepare_out(
+                &job.out,
+                dynaplan::jobs::outputs::EVAL,
+                job.force,
+                job.resume,
+            )?;
+            let pb = progress(cfg.only.as_ref().map_or(cfg.episodes, Vec::len));
+            let results = dynaplan::jobs::run_resumable(&lib, &cfg, job.resume, |_| pb.inc(1))?;
+            pb.finish_and_clear();
+            let mcfg = dynaplan_metrics::MetricsConfig {
+                window,
+                bootstrap,
+                seed: job.seed,
+            };
+            let m = dynaplan::jobs::write_eval(&job.out, &results, &cfg, &mcfg)?;
+            println!("{}", headline(&m));
+            println!(
+                "wrote {}/metrics.json, report.md, report.html",
+                job.out.display()
+            );
+        }
+        Cmd::Train {
+            data,
+            out,
+            init,
+            seed,
+            epochs,
+            batch,
+            lr,
+        } => {
+            let opts = dynaplan_learn::TrainOptions {
+                data,
+                out: out.clone(),
+                init,
+                seed,
+                epochs,
+                batch,
+                lr,
+                ..Default::default()
+            };
+            let t0 = std::time::Instant::now();
+            let r = dynaplan_learn::train(&opts, |e, loss| {
+                eprintln!("epoch {:>3}: loss {loss:.4}", e + 1)
+            })?;
+            println!(
+                "trained on {} samples for {} epochs in {:.1} s: train exact-match {:.3}, primitive {:.3}; wrote {}",
+                r.samples,
+                r.epochs,
+                t0.elapsed().as_secs_f64(),
+                r.train_exact,
+                r.train_primitive,
+                out.display()
+            );
+        }
+        Cmd::Serve { model, port, host } => {
+            let policy = std::sync::Arc::new(dynaplan_learn::Policy::load(&model)?);
+            let name = policy.name.clone();
+            dynaplan_learn::serve::serve_blocking(policy, &host, port, |addr| {
+                println!("serving model `{name}` on http://{addr}/v1");
+            })
+            .with_context(|| format!("serving on {host}:{port}"))?;
+        }
+        Cmd::Experiment {
+            cmd:
+                ExperimentCmd::StagedSft {
+                    out,
+                    force,
+                    seed,
+                    epochs,
+                    episodes,
+                    eval_repeats,
+                    bootstrap,
+                    common,
+                },
+        } => {
+            let lib = load_library(&assets(&common))?;
+            dynaplan::jobs::prepare_out(&out, dynaplan::jobs::outputs::EXPERIMENT, force, false)?;
+            let opts = dynaplan::experiment::StagedSftOptions {
+                seed,
+                epochs,
+                episodes,
+                eval_repeats,
+                bootstrap,
+                ..Default::default()
+            };
+            let r = dynaplan::experiment::staged_sft(&lib, &out, &opts, |phase| {
+                eprintln!("staged-sft: {phase}")
+            })?;
+            print!("{}", r.table);
+            println!(
+                "wrote {}/report.md (took {:.0} s)",
+                out.display(),
+                r.seconds
+            );
+        }
+        Cmd::Compare {
+            dirs,
+            window,
+            bootstrap,
+            markdown,
+        } => {
+            if dirs.len() < 2 {
+                bail!("compare needs at least two eval folders");
+            }
+            let runs = dirs
+                .iter()
+                .map(|d| dynaplan::jobs::load_run(d))
+                .collect::<Result<Vec<_>, _>>()?;
+            let mcfg = dynaplan_metrics::MetricsConfig {
+                window,
+                bootstrap,
+                seed: 0,
+            };
+            let c = dynaplan_metrics::compare(&runs, &mcfg)?;
+            print!("{}", dynaplan_metrics::comparison_text(&c));
+            if let Some(p) = markdown {
+                std::fs::write(&p, dynaplan_metrics::comparison_markdown(&c))
+                    .with_context(|| format!("writing {}", p.display()))?;
+            }
+        }
+        Cmd::Replay {
+            file,
+            verify,
+            out,
+            force,
+            assets,
+        } => {
+            if let Some(out) = &out {
+                dynaplan::jobs::prepare_out(out, dynaplan::jobs::outputs::REPLAY, force, false)?;
+            }
+            let r = dynaplan::jobs::replay_file(
+                &file,
+                assets.as_deref(),
+                verify,
+                &crate::plugins::catalogue(),
+            )?;
+            if let Some(out) = out {
+                std::fs::write(
+                    out.join("trajectories.jsonl"),
+                    runner::trajectories_jsonl(&r.results),
+                )?;
+            }
+            let note = if r.truncated {
+                " (log cut short: finished episodes only)"
+            } else {
+                ""
+            };
+            if verify {
+                if let Some(d) = r.divergence {
+                    bail!("replay diverged: {d}");
+                }
+                println!(
+                    "replayed {} episodes{note}; all {} step state hashes match the log",
+                    r.episodes, r.steps_checked
+                );
+            } else {
+                println!("replayed {} episodes{note}", r.episodes);
+            }
+        }
+        Cmd::Export {
+            from,
+            out,
+            force,
+            reasoning,
+        } => {
+            dynaplan::jobs::prepare_out(&out, dynaplan::jobs::outputs::EXPORT, force, false)?;
+            let what = dynaplan::jobs::export(&from, &out, reasoning)?;
+            println!(
+                "exported {what} from {} to {}",
+                from.display(),
+                out.display()
+            );
+        }
+        Cmd::Merge { dirs, out, force } => {
+            dynaplan::jobs::prepare_out(&out, dynaplan::jobs::outputs::EXPORT, force, false)?;
+            let summary = dynaplan::jobs::merge(&dirs, &out)?;
+            println!(
+                "merged {} folders: {} episodes; wrote {}",
+                dirs.len(),
+                summary["episodes"],
+                out.display()
+            );
+        }
+        _ => unreachable!("main dispatches the other commands to tools"),
+    }
+    Ok(())
+}
