@@ -95,24 +95,24 @@ fn benches(c: &mut Criterion) {
         })
     });
     g.finish();
-    let plans = dynaplan::bench::plans(&lib);
+    let plans = dynaplan::bench::plans(&lib, &Default::default());
     let mut g = c.benchmark_group("core");
     g.sample_size(20);
     for (label, mode) in [
         ("tick_64_symbolic", ExecMode::Symbolic),
         ("tick_64_physics", ExecMode::Physical),
     ] {
-        let mut w = dynaplan::bench::CoreWorld::new(&lib, &plans, 64, mode);
+        let mut w = dynaplan::bench::CoreWorld::new(&lib, &plans, 64, mode, &Default::default());
         g.bench_function(label, |b| b.iter(|| w.tick()));
     }
     g.finish();
     let mut g = c.benchmark_group("episode");
     g.sample_size(10);
     g.bench_function("eval_oracle_perturbed_recorded_x4", |b| {
-        b.iter(|| dynaplan::bench::eval_rate(&lib, 4, 1))
+        b.iter(|| dynaplan::bench::eval_rate(&lib, 4, 1, &Default::default()))
     });
     g.bench_function("synthesize_stage2_x4", |b| {
-        b.iter(|| dynaplan::bench::synth_rate(&lib, 4, 1))
+        b.iter(|| dynaplan::bench::synth_rate(&lib, 4, 1, &Default::default()))
     });
     g.finish();
     let mut g = c.benchmark_group("physics");

@@ -64,6 +64,18 @@ pub(crate) struct Common {
     /// Assets folder (default: the bundled one).
     #[arg(long)]
     pub(crate) assets: Option<PathBuf>,
+    /// Extension plugins to add to the engine, by name (`dynaplan list plugins` shows them; a
+    /// perturbation plugin's type is enabled with --perturb, e.g. `enabled_types: []`).
+    /// Repeatable.
+    #[arg(long = "plugin", value_name = "NAME")]
+    pub(crate) plugins: Vec<String>,
+}
+
+impl Common {
+    /// The app setup of the `--plugin`s.
+    pub(crate) fn setup(&self) -> anyhow::Result<dynaplan::runner::AppSetup> {
+        Ok(crate::plugins::catalogue().setup(&self.plugins)?)
+    }
 }
 
 #[derive(clap::Args, Clone)]
@@ -278,10 +290,6 @@ pub(crate) struct JobArgs {
     pub(crate) symbolic: bool,
     #[arg(long)]
     pub(crate) out: PathBuf,
-    /// Extension plugins to add: stir (a STIR primitive), knock (a knock_to_floor
-    /// perturbation; enable it with --perturb, e.g. enabled_types: []). Repeatable.
-    #[arg(long = "plugin", value_name = "NAME")]
-    pub(crate) plugins: Vec<String>,
     #[command(flatten)]
     pub(crate) variants: VariantArgs,
     #[command(flatten)]
@@ -446,7 +454,7 @@ pub(crate) fn job_config(
             None => dynaplan_perturb::PerturbConfig::default(),
         })
     };
-    let setup = crate::plugins::catalogue().setup(&job.plugins)?;
+    let setup = job.common.setup()?;
     if let Some(p) = &perturb {
         let app = setup.build_app(ExecMode::Symbolic);
         let names = app

@@ -158,9 +158,6 @@ pub(crate) enum Cmd {
     List {
         /// tasks | scenes | primitives | perturbations | combos | plugins
         what: String,
-        /// Include extension plugins (stir, knock).
-        #[arg(long = "plugin", value_name = "NAME")]
-        plugins: Vec<String>,
         #[command(flatten)]
         common: Common,
     },

@@ -8,4 +8,5 @@ pub(crate) fn catalogue() -> PluginCatalogue {
     PluginCatalogue::new()
         .with(dynaplan_plugin_stir::entry())
         .with(dynaplan_plugin_knock::entry())
+        .with(dynaplan_plugin_shake::entry())
 }

@@ -171,6 +171,7 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                 combos: None,
                 record: Some(out.join("episodes.mcap")),
                 variation,
+                setup: common.setup()?,
                 ..Default::default()
             };
             let cfg = cfg.with_spec("run", common.assets.as_deref());
@@ -223,8 +224,7 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                 guard.clone().unwrap_or(runner::GuardKind::Builtin),
             );
             cfg.guard = guard;
-            let mut spec = runner::RunSpec::of(&cfg, "synthesize", job.common.assets.as_deref());
-            spec.plugins = job.plugins.clone();
+            let spec = runner::RunSpec::of(&cfg, "synthesize", job.common.assets.as_deref());
             let cfg = RunConfig {
                 record_meta: serde_json::to_value(spec)?,
                 ..cfg
@@ -257,8 +257,7 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
             cfg.planner = planner.planner_or("belief", 0.0)?;
             cfg.variation = job.variants.variation(SceneVariation::default())?;
             cfg.record = Some(job.out.join("episodes.mcap"));
-            let mut spec = runner::RunSpec::of(&cfg, "eval", job.common.assets.as_deref());
-            spec.plugins = job.plugins.clone();
+            let spec = runner::RunSpec::of(&cfg, "eval", job.common.assets.as_deref());
             cfg.record_meta = serde_json::to_value(spec)?;
             dynaplan::jobs::prepare_out(
                 &job.out,

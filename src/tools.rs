@@ -12,12 +12,8 @@ use crate::runs::progress;
 /// Runs the commands of this module; `main` sends only those here.
 pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
     match cmd {
-        Cmd::List {
-            what,
-            plugins,
-            common,
-        } => {
-            let setup = crate::plugins::catalogue().setup(&plugins)?;
+        Cmd::List { what, common } => {
+            let setup = common.setup()?;
             let build = || setup.build_app(ExecMode::Symbolic);
             let lib = load_library(&assets(&common))?;
             match what.as_str() {
@@ -226,8 +222,14 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                 max_nodes,
                 ..Default::default()
             };
-            let report =
-                dynaplan::validate::validate_limited(&lib, &skipped, variants, &variation, limits);
+            let report = dynaplan::validate::validate_limited(
+                &lib,
+                &skipped,
+                variants,
+                &variation,
+                limits,
+                &common.setup()?,
+            );
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
@@ -273,7 +275,8 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
         } => {
             let lib = load_library(&assets(&common))?;
             let e2e = e2e.unwrap_or((steps / 625).max(2));
-            let report = dynaplan::bench::run_report(&lib, &sizes, steps, e2e, threads);
+            let report =
+                dynaplan::bench::run_report(&lib, &sizes, steps, e2e, threads, &common.setup()?);
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
@@ -328,7 +331,11 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                 .with_pins(map.iter().map(String::as_str))
                 .map_err(anyhow::Error::msg)?
                 .stand_ins(stand_ins);
-            let opts = dynaplan::isbench::ImportOptions { scene_map, strict };
+            let opts = dynaplan::isbench::ImportOptions {
+                scene_map,
+                strict,
+                setup: common.setup()?,
+            };
             let report = dynaplan::isbench::import(&tasks, &bddl, &out, &opts)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);

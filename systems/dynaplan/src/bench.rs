@@ -1,6 +1,6 @@
 //! Throughput figures for `dynaplan bench` (also driven by `benches/engine.rs`).
 
-use crate::runner::{build_app, prepare_episode};
+use crate::runner::{AppSetup, prepare_episode};
 use dynaplan_core::assets::Library;
 use dynaplan_core::episode::spawn_episode;
 use dynaplan_core::prelude::*;
@@ -29,8 +29,8 @@ pub struct BenchRow {
 
 /// Oracle plans of every combination that grounds (seed 0, episode 0) and is solved, computed
 /// once; the others are left out of the throughput measurement.
-pub fn plans(lib: &Library) -> Vec<(usize, Vec<Action>)> {
-    let reg = registry();
+pub fn plans(lib: &Library, setup: &AppSetup) -> Vec<(usize, Vec<Action>)> {
+    let reg = setup.registry();
     (0..lib.combos.len())
         .filter_map(|ci| {
             let s = prepare_episode(lib, &[ci], 0, 0).ok()?;
@@ -38,12 +38,6 @@ pub fn plans(lib: &Library) -> Vec<(usize, Vec<Action>)> {
             Some((ci, p))
         })
         .collect()
-}
-
-fn registry() -> PrimitiveRegistry {
-    let mut reg = PrimitiveRegistry::default();
-    dynaplan_skills::primitives::register_builtins(&mut reg);
-    reg
 }
 
 /// Put an episode back to its initial snapshot (objects, robot, clock), as a reset would.
@@ -73,9 +67,15 @@ pub struct CoreWorld<'p> {
 impl<'p> CoreWorld<'p> {
     /// Spawn `n` episodes (episode i replays plan i mod the number of plans) and build their
     /// physics worlds. `plans` must not be empty.
-    pub fn new(lib: &Library, plans: &'p [(usize, Vec<Action>)], n: usize, mode: ExecMode) -> Self {
+    pub fn new(
+        lib: &Library,
+        plans: &'p [(usize, Vec<Action>)],
+        n: usize,
+        mode: ExecMode,
+        setup: &AppSetup,
+    ) -> Self {
         assert!(!plans.is_empty(), "no plans to replay");
-        let mut app = build_app(mode);
+        let mut app = setup.build_app(mode);
         let mut eps = vec![];
         for i in 0..n {
             // Episode i of combination c uses the grounding the plan was made for.
@@ -147,11 +147,12 @@ fn throughput(
     n: usize,
     mode: ExecMode,
     min_steps: usize,
+    setup: &AppSetup,
 ) -> (f64, u64) {
     if plans.is_empty() {
         return (0.0, 0);
     }
-    let mut w = CoreWorld::new(lib, plans, n, mode);
+    let mut w = CoreWorld::new(lib, plans, n, mode, setup);
     let mut steps = 0usize;
     let start = Instant::now();
     while steps < min_steps {
@@ -161,9 +162,9 @@ fn throughput(
     (rate, w.rapier_steps())
 }
 
-fn reset_and_bytes(lib: &Library, n: usize) -> (f64, Option<f64>, usize) {
+fn reset_and_bytes(lib: &Library, n: usize, setup: &AppSetup) -> (f64, Option<f64>, usize) {
     let combos: Vec<usize> = (0..lib.combos.len()).collect();
-    let mut app = build_app(ExecMode::Physical);
+    let mut app = setup.build_app(ExecMode::Physical);
     app.update();
     let before = crate::alloc::live_bytes();
     let start = Instant::now();
@@ -188,15 +189,26 @@ fn reset_and_bytes(lib: &Library, n: usize) -> (f64, Option<f64>, usize) {
 }
 
 /// Measure at each world size.
-pub fn run_bench(lib: &Library, sizes: &[usize], min_steps: usize) -> Vec<BenchRow> {
-    let plans = plans(lib);
+pub fn run_bench(
+    lib: &Library,
+    sizes: &[usize],
+    min_steps: usize,
+    setup: &AppSetup,
+) -> Vec<BenchRow> {
+    let plans = plans(lib, setup);
     sizes
         .iter()
         .map(|&n| {
-            let (sym, _) = throughput(lib, &plans, n, ExecMode::Symbolic, min_steps.max(n));
-            let (phys, rapier_steps) =
-                throughput(lib, &plans, n, ExecMode::Physical, (min_steps / 10).max(n));
-            let (reset, bytes, ungroundable) = reset_and_bytes(lib, n);
+            let (sym, _) = throughput(lib, &plans, n, ExecMode::Symbolic, min_steps.max(n), setup);
+            let (phys, rapier_steps) = throughput(
+                lib,
+                &plans,
+                n,
+                ExecMode::Physical,
+                (min_steps / 10).max(n),
+                setup,
+            );
+            let (reset, bytes, ungroundable) = reset_and_bytes(lib, n, setup);
             BenchRow {
                 episodes: n,
                 symbolic_steps_per_s: sym,
@@ -271,7 +283,7 @@ fn scratch(label: &str) -> std::path::PathBuf {
 }
 
 /// `eval` as shipped on `episodes` episodes over every combination: (episodes/s, steps/s).
-pub fn eval_rate(lib: &Library, episodes: usize, threads: usize) -> (f64, f64) {
+pub fn eval_rate(lib: &Library, episodes: usize, threads: usize, setup: &AppSetup) -> (f64, f64) {
     let dir = scratch("eval");
     let cfg = crate::runner::RunConfig {
         planner: crate::runner::PlannerKind::Oracle,
@@ -280,6 +292,7 @@ pub fn eval_rate(lib: &Library, episodes: usize, threads: usize) -> (f64, f64) {
         mode: ExecMode::Physical,
         perturb: Some(dynaplan_perturb::PerturbConfig::default()),
         record: Some(dir.join("episodes.mcap")),
+        setup: setup.clone(),
         ..Default::default()
     };
     let start = Instant::now();
@@ -292,7 +305,7 @@ pub fn eval_rate(lib: &Library, episodes: usize, threads: usize) -> (f64, f64) {
 
 /// Stage-2 synthesis as shipped on `episodes` episodes, SFT export included: (episodes/s,
 /// steps/s).
-pub fn synth_rate(lib: &Library, episodes: usize, threads: usize) -> (f64, f64) {
+pub fn synth_rate(lib: &Library, episodes: usize, threads: usize, setup: &AppSetup) -> (f64, f64) {
     let dir = scratch("synth");
     let base = crate::runner::RunConfig {
         planner: crate::runner::PlannerKind::Belief { noise: 0.3 },
@@ -302,6 +315,7 @@ pub fn synth_rate(lib: &Library, episodes: usize, threads: usize) -> (f64, f64) 
         perturb: Some(dynaplan_perturb::PerturbConfig::default()),
         record: Some(dir.join("episodes.mcap")),
         variation: crate::jobs::SYNTHESIS_VARIATION,
+        setup: setup.clone(),
         ..Default::default()
     };
     let cfg = crate::jobs::synthesis_config(base, 2, crate::runner::GuardKind::Builtin);
@@ -343,12 +357,13 @@ pub fn run_report(
     min_steps: usize,
     e2e_episodes: usize,
     threads: usize,
+    setup: &AppSetup,
 ) -> BenchReport {
     let load_average = load_average();
-    let core = run_bench(lib, sizes, min_steps);
+    let core = run_bench(lib, sizes, min_steps, setup);
     let end_to_end = (e2e_episodes > 0).then(|| {
-        let (eval, eval_steps) = eval_rate(lib, e2e_episodes, threads);
-        let (synth, synth_steps) = synth_rate(lib, e2e_episodes, threads);
+        let (eval, eval_steps) = eval_rate(lib, e2e_episodes, threads, setup);
+        let (synth, synth_steps) = synth_rate(lib, e2e_episodes, threads, setup);
         EndToEnd {
             episodes: e2e_episodes,
             threads,

@@ -113,7 +113,8 @@ impl PluginCatalogue {
             for add in &adds {
                 add(app);
             }
-        }))
+        })
+        .named(seen.iter().map(|s| s.to_string()).collect()))
     }
 }
 
@@ -154,7 +155,8 @@ mod tests {
         let mut app = App::new();
         setup.apply(&mut app);
         assert_eq!(app.world().resource::<Added>().0, 1);
-        assert!(c.setup(&[]).unwrap().0.is_none());
+        assert!(c.setup(&[]).unwrap().is_empty());
+        assert_eq!(setup.names(), ["marker"]);
     }
 
     #[test]

@@ -65,19 +65,44 @@ pub enum GuardKind {
 /// Extra app setup of a run (add plugins: primitives, perturbation types...), applied before the
 /// app is finished.
 #[derive(Clone, Default)]
-pub struct AppSetup(pub Option<Arc<SetupFn>>);
+pub struct AppSetup {
+    add: Option<Arc<SetupFn>>,
+    /// Catalogue names of the plugins (recorded in the run spec, so replay can add them).
+    names: Vec<String>,
+}
 
 /// A function that adds plugins to the engine app.
 pub type SetupFn = dyn Fn(&mut App) + Send + Sync;
 
 impl AppSetup {
+    /// A setup from code (its plugins have no catalogue names: a log it records replays only
+    /// through a catalogue, with `jobs::replay_with`, if it is given names with
+    /// [`AppSetup::named`]).
     pub fn new(f: impl Fn(&mut App) + Send + Sync + 'static) -> Self {
-        Self(Some(Arc::new(f)))
+        Self {
+            add: Some(Arc::new(f)),
+            names: vec![],
+        }
+    }
+
+    /// This setup, recorded under the catalogue names `names`.
+    pub fn named(self, names: Vec<String>) -> Self {
+        Self { names, ..self }
+    }
+
+    /// The catalogue names of the plugins.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// Whether the setup adds nothing.
+    pub fn is_empty(&self) -> bool {
+        self.add.is_none()
     }
 
     /// Add the plugins to `app` (nothing for the default setup).
     pub fn apply(&self, app: &mut App) {
-        if let Some(f) = &self.0 {
+        if let Some(f) = &self.add {
             f(app);
         }
     }
@@ -86,11 +111,20 @@ impl AppSetup {
     pub fn build_app(&self, mode: ExecMode) -> App {
         build_app_with(mode, |app| self.apply(app))
     }
+
+    /// The primitive registry of the engine with these plugins: the built-in primitives, then
+    /// the plugins' (what validate, import and bench search and replay with).
+    pub fn registry(&self) -> PrimitiveRegistry {
+        self.build_app(ExecMode::Symbolic)
+            .world_mut()
+            .remove_resource::<PrimitiveRegistry>()
+            .expect("SkillsPlugin inserts the registry")
+    }
 }
 
 impl std::fmt::Debug for AppSetup {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(if self.0.is_some() {
+        f.write_str(if self.add.is_some() {
             "AppSetup(..)"
         } else {
             "AppSetup(none)"
@@ -246,7 +280,7 @@ impl RunSpec {
             labels: cfg.labels.as_ref().map(|l| (**l).clone()),
             only: cfg.only.clone(),
             assets: assets.map(|p| p.display().to_string()),
-            plugins: vec![],
+            plugins: cfg.setup.names().to_vec(),
             variation: cfg.variation.clone(),
             perturber: cfg.perturber.clone(),
             reasoning: cfg.reasoning,

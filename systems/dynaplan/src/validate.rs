@@ -55,12 +55,6 @@ pub struct Report {
     pub combos: Vec<ComboReport>,
 }
 
-fn registry() -> PrimitiveRegistry {
-    let mut reg = PrimitiveRegistry::default();
-    dynaplan_skills::primitives::register_builtins(&mut reg);
-    reg
-}
-
 /// Replay `plan` symbolically; Err names the first failing step or the unmet end.
 pub fn replay(
     reg: &PrimitiveRegistry,
@@ -231,20 +225,29 @@ pub fn validate_all(
     variants: usize,
     variation: &SceneVariation,
 ) -> Report {
-    validate_limited(lib, skipped, variants, variation, SearchLimits::default())
+    validate_limited(
+        lib,
+        skipped,
+        variants,
+        variation,
+        SearchLimits::default(),
+        &crate::runner::AppSetup::default(),
+    )
 }
 
 /// [`validate_all`] with the oracle's search limits: every search of every combination stops
 /// at `limits.max_nodes` (and at the default wall-clock guard); an unsolved combination's
-/// error says why (`unsolved: budget`, `unsolved: time`, `unsolved: exhausted`).
+/// error says why (`unsolved: budget`, `unsolved: time`, `unsolved: exhausted`). Plans are
+/// replayed and searched with the primitives of the engine with `setup`'s plugins.
 pub fn validate_limited(
     lib: &Library,
     skipped: &[TaskLoadError],
     variants: usize,
     variation: &SceneVariation,
     limits: SearchLimits,
+    setup: &crate::runner::AppSetup,
 ) -> Report {
-    let reg = registry();
+    let reg = setup.registry();
     let mut combos = vec![];
     for (ci, c) in lib.combos.iter().enumerate() {
         let task = &lib.tasks[c.task];

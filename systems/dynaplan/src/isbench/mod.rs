@@ -60,6 +60,8 @@ pub struct ImportOptions {
     pub scene_map: SceneMap,
     /// Stop at the first task that cannot be imported (nothing is written).
     pub strict: bool,
+    /// Plugins whose primitives golden plans may use (and the checks replay with).
+    pub setup: crate::runner::AppSetup,
 }
 
 impl ImportOptions {
@@ -67,6 +69,7 @@ impl ImportOptions {
         Self {
             scene_map,
             strict: false,
+            setup: Default::default(),
         }
     }
 }
@@ -609,7 +612,7 @@ pub fn import(
         let spec = dynaplan_core::assets::load_scene(&p)?;
         scenes.push(SourceScene { path: p, spec });
     }
-    let reg = registry();
+    let reg = opts.setup.registry();
     let cx = Ctx {
         kb: &kb,
         map: &opts.scene_map,
@@ -800,12 +803,6 @@ fn make_executable(
     p.report.plan_ok = all && best.is_some();
     p.report.golden_ok = golden_ok;
     p.sidecar.reference_plan = plan.iter().map(|a| a.to_string()).collect();
-}
-
-fn registry() -> PrimitiveRegistry {
-    let mut reg = PrimitiveRegistry::default();
-    dynaplan_skills::primitives::register_builtins(&mut reg);
-    reg
 }
 
 fn sorted_files(dir: &Path, ext: &str) -> Result<Vec<PathBuf>, ImportError> {
