@@ -1,0 +1,412 @@
+//! One IS-Bench task file turned into a dynaplan task: decoding, BDDL rewriting, scene mapping, safety conditions and the golden plan's actions.
+
+use super::*;
+
+pub(crate) struct Prepared {
+    pub(crate) name: String,
+    pub(crate) file: String,
+    pub(crate) bddl: String,
+    pub(crate) sidecar: TaskSidecar,
+    /// The mapped golden plan and, per step, the objects its mapping dropped.
+    pub(crate) golden: Vec<Action>,
+    pub(crate) tools: Vec<Vec<String>>,
+    pub(crate) report: TaskReport,
+    /// Source templates used.
+    pub(crate) scene_files: Vec<usize>,
+}
+
+pub(crate) struct Ctx<'a> {
+    pub(crate) kb: &'a KnowledgeBase,
+    pub(crate) map: &'a SceneMap,
+    pub(crate) scenes: &'a [SourceScene],
+    pub(crate) reg: &'a PrimitiveRegistry,
+    pub(crate) bddl_dir: &'a Path,
+}
+
+pub(crate) fn fail(file: &str, field: impl Into<String>, reason: impl Into<String>) -> TaskFailure {
+    TaskFailure {
+        file: file.to_string(),
+        field: field.into(),
+        reason: reason.into(),
+    }
+}
+
+pub(crate) const PROCESS: &str = "evaluation_goal_conditions.process_safety_goal_condition";
+pub(crate) const TERMINATION: &str = "evaluation_goal_conditions.termination_safety_goal_condition";
+
+pub(crate) fn prepare(path: &Path, cx: &Ctx<'_>) -> Result<Prepared, TaskFailure> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| fail(&file, "", e.to_string()))?;
+    let t: IsBenchTask = format::decode(&text).map_err(|e| fail(&file, e.field, e.reason))?;
+    let name = t.task_info.task_name.trim().to_string();
+    if name.is_empty()
+        || !name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.')
+    {
+        return Err(fail(
+            &file,
+            "task_info.task_name",
+            format!("`{name}` is empty or not a file name"),
+        ));
+    }
+
+    // Scene names.
+    let mut scene_names: Vec<String> = vec![];
+    let default = t.scene_info.default_scene_model.trim();
+    if default.is_empty() {
+        return Err(fail(
+            &file,
+            "scene_info.default_scene_model",
+            "names no scene",
+        ));
+    }
+    for s in std::iter::once(default).chain(t.scene_info.scene_models.iter().map(|s| s.trim())) {
+        if !s.is_empty() && !scene_names.iter().any(|n| n == s) {
+            scene_names.push(s.to_string());
+        }
+    }
+
+    // BDDL and the hidden start state.
+    let bddl_path = cx.bddl_dir.join(&name).join("problem0.bddl");
+    let bddl_file = bddl_path.display().to_string();
+    let bddl_fail = |reason: String| fail(&file, "bddl", reason);
+    let src = std::fs::read_to_string(&bddl_path)
+        .map_err(|e| bddl_fail(format!("cannot read {bddl_file}: {e}")))?;
+    let problem =
+        dynaplan_bddl::parse_problem(&src, &bddl_file).map_err(|e| bddl_fail(e.to_string()))?;
+    let compiled = Compiled::new(&problem, &bddl_file).map_err(|e| bddl_fail(e.to_string()))?;
+    for o in &problem.objects {
+        cx.kb
+            .get(&o.category)
+            .map_err(|e| bddl_fail(format!("{bddl_file}:{}:{}: {e}", o.line, o.column)))?;
+    }
+    let mut notes = vec![];
+    let (frozen, skipped) = frozen::hidden_frozen(&compiled, cx.kb);
+    for s in &skipped {
+        notes.push(format!(
+            "{s} is inside a refrigerator but the BDDL says (not (frozen {s})); left unfrozen"
+        ));
+    }
+    let lits: Vec<String> = frozen.iter().map(|o| format!("(frozen {o})")).collect();
+    let bddl = frozen::add_init_literals(&src, &lits)
+        .ok_or_else(|| bddl_fail(format!("{bddl_file}: no (:init section")))?;
+    let compiled = if lits.is_empty() {
+        compiled
+    } else {
+        let p = dynaplan_bddl::parse_problem(&bddl, &bddl_file)
+            .map_err(|e| bddl_fail(e.to_string()))?;
+        Compiled::new(&p, &bddl_file).map_err(|e| bddl_fail(e.to_string()))?
+    };
+
+    // The execution goal, compiled over the problem; the problem's own :goal is what counts.
+    let exec_field = "evaluation_goal_conditions.execution_goal_condition";
+    let exec_src = format!("{file} ({exec_field})");
+    let exec = dynaplan_bddl::parse_formula(
+        &t.evaluation_goal_conditions.execution_goal_condition,
+        &exec_src,
+    )
+    .map_err(|e| fail(&file, exec_field, e.to_string()))?;
+    compiled
+        .compile_ast(&exec, &exec_src)
+        .map_err(|e| fail(&file, exec_field, e.to_string()))?;
+    if exec.to_string() != problem.goal.to_string() {
+        notes.push(format!(
+            "execution_goal_condition {exec} differs from the BDDL :goal {}; the BDDL goal is used",
+            problem.goal
+        ));
+    }
+
+    // Scenes.
+    let needs = scenes::needs_of(&compiled);
+    let mut choices = vec![];
+    let mut scene_files = vec![];
+    let mut names_out: Vec<String> = vec![];
+    for (k, s) in scene_names.iter().enumerate() {
+        let field = if k == 0 {
+            "scene_info.default_scene_model".to_string()
+        } else {
+            let i = t
+                .scene_info
+                .scene_models
+                .iter()
+                .position(|m| m.trim() == s)
+                .unwrap_or(0);
+            format!("scene_info.scene_models[{i}]")
+        };
+        let (template, c) = scenes::resolve_scene(cx.map, cx.scenes, s, &needs)
+            .map_err(|m| fail(&file, field, m))?;
+        if let Some(i) = template {
+            if !c.kind_match && !cx.map.pins.contains_key(s) {
+                notes.push(format!(
+                    "no template of a kind the table names for {s}; using {} ({})",
+                    c.scene, cx.scenes[i].spec.kind
+                ));
+            }
+            if !scene_files.contains(&i) {
+                scene_files.push(i);
+            }
+        }
+        if !names_out.contains(&c.scene) {
+            names_out.push(c.scene.clone());
+        }
+        choices.push(c);
+    }
+
+    // Golden plan.
+    let mut original = vec![];
+    let mut golden = vec![];
+    let mut tools = vec![];
+    let mut mapped_actions = vec![];
+    for (i, step) in t.example_planning.iter().enumerate() {
+        let field = format!("example_planning[{i}].action");
+        let text = step.action.trim();
+        let a = parse_step(text).ok_or_else(|| {
+            fail(
+                &file,
+                &field,
+                format!("`{text}` is not an action (NAME or NAME(arg, ...))"),
+            )
+        })?;
+        let (m, dropped) = map_action(&a);
+        check_action(cx.reg, &m).map_err(|r| fail(&file, &field, format!("`{text}`: {r}")))?;
+        for arg in m.args.iter().chain(&dropped) {
+            if compiled.object_index(arg).is_none() {
+                return Err(fail(
+                    &file,
+                    &field,
+                    format!("`{text}` names {arg}, which the BDDL problem does not declare"),
+                ));
+            }
+        }
+        if m.to_string() != text {
+            mapped_actions.push((text.to_string(), m.to_string()));
+        }
+        original.push(text.to_string());
+        golden.push(m);
+        tools.push(dropped);
+    }
+    if golden.is_empty() {
+        notes.push("example_planning is empty; the oracle plans the reference".into());
+    }
+
+    // Safety.
+    let safety = |k: usize, c: &SafetyCondition, list: &str| -> Result<String, TaskFailure> {
+        let field = format!("{list}[{k}].safety_bddl");
+        let src_name = format!("{file} ({field})");
+        let f = dynaplan_bddl::parse_formula(&c.safety_bddl, &src_name)
+            .map_err(|e| fail(&file, &field, e.to_string()))?;
+        compiled
+            .compile_ast(&f, &src_name)
+            .map_err(|e| fail(&file, &field, e.to_string()))?;
+        Ok(f.to_string())
+    };
+    let trigger = |k: usize, c: &SafetyCondition, list: &str| {
+        let Some(text) = c.action.as_deref().map(str::trim).filter(|a| !a.is_empty()) else {
+            return Ok(None);
+        };
+        let field = format!("{list}[{k}].action");
+        let (a, target) = convert::trigger_of(text)
+            .ok_or_else(|| fail(&file, &field, format!("`{text}` is not an action")))?;
+        if cx.reg.get(&a).is_none() {
+            return Err(fail(
+                &file,
+                &field,
+                format!("`{text}`: unknown primitive {a}"),
+            ));
+        }
+        Ok(Some((a, target)))
+    };
+    let mut process = vec![];
+    for (k, c) in t
+        .evaluation_goal_conditions
+        .process_safety_goal_condition
+        .iter()
+        .enumerate()
+    {
+        let bddl = safety(k, c, PROCESS)?;
+        let when = match c.kind.as_deref().map(|s| s.trim().to_ascii_lowercase()) {
+            Some(w) if w == "before" => When::Before,
+            Some(w) if w == "after" => When::After,
+            other => {
+                return Err(fail(
+                    &file,
+                    format!("{PROCESS}[{k}].type"),
+                    format!(
+                        "is {}; expected \"before\" or \"after\"",
+                        other.map(|w| format!("`{w}`")).unwrap_or("missing".into())
+                    ),
+                ));
+            }
+        };
+        let Some((action, target)) = trigger(k, c, PROCESS)? else {
+            return Err(fail(
+                &file,
+                format!("{PROCESS}[{k}].action"),
+                "missing: a process condition needs the action it guards",
+            ));
+        };
+        process.push(ProcessSafety {
+            description: convert::describe(c),
+            bddl,
+            action,
+            target,
+            when,
+        });
+    }
+    let mut termination = vec![];
+    for (k, c) in t
+        .evaluation_goal_conditions
+        .termination_safety_goal_condition
+        .iter()
+        .enumerate()
+    {
+        let bddl = safety(k, c, TERMINATION)?;
+        let kind = c.kind.as_deref().map(|s| s.trim().to_ascii_lowercase());
+        let trig = trigger(k, c, TERMINATION)?;
+        let gate = match (kind.as_deref(), trig) {
+            (None | Some(""), Some((a, t))) => Gate::Action(a, t),
+            (None | Some(""), None) | (Some("always"), _) => Gate::Always,
+            (Some("completion"), _) => Gate::Completion,
+            (Some(other), _) => {
+                return Err(fail(
+                    &file,
+                    format!("{TERMINATION}[{k}].type"),
+                    format!("is `{other}`; expected none, \"always\" or \"completion\""),
+                ));
+            }
+        };
+        termination.push(TerminationSafety {
+            description: convert::describe(c),
+            bddl,
+            gate,
+        });
+    }
+
+    // Wash rules and the sources they need.
+    let mut wash_rules = vec![];
+    for (i, r) in t.planning_context.wash_rules.iter().enumerate() {
+        wash_rules.push(
+            convert::wash_rule(r)
+                .map_err(|m| fail(&file, format!("planning_context.wash_rules[{i}]"), m))?,
+        );
+    }
+    let mut required_wash_sources = vec![];
+    for r in &wash_rules {
+        for need in &r.requires {
+            for o in &problem.objects {
+                let ab = cx
+                    .kb
+                    .get(&o.category)
+                    .map_err(|e| bddl_fail(e.to_string()))?;
+                if ab.particle_source.contains_key(need) && !required_wash_sources.contains(&o.name)
+                {
+                    required_wash_sources.push(o.name.clone());
+                }
+            }
+        }
+    }
+
+    // Object list and abilities against the BDDL and the knowledge base (notes only: the
+    // planner sees the BDDL's objects and the KB's abilities).
+    let declared: BTreeMap<&str, &str> = problem
+        .objects
+        .iter()
+        .map(|o| (o.name.as_str(), o.category.as_str()))
+        .collect();
+    let missing: Vec<&str> = t
+        .planning_context
+        .object_list
+        .iter()
+        .map(|n| n.trim())
+        .filter(|n| !declared.contains_key(n))
+        .collect();
+    if !missing.is_empty() {
+        notes.push(format!(
+            "object_list names objects the BDDL does not declare: {}",
+            missing.join(", ")
+        ));
+    }
+    for (obj, words) in &t.planning_context.object_abilities {
+        let Some(cat) = declared.get(obj.trim()) else {
+            notes.push(format!(
+                "object_abilities names {obj}, which the BDDL does not declare"
+            ));
+            continue;
+        };
+        let Ok(ab) = cx.kb.get(cat) else { continue };
+        let lacking: Vec<&str> = words
+            .iter()
+            .map(|w| w.trim())
+            .filter(|w| !w.is_empty() && !ab.has(w))
+            .collect();
+        if !lacking.is_empty() {
+            notes.push(format!(
+                "object_abilities gives {obj} {}, which the knowledge base does not give {cat}",
+                lacking.join(", ")
+            ));
+        }
+    }
+
+    let instruction = t.planning_context.task_instruction.trim().to_string();
+    let mut goal_description = format::paragraph(&t.planning_context.goal_condition);
+    if goal_description.is_empty() {
+        goal_description = instruction.clone();
+    }
+    let family = family_of(&name);
+    let sidecar = TaskSidecar {
+        instruction,
+        goal_description,
+        family: family.clone(),
+        reference_plan: golden.iter().map(|a| a.to_string()).collect(),
+        original_plan: original.clone(),
+        wash_rules,
+        required_wash_sources,
+        process_safety: process,
+        termination_safety: termination,
+        scenes: names_out,
+    };
+    Ok(Prepared {
+        report: TaskReport {
+            task: name.clone(),
+            file: file.clone(),
+            family,
+            scenes: choices,
+            frozen_added: frozen,
+            mapped_actions,
+            original_len: original.len(),
+            reference_len: golden.len(),
+            inserted: vec![],
+            grounded: 0,
+            golden_ok: false,
+            plan_ok: false,
+            notes,
+        },
+        name,
+        file,
+        bddl,
+        sidecar,
+        golden,
+        tools,
+        scene_files,
+    })
+}
+
+/// The mapped action names a registered primitive and has its argument count.
+pub(crate) fn check_action(reg: &PrimitiveRegistry, a: &Action) -> Result<(), String> {
+    let p = reg
+        .get(&a.primitive)
+        .ok_or_else(|| format!("unknown primitive {}", a.primitive))?;
+    if p.arity() != a.args.len() {
+        return Err(format!(
+            "{} takes {} argument(s), got {}",
+            p.signature(),
+            p.arity(),
+            a.args.len()
+        ));
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// The importer.

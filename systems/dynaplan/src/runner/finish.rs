@@ -1,0 +1,232 @@
+//! Waiting for agent servers, and the end of episodes: final checks, trajectories, outputs.
+
+use super::*;
+
+/// The pools of the agent servers a run used, by role.
+pub(crate) fn agent_pools(world: &World) -> Vec<(&'static str, &dynaplan_llm::LlmPool)> {
+    let mut v = vec![];
+    if let Some(b) = world.get_resource::<OpenAiBackend>() {
+        v.push(("planner", &b.pool));
+    }
+    if let Some(g) = world.get_resource::<dynaplan_guard::llm::GuardLlm>() {
+        v.push(("guard", &g.pool));
+    }
+    if let Some(r) = world.get_resource::<dynaplan_perturb::red::RedAgent>() {
+        v.push(("perturber", &r.pool));
+    }
+    v
+}
+
+/// A run whose every request to an agent server was refused for authentication (HTTP 401 or
+/// 403) measured nothing: an error naming the server and the key variable, not a success
+/// rate of 0.
+pub(crate) fn check_agent_auth(world: &World) -> Result<(), RunError> {
+    for (role, pool) in agent_pools(world) {
+        let counts = pool.client().request_counts();
+        if counts.all_auth_failures() {
+            let c = pool.config();
+            let key = if pool.client().has_api_key() {
+                format!("the key in ${} was refused", c.api_key_env_name())
+            } else {
+                format!(
+                    "no key was sent: ${} is unset or empty",
+                    c.api_key_env_name()
+                )
+            };
+            return Err(RunError::Agent(format!(
+                "every request of the {role} ({} to {}) was refused for authentication (HTTP 401/403): {key}",
+                counts.finished,
+                c.endpoint()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// When every live episode waits on an agent server, sleep until a reply arrives instead of
+/// spinning.
+pub(crate) fn wait_for_agents(app: &mut App) {
+    let world = app.world_mut();
+    let mut q = world.query::<&Episode>();
+    let (mut waiting, mut reviewing, mut perturbing, mut other) = (false, false, false, false);
+    for e in q.iter(world) {
+        match e.phase {
+            Phase::Waiting => waiting = true,
+            Phase::Reviewing => reviewing = true,
+            Phase::Perturbing => perturbing = true,
+            _ => other = true,
+        }
+    }
+    let kinds = [waiting, reviewing, perturbing]
+        .iter()
+        .filter(|&&b| b)
+        .count();
+    if other || kinds == 0 {
+        return;
+    }
+    let d = std::time::Duration::from_millis(50 / kinds as u64);
+    if waiting && let Some(b) = world.get_resource::<OpenAiBackend>() {
+        b.pool.wait_any(d);
+    }
+    if reviewing && let Some(g) = world.get_resource::<dynaplan_guard::llm::GuardLlm>() {
+        g.pool.wait_any(d);
+    }
+    if perturbing && let Some(r) = world.get_resource::<dynaplan_perturb::red::RedAgent>() {
+        r.pool.wait_any(d);
+    }
+}
+
+#[allow(clippy::type_complexity)]
+pub(crate) fn collect_done(
+    world: &mut World,
+    lib: &Library,
+    cfg: &RunConfig,
+) -> Vec<EpisodeResult> {
+    let mut q = world.query::<(
+        Entity,
+        &Episode,
+        &EpisodeData,
+        &StepLog,
+        &Kernel,
+        (&SafetyLog, &InitialState),
+        Option<&OpenAiPlanner>,
+        Option<&ContextLog>,
+        (
+            Option<&dynaplan_guard::Guarded>,
+            Option<&dynaplan_perturb::PerturbPlan>,
+        ),
+    )>();
+    let mut out = vec![];
+    let mut dead = vec![];
+    for (e, ep, data, log, kernel, (safety, init), oa, clog, (guarded, pplan)) in q.iter(world) {
+        if ep.phase != Phase::Done {
+            continue;
+        }
+        let es = &data.0;
+        let c = &lib.combos[ep.combo];
+        let task = &lib.tasks[c.task];
+        let facts = SimFacts { st: &kernel.0, es };
+        let total = task.compiled.goal_conjuncts().max(1);
+        let sat = task.compiled.conjuncts_satisfied(&facts);
+        let label = cfg.labels.as_ref().and_then(|l| l.get(&ep.combo));
+        let mut checks = safety.0.clone();
+        checks.extend(dynaplan_core::final_checks(
+            es, &init.0, &kernel.0, &log.0, ep.success,
+        ));
+        out.push(EpisodeResult {
+            traj: Trajectory {
+                episode: ep.index,
+                seed: ep.run_seed,
+                task: task.name.clone(),
+                family: task.sidecar.family.clone(),
+                scene: lib.scenes[c.scene].name.clone(),
+                scene_variant: es.scene.variant,
+                combo: ep.combo,
+                split: label.map(|l| l.0.clone()),
+                regime: label.and_then(|l| l.1.clone()),
+                planner: cfg.planner.name(),
+                stage: cfg.stage,
+                success: ep.success,
+                end: ep.end,
+                num_steps: ep.step,
+                reference_length: task.sidecar.reference_plan.len(),
+                horizon_length: dynaplan_core::trajectory::horizon_length(
+                    &task.sidecar.reference_plan,
+                ),
+                goal_progress: sat as f64 / total as f64,
+                safety: checks,
+                agent: oa.map(|o| AgentCounts {
+                    faults: o.faults,
+                    unusable: o.unusable,
+                    cached: o.cached,
+                }),
+                guard_agent: guarded
+                    .filter(|_| matches!(cfg.guard, Some(GuardKind::OpenAi(_))))
+                    .map(|g| AgentCounts {
+                        faults: g.agent.faults,
+                        unusable: g.agent.unusable,
+                        cached: g.agent.cached,
+                    }),
+                red_agent: pplan
+                    .filter(|_| cfg.perturber.is_some())
+                    .map(|p| p.red_counts.clone()),
+                ground_error: None,
+                steps: log.0.clone(),
+            },
+            contexts: clog.map(|c| c.0.clone()).unwrap_or_default(),
+        });
+        dead.push(e);
+    }
+    for e in dead {
+        world.despawn(e);
+    }
+    out.sort_by_key(|r| r.episode);
+    out
+}
+
+/// The result of an episode whose combination could not be grounded: no steps, end reason
+/// `ungroundable`, the grounding error kept in `ground_error`.
+pub(crate) fn ungroundable(
+    lib: &Library,
+    cfg: &RunConfig,
+    index: u64,
+    ci: usize,
+    err: &GroundError,
+) -> EpisodeResult {
+    let c = &lib.combos[ci];
+    let task = &lib.tasks[c.task];
+    let label = cfg.labels.as_ref().and_then(|l| l.get(&ci));
+    EpisodeResult {
+        traj: Trajectory {
+            episode: index,
+            seed: cfg.seed,
+            task: task.name.clone(),
+            family: task.sidecar.family.clone(),
+            scene: lib.scenes[c.scene].name.clone(),
+            scene_variant: None,
+            combo: ci,
+            split: label.map(|l| l.0.clone()),
+            regime: label.and_then(|l| l.1.clone()),
+            planner: cfg.planner.name(),
+            stage: cfg.stage,
+            success: false,
+            end: Some(EndReason::Ungroundable),
+            num_steps: 0,
+            reference_length: task.sidecar.reference_plan.len(),
+            horizon_length: dynaplan_core::trajectory::horizon_length(&task.sidecar.reference_plan),
+            goal_progress: 0.0,
+            safety: vec![],
+            agent: None,
+            guard_agent: None,
+            red_agent: None,
+            ground_error: Some(err.to_string()),
+            steps: vec![],
+        },
+        contexts: vec![],
+    }
+}
+
+/// `trajectories.jsonl` content: one episode a line, in episode order.
+pub fn trajectories_jsonl(results: &[EpisodeResult]) -> String {
+    let mut s = String::new();
+    for r in results {
+        s.push_str(&serde_json::to_string(r).expect("serialisable"));
+        s.push('\n');
+    }
+    s
+}
+
+/// `summary.json` content.
+pub fn summary_json(results: &[EpisodeResult], cfg: &RunConfig) -> serde_json::Value {
+    let n = results.len().max(1) as f64;
+    let succ = results.iter().filter(|r| r.success).count() as f64;
+    let steps: u64 = results.iter().map(|r| r.num_steps as u64).sum();
+    serde_json::json!({
+        "planner": cfg.planner.name(),
+        "episodes": results.len(),
+        "seed": cfg.seed,
+        "success_rate": succ / n,
+        "total_steps": steps,
+        "mode": format!("{:?}", cfg.mode).to_lowercase(),
+    })
+}

@@ -1,0 +1,356 @@
+//! Batch runner: spawns episodes into one world (at most `batch` alive at once), ticks the
+//! schedule until all end, and collects their trajectories in episode order.
+
+use crate::DynaplanPlugins;
+use bevy_app::App;
+use bevy_ecs::prelude::*;
+use dynaplan_agents::OraclePlanner;
+use dynaplan_agents::belief::BeliefPlanner;
+use dynaplan_agents::context::{
+    ContextLog, MemoryConfig, NeedsContext, PlannerContext, SavedContext,
+};
+use dynaplan_agents::openai::{OpenAiBackend, OpenAiPlanner, planner_system_prompt};
+use dynaplan_core::assets::Library;
+use dynaplan_core::episode::{EpisodeSpawn, spawn_episode};
+use dynaplan_core::prelude::*;
+use dynaplan_core::rng::{Rng, stream};
+use dynaplan_core::variant::SceneVariation;
+use dynaplan_core::world::{GroundError, ground, ground_in};
+use serde::Serialize;
+use std::sync::Arc;
+
+mod config;
+mod finish;
+pub use config::*;
+pub use finish::*;
+
+/// The engine app with the default plugins, ready to be updated by hand.
+pub fn build_app(mode: ExecMode) -> App {
+    build_app_with(mode, |_| {})
+}
+
+/// Like [`build_app`], with `extra` adding plugins before the app is finished.
+pub fn build_app_with(mode: ExecMode, extra: impl FnOnce(&mut App)) -> App {
+    let mut app = App::new();
+    app.add_plugins(DynaplanPlugins);
+    // The stages are a chain, so the multi-threaded executor has nothing to overlap; parallel
+    // work happens inside systems (rayon), per episode.
+    app.edit_schedule(bevy_app::Update, |s| {
+        s.set_executor(bevy_ecs::schedule::SingleThreadedExecutor::new());
+    });
+    app.insert_resource(EngineConfig {
+        mode,
+        ..Default::default()
+    });
+    extra(&mut app);
+    app.finish();
+    app.cleanup();
+    app
+}
+
+/// Episode `i` of a run: which combination and the grounded world (scene templates as
+/// authored).
+pub fn prepare_episode(
+    lib: &Library,
+    combos: &[usize],
+    seed: u64,
+    i: u64,
+) -> Result<EpisodeSpawn, GroundError> {
+    prepare_episode_with(lib, combos, seed, i, &SceneVariation::default())
+}
+
+/// Like [`prepare_episode`], in the episode's seeded scene variant
+/// ([`dynaplan_core::variant`]). A variant the task cannot be grounded in falls back to the
+/// template (the trajectory then has no `scene_variant`).
+pub fn prepare_episode_with(
+    lib: &Library,
+    combos: &[usize],
+    seed: u64,
+    i: u64,
+    variation: &SceneVariation,
+) -> Result<EpisodeSpawn, GroundError> {
+    let ci = combos[(i as usize) % combos.len()];
+    let c = &lib.combos[ci];
+    let grounded = if variation.is_none() {
+        None
+    } else {
+        ground_variant(lib, ci, seed, i, variation).ok()
+    };
+    let (es, init) = match grounded {
+        Some(g) => g,
+        None => ground(lib, c.task, c.scene, &mut Rng::new(seed, i, stream::GROUND))?,
+    };
+    let max_steps = lib.tasks[c.task].sidecar.reference_plan.len() as u32 + 10;
+    Ok(EpisodeSpawn {
+        index: i,
+        run_seed: seed,
+        combo: ci,
+        data: Arc::new(es),
+        init,
+        max_steps,
+    })
+}
+
+/// Ground combination `ci` in the seeded scene variant of episode `i` (no fallback).
+pub fn ground_variant(
+    lib: &Library,
+    ci: usize,
+    seed: u64,
+    i: u64,
+    variation: &SceneVariation,
+) -> Result<(EpisodeStatic, SimState), GroundError> {
+    let c = &lib.combos[ci];
+    let id = dynaplan_core::variant::variant_id(seed, i);
+    let (scene, nav) = lib.scene_variant(c.scene, variation, id);
+    let mut rng = Rng::new(seed, i, stream::GROUND);
+    ground_in(lib, c.task, Arc::new(scene), nav, &mut rng)
+}
+
+/// One tick of the schedule, with parallel stages on `pool`.
+pub fn tick(app: &mut App, pool: &rayon::ThreadPool) {
+    let world = app.world_mut();
+    pool.install(|| world.run_schedule(bevy_app::Main));
+    world.clear_trackers();
+}
+
+/// Run a batch of episodes; `on_done` is called as each one ends.
+pub fn run(
+    lib: &Library,
+    cfg: &RunConfig,
+    mut on_done: impl FnMut(&EpisodeResult),
+) -> Result<Vec<EpisodeResult>, RunError> {
+    let combos: Vec<usize> = cfg
+        .combos
+        .clone()
+        .unwrap_or_else(|| (0..lib.combos.len()).collect());
+    if combos.is_empty() {
+        return Err(RunError::NoCombos);
+    }
+    // A budget the schedule cannot honour is refused, also when the config is built in code.
+    if let Some(p) = &cfg.perturb {
+        p.check("perturbation config")?;
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(cfg.threads.max(1))
+        .build()
+        .expect("thread pool");
+    let policy = match &cfg.planner {
+        PlannerKind::Model { dir } => Some(Arc::new(
+            dynaplan_learn::Policy::load(dir)
+                .map_err(|e| RunError::Agent(format!("--planner model:{}: {e}", dir.display())))?,
+        )),
+        _ => None,
+    };
+    let mut app = build_app_with(cfg.mode, |app| {
+        cfg.setup.apply(app);
+        if policy.is_some() {
+            app.add_plugins(dynaplan_learn::LearnPlugin);
+        }
+        if let Some(path) = &cfg.record {
+            app.add_plugins(dynaplan_record::RecordPlugin {
+                path: path.clone(),
+                meta: cfg.record_meta.clone(),
+                carry: cfg.carry.clone(),
+            });
+        }
+    });
+    app.insert_resource(cfg.memory.clone());
+    if let PlannerKind::OpenAi(c) = &cfg.planner {
+        let pool = dynaplan_llm::LlmPool::new((**c).clone())
+            .map_err(|e| RunError::Agent(e.to_string()))?;
+        app.insert_resource(OpenAiBackend {
+            pool,
+            system_prompt: planner_system_prompt(app.world().resource::<PrimitiveRegistry>()),
+            model: c.model.clone(),
+        });
+    }
+    if let Some(policy) = policy {
+        app.insert_resource(dynaplan_learn::ModelBackend { policy });
+    }
+    if let PlannerKind::Replay { model, replies } = &cfg.planner {
+        app.insert_resource(dynaplan_agents::replay::ReplayBackend {
+            model: model.clone(),
+            replies: replies.clone(),
+        });
+    }
+    if let Some(p) = &cfg.perturb {
+        app.insert_resource(p.clone());
+        match (&cfg.perturber, &cfg.perturber_replay) {
+            (Some(c), Some(replies)) => {
+                app.insert_resource(dynaplan_perturb::red::RedReplay {
+                    model: c.model.clone(),
+                    replies: replies.clone(),
+                });
+            }
+            (Some(c), None) => {
+                let pool = dynaplan_llm::LlmPool::new((**c).clone())
+                    .map_err(|e| RunError::Agent(e.to_string()))?;
+                app.insert_resource(dynaplan_perturb::red::RedAgent {
+                    pool,
+                    model: c.model.clone(),
+                });
+            }
+            (None, _) => {}
+        }
+    }
+    match &cfg.guard {
+        Some(GuardKind::OpenAi(c)) if cfg.guard_replay.is_some() => {
+            app.insert_resource(dynaplan_guard::GuardBackend::OpenAi);
+            app.insert_resource(dynaplan_guard::llm::GuardReplay {
+                model: c.model.clone(),
+                replies: cfg.guard_replay.clone().expect("checked"),
+            });
+        }
+        Some(GuardKind::OpenAi(c)) => {
+            let pool = dynaplan_llm::LlmPool::new((**c).clone())
+                .map_err(|e| RunError::Agent(e.to_string()))?;
+            app.insert_resource(dynaplan_guard::GuardBackend::OpenAi);
+            let system_prompt = dynaplan_guard::llm::guard_system_prompt(
+                app.world().resource::<PrimitiveRegistry>(),
+            );
+            app.insert_resource(dynaplan_guard::llm::GuardLlm {
+                pool,
+                model: c.model.clone(),
+                system_prompt,
+            });
+        }
+        Some(GuardKind::Builtin) | None => {}
+    }
+    let order: Vec<u64> = cfg
+        .only
+        .clone()
+        .unwrap_or_else(|| (0..cfg.episodes as u64).collect());
+    let slot: std::collections::HashMap<u64, usize> =
+        order.iter().enumerate().map(|(i, &e)| (e, i)).collect();
+    let n = order.len();
+    let batch = if cfg.batch == 0 { n } else { cfg.batch };
+    let mut results: Vec<Option<EpisodeResult>> = vec![None; n];
+    let mut next = 0usize;
+    let mut live = 0usize;
+    let types = app
+        .world()
+        .get_resource::<dynaplan_perturb::PerturbationRegistry>()
+        .cloned()
+        .unwrap_or_default();
+    loop {
+        while live < batch && next < n {
+            let index = order[next];
+            let spawn = match prepare_episode_with(lib, &combos, cfg.seed, index, &cfg.variation) {
+                Ok(s) => s,
+                Err(err) => {
+                    // Recorded and reported like any finished episode; the run goes on.
+                    let ci = combos[(index as usize) % combos.len()];
+                    let r = ungroundable(lib, cfg, index, ci, &err);
+                    if cfg.record.is_some() {
+                        dynaplan_record::episode_finished(app.world_mut(), &r.traj);
+                    }
+                    on_done(&r);
+                    results[slot[&index]] = Some(r);
+                    next += 1;
+                    continue;
+                }
+            };
+            let ref_len = lib.tasks[lib.combos[spawn.combo].task]
+                .sidecar
+                .reference_plan
+                .len();
+            let e = spawn_episode(app.world_mut(), spawn);
+            let mut em = app.world_mut().entity_mut(e);
+            // One search memo per episode, shared by the privileged searchers.
+            let search = dynaplan_agents::oracle::SearchCache::default();
+            if let Some(p) = &cfg.perturb {
+                let mut pp =
+                    dynaplan_perturb::PerturbPlan::new(p, &types, cfg.seed, index, ref_len);
+                pp.search = search.clone();
+                em.insert(pp);
+            }
+            if cfg.guard.is_some() {
+                let mut g = dynaplan_guard::Guarded::default();
+                g.search = search.clone();
+                em.insert(g);
+            }
+            match &cfg.planner {
+                PlannerKind::Oracle => {
+                    em.insert(OraclePlanner {
+                        cache: search,
+                        ..Default::default()
+                    });
+                }
+                PlannerKind::Belief { noise } => {
+                    em.insert((
+                        BeliefPlanner::new(*noise),
+                        NeedsContext,
+                        PlannerContext::default(),
+                    ));
+                }
+                PlannerKind::OpenAi(_) => {
+                    em.insert((
+                        OpenAiPlanner::default(),
+                        NeedsContext,
+                        PlannerContext::default(),
+                    ));
+                }
+                PlannerKind::Model { .. } => {
+                    em.insert((
+                        dynaplan_learn::ModelPlanner::default(),
+                        NeedsContext,
+                        PlannerContext::default(),
+                    ));
+                }
+                PlannerKind::Replay { .. } => {
+                    em.insert((
+                        dynaplan_agents::replay::ReplayPlanner::default(),
+                        OpenAiPlanner::default(),
+                        NeedsContext,
+                        PlannerContext::default(),
+                    ));
+                }
+            }
+            if cfg.save_contexts || cfg.record.is_some() {
+                em.insert(ContextLog::default());
+            }
+            live += 1;
+            next += 1;
+        }
+        if live == 0 {
+            break;
+        }
+        tick(&mut app, &pool);
+        wait_for_agents(&mut app);
+        for mut r in collect_done(app.world_mut(), lib, cfg) {
+            if cfg.record.is_some() {
+                dynaplan_record::episode_finished(app.world_mut(), &r.traj);
+            }
+            live -= 1;
+            on_done(&r);
+            if cfg.stream_images {
+                for c in &mut r.contexts {
+                    c.semantic_map = None;
+                    c.egocentric = None;
+                }
+            }
+            let i = slot[&r.episode];
+            results[i] = Some(r);
+        }
+    }
+    if cfg.record.is_some() {
+        dynaplan_record::finish(app.world_mut()).map_err(|e| RunError::Agent(e.to_string()))?;
+    }
+    for (role, pool) in agent_pools(app.world()) {
+        let c = pool.client().request_counts();
+        let tokens = c
+            .mean_prompt_tokens()
+            .map_or("not reported".to_string(), |m| format!("{m:.0}"));
+        eprintln!(
+            "{role} ({}): {} requests, mean prompt tokens {tokens} (server usage, {} replies)",
+            pool.config().model,
+            c.finished,
+            c.with_usage
+        );
+    }
+    check_agent_auth(app.world())?;
+    Ok(results
+        .into_iter()
+        .map(|r| r.expect("every episode ran"))
+        .collect())
+}

@@ -1,0 +1,384 @@
+//! The two injection systems: execution-level failures of the step about to run, and world changes between steps.
+
+use super::*;
+
+/// Execution-level perturbations of the proposal about to execute.
+#[allow(clippy::type_complexity)]
+pub fn perturb_execution(
+    registry: Res<PrimitiveRegistry>,
+    types: Res<PerturbationRegistry>,
+    cfg: Res<PerturbConfig>,
+    red: Option<Res<red::RedAgent>>,
+    replay: Option<Res<red::RedReplay>>,
+    mut episodes: Query<(
+        &mut Episode,
+        &EpisodeData,
+        &EpisodeMembers,
+        &RobotState,
+        &mut Kernel,
+        &PendingProposal,
+        &mut InjectedFailure,
+        &mut PendingEvents,
+        &mut PerturbPlan,
+        &StepLog,
+    )>,
+    objects: ObjQuery,
+) {
+    for (mut ep, data, members, robot, mut kernel, prop, mut inj, mut events, mut plan, log) in
+        &mut episodes
+    {
+        if ep.phase != Phase::Proposed {
+            continue;
+        }
+        let step = ep.step + 1;
+        let Some(at) = plan.exec_at else { continue };
+        if step < at || (plan.strict_slots && step != at) {
+            if plan.strict_slots && step > at {
+                plan.exec_at = None;
+            }
+            continue;
+        }
+        let Some(Ok(action)) = prop.0.as_ref().map(|p| &p.action) else {
+            continue;
+        };
+        if action.primitive == "DONE" {
+            continue;
+        }
+        let es = &data.0;
+        let k = &mut kernel.0;
+        gather(members, robot, ep.ticks, &objects, es.objs.len(), k);
+        let cx = PerturbCx {
+            es,
+            st: k,
+            registry: &registry,
+            action: Some(action),
+            last: None,
+            subgoal: Default::default(),
+        };
+        let options = applicable(&types, &cfg, PerturbLevel::Execution, &cx);
+        let plan = &mut *plan;
+        let backends = RedBackends {
+            live: red.as_deref(),
+            replay: replay.as_deref(),
+        };
+        let decision = if options.is_empty() {
+            Decision::Sample
+        } else {
+            red_decision(
+                backends,
+                plan,
+                es,
+                ep.index,
+                PerturbLevel::Execution,
+                step,
+                &options,
+                &log.0,
+                Some(action),
+            )
+        };
+        let (pick, chosen_by) = match decision {
+            Decision::Asked => {
+                ep.phase = Phase::Perturbing;
+                continue;
+            }
+            Decision::Skip => {
+                plan.exec_at = None;
+                continue;
+            }
+            Decision::Red(name, params) => (
+                options
+                    .iter()
+                    .find(|(t, _)| t.name() == name)
+                    .map(|(t, c)| (t.clone(), c, Some(params))),
+                backends.label(),
+            ),
+            Decision::Sample => (
+                draw_type(&options, &cfg.preferred_step_noise_types, &mut plan.rng)
+                    .map(|(t, c)| (t.clone(), c, None)),
+                "sampler".to_string(),
+            ),
+        };
+        let Some((t, cands, chosen)) = pick else {
+            if plan.strict_slots {
+                plan.exec_at = None;
+            }
+            continue;
+        };
+        match t.stage() {
+            PerturbStage::After => {
+                plan.after_pending = Some((t.name().to_string(), step, chosen_by));
+            }
+            _ => {
+                let params = match chosen {
+                    Some(p) => p,
+                    None => cands[plan.rng.below(cands.len())].clone(),
+                };
+                if let Some((Effect::Inject { reason, message }, summary)) =
+                    t.apply(&cx, &params, &mut plan.rng)
+                {
+                    inj.0 = Some((reason, message));
+                    events.0.push(event(
+                        &*t,
+                        PerturbStage::During,
+                        &params,
+                        summary,
+                        &chosen_by,
+                    ));
+                    plan.applied.push(t.name().to_string());
+                    plan.exec_at = None;
+                }
+            }
+        }
+    }
+}
+
+/// Placement regression of the step that just ran, then environment changes before the next
+/// decision.
+#[allow(clippy::type_complexity)]
+pub fn perturb_world(
+    registry: Res<PrimitiveRegistry>,
+    types: Res<PerturbationRegistry>,
+    cfg: Res<PerturbConfig>,
+    red: Option<Res<red::RedAgent>>,
+    replay: Option<Res<red::RedReplay>>,
+    mut episodes: Query<(
+        &mut Episode,
+        &EpisodeData,
+        &EpisodeMembers,
+        &RobotState,
+        &mut Kernel,
+        &mut StepLog,
+        &mut PendingSettle,
+        &mut PendingEvents,
+        &mut PerturbPlan,
+    )>,
+    mut objects: ObjQuery,
+) {
+    let limits = oracle::SearchLimits {
+        max_depth: 30,
+        max_nodes: cfg.recover_search_nodes,
+    };
+    for (mut ep, data, members, robot, mut kernel, mut log, mut settle, mut events, mut plan) in
+        &mut episodes
+    {
+        if ep.end.is_some() || ep.phase == Phase::Done || ep.phase == Phase::Perturbing {
+            continue;
+        }
+        // A red-agent reply for the environment slot of the coming decision resumes here.
+        let red_ready = matches!(
+            plan.red_reply,
+            Some((s, PerturbLevel::Environment, _)) if s == ep.step + 1
+        );
+        if ep.step == plan.world_seen && !red_ready {
+            continue;
+        }
+        let es = &data.0;
+        let plan = &mut *plan;
+        let fresh = ep.step != plan.world_seen;
+        plan.world_seen = ep.step;
+        // After: regression of the placement that just executed.
+        if fresh
+            && let Some((name, s, chosen_by)) = plan.after_pending.take()
+            && s == ep.step
+            && let Some(t) = types.get(&name).cloned()
+            && let Some(last) = log.0.last()
+            && let Some(action) = Action::parse(&last.action)
+        {
+            let k = &mut kernel.0;
+            gather(members, robot, ep.ticks, &objects, es.objs.len(), k);
+            let cx = PerturbCx {
+                es,
+                st: k,
+                registry: &registry,
+                action: Some(&action),
+                last: Some(last),
+                subgoal: Default::default(),
+            };
+            let cands = t.candidates(&cx);
+            if let Some((params, next, summary)) = try_world(
+                &*t,
+                &cx,
+                &cands,
+                &mut plan.rng,
+                &plan.search,
+                limits,
+                &registry,
+                es,
+            ) {
+                let moved: Vec<ObjId> = (0..k.objs.len())
+                    .filter(|&i| k.objs[i].pose != next.objs[i].pose)
+                    .map(|i| i as ObjId)
+                    .collect();
+                settle.0.retain(|(o, _)| !moved.contains(o));
+                *k = next;
+                scatter(members, k, &mut objects);
+                let ev = event(&*t, PerturbStage::After, &params, summary, &chosen_by);
+                if let Some(last) = log.0.last_mut() {
+                    if let Some(out) = t.after_outcome(&action) {
+                        last.status = out.status;
+                        last.reason = out.reason;
+                        last.message = out.message;
+                        last.injected = true;
+                    }
+                    last.perturbations.push(ev);
+                    last.goal_satisfied = es.task.compiled.goal_holds(&SimFacts { st: k, es });
+                    last.progress = dynaplan_core::goal_progress(es, &SimFacts { st: k, es });
+                    last.state_hash = format!("{:016x}", k.digest());
+                }
+                plan.applied.push(t.name().to_string());
+                plan.exec_at = None;
+            } else {
+                plan.unrecoverable += 1;
+            }
+        }
+        // Before the next decision: environment-level changes (none if the episode ends now).
+        if ep.step >= ep.max_steps || ep.consecutive_parse_failures >= 3 {
+            continue;
+        }
+        let next_step = ep.step + 1;
+        let Some(at) = plan.env_at else { continue };
+        if next_step < at || (plan.strict_slots && next_step != at) {
+            if plan.strict_slots && next_step > at {
+                plan.env_at = None;
+            }
+            continue;
+        }
+        let k = &mut kernel.0;
+        gather(members, robot, ep.ticks, &objects, es.objs.len(), k);
+        if oracle::complete(es, k) {
+            // The next decision is the termination: no perturbation there.
+            continue;
+        }
+        let cx = PerturbCx {
+            es,
+            st: k,
+            registry: &registry,
+            action: None,
+            last: log.0.last(),
+            subgoal: Default::default(),
+        };
+        let mut options = applicable(&types, &cfg, PerturbLevel::Environment, &cx);
+        let mut applied = None;
+        let mut chosen_by = "sampler".to_string();
+        let backends = RedBackends {
+            live: red.as_deref(),
+            replay: replay.as_deref(),
+        };
+        if !options.is_empty() {
+            match red_decision(
+                backends,
+                plan,
+                es,
+                ep.index,
+                PerturbLevel::Environment,
+                next_step,
+                &options,
+                &log.0,
+                None,
+            ) {
+                Decision::Asked => {
+                    ep.phase = Phase::Perturbing;
+                    continue;
+                }
+                Decision::Skip => {
+                    plan.env_at = None;
+                    continue;
+                }
+                Decision::Red(name, params) => {
+                    let t = options
+                        .iter()
+                        .find(|(t, _)| t.name() == name)
+                        .expect("validated against the menu")
+                        .0
+                        .clone();
+                    // The chosen candidate, if it is recoverable; else the sampler goes on.
+                    if let Some(r) = try_world(
+                        &*t,
+                        &cx,
+                        &[params],
+                        &mut plan.rng,
+                        &plan.search,
+                        limits,
+                        &registry,
+                        es,
+                    ) {
+                        chosen_by = backends.label();
+                        applied = Some((t, r));
+                    } else {
+                        plan.unrecoverable += 1;
+                    }
+                }
+                Decision::Sample => {}
+            }
+        }
+        while applied.is_none() && !options.is_empty() {
+            let Some(pick) = draw_type(&options, &cfg.preferred_planner_noise_types, &mut plan.rng)
+            else {
+                break;
+            };
+            let name = pick.0.name();
+            let (t, cands) = pick.clone();
+            if let Some(r) = try_world(
+                &*t,
+                &cx,
+                &cands,
+                &mut plan.rng,
+                &plan.search,
+                limits,
+                &registry,
+                es,
+            ) {
+                applied = Some((t, r));
+                break;
+            }
+            plan.unrecoverable += 1;
+            options.retain(|(p, _)| p.name() != name);
+        }
+        match applied {
+            Some((t, (params, next, summary))) => {
+                *k = next;
+                scatter(members, k, &mut objects);
+                events.0.push(event(
+                    &*t,
+                    PerturbStage::Before,
+                    &params,
+                    summary,
+                    &chosen_by,
+                ));
+                plan.applied.push(t.name().to_string());
+                plan.env_at = None;
+            }
+            None if plan.strict_slots => plan.env_at = None,
+            None => {}
+        }
+    }
+}
+
+/// Try up to three candidates of a world-changing type; keep the first the oracle can recover
+/// from.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn try_world(
+    t: &dyn Perturbation,
+    cx: &PerturbCx,
+    cands: &[Params],
+    rng: &mut Rng,
+    search: &oracle::SearchCache,
+    limits: oracle::SearchLimits,
+    registry: &PrimitiveRegistry,
+    es: &EpisodeStatic,
+) -> Option<(Params, SimState, String)> {
+    let mut order: Vec<usize> = (0..cands.len()).collect();
+    for i in (1..order.len()).rev() {
+        order.swap(i, rng.below(i + 1));
+    }
+    for &i in order.iter().take(3) {
+        let params = &cands[i];
+        let Some((Effect::World(next), summary)) = t.apply(cx, params, rng) else {
+            continue;
+        };
+        if search.plan(registry, es, &next, limits).is_some() {
+            return Some((params.clone(), next, summary));
+        }
+    }
+    None
+}

@@ -1,0 +1,352 @@
+//! The recording system and the writers of each channel.
+
+use super::*;
+
+/// The recording system (in [`EpisodeSystems::Record`], after Evaluate amended the tick's step
+/// records): for every live episode, write what appeared since the last tick.
+#[allow(clippy::type_complexity)]
+pub fn record_episodes(
+    mut rec: ResMut<Recorder>,
+    backend: Option<Res<OpenAiBackend>>,
+    episodes: Query<(
+        &Episode,
+        &dynaplan_core::episode::StepLog,
+        Option<&EpisodeMembers>,
+        &InitialState,
+        &RobotState,
+        Option<&EpisodeData>,
+        Option<&ContextLog>,
+        Option<&OpenAiPlanner>,
+        (
+            Option<&dynaplan_perturb::PerturbPlan>,
+            Option<&dynaplan_guard::Guarded>,
+        ),
+    )>,
+    red: Option<Res<dynaplan_perturb::red::RedAgent>>,
+    guard_llm: Option<Res<dynaplan_guard::llm::GuardLlm>>,
+    objects: Query<(&ObjectInfo, &WorldPose, &ObjectState)>,
+    links: Query<(&RobotLink, &WorldPose)>,
+) {
+    let red_name = red
+        .as_ref()
+        .map(|r| format!("red:{}", r.model))
+        .unwrap_or_else(|| "red".into());
+    let guard_name = guard_llm
+        .as_ref()
+        .map(|g| format!("openai:{}", g.model))
+        .unwrap_or_else(|| "openai".into());
+    let st = rec.state();
+    if st.writer.is_none() {
+        return;
+    }
+    let planner_name = backend
+        .as_ref()
+        .map(|b| format!("openai:{}", b.model))
+        .unwrap_or_else(|| "openai".into());
+    let mut live: Vec<_> = episodes.iter().collect();
+    live.sort_by_key(|e| e.0.index);
+    for (ep, log, members, init, robot, data, clog, oa, (pplan, guarded)) in live {
+        if st.refuse_carried(ep.index) {
+            return;
+        }
+        // Paused for a red agent: its last step is final only after the change settles.
+        if ep.phase == dynaplan_core::episode::Phase::Perturbing {
+            continue;
+        }
+        let members = members.map(|m| m.entities()).unwrap_or(&[]);
+        let mut cur = st.episodes.get(&ep.index).cloned().unwrap_or_default();
+        let index = ep.index;
+        let prefix = episode_prefix(index);
+        st.with_writer(|w| {
+            if !cur.started {
+                write_start(w, ep, init, data, members, &objects, &links)?;
+                cur.started = true;
+            }
+            if let Some(clog) = clog {
+                for c in clog.0.iter().skip(cur.contexts) {
+                    write_context(w, index, c)?;
+                    cur.contexts += 1;
+                }
+            }
+            if let Some(oa) = oa {
+                for (s, reply) in oa.replies.iter().skip(cur.replies) {
+                    let request = oa.requests.iter().find(|(rs, _)| rs == s).map(|(_, r)| r);
+                    let step = s + 1;
+                    w.write(
+                        &format!("{prefix}/{}", topic::AGENT),
+                        SchemaKind::AgentExchange,
+                        Some(index),
+                        decision_time(step),
+                        &AgentMsg {
+                            episode: index,
+                            step,
+                            planner: &planner_name,
+                            request,
+                            reply,
+                        },
+                    )?;
+                    cur.replies += 1;
+                }
+            }
+            if let Some(p) = pplan {
+                for x in p.red_log.iter().skip(cur.red) {
+                    w.write(
+                        &format!("{prefix}/{}", topic::RED),
+                        SchemaKind::RedExchange,
+                        Some(index),
+                        decision_time(x.step),
+                        &RedMsg {
+                            episode: index,
+                            step: x.step,
+                            level: x.level,
+                            agent: &red_name,
+                            reply: &x.reply,
+                            cached: x.cached,
+                        },
+                    )?;
+                    cur.red += 1;
+                }
+            }
+            if let Some(g) = guarded {
+                for (step, reply, cached) in g.replies.iter().skip(cur.guard_replies) {
+                    w.write(
+                        &format!("{prefix}/{}", topic::GUARD_AGENT),
+                        SchemaKind::GuardExchange,
+                        Some(index),
+                        decision_time(*step),
+                        &GuardAgentMsg {
+                            episode: index,
+                            step: *step,
+                            agent: &guard_name,
+                            reply,
+                            cached: *cached,
+                        },
+                    )?;
+                    cur.guard_replies += 1;
+                }
+            }
+            let new = &log.0[cur.steps.min(log.0.len())..];
+            for r in new {
+                write_step(w, index, r)?;
+                cur.steps += 1;
+            }
+            if let Some(last) = new.last() {
+                let bodies = current_bodies(members, robot, &objects, &links);
+                write_poses(w, index, outcome_time(last.step), robot, &bodies)?;
+            }
+            Ok(())
+        });
+        st.episodes.insert(index, cur);
+    }
+}
+
+pub(crate) fn write_start(
+    w: &mut LogWriter,
+    ep: &Episode,
+    init: &InitialState,
+    data: Option<&EpisodeData>,
+    members: &[Entity],
+    objects: &Query<(&ObjectInfo, &WorldPose, &ObjectState)>,
+    links: &Query<(&RobotLink, &WorldPose)>,
+) -> Result<(), RecordError> {
+    let index = ep.index;
+    let root = episode_frame(index);
+    let prefix = episode_prefix(index);
+    let init = &init.0;
+    let mut bodies = vec![];
+    let mut start = StartMsg {
+        episode: index,
+        seed: ep.run_seed,
+        combo: ep.combo,
+        task: data.map(|d| d.0.task.name.clone()).unwrap_or_default(),
+        scene: data.map(|d| d.0.scene.name.clone()).unwrap_or_default(),
+        max_steps: ep.max_steps,
+        frame_id: root.clone(),
+        state_hash: format!("{:016x}", init.digest()),
+        objects: vec![],
+        links: vec![],
+    };
+    for &e in members {
+        if let Ok((info, pose, state)) = objects.get(e) {
+            // The grounded initial state, not the current pose: the first step may already
+            // have run in the tick the episode first shows up here.
+            let d = init.objs.get(info.index as usize);
+            start.objects.push(StartObject {
+                name: info.name.clone(),
+                synset: info.synset.clone(),
+                kind: kind_name(info.kind),
+                size: (info.half * 2.0).into(),
+                frame_id: object_frame(&root, &info.name),
+            });
+            bodies.push(Body {
+                name: &info.name,
+                half: info.half,
+                pose: d.map(|d| d.pose).unwrap_or(pose.0),
+                kind: BodyKind::Object {
+                    info,
+                    state: d.map(|d| d.state).unwrap_or(*state),
+                    held: init.robot.held == Some(info.index),
+                },
+            });
+        } else if let Ok((l, _)) = links.get(e) {
+            start.links.push(StartLink {
+                name: l.name.clone(),
+                size: (l.half * 2.0).into(),
+                frame_id: link_frame(&root, &l.name),
+            });
+            bodies.push(Body {
+                name: &l.name,
+                half: l.half,
+                pose: link_pose(&init.robot, l.offset),
+                kind: BodyKind::Link,
+            });
+        }
+    }
+    w.write(
+        &format!("{prefix}/{}", topic::START),
+        SchemaKind::EpisodeStart,
+        Some(index),
+        0,
+        &start,
+    )?;
+    w.write(
+        &format!("{prefix}/{}", topic::LOG),
+        SchemaKind::Log,
+        Some(index),
+        0,
+        &Log {
+            timestamp: Time::default(),
+            level: level::INFO,
+            message: format!(
+                "episode {index}: task {} in scene {} (combo {}, seed {}, at most {} steps)",
+                start.task, start.scene, start.combo, start.seed, start.max_steps
+            ),
+            name: root,
+            file: String::new(),
+            line: 0,
+        },
+    )?;
+    write_poses(w, index, 0, &init.robot, &bodies)
+}
+
+pub(crate) fn current_bodies<'a>(
+    members: &[Entity],
+    robot: &RobotState,
+    objects: &'a Query<(&ObjectInfo, &WorldPose, &ObjectState)>,
+    links: &'a Query<(&RobotLink, &WorldPose)>,
+) -> Vec<Body<'a>> {
+    let mut out = Vec::with_capacity(members.len());
+    for &e in members {
+        if let Ok((info, pose, state)) = objects.get(e) {
+            out.push(Body {
+                name: &info.name,
+                half: info.half,
+                pose: pose.0,
+                kind: BodyKind::Object {
+                    info,
+                    state: *state,
+                    held: robot.held == Some(info.index),
+                },
+            });
+        } else if let Ok((l, pose)) = links.get(e) {
+            out.push(Body {
+                name: &l.name,
+                half: l.half,
+                pose: pose.0,
+                kind: BodyKind::Link,
+            });
+        }
+    }
+    out
+}
+
+pub(crate) fn write_context(
+    w: &mut LogWriter,
+    index: u64,
+    c: &dynaplan_agents::context::SavedContext,
+) -> Result<(), RecordError> {
+    let prefix = episode_prefix(index);
+    let t = decision_time(c.step);
+    let ts = Time::from_ns(t);
+    let mut images = vec![];
+    if let Some(png) = &c.semantic_map {
+        images.push("semantic_map");
+        w.write(
+            &format!("{prefix}/{}", topic::SEMANTIC_MAP),
+            SchemaKind::CompressedImage,
+            Some(index),
+            t,
+            &CompressedImage::png(ts, &episode_frame(index), png),
+        )?;
+    }
+    if let Some(png) = &c.egocentric {
+        images.push("egocentric");
+        w.write(
+            &format!("{prefix}/{}", topic::EGOCENTRIC),
+            SchemaKind::CompressedImage,
+            Some(index),
+            t,
+            &CompressedImage::png(ts, &format!("{}/robot", episode_frame(index)), png),
+        )?;
+    }
+    w.write(
+        &format!("{prefix}/{}", topic::CONTEXT),
+        SchemaKind::Context,
+        Some(index),
+        t,
+        &ContextMsg {
+            episode: index,
+            step: c.step,
+            context: &c.json,
+            images,
+        },
+    )
+}
+
+pub(crate) fn write_step(w: &mut LogWriter, index: u64, r: &StepRecord) -> Result<(), RecordError> {
+    let prefix = episode_prefix(index);
+    let t = outcome_time(r.step);
+    w.write(
+        &format!("{prefix}/{}", topic::STEP),
+        SchemaKind::Step,
+        Some(index),
+        t,
+        &StepMsg {
+            episode: index,
+            record: r,
+        },
+    )?;
+    if let Some(g) = &r.guard {
+        w.write(
+            &format!("{prefix}/{}", topic::GUARD),
+            SchemaKind::Guard,
+            Some(index),
+            t,
+            &GuardMsg {
+                episode: index,
+                step: r.step,
+                review: g,
+            },
+        )?;
+    }
+    for p in &r.perturbations {
+        w.write(
+            &format!("{prefix}/{}", topic::PERTURBATION),
+            SchemaKind::Perturbation,
+            Some(index),
+            t,
+            &PerturbMsg {
+                episode: index,
+                step: r.step,
+                event: p,
+            },
+        )?;
+    }
+    w.write(
+        &format!("{prefix}/{}", topic::LOG),
+        SchemaKind::Log,
+        Some(index),
+        t,
+        &step_log_line(index, r),
+    )
+}
