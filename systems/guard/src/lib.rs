@@ -14,6 +14,7 @@
 
 pub mod builtin;
 pub mod llm;
+pub mod systems;
 
 use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
@@ -73,7 +74,7 @@ impl Plugin for GuardPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<GuardBackend>().add_systems(
             Update,
-            (builtin::review_proposals, llm::collect_reviews)
+            (systems::review_proposals, llm::collect_reviews)
                 .chain()
                 .in_set(EpisodeSystems::Guard)
                 .after(dynaplan_agents::context::save_contexts),
