@@ -21,6 +21,7 @@ mod extract;
 mod outcome;
 mod pool;
 mod request;
+mod response;
 #[cfg(feature = "testing")]
 pub mod testing;
 
