@@ -209,10 +209,15 @@ impl LlmClient {
     /// The wire options requests are sent with now: the configuration as adjusted by what
     /// the server said so far.
     pub fn wire(&self) -> Wire {
+        self.wire_for(false)
+    }
+
+    /// [`Self::wire`], with images off while a request is being tried as text only.
+    fn wire_for(&self, probing_text_only: bool) -> Wire {
         let l = *self.learned.lock().unwrap_or_else(|e| e.into_inner());
         let base = Wire::of(&self.config);
         Wire {
-            images: base.images && !l.text_only,
+            images: base.images && !l.text_only && !probing_text_only,
             reasoning: base.reasoning || l.reasoning,
             schema_form: if l.json_object_schema {
                 SchemaForm::JsonObjectSchema
@@ -225,13 +230,14 @@ impl LlmClient {
     /// Sends one request (or answers it from the cache); never panics, never
     /// returns early on a retryable failure before `max_retries` retries.
     ///
-    /// A request the server rejects in a way that names an adjustment is sent once more with
-    /// it (each at most once per request): `max_tokens` / `temperature` rejected → the
+    /// A request the server rejects in a way that names an adjustment is not retried as it
+    /// was, but sent once more with the adjustment (each at most once per request): `max_tokens` / `temperature` rejected → the
     /// reasoning-model body; the `json_schema` response format rejected → llama-cpp-python's
     /// form; under [`ImageMode::Auto`], a request with images refused with 400, 415, 422 or
     /// 500 whose error names the content (image, list, content, multimodal, vision) → the same
     /// request as text only. An adjustment that works holds for the rest of the
-    /// run and is announced once on stderr.
+    /// run and is announced once on stderr; a request queued for a slot meanwhile is sent
+    /// adjusted too.
     pub async fn chat(&self, req: &ChatRequest) -> ChatOutcome {
         let outcome = self.chat_inner(req).await;
         self.finished.fetch_add(1, Ordering::Relaxed);
@@ -256,11 +262,8 @@ impl LlmClient {
         let mut tried: Vec<Adjust> = Vec::new();
         // The server's answer to this request with images, while it is tried as text only.
         let mut probe_text_only: Option<String> = None;
-        loop {
-            let mut wire = self.wire();
-            if probe_text_only.is_some() {
-                wire.images = false;
-            }
+        'request: loop {
+            let wire = self.wire_for(probe_text_only.is_some());
             let images_dropped = !req.images.is_empty() && !wire.images;
             let body = bytes::Bytes::from(request_body_with(&self.config, req, wire));
             let key = cache_key(&self.endpoint, &body);
@@ -280,21 +283,31 @@ impl LlmClient {
             }
 
             let first = attempts;
-            let error = loop {
-                attempts += 1;
+            let (error, adjust) = loop {
                 let result = {
                     let _permit = match self.permits.acquire().await {
                         Ok(p) => p,
                         Err(_) => {
                             return self.fault(
                                 FaultKind::Internal,
-                                attempts - 1,
+                                attempts,
                                 "concurrency semaphore closed".into(),
                                 start,
                             );
                         }
                     };
-                    self.attempt(body.clone()).await
+                    // Another request may have taught the client something (a schema form,
+                    // text only, the reasoning body) while this one waited for its slot: then
+                    // this body is stale and is built again rather than refused again.
+                    if self.wire_for(probe_text_only.is_some()) != wire {
+                        None
+                    } else {
+                        attempts += 1;
+                        Some(self.attempt(body.clone()).await)
+                    }
+                };
+                let Some(result) = result else {
+                    continue 'request;
                 };
                 match result {
                     Ok(reply) => {
@@ -321,13 +334,23 @@ impl LlmClient {
                             latency_ms: elapsed_ms(start),
                         });
                     }
-                    Err(e) if e.retryable && attempts - first <= self.config.max_retries => {
-                        tokio::time::sleep(self.backoff(attempts - first, e.retry_after)).await;
+                    Err(e) => {
+                        // A refusal that names an adjustment is not sent again unchanged: the
+                        // same body would be refused the same way (llama-cpp-python answers
+                        // the json_schema form with a 500, which is otherwise retryable).
+                        let adjust = self.adjustment(req, wire, &e, &tried);
+                        if adjust.is_none()
+                            && e.retryable
+                            && attempts - first <= self.config.max_retries
+                        {
+                            tokio::time::sleep(self.backoff(attempts - first, e.retry_after)).await;
+                            continue;
+                        }
+                        break (e, adjust);
                     }
-                    Err(e) => break e,
                 }
             };
-            match self.adjustment(req, wire, &error, &tried) {
+            match adjust {
                 Some(a) => {
                     tried.push(a);
                     match a {
