@@ -6,9 +6,10 @@
 #
 # Then, in another shell:
 #   DYNAPLAN_REAL_MODEL_URL=http://127.0.0.1:8088/v1 cargo test --test real_model -- --nocapture
-#   cargo run -- run --planner openai --base-url http://127.0.0.1:8088/v1 --model smollm2 \
-#       --episodes 2 --images off --constrain schema --max-in-flight 1 --out out/smollm2
-# (scripts/real-model-check.sh does all of it and checks that every step parsed).
+#   cargo run --quiet -- run --planner openai --base-url http://127.0.0.1:8088/v1 --model smollm2 \
+#       --episodes 2 --images off --constrain schema --max-in-flight 1 --out out/real-model-check/compact
+# (the README's real-model command on port 8088; scripts/real-model-check.sh does all of it on
+# a free port and checks that every step parsed).
 #
 # llama-cpp-python compiles llama.cpp from source (about 8-11 minutes on 2 cores). Its default
 # build uses CPU instructions some virtual machines refuse, so it is built without native tuning.
