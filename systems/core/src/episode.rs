@@ -3,8 +3,9 @@
 
 use crate::geom::{Pose, Vec3};
 use crate::kb::Abilities;
-use crate::primitive::{Action, Reason, Relation, Status};
+use crate::primitive::{Action, Reason, Relation};
 use crate::state::{ObjId, ObjectState, RobotState, SimState};
+pub use crate::trajectory::{EndReason, StepRecord};
 use crate::trajectory::{GuardReview, PerturbEvent, SafetyCheck};
 use crate::world::{EpisodeStatic, ObjKind};
 use bevy_ecs::prelude::*;
@@ -43,18 +44,6 @@ pub enum Phase {
     Perturbing,
     /// Ended.
     Done,
-}
-
-/// Why an episode ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum EndReason {
-    Done,
-    MaxSteps,
-    ParseFailures,
-    /// The combination could not be grounded for this (seed, episode): no step ran
-    /// ([`crate::trajectory::Trajectory::ground_error`] says why).
-    Ungroundable,
 }
 
 /// The episode entity's identity and progress. Written by the Execute and Evaluate sets.
@@ -122,37 +111,6 @@ pub struct InitialState(pub SimState);
 /// Placements waiting for the physics stage to settle them.
 #[derive(Component, Clone, Debug, Default)]
 pub struct PendingSettle(pub Vec<(ObjId, Option<Relation>)>);
-
-/// One executed step.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct StepRecord {
-    pub step: u32,
-    pub action: String,
-    pub primitive: String,
-    pub args: Vec<String>,
-    pub status: Status,
-    pub reason: Option<Reason>,
-    pub message: String,
-    pub injected: bool,
-    pub rationale: String,
-    /// The executed proposal's confidence.
-    #[serde(default)]
-    pub confidence: f32,
-    pub source: String,
-    pub goal_satisfied: bool,
-    /// Share of top-level goal conjuncts satisfied after the step.
-    #[serde(default)]
-    pub progress: f32,
-    pub ticks: u32,
-    /// Digest of the state after the step (hex).
-    pub state_hash: String,
-    /// Perturbations attached to this step (before it was planned, during or after it).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub perturbations: Vec<PerturbEvent>,
-    /// The guard's review of this step's proposal.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub guard: Option<GuardReview>,
-}
 
 /// All steps of the episode so far.
 #[derive(Component, Clone, Debug, Default)]

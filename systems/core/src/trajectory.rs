@@ -2,9 +2,52 @@
 //! metrics, the SFT export and the MCAP log are computed from. Perturbation events, guard
 //! reviews and safety checks are written here by the engine stages that produce them.
 
-use crate::episode::{EndReason, StepRecord};
+use crate::primitive::{Reason, Status};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+
+/// Why an episode ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EndReason {
+    Done,
+    MaxSteps,
+    ParseFailures,
+    /// The combination could not be grounded for this (seed, episode): no step ran
+    /// ([`Trajectory::ground_error`] says why).
+    Ungroundable,
+}
+
+/// One executed step.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepRecord {
+    pub step: u32,
+    pub action: String,
+    pub primitive: String,
+    pub args: Vec<String>,
+    pub status: Status,
+    pub reason: Option<Reason>,
+    pub message: String,
+    pub injected: bool,
+    pub rationale: String,
+    /// The executed proposal's confidence.
+    #[serde(default)]
+    pub confidence: f32,
+    pub source: String,
+    pub goal_satisfied: bool,
+    /// Share of top-level goal conjuncts satisfied after the step.
+    #[serde(default)]
+    pub progress: f32,
+    pub ticks: u32,
+    /// Digest of the state after the step (hex).
+    pub state_hash: String,
+    /// Perturbations attached to this step (before it was planned, during or after it).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub perturbations: Vec<PerturbEvent>,
+    /// The guard's review of this step's proposal.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub guard: Option<GuardReview>,
+}
 
 /// When a perturbation acts, relative to the step it is attached to (SPEC §4 `applied_stage`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]

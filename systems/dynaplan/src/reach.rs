@@ -254,6 +254,38 @@ pub fn augment(
     out
 }
 
+/// Replay `plan` symbolically; Err names the first failing step or the unmet end.
+pub fn replay(
+    reg: &PrimitiveRegistry,
+    es: &EpisodeStatic,
+    st: &SimState,
+    plan: &[String],
+) -> Result<(), String> {
+    let mut s = st.clone();
+    for (i, text) in plan.iter().enumerate() {
+        let a =
+            Action::parse(text).ok_or_else(|| format!("step {}: cannot parse `{text}`", i + 1))?;
+        let mut ex = Exec {
+            st: &mut s,
+            es,
+            mode: ExecMode::Symbolic,
+        };
+        let out = reg.run(&mut ex, &a);
+        if !out.is_ok() {
+            return Err(format!(
+                "reference step {} {a} failed: {} ({})",
+                i + 1,
+                out.message,
+                out.reason.map(|r| r.as_str()).unwrap_or("")
+            ));
+        }
+        if out.done {
+            return Ok(());
+        }
+    }
+    Err("the reference plan does not end in an accepted DONE".into())
+}
+
 #[cfg(test)]
 mod tests {
     use super::mentions;

@@ -19,72 +19,11 @@
 
 use crate::runner::EpisodeResult;
 use dynaplan_core::prelude::*;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use serde_json::{Value, json};
 use std::path::Path;
 
-/// Where a target carries its reasoning.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ReasoningMode {
-    /// Inside the JSON answer, as its `rationale` field (the planner prompt's contract).
-    #[default]
-    Field,
-    /// As a `<think>...</think>` block before the JSON answer (which then has no `rationale`),
-    /// the layout reasoning ("Thinking") chat templates train on.
-    Think,
-}
-
-impl ReasoningMode {
-    pub fn is_field(&self) -> bool {
-        *self == Self::Field
-    }
-}
-
-impl std::str::FromStr for ReasoningMode {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "field" => Ok(Self::Field),
-            "think" => Ok(Self::Think),
-            other => Err(format!(
-                "unknown reasoning mode `{other}` (expected think or field)"
-            )),
-        }
-    }
-}
-
-/// How `messages.jsonl` points at its images.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ImageUrls {
-    /// `file://` URLs of the files in `sft/images/` (absolute: the folder's place at writing
-    /// time), and their absolute paths in the `images` column.
-    #[default]
-    File,
-    /// `data:image/png;base64,...` URLs: the file stands alone (the `images` column and
-    /// sharegpt.jsonl still name the files, relative to `sft/`).
-    Data,
-}
-
-impl ImageUrls {
-    pub fn is_file(&self) -> bool {
-        *self == Self::File
-    }
-}
-
-impl std::str::FromStr for ImageUrls {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "file" => Ok(Self::File),
-            "data" => Ok(Self::Data),
-            other => Err(format!(
-                "unknown image URL kind `{other}` (expected file or data)"
-            )),
-        }
-    }
-}
+pub use crate::runner::{ImageUrls, ReasoningMode};
 
 /// The layout of the SFT files.
 #[derive(Clone, Debug, Default, PartialEq)]

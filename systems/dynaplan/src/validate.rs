@@ -4,6 +4,7 @@
 //! the library does not have (`grounded: false`, "scene not in library"): errors do not stop
 //! the report.
 
+pub use crate::reach::replay;
 use crate::runner::{ground_variant, prepare_episode};
 use dynaplan_agents::oracle::{SearchLimits, SearchOptions, SearchOutcome};
 use dynaplan_core::assets::{Library, LoadStage, TaskLoadError};
@@ -53,38 +54,6 @@ pub struct ComboReport {
 #[derive(Clone, Debug, Serialize)]
 pub struct Report {
     pub combos: Vec<ComboReport>,
-}
-
-/// Replay `plan` symbolically; Err names the first failing step or the unmet end.
-pub fn replay(
-    reg: &PrimitiveRegistry,
-    es: &EpisodeStatic,
-    st: &SimState,
-    plan: &[String],
-) -> Result<(), String> {
-    let mut s = st.clone();
-    for (i, text) in plan.iter().enumerate() {
-        let a =
-            Action::parse(text).ok_or_else(|| format!("step {}: cannot parse `{text}`", i + 1))?;
-        let mut ex = Exec {
-            st: &mut s,
-            es,
-            mode: ExecMode::Symbolic,
-        };
-        let out = reg.run(&mut ex, &a);
-        if !out.is_ok() {
-            return Err(format!(
-                "reference step {} {a} failed: {} ({})",
-                i + 1,
-                out.message,
-                out.reason.map(|r| r.as_str()).unwrap_or("")
-            ));
-        }
-        if out.done {
-            return Ok(());
-        }
-    }
-    Err("the reference plan does not end in an accepted DONE".into())
 }
 
 pub fn validate(lib: &Library) -> Report {

@@ -22,6 +22,7 @@ pub mod graph;
 pub mod image;
 pub mod map;
 pub mod observe;
+pub mod spatial;
 pub mod style;
 pub mod view;
 

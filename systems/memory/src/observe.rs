@@ -15,7 +15,7 @@
 //! not inside something that hides it now) and the object is not there, the entry loses its room
 //! and relations (it is known to be elsewhere) but keeps its last seen step and states.
 
-use crate::graph::{object_room, relation_ids, room_at};
+use crate::spatial::{object_room, relation_ids, room_at};
 use dynaplan_core::geom::Pose;
 use dynaplan_core::state::{ObjId, ObjectState, SimState, flags};
 use dynaplan_core::world::{EpisodeStatic, ObjKind};

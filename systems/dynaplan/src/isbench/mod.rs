@@ -326,7 +326,7 @@ fn make_executable(
     let scene_of = |ci: usize| lib.scenes[lib.combos[ci].scene].name.clone();
     let replays = |plan: &[Action], s: &dynaplan_core::episode::EpisodeSpawn| {
         let texts: Vec<String> = plan.iter().map(|a| a.to_string()).collect();
-        crate::validate::replay(reg, &s.data, &s.init, &texts)
+        crate::reach::replay(reg, &s.data, &s.init, &texts)
     };
     let mut golden_ok = true;
     let mut candidates: Vec<Vec<Action>> = vec![];

@@ -1,6 +1,7 @@
 //! What a run is: planner, guard and plugin choices, the run configuration and the spec a log records, episode results and errors.
 
 use super::*;
+use serde::Deserialize;
 
 /// Planner choice.
 #[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
@@ -160,13 +161,13 @@ pub struct RunConfig {
     /// Replay: the LLM guard's recorded replies, by (episode, step reviewed).
     pub guard_replay: Option<Arc<dynaplan_guard::llm::GuardReplies>>,
     /// Synthesis: where the SFT targets carry their reasoning.
-    pub reasoning: crate::sft::ReasoningMode,
+    pub reasoning: ReasoningMode,
     /// Saved context images go to `on_done` only: the returned results keep each context's
     /// JSON but not its images, so a caller that writes the images as episodes finish (the
     /// SFT export) does not hold every image until the run ends.
     pub stream_images: bool,
     /// Synthesis: how `messages.jsonl` points at its images.
-    pub image_urls: crate::sft::ImageUrls,
+    pub image_urls: ImageUrls,
 }
 
 impl Default for RunConfig {
@@ -194,9 +195,9 @@ impl Default for RunConfig {
             perturber: None,
             perturber_replay: None,
             guard_replay: None,
-            reasoning: crate::sft::ReasoningMode::Field,
+            reasoning: ReasoningMode::Field,
             stream_images: false,
-            image_urls: crate::sft::ImageUrls::File,
+            image_urls: ImageUrls::File,
         }
     }
 }
@@ -228,11 +229,11 @@ pub struct RunSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub perturber: Option<Box<dynaplan_llm::ClientConfig>>,
     /// Synthesis: where the SFT targets carry their reasoning (`export` uses it by default).
-    #[serde(default, skip_serializing_if = "crate::sft::ReasoningMode::is_field")]
-    pub reasoning: crate::sft::ReasoningMode,
+    #[serde(default, skip_serializing_if = "ReasoningMode::is_field")]
+    pub reasoning: ReasoningMode,
     /// Synthesis: how `messages.jsonl` points at its images (`export` uses it).
-    #[serde(default, skip_serializing_if = "crate::sft::ImageUrls::is_file")]
-    pub image_urls: crate::sft::ImageUrls,
+    #[serde(default, skip_serializing_if = "ImageUrls::is_file")]
+    pub image_urls: ImageUrls,
 }
 
 impl RunConfig {
@@ -331,4 +332,67 @@ pub enum RunError {
     Agent(String),
     #[error(transparent)]
     Perturb(#[from] dynaplan_perturb::ConfigError),
+}
+
+/// Where a target carries its reasoning.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReasoningMode {
+    /// Inside the JSON answer, as its `rationale` field (the planner prompt's contract).
+    #[default]
+    Field,
+    /// As a `<think>...</think>` block before the JSON answer (which then has no `rationale`),
+    /// the layout reasoning ("Thinking") chat templates train on.
+    Think,
+}
+
+impl ReasoningMode {
+    pub fn is_field(&self) -> bool {
+        *self == Self::Field
+    }
+}
+
+impl std::str::FromStr for ReasoningMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "field" => Ok(Self::Field),
+            "think" => Ok(Self::Think),
+            other => Err(format!(
+                "unknown reasoning mode `{other}` (expected think or field)"
+            )),
+        }
+    }
+}
+
+/// How `messages.jsonl` points at its images.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ImageUrls {
+    /// `file://` URLs of the files in `sft/images/` (absolute: the folder's place at writing
+    /// time), and their absolute paths in the `images` column.
+    #[default]
+    File,
+    /// `data:image/png;base64,...` URLs: the file stands alone (the `images` column and
+    /// sharegpt.jsonl still name the files, relative to `sft/`).
+    Data,
+}
+
+impl ImageUrls {
+    pub fn is_file(&self) -> bool {
+        *self == Self::File
+    }
+}
+
+impl std::str::FromStr for ImageUrls {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "file" => Ok(Self::File),
+            "data" => Ok(Self::Data),
+            other => Err(format!(
+                "unknown image URL kind `{other}` (expected file or data)"
+            )),
+        }
+    }
 }
