@@ -334,7 +334,9 @@ fn ground_blocker(message: &str) -> String {
     message.split(':').next().unwrap_or(message).to_string()
 }
 
-/// Solve every activity of `dir` (in parallel, results in name order).
+/// Solve every activity of `dir` (in parallel, results in name order). `reg` gains the
+/// extension primitives (FOLD, UNFOLD: [`dynaplan_skills::extensions`]) the BEHAVIOR-1K
+/// cloth states need.
 pub fn solve(
     lib: &Library,
     reg: &PrimitiveRegistry,
@@ -356,6 +358,9 @@ pub fn solve(
     if let Some(n) = opts.limit {
         list.truncate(n);
     }
+    let mut reg = reg.clone();
+    dynaplan_skills::extensions::register_extensions(&mut reg);
+    let reg = &reg;
     let results: Vec<ActivityResult> = list
         .par_iter()
         .enumerate()

@@ -52,6 +52,19 @@ pub struct Abilities {
     pub particle_remover: BTreeMap<String, Vec<Condition>>,
     /// Substances this object produces, each with conditions that must all hold.
     pub particle_source: BTreeMap<String, Vec<Condition>>,
+    /// Substances this object applies from its own store (BEHAVIOR's `particleApplier`: an
+    /// atomizer sprays, a shaker sprinkles), each with conditions that must all hold.
+    #[serde(default)]
+    pub particle_applier: BTreeMap<String, Vec<Condition>>,
+    /// A remover's conditions for the substances its list does not name, by the substance's
+    /// kind (`default_fluid_conditions`, `default_non_fluid_conditions`,
+    /// `default_visual_conditions`; None: it cannot remove them). Grounding resolves them for
+    /// the episode's substances into [`particle_remover`](Self::particle_remover).
+    #[serde(default)]
+    pub remover_defaults: RemoverDefaults,
+    /// Substances the remover's list names with `null` (never removable by it; sorted).
+    #[serde(default)]
+    pub remover_never: Vec<String>,
     /// What cooking turns this substance into (`water.n.06` -> `cooked__water.n.01`).
     #[serde(default)]
     pub cooked_into: Option<String>,
@@ -66,7 +79,78 @@ pub struct Abilities {
     pub diced_into: Option<String>,
 }
 
+/// A particle remover's default conditions per substance kind (see
+/// [`Abilities::remover_defaults`]).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RemoverDefaults {
+    pub fluid: Option<Vec<Condition>>,
+    pub non_fluid: Option<Vec<Condition>>,
+    pub visual: Option<Vec<Condition>>,
+}
+
+impl RemoverDefaults {
+    pub fn is_empty(&self) -> bool {
+        self.fluid.is_none() && self.non_fluid.is_none() && self.visual.is_none()
+    }
+}
+
+/// What kind of particle system a substance is, for a remover's defaults.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SubstanceKind {
+    /// A liquid (`liquid`).
+    Fluid,
+    /// A visual overlay (`visualSubstance`: dust, stains, lint).
+    Visual,
+    /// Any other substance (granular matter: salt, sand, rice).
+    NonFluid,
+}
+
+impl SubstanceKind {
+    pub fn of(ab: &Abilities) -> Self {
+        if ab.liquid {
+            SubstanceKind::Fluid
+        } else if ab.has("visualSubstance") {
+            SubstanceKind::Visual
+        } else {
+            SubstanceKind::NonFluid
+        }
+    }
+}
+
 impl Abilities {
+    /// These abilities with the remover's defaults resolved for `substances` (synset and
+    /// kind): a substance the remover's list does not name gets the default of its kind, if
+    /// any. None when that adds nothing.
+    pub fn with_remover_defaults(&self, substances: &[(String, SubstanceKind)]) -> Option<Self> {
+        if self.remover_defaults.is_empty() || self.particle_remover.is_empty() {
+            return None;
+        }
+        let mut out = self.clone();
+        let mut added = false;
+        for (s, kind) in substances {
+            if self.particle_remover.contains_key(s) || self.remover_listed_never(s) {
+                continue;
+            }
+            let d = match kind {
+                SubstanceKind::Fluid => &self.remover_defaults.fluid,
+                SubstanceKind::Visual => &self.remover_defaults.visual,
+                SubstanceKind::NonFluid => &self.remover_defaults.non_fluid,
+            };
+            if let Some(conds) = d {
+                out.particle_remover.insert(s.clone(), conds.clone());
+                added = true;
+            }
+        }
+        added.then_some(out)
+    }
+
+    /// Whether the remover's list names `substance` as never removable (`null`).
+    fn remover_listed_never(&self, substance: &str) -> bool {
+        self.remover_never
+            .binary_search_by(|n| n.as_str().cmp(substance))
+            .is_ok()
+    }
+
     pub fn has(&self, name: &str) -> bool {
         self.names
             .binary_search_by(|n| n.as_str().cmp(name))
@@ -118,34 +202,58 @@ fn thermal(v: &Value) -> ThermalSource {
     }
 }
 
+/// A condition list (`[["saturated", "water.n.06"], ...]`); None for `null`.
+fn condition_list(conds: &Value) -> Option<Vec<Condition>> {
+    if conds.is_null() {
+        return None;
+    }
+    Some(
+        conds
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .filter_map(|c| {
+                        let c = c.as_array()?;
+                        let state = c.first()?.as_str()?.to_string();
+                        let arg = match c.get(1)? {
+                            Value::String(s) => s.clone(),
+                            other => other.to_string(),
+                        };
+                        Some(Condition { state, arg })
+                    })
+                    .collect()
+            })
+            .unwrap_or_default(),
+    )
+}
+
 fn conditions(v: &Value) -> BTreeMap<String, Vec<Condition>> {
     let mut out = BTreeMap::new();
     if let Some(map) = v.get("conditions").and_then(Value::as_object) {
         for (sub, conds) in map {
             // `null` means the substance can never be removed/produced this way; `[]` means
             // always (OmniGibson's particle modifier convention).
-            if conds.is_null() {
-                continue;
+            if let Some(list) = condition_list(conds) {
+                out.insert(sub.clone(), list);
             }
-            let list = conds
-                .as_array()
-                .map(|a| {
-                    a.iter()
-                        .filter_map(|c| {
-                            let c = c.as_array()?;
-                            let state = c.first()?.as_str()?.to_string();
-                            let arg = match c.get(1)? {
-                                Value::String(s) => s.clone(),
-                                other => other.to_string(),
-                            };
-                            Some(Condition { state, arg })
-                        })
-                        .collect()
-                })
-                .unwrap_or_default();
-            out.insert(sub.clone(), list);
         }
     }
+    out
+}
+
+/// Substances a modifier's list names with `null` (sorted).
+fn never(v: &Value) -> Vec<String> {
+    let mut out: Vec<String> = v
+        .get("conditions")
+        .and_then(Value::as_object)
+        .map(|m| {
+            m.iter()
+                .filter(|(_, c)| c.is_null())
+                .map(|(s, _)| s.clone())
+                .collect()
+        })
+        .unwrap_or_default();
+    out.sort();
     out
 }
 
@@ -178,9 +286,19 @@ pub fn decode_abilities(annots: &BTreeMap<String, Value>) -> Abilities {
     a.cold_source = get("coldSource").map(thermal);
     if let Some(r) = get("particleRemover") {
         a.particle_remover = conditions(r);
+        a.remover_never = never(r);
+        let default = |k: &str| r.get(k).and_then(condition_list);
+        a.remover_defaults = RemoverDefaults {
+            fluid: default("default_fluid_conditions"),
+            non_fluid: default("default_non_fluid_conditions"),
+            visual: default("default_visual_conditions"),
+        };
     }
     if let Some(s) = get("particleSource") {
         a.particle_source = conditions(s);
+    }
+    if let Some(s) = get("particleApplier") {
+        a.particle_applier = conditions(s);
     }
     let text = |k: &str, f: &str| {
         get(k)
@@ -282,5 +400,40 @@ mod tests {
         assert_eq!(a.particle_remover["mud.n.03"][0].arg, "water.n.06");
         assert_eq!(a.particle_source["water.n.06"][0].arg, "true");
         assert!(a.has("toggleable") && !a.has("openable"));
+    }
+
+    #[test]
+    fn remover_defaults_resolve_by_substance_kind() {
+        let annots: BTreeMap<String, Value> = serde_json::from_value(json!({
+            "particleRemover": {
+                "conditions": {"dust.n.01": [], "water.n.06": null,
+                               "mud.n.03": [["saturated", "water.n.06"]]},
+                "default_fluid_conditions": [],
+                "default_non_fluid_conditions": null,
+                "default_visual_conditions": [["saturated", "water.n.06"]]
+            },
+            "particleApplier": {"conditions": {"water.n.06": [["toggled_on", true]]}}
+        }))
+        .unwrap();
+        let a = decode_abilities(&annots);
+        assert_eq!(a.remover_never, vec!["water.n.06".to_string()]);
+        assert_eq!(a.particle_applier["water.n.06"][0].state, "toggled_on");
+        let subs = [
+            ("dust.n.01".to_string(), SubstanceKind::Visual),
+            ("water.n.06".to_string(), SubstanceKind::Fluid),
+            ("lint.n.01".to_string(), SubstanceKind::Visual),
+            ("olive_oil.n.01".to_string(), SubstanceKind::Fluid),
+            ("salt.n.02".to_string(), SubstanceKind::NonFluid),
+        ];
+        let r = a.with_remover_defaults(&subs).unwrap();
+        // Listed entries stay as listed; a listed `null` stays impossible.
+        assert!(r.particle_remover["dust.n.01"].is_empty());
+        assert!(!r.particle_remover.contains_key("water.n.06"));
+        // Unlisted ones take their kind's default, or none.
+        assert_eq!(r.particle_remover["lint.n.01"][0].arg, "water.n.06");
+        assert!(r.particle_remover["olive_oil.n.01"].is_empty());
+        assert!(!r.particle_remover.contains_key("salt.n.02"));
+        // Nothing to add: no new value.
+        assert!(a.with_remover_defaults(&subs[..2]).is_none());
     }
 }

@@ -49,8 +49,10 @@ impl Grid {
             (0..=n).map(|i| y0 + i as f32 * STEP).collect()
         };
         let z = floor_z + half.z + 0.001;
+        // A container the support stands in is no obstacle: its walls are outside the region.
         let others: Vec<Aabb> = (0..st.objs.len() as ObjId)
             .filter(|&o| o != obj && o != support && !st.is_held(o))
+            .filter(|&o| es.objs[o as usize].interior.is_none() || !st.inside(es, support, o))
             .map(|o| st.aabb(es, o))
             .filter(|a| a.max.z > floor_z + 0.002 && a.min.z < z + half.z && a.overlaps_xy(region))
             .collect();
@@ -209,4 +211,188 @@ pub fn free_spots(
         let a = st.aabb(es, dest);
         candidates(st, es, &a, a.max.z, dest, obj)
     }
+}
+
+/// What the packing fallback gives a movable that `:init` loads ([`packed`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Packed {
+    /// Full size (x, y, z) in metres.
+    pub size: (f32, f32, f32),
+    /// It has a cavity (it did, or `:init` puts something inside it); open at the top unless
+    /// it is openable.
+    pub cavity: bool,
+}
+
+/// Whether items of footprints `items` (x, y), placed in order each at the first free spot of
+/// the placement grid (the corner-first order grounding fills a grown object in), all fit on a
+/// `w` × `h` region.
+pub fn fits_corner_first(items: &[(f32, f32)], w: f32, h: f32) -> bool {
+    let axis = |len: f32, half: f32| -> Vec<f32> {
+        let (a, b) = (half + MARGIN, len - half - MARGIN);
+        if b < a {
+            vec![len / 2.0]
+        } else {
+            let n = ((b - a) / STEP).floor() as usize;
+            (0..=n).map(|i| a + i as f32 * STEP).collect()
+        }
+    };
+    let mut placed: Vec<(f32, f32, f32, f32)> = vec![];
+    for &(sx, sy) in items {
+        let (hx, hy) = (sx / 2.0 - 0.002, sy / 2.0 - 0.002);
+        let (xs, ys) = (axis(w, sx / 2.0), axis(h, sy / 2.0));
+        let spot = ys.iter().find_map(|&y| {
+            xs.iter()
+                .copied()
+                .find(|&x| {
+                    !placed.iter().any(|&(px, py, phx, phy)| {
+                        (x - px).abs() < hx + phx && (y - py).abs() < hy + phy
+                    })
+                })
+                .map(|x| (x, y))
+        });
+        let Some((x, y)) = spot else { return false };
+        placed.push((x, y, hx, hy));
+    }
+    true
+}
+
+/// The grounding fallback for movables too small for what `:init` puts on or in them (a dozen
+/// items in one bowl, a cart or a basket sized by `kb/objects.ron`): per problem object index,
+/// a geometry that holds them. The cavity of a movable `:init` puts something `inside`
+/// (or `attached` in, when it has one) must hold the items side by side on its floor, and a top
+/// that carries two or more items must hold them side by side: grown evenly in x and y from the
+/// authored size, in 8 % steps, until the items, placed in `:init` order each at the first
+/// free spot of the placement grid, all fit ([`fits_corner_first`]); a closed cavity is made
+/// tall enough for its tallest item.
+/// A movable `:init` puts something inside without a cavity gets an open-top one. Items are
+/// sized first, so nested loads (eggs in a bowl in a box) add up. Only objects whose geometry
+/// changes are listed; same problem, same result.
+pub fn packed(
+    c: &dynaplan_bddl::Compiled,
+    geoms: &crate::assets::ObjectGeomTable,
+    kb: &crate::kb::KnowledgeBase,
+) -> std::collections::BTreeMap<usize, Packed> {
+    use dynaplan_bddl::Arg;
+    use std::collections::BTreeMap;
+    let objs = c.objects();
+    let fixed: std::collections::BTreeSet<usize> = c
+        .init_literals()
+        .iter()
+        .filter(|l| l.predicate == "inroom" && l.positive)
+        .filter_map(|l| match l.arg(0) {
+            Arg::Obj(o) => Some(o),
+            _ => None,
+        })
+        .collect();
+    let movable = |i: usize| {
+        !fixed.contains(&i)
+            && objs[i].category != "agent.n.01"
+            && objs[i].category != "floor.n.01"
+            && kb.get(&objs[i].category).is_ok_and(|a| !a.substance)
+    };
+    let authored_cavity = |i: usize| {
+        geoms.get(&objs[i].category).open_top || kb.get(&objs[i].category).is_ok_and(|a| a.openable)
+    };
+    // (support, item, inside)
+    let mut loads: Vec<(usize, usize, bool)> = vec![];
+    for l in c.init_literals() {
+        if !l.positive || l.args.len() != 2 {
+            continue;
+        }
+        let (Arg::Obj(a), Arg::Obj(b)) = (l.arg(0), l.arg(1)) else {
+            continue;
+        };
+        if !movable(a) || !movable(b) || a == b {
+            continue;
+        }
+        let inside = match l.predicate.as_str() {
+            "inside" => true,
+            "attached" => authored_cavity(b),
+            "ontop" | "draped" | "overlaid" => false,
+            _ => continue,
+        };
+        loads.push((b, a, inside));
+    }
+    fn size_of(
+        i: usize,
+        depth: usize,
+        base: &dyn Fn(usize) -> (f32, f32, f32),
+        authored_cavity: &dyn Fn(usize) -> bool,
+        openable: &dyn Fn(usize) -> bool,
+        loads: &[(usize, usize, bool)],
+        memo: &mut BTreeMap<usize, Packed>,
+    ) -> Packed {
+        if let Some(p) = memo.get(&i) {
+            return *p;
+        }
+        let (mut x, mut y, mut z) = base(i);
+        let mut cavity = authored_cavity(i);
+        if depth < 8 {
+            for inside in [true, false] {
+                let items: Vec<Packed> = loads
+                    .iter()
+                    .filter(|l| l.0 == i && l.2 == inside)
+                    .map(|l| size_of(l.1, depth + 1, base, authored_cavity, openable, loads, memo))
+                    .collect();
+                if items.is_empty() || (!inside && items.len() < 2) {
+                    continue;
+                }
+                let wall = if inside { 2.0 * 0.01 } else { 0.0 };
+                let (rx, ry) = ((x - wall).max(0.01), (y - wall).max(0.01));
+                let feet: Vec<(f32, f32)> = items.iter().map(|p| (p.size.0, p.size.1)).collect();
+                let round = |v: f32| (v * 100.0).ceil() / 100.0;
+                // One item always has the middle of the cavity; only its height matters.
+                if !(inside && items.len() == 1) && !fits_corner_first(&feet, rx, ry) {
+                    let mut s = 1.0f32;
+                    for _ in 0..80 {
+                        s *= 1.08;
+                        if fits_corner_first(&feet, round(rx * s), round(ry * s)) {
+                            break;
+                        }
+                    }
+                    x = round(rx * s) + wall;
+                    y = round(ry * s) + wall;
+                }
+                if inside {
+                    cavity = true;
+                    let tall = items.iter().map(|p| p.size.2).fold(0.0f32, f32::max);
+                    if openable(i) {
+                        z = z.max(tall + wall + 0.01);
+                    } else {
+                        z = z.max(tall / 2.0 + 0.03);
+                    }
+                }
+            }
+        }
+        let p = Packed {
+            size: (x, y, z),
+            cavity,
+        };
+        memo.insert(i, p);
+        p
+    }
+    let base = |i: usize| geoms.get(&objs[i].category).size;
+    let openable = |i: usize| kb.get(&objs[i].category).is_ok_and(|a| a.openable);
+    let mut memo = BTreeMap::new();
+    let supports: std::collections::BTreeSet<usize> = loads.iter().map(|l| l.0).collect();
+    for &i in &supports {
+        size_of(i, 0, &base, &authored_cavity, &openable, &loads, &mut memo);
+    }
+    memo.into_iter()
+        .filter(|(i, p)| p.size != base(*i) || p.cavity != authored_cavity(*i))
+        .collect()
+}
+
+/// Problem objects `:init` puts something `inside` (fixtures among them get a cavity in the
+/// packing fallback: a bookcase or a grocery shelf holds things in it).
+pub fn holds_inside(c: &dynaplan_bddl::Compiled) -> std::collections::BTreeSet<usize> {
+    use dynaplan_bddl::Arg;
+    c.init_literals()
+        .iter()
+        .filter(|l| l.positive && l.predicate == "inside" && l.args.len() == 2)
+        .filter_map(|l| match l.arg(1) {
+            Arg::Obj(b) => Some(b),
+            _ => None,
+        })
+        .collect()
 }

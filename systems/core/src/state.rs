@@ -25,6 +25,8 @@ pub mod flags {
     /// Not in the world yet (BDDL `future`): parked below the floor until a transition (e.g.
     /// cutting) brings it into being; `real` is its negation.
     pub const FUTURE: u16 = 1 << 6;
+    /// A cloth-like object folded up (BDDL `folded`; `unfolded` is its negation for cloth).
+    pub const FOLDED: u16 = 1 << 7;
 }
 
 /// Ambient room temperature (°C).

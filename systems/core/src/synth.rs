@@ -107,22 +107,39 @@ pub fn requirements(
     problems: &[&Compiled],
     geoms: &crate::assets::ObjectGeomTable,
 ) -> Vec<(String, RoomNeed)> {
+    requirements_with(problems, geoms, None)
+}
+
+/// [`requirements`], with the fixtures' load counting the movables at the size grounding's
+/// packing fallback gives them ([`crate::place::packed`]) when `kb` is given, so that a bowl
+/// grown to hold a dozen eggs still fits in the fridge.
+pub fn requirements_with(
+    problems: &[&Compiled],
+    geoms: &crate::assets::ObjectGeomTable,
+    kb: Option<&KnowledgeBase>,
+) -> Vec<(String, RoomNeed)> {
     let mut order: Vec<String> = vec![];
     let mut need: BTreeMap<String, RoomNeed> = BTreeMap::new();
     for c in problems {
+        let packed = kb
+            .map(|kb| crate::place::packed(c, geoms, kb))
+            .unwrap_or_default();
         let mut floors: BTreeMap<String, usize> = BTreeMap::new();
         let mut fixtures: BTreeMap<(String, String), usize> = BTreeMap::new();
         // Footprint put on or in each object.
         let mut load: BTreeMap<usize, f32> = BTreeMap::new();
         for lit in c.init_literals() {
             if lit.positive
-                && (lit.predicate == "ontop" || lit.predicate == "inside")
+                && ["ontop", "inside", "attached", "draped", "overlaid"]
+                    .contains(&lit.predicate.as_str())
                 && lit.args.len() == 2
                 && let (Arg::Obj(a), Arg::Obj(b)) = (lit.arg(0), lit.arg(1))
                 && c.objects()[a].category != "agent.n.01"
             {
-                let g = geoms.get(&c.objects()[a].category);
-                *load.entry(b).or_default() += g.size.0 * g.size.1;
+                let size = packed
+                    .get(&a)
+                    .map_or_else(|| geoms.get(&c.objects()[a].category).size, |p| p.size);
+                *load.entry(b).or_default() += size.0 * size.1;
             }
         }
         let mut room_of: BTreeMap<usize, String> = BTreeMap::new();
@@ -218,7 +235,7 @@ pub fn synthesize(
         scene: name.to_string(),
         message,
     };
-    let mut need = requirements(problems, assets.objects);
+    let mut need = requirements_with(problems, assets.objects, Some(kb));
     if need.is_empty() {
         // A problem without inroom facts still needs somewhere to stand.
         need.push((

@@ -7,7 +7,7 @@ mod facts;
 mod ground;
 mod instantiate;
 
-pub use facts::{SUPPORTED_PREDICATES, SimFacts};
+pub use facts::{SUPPORTED_PREDICATES, SimFacts, is_cloth};
 pub use ground::{GROUND_DRAWS, ground, ground_in, ground_task, literal_text, verify_init};
 
 use crate::assets::{SceneSpec, TaskDef};

@@ -1,6 +1,7 @@
 //! dynaplan skills: the humanoid (from URDF) and the 21 built-in primitives, plus the building
 //! blocks ([`ops`]) that plugin primitives use.
 
+pub mod extensions;
 pub mod humanoid;
 pub mod ops;
 pub mod primitives;

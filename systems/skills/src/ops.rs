@@ -120,16 +120,29 @@ pub fn carry(ex: &mut Exec<'_>) {
 
 /// Whether a particle source currently produces `substance` (all its conditions hold).
 pub fn producing(ex: &Exec<'_>, src: ObjId, substance: &str) -> bool {
-    let Some(conds) = ex.es.objs[src as usize]
+    ex.es.objs[src as usize]
         .abilities
         .particle_source
         .get(substance)
-    else {
-        return false;
-    };
+        .is_some_and(|conds| conditions_hold(ex, src, conds))
+}
+
+/// Whether a particle applier (an atomizer, a shaker) currently applies `substance`: all its
+/// conditions hold (`toggled_on`: it is switched on, i.e. spraying; `gravity`, a shaker held
+/// over the target, holds whenever it is in the hand, which SPREAD requires).
+pub fn applying(ex: &Exec<'_>, applier: ObjId, substance: &str) -> bool {
+    ex.es.objs[applier as usize]
+        .abilities
+        .particle_applier
+        .get(substance)
+        .is_some_and(|conds| conditions_hold(ex, applier, conds))
+}
+
+/// Whether `o`'s state meets every condition (`toggled_on`, `open`; others hold).
+fn conditions_hold(ex: &Exec<'_>, o: ObjId, conds: &[dynaplan_core::kb::Condition]) -> bool {
     conds.iter().all(|c| match c.state.as_str() {
-        "toggled_on" => ex.st.st(src).has(flags::TOGGLED_ON) == (c.arg == "true"),
-        "open" => ex.st.st(src).has(flags::OPEN) == (c.arg == "true"),
+        "toggled_on" => ex.st.st(o).has(flags::TOGGLED_ON) == (c.arg == "true"),
+        "open" => ex.st.st(o).has(flags::OPEN) == (c.arg == "true"),
         _ => true,
     })
 }

@@ -349,7 +349,7 @@ fn literal_cost(
     match (pred, want) {
         (
             "ontop" | "inside" | "nextto" | "under" | "touching" | "onfloor" | "overlaid"
-            | "draped",
+            | "attached" | "draped",
             true,
         ) => {
             if !movable {
@@ -370,7 +370,7 @@ fn literal_cost(
         }
         (
             "ontop" | "inside" | "nextto" | "under" | "touching" | "onfloor" | "overlaid"
-            | "draped",
+            | "attached" | "draped",
             false,
         ) => {
             if !movable {

@@ -30,7 +30,19 @@ pub const SUPPORTED_PREDICATES: &[&str] = &[
     "inroom",
     "real",
     "future",
+    "attached",
+    "draped",
+    "overlaid",
+    "folded",
+    "unfolded",
 ];
+
+/// Whether `o` is cloth-like (BEHAVIOR's `cloth` or `drapeable`): it can be folded, draped
+/// over a support and spread over a surface.
+pub fn is_cloth(es: &EpisodeStatic, o: ObjId) -> bool {
+    let ab = &es.objs[o as usize].abilities;
+    ab.has("cloth") || ab.has("drapeable")
+}
 
 /// Facts view of a snapshot for BDDL evaluation.
 pub struct SimFacts<'a> {
@@ -86,6 +98,20 @@ impl Facts for SimFacts<'_> {
                 pair().is_some_and(|(a, b)| st.on_top(es, a, b))
             }
             "inside" => pair().is_some_and(|(a, b)| st.inside(es, a, b)),
+            // An attachable object hung on or mounted in an attachable partner (a hanger in a
+            // wardrobe, a poster on a wall nail, a bulb in a lamp): resting on or inside it.
+            "attached" => pair().is_some_and(|(a, b)| {
+                let at = |o: ObjId| es.objs[o as usize].abilities.has("attachable");
+                at(a) && at(b) && (st.on_top(es, a, b) || st.inside(es, a, b))
+            }),
+            // A cloth hung over a support (a towel over a rack, a shirt on a hanger).
+            "draped" => pair().is_some_and(|(a, b)| is_cloth(es, a) && st.on_top(es, a, b)),
+            // A cloth spread (unfolded) over a surface (a tablecloth on a table).
+            "overlaid" => pair().is_some_and(|(a, b)| {
+                is_cloth(es, a) && !st.st(a).has(flags::FOLDED) && st.on_top(es, a, b)
+            }),
+            "folded" => o1().is_some_and(|o| is_cloth(es, o) && st.st(o).has(flags::FOLDED)),
+            "unfolded" => o1().is_some_and(|o| is_cloth(es, o) && !st.st(o).has(flags::FOLDED)),
             "nextto" => pair().is_some_and(|(a, b)| st.next_to(es, a, b)),
             "under" => pair().is_some_and(|(a, b)| st.under(es, a, b)),
             "touching" => pair().is_some_and(|(a, b)| st.touching(es, a, b)),
@@ -103,11 +129,11 @@ impl Facts for SimFacts<'_> {
             "contains" => with_sub().is_some_and(|(o, s)| {
                 st.st(o).contains & (1 << s) != 0 || st.st(o).filled & (1 << s) != 0
             }),
+            // A source producing the substance, or an applier (atomizer, shaker) holding it.
             "insource" => with_sub().is_some_and(|(o, s)| {
-                es.objs[o as usize]
-                    .abilities
-                    .particle_source
-                    .contains_key(&es.substances[s as usize])
+                let ab = &es.objs[o as usize].abilities;
+                let sub = &es.substances[s as usize];
+                ab.particle_source.contains_key(sub) || ab.particle_applier.contains_key(sub)
             }),
             "inroom" => {
                 let (Some(o), Some(Arg::Word(room))) = (o1(), args.get(1)) else {

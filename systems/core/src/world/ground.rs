@@ -41,9 +41,12 @@ pub(super) enum Draw {
 ///
 /// A draw that leaves an object without a free spot (or breaks an `:init` literal) is retried
 /// with the next draws of the same generator, up to [`GROUND_DRAWS`] times, then once with the
-/// deterministic placement ([`Draw::Authored`]); the error of the last attempt is returned
-/// when all of them fail. The first draw is the one a grounding always used, so episodes that
-/// grounded before are unchanged.
+/// deterministic placement ([`Draw::Authored`]). When all of them fail, the same draws are
+/// tried once more with the packing fallback ([`crate::place::packed`]: movables grown to hold
+/// what `:init` puts on or in them, fixtures given the cavity `:init` puts things in), if it
+/// changes anything; the error of the last attempt is returned when all of them fail. The
+/// first draw is the one a grounding always used, so episodes that grounded before are
+/// unchanged.
 pub fn ground_in(
     lib: &Library,
     task_idx: usize,
@@ -63,32 +66,53 @@ pub fn ground_task(
     nav: Arc<NavGrid>,
     rng: &mut Rng,
 ) -> Result<(EpisodeStatic, SimState), GroundError> {
-    let mut last = None;
-    for _ in 0..GROUND_DRAWS {
-        match ground_once(
-            lib,
-            task.clone(),
-            scene.clone(),
-            nav.clone(),
-            rng,
-            Draw::Seeded,
-        ) {
-            Ok(g) => return Ok(g),
-            Err(e) if e.structural => return Err(e.error),
-            Err(e) => last = Some(e.error),
+    let mut last: Option<GroundError> = None;
+    let mut tries = 0;
+    // As authored first; then, if that leaves something without a spot, the packing fallback.
+    for pack in [false, true] {
+        if pack && !packing_changes(lib, &task) {
+            break;
+        }
+        for draw in [Draw::Seeded; GROUND_DRAWS]
+            .into_iter()
+            .chain([Draw::Authored])
+        {
+            tries += 1;
+            match ground_once(
+                lib,
+                task.clone(),
+                scene.clone(),
+                nav.clone(),
+                rng,
+                draw,
+                pack,
+            ) {
+                Ok(g) => return Ok(g),
+                Err(e) if e.structural => return Err(e.error),
+                Err(e) => {
+                    last = Some(match last {
+                        None => e.error,
+                        Some(first) => GroundError {
+                            message: format!(
+                                "{} ({tries} seeded, deterministic and packed placements failed; first: {})",
+                                e.error.message,
+                                first.message.split(" (").next().unwrap_or(&first.message)
+                            ),
+                            ..e.error
+                        },
+                    })
+                }
+            }
         }
     }
-    match ground_once(lib, task, scene, nav, rng, Draw::Authored) {
-        Ok(g) => Ok(g),
-        Err(e) if e.structural => Err(e.error),
-        Err(e) => Err(last.map_or(e.error.clone(), |l| GroundError {
-            message: format!(
-                "{} ({} seeded draws and the deterministic placement failed; last: {})",
-                e.error.message, GROUND_DRAWS, l.message
-            ),
-            ..e.error
-        })),
-    }
+    Err(last.expect("at least one attempt"))
+}
+
+/// Whether the packing fallback would change anything for `task`: a movable grows or gains a
+/// cavity, or a fixture holds things inside.
+fn packing_changes(lib: &Library, task: &TaskDef) -> bool {
+    !crate::place::packed(&task.compiled, &lib.geoms, &lib.kb).is_empty()
+        || !crate::place::holds_inside(&task.compiled).is_empty()
 }
 
 /// A failed attempt: `structural` when no other draw can help (unknown synset, no fixture of

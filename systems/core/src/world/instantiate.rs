@@ -8,13 +8,16 @@ use super::{
 };
 use crate::assets::{Library, SceneSpec, TaskDef};
 use crate::geom::{Aabb, Pose, Vec3};
-use crate::kb::Abilities;
+use crate::kb::{Abilities, SubstanceKind};
 use crate::nav::NavGrid;
 use crate::rng::Rng;
 use crate::state::{ObjDyn, ObjId, ObjectState, RobotState, SimState, flags};
 use dynaplan_bddl::Arg;
 use std::collections::BTreeMap;
 use std::sync::Arc;
+
+/// `:init` predicates that put a movable on (or in) another object.
+pub(crate) const PLACING: &[&str] = &["ontop", "inside", "attached", "draped", "overlaid"];
 
 pub(super) fn ground_once(
     lib: &Library,
@@ -23,6 +26,7 @@ pub(super) fn ground_once(
     nav: Arc<NavGrid>,
     rng: &mut Rng,
     draw: Draw,
+    pack: bool,
 ) -> Result<(EpisodeStatic, SimState), Attempt> {
     let p = &task.problem;
     let kb = &lib.kb;
@@ -111,6 +115,17 @@ pub(super) fn ground_once(
         })
         .collect();
 
+    // The packing fallback (see [`crate::place::packed`]): grown movables, fixtures that hold
+    // things inside.
+    let (packed, holds_inside) = if pack {
+        (
+            crate::place::packed(&task.compiled, &lib.geoms, kb),
+            crate::place::holds_inside(&task.compiled),
+        )
+    } else {
+        Default::default()
+    };
+
     // Bind BDDL objects.
     let mut bindings = vec![];
     let mut substances: Vec<String> = vec![];
@@ -165,14 +180,48 @@ pub(super) fn ground_once(
             used[o as usize] = true;
             objs[o as usize].name = od.name.clone();
             objs[o as usize].task_object = true;
+            if pack && holds_inside.contains(&bi) && objs[o as usize].interior.is_none() {
+                objs[o as usize].interior = Some(CONTAINER_WALL);
+            }
             bindings.push(Binding::Obj(o));
         } else {
-            let (o, d) = new_movable(lib, od.name.clone(), &od.category, ab, true);
+            let (mut o, d) = new_movable(lib, od.name.clone(), &od.category, ab, true);
+            if let Some(pk) = packed.get(&bi) {
+                o.half = Vec3::new(pk.size.0 / 2.0, pk.size.1 / 2.0, pk.size.2 / 2.0);
+                if pk.cavity && o.interior.is_none() {
+                    o.interior = Some(0.01);
+                    o.open_top = !o.abilities.openable;
+                }
+            }
             objs.push(o);
             dyns.push(d);
             used.push(true);
             movables.push(bi);
             bindings.push(Binding::Obj((objs.len() - 1) as ObjId));
+        }
+    }
+
+    let packed_ids: std::collections::BTreeSet<ObjId> = packed
+        .keys()
+        .filter_map(|&bi| match bindings[bi] {
+            Binding::Obj(o) => Some(o),
+            _ => None,
+        })
+        .collect();
+
+    // A remover's default conditions, resolved for this episode's substances.
+    let kinds: Vec<(String, SubstanceKind)> = substances
+        .iter()
+        .map(|s| {
+            let k = kb
+                .get(s)
+                .map_or(SubstanceKind::NonFluid, |a| SubstanceKind::of(&a));
+            (s.clone(), k)
+        })
+        .collect();
+    for o in objs.iter_mut() {
+        if let Some(a) = o.abilities.with_remover_defaults(&kinds) {
+            o.abilities = Arc::new(a);
         }
     }
 
@@ -233,14 +282,18 @@ pub(super) fn ground_once(
     };
     let mut pending: Vec<(ObjId, ObjId, bool)> = vec![];
     for lit in task.compiled.init_literals() {
-        if !lit.positive || !(lit.predicate == "ontop" || lit.predicate == "inside") {
+        // A hung, draped or spread object rests on its support; an attached one inside it
+        // when the partner has a cavity (a hanger in a wardrobe).
+        if !lit.positive || !PLACING.contains(&lit.predicate.as_str()) {
             continue;
         }
         let (Some(a), Some(b)) = (obj_of(larg(lit, 0)), obj_of(larg(lit, 1))) else {
             continue;
         };
         if es.objs[a as usize].kind == ObjKind::Movable {
-            pending.push((a, b, lit.predicate == "inside"));
+            let inside = lit.predicate == "inside"
+                || (lit.predicate == "attached" && es.objs[b as usize].interior.is_some());
+            pending.push((a, b, inside));
         }
     }
     let mut placed: Vec<bool> = es.objs.iter().map(|o| o.kind != ObjKind::Movable).collect();
@@ -273,14 +326,23 @@ pub(super) fn ground_once(
             }
             // A random free spot whose top centre the robot can reach from somewhere: things
             // put on or into it later are then in reach too.
+            // On or in a grown movable, items fill it corner first (grid order), as its size
+            // was computed for.
             let half = es.objs[a as usize].half;
-            let spot = reachable_spot(&st, &es, b, a, ins, draw, rng, |p| {
+            let probe = |p: &Pose| {
                 let top = Vec3::new(p.pos.x, p.pos.y, p.pos.z + half.z);
                 Aabb {
                     min: top - Vec3::new(0.02, 0.02, 0.02),
                     max: top + Vec3::new(0.02, 0.02, 0.0),
                 }
-            });
+            };
+            let spot = if packed_ids.contains(&b) {
+                crate::place::free_spots(&st, &es, b, a, ins)
+                    .into_iter()
+                    .find(|p| es.nav.reachable_from_somewhere(&es.robot, &probe(p)))
+            } else {
+                reachable_spot(&st, &es, b, a, ins, draw, rng, probe)
+            };
             let Some(pose) = spot else {
                 return Err(soft(format!(
                     "cannot ground ({} {} {}): no free spot",
@@ -342,6 +404,7 @@ pub(super) fn ground_once(
             ("burnt", _) => s.set(flags::BURNT, true),
             ("broken", _) => s.set(flags::BROKEN, true),
             ("sliced", _) | ("diced", _) => s.set(flags::SLICED, true),
+            ("folded", _) => s.set(flags::FOLDED, true),
             ("frozen", _) => s.temperature = -18.0,
             ("hot", _) => s.temperature = 70.0,
             ("covered", Some(b)) => s.covered |= 1 << b,
@@ -398,6 +461,10 @@ pub(super) fn ground_once(
         let k = next_k.entry(c.synset.clone()).or_insert(0);
         *k += 1;
         let id = es.objs.len() as ObjId;
+        let ab = match ab.with_remover_defaults(&kinds) {
+            Some(a) => Arc::new(a),
+            None => ab,
+        };
         let (o, d) = new_movable(lib, format!("{}_{}", c.synset, k), &c.synset, ab, false);
         let half = o.half;
         es.objs.push(o);

@@ -2,7 +2,7 @@
 
 use super::meta;
 use super::{binary, objs_where, run};
-use crate::ops::{self, bits, name};
+use crate::ops::{self, Check, bits, name};
 use dynaplan_core::prelude::*;
 
 /// Built-in primitive `SoakUnder`.
@@ -266,16 +266,28 @@ impl Primitive for Spread {
         run(|| {
             let surface = ops::obj(ex, args[1])?;
             // The first argument names the substance (resolved to a reachable container that
-            // holds it) or the container itself.
+            // holds it, else an applier in the hand that applies it) or the container or
+            // applier itself.
+            let held_applier = |s: u8| {
+                ex.st.robot.held.filter(|&h| {
+                    ex.es.objs[h as usize]
+                        .abilities
+                        .particle_applier
+                        .contains_key(&ex.es.substances[s as usize])
+                })
+            };
             let (container, s) = match args[0] {
                 Target::Obj(c) => match liquid_in(ex, c) {
                     Some(s) => (c, s),
-                    None => {
-                        return Err(Outcome::fail(
-                            Reason::Precondition,
-                            format!("{} holds nothing to spread", name(ex, c)),
-                        ));
-                    }
+                    None => match applied_by(ex, c) {
+                        Some(s) => return apply(ex, c, s, surface),
+                        None => {
+                            return Err(Outcome::fail(
+                                Reason::Precondition,
+                                format!("{} holds nothing to spread", name(ex, c)),
+                            ));
+                        }
+                    },
                 },
                 Target::Substance(s) => {
                     let mut found = None;
@@ -288,13 +300,14 @@ impl Primitive for Spread {
                             break;
                         }
                     }
-                    match found {
-                        Some(c) => (c, s),
-                        None => {
+                    match (found, held_applier(s)) {
+                        (Some(c), _) => (c, s),
+                        (None, Some(a)) => return apply(ex, a, s, surface),
+                        (None, None) => {
                             return Err(Outcome::fail(
                                 Reason::Precondition,
                                 format!(
-                                    "no container of {} within reach",
+                                    "no container of {} within reach, and no applier of it in the hand",
                                     ex.es.substance_names[s as usize]
                                 ),
                             ));
@@ -312,4 +325,46 @@ impl Primitive for Spread {
             )))
         })
     }
+}
+
+/// The first substance applier `a` holds (whether or not it is applying now).
+fn applied_by(ex: &Exec<'_>, a: ObjId) -> Option<u8> {
+    ex.es.objs[a as usize]
+        .abilities
+        .particle_applier
+        .keys()
+        .find_map(|s| ops::substance_index(ex, s))
+}
+
+/// SPREAD from a particle applier (an atomizer sprays, a shaker sprinkles): the applier must be
+/// in the hand and applying (switched on); the substance lands in the target if it is a vessel
+/// (fillable), else on it.
+fn apply(ex: &mut Exec<'_>, applier: ObjId, s: u8, surface: ObjId) -> Check<Outcome> {
+    ops::holding(ex, applier, "applier")?;
+    let sub = &ex.es.substances[s as usize];
+    ops::precondition(ops::applying(ex, applier, sub), || {
+        format!(
+            "{} is not applying {}; turn it on first",
+            name(ex, applier),
+            ex.es.substance_names[s as usize]
+        )
+    })?;
+    ops::touchable(ex, surface)?;
+    ops::precondition(surface != applier, || {
+        format!("{} cannot be applied to itself", name(ex, applier))
+    })?;
+    let into = ex.es.objs[surface as usize].abilities.fillable;
+    let t = ex.st.st_mut(surface);
+    if into {
+        t.contains |= 1 << s;
+    } else {
+        t.covered |= 1 << s;
+    }
+    Ok(Outcome::success(format!(
+        "applied {} {} {} with {}",
+        ex.es.substance_names[s as usize],
+        if into { "into" } else { "onto" },
+        name(ex, surface),
+        name(ex, applier)
+    )))
 }

@@ -1,0 +1,258 @@
+//! The cloth states of BEHAVIOR-1K: `folded` / `unfolded` (a stored state of cloth-like
+//! objects, changed by the FOLD / UNFOLD extension primitives), `draped` (a cloth resting on a
+//! support it hangs over) and `overlaid` (a cloth lying unfolded on a surface). Each is read
+//! from the world state and reached by a real primitive sequence.
+
+use dynaplan_bddl::{Arg, Facts};
+use dynaplan_core::prelude::*;
+use dynaplan_core::rng::{Rng, stream};
+use dynaplan_core::synth::{bare_task, synthesize};
+use dynaplan_core::variant::scene_nav;
+use dynaplan_core::world::ground_task;
+use std::sync::{Arc, OnceLock};
+
+fn library() -> &'static Library {
+    static LIB: OnceLock<Library> = OnceLock::new();
+    LIB.get_or_init(|| dynaplan::load_library(&dynaplan::default_assets()).expect("assets load"))
+}
+
+/// The built-ins plus the extension primitives (FOLD, UNFOLD).
+fn registry() -> PrimitiveRegistry {
+    let mut reg = PrimitiveRegistry::default();
+    dynaplan_skills::primitives::register_builtins(&mut reg);
+    dynaplan_skills::extensions::register_extensions(&mut reg);
+    reg
+}
+
+const LINEN: &str = r#"
+(define (problem linen-0)
+    (:domain omnigibson)
+    (:objects
+        tablecloth.n.01_1 - tablecloth.n.01
+        bath_towel.n.01_1 - bath_towel.n.01
+        apple.n.01_1 - apple.n.01
+        breakfast_table.n.01_1 - breakfast_table.n.01
+        towel_rack.n.01_1 - towel_rack.n.01
+        countertop.n.01_1 - countertop.n.01
+        floor.n.01_1 - floor.n.01
+        agent.n.01_1 - agent.n.01
+    )
+    (:init
+        (ontop tablecloth.n.01_1 countertop.n.01_1)
+        (folded tablecloth.n.01_1)
+        (ontop bath_towel.n.01_1 countertop.n.01_1)
+        (ontop apple.n.01_1 countertop.n.01_1)
+        (inroom breakfast_table.n.01_1 kitchen)
+        (inroom towel_rack.n.01_1 kitchen)
+        (inroom countertop.n.01_1 kitchen)
+        (inroom floor.n.01_1 kitchen)
+        (ontop agent.n.01_1 floor.n.01_1)
+    )
+    (:goal (and (overlaid ?tablecloth.n.01_1 ?breakfast_table.n.01_1)
+                (draped ?bath_towel.n.01_1 ?towel_rack.n.01_1)
+                (folded ?bath_towel.n.01_1)))
+)
+"#;
+
+fn grounded(text: &str, seed: u64) -> (Arc<EpisodeStatic>, SimState) {
+    let lib = library();
+    let t = Arc::new(bare_task("fixture", std::path::Path::new("f.bddl"), text, &lib.kb).unwrap());
+    let s =
+        Arc::new(synthesize("fixture", &[t.compiled.as_ref()], lib.synth_assets(), seed).unwrap());
+    let nav = Arc::new(scene_nav(&s, &lib.robot));
+    let (es, st) = ground_task(lib, t, s, nav, &mut Rng::new(seed, 0, stream::GROUND)).unwrap();
+    (Arc::new(es), st)
+}
+
+fn holds(es: &EpisodeStatic, st: &SimState, pred: &str, objs: &[&str]) -> bool {
+    let args: Vec<Arg<'_>> = objs
+        .iter()
+        .map(|n| Arg::Obj(es.task.compiled.object_index(n).unwrap()))
+        .collect();
+    SimFacts { st, es }.holds(pred, &args)
+}
+
+fn run(reg: &PrimitiveRegistry, es: &EpisodeStatic, st: &mut SimState, step: &str) -> Outcome {
+    let a = Action::parse(step).unwrap();
+    let mut ex = Exec {
+        st,
+        es,
+        mode: ExecMode::Symbolic,
+    };
+    reg.run(&mut ex, &a)
+}
+
+fn ok(reg: &PrimitiveRegistry, es: &EpisodeStatic, st: &mut SimState, step: &str) {
+    let o = run(reg, es, st, step);
+    assert!(o.is_ok(), "{step}: {}", o.message);
+}
+
+#[test]
+fn init_folds_and_fold_unfold_change_the_state() {
+    let (es, mut st) = grounded(LINEN, 0);
+    let reg = registry();
+    assert!(holds(&es, &st, "folded", &["tablecloth.n.01_1"]));
+    assert!(!holds(&es, &st, "unfolded", &["tablecloth.n.01_1"]));
+    assert!(holds(&es, &st, "unfolded", &["bath_towel.n.01_1"]));
+    // An apple is not cloth: neither folded nor unfolded, and FOLD refuses it.
+    assert!(!holds(&es, &st, "unfolded", &["apple.n.01_1"]));
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(countertop.n.01_1)");
+    let o = run(&reg, &es, &mut st, "FOLD(apple.n.01_1)");
+    assert_eq!(o.reason, Some(Reason::Affordance), "{}", o.message);
+    let o = run(&reg, &es, &mut st, "FOLD(tablecloth.n.01_1)");
+    assert_eq!(o.reason, Some(Reason::Precondition), "{}", o.message);
+    ok(&reg, &es, &mut st, "UNFOLD(tablecloth.n.01_1)");
+    assert!(holds(&es, &st, "unfolded", &["tablecloth.n.01_1"]));
+    ok(&reg, &es, &mut st, "GRASP(bath_towel.n.01_1)");
+    ok(&reg, &es, &mut st, "FOLD(bath_towel.n.01_1)");
+    assert!(holds(&es, &st, "folded", &["bath_towel.n.01_1"]));
+}
+
+#[test]
+fn a_cloth_with_something_on_it_cannot_be_folded() {
+    let (es, mut st) = grounded(LINEN, 1);
+    let reg = registry();
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(countertop.n.01_1)");
+    ok(
+        &reg,
+        &es,
+        &mut st,
+        "PLACE_ON_TOP(apple.n.01_1, bath_towel.n.01_1)",
+    );
+    let o = run(&reg, &es, &mut st, "FOLD(bath_towel.n.01_1)");
+    assert_eq!(o.reason, Some(Reason::Precondition), "{}", o.message);
+    assert!(o.message.contains("apple"), "{}", o.message);
+    assert!(holds(&es, &st, "unfolded", &["bath_towel.n.01_1"]));
+}
+
+#[test]
+fn overlaid_needs_the_cloth_unfolded_on_the_surface_and_draped_needs_it_on_the_support() {
+    let (es, mut st) = grounded(LINEN, 2);
+    let reg = registry();
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(countertop.n.01_1)");
+    ok(&reg, &es, &mut st, "GRASP(tablecloth.n.01_1)");
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(breakfast_table.n.01_1)");
+    ok(
+        &reg,
+        &es,
+        &mut st,
+        "PLACE_ON_TOP(tablecloth.n.01_1, breakfast_table.n.01_1)",
+    );
+    // On the table, but folded: not spread over it.
+    assert!(holds(
+        &es,
+        &st,
+        "ontop",
+        &["tablecloth.n.01_1", "breakfast_table.n.01_1"]
+    ));
+    assert!(!holds(
+        &es,
+        &st,
+        "overlaid",
+        &["tablecloth.n.01_1", "breakfast_table.n.01_1"]
+    ));
+    ok(&reg, &es, &mut st, "UNFOLD(tablecloth.n.01_1)");
+    assert!(holds(
+        &es,
+        &st,
+        "overlaid",
+        &["tablecloth.n.01_1", "breakfast_table.n.01_1"]
+    ));
+    // A towel in the hand is not draped over anything; on the rack it is.
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(countertop.n.01_1)");
+    ok(&reg, &es, &mut st, "GRASP(bath_towel.n.01_1)");
+    assert!(!holds(
+        &es,
+        &st,
+        "draped",
+        &["bath_towel.n.01_1", "towel_rack.n.01_1"]
+    ));
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(towel_rack.n.01_1)");
+    ok(
+        &reg,
+        &es,
+        &mut st,
+        "PLACE_ON_TOP(bath_towel.n.01_1, towel_rack.n.01_1)",
+    );
+    assert!(holds(
+        &es,
+        &st,
+        "draped",
+        &["bath_towel.n.01_1", "towel_rack.n.01_1"]
+    ));
+    // An apple on the rack is on it, not draped.
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(countertop.n.01_1)");
+    ok(&reg, &es, &mut st, "GRASP(apple.n.01_1)");
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(towel_rack.n.01_1)");
+    ok(
+        &reg,
+        &es,
+        &mut st,
+        "PLACE_ON_TOP(apple.n.01_1, towel_rack.n.01_1)",
+    );
+    assert!(holds(
+        &es,
+        &st,
+        "ontop",
+        &["apple.n.01_1", "towel_rack.n.01_1"]
+    ));
+    assert!(!holds(
+        &es,
+        &st,
+        "draped",
+        &["apple.n.01_1", "towel_rack.n.01_1"]
+    ));
+}
+
+#[test]
+fn the_oracle_folds_drapes_and_spreads_with_the_extension_primitives() {
+    let (es, st) = grounded(LINEN, 3);
+    let reg = registry();
+    let plan = dynaplan_agents::oracle::plan(
+        &reg,
+        &es,
+        &st,
+        dynaplan_agents::oracle::SearchLimits {
+            max_depth: 20,
+            max_nodes: 50_000,
+        },
+    )
+    .expect("a plan");
+    let text: Vec<String> = plan.iter().map(|a| a.to_string()).collect();
+    assert!(
+        text.contains(&"UNFOLD(tablecloth.n.01_1)".to_string()),
+        "{text:?}"
+    );
+    assert!(
+        text.contains(&"FOLD(bath_towel.n.01_1)".to_string()),
+        "{text:?}"
+    );
+    let mut s = st.clone();
+    let mut done = false;
+    for a in &plan {
+        let mut ex = Exec {
+            st: &mut s,
+            es: &es,
+            mode: ExecMode::Symbolic,
+        };
+        let o = reg.run(&mut ex, a);
+        assert!(o.is_ok(), "{a}: {}", o.message);
+        done = o.done;
+    }
+    assert!(done);
+    // Without the extensions the registry has no way to fold: no plan.
+    let mut builtins = PrimitiveRegistry::default();
+    dynaplan_skills::primitives::register_builtins(&mut builtins);
+    assert!(
+        dynaplan_agents::oracle::plan(
+            &builtins,
+            &es,
+            &st,
+            dynaplan_agents::oracle::SearchLimits {
+                max_depth: 12,
+                max_nodes: 5_000,
+            },
+        )
+        .is_none()
+    );
+}
