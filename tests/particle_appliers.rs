@@ -126,7 +126,7 @@ fn an_applier_is_the_source_of_its_substance() {
 fn spraying_needs_the_applier_in_the_hand_and_switched_on() {
     let (es, mut st) = grounded(SPRAY, 1);
     let reg = registry();
-    ok(&reg, &es, &mut st, "NAVIGATE_TO(countertop.n.01_1)");
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(water__atomizer.n.01_1)");
     // Not in the hand: nothing applies water.
     let o = run(&reg, &es, &mut st, "SPREAD(water.n.06_1, apple.n.01_1)");
     assert_eq!(o.reason, Some(Reason::Precondition), "{}", o.message);
@@ -143,6 +143,7 @@ fn spraying_needs_the_applier_in_the_hand_and_switched_on() {
         "water.n.06_1"
     ));
     ok(&reg, &es, &mut st, "TOGGLE_ON(water__atomizer.n.01_1)");
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(apple.n.01_1)");
     ok(&reg, &es, &mut st, "SPREAD(water.n.06_1, apple.n.01_1)");
     assert!(with_sub(
         &es,
@@ -157,9 +158,10 @@ fn spraying_needs_the_applier_in_the_hand_and_switched_on() {
 fn a_shaker_sprinkles_into_a_vessel() {
     let (es, mut st) = grounded(SPRAY, 2);
     let reg = registry();
-    ok(&reg, &es, &mut st, "NAVIGATE_TO(countertop.n.01_1)");
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(salt__shaker.n.01_1)");
     ok(&reg, &es, &mut st, "GRASP(salt__shaker.n.01_1)");
     ok(&reg, &es, &mut st, "TOGGLE_ON(salt__shaker.n.01_1)");
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(saucepan.n.01_1)");
     ok(
         &reg,
         &es,
@@ -196,7 +198,7 @@ fn a_remover_default_removes_what_its_list_does_not_name() {
     );
     let kb_towel = library().kb.get("hand_towel.n.01").unwrap();
     assert!(!kb_towel.particle_remover.contains_key("lint.n.01"));
-    ok(&reg, &es, &mut st, "NAVIGATE_TO(countertop.n.01_1)");
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(hand_towel.n.01_1)");
     ok(&reg, &es, &mut st, "GRASP(hand_towel.n.01_1)");
     ok(&reg, &es, &mut st, "NAVIGATE_TO(table.n.02_1)");
     ok(&reg, &es, &mut st, "WIPE(table.n.02_1, hand_towel.n.01_1)");

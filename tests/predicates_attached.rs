@@ -102,7 +102,7 @@ fn init_attachment_holds_after_grounding() {
 fn placing_attaches_and_grasping_detaches() {
     let (es, mut st) = grounded(HANG, 1);
     let reg = registry();
-    ok(&reg, &es, &mut st, "NAVIGATE_TO(table.n.02_1)");
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(poster.n.01_1)");
     ok(&reg, &es, &mut st, "GRASP(poster.n.01_1)");
     ok(&reg, &es, &mut st, "NAVIGATE_TO(wall_nail.n.01_1)");
     ok(
@@ -131,7 +131,7 @@ fn placing_attaches_and_grasping_detaches() {
 fn an_object_that_is_not_attachable_only_rests_on_the_nail() {
     let (es, mut st) = grounded(HANG, 2);
     let reg = registry();
-    ok(&reg, &es, &mut st, "NAVIGATE_TO(table.n.02_1)");
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(apple.n.01_1)");
     ok(&reg, &es, &mut st, "GRASP(apple.n.01_1)");
     ok(&reg, &es, &mut st, "NAVIGATE_TO(wall_nail.n.01_1)");
     ok(

@@ -96,13 +96,15 @@ fn init_folds_and_fold_unfold_change_the_state() {
     assert!(holds(&es, &st, "unfolded", &["bath_towel.n.01_1"]));
     // An apple is not cloth: neither folded nor unfolded, and FOLD refuses it.
     assert!(!holds(&es, &st, "unfolded", &["apple.n.01_1"]));
-    ok(&reg, &es, &mut st, "NAVIGATE_TO(countertop.n.01_1)");
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(apple.n.01_1)");
     let o = run(&reg, &es, &mut st, "FOLD(apple.n.01_1)");
     assert_eq!(o.reason, Some(Reason::Affordance), "{}", o.message);
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(tablecloth.n.01_1)");
     let o = run(&reg, &es, &mut st, "FOLD(tablecloth.n.01_1)");
     assert_eq!(o.reason, Some(Reason::Precondition), "{}", o.message);
     ok(&reg, &es, &mut st, "UNFOLD(tablecloth.n.01_1)");
     assert!(holds(&es, &st, "unfolded", &["tablecloth.n.01_1"]));
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(bath_towel.n.01_1)");
     ok(&reg, &es, &mut st, "GRASP(bath_towel.n.01_1)");
     ok(&reg, &es, &mut st, "FOLD(bath_towel.n.01_1)");
     assert!(holds(&es, &st, "folded", &["bath_towel.n.01_1"]));
@@ -112,7 +114,9 @@ fn init_folds_and_fold_unfold_change_the_state() {
 fn a_cloth_with_something_on_it_cannot_be_folded() {
     let (es, mut st) = grounded(LINEN, 1);
     let reg = registry();
-    ok(&reg, &es, &mut st, "NAVIGATE_TO(countertop.n.01_1)");
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(apple.n.01_1)");
+    ok(&reg, &es, &mut st, "GRASP(apple.n.01_1)");
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(bath_towel.n.01_1)");
     ok(
         &reg,
         &es,
@@ -129,7 +133,7 @@ fn a_cloth_with_something_on_it_cannot_be_folded() {
 fn overlaid_needs_the_cloth_unfolded_on_the_surface_and_draped_needs_it_on_the_support() {
     let (es, mut st) = grounded(LINEN, 2);
     let reg = registry();
-    ok(&reg, &es, &mut st, "NAVIGATE_TO(countertop.n.01_1)");
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(tablecloth.n.01_1)");
     ok(&reg, &es, &mut st, "GRASP(tablecloth.n.01_1)");
     ok(&reg, &es, &mut st, "NAVIGATE_TO(breakfast_table.n.01_1)");
     ok(
@@ -159,7 +163,7 @@ fn overlaid_needs_the_cloth_unfolded_on_the_surface_and_draped_needs_it_on_the_s
         &["tablecloth.n.01_1", "breakfast_table.n.01_1"]
     ));
     // A towel in the hand is not draped over anything; on the rack it is.
-    ok(&reg, &es, &mut st, "NAVIGATE_TO(countertop.n.01_1)");
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(bath_towel.n.01_1)");
     ok(&reg, &es, &mut st, "GRASP(bath_towel.n.01_1)");
     assert!(!holds(
         &es,
@@ -181,7 +185,7 @@ fn overlaid_needs_the_cloth_unfolded_on_the_surface_and_draped_needs_it_on_the_s
         &["bath_towel.n.01_1", "towel_rack.n.01_1"]
     ));
     // An apple on the rack is on it, not draped.
-    ok(&reg, &es, &mut st, "NAVIGATE_TO(countertop.n.01_1)");
+    ok(&reg, &es, &mut st, "NAVIGATE_TO(apple.n.01_1)");
     ok(&reg, &es, &mut st, "GRASP(apple.n.01_1)");
     ok(&reg, &es, &mut st, "NAVIGATE_TO(towel_rack.n.01_1)");
     ok(

@@ -26,6 +26,7 @@ impl Grid {
         floor_z: f32,
         support: ObjId,
         obj: ObjId,
+        nested: bool,
     ) -> Self {
         let half = es.objs[obj as usize].half;
         let (x0, x1) = (
@@ -49,10 +50,13 @@ impl Grid {
             (0..=n).map(|i| y0 + i as f32 * STEP).collect()
         };
         let z = floor_z + half.z + 0.001;
-        // A container the support stands in is no obstacle: its walls are outside the region.
+        // With `nested`, a container the support stands in is no obstacle (its walls are
+        // outside the region).
         let others: Vec<Aabb> = (0..st.objs.len() as ObjId)
             .filter(|&o| o != obj && o != support && !st.is_held(o))
-            .filter(|&o| es.objs[o as usize].interior.is_none() || !st.inside(es, support, o))
+            .filter(|&o| {
+                !nested || es.objs[o as usize].interior.is_none() || !st.inside(es, support, o)
+            })
             .map(|o| st.aabb(es, o))
             .filter(|a| a.max.z > floor_z + 0.002 && a.min.z < z + half.z && a.overlaps_xy(region))
             .collect();
@@ -102,8 +106,9 @@ fn candidates(
     floor_z: f32,
     support: ObjId,
     obj: ObjId,
+    nested: bool,
 ) -> Vec<Pose> {
-    let g = Grid::new(st, es, region, floor_z, support, obj);
+    let g = Grid::new(st, es, region, floor_z, support, obj, nested);
     g.poses().filter(|p| g.free(p)).collect()
 }
 
@@ -137,7 +142,11 @@ pub fn spot_on_top(
     rng: Option<&mut Rng>,
 ) -> Option<Pose> {
     let a = st.aabb(es, support);
-    choose(Grid::new(st, es, &a, a.max.z, support, obj), prefer, rng)
+    choose(
+        Grid::new(st, es, &a, a.max.z, support, obj, false),
+        prefer,
+        rng,
+    )
 }
 
 /// A free pose for `obj` inside `container`'s cavity, resting on its floor; None if the
@@ -162,7 +171,7 @@ pub fn spot_inside(
         return None;
     }
     choose(
-        Grid::new(st, es, &int, int.min.z, container, obj),
+        Grid::new(st, es, &int, int.min.z, container, obj, false),
         prefer,
         rng,
     )
@@ -197,6 +206,29 @@ pub fn free_spots(
     obj: ObjId,
     inside: bool,
 ) -> Vec<Pose> {
+    spots(st, es, dest, obj, inside, false)
+}
+
+/// [`free_spots`] for grounding: a container that `dest` itself stands in (eggs in a bowl in
+/// the fridge) is not in the way.
+pub fn ground_spots(
+    st: &SimState,
+    es: &EpisodeStatic,
+    dest: ObjId,
+    obj: ObjId,
+    inside: bool,
+) -> Vec<Pose> {
+    spots(st, es, dest, obj, inside, true)
+}
+
+fn spots(
+    st: &SimState,
+    es: &EpisodeStatic,
+    dest: ObjId,
+    obj: ObjId,
+    inside: bool,
+    nested: bool,
+) -> Vec<Pose> {
     if inside {
         let g = st.geom(es, dest);
         let Some(int) = g.interior else {
@@ -206,10 +238,10 @@ pub fn free_spots(
         if !es.objs[dest as usize].open_top && 2.0 * half.z > int.max.z - int.min.z {
             return vec![];
         }
-        candidates(st, es, &int, int.min.z, dest, obj)
+        candidates(st, es, &int, int.min.z, dest, obj, nested)
     } else {
         let a = st.aabb(es, dest);
-        candidates(st, es, &a, a.max.z, dest, obj)
+        candidates(st, es, &a, a.max.z, dest, obj, nested)
     }
 }
 
@@ -307,7 +339,7 @@ pub fn packed(
         }
         let inside = match l.predicate.as_str() {
             "inside" => true,
-            "attached" => authored_cavity(b),
+            "attached" => authored_cavity(b) || kb.get(&objs[b].category).is_ok_and(|a| a.fillable),
             "ontop" | "draped" | "overlaid" => false,
             _ => continue,
         };
@@ -342,7 +374,8 @@ pub fn packed(
                 let feet: Vec<(f32, f32)> = items.iter().map(|p| (p.size.0, p.size.1)).collect();
                 let round = |v: f32| (v * 100.0).ceil() / 100.0;
                 // One item always has the middle of the cavity; only its height matters.
-                if !(inside && items.len() == 1) && !fits_corner_first(&feet, rx, ry) {
+                let single = inside && items.len() == 1;
+                if !single && !fits_corner_first(&feet, rx, ry) {
                     let mut s = 1.0f32;
                     for _ in 0..80 {
                         s *= 1.08;
@@ -383,16 +416,26 @@ pub fn packed(
         .collect()
 }
 
-/// Problem objects `:init` puts something `inside` (fixtures among them get a cavity in the
-/// packing fallback: a bookcase or a grocery shelf holds things in it).
-pub fn holds_inside(c: &dynaplan_bddl::Compiled) -> std::collections::BTreeSet<usize> {
+/// Problem objects `:init` puts something `inside`, or `attached` to when they are fillable (a
+/// hanger in a wardrobe): fixtures among them get a cavity in the packing fallback (a
+/// bookcase or a grocery shelf holds things in it).
+pub fn holds_inside(
+    c: &dynaplan_bddl::Compiled,
+    kb: &crate::kb::KnowledgeBase,
+) -> std::collections::BTreeSet<usize> {
     use dynaplan_bddl::Arg;
     c.init_literals()
         .iter()
-        .filter(|l| l.positive && l.predicate == "inside" && l.args.len() == 2)
+        .filter(|l| l.positive && l.args.len() == 2)
         .filter_map(|l| match l.arg(1) {
-            Arg::Obj(b) => Some(b),
+            Arg::Obj(b) => Some((l, b)),
             _ => None,
         })
+        .filter(|(l, b)| {
+            l.predicate == "inside"
+                || (l.predicate == "attached"
+                    && kb.get(&c.objects()[*b].category).is_ok_and(|a| a.fillable))
+        })
+        .map(|(_, b)| b)
         .collect()
 }

@@ -112,7 +112,7 @@ pub fn ground_task(
 /// cavity, or a fixture holds things inside.
 fn packing_changes(lib: &Library, task: &TaskDef) -> bool {
     !crate::place::packed(&task.compiled, &lib.geoms, &lib.kb).is_empty()
-        || !crate::place::holds_inside(&task.compiled).is_empty()
+        || !crate::place::holds_inside(&task.compiled, &lib.kb).is_empty()
 }
 
 /// A failed attempt: `structural` when no other draw can help (unknown synset, no fixture of

@@ -120,7 +120,7 @@ pub(super) fn ground_once(
     let (packed, holds_inside) = if pack {
         (
             crate::place::packed(&task.compiled, &lib.geoms, kb),
-            crate::place::holds_inside(&task.compiled),
+            crate::place::holds_inside(&task.compiled, kb),
         )
     } else {
         Default::default()
@@ -283,7 +283,7 @@ pub(super) fn ground_once(
     let mut pending: Vec<(ObjId, ObjId, bool)> = vec![];
     for lit in task.compiled.init_literals() {
         // A hung, draped or spread object rests on its support; an attached one inside it
-        // when the partner has a cavity (a hanger in a wardrobe).
+        // when the partner has a cavity or holds things (a hanger in a wardrobe).
         if !lit.positive || !PLACING.contains(&lit.predicate.as_str()) {
             continue;
         }
@@ -291,8 +291,10 @@ pub(super) fn ground_once(
             continue;
         };
         if es.objs[a as usize].kind == ObjKind::Movable {
+            let bs = &es.objs[b as usize];
             let inside = lit.predicate == "inside"
-                || (lit.predicate == "attached" && es.objs[b as usize].interior.is_some());
+                || (lit.predicate == "attached"
+                    && (bs.interior.is_some() || bs.abilities.fillable));
             pending.push((a, b, inside));
         }
     }
@@ -337,7 +339,7 @@ pub(super) fn ground_once(
                 }
             };
             let spot = if packed_ids.contains(&b) {
-                crate::place::free_spots(&st, &es, b, a, ins)
+                crate::place::ground_spots(&st, &es, b, a, ins)
                     .into_iter()
                     .find(|p| es.nav.reachable_from_somewhere(&es.robot, &probe(p)))
             } else {
@@ -538,7 +540,7 @@ fn reachable_spot(
     rng: &mut Rng,
     probe: impl Fn(&Pose) -> Aabb,
 ) -> Option<Pose> {
-    let mut spots = crate::place::free_spots(st, es, dest, obj, inside);
+    let mut spots = crate::place::ground_spots(st, es, dest, obj, inside);
     if draw == Draw::Authored {
         let mid = st.aabb(es, dest).center();
         spots.sort_by(|a, b| {
@@ -580,7 +582,7 @@ fn spot_beside(
     };
     let half = es.objs[a as usize].half;
     let mut probe = st.clone();
-    let mut spots: Vec<Pose> = crate::place::free_spots(st, es, support, a, false)
+    let mut spots: Vec<Pose> = crate::place::ground_spots(st, es, support, a, false)
         .into_iter()
         .filter(|p| {
             probe.objs[a as usize].pose = *p;

@@ -304,12 +304,26 @@ impl Primitive for Spread {
                         (Some(c), _) => (c, s),
                         (None, Some(a)) => return apply(ex, a, s, surface),
                         (None, None) => {
+                            let sub = &ex.es.substances[s as usize];
+                            let applier = (0..ex.st.objs.len() as ObjId).find(|&o| {
+                                ex.es.objs[o as usize]
+                                    .abilities
+                                    .particle_applier
+                                    .contains_key(sub)
+                            });
                             return Err(Outcome::fail(
                                 Reason::Precondition,
-                                format!(
-                                    "no container of {} within reach, and no applier of it in the hand",
-                                    ex.es.substance_names[s as usize]
-                                ),
+                                match applier {
+                                    Some(a) => format!(
+                                        "no container of {} within reach, and its applier {} is not in the hand",
+                                        ex.es.substance_names[s as usize],
+                                        name(ex, a)
+                                    ),
+                                    None => format!(
+                                        "no container of {} within reach",
+                                        ex.es.substance_names[s as usize]
+                                    ),
+                                },
                             ));
                         }
                     }
