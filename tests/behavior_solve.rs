@@ -45,9 +45,15 @@ fn a_handful_of_activities_ground_and_solve_in_synthesized_scenes() {
     let lib = dynaplan::load_library(&dynaplan::default_assets()).unwrap();
     let reg = registry();
     // Boiling water (future cooked__water, solved), cleaning windows (covered; grounds in a
-    // two-room scene) and folding clothes (folded: unsupported, must be classed). Names match
-    // by substring, so boil_water_in_the_microwave comes along.
-    let names = ["boil_water", "cleaning_windows", "folding_clothes"];
+    // two-room scene), folding clothes (folded: reached with the FOLD extension primitive that
+    // `solve` registers) and setting the fire (on_fire: unsupported, must be classed). Names
+    // match by substring, so boil_water_in_the_microwave comes along.
+    let names = [
+        "boil_water",
+        "cleaning_windows",
+        "folding_clothes",
+        "setting_the_fire",
+    ];
     let opts = SolveOptions {
         only: names.iter().map(|s| s.to_string()).collect(),
         limits: SearchLimits {
@@ -70,9 +76,11 @@ fn a_handful_of_activities_ground_and_solve_in_synthesized_scenes() {
     assert!(boil.parsed && boil.grounded && boil.solved, "{boil:?}");
     assert!(boil.plan_length.unwrap() >= 4, "{boil:?}");
     let folding = get("folding_clothes");
-    assert!(folding.parsed && !folding.grounded, "{folding:?}");
-    assert_eq!(folding.class, Some(FailureClass::UnsupportedPredicate));
-    assert!(folding.blocker.as_deref().unwrap().contains("folded"));
+    assert!(folding.parsed && folding.grounded, "{folding:?}");
+    let fire = get("setting_the_fire");
+    assert!(fire.parsed && !fire.grounded, "{fire:?}");
+    assert_eq!(fire.class, Some(FailureClass::UnsupportedPredicate));
+    assert!(fire.blocker.as_deref().unwrap().contains("on_fire"));
     // Every parsed activity is either solved or carries a class and a reason.
     for r in &report.activities {
         assert!(r.parsed, "{r:?}");
