@@ -2,7 +2,11 @@
 """Import cycles between the top-level modules of each crate, and crates that depend on the
 root (CLI) package. Exit status 1 if there is either.
 
-    scripts/module-cycles.py [--verbose]
+    scripts/module-cycles.py [--verbose] [--baseline FILE]
+
+With --baseline, a cycle is accepted when its modules are a subset of one line of FILE
+(`crate: a b c`, the known cycles still to be taken apart); any other cycle fails. CI runs it
+with scripts/module-cycles.baseline, so cycles can only shrink.
 
 A module's dependencies are the other top-level modules of its crate that its files name
 through `crate::` paths (in `use` declarations, grouped ones included, and in expressions).
@@ -19,6 +23,13 @@ import sys
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 VERBOSE = "--verbose" in sys.argv
+BASELINE = {}
+if "--baseline" in sys.argv:
+    for line in (ROOT / sys.argv[sys.argv.index("--baseline") + 1]).read_text().splitlines():
+        line = line.split("#", 1)[0].strip()
+        if line:
+            crate, mods = line.split(":", 1)
+            BASELINE.setdefault(crate.strip(), []).append(set(mods.split()))
 
 
 def crate_dirs():
@@ -136,10 +147,12 @@ def main():
                     print(f"{p['name']}::{m} -> {', '.join(sorted(graph[m])) or '-'}")
             for comp in sccs(graph):
                 if len(comp) > 1:
-                    print(f"{p['name']} ({t['name']}): import cycle among {{{', '.join(comp)}}}")
-                    failed = True
+                    known = any(set(comp) <= b for b in BASELINE.get(p["name"], []))
+                    print(f"{p['name']} ({t['name']}): import cycle among {{{', '.join(comp)}}}"
+                          + (" (known, in the baseline)" if known else ""))
+                    failed |= not known
     if not failed:
-        print("no import cycles between modules, no crate depends on the root package")
+        print("no new import cycles between modules, no crate depends on the root package")
     return 1 if failed else 0
 
 
