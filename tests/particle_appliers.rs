@@ -4,57 +4,9 @@
 //! default conditions (`default_visual_conditions`, ...) apply to substances its list does
 //! not name: a hand towel wipes lint off.
 
-use dynaplan_bddl::{Arg, Facts};
+mod synth_support;
 use dynaplan_core::prelude::*;
-use dynaplan_core::rng::{Rng, stream};
-use dynaplan_core::synth::{bare_task, synthesize};
-use dynaplan_core::variant::scene_nav;
-use dynaplan_core::world::ground_task;
-use std::sync::{Arc, OnceLock};
-
-fn library() -> &'static Library {
-    static LIB: OnceLock<Library> = OnceLock::new();
-    LIB.get_or_init(|| dynaplan::load_library(&dynaplan::default_assets()).expect("assets load"))
-}
-
-fn registry() -> PrimitiveRegistry {
-    let mut reg = PrimitiveRegistry::default();
-    dynaplan_skills::primitives::register_builtins(&mut reg);
-    reg
-}
-
-fn grounded(text: &str, seed: u64) -> (Arc<EpisodeStatic>, SimState) {
-    let lib = library();
-    let t = Arc::new(bare_task("fixture", std::path::Path::new("f.bddl"), text, &lib.kb).unwrap());
-    let s =
-        Arc::new(synthesize("fixture", &[t.compiled.as_ref()], lib.synth_assets(), seed).unwrap());
-    let nav = Arc::new(scene_nav(&s, &lib.robot));
-    let (es, st) = ground_task(lib, t, s, nav, &mut Rng::new(seed, 0, stream::GROUND)).unwrap();
-    (Arc::new(es), st)
-}
-
-fn holds(es: &EpisodeStatic, st: &SimState, pred: &str, objs: &[&str]) -> bool {
-    let args: Vec<Arg<'_>> = objs
-        .iter()
-        .map(|n| Arg::Obj(es.task.compiled.object_index(n).unwrap()))
-        .collect();
-    SimFacts { st, es }.holds(pred, &args)
-}
-
-fn run(reg: &PrimitiveRegistry, es: &EpisodeStatic, st: &mut SimState, step: &str) -> Outcome {
-    let a = Action::parse(step).unwrap();
-    let mut ex = Exec {
-        st,
-        es,
-        mode: ExecMode::Symbolic,
-    };
-    reg.run(&mut ex, &a)
-}
-
-fn ok(reg: &PrimitiveRegistry, es: &EpisodeStatic, st: &mut SimState, step: &str) {
-    let o = run(reg, es, st, step);
-    assert!(o.is_ok(), "{step}: {}", o.message);
-}
+use synth_support::*;
 
 const SPRAY: &str = r#"
 (define (problem spray-0)
@@ -125,7 +77,7 @@ fn an_applier_is_the_source_of_its_substance() {
 #[test]
 fn spraying_needs_the_applier_in_the_hand_and_switched_on() {
     let (es, mut st) = grounded(SPRAY, 1);
-    let reg = registry();
+    let reg = builtin_registry();
     ok(&reg, &es, &mut st, "NAVIGATE_TO(water__atomizer.n.01_1)");
     // Not in the hand: nothing applies water.
     let o = run(&reg, &es, &mut st, "SPREAD(water.n.06_1, apple.n.01_1)");
@@ -157,7 +109,7 @@ fn spraying_needs_the_applier_in_the_hand_and_switched_on() {
 #[test]
 fn a_shaker_sprinkles_into_a_vessel() {
     let (es, mut st) = grounded(SPRAY, 2);
-    let reg = registry();
+    let reg = builtin_registry();
     ok(&reg, &es, &mut st, "NAVIGATE_TO(salt__shaker.n.01_1)");
     ok(&reg, &es, &mut st, "GRASP(salt__shaker.n.01_1)");
     ok(&reg, &es, &mut st, "TOGGLE_ON(salt__shaker.n.01_1)");
@@ -187,7 +139,7 @@ fn a_shaker_sprinkles_into_a_vessel() {
 #[test]
 fn a_remover_default_removes_what_its_list_does_not_name() {
     let (es, mut st) = grounded(SPRAY, 3);
-    let reg = registry();
+    let reg = builtin_registry();
     // lint.n.01 is not in the hand towel's list; its default for visual substances is [].
     let towel = es.by_name["hand_towel.n.01_1"];
     assert!(
@@ -214,7 +166,7 @@ fn a_remover_default_removes_what_its_list_does_not_name() {
 #[test]
 fn the_oracle_sprays_sprinkles_and_wipes() {
     let (es, st) = grounded(SPRAY, 4);
-    let reg = registry();
+    let reg = builtin_registry();
     let plan = dynaplan_agents::oracle::plan(
         &reg,
         &es,

@@ -3,18 +3,9 @@
 //! support it hangs over) and `overlaid` (a cloth lying unfolded on a surface). Each is read
 //! from the world state and reached by a real primitive sequence.
 
-use dynaplan_bddl::{Arg, Facts};
+mod synth_support;
 use dynaplan_core::prelude::*;
-use dynaplan_core::rng::{Rng, stream};
-use dynaplan_core::synth::{bare_task, synthesize};
-use dynaplan_core::variant::scene_nav;
-use dynaplan_core::world::ground_task;
-use std::sync::{Arc, OnceLock};
-
-fn library() -> &'static Library {
-    static LIB: OnceLock<Library> = OnceLock::new();
-    LIB.get_or_init(|| dynaplan::load_library(&dynaplan::default_assets()).expect("assets load"))
-}
+use synth_support::*;
 
 /// The built-ins plus the extension primitives (FOLD, UNFOLD).
 fn registry() -> PrimitiveRegistry {
@@ -53,39 +44,6 @@ const LINEN: &str = r#"
                 (folded ?bath_towel.n.01_1)))
 )
 "#;
-
-fn grounded(text: &str, seed: u64) -> (Arc<EpisodeStatic>, SimState) {
-    let lib = library();
-    let t = Arc::new(bare_task("fixture", std::path::Path::new("f.bddl"), text, &lib.kb).unwrap());
-    let s =
-        Arc::new(synthesize("fixture", &[t.compiled.as_ref()], lib.synth_assets(), seed).unwrap());
-    let nav = Arc::new(scene_nav(&s, &lib.robot));
-    let (es, st) = ground_task(lib, t, s, nav, &mut Rng::new(seed, 0, stream::GROUND)).unwrap();
-    (Arc::new(es), st)
-}
-
-fn holds(es: &EpisodeStatic, st: &SimState, pred: &str, objs: &[&str]) -> bool {
-    let args: Vec<Arg<'_>> = objs
-        .iter()
-        .map(|n| Arg::Obj(es.task.compiled.object_index(n).unwrap()))
-        .collect();
-    SimFacts { st, es }.holds(pred, &args)
-}
-
-fn run(reg: &PrimitiveRegistry, es: &EpisodeStatic, st: &mut SimState, step: &str) -> Outcome {
-    let a = Action::parse(step).unwrap();
-    let mut ex = Exec {
-        st,
-        es,
-        mode: ExecMode::Symbolic,
-    };
-    reg.run(&mut ex, &a)
-}
-
-fn ok(reg: &PrimitiveRegistry, es: &EpisodeStatic, st: &mut SimState, step: &str) {
-    let o = run(reg, es, st, step);
-    assert!(o.is_ok(), "{step}: {}", o.message);
-}
 
 #[test]
 fn init_folds_and_fold_unfold_change_the_state() {

@@ -4,25 +4,9 @@
 //! (and `<x>` into `melted__<x>`) when the task names both, which is how BEHAVIOR's
 //! `boil_water` reaches `(real ?cooked__water.n.01_1)`.
 
-use dynaplan_bddl::Arg;
-use dynaplan_bddl::Facts;
+mod synth_support;
 use dynaplan_core::prelude::*;
-use dynaplan_core::rng::{Rng, stream};
-use dynaplan_core::synth::{bare_task, synthesize};
-use dynaplan_core::variant::scene_nav;
-use dynaplan_core::world::ground_task;
-use std::sync::{Arc, OnceLock};
-
-fn library() -> &'static Library {
-    static LIB: OnceLock<Library> = OnceLock::new();
-    LIB.get_or_init(|| dynaplan::load_library(&dynaplan::default_assets()).expect("assets load"))
-}
-
-fn registry() -> PrimitiveRegistry {
-    let mut reg = PrimitiveRegistry::default();
-    dynaplan_skills::primitives::register_builtins(&mut reg);
-    reg
-}
+use synth_support::*;
 
 const BOIL: &str = r#"
 (define (problem boil_fixture-0)
@@ -54,38 +38,10 @@ const BOIL: &str = r#"
 )
 "#;
 
-fn grounded(text: &str, seed: u64) -> (Arc<EpisodeStatic>, SimState) {
-    let lib = library();
-    let t = Arc::new(bare_task("fixture", std::path::Path::new("f.bddl"), text, &lib.kb).unwrap());
-    let s =
-        Arc::new(synthesize("fixture", &[t.compiled.as_ref()], lib.synth_assets(), seed).unwrap());
-    let nav = Arc::new(scene_nav(&s, &lib.robot));
-    let (es, st) = ground_task(lib, t, s, nav, &mut Rng::new(seed, 0, stream::GROUND)).unwrap();
-    (Arc::new(es), st)
-}
-
-fn holds(es: &EpisodeStatic, st: &SimState, pred: &str, objs: &[&str]) -> bool {
-    let args: Vec<Arg<'_>> = objs
-        .iter()
-        .map(|n| Arg::Obj(es.task.compiled.object_index(n).unwrap()))
-        .collect();
-    SimFacts { st, es }.holds(pred, &args)
-}
-
-fn run(reg: &PrimitiveRegistry, es: &EpisodeStatic, st: &mut SimState, step: &str) -> Outcome {
-    let a = Action::parse(step).unwrap();
-    let mut ex = Exec {
-        st,
-        es,
-        mode: ExecMode::Symbolic,
-    };
-    reg.run(&mut ex, &a)
-}
-
 #[test]
 fn a_future_substance_is_not_real_until_heat_makes_it() {
     let (es, mut st) = grounded(BOIL, 0);
-    let reg = registry();
+    let reg = builtin_registry();
     assert!(holds(&es, &st, "future", &["cooked__water.n.01_1"]));
     assert!(!holds(&es, &st, "real", &["cooked__water.n.01_1"]));
     assert!(holds(&es, &st, "real", &["water.n.06_1"]));
@@ -137,7 +93,7 @@ fn a_future_substance_is_not_real_until_heat_makes_it() {
 #[test]
 fn without_heat_the_water_stays_water() {
     let (es, mut st) = grounded(BOIL, 1);
-    let reg = registry();
+    let reg = builtin_registry();
     for _ in 0..10 {
         assert!(run(&reg, &es, &mut st, "WAIT()").is_ok());
     }
@@ -153,7 +109,7 @@ fn without_heat_the_water_stays_water() {
 #[test]
 fn the_oracle_boils_water_in_a_synthesized_kitchen() {
     let (es, st) = grounded(BOIL, 2);
-    let reg = registry();
+    let reg = builtin_registry();
     let plan = dynaplan_agents::oracle::plan(
         &reg,
         &es,
