@@ -58,6 +58,10 @@ impl Primitive for Shake {
     fn description(&self) -> &'static str {
         "shake the held object so loose dust, crumbs or sand fall off it"
     }
+    fn justify(&self, args: &[String]) -> Option<String> {
+        let o = args.first()?;
+        Some(format!("{o} is in the hand and has loose dust on it"))
+    }
     fn candidates(&self, ex: &Exec<'_>, _pool: &[Target], out: &mut Vec<Vec<Target>>) {
         if let Some(o) = ex.st.robot.held
             && ex.st.st(o).covered & loose_mask(ex.es) != 0

@@ -147,6 +147,12 @@ pub trait Primitive: Send + Sync + 'static {
     fn signature(&self) -> &'static str;
     /// One-line description for prompts and `dynaplan list primitives`.
     fn description(&self) -> &'static str;
+    /// Why this action (with `args`) is the right next step, in terms the robot could observe
+    /// (the guard's explanations of the actions it suggests). `None`: the guard says it is
+    /// the next step the scene allows. The built-ins' explanations are the guard's own.
+    fn justify(&self, _args: &[String]) -> Option<String> {
+        None
+    }
     /// Argument tuples worth trying from `st` (used by search planners). The default proposes
     /// every tuple over `pool`; override to prune by affordance.
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {

@@ -80,8 +80,9 @@ fn dry_run(
     (out, next)
 }
 
-/// Why `a` is the right next step, in observable terms.
-pub fn why(a: &Action) -> String {
+/// Why `a` is the right next step, in observable terms: the built-ins' explanations, else the
+/// primitive's own [`Primitive::justify`] (plugin primitives).
+pub fn why(registry: &PrimitiveRegistry, a: &Action) -> String {
     let x = a.args.first().map(String::as_str).unwrap_or("");
     let y = a.args.get(1).map(String::as_str).unwrap_or("");
     match a.primitive.as_str() {
@@ -104,7 +105,10 @@ pub fn why(a: &Action) -> String {
             "the change takes time and nothing else is needed meanwhile".into()
         }
         "DONE" => "everything the task asks for is in place".into(),
-        _ => "it is the next step the scene allows toward the task".into(),
+        other => registry
+            .get(other)
+            .and_then(|p| p.justify(&a.args))
+            .unwrap_or_else(|| "it is the next step the scene allows toward the task".into()),
     }
 }
 
@@ -216,7 +220,7 @@ pub fn review(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
             diagnosis: format!("{reflect}{diag}"),
             reasoning: match (&inp.proposal.action, detour) {
                 (Ok(a), false) if mode == GuardMode::Reflection || !changed.is_empty() => {
-                    format!("{reflect}Next: {a}, because {}.", why(a))
+                    format!("{reflect}Next: {a}, because {}.", why(inp.registry, a))
                 }
                 (_, false) => "The proposal is executable, safe and moves the task forward.".into(),
                 (_, true) => {
@@ -234,7 +238,10 @@ pub fn review(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
     let replace = |cat: TriggerCategory, risk: &str, diag: String| -> Verdict {
         match &next {
             Some((a, _)) => {
-                let reasoning = format!("{reflect}{diag} Next: {a}, because {}.", why(a));
+                let reasoning = format!(
+                    "{reflect}{diag} Next: {a}, because {}.",
+                    why(inp.registry, a)
+                );
                 Verdict {
                     review: GuardReview {
                         triggered: true,
@@ -404,4 +411,67 @@ pub fn apply(
         });
     }
     rev.0 = Some(review);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Polish;
+    impl Primitive for Polish {
+        fn name(&self) -> &'static str {
+            "POLISH"
+        }
+        fn arity(&self) -> usize {
+            1
+        }
+        fn signature(&self) -> &'static str {
+            "POLISH(object)"
+        }
+        fn description(&self) -> &'static str {
+            "polish an object"
+        }
+        fn justify(&self, args: &[String]) -> Option<String> {
+            Some(format!("{} is dull", args[0]))
+        }
+        fn execute(&self, _ex: &mut Exec<'_>, _args: &[Target]) -> Outcome {
+            Outcome::success("polished")
+        }
+    }
+
+    struct Silent;
+    impl Primitive for Silent {
+        fn name(&self) -> &'static str {
+            "HUM"
+        }
+        fn arity(&self) -> usize {
+            0
+        }
+        fn signature(&self) -> &'static str {
+            "HUM()"
+        }
+        fn description(&self) -> &'static str {
+            "hum a tune"
+        }
+        fn execute(&self, _ex: &mut Exec<'_>, _args: &[Target]) -> Outcome {
+            Outcome::success("hummed")
+        }
+    }
+
+    #[test]
+    fn plugin_primitives_explain_themselves_and_builtins_keep_the_guards_text() {
+        let mut reg = PrimitiveRegistry::default();
+        reg.register(Polish);
+        reg.register(Silent);
+        let a = |s: &str| Action::parse(s).unwrap();
+        assert_eq!(why(&reg, &a("POLISH(vase_1)")), "vase_1 is dull");
+        assert_eq!(
+            why(&reg, &a("HUM()")),
+            "it is the next step the scene allows toward the task"
+        );
+        assert_eq!(
+            why(&reg, &a("OPEN(fridge_1)")),
+            "fridge_1 is closed and has to be opened first"
+        );
+    }
 }

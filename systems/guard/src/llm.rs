@@ -317,7 +317,7 @@ pub fn conclude(
         Some((r, a)) => {
             let rationale = a
                 .as_ref()
-                .map(|a| format!("{} Next: {a}, because {}.", r.reasoning, why(a)))
+                .map(|a| format!("{} Next: {a}, because {}.", r.reasoning, why(registry, a)))
                 .unwrap_or_default();
             (r, a, rationale)
         }
