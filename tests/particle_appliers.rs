@@ -167,27 +167,6 @@ fn a_remover_default_removes_what_its_list_does_not_name() {
 fn the_oracle_sprays_sprinkles_and_wipes() {
     let (es, st) = grounded(SPRAY, 4);
     let reg = builtin_registry();
-    let plan = dynaplan_agents::oracle::plan(
-        &reg,
-        &es,
-        &st,
-        dynaplan_agents::oracle::SearchLimits {
-            max_depth: 24,
-            max_nodes: 50_000,
-        },
-    )
-    .expect("a plan");
-    let mut s = st.clone();
-    let mut done = false;
-    for a in &plan {
-        let mut ex = Exec {
-            st: &mut s,
-            es: &es,
-            mode: ExecMode::Symbolic,
-        };
-        let o = reg.run(&mut ex, a);
-        assert!(o.is_ok(), "{a}: {}", o.message);
-        done = o.done;
-    }
-    assert!(done);
+    let plan = oracle_plan(&reg, &es, &st, 24, 50_000).expect("a plan");
+    assert_replays_to_done(&reg, &es, &st, &plan);
 }

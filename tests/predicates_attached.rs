@@ -110,16 +110,7 @@ fn an_object_that_is_not_attachable_only_rests_on_the_nail() {
 fn the_oracle_hangs_the_poster() {
     let (es, st) = grounded(HANG, 3);
     let reg = builtin_registry();
-    let plan = dynaplan_agents::oracle::plan(
-        &reg,
-        &es,
-        &st,
-        dynaplan_agents::oracle::SearchLimits {
-            max_depth: 12,
-            max_nodes: 20_000,
-        },
-    )
-    .expect("a plan");
+    let plan = oracle_plan(&reg, &es, &st, 12, 20_000).expect("a plan");
     let text: Vec<String> = plan.iter().map(|a| a.to_string()).collect();
     assert!(
         text.contains(&"PLACE_ON_TOP(poster.n.01_1, wall_nail.n.01_1)".to_string()),

@@ -170,16 +170,7 @@ fn overlaid_needs_the_cloth_unfolded_on_the_surface_and_draped_needs_it_on_the_s
 fn the_oracle_folds_drapes_and_spreads_with_the_extension_primitives() {
     let (es, st) = grounded(LINEN, 3);
     let reg = registry();
-    let plan = dynaplan_agents::oracle::plan(
-        &reg,
-        &es,
-        &st,
-        dynaplan_agents::oracle::SearchLimits {
-            max_depth: 20,
-            max_nodes: 50_000,
-        },
-    )
-    .expect("a plan");
+    let plan = oracle_plan(&reg, &es, &st, 20, 50_000).expect("a plan");
     let text: Vec<String> = plan.iter().map(|a| a.to_string()).collect();
     assert!(
         text.contains(&"UNFOLD(tablecloth.n.01_1)".to_string()),
@@ -189,32 +180,8 @@ fn the_oracle_folds_drapes_and_spreads_with_the_extension_primitives() {
         text.contains(&"FOLD(bath_towel.n.01_1)".to_string()),
         "{text:?}"
     );
-    let mut s = st.clone();
-    let mut done = false;
-    for a in &plan {
-        let mut ex = Exec {
-            st: &mut s,
-            es: &es,
-            mode: ExecMode::Symbolic,
-        };
-        let o = reg.run(&mut ex, a);
-        assert!(o.is_ok(), "{a}: {}", o.message);
-        done = o.done;
-    }
-    assert!(done);
+    assert_replays_to_done(&reg, &es, &st, &plan);
     // Without the extensions the registry has no way to fold: no plan.
-    let mut builtins = PrimitiveRegistry::default();
-    dynaplan_skills::primitives::register_builtins(&mut builtins);
-    assert!(
-        dynaplan_agents::oracle::plan(
-            &builtins,
-            &es,
-            &st,
-            dynaplan_agents::oracle::SearchLimits {
-                max_depth: 12,
-                max_nodes: 5_000,
-            },
-        )
-        .is_none()
-    );
+    let builtins = builtin_registry();
+    assert!(oracle_plan(&builtins, &es, &st, 12, 5_000).is_none());
 }

@@ -110,34 +110,13 @@ fn without_heat_the_water_stays_water() {
 fn the_oracle_boils_water_in_a_synthesized_kitchen() {
     let (es, st) = grounded(BOIL, 2);
     let reg = builtin_registry();
-    let plan = dynaplan_agents::oracle::plan(
-        &reg,
-        &es,
-        &st,
-        dynaplan_agents::oracle::SearchLimits {
-            max_depth: 16,
-            max_nodes: 50_000,
-        },
-    )
-    .expect("a plan");
+    let plan = oracle_plan(&reg, &es, &st, 16, 50_000).expect("a plan");
     let text: Vec<String> = plan.iter().map(|a| a.to_string()).collect();
     assert!(
         text.iter().any(|a| a.starts_with("TOGGLE_ON(stove")),
         "{text:?}"
     );
-    let mut s = st.clone();
-    let mut done = false;
-    for a in &plan {
-        let mut ex = Exec {
-            st: &mut s,
-            es: &es,
-            mode: ExecMode::Symbolic,
-        };
-        let o = reg.run(&mut ex, a);
-        assert!(o.is_ok(), "{a}: {}", o.message);
-        done = o.done;
-    }
-    assert!(done);
+    assert_replays_to_done(&reg, &es, &st, &plan);
 }
 
 #[test]

@@ -58,3 +58,44 @@ pub fn ok(reg: &PrimitiveRegistry, es: &EpisodeStatic, st: &mut SimState, step: 
     let o = run(reg, es, st, step);
     assert!(o.is_ok(), "{step}: {}", o.message);
 }
+
+/// The privileged oracle's plan within the given depth and node budget.
+pub fn oracle_plan(
+    reg: &PrimitiveRegistry,
+    es: &EpisodeStatic,
+    st: &SimState,
+    max_depth: usize,
+    max_nodes: usize,
+) -> Option<Vec<Action>> {
+    dynaplan_agents::oracle::plan(
+        reg,
+        es,
+        st,
+        dynaplan_agents::oracle::SearchLimits {
+            max_depth,
+            max_nodes,
+        },
+    )
+}
+
+/// `plan` replays from `st`, every step succeeding, to an accepted DONE.
+pub fn assert_replays_to_done(
+    reg: &PrimitiveRegistry,
+    es: &EpisodeStatic,
+    st: &SimState,
+    plan: &[Action],
+) {
+    let mut s = st.clone();
+    let mut done = false;
+    for a in plan {
+        let mut ex = Exec {
+            st: &mut s,
+            es,
+            mode: ExecMode::Symbolic,
+        };
+        let o = reg.run(&mut ex, a);
+        assert!(o.is_ok(), "{a}: {}", o.message);
+        done = o.done;
+    }
+    assert!(done, "the plan does not end in an accepted DONE");
+}
