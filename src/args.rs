@@ -298,13 +298,22 @@ pub(crate) struct JobArgs {
     pub(crate) common: Common,
 }
 
+/// Who chooses the perturbations (`--perturber`).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum PerturberChoice {
+    /// Budgeted and seeded.
+    Sampler,
+    /// A chat model picks from the applicable candidates; the sampler is its fallback.
+    Openai,
+}
+
 /// Who chooses the perturbations at each budget slot.
 #[derive(clap::Args, Clone)]
 pub(crate) struct PerturberArgs {
     /// sampler (budgeted, seeded) or openai (a chat model picks from the applicable
     /// candidates; the sampler is its fallback).
-    #[arg(long, default_value = "sampler")]
-    pub(crate) perturber: String,
+    #[arg(long, value_enum, default_value_t = PerturberChoice::Sampler)]
+    pub(crate) perturber: PerturberChoice,
     #[arg(long)]
     pub(crate) perturber_base_url: Option<String>,
     #[arg(long)]
@@ -320,9 +329,9 @@ pub(crate) struct PerturberArgs {
 
 impl PerturberArgs {
     pub(crate) fn perturber(&self) -> Result<Option<Box<dynaplan_llm::ClientConfig>>> {
-        Ok(match self.perturber.as_str() {
-            "sampler" => None,
-            "openai" => {
+        Ok(match self.perturber {
+            PerturberChoice::Sampler => None,
+            PerturberChoice::Openai => {
                 let (Some(url), Some(model)) = (&self.perturber_base_url, &self.perturber_model)
                 else {
                     bail!("--perturber openai needs --perturber-base-url and --perturber-model");
@@ -336,7 +345,6 @@ impl PerturberArgs {
                 c.constrain = dynaplan_llm::Constrain::Json;
                 Some(Box::new(c))
             }
-            other => bail!("unknown perturber `{other}` (available: sampler, openai)"),
         })
     }
 }
@@ -377,12 +385,23 @@ impl VariantArgs {
 }
 
 /// Guard flags of `synthesize`.
+/// The guard backend (`--guard`).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum GuardChoice {
+    /// The privileged built-in review.
+    Builtin,
+    /// A chat model, with the built-in review as fallback.
+    Openai,
+    /// No review: the planner's own proposals are the targets (the component ablation).
+    None,
+}
+
 #[derive(clap::Args, Clone)]
 pub(crate) struct GuardArgs {
     /// Guard backend: builtin (privileged review), openai (chat model; built-in fallback) or
     /// none (no review: the planner's own proposals are the targets; the component ablation).
-    #[arg(long, default_value = "builtin")]
-    pub(crate) guard: String,
+    #[arg(long, value_enum, default_value_t = GuardChoice::Builtin)]
+    pub(crate) guard: GuardChoice,
     #[arg(long)]
     pub(crate) guard_base_url: Option<String>,
     #[arg(long)]
@@ -398,10 +417,10 @@ pub(crate) struct GuardArgs {
 
 impl GuardArgs {
     pub(crate) fn guard(&self) -> Result<Option<runner::GuardKind>> {
-        Ok(Some(match self.guard.as_str() {
-            "none" => return Ok(None),
-            "builtin" => runner::GuardKind::Builtin,
-            "openai" => {
+        Ok(Some(match self.guard {
+            GuardChoice::None => return Ok(None),
+            GuardChoice::Builtin => runner::GuardKind::Builtin,
+            GuardChoice::Openai => {
                 let (Some(url), Some(model)) = (&self.guard_base_url, &self.guard_model) else {
                     bail!("--guard openai needs --guard-base-url and --guard-model");
                 };
@@ -414,7 +433,6 @@ impl GuardArgs {
                 c.constrain = dynaplan_llm::Constrain::Json;
                 runner::GuardKind::OpenAi(Box::new(c))
             }
-            other => bail!("unknown guard `{other}` (available: builtin, openai, none)"),
         }))
     }
 }
@@ -484,7 +502,7 @@ pub(crate) fn job_config(
         only: dynaplan::jobs::shard_indices(episodes, shard),
         perturber: match &perturb {
             Some(_) => job.perturber.perturber()?,
-            None if job.perturber.perturber != "sampler" => {
+            None if job.perturber.perturber != PerturberChoice::Sampler => {
                 bail!("--perturber needs perturbations (not --no-perturb / stage 1)")
             }
             None => None,

@@ -156,8 +156,8 @@ pub(crate) enum Cmd {
     },
     /// List tasks, scenes, primitives, perturbations, combos or the plugins of `--plugin`.
     List {
-        /// tasks | scenes | primitives | perturbations | combos | plugins
-        what: String,
+        #[arg(value_enum)]
+        what: ListWhat,
         #[command(flatten)]
         common: Common,
     },
@@ -401,6 +401,23 @@ pub(crate) enum ExperimentCmd {
         #[command(flatten)]
         common: Common,
     },
+}
+
+/// What `dynaplan list` lists.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub(crate) enum ListWhat {
+    /// Tasks: name, family, instruction.
+    Tasks,
+    /// Scenes: name, kind, rooms.
+    Scenes,
+    /// Task-scene combinations, by index.
+    Combos,
+    /// Primitives (with the --plugin ones): signature, description.
+    Primitives,
+    /// Perturbation types (with the --plugin ones): name, level, stage.
+    Perturbations,
+    /// The plugins --plugin accepts: name, what they add.
+    Plugins,
 }
 
 #[derive(Subcommand)]

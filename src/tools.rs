@@ -16,8 +16,8 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
             let setup = common.setup()?;
             let build = || setup.build_app(ExecMode::Symbolic);
             let lib = load_library(&assets(&common))?;
-            match what.as_str() {
-                "tasks" => {
+            match what {
+                ListWhat::Tasks => {
                     for t in &lib.tasks {
                         println!(
                             "{}\t{}\t{}",
@@ -25,13 +25,13 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                         );
                     }
                 }
-                "scenes" => {
+                ListWhat::Scenes => {
                     for s in &lib.scenes {
                         let rooms: Vec<&str> = s.rooms.iter().map(|r| r.kind.as_str()).collect();
                         println!("{}\t{}\t{}", s.name, s.kind, rooms.join(","));
                     }
                 }
-                "combos" => {
+                ListWhat::Combos => {
                     for (i, c) in lib.combos.iter().enumerate() {
                         println!(
                             "{i}\t{}\t{}",
@@ -39,7 +39,7 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                         );
                     }
                 }
-                "primitives" => {
+                ListWhat::Primitives => {
                     let app = build();
                     let reg = app
                         .world()
@@ -48,7 +48,7 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                         println!("{}\t{}", p.signature(), p.description());
                     }
                 }
-                "perturbations" => {
+                ListWhat::Perturbations => {
                     let app = build();
                     let reg = app
                         .world()
@@ -62,14 +62,11 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                         );
                     }
                 }
-                "plugins" => {
+                ListWhat::Plugins => {
                     for e in crate::plugins::catalogue().entries() {
                         println!("{}\t{}", e.name, e.about);
                     }
                 }
-                other => bail!(
-                    "cannot list `{other}`: expected tasks, scenes, primitives, perturbations, combos or plugins"
-                ),
             }
         }
         Cmd::Scene {
