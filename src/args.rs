@@ -50,10 +50,10 @@ pub(crate) fn parse_timeout(s: &str) -> Result<f64, String> {
     let t: f64 = s
         .trim()
         .parse()
-        .map_err(|_| format!("--timeout expects seconds (a number), got `{s}`"))?;
+        .map_err(|_| format!("a timeout is seconds (a number), got `{s}`"))?;
     if !t.is_finite() || t <= 0.0 || t > MAX_TIMEOUT_S {
         return Err(format!(
-            "--timeout must be a finite number of seconds in (0, {MAX_TIMEOUT_S}], got {s}"
+            "a timeout must be a finite number of seconds in (0, {MAX_TIMEOUT_S}], got {s}"
         ));
     }
     Ok(t)
@@ -325,6 +325,15 @@ pub(crate) struct PerturberArgs {
     /// Response cache of the red agent.
     #[arg(long)]
     pub(crate) perturber_cache: Option<PathBuf>,
+    /// Red agent: per-attempt timeout in seconds.
+    #[arg(long, default_value_t = dynaplan_llm::DEFAULT_TIMEOUT_SECS as f64, value_parser = parse_timeout)]
+    pub(crate) perturber_timeout: f64,
+    /// Red agent: retries on 429/5xx/timeouts.
+    #[arg(long, default_value_t = 3)]
+    pub(crate) perturber_retries: u32,
+    /// Red agent: requests in flight at most.
+    #[arg(long, default_value_t = 256, value_parser = parse_in_flight)]
+    pub(crate) perturber_max_in_flight: usize,
 }
 
 impl PerturberArgs {
@@ -343,6 +352,9 @@ impl PerturberArgs {
                 )?);
                 c.cache_path = self.perturber_cache.clone();
                 c.constrain = dynaplan_llm::Constrain::Json;
+                c.timeout = std::time::Duration::from_secs_f64(self.perturber_timeout);
+                c.max_retries = self.perturber_retries;
+                c.max_in_flight = self.perturber_max_in_flight;
                 Some(Box::new(c))
             }
         })
@@ -413,6 +425,15 @@ pub(crate) struct GuardArgs {
     /// Response cache of the guard model.
     #[arg(long)]
     pub(crate) guard_cache: Option<PathBuf>,
+    /// Guard model: per-attempt timeout in seconds.
+    #[arg(long, default_value_t = dynaplan_llm::DEFAULT_TIMEOUT_SECS as f64, value_parser = parse_timeout)]
+    pub(crate) guard_timeout: f64,
+    /// Guard model: retries on 429/5xx/timeouts.
+    #[arg(long, default_value_t = 3)]
+    pub(crate) guard_retries: u32,
+    /// Guard model: requests in flight at most.
+    #[arg(long, default_value_t = 256, value_parser = parse_in_flight)]
+    pub(crate) guard_max_in_flight: usize,
 }
 
 impl GuardArgs {
@@ -431,6 +452,9 @@ impl GuardArgs {
                 )?);
                 c.cache_path = self.guard_cache.clone();
                 c.constrain = dynaplan_llm::Constrain::Json;
+                c.timeout = std::time::Duration::from_secs_f64(self.guard_timeout);
+                c.max_retries = self.guard_retries;
+                c.max_in_flight = self.guard_max_in_flight;
                 runner::GuardKind::OpenAi(Box::new(c))
             }
         }))

@@ -1,5 +1,6 @@
 //! Numeric flags are bounded by their value parsers: out-of-range or non-numeric values of
-//! `--episodes`, `--threads`, `--timeout` and `--max-in-flight` are usage errors (exit 2, the
+//! `--episodes`, `--threads`, `--timeout` and `--max-in-flight` (and the guard's and red agent's
+//! `--*-timeout` / `--*-max-in-flight`) are usage errors (exit 2, the
 //! flag and the accepted range named), never a panic, an abort or a huge allocation.
 
 use std::process::Command;
@@ -70,6 +71,28 @@ fn timeouts_that_are_not_a_finite_positive_duration_are_usage_errors() {
         );
     }
     assert_usage_error(&["run", "--max-in-flight", "0"], "--max-in-flight");
+    // The guard's and the red agent's endpoints have the same bounds.
+    let synth = |flag: &str, v: &str| {
+        vec![
+            "synthesize".to_string(),
+            "--stage".into(),
+            "2".into(),
+            "--out".into(),
+            "/nonexistent/x".into(),
+            format!("{flag}={v}"),
+        ]
+    };
+    for (flag, v) in [
+        ("--guard-timeout", "-1"),
+        ("--guard-timeout", "nan"),
+        ("--perturber-timeout", "1e30"),
+        ("--guard-max-in-flight", "0"),
+        ("--perturber-max-in-flight", "0"),
+    ] {
+        let args = synth(flag, v);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        assert_usage_error(&args, flag);
+    }
 }
 
 #[test]
