@@ -64,6 +64,11 @@ pub(crate) struct Common {
     /// Assets folder (default: the bundled one).
     #[arg(long)]
     pub(crate) assets: Option<PathBuf>,
+}
+
+/// `--plugin`, on the commands that build the engine.
+#[derive(clap::Args, Clone)]
+pub(crate) struct PluginArgs {
     /// Extension plugins to add to the engine, by name (`dynaplan list plugins` shows them; a
     /// perturbation plugin's type is enabled with --perturb, e.g. `enabled_types: []`).
     /// Repeatable.
@@ -71,7 +76,7 @@ pub(crate) struct Common {
     pub(crate) plugins: Vec<String>,
 }
 
-impl Common {
+impl PluginArgs {
     /// The app setup of the `--plugin`s.
     pub(crate) fn setup(&self) -> anyhow::Result<dynaplan::runner::AppSetup> {
         Ok(crate::plugins::catalogue().setup(&self.plugins)?)
@@ -296,6 +301,8 @@ pub(crate) struct JobArgs {
     pub(crate) perturber: PerturberArgs,
     #[command(flatten)]
     pub(crate) common: Common,
+    #[command(flatten)]
+    pub(crate) plugins: PluginArgs,
 }
 
 /// Who chooses the perturbations (`--perturber`).
@@ -496,7 +503,7 @@ pub(crate) fn job_config(
             None => dynaplan_perturb::PerturbConfig::default(),
         })
     };
-    let setup = job.common.setup()?;
+    let setup = job.plugins.setup()?;
     if let Some(p) = &perturb {
         let app = setup.build_app(ExecMode::Symbolic);
         let names = app

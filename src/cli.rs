@@ -58,6 +58,8 @@ pub(crate) enum Cmd {
         variants: VariantArgs,
         #[command(flatten)]
         common: Common,
+        #[command(flatten)]
+        plugins: PluginArgs,
     },
     /// Closed-loop data synthesis: planner proposals reviewed by DynaGuard; stage 2 adds
     /// DynaPerturb. Writes trajectories.jsonl, sft/ (messages.jsonl, sharegpt.jsonl,
@@ -160,6 +162,8 @@ pub(crate) enum Cmd {
         what: ListWhat,
         #[command(flatten)]
         common: Common,
+        #[command(flatten)]
+        plugins: PluginArgs,
     },
     /// Print a scene template, or one of its seeded variants, as RON (the format of
     /// assets/scenes/; a printed variant can be saved there as a template of its own).
@@ -202,6 +206,8 @@ pub(crate) enum Cmd {
         variation: VariantArgs,
         #[command(flatten)]
         common: Common,
+        #[command(flatten)]
+        plugins: PluginArgs,
     },
     /// Throughput figures.
     Bench {
@@ -223,6 +229,8 @@ pub(crate) enum Cmd {
         threads: usize,
         #[command(flatten)]
         common: Common,
+        #[command(flatten)]
+        plugins: PluginArgs,
     },
     /// Import tasks from another benchmark into an assets folder.
     Import {
@@ -369,6 +377,8 @@ pub(crate) enum ImportCmd {
         /// Where scene templates, kb/ and robots/ come from (default: the bundled assets).
         #[command(flatten)]
         common: Common,
+        #[command(flatten)]
+        plugins: PluginArgs,
     },
 }
 

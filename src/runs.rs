@@ -150,6 +150,7 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
             force,
             variants,
             common,
+            plugins,
         } => {
             let memory = planner.memory();
             let variation = variants.variation(SceneVariation::default())?;
@@ -171,7 +172,7 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                 combos: None,
                 record: Some(out.join("episodes.mcap")),
                 variation,
-                setup: common.setup()?,
+                setup: plugins.setup()?,
                 ..Default::default()
             };
             let cfg = cfg.with_spec("run", common.assets.as_deref());

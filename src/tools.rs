@@ -12,8 +12,12 @@ use crate::runs::progress;
 /// Runs the commands of this module; `main` sends only those here.
 pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
     match cmd {
-        Cmd::List { what, common } => {
-            let setup = common.setup()?;
+        Cmd::List {
+            what,
+            common,
+            plugins,
+        } => {
+            let setup = plugins.setup()?;
             let build = || setup.build_app(ExecMode::Symbolic);
             let lib = load_library(&assets(&common))?;
             match what {
@@ -210,6 +214,7 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
             max_nodes,
             variation,
             common,
+            plugins,
         } => {
             let root = assets(&common);
             let (lib, skipped) = dynaplan::load_library_lenient(&root)
@@ -225,7 +230,7 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                 variants,
                 &variation,
                 limits,
-                &common.setup()?,
+                &plugins.setup()?,
             );
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
@@ -269,11 +274,12 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
             e2e,
             threads,
             common,
+            plugins,
         } => {
             let lib = load_library(&assets(&common))?;
             let e2e = e2e.unwrap_or((steps / 625).max(2));
             let report =
-                dynaplan::bench::run_report(&lib, &sizes, steps, e2e, threads, &common.setup()?);
+                dynaplan::bench::run_report(&lib, &sizes, steps, e2e, threads, &plugins.setup()?);
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
@@ -322,6 +328,7 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                     strict,
                     json,
                     common,
+                    plugins,
                 },
         } => {
             let scene_map = dynaplan::isbench::SceneMap::builtin(assets(&common))
@@ -331,7 +338,7 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
             let opts = dynaplan::isbench::ImportOptions {
                 scene_map,
                 strict,
-                setup: common.setup()?,
+                setup: plugins.setup()?,
             };
             let report = dynaplan::isbench::import(&tasks, &bddl, &out, &opts)?;
             if json {
