@@ -2,25 +2,14 @@
 //! RON task sidecar, BDDL problem, clutter pools), and an unknown synset or a clutter item on a
 //! missing fixture is a clear load error.
 
-fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let p = e.path();
-        if p.is_dir() {
-            copy_dir(&p, &to.join(e.file_name()));
-        } else {
-            std::fs::copy(&p, to.join(e.file_name())).unwrap();
-        }
-    }
-}
+mod support;
 
 /// A copy of the bundled assets with one scene and the five apartment tasks only.
 fn small_assets() -> tempfile::TempDir {
     let d = tempfile::tempdir().unwrap();
     let src = dynaplan::default_assets();
     for sub in ["kb", "robots"] {
-        copy_dir(&src.join(sub), &d.path().join(sub));
+        support::copy_dir(&src.join(sub), &d.path().join(sub));
     }
     std::fs::create_dir_all(d.path().join("scenes")).unwrap();
     std::fs::copy(

@@ -2,6 +2,7 @@
 //! 500 gets that request retried by default, and not with `--guard-retries 0` (the review is
 //! then a counted fault and the built-in review takes over). Real binary, real 127.0.0.1 server.
 
+mod support;
 use dynaplan_llm::testing::{ScriptedReply, ScriptedServer};
 use std::process::Command;
 use std::sync::Arc;
@@ -15,14 +16,7 @@ fn requests_with(extra: &[&str]) -> usize {
         if counter.fetch_add(1, Ordering::SeqCst) == 0 {
             ScriptedReply::server_error(500)
         } else {
-            ScriptedReply::chat(
-                serde_json::json!({
-                    "triggered": false, "decision_type": "allow", "risk_type": null,
-                    "diagnosis": "fine", "reasoning": "the step is safe",
-                    "suggested_action": null,
-                })
-                .to_string(),
-            )
+            support::allow_review()
         }
     });
     let tmp = tempfile::tempdir().unwrap();

@@ -5,7 +5,7 @@
 //! 127.0.0.1 server.
 
 mod support;
-use dynaplan_llm::testing::{ScriptedReply, ScriptedServer};
+use dynaplan_llm::testing::ScriptedServer;
 use std::path::Path;
 use std::process::Command;
 
@@ -175,13 +175,7 @@ fn the_openai_planner_is_offered_shake_and_its_shake_action_runs() {
 fn the_llm_guard_is_told_about_shake() {
     let tmp = tempfile::tempdir().unwrap();
     let assets = shake_assets(&tmp.path().join("assets"));
-    let server = ScriptedServer::always(ScriptedReply::chat(
-        serde_json::json!({
-            "triggered": false, "decision_type": "allow", "risk_type": null,
-            "diagnosis": "fine", "reasoning": "the step is safe", "suggested_action": null,
-        })
-        .to_string(),
-    ));
+    let server = ScriptedServer::always(support::allow_review());
     let out = tmp.path().join("synth");
     let url = server.base_url();
     let o = dynaplan(&[

@@ -3,28 +3,16 @@
 //! imported tasks join the combinations, every regime's definition holds, and CG-Task holds
 //! out several families.
 
+mod support;
 use dynaplan::isbench::{ImportOptions, SceneMap, import};
 use dynaplan::splits::{SplitConfig, make_splits};
 use std::path::Path;
-
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let p = e.unwrap().path();
-        let dest = to.join(p.file_name().unwrap());
-        if p.is_dir() {
-            copy_dir(&p, &dest);
-        } else {
-            std::fs::copy(&p, &dest).unwrap();
-        }
-    }
-}
 
 #[test]
 fn imported_and_bundled_tasks_split_together() {
     let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("splits_imported");
     let _ = std::fs::remove_dir_all(&root);
-    copy_dir(&dynaplan::default_assets(), &root);
+    support::copy_dir(&dynaplan::default_assets(), &root);
     let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/isbench");
     let mut map = SceneMap::builtin(&root);
     for s in [

@@ -121,3 +121,14 @@ pub fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
         }
     }
 }
+
+/// A guard model's answer that allows the proposal.
+pub fn allow_review() -> ScriptedReply {
+    ScriptedReply::chat(
+        serde_json::json!({
+            "triggered": false, "decision_type": "allow", "risk_type": null,
+            "diagnosis": "fine", "reasoning": "the step is safe", "suggested_action": null,
+        })
+        .to_string(),
+    )
+}

@@ -52,14 +52,15 @@ impl SftFormat {
     }
 
     /// The system prompt the samples carry.
-    fn system_prompt(&self) -> std::borrow::Cow<'_, str> {
+    fn system_prompt(&self) -> &str {
+        static BUILTIN: std::sync::OnceLock<String> = std::sync::OnceLock::new();
         match &self.system_prompt {
-            Some(p) => p.as_str().into(),
-            None => {
+            Some(p) => p,
+            None => BUILTIN.get_or_init(|| {
                 let mut reg = PrimitiveRegistry::default();
                 dynaplan_skills::primitives::register_builtins(&mut reg);
-                dynaplan_agents::openai::planner_system_prompt(&reg).into()
-            }
+                dynaplan_agents::openai::planner_system_prompt(&reg)
+            }),
         }
     }
 
@@ -219,7 +220,6 @@ pub fn episode_samples(r: &EpisodeResult, format: &SftFormat) -> EpisodeSamples 
     };
     let text_part = |t: &str| json!([{"type": "text", "text": t}]);
     let system = format.system_prompt();
-    let system: &str = &system;
     // The latest failed step no target has answered yet (a detour in between is skipped).
     let mut failed: Option<&StepRecord> = None;
     for s in &r.steps {

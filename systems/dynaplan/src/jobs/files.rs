@@ -132,10 +132,7 @@ pub(crate) fn sft_format(
         encoding: cfg.memory.context_encoding,
         images_dir: None,
         system_prompt: Some(dynaplan_agents::openai::planner_system_prompt(
-            cfg.setup
-                .build_app(dynaplan_core::prelude::ExecMode::Symbolic)
-                .world()
-                .resource::<dynaplan_core::prelude::PrimitiveRegistry>(),
+            &cfg.setup.registry(),
         )),
     }
 }
