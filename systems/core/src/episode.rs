@@ -3,11 +3,11 @@
 
 use crate::geom::{Pose, Vec3};
 use crate::kb::Abilities;
+use crate::model::{EpisodeStatic, ObjKind};
 use crate::primitive::{Action, Reason, Relation};
 use crate::state::{ObjId, ObjectState, RobotState, SimState};
 pub use crate::trajectory::{EndReason, StepRecord};
 use crate::trajectory::{GuardReview, PerturbEvent, SafetyCheck};
-use crate::world::{EpisodeStatic, ObjKind};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;

@@ -9,6 +9,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
 
+/// Cook temperature used when the knowledge base gives none.
+pub const DEFAULT_COOK_C: f32 = 70.0;
+
 /// One condition of a particle remover or source: `(state, argument)`, e.g. `("saturated", "water.n.06")`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Condition {

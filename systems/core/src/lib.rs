@@ -6,23 +6,37 @@
 //! observe → evaluate → record. Episodes that are waiting on a planner or a guard skip every stage.
 //! Environment perturbations "before planning step t+1" run in `PerturbWorld` of tick t, after
 //! step t executed, so physics settles them before the planner looks.
+//!
+//! The modules form layers; each imports only from the layers below it (CI checks that no two
+//! modules import each other, `scripts/module-cycles.py`):
+//! 1. leaves: [`geom`], [`ids`], [`kb`], [`rng`], [`spec`] (the asset formats);
+//! 2. the humanoid and free space: [`robot`], [`nav`], [`walls`];
+//! 3. the episode model: [`model`] (`EpisodeStatic`, what each object is, its transitions);
+//! 4. the dynamic state and what changes it: [`state`], [`place`], [`transition`], [`thermal`],
+//!    [`primitive`];
+//! 5. scenes and grounding: [`variant`], [`synth`], [`assets`] (the loaded library), [`world`];
+//! 6. the ECS side: [`episode`], [`trajectory`], [`faults`] and the schedule below.
 
 pub mod assets;
 pub mod episode;
 pub mod faults;
 pub mod geom;
+pub mod ids;
 pub mod kb;
+pub mod model;
 pub mod nav;
 pub mod place;
 pub mod primitive;
 pub mod rng;
 pub mod robot;
+pub mod spec;
 pub mod state;
 pub mod synth;
 pub mod thermal;
 pub mod trajectory;
 pub mod transition;
 pub mod variant;
+pub mod walls;
 pub mod world;
 
 pub mod prelude {

@@ -2,7 +2,7 @@
 
 use crate::geom::{Aabb, Vec3};
 use crate::robot::RobotModel;
-use crate::state::RobotState;
+use crate::robot::RobotState;
 use std::collections::VecDeque;
 
 /// Grid cell size in metres.

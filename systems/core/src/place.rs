@@ -1,9 +1,9 @@
 //! Placement sampling: free resting poses on a support's top or inside a container's cavity.
 
 use crate::geom::{Aabb, Pose, Vec3};
+use crate::model::EpisodeStatic;
 use crate::rng::Rng;
 use crate::state::{ObjId, SimState};
-use crate::world::EpisodeStatic;
 
 const STEP: f32 = 0.05;
 const MARGIN: f32 = 0.01;
@@ -301,7 +301,7 @@ pub fn fits_corner_first(items: &[(f32, f32)], w: f32, h: f32) -> bool {
 /// changes are listed; same problem, same result.
 pub fn packed(
     c: &dynaplan_bddl::Compiled,
-    geoms: &crate::assets::ObjectGeomTable,
+    geoms: &crate::spec::ObjectGeomTable,
     kb: &crate::kb::KnowledgeBase,
 ) -> std::collections::BTreeMap<usize, Packed> {
     use dynaplan_bddl::Arg;

@@ -1,8 +1,8 @@
 //! Primitives: the public extension point for skills. The 21 built-ins of `dynaplan_skills` and
 //! any plugin's primitives register through [`PrimitiveRegistry`] the same way.
 
+use crate::model::EpisodeStatic;
 use crate::state::{ObjId, SimState};
-use crate::world::EpisodeStatic;
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;

@@ -3,7 +3,8 @@
 //! Built from the URDF by `dynaplan_skills::humanoid`; core only needs the numbers.
 
 use crate::geom::{Aabb, Vec3};
-use crate::state::RobotState;
+use crate::ids::ObjId;
+use bevy_ecs::prelude::Component;
 use serde::{Deserialize, Serialize};
 
 /// One arm chain, in the base frame (x forward, y left, z up).
@@ -79,6 +80,26 @@ impl RobotModel {
             .map(|a| a.shoulder.xy().norm() + a.length)
             .fold(0.0, f32::max)
     }
+}
+
+/// The humanoid's base pose and hand. Lives on the episode entity; written by Execute.
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RobotState {
+    pub x: f32,
+    pub y: f32,
+    pub yaw: f32,
+    pub held: Option<ObjId>,
+}
+
+/// The centre of mass position of a held object: in front of the right hand.
+pub fn hand_point(robot: &RobotState, model: &RobotModel) -> Vec3 {
+    let (s, c) = robot.yaw.sin_cos();
+    let h = model.hand_hold;
+    Vec3::new(
+        robot.x + c * h.x - s * h.y,
+        robot.y + s * h.x + c * h.y,
+        h.z,
+    )
 }
 
 #[cfg(test)]

@@ -5,13 +5,13 @@
 //! (a few hundred bytes), primitives and planners work on that snapshot, and changed entries are
 //! scattered back. The oracle clones snapshots freely for its search.
 
-use crate::geom::{Aabb, BodyGeom, Pose, Vec3};
-use crate::world::EpisodeStatic;
+use crate::geom::{Aabb, BodyGeom, Pose};
+use crate::model::EpisodeStatic;
+pub use crate::robot::{RobotState, hand_point};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// Index of an object inside its episode (the order of the episode's members).
-pub type ObjId = u16;
+pub use crate::ids::ObjId;
 
 /// Unary symbolic flags that are stored (kinematic relations are derived, thermal states follow
 /// from temperature).
@@ -73,15 +73,6 @@ impl ObjectState {
     pub fn hot(&self) -> bool {
         self.temperature >= HOT_C
     }
-}
-
-/// The humanoid's base pose and hand. Lives on the episode entity; written by Execute.
-#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct RobotState {
-    pub x: f32,
-    pub y: f32,
-    pub yaw: f32,
-    pub held: Option<ObjId>,
 }
 
 /// One object in a snapshot.
@@ -280,15 +271,4 @@ impl SimState {
         h.update(&r.held.map_or(u16::MAX, |h| h).to_le_bytes());
         h.digest()
     }
-}
-
-/// The centre of mass position of a held object: in front of the right hand.
-pub fn hand_point(robot: &RobotState, model: &crate::robot::RobotModel) -> Vec3 {
-    let (s, c) = robot.yaw.sin_cos();
-    let h = model.hand_hold;
-    Vec3::new(
-        robot.x + c * h.x - s * h.y,
-        robot.y + s * h.x + c * h.y,
-        h.z,
-    )
 }

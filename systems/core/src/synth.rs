@@ -19,10 +19,10 @@
 //! also verifies that every `:init` literal holds. The result is a plain [`SceneSpec`]: it can
 //! be written out as scene RON and loads back like a hand-authored template.
 
-use crate::assets::{DoorSpec, FixtureSpec, RoomSpec, SceneSpec};
 use crate::kb::KnowledgeBase;
 use crate::rng::{Rng, mix};
 use crate::robot::RobotModel;
+use crate::spec::{DoorSpec, FixtureSpec, RoomSpec, SceneSpec};
 use dynaplan_bddl::{Arg, Compiled};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -97,7 +97,7 @@ pub struct RoomNeed {
 pub struct SynthAssets<'a> {
     pub kb: &'a KnowledgeBase,
     pub fixtures: &'a FixtureSizes,
-    pub objects: &'a crate::assets::ObjectGeomTable,
+    pub objects: &'a crate::spec::ObjectGeomTable,
     pub robot: &'a RobotModel,
 }
 
@@ -105,7 +105,7 @@ pub struct SynthAssets<'a> {
 /// the movables for the fixtures' load.
 pub fn requirements(
     problems: &[&Compiled],
-    geoms: &crate::assets::ObjectGeomTable,
+    geoms: &crate::spec::ObjectGeomTable,
 ) -> Vec<(String, RoomNeed)> {
     requirements_with(problems, geoms, None)
 }
@@ -115,7 +115,7 @@ pub fn requirements(
 /// grown to hold a dozen eggs still fits in the fridge.
 pub fn requirements_with(
     problems: &[&Compiled],
-    geoms: &crate::assets::ObjectGeomTable,
+    geoms: &crate::spec::ObjectGeomTable,
     kb: Option<&KnowledgeBase>,
 ) -> Vec<(String, RoomNeed)> {
     let mut order: Vec<String> = vec![];
@@ -436,8 +436,8 @@ pub fn bare_task(
     path: &std::path::Path,
     text: &str,
     kb: &KnowledgeBase,
-) -> Result<crate::assets::TaskDef, crate::assets::AssetError> {
-    use crate::assets::{AssetError, TaskDef, TaskSidecar};
+) -> Result<crate::spec::TaskDef, crate::spec::AssetError> {
+    use crate::spec::{AssetError, TaskDef, TaskSidecar};
     let file = path.display().to_string();
     let located = |e: dynaplan_bddl::BddlError| AssetError::Located {
         file: e.file.clone(),

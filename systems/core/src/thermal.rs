@@ -6,8 +6,8 @@
 //! above it. Frozen and Hot are read off the temperature.
 
 use crate::kb::ThermalSource;
+use crate::model::{EpisodeStatic, ObjKind};
 use crate::state::{AMBIENT_C, ObjId, SimState, flags};
-use crate::world::{EpisodeStatic, ObjKind};
 
 /// Fraction of a source's heating rate applied per tick.
 pub const SOURCE_DT: f32 = 0.25;
@@ -15,8 +15,7 @@ pub const SOURCE_DT: f32 = 0.25;
 pub const AMBIENT_RATE: f32 = 0.02;
 /// Burnt at this many degrees above the cook temperature.
 pub const BURN_MARGIN: f32 = 180.0;
-/// Cook temperature used when the knowledge base gives none.
-pub const DEFAULT_COOK_C: f32 = 70.0;
+pub use crate::kb::DEFAULT_COOK_C;
 
 fn active(st: &SimState, src: ObjId, t: &ThermalSource) -> bool {
     let s = st.st(src);

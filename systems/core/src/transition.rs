@@ -7,87 +7,10 @@
 //! object leaves the world (parked below the floor, flagged [`flags::FUTURE`]).
 
 use crate::geom::Pose;
-use crate::kb::KnowledgeBase;
+use crate::model::EpisodeStatic;
 use crate::state::{HOT_C, ObjId, SimState, flags};
-use crate::thermal::DEFAULT_COOK_C;
-use crate::world::{Binding, EpisodeStatic, ObjKind, ObjStatic};
 
-/// The transitions of one episode (computed once at grounding).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Transitions {
-    /// `(from, to, temperature)`: a vessel at or above `temperature` turns the substance it
-    /// holds (contains / filled) from `from` into `to`.
-    pub cook: Vec<(u8, u8, f32)>,
-    /// `(object, substance)`: a hot object melts; its vessel then contains the substance.
-    pub melt: Vec<(ObjId, u8)>,
-    /// `(object, halves)`: cutting the object makes the halves real in its place.
-    pub slice: Vec<(ObjId, Vec<ObjId>)>,
-    /// `(object, substance)`: cutting the object dices it into the substance.
-    pub dice: Vec<(ObjId, u8)>,
-}
-
-impl Transitions {
-    /// The transitions among the objects and substances of an episode: `objs` (with BDDL
-    /// `bindings` and `future` object indices) and `substances`.
-    pub fn build(
-        kb: &KnowledgeBase,
-        objs: &[ObjStatic],
-        bindings: &[Binding],
-        substances: &[String],
-        future_objs: &[ObjId],
-    ) -> Self {
-        let sub = |name: &Option<String>| {
-            name.as_ref()
-                .and_then(|n| substances.iter().position(|s| s == n))
-                .map(|i| i as u8)
-        };
-        let mut t = Transitions::default();
-        for (i, s) in substances.iter().enumerate() {
-            if let Ok(ab) = kb.get(s)
-                && let Some(to) = sub(&ab.cooked_into)
-            {
-                let temp = ab.cook_temperature.unwrap_or(DEFAULT_COOK_C);
-                t.cook.push((i as u8, to, temp));
-            }
-        }
-        let mut halves_left: Vec<ObjId> = future_objs.to_vec();
-        for b in bindings {
-            let Binding::Obj(o) = *b else { continue };
-            let os = &objs[o as usize];
-            if os.kind != ObjKind::Movable || future_objs.contains(&o) {
-                continue;
-            }
-            let ab = &os.abilities;
-            if let Some(m) = sub(&ab.melts_into) {
-                t.melt.push((o, m));
-            }
-            if let Some(h) = &ab.sliced_into {
-                let mine: Vec<ObjId> = halves_left
-                    .iter()
-                    .copied()
-                    .filter(|&f| objs[f as usize].synset == *h)
-                    .take(2)
-                    .collect();
-                if !mine.is_empty() {
-                    halves_left.retain(|f| !mine.contains(f));
-                    t.slice.push((o, mine));
-                    continue;
-                }
-            }
-            if let Some(d) = sub(&ab.diced_into) {
-                t.dice.push((o, d));
-            }
-        }
-        t
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.cook.is_empty()
-            && self.melt.is_empty()
-            && self.slice.is_empty()
-            && self.dice.is_empty()
-    }
-}
+pub use crate::model::Transitions;
 
 /// Where a consumed object's substance goes: its container, else what it stands on.
 fn vessel(st: &SimState, es: &EpisodeStatic, o: ObjId) -> Option<ObjId> {

@@ -15,13 +15,13 @@
 //! A run's episode `i` uses variant id [`variant_id`]`(seed, i)`, so variants are independent
 //! of batching and threads, and two runs with the same seed see the same scenes.
 
-use crate::assets::{ClutterSpec, Library, SceneSpec};
 use crate::geom::{Aabb, Pose, Vec3};
 use crate::nav::NavGrid;
 use crate::rng::{Rng, mix};
 use crate::robot::RobotModel;
-use crate::state::RobotState;
-use crate::world::{WALL_THICKNESS, scene_walls};
+use crate::robot::RobotState;
+use crate::spec::{ClutterSpec, SceneSpec};
+use crate::walls::{WALL_THICKNESS, scene_walls};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -401,37 +401,10 @@ pub fn vary(
     (scene, nav)
 }
 
-impl Library {
-    /// The free-space grid of scene template `scene_idx`, built once.
-    pub fn template_nav(&self, scene_idx: usize) -> Arc<NavGrid> {
-        self.nav_grid(scene_idx, || {
-            scene_nav(&self.scenes[scene_idx], &self.robot)
-        })
-    }
-
-    /// Variant `variant` of scene `scene_idx` and its grid (a jittered layout's grid is built,
-    /// not cached).
-    pub fn scene_variant(
-        &self,
-        scene_idx: usize,
-        variation: &SceneVariation,
-        variant: u32,
-    ) -> (SceneSpec, Arc<NavGrid>) {
-        vary(
-            &self.scenes[scene_idx],
-            &self.template_nav(scene_idx),
-            variation,
-            variant,
-            &self.robot,
-            &self.clutter,
-        )
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::assets::{DoorSpec, FixtureSpec, RoomSpec};
+    use crate::spec::{DoorSpec, FixtureSpec, RoomSpec};
 
     fn robot() -> RobotModel {
         crate::robot::tests::model()
