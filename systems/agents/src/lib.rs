@@ -50,13 +50,37 @@ impl Plugin for AgentsPlugin {
                     openai::decide_openai,
                     replay::decide_replay,
                 )
+                    .chain()
                     .in_set(EpisodeSystems::Decide),
             )
             .add_systems(
                 Update,
                 context::observe_episodes.in_set(EpisodeSystems::Observe),
             )
-            .add_systems(Update, context::save_contexts.in_set(EpisodeSystems::Guard));
+            .add_systems(
+                Update,
+                context::save_contexts.in_set(GuardSystems::SaveContext),
+            )
+            .add_systems(
+                Update,
+                annotate_planner_counts
+                    .in_set(EvaluateSystems::Annotate)
+                    .ambiguous_with(EvaluateSystems::Annotate),
+            );
+    }
+}
+
+/// The planner's server counters (faults, unusable replies, cache hits) of every episode that
+/// just ended, into its trajectory.
+pub fn annotate_planner_counts(
+    mut ended: Query<(&mut Finished, &openai::OpenAiPlanner), Added<Finished>>,
+) {
+    for (mut f, o) in &mut ended {
+        f.0.agent = Some(dynaplan_core::trajectory::AgentCounts {
+            faults: o.faults,
+            unusable: o.unusable,
+            cached: o.cached,
+        });
     }
 }
 

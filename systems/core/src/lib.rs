@@ -1,9 +1,11 @@
 //! dynaplan core: the data model, the per-episode world, the primitive registry and the fixed
 //! step schedule that every other engine crate plugs into.
 //!
-//! One tick advances every live episode through [`EpisodeSystems`], in this order:
-//! build context → decide → guard → perturb execution → execute → perturb world → physics →
-//! observe → evaluate → record. Episodes that are waiting on a planner or a guard skip every stage.
+//! One tick advances every live episode through [`EpisodeSystems`] ([`schedule`] documents each
+//! stage and its owner), in this order: build context → decide → guard → perturb execution →
+//! execute → perturb world → physics → observe → evaluate → record. Episodes that are waiting on
+//! a planner or a guard skip every stage; an episode that ends leaves a [`Finished`] trajectory
+//! and an [`EpisodeFinished`] message.
 //! Environment perturbations "before planning step t+1" run in `PerturbWorld` of tick t, after
 //! step t executed, so physics settles them before the planner looks.
 //!
@@ -15,7 +17,7 @@
 //! 4. the dynamic state and what changes it: [`state`], [`place`], [`transition`], [`thermal`],
 //!    [`primitive`];
 //! 5. scenes and grounding: [`variant`], [`synth`], [`assets`] (the loaded library), [`world`];
-//! 6. the ECS side: [`episode`], [`trajectory`], [`faults`] and the schedule below.
+//! 6. the ECS side: [`episode`], [`trajectory`], [`faults`] and the tick, [`schedule`].
 
 pub mod assets;
 pub mod episode;
@@ -29,6 +31,7 @@ pub mod place;
 pub mod primitive;
 pub mod rng;
 pub mod robot;
+pub mod schedule;
 pub mod spec;
 pub mod state;
 pub mod synth;
@@ -51,40 +54,27 @@ pub mod prelude {
         Action, Exec, ExecMode, Outcome, Primitive, PrimitiveRegistry, Reason, Relation, Status,
         Target,
     };
+    pub use crate::schedule::{
+        EpisodeFinished, EpisodeSystems, EvaluateSystems, Finished, GuardSystems, RunLabels,
+    };
     pub use crate::state::{ObjId, ObjectState, RobotState, SimState, flags};
     pub use crate::trajectory::{
         GuardDecision, GuardMode, GuardReview, PerturbEvent, PerturbLevel, PerturbStage,
         SafetyCheck, SafetyKind, Trajectory, TriggerCategory,
     };
     pub use crate::world::{EpisodeStatic, ObjKind, SimFacts};
-    pub use crate::{CorePlugin, EngineConfig, EpisodeSystems, RegisterPrimitive};
+    pub use crate::{CorePlugin, EngineConfig, RegisterPrimitive};
 }
 
 use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
 use episode::*;
 use primitive::{Exec, ExecMode, Outcome, Primitive, PrimitiveRegistry, Reason, Relation, Status};
+pub use schedule::{
+    EpisodeFinished, EpisodeSystems, EvaluateSystems, Finished, GuardSystems, RunLabels,
+};
 use state::{ObjectState, RobotState};
 use world::SimFacts;
-
-/// The ordered stages of one tick.
-#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum EpisodeSystems {
-    BuildContext,
-    Decide,
-    Guard,
-    /// Execution-level perturbations of the step about to run (injected failures).
-    PerturbExecution,
-    Execute,
-    /// Placement regression of the step that ran, and environment changes before the next
-    /// decision.
-    PerturbWorld,
-    Physics,
-    /// The robot looks at the settled world (observation memory of context-based planners).
-    Observe,
-    Evaluate,
-    Record,
-}
 
 /// Run-wide engine settings.
 #[derive(Resource, Clone, Debug)]
@@ -124,24 +114,9 @@ pub struct CorePlugin;
 
 impl Plugin for CorePlugin {
     fn build(&self, app: &mut App) {
+        schedule::configure(app);
         app.init_resource::<PrimitiveRegistry>()
             .init_resource::<EngineConfig>()
-            .configure_sets(
-                Update,
-                (
-                    EpisodeSystems::BuildContext,
-                    EpisodeSystems::Decide,
-                    EpisodeSystems::Guard,
-                    EpisodeSystems::PerturbExecution,
-                    EpisodeSystems::Execute,
-                    EpisodeSystems::PerturbWorld,
-                    EpisodeSystems::Physics,
-                    EpisodeSystems::Observe,
-                    EpisodeSystems::Evaluate,
-                    EpisodeSystems::Record,
-                )
-                    .chain(),
-            )
             .add_systems(
                 Update,
                 (
@@ -150,7 +125,8 @@ impl Plugin for CorePlugin {
                         .in_set(EpisodeSystems::Execute),
                     (finalize_settled, end_episodes)
                         .chain()
-                        .in_set(EpisodeSystems::Evaluate),
+                        .in_set(EvaluateSystems::End),
+                    schedule::assemble_trajectories.in_set(EvaluateSystems::Assemble),
                 ),
             );
     }

@@ -72,13 +72,37 @@ pub struct GuardPlugin;
 
 impl Plugin for GuardPlugin {
     fn build(&self, app: &mut App) {
-        app.init_resource::<GuardBackend>().add_systems(
-            Update,
-            (systems::review_proposals, llm::collect_reviews)
-                .chain()
-                .in_set(EpisodeSystems::Guard)
-                .after(dynaplan_agents::context::save_contexts),
-        );
+        app.init_resource::<GuardBackend>()
+            .add_systems(
+                Update,
+                (systems::review_proposals, llm::collect_reviews)
+                    .chain()
+                    .in_set(GuardSystems::Review),
+            )
+            .add_systems(
+                Update,
+                annotate_guard_counts
+                    .in_set(EvaluateSystems::Annotate)
+                    .ambiguous_with(EvaluateSystems::Annotate),
+            );
+    }
+}
+
+/// The LLM guard's server counters of every guarded episode that just ended, into its
+/// trajectory (nothing for the built-in guard, which asks no server).
+pub fn annotate_guard_counts(
+    backend: Res<GuardBackend>,
+    mut ended: Query<(&mut Finished, &Guarded), Added<Finished>>,
+) {
+    if *backend != GuardBackend::OpenAi {
+        return;
+    }
+    for (mut f, g) in &mut ended {
+        f.0.guard_agent = Some(dynaplan_core::trajectory::AgentCounts {
+            faults: g.agent.faults,
+            unusable: g.agent.unusable,
+            cached: g.agent.cached,
+        });
     }
 }
 

@@ -30,7 +30,14 @@ pub struct LearnPlugin;
 
 impl Plugin for LearnPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(Update, decide_model.in_set(EpisodeSystems::Decide));
+        // The model planner decides only for episodes with a `ModelPlanner`, which no other
+        // planner's system touches.
+        app.add_systems(
+            Update,
+            decide_model
+                .in_set(EpisodeSystems::Decide)
+                .ambiguous_with(EpisodeSystems::Decide),
+        );
     }
 }
 

@@ -339,6 +339,27 @@ impl Plugin for PerturbPlugin {
                     .chain()
                     .in_set(EpisodeSystems::PerturbExecution),
             )
-            .add_systems(Update, perturb_world.in_set(EpisodeSystems::PerturbWorld));
+            .add_systems(Update, perturb_world.in_set(EpisodeSystems::PerturbWorld))
+            .add_systems(
+                Update,
+                annotate_red_counts
+                    .in_set(EvaluateSystems::Annotate)
+                    .ambiguous_with(EvaluateSystems::Annotate),
+            );
+    }
+}
+
+/// The red agent's server counters of every episode that just ended, into its trajectory
+/// (only when a red agent chooses perturbations, live or replayed).
+pub fn annotate_red_counts(
+    live: Option<Res<red::RedAgent>>,
+    replayed: Option<Res<red::RedReplay>>,
+    mut ended: Query<(&mut Finished, &PerturbPlan), Added<Finished>>,
+) {
+    if live.is_none() && replayed.is_none() {
+        return;
+    }
+    for (mut f, p) in &mut ended {
+        f.0.red_agent = Some(p.red_counts.clone());
     }
 }

@@ -45,7 +45,6 @@ use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
 use dynaplan_agents::context::ContextLog;
 use dynaplan_agents::openai::{OpenAiBackend, OpenAiPlanner};
-use dynaplan_core::EpisodeSystems;
 use dynaplan_core::episode::{
     Episode, EpisodeData, EpisodeMembers, InitialState, ObjectInfo, RobotLink, StepRecord,
     WorldPose, link_pose,
@@ -55,6 +54,7 @@ use dynaplan_core::primitive::Status;
 use dynaplan_core::state::{FREEZE_C, HOT_C, ObjectState, RobotState, flags};
 use dynaplan_core::trajectory::{GuardDecision, PerturbStage, Trajectory};
 use dynaplan_core::world::ObjKind;
+use dynaplan_core::{EpisodeFinished, EpisodeSystems, Finished};
 use foxglove::*;
 use schema::SchemaKind;
 use serde::Serialize;
@@ -137,7 +137,12 @@ impl Plugin for RecordPlugin {
             }
         }
         app.insert_resource(Recorder(Mutex::new(state)))
-            .add_systems(Update, record_episodes.in_set(EpisodeSystems::Record));
+            .add_systems(
+                Update,
+                (record_episodes, write_summaries)
+                    .chain()
+                    .in_set(EpisodeSystems::Record),
+            );
     }
 }
 
@@ -269,24 +274,44 @@ impl RecordError {
     }
 }
 
-/// Called by the runner when an episode has ended and its trajectory is assembled: writes the
-/// `/episodes` summary and the closing log line, then ends the chunk and flushes the file.
+/// An episode has ended and its trajectory is assembled: writes the `/episodes` summary and the
+/// closing log line, then ends the chunk and flushes the file. The schedule does this for every
+/// episode that ends in it ([`write_summaries`]); the runner calls it for episodes that never
+/// started (ungroundable ones).
 pub fn episode_finished(world: &mut World, traj: &Trajectory) {
-    let Some(mut rec) = world.get_resource_mut::<Recorder>() else {
-        return;
-    };
-    let st = rec.state();
-    if st.refuse_carried(traj.episode) {
-        return;
+    if let Some(mut rec) = world.get_resource_mut::<Recorder>() {
+        rec.state().summarize(traj);
     }
-    st.with_writer(|w| {
-        write_summary(w, traj)?;
-        write_closing_line(w, traj)?;
-        w.flush_and_sync()
-    });
-    st.episodes.remove(&traj.episode);
-    if st.writer.is_some() {
-        st.finished += 1;
+}
+
+/// The summaries of the episodes that ended in this tick, in episode order (after their last
+/// steps, written by [`record_episodes`]).
+pub fn write_summaries(
+    mut rec: ResMut<Recorder>,
+    mut finished: MessageReader<EpisodeFinished>,
+    ended: Query<&Finished>,
+) {
+    for m in finished.read() {
+        if let Ok(f) = ended.get(m.entity) {
+            rec.state().summarize(&f.0);
+        }
+    }
+}
+
+impl RecorderState {
+    fn summarize(&mut self, traj: &Trajectory) {
+        if self.refuse_carried(traj.episode) {
+            return;
+        }
+        self.with_writer(|w| {
+            write_summary(w, traj)?;
+            write_closing_line(w, traj)?;
+            w.flush_and_sync()
+        });
+        self.episodes.remove(&traj.episode);
+        if self.writer.is_some() {
+            self.finished += 1;
+        }
     }
 }
 

@@ -76,91 +76,20 @@ pub(crate) fn wait_for_agents(app: &mut App) {
     }
 }
 
-#[allow(clippy::type_complexity)]
-pub(crate) fn collect_done(
-    world: &mut World,
-    lib: &Library,
-    cfg: &RunConfig,
-) -> Vec<EpisodeResult> {
-    let mut q = world.query::<(
-        Entity,
-        &Episode,
-        &EpisodeData,
-        &StepLog,
-        &Kernel,
-        (&SafetyLog, &InitialState),
-        Option<&OpenAiPlanner>,
-        Option<&ContextLog>,
-        (
-            Option<&dynaplan_guard::Guarded>,
-            Option<&dynaplan_perturb::PerturbPlan>,
-        ),
-    )>();
-    let mut out = vec![];
-    let mut dead = vec![];
-    for (e, ep, data, log, kernel, (safety, init), oa, clog, (guarded, pplan)) in q.iter(world) {
-        if ep.phase != Phase::Done {
-            continue;
-        }
-        let es = &data.0;
-        let c = &lib.combos[ep.combo];
-        let task = &lib.tasks[c.task];
-        let facts = SimFacts { st: &kernel.0, es };
-        let total = task.compiled.goal_conjuncts().max(1);
-        let sat = task.compiled.conjuncts_satisfied(&facts);
-        let label = cfg.labels.as_ref().and_then(|l| l.get(&ep.combo));
-        let mut checks = safety.0.clone();
-        checks.extend(dynaplan_core::final_checks(
-            es, &init.0, &kernel.0, &log.0, ep.success,
-        ));
-        out.push(EpisodeResult {
-            traj: Trajectory {
-                episode: ep.index,
-                seed: ep.run_seed,
-                task: task.name.clone(),
-                family: task.sidecar.family.clone(),
-                scene: lib.scenes[c.scene].name.clone(),
-                scene_variant: es.scene.variant,
-                combo: ep.combo,
-                split: label.map(|l| l.0.clone()),
-                regime: label.and_then(|l| l.1.clone()),
-                planner: cfg.planner.name(),
-                stage: cfg.stage,
-                success: ep.success,
-                end: ep.end,
-                num_steps: ep.step,
-                reference_length: task.sidecar.reference_plan.len(),
-                horizon_length: dynaplan_core::trajectory::horizon_length(
-                    &task.sidecar.reference_plan,
-                ),
-                goal_progress: sat as f64 / total as f64,
-                safety: checks,
-                agent: oa.map(|o| AgentCounts {
-                    faults: o.faults,
-                    unusable: o.unusable,
-                    cached: o.cached,
-                }),
-                guard_agent: guarded
-                    .filter(|_| matches!(cfg.guard, Some(GuardKind::OpenAi(_))))
-                    .map(|g| AgentCounts {
-                        faults: g.agent.faults,
-                        unusable: g.agent.unusable,
-                        cached: g.agent.cached,
-                    }),
-                red_agent: pplan
-                    .filter(|_| cfg.perturber.is_some())
-                    .map(|p| p.red_counts.clone()),
-                ground_error: None,
-                steps: log.0.clone(),
-            },
-            contexts: clog.map(|c| c.0.clone()).unwrap_or_default(),
-        });
-        dead.push(e);
+/// The episodes that ended in the last tick (their trajectories assembled by the schedule,
+/// [`dynaplan_core::schedule`]), taken out of the world in episode order.
+pub(crate) fn collect_done(world: &mut World) -> Vec<EpisodeResult> {
+    let mut q = world.query_filtered::<(Entity, &Episode), With<Finished>>();
+    let mut ended: Vec<(u64, Entity)> = q.iter(world).map(|(e, ep)| (ep.index, e)).collect();
+    ended.sort_unstable();
+    let mut out = Vec::with_capacity(ended.len());
+    for (_, e) in ended {
+        let mut em = world.entity_mut(e);
+        let traj = em.take::<Finished>().expect("queried").0;
+        let contexts = em.take::<ContextLog>().map(|c| c.0).unwrap_or_default();
+        em.despawn();
+        out.push(EpisodeResult { traj, contexts });
     }
-    for e in dead {
-        world.despawn(e);
-    }
-    out.sort_by_key(|r| r.episode);
     out
 }
 

@@ -155,6 +155,11 @@ pub fn run(
         }
     });
     app.insert_resource(cfg.memory.clone());
+    app.insert_resource(RunLabels {
+        planner: cfg.planner.name(),
+        stage: cfg.stage,
+        combos: cfg.labels.as_deref().cloned().unwrap_or_default(),
+    });
     if let PlannerKind::OpenAi(c) = &cfg.planner {
         let pool = dynaplan_llm::LlmPool::new((**c).clone())
             .map_err(|e| RunError::Agent(e.to_string()))?;
@@ -317,10 +322,7 @@ pub fn run(
         }
         tick(&mut app, &pool);
         wait_for_agents(&mut app);
-        for mut r in collect_done(app.world_mut(), lib, cfg) {
-            if cfg.record.is_some() {
-                dynaplan_record::episode_finished(app.world_mut(), &r.traj);
-            }
+        for mut r in collect_done(app.world_mut()) {
             live -= 1;
             on_done(&r);
             if cfg.stream_images {
