@@ -426,7 +426,8 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
             reasoning,
         } => {
             dynaplan::jobs::prepare_out(&out, dynaplan::jobs::outputs::EXPORT, force, false)?;
-            let what = dynaplan::jobs::export(&from, &out, reasoning)?;
+            let what =
+                dynaplan::jobs::export_with(&from, &out, reasoning, &crate::plugins::catalogue())?;
             println!(
                 "exported {what} from {} to {}",
                 from.display(),

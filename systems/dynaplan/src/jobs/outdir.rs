@@ -6,14 +6,27 @@ use super::*;
 /// sft/ for synthesis logs and metrics.json / report.md / report.html for eval logs.
 ///
 /// `reasoning` overrides where the SFT targets carry their reasoning (default: as recorded).
+/// A log recorded with `--plugin`s needs [`export_with`] and a catalogue that has them (the SFT
+/// system prompt lists their primitives).
 pub fn export(
     path: &Path,
     out: &Path,
     reasoning: Option<crate::sft::ReasoningMode>,
 ) -> Result<String, JobError> {
+    export_with(path, out, reasoning, &crate::PluginCatalogue::new())
+}
+
+/// [`export`], resolving the log's plugin names through `plugins`.
+pub fn export_with(
+    path: &Path,
+    out: &Path,
+    reasoning: Option<crate::sft::ReasoningMode>,
+    plugins: &crate::PluginCatalogue,
+) -> Result<String, JobError> {
     let log = read_any_log(path)?;
     let spec = spec_of(&log, path)?;
-    let cfg = spec.config();
+    let mut cfg = spec.config();
+    cfg.setup = plugins.setup(&spec.plugins)?;
     let results = logged_results(&log);
     match (spec.command.as_str(), spec.stage) {
         (_, Some(stage)) => {
