@@ -106,8 +106,9 @@ pub struct OpenAiBackend {
     pub model: String,
 }
 
-/// Per-episode state of an `openai` planner.
+/// Per-episode state of an `openai` planner (the episode then gets a context built each step).
 #[derive(Component, Clone, Debug, Default)]
+#[require(crate::context::NeedsContext, crate::context::PlannerContext)]
 pub struct OpenAiPlanner {
     pub pending: Option<Ticket>,
     /// Server faults (timeouts, HTTP errors, bad bodies) seen by this episode.

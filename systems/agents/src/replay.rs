@@ -24,6 +24,7 @@ pub struct ReplayBackend {
 /// Marks an episode whose `openai` planner is replayed from recorded replies. The episode also
 /// carries an [`OpenAiPlanner`] (so counters and the reply log look like the original run's).
 #[derive(Component, Clone, Debug, Default)]
+#[require(OpenAiPlanner)]
 pub struct ReplayPlanner {
     /// Steps with no recorded reply (the log and the replay diverged).
     pub missing: u32,

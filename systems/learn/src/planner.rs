@@ -18,8 +18,12 @@ pub struct ModelBackend {
     pub policy: Arc<Policy>,
 }
 
-/// Per-episode state of a `model` planner.
+/// Per-episode state of a `model` planner (the episode then gets a context built each step).
 #[derive(Component, Clone, Debug, Default)]
+#[require(
+    dynaplan_agents::context::NeedsContext,
+    dynaplan_agents::context::PlannerContext
+)]
 pub struct ModelPlanner {
     /// (step, reply text) per decision.
     pub replies: Vec<(u32, String)>,

@@ -87,7 +87,11 @@ impl Plugin for PhysicsPlugin {
             .add_systems(
                 Update,
                 (
-                    init_episode_physics.in_set(PhysicsSystems::Init),
+                    // Apps that keep the plugin in a symbolic run (the runner leaves it out)
+                    // build no rapier worlds.
+                    init_episode_physics
+                        .run_if(|c: Res<EngineConfig>| c.mode == ExecMode::Physical)
+                        .in_set(PhysicsSystems::Init),
                     sync_bodies.in_set(PhysicsSystems::Sync),
                     step_awake_worlds.in_set(PhysicsSystems::Step),
                     write_back_poses.in_set(PhysicsSystems::Writeback),
@@ -234,12 +238,8 @@ type ObjPoses<'w, 's> =
 /// Create the rapier world of new episodes and settle their initial placements.
 pub fn init_episode_physics(
     mut commands: Commands,
-    config: Res<EngineConfig>,
     episodes: Query<(Entity, &EpisodeData, &Kernel), Without<EpisodePhysics>>,
 ) {
-    if config.mode != ExecMode::Physical {
-        return;
-    }
     for (e, data, kernel) in &episodes {
         let p = build_world(&data.0, &kernel.0);
         commands.entity(e).insert(p);

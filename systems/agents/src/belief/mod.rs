@@ -74,8 +74,10 @@ const SEARCH_UNLOCATED: oracle::SearchLimits = oracle::SearchLimits {
     max_nodes: 20_000,
 };
 
-/// The planner component: noise rate and the planner's own memory.
+/// The planner component: noise rate and the planner's own memory (the episode then gets a
+/// context built each step).
 #[derive(Component, Clone, Debug)]
+#[require(crate::context::NeedsContext, crate::context::PlannerContext)]
 pub struct BeliefPlanner {
     pub noise: f32,
     pub memory: BeliefMemory,

@@ -2,13 +2,11 @@
 //! schedule until all end, and collects their trajectories in episode order.
 
 use crate::DynaplanPlugins;
-use bevy_app::App;
+use bevy_app::{App, PluginGroup};
 use bevy_ecs::prelude::*;
 use dynaplan_agents::OraclePlanner;
 use dynaplan_agents::belief::BeliefPlanner;
-use dynaplan_agents::context::{
-    ContextLog, MemoryConfig, NeedsContext, PlannerContext, SavedContext,
-};
+use dynaplan_agents::context::{ContextLog, MemoryConfig, SavedContext};
 use dynaplan_agents::openai::{OpenAiBackend, OpenAiPlanner, planner_system_prompt};
 use dynaplan_core::assets::Library;
 use dynaplan_core::episode::{EpisodeSpawn, spawn_episode};
@@ -32,7 +30,13 @@ pub fn build_app(mode: ExecMode) -> App {
 /// Like [`build_app`], with `extra` adding plugins before the app is finished.
 pub fn build_app_with(mode: ExecMode, extra: impl FnOnce(&mut App)) -> App {
     let mut app = App::new();
-    app.add_plugins(DynaplanPlugins);
+    // A symbolic run has no rigid bodies: the physics plugin is left out, not skipped.
+    app.add_plugins(match mode {
+        ExecMode::Physical => DynaplanPlugins.build(),
+        ExecMode::Symbolic => DynaplanPlugins
+            .build()
+            .disable::<dynaplan_physics::PhysicsPlugin>(),
+    });
     // The stages are a chain, so the multi-threaded executor has nothing to overlap; parallel
     // work happens inside systems (rayon), per episode.
     app.edit_schedule(bevy_app::Update, |s| {
@@ -281,34 +285,18 @@ pub fn run(
                         ..Default::default()
                     });
                 }
+                // Planners that read a context require its components (`#[require]`).
                 PlannerKind::Belief { noise } => {
-                    em.insert((
-                        BeliefPlanner::new(*noise),
-                        NeedsContext,
-                        PlannerContext::default(),
-                    ));
+                    em.insert(BeliefPlanner::new(*noise));
                 }
                 PlannerKind::OpenAi(_) => {
-                    em.insert((
-                        OpenAiPlanner::default(),
-                        NeedsContext,
-                        PlannerContext::default(),
-                    ));
+                    em.insert(OpenAiPlanner::default());
                 }
                 PlannerKind::Model { .. } => {
-                    em.insert((
-                        dynaplan_learn::ModelPlanner::default(),
-                        NeedsContext,
-                        PlannerContext::default(),
-                    ));
+                    em.insert(dynaplan_learn::ModelPlanner::default());
                 }
                 PlannerKind::Replay { .. } => {
-                    em.insert((
-                        dynaplan_agents::replay::ReplayPlanner::default(),
-                        OpenAiPlanner::default(),
-                        NeedsContext,
-                        PlannerContext::default(),
-                    ));
+                    em.insert(dynaplan_agents::replay::ReplayPlanner::default());
                 }
             }
             if cfg.save_contexts || cfg.record.is_some() {
@@ -355,4 +343,39 @@ pub fn run(
         .into_iter()
         .map(|r| r.expect("every episode ran"))
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn symbolic_apps_leave_the_physics_plugin_out() {
+        let lib = crate::load_library(&crate::default_assets()).expect("bundled assets");
+        for (mode, physics) in [(ExecMode::Symbolic, false), (ExecMode::Physical, true)] {
+            let mut app = build_app(mode);
+            assert_eq!(
+                app.is_plugin_added::<dynaplan_physics::PhysicsPlugin>(),
+                physics,
+                "{mode:?}"
+            );
+            let spawn = prepare_episode(&lib, &[0], 0, 0).expect("grounds");
+            let e = spawn_episode(app.world_mut(), spawn);
+            app.world_mut()
+                .entity_mut(e)
+                .insert(OraclePlanner::default());
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .build()
+                .unwrap();
+            tick(&mut app, &pool);
+            assert_eq!(
+                app.world()
+                    .get::<dynaplan_physics::EpisodePhysics>(e)
+                    .is_some(),
+                physics,
+                "{mode:?}: a rapier world only with physics"
+            );
+        }
+    }
 }
