@@ -149,7 +149,7 @@ pub trait Primitive: Send + Sync + 'static {
     fn description(&self) -> &'static str;
     /// Why this action (with `args`) is the right next step, in terms the robot could observe
     /// (the guard's explanations of the actions it suggests). `None`: the guard says it is
-    /// the next step the scene allows. The built-ins' explanations are the guard's own.
+    /// the next step the scene allows. Every built-in gives one.
     fn justify(&self, _args: &[String]) -> Option<String> {
         None
     }

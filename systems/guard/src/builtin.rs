@@ -80,36 +80,14 @@ fn dry_run(
     (out, next)
 }
 
-/// Why `a` is the right next step, in observable terms: the built-ins' explanations, else the
-/// primitive's own [`Primitive::justify`] (plugin primitives).
+/// Why `a` is the right next step, in observable terms: the primitive's own explanation
+/// ([`Primitive::justify`]; every built-in gives one), else that it is the next step the scene
+/// allows.
 pub fn why(registry: &PrimitiveRegistry, a: &Action) -> String {
-    let x = a.args.first().map(String::as_str).unwrap_or("");
-    let y = a.args.get(1).map(String::as_str).unwrap_or("");
-    match a.primitive.as_str() {
-        "NAVIGATE_TO" => format!("{x} is not within reach from where the robot stands"),
-        "OPEN" => format!("{x} is closed and has to be opened first"),
-        "CLOSE" => format!("{x} is open and should be closed"),
-        "TOGGLE_OFF" => format!("{x} is still running and has to be switched off"),
-        "TOGGLE_ON" => format!("{x} has to be running for the next step"),
-        "GRASP" => format!("{x} is needed in hand for what comes next"),
-        "RELEASE" => "the hand has to be free for what comes next".into(),
-        "PLACE_ON_TOP" => format!("{x} belongs on {y}"),
-        "PLACE_INSIDE" => format!("{x} belongs in {y}"),
-        "WIPE" => format!("{x} is dirty and {y} is ready to clean it"),
-        "SOAK_UNDER" | "SOAK_INSIDE" => format!("{x} has to be wet before it can clean"),
-        "FILL_WITH" => format!("{x} has to be filled from {y}"),
-        "POUR_INTO" => format!("{y} needs what {x} holds"),
-        "CUT" => format!("{x} has to be cut"),
-        "SPREAD" => format!("{y} needs {x}"),
-        "WAIT_FOR_COOKED" | "WAIT_FOR_WASHED" | "WAIT_FOR_FROZEN" | "WAIT" => {
-            "the change takes time and nothing else is needed meanwhile".into()
-        }
-        "DONE" => "everything the task asks for is in place".into(),
-        other => registry
-            .get(other)
-            .and_then(|p| p.justify(&a.args))
-            .unwrap_or_else(|| "it is the next step the scene allows toward the task".into()),
-    }
+    registry
+        .get(&a.primitive)
+        .and_then(|p| p.justify(&a.args))
+        .unwrap_or_else(|| "it is the next step the scene allows toward the task".into())
 }
 
 /// What changed, since the last step was reviewed, beyond what that step did: open/closed and
@@ -459,8 +437,21 @@ mod tests {
     }
 
     #[test]
-    fn plugin_primitives_explain_themselves_and_builtins_keep_the_guards_text() {
+    fn every_primitive_explains_itself() {
         let mut reg = PrimitiveRegistry::default();
+        dynaplan_skills::primitives::register_builtins(&mut reg);
+        let generic = "it is the next step the scene allows toward the task";
+        for p in reg.iter() {
+            let args: Vec<String> = (0..p.arity()).map(|i| format!("obj_{i}")).collect();
+            let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+            let text = why(&reg, &Action::new(p.name(), &refs));
+            assert_ne!(text, generic, "{} explains itself", p.name());
+            if let Some(x) = refs.first()
+                && !p.name().starts_with("WAIT")
+            {
+                assert!(text.contains(x), "{}: {text}", p.name());
+            }
+        }
         reg.register(Polish);
         reg.register(Silent);
         let a = |s: &str| Action::parse(s).unwrap();
@@ -472,6 +463,10 @@ mod tests {
         assert_eq!(
             why(&reg, &a("OPEN(fridge_1)")),
             "fridge_1 is closed and has to be opened first"
+        );
+        assert_eq!(
+            why(&reg, &a("POUR_INTO(jug_1, pot_1)")),
+            "pot_1 needs what jug_1 holds"
         );
     }
 }

@@ -1,6 +1,6 @@
 //! Termination: DONE.
 
-use super::meta;
+use super::{justify, meta};
 use dynaplan_core::prelude::*;
 
 /// Built-in primitive `Done`.
@@ -8,6 +8,7 @@ pub struct Done;
 
 impl Primitive for Done {
     meta!("DONE", 0, "DONE()", "propose task termination");
+    justify!(|_x, _y| "everything the task asks for is in place".into());
     fn execute(&self, ex: &mut Exec<'_>, _args: &[Target]) -> Outcome {
         let goal = ex.es.task.compiled.goal_holds(&SimFacts {
             st: ex.st,

@@ -1,7 +1,7 @@
 //! Substances: SOAK_UNDER, SOAK_INSIDE, FILL_WITH, POUR_INTO, SPREAD.
 
-use super::meta;
 use super::{binary, objs_where, run};
+use super::{justify, meta};
 use crate::ops::{self, Check, bits, name};
 use dynaplan_core::prelude::*;
 
@@ -38,6 +38,7 @@ impl Primitive for SoakUnder {
         "SOAK_UNDER(object, liquid_source)",
         "saturate a held object under a running liquid source"
     );
+    justify!(|x, _y| format!("{x} has to be wet before it can clean"));
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         let xs: Vec<ObjId> = ex.st.robot.held.into_iter().collect();
         let ys = objs_where(ex, pool, |o| {
@@ -86,6 +87,7 @@ impl Primitive for SoakInside {
         "SOAK_INSIDE(object, container)",
         "saturate a held object in a container holding a liquid"
     );
+    justify!(|x, _y| format!("{x} has to be wet before it can clean"));
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         let xs: Vec<ObjId> = ex.st.robot.held.into_iter().collect();
         let ys = objs_where(ex, pool, |o| liquid_in(ex, o).is_some());
@@ -125,6 +127,7 @@ impl Primitive for FillWith {
         "FILL_WITH(container, source)",
         "fill a container from a source"
     );
+    justify!(|x, y| format!("{x} has to be filled from {y}"));
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         let xs = objs_where(ex, pool, |o| {
             ex.es.objs[o as usize].abilities.fillable && ex.st.st(o).filled == 0
@@ -194,6 +197,7 @@ impl Primitive for PourInto {
         "POUR_INTO(source, target)",
         "pour the held source's contents into a target"
     );
+    justify!(|x, y| format!("{y} needs what {x} holds"));
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         let xs: Vec<ObjId> = ex
             .st
@@ -249,6 +253,7 @@ impl Primitive for Spread {
         "SPREAD(substance, surface)",
         "spread a substance from its container onto a surface"
     );
+    justify!(|x, y| format!("{y} needs {x}"));
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         let subs: Vec<Target> = pool
             .iter()

@@ -1,7 +1,7 @@
 //! Hand and placement: GRASP, PLACE_ON_TOP, PLACE_INSIDE, RELEASE.
 
-use super::meta;
 use super::{binary, is_movable, objs_where, run, unary};
+use super::{justify, meta};
 use crate::ops::{self, name};
 use dynaplan_core::place::drop_pose;
 use dynaplan_core::prelude::*;
@@ -23,6 +23,7 @@ impl Primitive for Grasp {
         "GRASP(object)",
         "grasp the object with the hand"
     );
+    justify!(|x, _y| format!("{x} is needed in hand for what comes next"));
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         if ex.st.robot.held.is_none() {
             unary(out, objs_where(ex, pool, |o| is_movable(ex, o)));
@@ -60,6 +61,7 @@ impl Primitive for PlaceOnTop {
         "PLACE_ON_TOP(object, surface)",
         "place an object on a support surface"
     );
+    justify!(|x, y| format!("{x} belongs on {y}"));
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         let xs = match ex.st.robot.held {
             Some(h) => vec![h],
@@ -84,6 +86,7 @@ impl Primitive for PlaceInside {
         "PLACE_INSIDE(object, container)",
         "place an object inside a container"
     );
+    justify!(|x, y| format!("{x} belongs in {y}"));
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         let xs = match ex.st.robot.held {
             Some(h) => vec![h],
@@ -108,6 +111,7 @@ impl Primitive for Release {
         "RELEASE()",
         "release the currently held object"
     );
+    justify!(|_x, _y| "the hand has to be free for what comes next".into());
     fn candidates(&self, ex: &Exec<'_>, _pool: &[Target], out: &mut Vec<Vec<Target>>) {
         if ex.st.robot.held.is_some() {
             out.push(vec![]);

@@ -66,11 +66,23 @@ macro_rules! meta {
     };
 }
 
+/// The guard's explanation of an action of this primitive ([`Primitive::justify`]): `x` and `y`
+/// are its first two arguments (empty when absent).
+macro_rules! justify {
+    (|$x:ident, $y:ident| $text:expr) => {
+        fn justify(&self, args: &[String]) -> Option<String> {
+            let $x = args.first().map(String::as_str).unwrap_or("");
+            let $y = args.get(1).map(String::as_str).unwrap_or("");
+            Some($text)
+        }
+    };
+}
+
 pub(crate) fn is_movable(ex: &Exec<'_>, o: ObjId) -> bool {
     ex.es.objs[o as usize].kind == ObjKind::Movable
 }
 
-pub(crate) use meta;
+pub(crate) use {justify, meta};
 
 /// Register the 21 built-ins.
 pub fn register_builtins(reg: &mut PrimitiveRegistry) {

@@ -1,6 +1,6 @@
 //! Moving the base: NAVIGATE_TO.
 
-use super::meta;
+use super::{justify, meta};
 use super::{objs_where, run, unary};
 use crate::ops::{self, name};
 use dynaplan_core::faults;
@@ -16,6 +16,7 @@ impl Primitive for NavigateTo {
         "NAVIGATE_TO(target)",
         "move to a reachable pose near the target"
     );
+    justify!(|x, _y| format!("{x} is not within reach from where the robot stands"));
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         unary(
             out,

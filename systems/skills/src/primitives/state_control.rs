@@ -1,6 +1,6 @@
 //! Articulation and switches: OPEN, CLOSE, TOGGLE_ON, TOGGLE_OFF.
 
-use super::meta;
+use super::{justify, meta};
 use super::{objs_where, run, unary};
 use crate::ops::{self, name};
 use dynaplan_core::prelude::*;
@@ -47,6 +47,7 @@ fn set_open(ex: &mut Exec<'_>, args: &[Target], open: bool) -> Outcome {
 
 impl Primitive for Open {
     meta!("OPEN", 1, "OPEN(object)", "open an openable object");
+    justify!(|x, _y| format!("{x} is closed and has to be opened first"));
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         openable_args(ex, pool, out, true);
     }
@@ -57,6 +58,7 @@ impl Primitive for Open {
 
 impl Primitive for Close {
     meta!("CLOSE", 1, "CLOSE(object)", "close an openable object");
+    justify!(|x, _y| format!("{x} is open and should be closed"));
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         openable_args(ex, pool, out, false);
     }
@@ -100,6 +102,7 @@ impl Primitive for ToggleOn {
         "TOGGLE_ON(object)",
         "turn on a toggleable object"
     );
+    justify!(|x, _y| format!("{x} has to be running for the next step"));
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         unary(
             out,
@@ -120,6 +123,7 @@ impl Primitive for ToggleOff {
         "TOGGLE_OFF(object)",
         "turn off a toggleable object"
     );
+    justify!(|x, _y| format!("{x} is still running and has to be switched off"));
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         unary(
             out,

@@ -1,6 +1,6 @@
 //! Letting time pass: WAIT, WAIT_FOR_COOKED, WAIT_FOR_WASHED, WAIT_FOR_FROZEN.
 
-use super::meta;
+use super::{justify, meta};
 use super::{objs_where, run, unary};
 use crate::ops::{self, name};
 use dynaplan_core::prelude::*;
@@ -22,6 +22,7 @@ pub struct WaitForFrozen;
 
 impl Primitive for Wait {
     meta!("WAIT", 0, "WAIT()", "wait briefly while time passes");
+    justify!(|_x, _y| "the change takes time and nothing else is needed meanwhile".into());
     fn execute(&self, _ex: &mut Exec<'_>, _args: &[Target]) -> Outcome {
         Outcome::success("waited").with_ticks(WAIT_TICKS)
     }
@@ -46,6 +47,7 @@ impl Primitive for WaitForCooked {
         "WAIT_FOR_COOKED(object)",
         "wait until the object becomes cooked"
     );
+    justify!(|_x, _y| "the change takes time and nothing else is needed meanwhile".into());
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         unary(
             out,
@@ -103,6 +105,7 @@ impl Primitive for WaitForWashed {
         "WAIT_FOR_WASHED(object)",
         "wait until the object is washed (no longer covered)"
     );
+    justify!(|_x, _y| "the change takes time and nothing else is needed meanwhile".into());
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         unary(out, objs_where(ex, pool, |o| ex.st.st(o).covered != 0));
     }
@@ -139,6 +142,7 @@ impl Primitive for WaitForFrozen {
         "WAIT_FOR_FROZEN(object)",
         "wait until the object becomes frozen"
     );
+    justify!(|_x, _y| "the change takes time and nothing else is needed meanwhile".into());
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         unary(
             out,

@@ -1,7 +1,7 @@
 //! Tools: WIPE (a cleaning tool) and CUT (a slicer).
 
-use super::meta;
 use super::{binary, objs_where, run, unary};
+use super::{justify, meta};
 use crate::ops::{self, bits, name};
 use dynaplan_core::prelude::*;
 
@@ -64,6 +64,7 @@ impl Primitive for Wipe {
         "WIPE(target, tool)",
         "remove a covering substance from a dirty target with a held cleaning tool"
     );
+    justify!(|x, y| format!("{x} is dirty and {y} is ready to clean it"));
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         let targets = objs_where(ex, pool, |o| ex.st.st(o).covered != 0);
         let tools = objs_where(ex, pool, |o| {
@@ -120,6 +121,7 @@ impl Primitive for Wipe {
 
 impl Primitive for Cut {
     meta!("CUT", 1, "CUT(object)", "cut the object with a held slicer");
+    justify!(|x, _y| format!("{x} has to be cut"));
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
         unary(
             out,
