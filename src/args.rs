@@ -83,6 +83,99 @@ impl PluginArgs {
     }
 }
 
+/// The flags of one agent server (the planner's, the red agent's, the guard's): the same seven
+/// for each role, under the role's prefix (`--base-url`, `--perturber-base-url`,
+/// `--guard-base-url`, ...), with the same defaults and bounds.
+macro_rules! endpoint_args {
+    ($name:ident, $prefix:literal, $id:literal, $who:literal) => {
+        #[derive(clap::Args, Clone)]
+        pub(crate) struct $name {
+            #[arg(
+                long = concat!($prefix, "base-url"),
+                id = concat!($id, "base_url"),
+                value_name = "URL",
+                help = concat!($who, ": base URL of the OpenAI-compatible API, e.g. http://127.0.0.1:8000/v1")
+            )]
+            pub(crate) base_url: Option<String>,
+            #[arg(
+                long = concat!($prefix, "model"),
+                id = concat!($id, "model"),
+                value_name = "MODEL",
+                help = concat!($who, ": model name")
+            )]
+            pub(crate) model: Option<String>,
+            #[arg(
+                long = concat!($prefix, "api-key-env"),
+                id = concat!($id, "api_key_env"),
+                value_name = "VAR",
+                help = concat!($who, ": environment variable holding the API key (never logged). Default: OPENAI_API_KEY, sent if set; a variable named here must be set")
+            )]
+            pub(crate) api_key_env: Option<String>,
+            #[arg(
+                long = concat!($prefix, "cache"),
+                id = concat!($id, "cache"),
+                value_name = "FILE",
+                help = concat!($who, ": persistent response cache (an embedded database file)")
+            )]
+            pub(crate) cache: Option<PathBuf>,
+            #[arg(
+                long = concat!($prefix, "timeout"),
+                id = concat!($id, "timeout"),
+                value_name = "SECONDS",
+                default_value_t = dynaplan_llm::DEFAULT_TIMEOUT_SECS as f64,
+                value_parser = parse_timeout,
+                help = concat!($who, ": per-attempt timeout in seconds (the default suits a CPU server: a long prompt through llama.cpp on 2 cores takes minutes)")
+            )]
+            pub(crate) timeout: f64,
+            #[arg(
+                long = concat!($prefix, "retries"),
+                id = concat!($id, "retries"),
+                value_name = "N",
+                default_value_t = 3,
+                help = concat!($who, ": retries on 429/5xx/timeouts")
+            )]
+            pub(crate) retries: u32,
+            #[arg(
+                long = concat!($prefix, "max-in-flight"),
+                id = concat!($id, "max_in_flight"),
+                value_name = "N",
+                default_value_t = 256,
+                value_parser = parse_in_flight,
+                help = concat!($who, ": requests in flight at most")
+            )]
+            pub(crate) max_in_flight: usize,
+        }
+
+        impl $name {
+            /// The client configuration these flags give; `role` names the choice that needs
+            /// them in the error when the URL or the model is missing.
+            pub(crate) fn client(&self, role: &str) -> Result<dynaplan_llm::ClientConfig> {
+                let (Some(url), Some(model)) = (&self.base_url, &self.model) else {
+                    bail!(
+                        "{role} needs --{}base-url and --{}model",
+                        $prefix,
+                        $prefix
+                    );
+                };
+                let mut c = dynaplan_llm::ClientConfig::new(url.clone(), model.clone());
+                c.api_key_env = Some(key_env(
+                    concat!("--", $prefix, "api-key-env"),
+                    self.api_key_env.as_deref(),
+                )?);
+                c.cache_path = self.cache.clone();
+                c.timeout = std::time::Duration::from_secs_f64(self.timeout);
+                c.max_retries = self.retries;
+                c.max_in_flight = self.max_in_flight;
+                Ok(c)
+            }
+        }
+    };
+}
+
+endpoint_args!(PlannerEndpoint, "", "", "openai");
+endpoint_args!(PerturberEndpoint, "perturber-", "perturber_", "Red agent");
+endpoint_args!(GuardEndpoint, "guard-", "guard_", "Guard model");
+
 #[derive(clap::Args, Clone)]
 pub(crate) struct PlannerArgs {
     /// Planner: oracle (privileged search), belief (context only), openai (chat model),
@@ -92,29 +185,8 @@ pub(crate) struct PlannerArgs {
     /// belief: rate of random actions (0..1). Default: 0 (synthesize: 0.3).
     #[arg(long)]
     pub(crate) noise: Option<f32>,
-    /// openai: base URL of the OpenAI-compatible API, e.g. http://127.0.0.1:8000/v1.
-    #[arg(long)]
-    pub(crate) base_url: Option<String>,
-    /// openai: model name.
-    #[arg(long)]
-    pub(crate) model: Option<String>,
-    /// openai: environment variable holding the API key (never logged). Default:
-    /// OPENAI_API_KEY, sent if set; a variable named here must be set.
-    #[arg(long)]
-    pub(crate) api_key_env: Option<String>,
-    /// openai: per-attempt timeout in seconds (the default suits a CPU server: a long prompt
-    /// through llama.cpp on 2 cores takes minutes).
-    #[arg(long, default_value_t = dynaplan_llm::DEFAULT_TIMEOUT_SECS as f64, value_parser = parse_timeout)]
-    pub(crate) timeout: f64,
-    /// openai: retries on 429/5xx/timeouts.
-    #[arg(long, default_value_t = 3)]
-    pub(crate) retries: u32,
-    /// openai: requests in flight at most.
-    #[arg(long, default_value_t = 256, value_parser = parse_in_flight)]
-    pub(crate) max_in_flight: usize,
-    /// openai: persistent response cache (an embedded database file).
-    #[arg(long)]
-    pub(crate) cache: Option<PathBuf>,
+    #[command(flatten)]
+    pub(crate) endpoint: PlannerEndpoint,
     /// openai: sampling temperature.
     #[arg(long, default_value_t = 0.0)]
     pub(crate) temperature: f64,
@@ -180,15 +252,7 @@ impl PlannerArgs {
                 PlannerKind::Belief { noise }
             }
             "openai" => {
-                let (Some(url), Some(model)) = (&self.base_url, &self.model) else {
-                    bail!("--planner openai needs --base-url and --model");
-                };
-                let mut c = dynaplan_llm::ClientConfig::new(url.clone(), model.clone());
-                c.api_key_env = Some(key_env("--api-key-env", self.api_key_env.as_deref())?);
-                c.timeout = std::time::Duration::from_secs_f64(self.timeout);
-                c.max_retries = self.retries;
-                c.max_in_flight = self.max_in_flight;
-                c.cache_path = self.cache.clone();
+                let mut c = self.endpoint.client("--planner openai")?;
                 c.temperature = self.temperature;
                 c.max_tokens = self.max_tokens;
                 c.constrain = self.constrain;
@@ -321,26 +385,8 @@ pub(crate) struct PerturberArgs {
     /// candidates; the sampler is its fallback).
     #[arg(long, value_enum, default_value_t = PerturberChoice::Sampler)]
     pub(crate) perturber: PerturberChoice,
-    #[arg(long)]
-    pub(crate) perturber_base_url: Option<String>,
-    #[arg(long)]
-    pub(crate) perturber_model: Option<String>,
-    /// Environment variable holding the red agent's API key (default: OPENAI_API_KEY, sent
-    /// if set; a variable named here must be set).
-    #[arg(long)]
-    pub(crate) perturber_api_key_env: Option<String>,
-    /// Response cache of the red agent.
-    #[arg(long)]
-    pub(crate) perturber_cache: Option<PathBuf>,
-    /// Red agent: per-attempt timeout in seconds.
-    #[arg(long, default_value_t = dynaplan_llm::DEFAULT_TIMEOUT_SECS as f64, value_parser = parse_timeout)]
-    pub(crate) perturber_timeout: f64,
-    /// Red agent: retries on 429/5xx/timeouts.
-    #[arg(long, default_value_t = 3)]
-    pub(crate) perturber_retries: u32,
-    /// Red agent: requests in flight at most.
-    #[arg(long, default_value_t = 256, value_parser = parse_in_flight)]
-    pub(crate) perturber_max_in_flight: usize,
+    #[command(flatten)]
+    pub(crate) endpoint: PerturberEndpoint,
 }
 
 impl PerturberArgs {
@@ -348,20 +394,8 @@ impl PerturberArgs {
         Ok(match self.perturber {
             PerturberChoice::Sampler => None,
             PerturberChoice::Openai => {
-                let (Some(url), Some(model)) = (&self.perturber_base_url, &self.perturber_model)
-                else {
-                    bail!("--perturber openai needs --perturber-base-url and --perturber-model");
-                };
-                let mut c = dynaplan_llm::ClientConfig::new(url.clone(), model.clone());
-                c.api_key_env = Some(key_env(
-                    "--perturber-api-key-env",
-                    self.perturber_api_key_env.as_deref(),
-                )?);
-                c.cache_path = self.perturber_cache.clone();
+                let mut c = self.endpoint.client("--perturber openai")?;
                 c.constrain = dynaplan_llm::Constrain::Json;
-                c.timeout = std::time::Duration::from_secs_f64(self.perturber_timeout);
-                c.max_retries = self.perturber_retries;
-                c.max_in_flight = self.perturber_max_in_flight;
                 Some(Box::new(c))
             }
         })
@@ -421,26 +455,8 @@ pub(crate) struct GuardArgs {
     /// none (no review: the planner's own proposals are the targets; the component ablation).
     #[arg(long, value_enum, default_value_t = GuardChoice::Builtin)]
     pub(crate) guard: GuardChoice,
-    #[arg(long)]
-    pub(crate) guard_base_url: Option<String>,
-    #[arg(long)]
-    pub(crate) guard_model: Option<String>,
-    /// Environment variable holding the guard's API key (default: OPENAI_API_KEY, sent if
-    /// set; a variable named here must be set).
-    #[arg(long)]
-    pub(crate) guard_api_key_env: Option<String>,
-    /// Response cache of the guard model.
-    #[arg(long)]
-    pub(crate) guard_cache: Option<PathBuf>,
-    /// Guard model: per-attempt timeout in seconds.
-    #[arg(long, default_value_t = dynaplan_llm::DEFAULT_TIMEOUT_SECS as f64, value_parser = parse_timeout)]
-    pub(crate) guard_timeout: f64,
-    /// Guard model: retries on 429/5xx/timeouts.
-    #[arg(long, default_value_t = 3)]
-    pub(crate) guard_retries: u32,
-    /// Guard model: requests in flight at most.
-    #[arg(long, default_value_t = 256, value_parser = parse_in_flight)]
-    pub(crate) guard_max_in_flight: usize,
+    #[command(flatten)]
+    pub(crate) endpoint: GuardEndpoint,
 }
 
 impl GuardArgs {
@@ -449,19 +465,8 @@ impl GuardArgs {
             GuardChoice::None => return Ok(None),
             GuardChoice::Builtin => runner::GuardKind::Builtin,
             GuardChoice::Openai => {
-                let (Some(url), Some(model)) = (&self.guard_base_url, &self.guard_model) else {
-                    bail!("--guard openai needs --guard-base-url and --guard-model");
-                };
-                let mut c = dynaplan_llm::ClientConfig::new(url.clone(), model.clone());
-                c.api_key_env = Some(key_env(
-                    "--guard-api-key-env",
-                    self.guard_api_key_env.as_deref(),
-                )?);
-                c.cache_path = self.guard_cache.clone();
+                let mut c = self.endpoint.client("--guard openai")?;
                 c.constrain = dynaplan_llm::Constrain::Json;
-                c.timeout = std::time::Duration::from_secs_f64(self.guard_timeout);
-                c.max_retries = self.guard_retries;
-                c.max_in_flight = self.guard_max_in_flight;
                 runner::GuardKind::OpenAi(Box::new(c))
             }
         }))
