@@ -21,6 +21,7 @@
 //! anything else is recorded, so the new log plus the re-run episodes is a complete log.
 
 mod carry;
+pub mod channels;
 mod clock;
 pub mod foxglove;
 mod messages;
@@ -136,7 +137,10 @@ impl Plugin for RecordPlugin {
                 state.finished = c.episodes.len() as u64;
             }
         }
-        app.insert_resource(Recorder(Mutex::new(state)))
+        // Read from the schedule's Evaluate stage; registered here too so that an app with
+        // the recorder but without the core plugin (the record tests) builds.
+        app.add_message::<EpisodeFinished>()
+            .insert_resource(Recorder(Mutex::new(state)))
             .add_systems(
                 Update,
                 (record_episodes, write_summaries)

@@ -267,6 +267,15 @@ impl Collector<'_> {
                 }
                 let schema = self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
                 let kind = SchemaKind::from_name(&schema);
+                if let Some(expected) = crate::channels::channel_for(&c.topic)
+                    && expected.schema.name() != schema
+                {
+                    return Err(self.bad(format!(
+                        "channel {} has schema `{schema}`, expected `{}`",
+                        c.topic,
+                        expected.schema.name()
+                    )));
+                }
                 let episode = c.metadata.get("episode").and_then(|e| e.parse().ok());
                 self.channels.insert(
                     c.id,

@@ -105,6 +105,22 @@ impl LogWriter {
         episode: Option<u64>,
     ) -> Result<&mut ChannelState, RecordError> {
         if !self.channels.contains_key(topic) {
+            match crate::channels::channel_for(topic) {
+                Some(c) if c.schema == kind => {}
+                other => {
+                    return Err(RecordError::Format {
+                        path: self.path.clone(),
+                        message: format!(
+                            "channel {topic} with schema {}: {}",
+                            kind.name(),
+                            match other {
+                                Some(c) => format!("the channel table has {}", c.schema.name()),
+                                None => "not in the channel table (record/src/channels.rs)".into(),
+                            }
+                        ),
+                    });
+                }
+            }
             let schema = match self.schemas.get(&kind) {
                 Some(&id) => id,
                 None => {
