@@ -77,7 +77,13 @@ fn tally(observability: Observability) -> (usize, usize, usize) {
         },
         setup: AppSetup::new(move |app| {
             app.insert_resource(t2.clone());
-            app.add_systems(bevy_app::Update, compare.in_set(EpisodeSystems::Guard));
+            // Before the guard's review (ambiguity detection wants the order stated).
+            app.add_systems(
+                bevy_app::Update,
+                compare
+                    .in_set(EpisodeSystems::Guard)
+                    .before(GuardSystems::Review),
+            );
         }),
         ..Default::default()
     };

@@ -132,7 +132,10 @@ fn relocation_out_of_view_stays_unseen_until_the_robot_looks_again() {
             app.insert_resource(reloc.clone());
             app.add_systems(
                 bevy_app::Update,
-                relocate.in_set(EpisodeSystems::PerturbWorld),
+                // After DynaPerturb's own world changes (the order must be stated).
+                relocate
+                    .in_set(EpisodeSystems::PerturbWorld)
+                    .after(dynaplan_perturb::perturb_world),
             );
         }),
         ..Default::default()
