@@ -331,6 +331,13 @@ pub(crate) enum BehaviorCmd {
         /// Oracle budget: plan depth.
         #[arg(long, default_value_t = 24)]
         max_depth: usize,
+        /// Oracle search strategy.
+        #[arg(long, value_enum, default_value_t = OracleChoice::Focused)]
+        oracle: OracleChoice,
+        /// Keep the object sizes of kb/objects.ron for the containers a goal fills (by default
+        /// they are grown to hold their goal load, as grounding grows them for `:init`).
+        #[arg(long)]
+        no_goal_sizes: bool,
         /// Seed of scene synthesis and grounding.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -411,6 +418,25 @@ pub(crate) enum ExperimentCmd {
         #[command(flatten)]
         common: Common,
     },
+}
+
+/// The oracle strategy of `behavior solve`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum OracleChoice {
+    /// For large scenes: state-aware estimate, states merged by what the robot reaches, no
+    /// breadth-first pass.
+    Focused,
+    /// The strategy episodes use: breadth-first for 5,000 nodes, then weighted A*.
+    Default,
+}
+
+impl OracleChoice {
+    pub(crate) fn strategy(self) -> dynaplan_agents::oracle::Strategy {
+        match self {
+            Self::Focused => dynaplan_agents::oracle::Strategy::Focused { weight_tenths: 20 },
+            Self::Default => dynaplan_agents::oracle::Strategy::default(),
+        }
+    }
 }
 
 /// What `dynaplan list` lists.

@@ -129,6 +129,8 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                     every,
                     max_nodes,
                     max_depth,
+                    oracle,
+                    no_goal_sizes,
                     seed,
                     threads,
                     json,
@@ -151,6 +153,8 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                     max_depth,
                     max_nodes,
                 },
+                strategy: oracle.strategy(),
+                goal_sizes: !no_goal_sizes,
                 seed,
             };
             let reg = dynaplan::runner::build_app(ExecMode::Symbolic)

@@ -21,6 +21,7 @@
 //! machine would make the same seed give a different trajectory. [`plan_with_report`] says how
 //! a search ended ([`SearchOutcome`]). Also the distance-to-goal used by metrics.
 
+mod focused;
 pub mod heuristic;
 
 use dynaplan_core::assets::{TaskDef, When};
@@ -54,6 +55,9 @@ pub enum Strategy {
     Bfs,
     /// Weighted A* with f = g + (weight_tenths / 10) · h over the goal-relevant objects first.
     Heuristic { weight_tenths: u32 },
+    /// For large scenes (`behavior solve` uses it, episodes do not): [`Strategy::Heuristic`]
+    /// without the breadth-first pass, so the whole budget goes to weighted A*.
+    Focused { weight_tenths: u32 },
 }
 
 impl Default for Strategy {
@@ -133,6 +137,9 @@ pub struct SearchReport {
     pub pruned: bool,
     /// Objects the first pass could name, and all task objects.
     pub pool: (usize, usize),
+    /// Unsolved with a goal estimate: the generated state it rated closest to the goal (what
+    /// [`heuristic::GoalModel::unmet`] explains a failure with).
+    pub closest: Option<SimState>,
 }
 
 /// The objects and substances a planner may name: the task's BDDL objects (not the agent).
@@ -243,6 +250,7 @@ pub fn plan_with_report(
             expanded: 0,
             pruned: false,
             pool: (n_full, n_full),
+            closest: None,
         };
     }
     let started = Instant::now();
@@ -253,9 +261,7 @@ pub fn plan_with_report(
                 reg,
                 es,
                 st,
-                &full,
-                None,
-                10,
+                &Pass::new(&full, None, 10),
                 opts.limits,
                 opts.limits.max_nodes,
                 deadline,
@@ -263,10 +269,21 @@ pub fn plan_with_report(
             r.pool = (n_full, n_full);
             r
         }
+        Strategy::Focused { weight_tenths } => {
+            focused::plan(reg, es, st, weight_tenths, opts.limits, deadline)
+        }
         Strategy::Heuristic { weight_tenths } => {
             // Small problems first get the shortest plan: breadth-first within a small budget.
             let first = BFS_FIRST.min(opts.limits.max_nodes);
-            let b = search(reg, es, st, &full, None, 10, opts.limits, first, deadline);
+            let b = search(
+                reg,
+                es,
+                st,
+                &Pass::new(&full, None, 10),
+                opts.limits,
+                first,
+                deadline,
+            );
             if b.outcome != SearchOutcome::Budget || first >= opts.limits.max_nodes {
                 return SearchReport {
                     pool: (n_full, n_full),
@@ -279,9 +296,7 @@ pub fn plan_with_report(
                 reg,
                 es,
                 st,
-                &pool,
-                Some(&model),
-                weight_tenths,
+                &Pass::new(&pool, Some(&model), weight_tenths),
                 opts.limits,
                 opts.limits.max_nodes - first,
                 deadline,
@@ -296,9 +311,7 @@ pub fn plan_with_report(
                     reg,
                     es,
                     st,
-                    &full,
-                    Some(&model),
-                    weight_tenths,
+                    &Pass::new(&full, Some(&model), weight_tenths),
                     opts.limits,
                     left,
                     deadline,
@@ -317,6 +330,27 @@ pub fn plan_with_report(
 /// problems) before the heuristic passes.
 pub const BFS_FIRST: usize = 5_000;
 
+/// One search pass: the objects it may name, its estimate (none: breadth-first) and weight.
+struct Pass<'a> {
+    pool: &'a [Target],
+    model: Option<&'a heuristic::GoalModel>,
+    weight_tenths: u32,
+}
+
+impl<'a> Pass<'a> {
+    fn new(
+        pool: &'a [Target],
+        model: Option<&'a heuristic::GoalModel>,
+        weight_tenths: u32,
+    ) -> Self {
+        Self {
+            pool,
+            model,
+            weight_tenths,
+        }
+    }
+}
+
 struct Node {
     parent: u32,
     action: Action,
@@ -325,23 +359,22 @@ struct Node {
     key: u64,
 }
 
-#[allow(clippy::too_many_arguments)]
 fn search(
     reg: &PrimitiveRegistry,
     es: &EpisodeStatic,
     st: &SimState,
-    pool: &[Target],
-    model: Option<&heuristic::GoalModel>,
-    weight_tenths: u32,
+    pass: &Pass<'_>,
     limits: SearchLimits,
     budget: usize,
     deadline: Option<Instant>,
 ) -> SearchReport {
+    let (pool, model, weight_tenths) = (pass.pool, pass.model, pass.weight_tenths);
+    let key_of = |s: &SimState| abstract_key(es, s);
     let done = Action::new("DONE", &[]);
     let h = |s: &SimState| model.map_or(0, |m| m.estimate(es, s));
     // Frontier ordered by (f, h, insertion order): with no model this is breadth-first.
     let f_of = |g: u32, h: u32| 10 * g as u64 + weight_tenths as u64 * h as u64;
-    let root_key = abstract_key(es, st);
+    let root_key = key_of(st);
     let mut nodes: Vec<Node> = vec![Node {
         parent: u32::MAX,
         action: done.clone(),
@@ -353,6 +386,8 @@ fn search(
     let mut open: BinaryHeap<Reverse<(u64, u32, u32)>> = BinaryHeap::new();
     let h0 = h(st);
     open.push(Reverse((f_of(0, h0), h0, 0)));
+    // The generated state rated closest to the goal (lowest estimate, first found).
+    let mut closest = (h0, 0usize);
     let mut report = SearchReport {
         plan: None,
         outcome: SearchOutcome::Exhausted,
@@ -360,6 +395,12 @@ fn search(
         expanded: 0,
         pruned: false,
         pool: (pool.len(), pool.len()),
+        closest: None,
+    };
+    let keep_closest = |report: &mut SearchReport, nodes: &[Node], c: (u32, usize)| {
+        if model.is_some() {
+            report.closest = Some(nodes[c.1].state.clone());
+        }
     };
     if budget <= 1 {
         report.outcome = SearchOutcome::Budget;
@@ -379,6 +420,7 @@ fn search(
         report.expanded += 1;
         if report.expanded.is_multiple_of(64) && deadline.is_some_and(|d| Instant::now() >= d) {
             report.outcome = SearchOutcome::Time;
+            keep_closest(&mut report, &nodes, closest);
             return report;
         }
         let cur = nodes[n].state.clone();
@@ -419,7 +461,7 @@ fn search(
                 if !out.is_ok() || process_violation(&es.task, es, &next, &action, When::After) {
                     continue;
                 }
-                let key = abstract_key(es, &next);
+                let key = key_of(&next);
                 let g2 = g + 1;
                 match best.get(&key) {
                     Some(&b) if !reopen || b <= g2 => continue,
@@ -455,14 +497,19 @@ fn search(
                     report.outcome = SearchOutcome::Solved;
                     return report;
                 }
+                if h2 < closest.0 {
+                    closest = (h2, id as usize);
+                }
                 if report.nodes >= budget {
                     report.outcome = SearchOutcome::Budget;
+                    keep_closest(&mut report, &nodes, closest);
                     return report;
                 }
                 open.push(Reverse((f_of(g2, h2), h2, id)));
             }
         }
     }
+    keep_closest(&mut report, &nodes, closest);
     report
 }
 

@@ -3,7 +3,9 @@
 //! privileged oracle under a search budget. Per activity: parsed / grounded / solved / plan
 //! length / milliseconds, and the first thing that stopped it, by class.
 
-use dynaplan_agents::oracle::{self, SearchLimits};
+pub mod goal_sizes;
+
+use dynaplan_agents::oracle::{self, SearchLimits, SearchOptions, Strategy};
 use dynaplan_bddl::Formula;
 use dynaplan_core::assets::{Library, TaskDef};
 use dynaplan_core::prelude::*;
@@ -46,6 +48,8 @@ pub struct ActivityResult {
     pub plan_length: Option<usize>,
     /// Wall time of synthesis, grounding and search.
     pub ms: f64,
+    /// Search states the oracle generated (0 when it did not run).
+    pub nodes: usize,
     /// Declared objects (agent included).
     pub objects: usize,
     pub class: Option<FailureClass>,
@@ -92,6 +96,11 @@ pub struct SolveOptions {
     /// Only activities whose name contains one of these (all when empty).
     pub only: Vec<String>,
     pub limits: SearchLimits,
+    /// The oracle's strategy (default: [`Strategy::Focused`], for large scenes; episodes use
+    /// [`Strategy::default`]).
+    pub strategy: Strategy,
+    /// Size the movable containers a goal fills for their goal load ([`goal_sizes`]).
+    pub goal_sizes: bool,
     /// Seed of scene synthesis and grounding.
     pub seed: u64,
 }
@@ -106,6 +115,8 @@ impl Default for SolveOptions {
                 max_depth: 24,
                 max_nodes: 20_000,
             },
+            strategy: Strategy::Focused { weight_tenths: 20 },
+            goal_sizes: true,
             seed: 0,
         }
     }
@@ -190,6 +201,7 @@ pub fn solve_one(
         solved: false,
         plan_length: None,
         ms: 0.0,
+        nodes: 0,
         objects: 0,
         class: None,
         blocker: None,
@@ -240,47 +252,70 @@ pub fn solve_one(
         );
     }
     let task = Arc::new(task);
-    let scene = match dynaplan_core::synth::synthesize(
-        name,
-        &[task.compiled.as_ref()],
-        lib.synth_assets(),
-        opts.seed,
-    ) {
-        Ok(s) => Arc::new(s),
-        Err(e) => {
-            return finish(
-                r,
-                Some(FailureClass::Ungroundable),
-                Some("scene synthesis".into()),
-                Some(e.to_string()),
-            );
-        }
-    };
-    let nav = Arc::new(dynaplan_core::variant::scene_nav(&scene, &lib.robot));
-    let mut rng = Rng::new(opts.seed, index, stream::GROUND);
-    let (es, st) = match ground_task(lib, task, scene, nav, &mut rng) {
+    // Containers the goal fills are sized for their goal load (see [`goal_sizes`]); when the
+    // grown containers leave no spot for what `:init` puts around them, the activity is
+    // grounded with the sizes of kb/objects.ron.
+    let sized = opts
+        .goal_sizes
+        .then(|| goal_sizes::goal_sized(&task, &lib.geoms, &lib.kb))
+        .flatten()
+        .map(|geoms| {
+            let mut l = lib.clone();
+            l.geoms = geoms;
+            l
+        });
+    let mut grounded = synth_and_ground(sized.as_ref().unwrap_or(lib), &task, name, index, opts);
+    if grounded.is_err() && sized.is_some() {
+        grounded = synth_and_ground(lib, &task, name, index, opts);
+    }
+    let (es, st) = match grounded {
         Ok(g) => g,
-        Err(e) => {
-            let blocker = ground_blocker(&e.message);
+        Err((blocker, error)) => {
             return finish(
                 r,
                 Some(FailureClass::Ungroundable),
                 Some(blocker),
-                Some(e.to_string()),
+                Some(error),
             );
         }
     };
     r.grounded = true;
-    let Some(plan) = oracle::plan(reg, &es, &st, opts.limits) else {
-        return finish(
-            r,
-            Some(FailureClass::UnsolvedInBudget),
-            None,
-            Some(format!(
-                "no plan within {} nodes / depth {}",
-                opts.limits.max_nodes, opts.limits.max_depth
-            )),
+    let search = SearchOptions {
+        strategy: opts.strategy,
+        ..SearchOptions::new(opts.limits)
+    };
+    let report = oracle::plan_with_report(reg, &es, &st, &search);
+    r.nodes = report.nodes;
+    let Some(plan) = report.plan else {
+        // What the state the search rated closest to the goal still misses.
+        let unmet = report.closest.as_ref().map_or_else(Vec::new, |c| {
+            oracle::heuristic::GoalModel::new(&es.task).unmet(&es, c)
+        });
+        let preds: BTreeSet<String> = unmet
+            .iter()
+            .map(|l| {
+                let l = l.trim_start_matches("(not ").trim_start_matches('(');
+                format!("unmet: {}", l.split_whitespace().next().unwrap_or("?"))
+            })
+            .collect();
+        let how = match report.outcome {
+            oracle::SearchOutcome::Exhausted => "every state within the depth explored",
+            oracle::SearchOutcome::Time => "time guard",
+            _ => "node budget spent",
+        };
+        let mut msg = format!(
+            "no plan within {} nodes / depth {} ({how})",
+            opts.limits.max_nodes, opts.limits.max_depth
         );
+        if !unmet.is_empty() {
+            let shown: Vec<&str> = unmet.iter().take(8).map(|s| s.as_str()).collect();
+            msg.push_str(&format!("; closest state misses {}", shown.join(" ")));
+            if unmet.len() > 8 {
+                msg.push_str(&format!(" and {} more", unmet.len() - 8));
+            }
+        }
+        let blocker = (!preds.is_empty()).then(|| preds.into_iter().collect::<Vec<_>>().join("+"));
+        return finish(r, Some(FailureClass::UnsolvedInBudget), blocker, Some(msg));
     };
     // The plan must replay, step by step, to an accepted DONE.
     let mut s = st.clone();
@@ -308,6 +343,28 @@ pub fn solve_one(
     r.solved = true;
     r.plan_length = Some(plan.len());
     finish(r, None, None, None)
+}
+
+/// Synthesize a scene for `task` and ground it there; on failure (blocker, message).
+fn synth_and_ground(
+    lib: &Library,
+    task: &Arc<TaskDef>,
+    name: &str,
+    index: u64,
+    opts: &SolveOptions,
+) -> Result<(EpisodeStatic, SimState), (String, String)> {
+    let scene = dynaplan_core::synth::synthesize(
+        name,
+        &[task.compiled.as_ref()],
+        lib.synth_assets(),
+        opts.seed,
+    )
+    .map_err(|e| ("scene synthesis".to_string(), e.to_string()))?;
+    let scene = Arc::new(scene);
+    let nav = Arc::new(dynaplan_core::variant::scene_nav(&scene, &lib.robot));
+    let mut rng = Rng::new(opts.seed, index, stream::GROUND);
+    ground_task(lib, task.clone(), scene, nav, &mut rng)
+        .map_err(|e| (ground_blocker(&e.message), e.to_string()))
 }
 
 /// A short, countable reason out of a grounding error message.

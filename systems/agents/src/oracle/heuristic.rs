@@ -161,6 +161,19 @@ impl GoalModel {
             .sum()
     }
 
+    /// The goal literals (printed, e.g. `(inside glass bin)` or `(not (open bin))`) that the
+    /// estimate charges for in `st`: the literals of the cheapest way to satisfy the formulas
+    /// that do not hold. What a search that ended without a plan still missed.
+    pub fn unmet(&self, es: &EpisodeStatic, st: &SimState) -> Vec<String> {
+        let f = SimFacts { st, es };
+        let mut env = vec![0usize; self.slots];
+        let mut out = vec![];
+        for p in &self.parts {
+            unmet(p, true, &mut env, es, st, &f, &mut out);
+        }
+        out
+    }
+
     /// The objects and substances a plan may need: everything the formulas name, the supports
     /// and containers `:init` puts them on or in, and what their states call for (heat and
     /// cold sources for thermal states, the removers and sources of every substance they
@@ -265,6 +278,80 @@ fn collect_preds(h: &H, out: &mut BTreeSet<String>) {
         H::Not(x) => collect_preds(x, out),
         H::And(k) | H::Or(k) => k.iter().for_each(|x| collect_preds(x, out)),
         H::Quant { body, .. } => collect_preds(body, out),
+    }
+}
+
+/// The literals [`cost`] charges for, in the branch it takes (cheapest disjunct, cheapest
+/// members of an existential or counted quantifier), printed with the problem's names.
+fn unmet(
+    h: &H,
+    want: bool,
+    env: &mut Vec<usize>,
+    es: &EpisodeStatic,
+    st: &SimState,
+    f: &SimFacts,
+    out: &mut Vec<String>,
+) {
+    if cost(h, want, env, es, st, f) == 0 {
+        return;
+    }
+    match h {
+        H::Atom { pred, args } => {
+            let c = &es.task.compiled;
+            let name = |i: usize| {
+                if i < c.objects().len() {
+                    c.object_name(i).to_string()
+                } else {
+                    format!("#{i}")
+                }
+            };
+            let names: Vec<String> = args
+                .iter()
+                .map(|a| match a {
+                    HArg::Obj(o) => name(*o),
+                    HArg::Var(s) => name(env[*s as usize]),
+                    HArg::Word(w) => w.clone(),
+                })
+                .collect();
+            let atom = format!("({pred} {})", names.join(" "));
+            let lit = if want { atom } else { format!("(not {atom})") };
+            if !out.contains(&lit) {
+                out.push(lit);
+            }
+        }
+        H::Not(x) => unmet(x, !want, env, es, st, f, out),
+        H::And(k) if want => k.iter().for_each(|x| unmet(x, want, env, es, st, f, out)),
+        H::Or(k) if !want => k.iter().for_each(|x| unmet(x, want, env, es, st, f, out)),
+        H::And(k) | H::Or(k) => {
+            if let Some(x) = k.iter().min_by_key(|x| cost(x, want, env, es, st, f)) {
+                unmet(x, want, env, es, st, f, out);
+            }
+        }
+        H::Quant {
+            all,
+            n,
+            slot,
+            members,
+            body,
+        } => {
+            let mut cs: Vec<(u32, usize)> = members
+                .iter()
+                .map(|&m| {
+                    env[*slot as usize] = m;
+                    (cost(body, want, env, es, st, f), m)
+                })
+                .collect();
+            cs.sort_unstable();
+            let take = match (all, n, want) {
+                (_, Some(n), true) => *n,
+                (true, None, true) | (false, None, false) => cs.len(),
+                _ => 1,
+            };
+            for &(_, m) in cs.iter().take(take) {
+                env[*slot as usize] = m;
+                unmet(body, want, env, es, st, f, out);
+            }
+        }
     }
 }
 

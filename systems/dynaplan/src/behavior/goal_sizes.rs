@@ -1,0 +1,138 @@
+//! Containers sized for what the goal puts in them (`behavior solve` only).
+//!
+//! BEHAVIOR-1K goals often put several items into one small movable container (four groceries
+//! in a sack, five toys in a box). Objects take their size from `kb/objects.ron` (most from its
+//! 12 cm default), so such a goal cannot hold in the synthesized scene however the oracle
+//! searches. The packing fallback of grounding ([`dynaplan_core::place::packed`]) already
+//! grows a movable to hold what `:init` puts on or in it; here the same rule is applied to
+//! what the goal requires: a movable (not a room fixture, floor or substance) that a goal
+//! literal under conjunctions and universal / counted quantifiers puts two or more items
+//! `inside` (or `ontop`) of is widened in 8 % steps until their footprints fit its placement
+//! grid corner first, and one that the goal fills without a cavity gets an open-top one, tall
+//! enough for its tallest item. Sizes change per category, in a copy of the object table used
+//! for that activity only; the bundled tasks and the library are untouched.
+
+use dynaplan_bddl::{Compiled, Formula};
+use dynaplan_core::assets::{ObjectGeom, ObjectGeomTable, TaskDef};
+use dynaplan_core::kb::KnowledgeBase;
+use dynaplan_core::place::fits_corner_first;
+use std::collections::{BTreeMap, BTreeSet};
+
+/// Goal loads `(container, item, inside)` over problem object indices.
+fn goal_loads(
+    c: &Compiled,
+    f: &Formula,
+    env: &mut Vec<(String, usize)>,
+    out: &mut Vec<(usize, usize, bool)>,
+) {
+    let resolve = |name: &str, env: &[(String, usize)]| {
+        env.iter()
+            .rev()
+            .find(|(v, _)| v == name)
+            .map(|(_, i)| *i)
+            .or_else(|| c.object_index(name))
+    };
+    match f {
+        Formula::Atom(a) if a.args.len() == 2 => {
+            let inside = match a.predicate.as_str() {
+                "inside" => true,
+                "ontop" => false,
+                _ => return,
+            };
+            if let (Some(x), Some(y)) =
+                (resolve(&a.args[0].name, env), resolve(&a.args[1].name, env))
+            {
+                out.push((y, x, inside));
+            }
+        }
+        Formula::And(k) => k.iter().for_each(|x| goal_loads(c, x, env, out)),
+        Formula::ForAll(q) | Formula::ForN(_, q) => {
+            for &m in c.category_members(&q.binding.category) {
+                env.push((q.binding.var.clone(), m));
+                goal_loads(c, &q.body, env, out);
+                env.pop();
+            }
+        }
+        _ => {}
+    }
+}
+
+/// The object table for `task`, with goal-filled containers grown (None: nothing changes).
+pub fn goal_sized(
+    task: &TaskDef,
+    geoms: &ObjectGeomTable,
+    kb: &KnowledgeBase,
+) -> Option<ObjectGeomTable> {
+    let c = &task.compiled;
+    let objs = c.objects();
+    let fixed: BTreeSet<usize> = c
+        .init_literals()
+        .iter()
+        .filter(|l| l.predicate == "inroom" && l.positive)
+        .filter_map(|l| match l.arg(0) {
+            dynaplan_bddl::Arg::Obj(o) => Some(o),
+            _ => None,
+        })
+        .collect();
+    let movable = |i: usize| {
+        !fixed.contains(&i)
+            && objs[i].category != "agent.n.01"
+            && objs[i].category != "floor.n.01"
+            && kb.get(&objs[i].category).is_ok_and(|a| !a.substance)
+    };
+    let mut loads = vec![];
+    goal_loads(c, &task.problem.goal, &mut vec![], &mut loads);
+    loads.retain(|&(b, a, _)| a != b && movable(a) && movable(b));
+    loads.sort_unstable();
+    loads.dedup();
+    // Per container category: the largest load of any one container of it.
+    let mut grown: BTreeMap<String, ObjectGeom> = BTreeMap::new();
+    let containers: BTreeSet<usize> = loads.iter().map(|l| l.0).collect();
+    for b in containers {
+        let cat = &objs[b].category;
+        let mut g = grown.get(cat).cloned().unwrap_or_else(|| geoms.get(cat));
+        let openable = kb.get(cat).is_ok_and(|a| a.openable);
+        for inside in [true, false] {
+            let items: Vec<(f32, f32, f32)> = loads
+                .iter()
+                .filter(|l| l.0 == b && l.2 == inside)
+                .map(|l| geoms.get(&objs[l.1].category).size)
+                .collect();
+            if items.is_empty() || (!inside && items.len() < 2) {
+                continue;
+            }
+            let wall = if inside { 0.02 } else { 0.0 };
+            let (rx, ry) = ((g.size.0 - wall).max(0.01), (g.size.1 - wall).max(0.01));
+            let feet: Vec<(f32, f32)> = items.iter().map(|s| (s.0, s.1)).collect();
+            let round = |v: f32| (v * 100.0).ceil() / 100.0;
+            if items.len() > 1 && !fits_corner_first(&feet, rx, ry) {
+                let mut s = 1.0f32;
+                for _ in 0..80 {
+                    s *= 1.08;
+                    if fits_corner_first(&feet, round(rx * s), round(ry * s)) {
+                        break;
+                    }
+                }
+                g.size.0 = g.size.0.max(round(rx * s) + wall);
+                g.size.1 = g.size.1.max(round(ry * s) + wall);
+            }
+            if inside {
+                let tall = items.iter().map(|s| s.2).fold(0.0f32, f32::max);
+                if openable {
+                    g.size.2 = g.size.2.max(tall + wall + 0.01);
+                } else {
+                    g.open_top = true;
+                    g.size.2 = g.size.2.max(tall / 2.0 + 0.03);
+                }
+            }
+        }
+        grown.insert(cat.clone(), g);
+    }
+    grown.retain(|cat, g| *g != geoms.get(cat));
+    if grown.is_empty() {
+        return None;
+    }
+    let mut t = geoms.clone();
+    t.synsets.extend(grown);
+    Some(t)
+}
