@@ -136,3 +136,72 @@ pub fn goal_sized(
     t.synsets.extend(grown);
     Some(t)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const PROBLEM: &str = "(define (problem trash-0) (:domain omnigibson)
+      (:objects ashcan.n.01_1 - ashcan.n.01
+                can__of__soda.n.01_1 can__of__soda.n.01_2 can__of__soda.n.01_3 - can__of__soda.n.01
+                countertop.n.01_1 - countertop.n.01
+                floor.n.01_1 - floor.n.01 agent.n.01_1 - agent.n.01)
+      (:init (ontop ashcan.n.01_1 floor.n.01_1)
+             (ontop can__of__soda.n.01_1 countertop.n.01_1)
+             (ontop can__of__soda.n.01_2 countertop.n.01_1)
+             (ontop can__of__soda.n.01_3 countertop.n.01_1)
+             (inroom countertop.n.01_1 kitchen) (inroom floor.n.01_1 kitchen)
+             (ontop agent.n.01_1 floor.n.01_1))
+      (:goal GOAL))";
+
+    fn task(goal: &str) -> (TaskDef, dynaplan_core::assets::Library) {
+        let lib = crate::load_library(&crate::default_assets()).unwrap();
+        let text = PROBLEM.replace("GOAL", goal);
+        let t = dynaplan_core::synth::bare_task(
+            "trash",
+            std::path::Path::new("t.bddl"),
+            &text,
+            &lib.kb,
+        )
+        .unwrap();
+        (t, lib)
+    }
+
+    #[test]
+    fn a_container_the_goal_fills_grows_to_hold_its_load_and_gets_a_cavity() {
+        let (t, lib) = task("(forall (?c - can__of__soda.n.01) (inside ?c ashcan.n.01_1))");
+        let before = lib.geoms.get("ashcan.n.01");
+        let after = goal_sized(&t, &lib.geoms, &lib.kb).expect("the ashcan changes");
+        let g = after.get("ashcan.n.01");
+        let can = lib.geoms.get("can__of__soda.n.01").size;
+        let wall = 0.02;
+        assert!(
+            fits_corner_first(&[(can.0, can.1); 3], g.size.0 - wall, g.size.1 - wall),
+            "{g:?}"
+        );
+        assert!(g.size.0 >= before.size.0 && g.size.1 >= before.size.1);
+        assert!(
+            g.open_top || lib.kb.get("ashcan.n.01").unwrap().openable,
+            "{g:?}"
+        );
+        // Only the container changes.
+        assert_eq!(
+            after.get("can__of__soda.n.01"),
+            lib.geoms.get("can__of__soda.n.01")
+        );
+    }
+
+    #[test]
+    fn fixtures_disjunctions_and_other_predicates_leave_sizes_alone() {
+        // A fixture (inroom) is sized by the scene, not here.
+        let (t, lib) = task("(forall (?c - can__of__soda.n.01) (ontop ?c countertop.n.01_1))");
+        assert!(goal_sized(&t, &lib.geoms, &lib.kb).is_none());
+        // Either-or goals do not require the load.
+        let (t, lib) = task(
+            "(or (inside can__of__soda.n.01_1 ashcan.n.01_1) (inside can__of__soda.n.01_2 ashcan.n.01_1))",
+        );
+        assert!(goal_sized(&t, &lib.geoms, &lib.kb).is_none());
+        let (t, lib) = task("(nextto can__of__soda.n.01_1 ashcan.n.01_1)");
+        assert!(goal_sized(&t, &lib.geoms, &lib.kb).is_none());
+    }
+}
