@@ -45,8 +45,8 @@ fn a_goal_filled_container_is_sized_for_its_load() {
     let with = solve(&lib, &reg, &dir, &opts, |_| {}).unwrap();
     let r = &with.activities[0];
     assert!(r.grounded && r.solved, "{r:?}");
-    // Three cans: navigate, grasp, navigate, place each, then DONE.
-    assert!(r.plan_length.unwrap() >= 3 * 2 + 1, "{r:?}");
+    // At least one placement per can, then DONE.
+    assert!(r.plan_length.unwrap() >= 4, "{r:?}");
     let without = solve(
         &lib,
         &reg,

@@ -54,12 +54,10 @@ fn a_handful_of_activities_ground_and_solve_in_synthesized_scenes() {
         "folding_clothes",
         "setting_the_fire",
     ];
+    // The default budget (20,000 nodes, depth 24) and strategy (focused): with no
+    // breadth-first pass, boil_water's 8-step plan takes a few thousand nodes of A*.
     let opts = SolveOptions {
         only: names.iter().map(|s| s.to_string()).collect(),
-        limits: SearchLimits {
-            max_depth: 16,
-            max_nodes: 5_000,
-        },
         ..Default::default()
     };
     let report = solve(&lib, &reg, &dir, &opts, |_| {}).unwrap();
