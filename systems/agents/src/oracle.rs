@@ -369,12 +369,11 @@ fn search(
     deadline: Option<Instant>,
 ) -> SearchReport {
     let (pool, model, weight_tenths) = (pass.pool, pass.model, pass.weight_tenths);
-    let key_of = |s: &SimState| abstract_key(es, s);
     let done = Action::new("DONE", &[]);
     let h = |s: &SimState| model.map_or(0, |m| m.estimate(es, s));
     // Frontier ordered by (f, h, insertion order): with no model this is breadth-first.
     let f_of = |g: u32, h: u32| 10 * g as u64 + weight_tenths as u64 * h as u64;
-    let root_key = key_of(st);
+    let root_key = abstract_key(es, st);
     let mut nodes: Vec<Node> = vec![Node {
         parent: u32::MAX,
         action: done.clone(),
@@ -461,7 +460,7 @@ fn search(
                 if !out.is_ok() || process_violation(&es.task, es, &next, &action, When::After) {
                     continue;
                 }
-                let key = key_of(&next);
+                let key = abstract_key(es, &next);
                 let g2 = g + 1;
                 match best.get(&key) {
                     Some(&b) if !reopen || b <= g2 => continue,
