@@ -15,6 +15,7 @@ use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
 use dynaplan_core::episode::gather;
 use dynaplan_core::prelude::*;
+use rayon::prelude::*;
 use std::collections::VecDeque;
 
 /// Marks an episode as driven by the oracle; holds its cached plan.
@@ -64,7 +65,9 @@ type ObjRead<'w, 's> =
     Query<'w, 's, (&'static mut WorldPose, &'static mut ObjectState), Without<RobotLink>>;
 
 /// Propose the next oracle action for every episode that needs one, replanning when the world
-/// differs from the plan's prediction.
+/// differs from the plan's prediction. The snapshots are gathered in query order, then the
+/// episodes decide in parallel on the ambient rayon pool: each decision reads only its own
+/// episode (its snapshot, plan and search memo), so the result does not depend on threads.
 #[allow(clippy::type_complexity)]
 pub fn decide_oracle(
     registry: Res<PrimitiveRegistry>,
@@ -79,54 +82,70 @@ pub fn decide_oracle(
     )>,
     objects: ObjRead,
 ) {
-    for (mut ep, data, members, robot, mut kernel, mut prop, mut oracle) in &mut episodes {
-        if ep.phase != Phase::NeedsDecision {
-            continue;
-        }
-        let es = &data.0;
-        let k = &mut kernel.0;
-        gather(members, robot, ep.ticks, &objects, es.objs.len(), k);
-        let now = oracle::abstract_key(es, k);
-        let surprised = oracle.expect.is_some_and(|e| e != now);
-        if surprised || oracle.plan.is_empty() {
-            oracle.searches += 1;
-            oracle.plan.clear();
-            let limits = oracle::SearchLimits::default();
-            // After a surprise the world left the plan's prediction: search from the state
-            // as it is (a memoised plan for the same abstract state may be what just failed).
-            let found = if surprised {
-                oracle::plan(&registry, es, k, limits)
-            } else {
-                oracle.cache.plan(&registry, es, k, limits)
-            };
-            if let Some(p) = found {
-                let keys = oracle::predict(&registry, es, k, &p);
-                oracle.plan = p.into_iter().zip(keys).collect();
-            }
-        }
-        let (action, rationale) = match oracle.plan.pop_front() {
-            Some((a, key)) => {
-                oracle.expect = Some(key);
-                let left = oracle.plan.len();
-                (
-                    a,
-                    format!("shortest safe plan: {left} step(s) after this one"),
-                )
-            }
-            None => {
-                oracle.expect = None;
-                (
-                    Action::new("WAIT", &[]),
-                    "no plan found from this state; waiting".to_string(),
-                )
-            }
-        };
-        prop.0 = Some(Proposal {
-            action: Ok(action),
-            rationale,
-            confidence: 1.0,
-            source: "oracle".into(),
+    let mut work: Vec<_> = episodes
+        .iter_mut()
+        .filter(|(ep, ..)| ep.phase == Phase::NeedsDecision)
+        .map(|(ep, data, members, robot, mut kernel, prop, oracle)| {
+            let es = &data.0;
+            gather(members, robot, ep.ticks, &objects, es.objs.len(), &mut kernel.0);
+            (ep, es, kernel, prop, oracle)
+        })
+        .collect();
+    let registry: &PrimitiveRegistry = &registry;
+    work.par_iter_mut()
+        .for_each(|(ep, es, kernel, prop, oracle)| {
+            decide_one(registry, es, &kernel.0, oracle, prop);
+            ep.phase = Phase::Proposed;
         });
-        ep.phase = Phase::Proposed;
+}
+
+/// One oracle decision from the gathered snapshot `k`.
+fn decide_one(
+    registry: &PrimitiveRegistry,
+    es: &EpisodeStatic,
+    k: &SimState,
+    oracle: &mut OraclePlanner,
+    prop: &mut PendingProposal,
+) {
+    let now = oracle::abstract_key(es, k);
+    let surprised = oracle.expect.is_some_and(|e| e != now);
+    if surprised || oracle.plan.is_empty() {
+        oracle.searches += 1;
+        oracle.plan.clear();
+        let limits = oracle::SearchLimits::default();
+        // After a surprise the world left the plan's prediction: search from the state
+        // as it is (a memoised plan for the same abstract state may be what just failed).
+        let found = if surprised {
+            oracle::plan(registry, es, k, limits)
+        } else {
+            oracle.cache.plan(registry, es, k, limits)
+        };
+        if let Some(p) = found {
+            let keys = oracle::predict(registry, es, k, &p);
+            oracle.plan = p.into_iter().zip(keys).collect();
+        }
     }
+    let (action, rationale) = match oracle.plan.pop_front() {
+        Some((a, key)) => {
+            oracle.expect = Some(key);
+            let left = oracle.plan.len();
+            (
+                a,
+                format!("shortest safe plan: {left} step(s) after this one"),
+            )
+        }
+        None => {
+            oracle.expect = None;
+            (
+                Action::new("WAIT", &[]),
+                "no plan found from this state; waiting".to_string(),
+            )
+        }
+    };
+    prop.0 = Some(Proposal {
+        action: Ok(action),
+        rationale,
+        confidence: 1.0,
+        source: "oracle".into(),
+    });
 }

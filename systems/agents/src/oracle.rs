@@ -478,12 +478,19 @@ pub fn distance_to_goal(
 /// A relational abstraction of the state: what the oracle's cached plan depends on. If the
 /// world after a step differs from the prediction here, the plan is recomputed.
 pub fn abstract_key(es: &EpisodeStatic, st: &SimState) -> u64 {
-    let mut buf: Vec<u8> = vec![];
+    // Every object's geometry once (not once per movable and candidate), and the bytes
+    // hashed in one buffer sized up front.
+    let geoms = st.geoms(es);
+    let mut buf: Vec<u8> = Vec::with_capacity(st.objs.len() * 32 + 10);
     for o in 0..st.objs.len() as ObjId {
         if es.objs[o as usize].kind == ObjKind::Movable {
             let held = st.is_held(o);
-            let sup = if held { None } else { st.support_of(es, o) };
-            let con = if held { None } else { st.container_of(es, o) };
+            let sup = if held { None } else { st.support_in(&geoms, o) };
+            let con = if held {
+                None
+            } else {
+                st.container_in(es, &geoms, o)
+            };
             buf.extend_from_slice(&sup.map_or(u16::MAX, |x| x).to_le_bytes());
             buf.extend_from_slice(&con.map_or(u16::MAX, |x| x).to_le_bytes());
         }

@@ -3,7 +3,8 @@
 use crate::geom::{Aabb, Vec3};
 use crate::robot::RobotModel;
 use crate::state::RobotState;
-use std::collections::VecDeque;
+use std::cmp::Reverse;
+use std::collections::{BinaryHeap, VecDeque};
 
 /// Grid cell size in metres.
 pub const CELL: f32 = 0.1;
@@ -201,7 +202,15 @@ impl NavGrid {
         let (x0, y0) = (target.min.x - r, target.min.y - r);
         let (x1, y1) = (target.max.x + r, target.max.y + r);
         let tc: Vec3 = target.center();
-        let mut cands: Vec<(f32, usize, RobotState)> = vec![];
+        // Every free cell near the target, ordered as the planner prefers them: standing a
+        // comfortable distance away (not hugging), then closeness, then cell index. The
+        // distance does not depend on the heading, so the heading and the reach test are
+        // computed lazily, in that order, only until the answer is known: the first cell in
+        // reach overall (for `fallback`) and the first in reach that is connected to the start.
+        // The preference key |d - 0.35| is non-negative, so its bit pattern orders like the
+        // number (`total_cmp`); packed above the cell index it makes one integer per cell, and
+        // a min-heap hands the cells out in order without sorting all of them.
+        let mut cands: Vec<Reverse<u64>> = vec![];
         let (i0, j0) = self.clamp_cell(x0, y0);
         let (i1, j1) = self.clamp_cell(x1, y1);
         for j in j0..=j1 {
@@ -211,38 +220,47 @@ impl NavGrid {
                     continue;
                 }
                 let (x, y) = self.center(c);
-                let yaw = (tc.y - y).atan2(tc.x - x);
-                let pose = RobotState {
-                    x,
-                    y,
-                    yaw,
-                    held: from.held,
-                };
-                if !model.reaches(&pose, target) {
-                    continue;
-                }
                 let dx = (target.min.x - x).max(x - target.max.x).max(0.0);
                 let dy = (target.min.y - y).max(y - target.max.y).max(0.0);
-                cands.push(((dx * dx + dy * dy).sqrt(), c, pose));
+                let key = ((dx * dx + dy * dy).sqrt() - 0.35).abs();
+                cands.push(Reverse(((key.to_bits() as u64) << 32) | c as u64));
             }
         }
-        // Prefer standing a comfortable distance away (not hugging), then closeness.
-        cands.sort_by(|a, b| {
-            let ka = (a.0 - 0.35).abs();
-            let kb = (b.0 - 0.35).abs();
-            ka.total_cmp(&kb).then(a.1.cmp(&b.1))
-        });
-        let first_any = cands.first().map(|c| c.1);
-        let hit = cands.iter().find(|c| self.comp[c.1] == start_comp)?;
+        let mut order = BinaryHeap::from(cands);
+        let mut first_any = None;
+        let mut hit: Option<(usize, RobotState)> = None;
+        while let Some(Reverse(packed)) = order.pop() {
+            let c = (packed & u32::MAX as u64) as usize;
+            let connected = self.comp[c] == start_comp;
+            if first_any.is_some() && !connected {
+                continue;
+            }
+            let (x, y) = self.center(c);
+            let pose = RobotState {
+                x,
+                y,
+                yaw: (tc.y - y).atan2(tc.x - x),
+                held: from.held,
+            };
+            if !model.reaches(&pose, target) {
+                continue;
+            }
+            first_any.get_or_insert(c);
+            if connected {
+                hit = Some((c, pose));
+                break;
+            }
+        }
+        let hit = hit?;
         let path_cells = if plan_path {
-            self.path_len(start, hit.1).unwrap_or(0)
+            self.path_len(start, hit.0).unwrap_or(0)
         } else {
             0
         };
         Some(NavPlan {
-            goal: hit.2,
+            goal: hit.1,
             path_cells,
-            fallback: first_any != Some(hit.1),
+            fallback: first_any != Some(hit.0),
         })
     }
 
@@ -304,5 +322,97 @@ mod tests {
         let open = NavGrid::build(&rooms, &[], 0.25);
         assert_eq!(open.comp[a], open.comp[b]);
         assert_eq!(open.path_len(a, b), Some(30));
+    }
+
+    /// `plan_to` as first written: every candidate's heading and reach computed, then a
+    /// stable sort of all of them.
+    fn plan_to_by_sort(
+        g: &NavGrid,
+        model: &RobotModel,
+        from: &RobotState,
+        target: &Aabb,
+    ) -> Option<NavPlan> {
+        let start = g.cell_of(from.x, from.y)?;
+        let start_comp = g.comp[start];
+        let r = model.max_horizontal_reach();
+        let tc = target.center();
+        let mut cands: Vec<(f32, usize, RobotState)> = vec![];
+        let (i0, j0) = g.clamp_cell(target.min.x - r, target.min.y - r);
+        let (i1, j1) = g.clamp_cell(target.max.x + r, target.max.y + r);
+        for j in j0..=j1 {
+            for i in i0..=i1 {
+                let c = j * g.w + i;
+                if !g.free[c] {
+                    continue;
+                }
+                let (x, y) = g.center(c);
+                let pose = RobotState {
+                    x,
+                    y,
+                    yaw: (tc.y - y).atan2(tc.x - x),
+                    held: from.held,
+                };
+                if !model.reaches(&pose, target) {
+                    continue;
+                }
+                let dx = (target.min.x - x).max(x - target.max.x).max(0.0);
+                let dy = (target.min.y - y).max(y - target.max.y).max(0.0);
+                cands.push(((dx * dx + dy * dy).sqrt(), c, pose));
+            }
+        }
+        cands.sort_by(|a, b| {
+            ((a.0 - 0.35).abs())
+                .total_cmp(&(b.0 - 0.35).abs())
+                .then(a.1.cmp(&b.1))
+        });
+        let first_any = cands.first().map(|c| c.1);
+        let hit = cands.iter().find(|c| g.comp[c.1] == start_comp)?;
+        Some(NavPlan {
+            goal: hit.2,
+            path_cells: 0,
+            fallback: first_any != Some(hit.1),
+        })
+    }
+
+    #[test]
+    fn lazy_candidate_order_matches_sorting_every_candidate() {
+        // Two rooms split by a wall with a door, a table and a shelf: cut-off pockets make
+        // fallbacks, low and high targets make unreachable cells.
+        let rooms = [(0.0, 0.0, 4.0, 3.0), (4.0, 0.0, 7.0, 3.0)];
+        let b = |x0: f32, y0: f32, z0: f32, x1: f32, y1: f32, z1: f32| Aabb {
+            min: Vec3::new(x0, y0, z0),
+            max: Vec3::new(x1, y1, z1),
+        };
+        let obstacles = [
+            b(3.95, 0.0, 0.0, 4.05, 1.2, 2.5),
+            b(3.95, 2.0, 0.0, 4.05, 3.0, 2.5),
+            b(1.0, 1.0, 0.0, 1.8, 1.6, 0.75),
+            b(5.5, 0.0, 0.0, 5.7, 1.4, 1.8),
+            b(0.0, 2.2, 0.0, 0.6, 2.4, 1.0),
+            b(0.6, 2.2, 0.0, 0.7, 3.0, 1.0),
+        ];
+        let g = NavGrid::build(&rooms, &obstacles, 0.3);
+        let model = crate::robot::tests::model();
+        let mut checked = 0;
+        let mut fallbacks = 0;
+        for (sx, sy) in [(0.5, 0.5), (6.5, 2.5), (0.3, 2.7), (3.0, 2.5)] {
+            let from = RobotState {
+                x: sx,
+                y: sy,
+                yaw: 0.3,
+                held: Some(2),
+            };
+            for k in 0..140 {
+                let (x, y) = (0.05 + (k % 14) as f32 * 0.5, 0.1 + (k / 14) as f32 * 0.3);
+                let z = [0.0, 0.4, 0.8, 1.6][k % 4];
+                let t = b(x, y, z, x + 0.2, y + 0.15, z + 0.1);
+                let lazy = g.plan_to(&model, &from, &t, false);
+                assert_eq!(lazy, plan_to_by_sort(&g, &model, &from, &t), "{t:?} from {from:?}");
+                checked += lazy.is_some() as usize;
+                fallbacks += lazy.is_some_and(|p| p.fallback) as usize;
+            }
+        }
+        assert!(checked > 100, "{checked} plans");
+        assert!(fallbacks > 0, "no fallback exercised");
     }
 }

@@ -82,9 +82,58 @@ impl Grid {
     }
 
     /// The free candidate nearest to `p` (in the xy plane), the first of equals in grid
-    /// order: the one choosing over every free candidate would pick, testing for collisions
-    /// only the candidates nearer than the best so far.
+    /// order: the minimum of (squared distance, grid index) over the free candidates, which is
+    /// what choosing over every free candidate would pick. Rows lie along x in ascending
+    /// order, so within a row the distance only grows away from `p.x`: each row is walked
+    /// outwards from there and left as soon as the distance exceeds the best so far, and a row
+    /// whose y-distance alone exceeds it is skipped (floating-point sums of non-negative terms
+    /// are monotone, so no skipped candidate could have won). Only the candidates that would
+    /// win are tested for collisions.
     fn nearest_free(&self, p: Vec3) -> Option<Pose> {
+        if !(p.x.is_finite() && p.y.is_finite()) {
+            return self.nearest_free_scan(p);
+        }
+        let nx = self.xs.len();
+        let split = self.xs.partition_point(|&x| x < p.x);
+        let mut best: Option<(f32, usize, Pose)> = None;
+        for (j, &y) in self.ys.iter().enumerate() {
+            let dy = y - p.y;
+            if best.is_some_and(|(b, _, _)| dy * dy > b) {
+                continue;
+            }
+            let mut visit = |i: usize| -> bool {
+                let pose = Pose::at(self.xs[i], y, self.z);
+                let d = (pose.pos.xy() - p.xy()).norm_squared();
+                let idx = j * nx + i;
+                if let Some((b, bi, _)) = best {
+                    if d > b {
+                        return false; // farther along this direction of the row
+                    }
+                    if d == b && idx > bi {
+                        return true;
+                    }
+                }
+                if self.free(&pose) {
+                    best = Some((d, idx, pose));
+                }
+                true
+            };
+            for i in split..nx {
+                if !visit(i) {
+                    break;
+                }
+            }
+            for i in (0..split).rev() {
+                if !visit(i) {
+                    break;
+                }
+            }
+        }
+        best.map(|(_, _, pose)| pose)
+    }
+
+    /// [`Grid::nearest_free`] by scanning every candidate in grid order (non-finite `p`).
+    fn nearest_free_scan(&self, p: Vec3) -> Option<Pose> {
         let mut best: Option<(f32, Pose)> = None;
         for pose in self.poses() {
             let d = (pose.pos.xy() - p.xy()).norm_squared();

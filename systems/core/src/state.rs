@@ -163,17 +163,50 @@ impl SimState {
 
     /// The container whose cavity holds `o`, if any (innermost by volume).
     pub fn container_of(&self, es: &EpisodeStatic, o: ObjId) -> Option<ObjId> {
+        self.container_with(es, o, |c| self.geom(es, c))
+    }
+
+    /// The object `o` rests on, if any (highest support).
+    pub fn support_of(&self, es: &EpisodeStatic, o: ObjId) -> Option<ObjId> {
+        self.support_with(o, |s| self.geom(es, s))
+    }
+
+    /// Every object's geometry in id order: for many [`SimState::support_in`] /
+    /// [`SimState::container_in`] queries on one state (each object's geometry computed once).
+    pub fn geoms(&self, es: &EpisodeStatic) -> Vec<BodyGeom> {
+        (0..self.objs.len() as ObjId)
+            .map(|o| self.geom(es, o))
+            .collect()
+    }
+
+    /// [`SimState::container_of`] with the geometries of [`SimState::geoms`].
+    pub fn container_in(&self, es: &EpisodeStatic, geoms: &[BodyGeom], o: ObjId) -> Option<ObjId> {
+        self.container_with(es, o, |c| geoms[c as usize])
+    }
+
+    /// [`SimState::support_of`] with the geometries of [`SimState::geoms`].
+    pub fn support_in(&self, geoms: &[BodyGeom], o: ObjId) -> Option<ObjId> {
+        self.support_with(o, |s| geoms[s as usize])
+    }
+
+    /// [`SimState::container_of`] with each object's geometry from `geom`.
+    pub(crate) fn container_with(
+        &self,
+        es: &EpisodeStatic,
+        o: ObjId,
+        geom: impl Fn(ObjId) -> BodyGeom,
+    ) -> Option<ObjId> {
         // `inside` with `o`'s geometry computed once.
         if self.is_held(o) {
             return None;
         }
-        let go = self.geom(es, o);
+        let go = geom(o);
         let mut best: Option<(f32, ObjId)> = None;
         for c in 0..self.objs.len() as ObjId {
             if c == o || es.objs[c as usize].interior.is_none() {
                 continue;
             }
-            let gc = self.geom(es, c);
+            let gc = geom(c);
             if crate::geom::inside(&go, &gc) {
                 let a = gc.aabb;
                 let v = (a.max - a.min).product();
@@ -185,19 +218,19 @@ impl SimState {
         best.map(|(_, c)| c)
     }
 
-    /// The object `o` rests on, if any (highest support).
-    pub fn support_of(&self, es: &EpisodeStatic, o: ObjId) -> Option<ObjId> {
+    /// [`SimState::support_of`] with each object's geometry from `geom`.
+    pub(crate) fn support_with(&self, o: ObjId, geom: impl Fn(ObjId) -> BodyGeom) -> Option<ObjId> {
         // `on_top` with `o`'s geometry computed once.
         if self.is_held(o) {
             return None;
         }
-        let go = self.geom(es, o);
+        let go = geom(o);
         let mut best: Option<(f32, ObjId)> = None;
         for s in 0..self.objs.len() as ObjId {
             if s == o || self.is_held(s) {
                 continue;
             }
-            let gs = self.geom(es, s);
+            let gs = geom(s);
             if crate::geom::on_top(&go, &gs) {
                 let top = gs.aabb.max.z;
                 if best.is_none_or(|(bt, _)| top > bt) {

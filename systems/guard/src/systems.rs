@@ -6,6 +6,7 @@ use crate::{GuardBackend, Guarded};
 use bevy_ecs::prelude::*;
 use dynaplan_core::episode::gather;
 use dynaplan_core::prelude::*;
+use rayon::prelude::*;
 
 type ObjQuery<'w, 's> =
     Query<'w, 's, (&'static mut WorldPose, &'static mut ObjectState), Without<RobotLink>>;
@@ -31,30 +32,48 @@ pub fn review_proposals(
     )>,
     objects: ObjQuery,
 ) {
-    for (mut ep, data, members, robot, mut kernel, mut prop, mut rev, log, mut g) in &mut episodes {
-        if ep.phase != Phase::Proposed || g.reviewed == ep.step + 1 {
-            continue;
-        }
-        let Some(p) = prop.0.as_ref() else { continue };
-        let es = &data.0;
-        let k = &mut kernel.0;
-        gather(members, robot, ep.ticks, &objects, es.objs.len(), k);
-        let verdict = review(
-            &mut g,
-            &ReviewInput {
-                es,
-                st: k,
-                registry: &registry,
-                proposal: p,
-                history: &log.0,
-            },
-        );
-        let key = dynaplan_agents::oracle::abstract_key(es, k);
-        g.recent.push_back(key);
-        if g.recent.len() > 6 {
-            g.recent.pop_front();
-        }
-        g.reviewed = ep.step + 1;
+    // The snapshots are gathered in query order, the built-in reviews (each reads and writes
+    // only its own episode: snapshot, history, guard memory and search memo) run in parallel on
+    // the ambient rayon pool, and what follows a review (the chat-model backend's requests,
+    // committing the verdict) runs serially in query order again: the same result for any
+    // number of threads.
+    let mut work: Vec<_> = episodes
+        .iter_mut()
+        .filter(|(ep, _, _, _, _, prop, _, _, g)| {
+            ep.phase == Phase::Proposed && g.reviewed != ep.step + 1 && prop.0.is_some()
+        })
+        .map(|(ep, data, members, robot, mut kernel, prop, rev, log, g)| {
+            let es = &data.0;
+            gather(members, robot, ep.ticks, &objects, es.objs.len(), &mut kernel.0);
+            (ep, es, kernel, prop, rev, log, g)
+        })
+        .collect();
+    let reg: &PrimitiveRegistry = &registry;
+    let verdicts: Vec<_> = work
+        .par_iter_mut()
+        .map(|(ep, es, kernel, prop, _, log, g)| {
+            let (k, p) = (&kernel.0, prop.0.as_ref().expect("filtered"));
+            let verdict = review(
+                g,
+                &ReviewInput {
+                    es,
+                    st: k,
+                    registry: reg,
+                    proposal: p,
+                    history: &log.0,
+                },
+            );
+            let key = dynaplan_agents::oracle::abstract_key(es, k);
+            g.recent.push_back(key);
+            if g.recent.len() > 6 {
+                g.recent.pop_front();
+            }
+            g.reviewed = ep.step + 1;
+            verdict
+        })
+        .collect();
+    for ((ep, es, kernel, prop, rev, log, g), verdict) in work.iter_mut().zip(verdicts) {
+        let k = &kernel.0;
         if *backend == GuardBackend::OpenAi
             && let Some(rp) = &replay
         {
@@ -74,9 +93,9 @@ pub fn review_proposals(
                     )
                 });
             crate::llm::conclude(
-                &mut g,
-                &mut prop,
-                &mut rev,
+                g,
+                prop,
+                rev,
                 es,
                 &registry,
                 k,
@@ -92,15 +111,16 @@ pub fn review_proposals(
         if *backend == GuardBackend::OpenAi
             && let Some(llm) = &llm
         {
+            let p = prop.0.as_ref().expect("filtered");
             let ticket = crate::llm::submit(llm, es, k, p, &log.0, &verdict);
             g.pending = Some((ticket, verdict.review, verdict.replacement));
             ep.phase = Phase::Reviewing;
             continue;
         }
         apply(
-            &mut g,
-            &mut prop,
-            &mut rev,
+            g,
+            prop,
+            rev,
             verdict.review,
             verdict.replacement,
             verdict.rationale,

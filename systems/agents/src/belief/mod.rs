@@ -46,6 +46,7 @@ use dynaplan_core::place;
 use dynaplan_core::prelude::*;
 use dynaplan_core::rng::{Rng, stream};
 use dynaplan_core::state::{AMBIENT_C, hand_point};
+use rayon::prelude::*;
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
@@ -144,6 +145,8 @@ impl BeliefMemory {
 
 /// Decide for every belief-planner episode whose context is ready. The query reaches the
 /// episode's bookkeeping, its static data and its context only: no true-world component.
+/// Decisions run in parallel on the ambient rayon pool; each is a pure function of its own
+/// episode's context and memory ([`decide`]), so the result does not depend on threads.
 #[allow(clippy::type_complexity)]
 pub fn decide_belief(
     registry: Res<PrimitiveRegistry>,
@@ -155,19 +158,23 @@ pub fn decide_belief(
         &mut BeliefPlanner,
     )>,
 ) {
-    for (mut ep, data, ctx, mut prop, mut bp) in &mut episodes {
-        if ep.phase != Phase::NeedsDecision || ctx.step != Some(ep.step) {
-            continue;
-        }
-        if bp.memory.rng.is_none() {
-            bp.memory.rng = Some(Rng::new(ep.run_seed, ep.index, stream::PLANNER));
-        }
-        let noise = bp.noise;
-        let (proposal, memory) = decide(&registry, &data.0, &ctx.json, ep.step, noise, &bp.memory);
-        bp.memory = memory;
-        prop.0 = Some(proposal);
-        ep.phase = Phase::Proposed;
-    }
+    let mut work: Vec<_> = episodes
+        .iter_mut()
+        .filter(|(ep, _, ctx, ..)| ep.phase == Phase::NeedsDecision && ctx.step == Some(ep.step))
+        .collect();
+    let registry: &PrimitiveRegistry = &registry;
+    work.par_iter_mut()
+        .for_each(|(ep, data, ctx, prop, bp)| {
+            if bp.memory.rng.is_none() {
+                bp.memory.rng = Some(Rng::new(ep.run_seed, ep.index, stream::PLANNER));
+            }
+            let noise = bp.noise;
+            let (proposal, memory) =
+                decide(registry, &data.0, &ctx.json, ep.step, noise, &bp.memory);
+            bp.memory = memory;
+            prop.0 = Some(proposal);
+            ep.phase = Phase::Proposed;
+        });
 }
 
 // ---------------------------------------------------------------------------------------------
