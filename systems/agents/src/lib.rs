@@ -87,7 +87,14 @@ pub fn decide_oracle(
         .filter(|(ep, ..)| ep.phase == Phase::NeedsDecision)
         .map(|(ep, data, members, robot, mut kernel, prop, oracle)| {
             let es = &data.0;
-            gather(members, robot, ep.ticks, &objects, es.objs.len(), &mut kernel.0);
+            gather(
+                members,
+                robot,
+                ep.ticks,
+                &objects,
+                es.objs.len(),
+                &mut kernel.0,
+            );
             (ep, es, kernel, prop, oracle)
         })
         .collect();

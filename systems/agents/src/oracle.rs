@@ -21,7 +21,10 @@
 //! machine would make the same seed give a different trajectory. [`plan_with_report`] says how
 //! a search ended ([`SearchOutcome`]). Also the distance-to-goal used by metrics.
 
+mod cache;
 pub mod heuristic;
+
+pub use cache::{SearchCache, SearchCacheStats};
 
 use dynaplan_core::assets::{TaskDef, When};
 use dynaplan_core::prelude::*;
@@ -233,6 +236,19 @@ pub fn plan_with_report(
     st: &SimState,
     opts: &SearchOptions,
 ) -> SearchReport {
+    plan_with_first_pass(reg, es, st, opts, false)
+}
+
+/// [`plan_with_report`]; with `first_pass_budget` (a heuristic search whose breadth-first
+/// first pass is known to end at its budget, see [`SearchCache`]) that pass is not run again:
+/// it is counted as its `BFS_FIRST` nodes (its expansions are not known and count 0).
+pub(crate) fn plan_with_first_pass(
+    reg: &PrimitiveRegistry,
+    es: &EpisodeStatic,
+    st: &SimState,
+    opts: &SearchOptions,
+    first_pass_budget: bool,
+) -> SearchReport {
     let full = task_pool(es);
     let n_full = full.len();
     if complete(es, st) {
@@ -266,7 +282,18 @@ pub fn plan_with_report(
         Strategy::Heuristic { weight_tenths } => {
             // Small problems first get the shortest plan: breadth-first within a small budget.
             let first = BFS_FIRST.min(opts.limits.max_nodes);
-            let b = search(reg, es, st, &full, None, 10, opts.limits, first, deadline);
+            let b = if first_pass_budget && first > 1 {
+                SearchReport {
+                    plan: None,
+                    outcome: SearchOutcome::Budget,
+                    nodes: first,
+                    expanded: 0,
+                    pruned: false,
+                    pool: (n_full, n_full),
+                }
+            } else {
+                search(reg, es, st, &full, None, 10, opts.limits, first, deadline)
+            };
             if b.outcome != SearchOutcome::Budget || first >= opts.limits.max_nodes {
                 return SearchReport {
                     pool: (n_full, n_full),
@@ -527,102 +554,4 @@ pub fn predict(
             abstract_key(es, &s)
         })
         .collect()
-}
-
-/// What one memoised search found (see [`SearchCache`]).
-#[derive(Clone, Debug)]
-enum Memo {
-    /// Found with this many nodes: any budget at least that large finds the same plan.
-    Solved(Vec<Action>, usize),
-    /// No plan within the depth limit, known after this many nodes (for every larger budget).
-    Exhausted(usize),
-    /// Unsolved when the budget was this large: any smaller budget fails too.
-    Budget(usize),
-}
-
-#[derive(Debug, Default)]
-struct CacheInner {
-    /// (abstract state, max depth, strategy) -> result, oldest first.
-    entries: std::collections::VecDeque<((u64, usize, Strategy), Memo)>,
-    hits: u64,
-    misses: u64,
-}
-
-/// A per-episode memo of oracle searches keyed by the abstract state of the start
-/// ([`abstract_key`]), the depth limit and the strategy, shared by the oracle planner, the
-/// built-in guard and the perturbation recoverability check of the same episode (clone the
-/// handle into each; a default handle is private). A result is reused for any node budget it
-/// is valid for: a plan found with n nodes for every budget ≥ n (the search is deterministic
-/// and would stop at the same node), an unsolved budget B for every budget ≤ B. Searches cut
-/// by the time guard are not kept. States that share an abstract key share their result (the
-/// planner's own plan reuse already relies on that); the memo is filled in the episode's
-/// deterministic order, so runs stay reproducible. Holds at most [`SearchCache::CAPACITY`]
-/// entries (oldest dropped first).
-#[derive(Clone, Debug, Default)]
-pub struct SearchCache(std::sync::Arc<std::sync::Mutex<CacheInner>>);
-
-impl SearchCache {
-    pub const CAPACITY: usize = 256;
-
-    /// [`plan`] through the memo.
-    pub fn plan(
-        &self,
-        reg: &PrimitiveRegistry,
-        es: &EpisodeStatic,
-        st: &SimState,
-        limits: SearchLimits,
-    ) -> Option<Vec<Action>> {
-        self.plan_with(reg, es, st, &SearchOptions::new(limits))
-    }
-
-    /// [`plan_with_report`]'s plan through the memo.
-    pub fn plan_with(
-        &self,
-        reg: &PrimitiveRegistry,
-        es: &EpisodeStatic,
-        st: &SimState,
-        opts: &SearchOptions,
-    ) -> Option<Vec<Action>> {
-        let key = (abstract_key(es, st), opts.limits.max_depth, opts.strategy);
-        let budget = opts.limits.max_nodes;
-        {
-            let mut c = self.0.lock().expect("search cache");
-            let found = c.entries.iter().rev().find_map(|(k, m)| {
-                (*k == key)
-                    .then(|| match m {
-                        Memo::Solved(p, n) if *n <= budget => Some(Some(p.clone())),
-                        Memo::Exhausted(n) if *n < budget => Some(None),
-                        Memo::Budget(b) if *b >= budget => Some(None),
-                        _ => None,
-                    })
-                    .flatten()
-            });
-            if let Some(r) = found {
-                c.hits += 1;
-                return r;
-            }
-            c.misses += 1;
-        }
-        let r = plan_with_report(reg, es, st, opts);
-        let memo = match r.outcome {
-            SearchOutcome::Solved => r.plan.clone().map(|p| Memo::Solved(p, r.nodes)),
-            SearchOutcome::Exhausted => Some(Memo::Exhausted(r.nodes)),
-            SearchOutcome::Budget => Some(Memo::Budget(budget)),
-            SearchOutcome::Time => None,
-        };
-        if let Some(m) = memo {
-            let mut c = self.0.lock().expect("search cache");
-            if c.entries.len() >= Self::CAPACITY {
-                c.entries.pop_front();
-            }
-            c.entries.push_back((key, m));
-        }
-        r.plan
-    }
-
-    /// (memo hits, searches run) so far.
-    pub fn stats(&self) -> (u64, u64) {
-        let c = self.0.lock().expect("search cache");
-        (c.hits, c.misses)
-    }
 }

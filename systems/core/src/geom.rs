@@ -55,6 +55,15 @@ pub struct Aabb {
 
 impl Aabb {
     pub fn from_pose(pose: &Pose, half: &Vec3) -> Self {
+        // Unrotated (most movables): the matrix below is exactly the identity, so the extent
+        // is exactly `half` (|1|·h + |0|·h' + |0|·h'' = h for finite h).
+        let q = &pose.rot.coords;
+        if q.w == 1.0 && q.x == 0.0 && q.y == 0.0 && q.z == 0.0 {
+            return Self {
+                min: pose.pos - half,
+                max: pose.pos + half,
+            };
+        }
         let m = pose.rot.to_rotation_matrix();
         let m = m.matrix();
         let ext = Vec3::new(
@@ -195,6 +204,29 @@ pub fn touching(a: &BodyGeom, b: &BodyGeom) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn unrotated_boxes_take_the_shortcut_with_the_same_bits() {
+        for (i, h) in [[0.1, 0.2, 0.3], [1e-7, 3.3, 0.05], [0.012_345, 7.5, 1e4]]
+            .iter()
+            .enumerate()
+        {
+            let half = Vec3::new(h[0], h[1], h[2]);
+            let pose = Pose::at(0.3 * i as f32 - 1.7, 2.9, 0.123_456_7);
+            let m = pose.rot.to_rotation_matrix();
+            let m = m.matrix();
+            let ext = Vec3::new(
+                m[(0, 0)].abs() * half.x + m[(0, 1)].abs() * half.y + m[(0, 2)].abs() * half.z,
+                m[(1, 0)].abs() * half.x + m[(1, 1)].abs() * half.y + m[(1, 2)].abs() * half.z,
+                m[(2, 0)].abs() * half.x + m[(2, 1)].abs() * half.y + m[(2, 2)].abs() * half.z,
+            );
+            let a = Aabb::from_pose(&pose, &half);
+            for k in 0..3 {
+                assert_eq!(a.min[k].to_bits(), (pose.pos - ext)[k].to_bits());
+                assert_eq!(a.max[k].to_bits(), (pose.pos + ext)[k].to_bits());
+            }
+        }
+    }
 
     fn body(x: f32, y: f32, z: f32, h: [f32; 3]) -> BodyGeom {
         BodyGeom {

@@ -407,7 +407,11 @@ mod tests {
                 let z = [0.0, 0.4, 0.8, 1.6][k % 4];
                 let t = b(x, y, z, x + 0.2, y + 0.15, z + 0.1);
                 let lazy = g.plan_to(&model, &from, &t, false);
-                assert_eq!(lazy, plan_to_by_sort(&g, &model, &from, &t), "{t:?} from {from:?}");
+                assert_eq!(
+                    lazy,
+                    plan_to_by_sort(&g, &model, &from, &t),
+                    "{t:?} from {from:?}"
+                );
                 checked += lazy.is_some() as usize;
                 fallbacks += lazy.is_some_and(|p| p.fallback) as usize;
             }

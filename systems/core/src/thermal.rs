@@ -27,10 +27,14 @@ fn active(st: &SimState, src: ObjId, t: &ThermalSource) -> bool {
 
 /// Whether `o` is exposed to source `src` (inside it, or on it, or in/on a vessel on it).
 pub fn exposed(st: &SimState, es: &EpisodeStatic, o: ObjId, src: ObjId, t: &ThermalSource) -> bool {
-    exposed_with(st, es, o, src, t, &|x| st.geom(es, x))
+    let geom = |x| st.geom(es, x);
+    let vessel = std::cell::OnceCell::new();
+    exposed_with(st, es, o, src, t, &geom, &vessel)
 }
 
-/// [`exposed`] with each object's geometry from `geom` (the same values as [`SimState::geom`]).
+/// [`exposed`] with each object's geometry from `geom` (the same values as [`SimState::geom`])
+/// and `o`'s vessel (its container, else its support: it does not depend on the source)
+/// computed at most once in `vessel`.
 fn exposed_with(
     st: &SimState,
     es: &EpisodeStatic,
@@ -38,16 +42,13 @@ fn exposed_with(
     src: ObjId,
     t: &ThermalSource,
     geom: &impl Fn(ObjId) -> BodyGeom,
+    vessel: &std::cell::OnceCell<Option<ObjId>>,
 ) -> bool {
     // `SimState::inside` and `SimState::on_top`, on the geometries of `geom`.
-    let inside = |a: ObjId, b: ObjId| {
-        a != b && !st.is_held(a) && crate::geom::inside(&geom(a), &geom(b))
-    };
+    let inside =
+        |a: ObjId, b: ObjId| a != b && !st.is_held(a) && crate::geom::inside(&geom(a), &geom(b));
     let on_top = |a: ObjId, b: ObjId| {
-        a != b
-            && !st.is_held(a)
-            && !st.is_held(b)
-            && crate::geom::on_top(&geom(a), &geom(b))
+        a != b && !st.is_held(a) && !st.is_held(b) && crate::geom::on_top(&geom(a), &geom(b))
     };
     if t.requires_inside {
         return inside(o, src);
@@ -55,31 +56,21 @@ fn exposed_with(
     if on_top(o, src) || inside(o, src) {
         return true;
     }
-    match st
-        .container_with(es, o, geom)
-        .or_else(|| st.support_with(o, geom))
-    {
+    let v = *vessel.get_or_init(|| {
+        st.container_with(es, o, geom)
+            .or_else(|| st.support_with(o, geom))
+    });
+    match v {
         Some(v) if v != src && es.objs[v as usize].kind == ObjKind::Movable => on_top(v, src),
         _ => false,
     }
 }
 
-/// The source driving `o`'s temperature now: (target temperature, rate per tick).
-pub fn drive(st: &SimState, es: &EpisodeStatic, o: ObjId) -> (f32, f32) {
-    drive_with(st, es, o, &|x| st.geom(es, x))
-}
-
-fn drive_with(
-    st: &SimState,
-    es: &EpisodeStatic,
-    o: ObjId,
-    geom: &impl Fn(ObjId) -> BodyGeom,
-) -> (f32, f32) {
+/// The active heat and cold sources of `st`, in the order [`drive`] tries them (objects in id
+/// order, a heat source before a cold one).
+fn active_sources<'a>(st: &SimState, es: &'a EpisodeStatic) -> Vec<(ObjId, &'a ThermalSource)> {
+    let mut out = vec![];
     for (src, s) in es.objs.iter().enumerate() {
-        let src = src as ObjId;
-        if src == o {
-            continue;
-        }
         for t in [
             s.abilities.heat_source.as_ref(),
             s.abilities.cold_source.as_ref(),
@@ -87,9 +78,31 @@ fn drive_with(
         .into_iter()
         .flatten()
         {
-            if active(st, src, t) && exposed_with(st, es, o, src, t, geom) {
-                return (t.temperature, t.heating_rate * SOURCE_DT);
+            if active(st, src as ObjId, t) {
+                out.push((src as ObjId, t));
             }
+        }
+    }
+    out
+}
+
+/// The source driving `o`'s temperature now: (target temperature, rate per tick).
+pub fn drive(st: &SimState, es: &EpisodeStatic, o: ObjId) -> (f32, f32) {
+    drive_with(st, es, o, &active_sources(st, es), &|x| st.geom(es, x))
+}
+
+/// [`drive`] over the sources of [`active_sources`] (inactive ones never drive).
+fn drive_with(
+    st: &SimState,
+    es: &EpisodeStatic,
+    o: ObjId,
+    sources: &[(ObjId, &ThermalSource)],
+    geom: &impl Fn(ObjId) -> BodyGeom,
+) -> (f32, f32) {
+    let vessel = std::cell::OnceCell::new();
+    for &(src, t) in sources {
+        if src != o && exposed_with(st, es, o, src, t, geom, &vessel) {
+            return (t.temperature, t.heating_rate * SOURCE_DT);
         }
     }
     (AMBIENT_C, AMBIENT_RATE)
@@ -101,26 +114,16 @@ pub fn advance(st: &mut SimState, es: &EpisodeStatic, ticks: u32) {
         return;
     }
     st.ticks += ticks;
-    // Nothing moves while time passes, so the exposures are computed once, on every
-    // object's geometry computed once (none without an active source: all drift to ambient).
-    let any_active = es.objs.iter().enumerate().any(|(src, s)| {
-        [
-            s.abilities.heat_source.as_ref(),
-            s.abilities.cold_source.as_ref(),
-        ]
-        .into_iter()
-        .flatten()
-        .any(|t| active(st, src as ObjId, t))
-    });
-    let geoms = if any_active { st.geoms(es) } else { vec![] };
+    // Nothing moves while time passes, so the exposures are computed once, each object's
+    // geometry at most once and only when a test needs it (none without an active source).
+    let sources = active_sources(st, es);
+    let n = if sources.is_empty() { 0 } else { st.objs.len() };
+    let geoms: Vec<std::cell::OnceCell<BodyGeom>> = (0..n).map(|_| Default::default()).collect();
+    let geom = |x: ObjId| *geoms[x as usize].get_or_init(|| st.geom(es, x));
     let drives: Vec<(ObjId, f32, f32)> = (0..st.objs.len() as ObjId)
         .filter(|&o| es.objs[o as usize].kind == ObjKind::Movable)
         .map(|o| {
-            let (t, r) = if any_active {
-                drive_with(st, es, o, &|x| geoms[x as usize])
-            } else {
-                (AMBIENT_C, AMBIENT_RATE)
-            };
+            let (t, r) = drive_with(st, es, o, &sources, &geom);
             (o, t, r)
         })
         .collect();

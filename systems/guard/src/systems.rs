@@ -42,11 +42,20 @@ pub fn review_proposals(
         .filter(|(ep, _, _, _, _, prop, _, _, g)| {
             ep.phase == Phase::Proposed && g.reviewed != ep.step + 1 && prop.0.is_some()
         })
-        .map(|(ep, data, members, robot, mut kernel, prop, rev, log, g)| {
-            let es = &data.0;
-            gather(members, robot, ep.ticks, &objects, es.objs.len(), &mut kernel.0);
-            (ep, es, kernel, prop, rev, log, g)
-        })
+        .map(
+            |(ep, data, members, robot, mut kernel, prop, rev, log, g)| {
+                let es = &data.0;
+                gather(
+                    members,
+                    robot,
+                    ep.ticks,
+                    &objects,
+                    es.objs.len(),
+                    &mut kernel.0,
+                );
+                (ep, es, kernel, prop, rev, log, g)
+            },
+        )
         .collect();
     let reg: &PrimitiveRegistry = &registry;
     let verdicts: Vec<_> = work

@@ -163,18 +163,16 @@ pub fn decide_belief(
         .filter(|(ep, _, ctx, ..)| ep.phase == Phase::NeedsDecision && ctx.step == Some(ep.step))
         .collect();
     let registry: &PrimitiveRegistry = &registry;
-    work.par_iter_mut()
-        .for_each(|(ep, data, ctx, prop, bp)| {
-            if bp.memory.rng.is_none() {
-                bp.memory.rng = Some(Rng::new(ep.run_seed, ep.index, stream::PLANNER));
-            }
-            let noise = bp.noise;
-            let (proposal, memory) =
-                decide(registry, &data.0, &ctx.json, ep.step, noise, &bp.memory);
-            bp.memory = memory;
-            prop.0 = Some(proposal);
-            ep.phase = Phase::Proposed;
-        });
+    work.par_iter_mut().for_each(|(ep, data, ctx, prop, bp)| {
+        if bp.memory.rng.is_none() {
+            bp.memory.rng = Some(Rng::new(ep.run_seed, ep.index, stream::PLANNER));
+        }
+        let noise = bp.noise;
+        let (proposal, memory) = decide(registry, &data.0, &ctx.json, ep.step, noise, &bp.memory);
+        bp.memory = memory;
+        prop.0 = Some(proposal);
+        ep.phase = Phase::Proposed;
+    });
 }
 
 // ---------------------------------------------------------------------------------------------
