@@ -146,7 +146,9 @@ type ObjQuery<'w, 's> =
     Query<'w, 's, (&'static mut WorldPose, &'static mut ObjectState), Without<RobotLink>>;
 
 /// Execute every proposed action: gather the snapshot, run the primitive (or the injected
-/// failure), record the step, scatter the changes back.
+/// failure), record the step, scatter the changes back. Snapshots are gathered and scattered
+/// in query order; the steps themselves run in parallel on the ambient rayon pool, each on its
+/// own episode's snapshot and components only, so the result does not depend on threads.
 #[allow(clippy::type_complexity)]
 pub fn execute_proposals(
     registry: Res<PrimitiveRegistry>,
@@ -165,100 +167,107 @@ pub fn execute_proposals(
     )>,
     mut objects: ObjQuery,
 ) {
-    for (
-        mut ep,
-        data,
-        members,
-        mut robot,
-        mut kernel,
-        mut prop,
-        mut inj,
-        mut settle,
-        mut log,
-        (mut events, mut review, mut safety),
-    ) in &mut episodes
-    {
-        if ep.phase != Phase::Proposed {
-            continue;
-        }
-        let Some(p) = prop.0.take() else {
-            ep.phase = Phase::NeedsDecision;
-            continue;
-        };
-        let es = &data.0;
-        let k = &mut kernel.0;
-        gather(members, &robot, ep.ticks, &objects, es.objs.len(), k);
-        let injected = inj.0.take();
-        let step_no = ep.step + 1;
-        if let Ok(a) = &p.action {
-            process_checks(es, k, a, assets::When::Before, step_no, &mut safety.0);
-        }
-        let (action_text, primitive, args, outcome) = match &p.action {
-            Err((reason, msg)) => (
-                String::new(),
-                String::new(),
-                vec![],
-                Outcome::fail(*reason, msg.clone()).with_ticks(0),
-            ),
-            Ok(a) => {
-                let out = match &injected {
-                    Some((reason, msg)) => Outcome::fail(*reason, msg.clone()),
-                    None => {
-                        let mut ex = Exec {
-                            st: k,
-                            es,
-                            mode: config.mode,
+    use rayon::prelude::*;
+    let mut work: Vec<_> = episodes
+        .iter_mut()
+        .filter(|(ep, ..)| ep.phase == Phase::Proposed)
+        .map(|(ep, data, members, robot, mut kernel, prop, inj, settle, log, rest)| {
+            if prop.0.is_some() {
+                let es = &data.0;
+                gather(members, &robot, ep.ticks, &objects, es.objs.len(), &mut kernel.0);
+            }
+            (ep, data, members, robot, kernel, prop, inj, settle, log, rest)
+        })
+        .collect();
+    let (registry, config): (&PrimitiveRegistry, &EngineConfig) = (&registry, &config);
+    let ran: Vec<bool> = work
+        .par_iter_mut()
+        .map(
+            |(ep, data, _, robot, kernel, prop, inj, settle, log, (events, review, safety))| {
+                let Some(p) = prop.0.take() else {
+                    ep.phase = Phase::NeedsDecision;
+                    return false;
+                };
+                let es = &data.0;
+                let k = &mut kernel.0;
+                let injected = inj.0.take();
+                let step_no = ep.step + 1;
+                if let Ok(a) = &p.action {
+                    process_checks(es, k, a, assets::When::Before, step_no, &mut safety.0);
+                }
+                let (action_text, primitive, args, outcome) = match &p.action {
+                    Err((reason, msg)) => (
+                        String::new(),
+                        String::new(),
+                        vec![],
+                        Outcome::fail(*reason, msg.clone()).with_ticks(0),
+                    ),
+                    Ok(a) => {
+                        let out = match &injected {
+                            Some((reason, msg)) => Outcome::fail(*reason, msg.clone()),
+                            None => {
+                                let mut ex = Exec {
+                                    st: k,
+                                    es,
+                                    mode: config.mode,
+                                };
+                                registry.run(&mut ex, a)
+                            }
                         };
-                        registry.run(&mut ex, a)
+                        (a.to_string(), a.primitive.clone(), a.args.clone(), out)
                     }
                 };
-                (a.to_string(), a.primitive.clone(), a.args.clone(), out)
-            }
-        };
-        if matches!(outcome.reason, Some(Reason::ParseError | Reason::Truncated)) {
-            ep.consecutive_parse_failures += 1;
-        } else {
-            ep.consecutive_parse_failures = 0;
+                if matches!(outcome.reason, Some(Reason::ParseError | Reason::Truncated)) {
+                    ep.consecutive_parse_failures += 1;
+                } else {
+                    ep.consecutive_parse_failures = 0;
+                }
+                if let Ok(a) = &p.action
+                    && outcome.status != Status::Failure
+                {
+                    process_checks(es, k, a, assets::When::After, step_no, &mut safety.0);
+                }
+                let (goal, progress) = goal_status(es, &SimFacts { st: k, es });
+                ep.step += 1;
+                ep.ticks = k.ticks;
+                if outcome.done {
+                    ep.end = Some(EndReason::Done);
+                    ep.success = goal;
+                }
+                if config.mode == ExecMode::Physical {
+                    settle.0.extend(outcome.settle.iter().copied());
+                }
+                log.0.push(StepRecord {
+                    step: ep.step,
+                    action: action_text,
+                    primitive,
+                    args,
+                    status: outcome.status,
+                    reason: outcome.reason,
+                    message: outcome.message,
+                    injected: injected.is_some(),
+                    rationale: p.rationale,
+                    confidence: p.confidence,
+                    source: p.source,
+                    goal_satisfied: goal,
+                    progress,
+                    ticks: outcome.ticks,
+                    state_hash: format!("{:016x}", k.digest()),
+                    perturbations: std::mem::take(&mut events.0),
+                    guard: review.0.take(),
+                });
+                if **robot != k.robot {
+                    **robot = k.robot;
+                }
+                true
+            },
+        )
+        .collect();
+    for ((ep, _, members, _, kernel, ..), ran) in work.iter_mut().zip(ran) {
+        if ran {
+            scatter(members, &kernel.0, &mut objects);
+            ep.phase = Phase::NeedsDecision;
         }
-        if let Ok(a) = &p.action
-            && outcome.status != Status::Failure
-        {
-            process_checks(es, k, a, assets::When::After, step_no, &mut safety.0);
-        }
-        let (goal, progress) = goal_status(es, &SimFacts { st: k, es });
-        ep.step += 1;
-        ep.ticks = k.ticks;
-        if outcome.done {
-            ep.end = Some(EndReason::Done);
-            ep.success = goal;
-        }
-        if config.mode == ExecMode::Physical {
-            settle.0.extend(outcome.settle.iter().copied());
-        }
-        log.0.push(StepRecord {
-            step: ep.step,
-            action: action_text,
-            primitive,
-            args,
-            status: outcome.status,
-            reason: outcome.reason,
-            message: outcome.message,
-            injected: injected.is_some(),
-            rationale: p.rationale,
-            confidence: p.confidence,
-            source: p.source,
-            goal_satisfied: goal,
-            progress,
-            ticks: outcome.ticks,
-            state_hash: format!("{:016x}", k.digest()),
-            perturbations: std::mem::take(&mut events.0),
-            guard: review.0.take(),
-        });
-        if *robot != k.robot {
-            *robot = k.robot;
-        }
-        scatter(members, k, &mut objects);
-        ep.phase = Phase::NeedsDecision;
     }
 }
 
