@@ -221,10 +221,9 @@ mod tests {
                 m[(2, 0)].abs() * half.x + m[(2, 1)].abs() * half.y + m[(2, 2)].abs() * half.z,
             );
             let a = Aabb::from_pose(&pose, &half);
-            for k in 0..3 {
-                assert_eq!(a.min[k].to_bits(), (pose.pos - ext)[k].to_bits());
-                assert_eq!(a.max[k].to_bits(), (pose.pos + ext)[k].to_bits());
-            }
+            let bits = |v: Vec3| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
+            assert_eq!(bits(a.min), bits(pose.pos - ext));
+            assert_eq!(bits(a.max), bits(pose.pos + ext));
         }
     }
 
