@@ -171,13 +171,24 @@ pub fn execute_proposals(
     let mut work: Vec<_> = episodes
         .iter_mut()
         .filter(|(ep, ..)| ep.phase == Phase::Proposed)
-        .map(|(ep, data, members, robot, mut kernel, prop, inj, settle, log, rest)| {
-            if prop.0.is_some() {
-                let es = &data.0;
-                gather(members, &robot, ep.ticks, &objects, es.objs.len(), &mut kernel.0);
-            }
-            (ep, data, members, robot, kernel, prop, inj, settle, log, rest)
-        })
+        .map(
+            |(ep, data, members, robot, mut kernel, prop, inj, settle, log, rest)| {
+                if prop.0.is_some() {
+                    let es = &data.0;
+                    gather(
+                        members,
+                        &robot,
+                        ep.ticks,
+                        &objects,
+                        es.objs.len(),
+                        &mut kernel.0,
+                    );
+                }
+                (
+                    ep, data, members, robot, kernel, prop, inj, settle, log, rest,
+                )
+            },
+        )
         .collect();
     let (registry, config): (&PrimitiveRegistry, &EngineConfig) = (&registry, &config);
     let ran: Vec<bool> = work
