@@ -349,4 +349,29 @@ mod tests {
             Some((Known::Answer(Some(_)), false))
         ));
     }
+
+    #[test]
+    fn the_focused_strategy_shares_nothing_across_strategies() {
+        let mut c = CacheInner::default();
+        let limits = SearchLimits {
+            max_depth: 30,
+            max_nodes: 200_000,
+        };
+        let mut focused = SearchOptions::new(limits);
+        focused.strategy = Strategy::Focused { weight_tenths: 20 };
+        let bfs = SearchOptions::bfs(limits);
+        c.entries
+            .push_back(((7, 30, Strategy::Bfs), 99, Memo::Solved(plan(4), 120)));
+        // It has no breadth-first pass, so a breadth-first result is not its answer ...
+        assert!(c.known(7, 99, &focused).is_none());
+        // ... and its own results, found without one, are no breadth-first facts.
+        c.entries
+            .push_back(((9, 30, focused.strategy), 5, Memo::Solved(plan(3), 40)));
+        assert!(c.known(9, 5, &bfs).is_none());
+        // Its own entries answer it.
+        assert!(matches!(
+            c.known(9, 5, &focused),
+            Some((Known::Answer(Some(p)), false)) if p.len() == 3
+        ));
+    }
 }
