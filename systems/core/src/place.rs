@@ -337,6 +337,58 @@ pub fn fits_corner_first(items: &[(f32, f32)], w: f32, h: f32) -> bool {
     true
 }
 
+/// Per problem object index: whether grounding places it as a movable (not bound to a room
+/// with `inroom`, not the agent or a floor, not a substance).
+pub fn problem_movables(c: &dynaplan_bddl::Compiled, kb: &crate::kb::KnowledgeBase) -> Vec<bool> {
+    let objs = c.objects();
+    let fixed: std::collections::BTreeSet<usize> = c
+        .init_literals()
+        .iter()
+        .filter(|l| l.predicate == "inroom" && l.positive)
+        .filter_map(|l| match l.arg(0) {
+            dynaplan_bddl::Arg::Obj(o) => Some(o),
+            _ => None,
+        })
+        .collect();
+    (0..objs.len())
+        .map(|i| {
+            !fixed.contains(&i)
+                && objs[i].category != "agent.n.01"
+                && objs[i].category != "floor.n.01"
+                && kb.get(&objs[i].category).is_ok_and(|a| !a.substance)
+        })
+        .collect()
+}
+
+/// The outer footprint `(x, y)` (walls of `wall` included) that holds `feet` side by side
+/// ([`fits_corner_first`]): grown evenly from `(x, y)` in 8 % steps, centimetre-rounded.
+/// `None` when the items fit already.
+pub fn grown_to_fit(feet: &[(f32, f32)], x: f32, y: f32, wall: f32) -> Option<(f32, f32)> {
+    let (rx, ry) = ((x - wall).max(0.01), (y - wall).max(0.01));
+    if fits_corner_first(feet, rx, ry) {
+        return None;
+    }
+    let round = |v: f32| (v * 100.0).ceil() / 100.0;
+    let mut s = 1.0f32;
+    for _ in 0..80 {
+        s *= 1.08;
+        if fits_corner_first(feet, round(rx * s), round(ry * s)) {
+            break;
+        }
+    }
+    Some((round(rx * s) + wall, round(ry * s) + wall))
+}
+
+/// The height of a container of height `z` whose cavity holds items up to `tall` high: a
+/// closed (openable) cavity is made tall enough for them, an open top half as high plus 3 cm.
+pub fn cavity_height(z: f32, tall: f32, wall: f32, openable: bool) -> f32 {
+    if openable {
+        z.max(tall + wall + 0.01)
+    } else {
+        z.max(tall / 2.0 + 0.03)
+    }
+}
+
 /// The grounding fallback for movables too small for what `:init` puts on or in them (a dozen
 /// items in one bowl, a cart or a basket sized by `kb/objects.ron`): per problem object index,
 /// a geometry that holds them. The cavity of a movable `:init` puts something `inside`
@@ -356,21 +408,8 @@ pub fn packed(
     use dynaplan_bddl::Arg;
     use std::collections::BTreeMap;
     let objs = c.objects();
-    let fixed: std::collections::BTreeSet<usize> = c
-        .init_literals()
-        .iter()
-        .filter(|l| l.predicate == "inroom" && l.positive)
-        .filter_map(|l| match l.arg(0) {
-            Arg::Obj(o) => Some(o),
-            _ => None,
-        })
-        .collect();
-    let movable = |i: usize| {
-        !fixed.contains(&i)
-            && objs[i].category != "agent.n.01"
-            && objs[i].category != "floor.n.01"
-            && kb.get(&objs[i].category).is_ok_and(|a| !a.substance)
-    };
+    let movables = problem_movables(c, kb);
+    let movable = |i: usize| movables[i];
     let authored_cavity = |i: usize| {
         geoms.get(&objs[i].category).open_top || kb.get(&objs[i].category).is_ok_and(|a| a.openable)
     };
@@ -419,30 +458,16 @@ pub fn packed(
                     continue;
                 }
                 let wall = if inside { 2.0 * 0.01 } else { 0.0 };
-                let (rx, ry) = ((x - wall).max(0.01), (y - wall).max(0.01));
                 let feet: Vec<(f32, f32)> = items.iter().map(|p| (p.size.0, p.size.1)).collect();
-                let round = |v: f32| (v * 100.0).ceil() / 100.0;
                 // One item always has the middle of the cavity; only its height matters.
                 let single = inside && items.len() == 1;
-                if !single && !fits_corner_first(&feet, rx, ry) {
-                    let mut s = 1.0f32;
-                    for _ in 0..80 {
-                        s *= 1.08;
-                        if fits_corner_first(&feet, round(rx * s), round(ry * s)) {
-                            break;
-                        }
-                    }
-                    x = round(rx * s) + wall;
-                    y = round(ry * s) + wall;
+                if !single && let Some((gx, gy)) = grown_to_fit(&feet, x, y, wall) {
+                    (x, y) = (gx, gy);
                 }
                 if inside {
                     cavity = true;
                     let tall = items.iter().map(|p| p.size.2).fold(0.0f32, f32::max);
-                    if openable(i) {
-                        z = z.max(tall + wall + 0.01);
-                    } else {
-                        z = z.max(tall / 2.0 + 0.03);
-                    }
+                    z = cavity_height(z, tall, wall, openable(i));
                 }
             }
         }

@@ -15,7 +15,7 @@
 use dynaplan_bddl::{Compiled, Formula};
 use dynaplan_core::assets::{ObjectGeom, ObjectGeomTable, TaskDef};
 use dynaplan_core::kb::KnowledgeBase;
-use dynaplan_core::place::fits_corner_first;
+use dynaplan_core::place::{cavity_height, grown_to_fit};
 use std::collections::{BTreeMap, BTreeSet};
 
 /// Goal loads `(container, item, inside)` over problem object indices.
@@ -65,21 +65,8 @@ pub fn goal_sized(
 ) -> Option<ObjectGeomTable> {
     let c = &task.compiled;
     let objs = c.objects();
-    let fixed: BTreeSet<usize> = c
-        .init_literals()
-        .iter()
-        .filter(|l| l.predicate == "inroom" && l.positive)
-        .filter_map(|l| match l.arg(0) {
-            dynaplan_bddl::Arg::Obj(o) => Some(o),
-            _ => None,
-        })
-        .collect();
-    let movable = |i: usize| {
-        !fixed.contains(&i)
-            && objs[i].category != "agent.n.01"
-            && objs[i].category != "floor.n.01"
-            && kb.get(&objs[i].category).is_ok_and(|a| !a.substance)
-    };
+    let movables = dynaplan_core::place::problem_movables(c, kb);
+    let movable = |i: usize| movables[i];
     let mut loads = vec![];
     goal_loads(c, &task.problem.goal, &mut vec![], &mut loads);
     loads.retain(|&(b, a, _)| a != b && movable(a) && movable(b));
@@ -102,28 +89,17 @@ pub fn goal_sized(
                 continue;
             }
             let wall = if inside { 0.02 } else { 0.0 };
-            let (rx, ry) = ((g.size.0 - wall).max(0.01), (g.size.1 - wall).max(0.01));
             let feet: Vec<(f32, f32)> = items.iter().map(|s| (s.0, s.1)).collect();
-            let round = |v: f32| (v * 100.0).ceil() / 100.0;
-            if items.len() > 1 && !fits_corner_first(&feet, rx, ry) {
-                let mut s = 1.0f32;
-                for _ in 0..80 {
-                    s *= 1.08;
-                    if fits_corner_first(&feet, round(rx * s), round(ry * s)) {
-                        break;
-                    }
-                }
-                g.size.0 = g.size.0.max(round(rx * s) + wall);
-                g.size.1 = g.size.1.max(round(ry * s) + wall);
+            if items.len() > 1
+                && let Some((x, y)) = grown_to_fit(&feet, g.size.0, g.size.1, wall)
+            {
+                g.size.0 = g.size.0.max(x);
+                g.size.1 = g.size.1.max(y);
             }
             if inside {
                 let tall = items.iter().map(|s| s.2).fold(0.0f32, f32::max);
-                if openable {
-                    g.size.2 = g.size.2.max(tall + wall + 0.01);
-                } else {
-                    g.open_top = true;
-                    g.size.2 = g.size.2.max(tall / 2.0 + 0.03);
-                }
+                g.open_top |= !openable;
+                g.size.2 = cavity_height(g.size.2, tall, wall, openable);
             }
         }
         grown.insert(cat.clone(), g);
@@ -140,6 +116,7 @@ pub fn goal_sized(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use dynaplan_core::place::fits_corner_first;
 
     const PROBLEM: &str = "(define (problem trash-0) (:domain omnigibson)
       (:objects ashcan.n.01_1 - ashcan.n.01
