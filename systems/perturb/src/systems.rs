@@ -1,15 +1,23 @@
 //! The two injection systems: execution-level failures of the step about to run, and world changes between steps.
 
 use super::*;
+use bevy_ecs::system::SystemParam;
+
+/// What both injection systems read: the registries, the run's perturbation config and the
+/// red agent (live or replayed), if one chooses.
+#[derive(SystemParam)]
+pub struct PerturbRun<'w> {
+    registry: Res<'w, PrimitiveRegistry>,
+    types: Res<'w, PerturbationRegistry>,
+    cfg: Res<'w, PerturbConfig>,
+    red: Option<Res<'w, red::RedAgent>>,
+    replay: Option<Res<'w, red::RedReplay>>,
+}
 
 /// Execution-level perturbations of the proposal about to execute.
 #[allow(clippy::type_complexity)]
 pub fn perturb_execution(
-    registry: Res<PrimitiveRegistry>,
-    types: Res<PerturbationRegistry>,
-    cfg: Res<PerturbConfig>,
-    red: Option<Res<red::RedAgent>>,
-    replay: Option<Res<red::RedReplay>>,
+    run: PerturbRun,
     mut episodes: Query<(
         &mut Episode,
         &EpisodeData,
@@ -24,6 +32,13 @@ pub fn perturb_execution(
     )>,
     objects: ObjQuery,
 ) {
+    let PerturbRun {
+        registry,
+        types,
+        cfg,
+        red,
+        replay,
+    } = run;
     for (mut ep, data, members, robot, mut kernel, prop, mut inj, mut events, mut plan, log) in
         &mut episodes
     {
@@ -136,11 +151,7 @@ pub fn perturb_execution(
 /// decision.
 #[allow(clippy::type_complexity)]
 pub fn perturb_world(
-    registry: Res<PrimitiveRegistry>,
-    types: Res<PerturbationRegistry>,
-    cfg: Res<PerturbConfig>,
-    red: Option<Res<red::RedAgent>>,
-    replay: Option<Res<red::RedReplay>>,
+    run: PerturbRun,
     mut episodes: Query<(
         &mut Episode,
         &EpisodeData,
@@ -154,6 +165,13 @@ pub fn perturb_world(
     )>,
     mut objects: ObjQuery,
 ) {
+    let PerturbRun {
+        registry,
+        types,
+        cfg,
+        red,
+        replay,
+    } = run;
     let limits = oracle::SearchLimits {
         max_depth: 30,
         max_nodes: cfg.recover_search_nodes,
