@@ -423,8 +423,8 @@ pub(crate) enum ExperimentCmd {
 /// The oracle strategy of `behavior solve`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum OracleChoice {
-    /// For large scenes: state-aware estimate, states merged by what the robot reaches, no
-    /// breadth-first pass.
+    /// For large scenes: the default strategy without its breadth-first pass (the whole budget
+    /// goes to weighted A*).
     Focused,
     /// The strategy episodes use: breadth-first for 5,000 nodes, then weighted A*.
     Default,

@@ -41,8 +41,8 @@ pub enum EpisodeSystems {
     /// Placement regression of the step that ran, and environment changes before the next
     /// decision: perturb's `perturb_world`.
     PerturbWorld,
-    /// Rigid-body settling of each episode's own rapier world (`dynaplan_physics`; absent in
-    /// symbolic runs' work, as the physics systems skip symbolic episodes).
+    /// Rigid-body settling of each episode's own rapier world (`dynaplan_physics`; symbolic
+    /// apps leave the plugin out, so the stage is empty there).
     Physics,
     /// The robot looks at the settled world (observation memory of context-based planners):
     /// agents' `observe_episodes`.
