@@ -290,13 +290,18 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                 if let Some([a, b, c]) = report.load_average {
                     println!("load average at start: {a:.2} {b:.2} {c:.2}");
                 }
-                println!("episodes  symbolic_steps/s  physics_steps/s  reset_ms/ep  bytes/ep");
+                println!(
+                    "episodes  symbolic_steps/s  cpu_us/step  physics_steps/s  cpu_us/step  reset_ms/ep  bytes/ep"
+                );
+                let us = |x: Option<f64>| x.map(|v| format!("{v:.1}")).unwrap_or("-".into());
                 for r in &report.core {
                     println!(
-                        "{:>8}  {:>16.0}  {:>15.0}  {:>11.3}  {:>8}",
+                        "{:>8}  {:>16.0}  {:>11}  {:>15.0}  {:>11}  {:>11.3}  {:>8}",
                         r.episodes,
                         r.symbolic_steps_per_s,
+                        us(r.symbolic_cpu_us_per_step),
                         r.physics_steps_per_s,
+                        us(r.physics_cpu_us_per_step),
                         r.reset_ms_per_episode,
                         r.bytes_per_episode
                             .map(|b| format!("{b:.0}"))

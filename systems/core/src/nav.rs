@@ -210,9 +210,9 @@ impl NavGrid {
         // The preference key |d - 0.35| is non-negative, so its bit pattern orders like the
         // number (`total_cmp`); packed above the cell index it makes one integer per cell, and
         // a min-heap hands the cells out in order without sorting all of them.
-        let mut cands: Vec<Reverse<u64>> = vec![];
         let (i0, j0) = self.clamp_cell(x0, y0);
         let (i1, j1) = self.clamp_cell(x1, y1);
+        let mut cands: Vec<Reverse<u64>> = Vec::with_capacity((i1 + 1 - i0) * (j1 + 1 - j0));
         for j in j0..=j1 {
             for i in i0..=i1 {
                 let c = j * self.w + i;

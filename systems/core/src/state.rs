@@ -242,26 +242,40 @@ impl SimState {
     /// A stable digest of the state: quantised poses (1 mm), temperatures (0.1 °C), flags, masks,
     /// the robot and the clock. Equal states hash equal on every platform.
     pub fn digest(&self) -> u64 {
-        let mut buf: Vec<u8> = Vec::with_capacity(self.objs.len() * 40 + 32);
-        let q = |v: f32| (v * 1000.0).round() as i32;
+        // 42 bytes per object and 18 for the robot and the clock, written one fixed-size
+        // record at a time into a buffer of the exact size.
+        const OBJ: usize = 42;
+        let mut buf: Vec<u8> = Vec::with_capacity(self.objs.len() * OBJ + 18);
+        let q = |v: f32| round_i32(v * 1000.0).to_le_bytes();
         for o in &self.objs {
-            for i in 0..3 {
-                buf.extend_from_slice(&q(o.pose.pos[i]).to_le_bytes());
+            let mut rec = [0u8; OBJ];
+            let (p, r, s) = (&o.pose.pos, &o.pose.rot.coords, &o.state);
+            let fields: [&[u8]; 13] = [
+                &q(p[0]),
+                &q(p[1]),
+                &q(p[2]),
+                &q(r[0]),
+                &q(r[1]),
+                &q(r[2]),
+                &q(r[3]),
+                &s.flags.to_le_bytes(),
+                &round_i32(s.temperature * 10.0).to_le_bytes(),
+                &s.covered.to_le_bytes(),
+                &s.saturated.to_le_bytes(),
+                &s.filled.to_le_bytes(),
+                &s.contains.to_le_bytes(),
+            ];
+            let mut at = 0;
+            for f in fields {
+                rec[at..at + f.len()].copy_from_slice(f);
+                at += f.len();
             }
-            let r = o.pose.rot.coords;
-            for i in 0..4 {
-                buf.extend_from_slice(&q(r[i]).to_le_bytes());
-            }
-            let s = &o.state;
-            buf.extend_from_slice(&s.flags.to_le_bytes());
-            buf.extend_from_slice(&((s.temperature * 10.0).round() as i32).to_le_bytes());
-            for m in [s.covered, s.saturated, s.filled, s.contains] {
-                buf.extend_from_slice(&m.to_le_bytes());
-            }
+            debug_assert_eq!(at, OBJ);
+            buf.extend_from_slice(&rec);
         }
         let r = &self.robot;
         for v in [r.x, r.y, r.yaw] {
-            buf.extend_from_slice(&q(v).to_le_bytes());
+            buf.extend_from_slice(&q(v));
         }
         buf.extend_from_slice(&r.held.map_or(u16::MAX, |h| h).to_le_bytes());
         buf.extend_from_slice(&self.ticks.to_le_bytes());
@@ -272,7 +286,7 @@ impl SimState {
     /// symbolic bands (frozen, cold, ambient, hot) and without the clock.
     pub fn search_key(&self) -> u64 {
         let mut h = xxhash_rust::xxh3::Xxh3::new();
-        let q = |v: f32| (v * 200.0).round() as i32;
+        let q = |v: f32| round_i32(v * 200.0);
         for o in &self.objs {
             let s = &o.state;
             let band: u8 = if s.temperature <= FREEZE_C {
@@ -303,5 +317,66 @@ impl SimState {
         h.update(&q(r.y).to_le_bytes());
         h.update(&r.held.map_or(u16::MAX, |h| h).to_le_bytes());
         h.digest()
+    }
+}
+/// `v.round() as i32` (half away from zero, saturating, NaN to 0) without the libm call: the
+/// truncation is exact and so is the fraction it leaves, so the result has the same bits.
+#[inline]
+pub fn round_i32(v: f32) -> i32 {
+    let t = v as i32;
+    let frac = v - t as f32;
+    if frac >= 0.5 {
+        t.saturating_add(1)
+    } else if frac <= -0.5 {
+        t.saturating_sub(1)
+    } else {
+        t
+    }
+}
+
+
+#[cfg(test)]
+mod tests {
+    use super::round_i32;
+
+    #[test]
+    fn round_i32_matches_round_then_cast() {
+        let mut edge = vec![
+            0.0f32,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -1.5,
+            2.5,
+            0.499_999_97,
+            -0.499_999_97,
+            8_388_607.5,
+            8_388_608.0,
+            16_777_217.0,
+            2_147_483_520.0,
+            2_147_483_648.0,
+            -2_147_483_648.0,
+            3.0e9,
+            -3.0e9,
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            f32::MIN_POSITIVE,
+            f32::EPSILON,
+        ];
+        // Every float in a few dense ranges, and a sweep of bit patterns.
+        for i in -20_000..20_000 {
+            edge.push(i as f32 * 0.25);
+            edge.push(i as f32 * 0.001);
+        }
+        for b in (0..u32::MAX).step_by(65_521) {
+            edge.push(f32::from_bits(b));
+        }
+        for v in edge {
+            assert_eq!(round_i32(v), v.round() as i32, "{v:e} ({:#x})", v.to_bits());
+        }
     }
 }

@@ -13,8 +13,13 @@ pub struct BenchRow {
     pub episodes: usize,
     /// Primitives resolved per second with no physics (oracle plans replayed symbolically).
     pub symbolic_steps_per_s: f64,
+    /// Process CPU time (all threads, user + system) per symbolic primitive, in microseconds:
+    /// steadier than the rate on a shared machine (None where the OS does not report it).
+    pub symbolic_cpu_us_per_step: Option<f64>,
     /// Primitives per second with physics settling every placement.
     pub physics_steps_per_s: f64,
+    /// Process CPU time per physics primitive, in microseconds.
+    pub physics_cpu_us_per_step: Option<f64>,
     /// Rapier simulation steps taken during the physics measurement (all episodes).
     pub rapier_steps: u64,
     /// Grounding plus spawning, per episode.
@@ -139,8 +144,24 @@ impl<'p> CoreWorld<'p> {
     }
 }
 
+/// CPU seconds this process has used so far (every thread, user + system), where the OS
+/// reports it (`getrusage`).
+pub fn process_cpu_s() -> Option<f64> {
+    let mut ru = std::mem::MaybeUninit::<libc::rusage>::zeroed();
+    // SAFETY: getrusage writes a `rusage` into the pointer it is given and nothing else.
+    let rc = unsafe { libc::getrusage(libc::RUSAGE_SELF, ru.as_mut_ptr()) };
+    if rc != 0 {
+        return None;
+    }
+    // SAFETY: the call succeeded, so the struct is initialised (it was zeroed before, too).
+    let ru = unsafe { ru.assume_init() };
+    let s = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    Some(s(ru.ru_utime) + s(ru.ru_stime))
+}
+
 /// Run `n` episodes of [`CoreWorld`] for at least `min_steps` primitives; returns primitives
-/// resolved per second and the rapier steps taken.
+/// resolved per second, the rapier steps taken and the process CPU microseconds per
+/// primitive.
 fn throughput(
     lib: &Library,
     plans: &[(usize, Vec<Action>)],
@@ -148,18 +169,22 @@ fn throughput(
     mode: ExecMode,
     min_steps: usize,
     setup: &AppSetup,
-) -> (f64, u64) {
+) -> (f64, u64, Option<f64>) {
     if plans.is_empty() {
-        return (0.0, 0);
+        return (0.0, 0, None);
     }
     let mut w = CoreWorld::new(lib, plans, n, mode, setup);
     let mut steps = 0usize;
+    let cpu0 = process_cpu_s();
     let start = Instant::now();
     while steps < min_steps {
         steps += w.tick();
     }
     let rate = steps as f64 / start.elapsed().as_secs_f64();
-    (rate, w.rapier_steps())
+    let cpu = cpu0
+        .zip(process_cpu_s())
+        .map(|(a, b)| (b - a) * 1e6 / steps as f64);
+    (rate, w.rapier_steps(), cpu)
 }
 
 fn reset_and_bytes(lib: &Library, n: usize, setup: &AppSetup) -> (f64, Option<f64>, usize) {
@@ -199,8 +224,9 @@ pub fn run_bench(
     sizes
         .iter()
         .map(|&n| {
-            let (sym, _) = throughput(lib, &plans, n, ExecMode::Symbolic, min_steps.max(n), setup);
-            let (phys, rapier_steps) = throughput(
+            let (sym, _, sym_cpu) =
+                throughput(lib, &plans, n, ExecMode::Symbolic, min_steps.max(n), setup);
+            let (phys, rapier_steps, phys_cpu) = throughput(
                 lib,
                 &plans,
                 n,
@@ -212,7 +238,9 @@ pub fn run_bench(
             BenchRow {
                 episodes: n,
                 symbolic_steps_per_s: sym,
+                symbolic_cpu_us_per_step: sym_cpu,
                 physics_steps_per_s: phys,
+                physics_cpu_us_per_step: phys_cpu,
                 rapier_steps,
                 reset_ms_per_episode: reset,
                 bytes_per_episode: bytes,
