@@ -264,6 +264,53 @@ pub fn gather(
     out.ticks = ticks;
 }
 
+/// [`gather`] through a read-only query, which may be shared between threads (each episode
+/// reads only its own members).
+pub fn gather_read(
+    members: &EpisodeMembers,
+    robot: &RobotState,
+    ticks: u32,
+    objects: &Query<(&WorldPose, &ObjectState), Without<RobotLink>>,
+    n_objs: usize,
+    out: &mut SimState,
+) {
+    out.objs.clear();
+    out.objs.extend(members.entities()[..n_objs].iter().map(|&e| {
+        let (p, s) = objects
+            .get(e)
+            .expect("episode member without object components");
+        crate::state::ObjDyn {
+            pose: p.0,
+            state: *s,
+        }
+    }));
+    out.robot = *robot;
+    out.ticks = ticks;
+}
+
+/// Write back the snapshot entries that differ from `before`, the objects as they were
+/// gathered (and as the components still hold them): only changed members are touched.
+pub fn scatter_changed(
+    members: &EpisodeMembers,
+    before: &[crate::state::ObjDyn],
+    st: &SimState,
+    objects: &mut Query<(&mut WorldPose, &mut ObjectState), Without<RobotLink>>,
+) {
+    debug_assert_eq!(before.len(), st.objs.len());
+    for (i, (b, d)) in before.iter().zip(&st.objs).enumerate() {
+        if b.pose == d.pose && b.state == d.state {
+            continue;
+        }
+        let (mut p, mut s) = objects.get_mut(members.entities()[i]).expect("episode member");
+        if p.0 != d.pose {
+            p.0 = d.pose;
+        }
+        if *s != d.state {
+            *s = d.state;
+        }
+    }
+}
+
 /// Write changed snapshot entries back to the members (only changed ones are touched, so
 /// change detection stays meaningful).
 pub fn scatter(

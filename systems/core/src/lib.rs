@@ -161,36 +161,24 @@ pub fn execute_proposals(
     let mut work: Vec<_> = episodes
         .iter_mut()
         .filter(|(ep, ..)| ep.phase == Phase::Proposed)
-        .map(
-            |(ep, data, members, robot, mut kernel, prop, inj, settle, log, rest)| {
-                if prop.0.is_some() {
-                    let es = &data.0;
-                    gather(
-                        members,
-                        &robot,
-                        ep.ticks,
-                        &objects,
-                        es.objs.len(),
-                        &mut kernel.0,
-                    );
-                }
-                (
-                    ep, data, members, robot, kernel, prop, inj, settle, log, rest,
-                )
-            },
-        )
         .collect();
+    // Each step gathers its own episode's snapshot (reading only that episode's members) and
+    // keeps a copy of the objects as gathered, so that only the objects the step changed are
+    // written back.
     let (registry, config): (&PrimitiveRegistry, &EngineConfig) = (&registry, &config);
-    let ran: Vec<bool> = work
+    let read = objects.as_readonly();
+    let ran: Vec<Option<Vec<state::ObjDyn>>> = work
         .par_iter_mut()
         .map(
-            |(ep, data, _, robot, kernel, prop, inj, settle, log, (events, review, safety))| {
+            |(ep, data, members, robot, kernel, prop, inj, settle, log, (events, review, safety))| {
                 let Some(p) = prop.0.take() else {
                     ep.phase = Phase::NeedsDecision;
-                    return false;
+                    return None;
                 };
                 let es = &data.0;
                 let k = &mut kernel.0;
+                gather_read(members, robot, ep.ticks, &read, es.objs.len(), k);
+                let before = k.objs.clone();
                 let injected = inj.0.take();
                 let step_no = ep.step + 1;
                 if let Ok(a) = &p.action {
@@ -260,13 +248,13 @@ pub fn execute_proposals(
                 if **robot != k.robot {
                     **robot = k.robot;
                 }
-                true
+                Some(before)
             },
         )
         .collect();
     for ((ep, _, members, _, kernel, ..), ran) in work.iter_mut().zip(ran) {
-        if ran {
-            scatter(members, &kernel.0, &mut objects);
+        if let Some(before) = ran {
+            scatter_changed(members, &before, &kernel.0, &mut objects);
             ep.phase = Phase::NeedsDecision;
         }
     }

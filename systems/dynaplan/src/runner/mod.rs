@@ -37,11 +37,6 @@ pub fn build_app_with(mode: ExecMode, extra: impl FnOnce(&mut App)) -> App {
             .build()
             .disable::<dynaplan_physics::PhysicsPlugin>(),
     });
-    // The stages are a chain, so the multi-threaded executor has nothing to overlap; parallel
-    // work happens inside systems (rayon), per episode.
-    app.edit_schedule(bevy_app::Update, |s| {
-        s.set_executor(bevy_ecs::schedule::SingleThreadedExecutor::new());
-    });
     app.insert_resource(EngineConfig {
         mode,
         ..Default::default()
@@ -49,6 +44,17 @@ pub fn build_app_with(mode: ExecMode, extra: impl FnOnce(&mut App)) -> App {
     extra(&mut app);
     app.finish();
     app.cleanup();
+    // The stages are a chain, so the multi-threaded executor has nothing to overlap, and in
+    // the other schedules (First, PostUpdate, ...) it would only hand a few message and
+    // bookkeeping systems to the task pool each tick; parallel work happens inside systems
+    // (rayon), per episode.
+    for (_, s) in app
+        .world_mut()
+        .resource_mut::<bevy_ecs::schedule::Schedules>()
+        .iter_mut()
+    {
+        s.set_executor(bevy_ecs::schedule::SingleThreadedExecutor::new());
+    }
     app
 }
 
