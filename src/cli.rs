@@ -216,7 +216,8 @@ pub(crate) enum Cmd {
         /// World sizes (concurrent episodes).
         #[arg(long, value_delimiter = ',', default_value = "1,64,1024,4096")]
         sizes: Vec<usize>,
-        /// Symbolic steps to measure per size (physics measures a tenth of it).
+        /// Symbolic steps to measure per size (physics measures a tenth of it); every size times
+        /// at least 10 ticks of all its episodes, after one untimed warm-up tick.
         #[arg(long, default_value_t = 20000)]
         steps: usize,
         /// Episodes of each end-to-end measurement (an oracle `eval` and a stage-2

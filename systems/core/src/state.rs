@@ -248,29 +248,22 @@ impl SimState {
         let mut buf: Vec<u8> = Vec::with_capacity(self.objs.len() * OBJ + 18);
         let q = |v: f32| round_i32(v * 1000.0).to_le_bytes();
         for o in &self.objs {
-            let mut rec = [0u8; OBJ];
             let (p, r, s) = (&o.pose.pos, &o.pose.rot.coords, &o.state);
-            let fields: [&[u8]; 13] = [
-                &q(p[0]),
-                &q(p[1]),
-                &q(p[2]),
-                &q(r[0]),
-                &q(r[1]),
-                &q(r[2]),
-                &q(r[3]),
-                &s.flags.to_le_bytes(),
-                &round_i32(s.temperature * 10.0).to_le_bytes(),
-                &s.covered.to_le_bytes(),
-                &s.saturated.to_le_bytes(),
-                &s.filled.to_le_bytes(),
-                &s.contains.to_le_bytes(),
-            ];
-            let mut at = 0;
-            for f in fields {
-                rec[at..at + f.len()].copy_from_slice(f);
-                at += f.len();
-            }
-            debug_assert_eq!(at, OBJ);
+            let mut rec = [0u8; OBJ];
+            // Constant offsets, so every copy is a plain store.
+            rec[0..4].copy_from_slice(&q(p[0]));
+            rec[4..8].copy_from_slice(&q(p[1]));
+            rec[8..12].copy_from_slice(&q(p[2]));
+            rec[12..16].copy_from_slice(&q(r[0]));
+            rec[16..20].copy_from_slice(&q(r[1]));
+            rec[20..24].copy_from_slice(&q(r[2]));
+            rec[24..28].copy_from_slice(&q(r[3]));
+            rec[28..30].copy_from_slice(&s.flags.to_le_bytes());
+            rec[30..34].copy_from_slice(&round_i32(s.temperature * 10.0).to_le_bytes());
+            rec[34..36].copy_from_slice(&s.covered.to_le_bytes());
+            rec[36..38].copy_from_slice(&s.saturated.to_le_bytes());
+            rec[38..40].copy_from_slice(&s.filled.to_le_bytes());
+            rec[40..42].copy_from_slice(&s.contains.to_le_bytes());
             buf.extend_from_slice(&rec);
         }
         let r = &self.robot;

@@ -6,27 +6,35 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 pub struct Counting;
 
-static LIVE: AtomicUsize = AtomicUsize::new(0);
+/// The live byte count, alone on its cache line (every thread's allocations update it).
+#[repr(align(64))]
+struct Live(AtomicUsize);
+
+static LIVE: Live = Live(AtomicUsize::new(0));
+/// Set by the first allocation; read (not written) by every later one, so it stays shared
+/// in every core's cache.
 static INSTALLED: AtomicBool = AtomicBool::new(false);
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        INSTALLED.store(true, Ordering::Relaxed);
+        if !INSTALLED.load(Ordering::Relaxed) {
+            INSTALLED.store(true, Ordering::Relaxed);
+        }
         let p = unsafe { System.alloc(layout) };
         if !p.is_null() {
-            LIVE.fetch_add(layout.size(), Ordering::Relaxed);
+            LIVE.0.fetch_add(layout.size(), Ordering::Relaxed);
         }
         p
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) };
-        LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
+        LIVE.0.fetch_sub(layout.size(), Ordering::Relaxed);
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
         let p = unsafe { System.realloc(ptr, layout, new_size) };
         if !p.is_null() {
-            LIVE.fetch_add(new_size, Ordering::Relaxed);
-            LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
+            LIVE.0.fetch_add(new_size, Ordering::Relaxed);
+            LIVE.0.fetch_sub(layout.size(), Ordering::Relaxed);
         }
         p
     }
@@ -36,5 +44,5 @@ unsafe impl GlobalAlloc for Counting {
 pub fn live_bytes() -> Option<usize> {
     INSTALLED
         .load(Ordering::Relaxed)
-        .then(|| LIVE.load(Ordering::Relaxed))
+        .then(|| LIVE.0.load(Ordering::Relaxed))
 }

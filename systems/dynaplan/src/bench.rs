@@ -144,6 +144,9 @@ impl<'p> CoreWorld<'p> {
     }
 }
 
+/// Ticks every core measurement times at least (after one untimed tick).
+pub const MIN_TICKS: usize = 10;
+
 /// CPU seconds this process has used so far (every thread, user + system), where the OS
 /// reports it (`getrusage`).
 pub fn process_cpu_s() -> Option<f64> {
@@ -174,6 +177,11 @@ fn throughput(
         return (0.0, 0, None);
     }
     let mut w = CoreWorld::new(lib, plans, n, mode, setup);
+    // One tick first, untimed: each episode's first step allocates its snapshot and logs,
+    // which at 4096 episodes and the default step count would otherwise be a fifth of the
+    // measurement. Then at least `MIN_TICKS` ticks are timed.
+    w.tick();
+    let min_steps = min_steps.max(n * MIN_TICKS);
     let mut steps = 0usize;
     let cpu0 = process_cpu_s();
     let start = Instant::now();
