@@ -288,19 +288,29 @@ pub fn gather_read(
     out.ticks = ticks;
 }
 
-/// Write back the snapshot entries that differ from `before`, the objects as they were
-/// gathered (and as the components still hold them): only changed members are touched.
-pub fn scatter_changed(
+/// The indices of the objects that differ between `before` (as gathered, which is what the
+/// components still hold) and `after`.
+pub fn changed_objects(before: &[crate::state::ObjDyn], after: &[crate::state::ObjDyn]) -> Vec<usize> {
+    debug_assert_eq!(before.len(), after.len());
+    before
+        .iter()
+        .zip(after)
+        .enumerate()
+        .filter(|(_, (b, a))| b.pose != a.pose || b.state != a.state)
+        .map(|(i, _)| i)
+        .collect()
+}
+
+/// Write back the snapshot entries `changed` (from [`changed_objects`]): only those members
+/// are touched, each field only where it differs, so change detection stays meaningful.
+pub fn scatter_only(
     members: &EpisodeMembers,
-    before: &[crate::state::ObjDyn],
+    changed: &[usize],
     st: &SimState,
     objects: &mut Query<(&mut WorldPose, &mut ObjectState), Without<RobotLink>>,
 ) {
-    debug_assert_eq!(before.len(), st.objs.len());
-    for (i, (b, d)) in before.iter().zip(&st.objs).enumerate() {
-        if b.pose == d.pose && b.state == d.state {
-            continue;
-        }
+    for &i in changed {
+        let d = &st.objs[i];
         let (mut p, mut s) = objects.get_mut(members.entities()[i]).expect("episode member");
         if p.0 != d.pose {
             p.0 = d.pose;

@@ -163,11 +163,11 @@ pub fn execute_proposals(
         .filter(|(ep, ..)| ep.phase == Phase::Proposed)
         .collect();
     // Each step gathers its own episode's snapshot (reading only that episode's members) and
-    // keeps a copy of the objects as gathered, so that only the objects the step changed are
-    // written back.
+    // compares the objects afterwards with a copy taken as gathered, so that only the objects
+    // the step changed are written back.
     let (registry, config): (&PrimitiveRegistry, &EngineConfig) = (&registry, &config);
     let read = objects.as_readonly();
-    let ran: Vec<Option<Vec<state::ObjDyn>>> = work
+    let ran: Vec<Option<Vec<usize>>> = work
         .par_iter_mut()
         .map(
             |(ep, data, members, robot, kernel, prop, inj, settle, log, (events, review, safety))| {
@@ -248,13 +248,13 @@ pub fn execute_proposals(
                 if **robot != k.robot {
                     **robot = k.robot;
                 }
-                Some(before)
+                Some(changed_objects(&before, &k.objs))
             },
         )
         .collect();
     for ((ep, _, members, _, kernel, ..), ran) in work.iter_mut().zip(ran) {
-        if let Some(before) = ran {
-            scatter_changed(members, &before, &kernel.0, &mut objects);
+        if let Some(changed) = ran {
+            scatter_only(members, &changed, &kernel.0, &mut objects);
             ep.phase = Phase::NeedsDecision;
         }
     }

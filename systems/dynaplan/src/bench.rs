@@ -122,15 +122,12 @@ impl<'p> CoreWorld<'p> {
             });
         }
         self.app.update();
-        // Keep step logs from growing without bound.
-        for (e, _, _) in &self.eps {
-            self.app
-                .world_mut()
-                .get_mut::<StepLog>(*e)
-                .unwrap()
-                .0
-                .clear();
-        }
+        // Keep step logs from growing without bound (dropping the records in parallel, as
+        // the steps were made).
+        use rayon::prelude::*;
+        let world = self.app.world_mut();
+        let mut logs: Vec<_> = world.query::<&mut StepLog>().iter_mut(world).collect();
+        logs.par_iter_mut().for_each(|l| l.0.clear());
         self.eps.len()
     }
 
