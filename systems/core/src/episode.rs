@@ -232,13 +232,43 @@ pub fn spawn_episode(world: &mut World, s: EpisodeSpawn) -> Entity {
 
 /// World pose of a link at base-frame `offset` for base pose `r`.
 pub fn link_pose(r: &RobotState, offset: Vec3) -> Pose {
-    let (s, c) = r.yaw.sin_cos();
-    Pose::with_yaw(
-        r.x + c * offset.x - s * offset.y,
-        r.y + s * offset.x + c * offset.y,
-        offset.z,
-        r.yaw,
-    )
+    LinkFrame::of(r).place(offset)
+}
+
+/// The base frame every link of a robot is placed in: its yaw's sine, cosine and rotation,
+/// computed once for all links.
+pub struct LinkFrame {
+    x: f32,
+    y: f32,
+    sin: f32,
+    cos: f32,
+    rot: nalgebra::UnitQuaternion<f32>,
+}
+
+impl LinkFrame {
+    pub fn of(r: &RobotState) -> Self {
+        let (sin, cos) = r.yaw.sin_cos();
+        Self {
+            x: r.x,
+            y: r.y,
+            sin,
+            cos,
+            rot: Pose::with_yaw(0.0, 0.0, 0.0, r.yaw).rot,
+        }
+    }
+
+    /// The pose of a link at `offset` in the base frame.
+    pub fn place(&self, offset: Vec3) -> Pose {
+        let (s, c) = (self.sin, self.cos);
+        Pose {
+            pos: Vec3::new(
+                self.x + c * offset.x - s * offset.y,
+                self.y + s * offset.x + c * offset.y,
+                offset.z,
+            ),
+            rot: self.rot,
+        }
+    }
 }
 
 /// Copy the members' components into a snapshot.

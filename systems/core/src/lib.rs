@@ -378,13 +378,15 @@ fn resource_check(name: &str, satisfied: bool) -> trajectory::SafetyCheck {
 
 /// Move the humanoid's link entities with its base.
 pub fn place_robot_links(
-    episodes: Query<(&RobotState, &EpisodeMembers), Changed<RobotState>>,
+    episodes: Query<(&RobotState, &EpisodeMembers, &EpisodeData), Changed<RobotState>>,
     mut links: Query<(&RobotLink, &mut WorldPose)>,
 ) {
-    for (robot, members) in &episodes {
-        for &e in members.entities() {
+    for (robot, members, data) in &episodes {
+        // The links follow the objects among the members.
+        let frame = LinkFrame::of(robot);
+        for &e in &members.entities()[data.0.objs.len()..] {
             if let Ok((l, mut p)) = links.get_mut(e) {
-                p.0 = link_pose(robot, l.offset);
+                p.0 = frame.place(l.offset);
             }
         }
     }
