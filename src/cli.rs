@@ -216,8 +216,9 @@ pub(crate) enum Cmd {
         /// World sizes (concurrent episodes).
         #[arg(long, value_delimiter = ',', default_value = "1,64,1024,4096")]
         sizes: Vec<usize>,
-        /// Symbolic steps to measure per size (physics measures a tenth of it); every size times
-        /// at least 10 ticks of all its episodes, after one untimed warm-up tick.
+        /// Length of the core measurement, as symbolic steps of a 64-episode world: every size
+        /// is timed for the same ticks, --steps / 64 (at least 10; physics a tenth of them,
+        /// at least 10), after one untimed warm-up tick, so rows compare the same plan steps.
         #[arg(long, default_value_t = 20000)]
         steps: usize,
         /// Episodes of each end-to-end measurement (an oracle `eval` and a stage-2

@@ -55,5 +55,8 @@ fn links_and_objects_match_the_snapshot_after_every_step() {
             break;
         }
     }
-    assert!(moved >= 2, "the robot moved during the episode ({moved} times)");
+    assert!(
+        moved >= 2,
+        "the robot moved during the episode ({moved} times)"
+    );
 }

@@ -305,43 +305,41 @@ pub fn gather_read(
     out: &mut SimState,
 ) {
     out.objs.clear();
-    out.objs.extend(members.entities()[..n_objs].iter().map(|&e| {
-        let (p, s) = objects
-            .get(e)
-            .expect("episode member without object components");
-        crate::state::ObjDyn {
-            pose: p.0,
-            state: *s,
-        }
-    }));
+    out.objs
+        .extend(members.entities()[..n_objs].iter().map(|&e| {
+            let (p, s) = objects
+                .get(e)
+                .expect("episode member without object components");
+            crate::state::ObjDyn {
+                pose: p.0,
+                state: *s,
+            }
+        }));
     out.robot = *robot;
     out.ticks = ticks;
 }
 
-/// The indices of the objects that differ between `before` (as gathered, which is what the
-/// components still hold) and `after`.
-pub fn changed_objects(before: &[crate::state::ObjDyn], after: &[crate::state::ObjDyn]) -> Vec<usize> {
-    debug_assert_eq!(before.len(), after.len());
-    before
-        .iter()
-        .zip(after)
-        .enumerate()
-        .filter(|(_, (b, a))| b.pose != a.pose || b.state != a.state)
-        .map(|(i, _)| i)
-        .collect()
-}
-
-/// Write back the snapshot entries `changed` (from [`changed_objects`]): only those members
-/// are touched, each field only where it differs, so change detection stays meaningful.
-pub fn scatter_only(
+/// Write back the snapshot entries that differ from `before` (the objects as gathered, which
+/// is what the components still hold): only those members are fetched, each field written
+/// only where it differs, so change detection stays meaningful.
+///
+/// # Safety
+/// No other access to these members' object components may be alive or made concurrently
+/// (other episodes' members may be read or written at the same time).
+pub unsafe fn scatter_changed_unchecked(
     members: &EpisodeMembers,
-    changed: &[usize],
+    before: &[crate::state::ObjDyn],
     st: &SimState,
-    objects: &mut Query<(&mut WorldPose, &mut ObjectState), Without<RobotLink>>,
+    objects: &Query<(&mut WorldPose, &mut ObjectState), Without<RobotLink>>,
 ) {
-    for &i in changed {
-        let d = &st.objs[i];
-        let (mut p, mut s) = objects.get_mut(members.entities()[i]).expect("episode member");
+    debug_assert_eq!(before.len(), st.objs.len());
+    for (i, (b, d)) in before.iter().zip(&st.objs).enumerate() {
+        if b.pose == d.pose && b.state == d.state {
+            continue;
+        }
+        // SAFETY: the caller guarantees exclusive access to this episode's members.
+        let (mut p, mut s) =
+            unsafe { objects.get_unchecked(members.entities()[i]) }.expect("episode member");
         if p.0 != d.pose {
             p.0 = d.pose;
         }

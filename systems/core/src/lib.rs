@@ -155,109 +155,112 @@ pub fn execute_proposals(
         &mut StepLog,
         (&mut PendingEvents, &mut PendingReview, &mut SafetyLog),
     )>,
-    mut objects: ObjQuery,
+    objects: ObjQuery,
 ) {
     use rayon::prelude::*;
     let mut work: Vec<_> = episodes
         .iter_mut()
         .filter(|(ep, ..)| ep.phase == Phase::Proposed)
         .collect();
-    // Each step gathers its own episode's snapshot (reading only that episode's members) and
-    // compares the objects afterwards with a copy taken as gathered, so that only the objects
-    // the step changed are written back.
+    // Each step gathers its own episode's snapshot (reading only that episode's members),
+    // runs, and writes back the objects that differ from a copy taken as gathered (only its
+    // own members again).
     let (registry, config): (&PrimitiveRegistry, &EngineConfig) = (&registry, &config);
-    let read = objects.as_readonly();
-    let ran: Vec<Option<Vec<usize>>> = work
-        .par_iter_mut()
-        .map(
-            |(ep, data, members, robot, kernel, prop, inj, settle, log, (events, review, safety))| {
-                let Some(p) = prop.0.take() else {
-                    ep.phase = Phase::NeedsDecision;
-                    return None;
-                };
-                let es = &data.0;
-                let k = &mut kernel.0;
-                gather_read(members, robot, ep.ticks, &read, es.objs.len(), k);
-                let before = k.objs.clone();
-                let injected = inj.0.take();
-                let step_no = ep.step + 1;
-                if let Ok(a) = &p.action {
-                    process_checks(es, k, a, assets::When::Before, step_no, &mut safety.0);
+    let objects = &objects;
+    work.par_iter_mut().for_each(
+        |(ep, data, members, robot, kernel, prop, inj, settle, log, (events, review, safety))| {
+            let Some(p) = prop.0.take() else {
+                ep.phase = Phase::NeedsDecision;
+                return;
+            };
+            let es = &data.0;
+            let k = &mut kernel.0;
+            gather_read(
+                members,
+                robot,
+                ep.ticks,
+                &objects.as_readonly(),
+                es.objs.len(),
+                k,
+            );
+            let before = k.objs.clone();
+            let injected = inj.0.take();
+            let step_no = ep.step + 1;
+            if let Ok(a) = &p.action {
+                process_checks(es, k, a, assets::When::Before, step_no, &mut safety.0);
+            }
+            let (action_text, primitive, args, outcome) = match &p.action {
+                Err((reason, msg)) => (
+                    String::new(),
+                    String::new(),
+                    vec![],
+                    Outcome::fail(*reason, msg.clone()).with_ticks(0),
+                ),
+                Ok(a) => {
+                    let out = match &injected {
+                        Some((reason, msg)) => Outcome::fail(*reason, msg.clone()),
+                        None => {
+                            let mut ex = Exec {
+                                st: k,
+                                es,
+                                mode: config.mode,
+                            };
+                            registry.run(&mut ex, a)
+                        }
+                    };
+                    (a.to_string(), a.primitive.clone(), a.args.clone(), out)
                 }
-                let (action_text, primitive, args, outcome) = match &p.action {
-                    Err((reason, msg)) => (
-                        String::new(),
-                        String::new(),
-                        vec![],
-                        Outcome::fail(*reason, msg.clone()).with_ticks(0),
-                    ),
-                    Ok(a) => {
-                        let out = match &injected {
-                            Some((reason, msg)) => Outcome::fail(*reason, msg.clone()),
-                            None => {
-                                let mut ex = Exec {
-                                    st: k,
-                                    es,
-                                    mode: config.mode,
-                                };
-                                registry.run(&mut ex, a)
-                            }
-                        };
-                        (a.to_string(), a.primitive.clone(), a.args.clone(), out)
-                    }
-                };
-                if matches!(outcome.reason, Some(Reason::ParseError | Reason::Truncated)) {
-                    ep.consecutive_parse_failures += 1;
-                } else {
-                    ep.consecutive_parse_failures = 0;
-                }
-                if let Ok(a) = &p.action
-                    && outcome.status != Status::Failure
-                {
-                    process_checks(es, k, a, assets::When::After, step_no, &mut safety.0);
-                }
-                let (goal, progress) = goal_status(es, &SimFacts { st: k, es });
-                ep.step += 1;
-                ep.ticks = k.ticks;
-                if outcome.done {
-                    ep.end = Some(EndReason::Done);
-                    ep.success = goal;
-                }
-                if config.mode == ExecMode::Physical {
-                    settle.0.extend(outcome.settle.iter().copied());
-                }
-                log.0.push(StepRecord {
-                    step: ep.step,
-                    action: action_text,
-                    primitive,
-                    args,
-                    status: outcome.status,
-                    reason: outcome.reason,
-                    message: outcome.message,
-                    injected: injected.is_some(),
-                    rationale: p.rationale,
-                    confidence: p.confidence,
-                    source: p.source,
-                    goal_satisfied: goal,
-                    progress,
-                    ticks: outcome.ticks,
-                    state_hash: format!("{:016x}", k.digest()),
-                    perturbations: std::mem::take(&mut events.0),
-                    guard: review.0.take(),
-                });
-                if **robot != k.robot {
-                    **robot = k.robot;
-                }
-                Some(changed_objects(&before, &k.objs))
-            },
-        )
-        .collect();
-    for ((ep, _, members, _, kernel, ..), ran) in work.iter_mut().zip(ran) {
-        if let Some(changed) = ran {
-            scatter_only(members, &changed, &kernel.0, &mut objects);
+            };
+            if matches!(outcome.reason, Some(Reason::ParseError | Reason::Truncated)) {
+                ep.consecutive_parse_failures += 1;
+            } else {
+                ep.consecutive_parse_failures = 0;
+            }
+            if let Ok(a) = &p.action
+                && outcome.status != Status::Failure
+            {
+                process_checks(es, k, a, assets::When::After, step_no, &mut safety.0);
+            }
+            let (goal, progress) = goal_status(es, &SimFacts { st: k, es });
+            ep.step += 1;
+            ep.ticks = k.ticks;
+            if outcome.done {
+                ep.end = Some(EndReason::Done);
+                ep.success = goal;
+            }
+            if config.mode == ExecMode::Physical {
+                settle.0.extend(outcome.settle.iter().copied());
+            }
+            log.0.push(StepRecord {
+                step: ep.step,
+                action: action_text,
+                primitive,
+                args,
+                status: outcome.status,
+                reason: outcome.reason,
+                message: outcome.message,
+                injected: injected.is_some(),
+                rationale: p.rationale,
+                confidence: p.confidence,
+                source: p.source,
+                goal_satisfied: goal,
+                progress,
+                ticks: outcome.ticks,
+                state_hash: format!("{:016x}", k.digest()),
+                perturbations: std::mem::take(&mut events.0),
+                guard: review.0.take(),
+            });
+            if **robot != k.robot {
+                **robot = k.robot;
+            }
+            // SAFETY: an entity is a member of exactly one episode (the `InEpisode`
+            // relationship) and each episode is stepped by exactly one call of this
+            // closure, so these writes and the other calls' gathers touch disjoint
+            // entities.
+            unsafe { scatter_changed_unchecked(members, &before, k, objects) };
             ep.phase = Phase::NeedsDecision;
-        }
-    }
+        },
+    );
 }
 
 /// Whether the goal holds and the share of its top-level conjuncts that hold, from one
@@ -376,20 +379,26 @@ fn resource_check(name: &str, satisfied: bool) -> trajectory::SafetyCheck {
     }
 }
 
-/// Move the humanoid's link entities with its base.
+/// Move the humanoid's link entities with its base (in parallel across episodes).
 pub fn place_robot_links(
     episodes: Query<(&RobotState, &EpisodeMembers, &EpisodeData), Changed<RobotState>>,
-    mut links: Query<(&RobotLink, &mut WorldPose)>,
+    links: Query<(&RobotLink, &mut WorldPose)>,
 ) {
-    for (robot, members, data) in &episodes {
+    use rayon::prelude::*;
+    let moved: Vec<_> = episodes.iter().collect();
+    let links = &links;
+    moved.par_iter().for_each(|(robot, members, data)| {
         // The links follow the objects among the members.
         let frame = LinkFrame::of(robot);
         for &e in &members.entities()[data.0.objs.len()..] {
-            if let Ok((l, mut p)) = links.get_mut(e) {
+            // SAFETY: an entity is a member of exactly one episode (the `InEpisode`
+            // relationship) and each episode is visited once, so no two calls reach the
+            // same link.
+            if let Ok((l, mut p)) = unsafe { links.get_unchecked(e) } {
                 p.0 = frame.place(l.offset);
             }
         }
-    }
+    });
 }
 
 /// After physics settled placements: demote the step to DegradedSuccess if the object came to

@@ -327,7 +327,6 @@ pub fn round_i32(v: f32) -> i32 {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::round_i32;

@@ -59,6 +59,13 @@ fn restore(app: &mut bevy_app::App, e: bevy_ecs::entity::Entity, init: &SimState
     em.get_mut::<Episode>().unwrap().ticks = 0;
 }
 
+/// Which of `len` plans episode `i` of an `n`-episode world replays: every plan equally often
+/// when there are at least as many episodes as plans, otherwise plans spread evenly over the
+/// whole list (not just the first `n`), so that every world size runs a like mix of tasks.
+pub fn plan_of(i: usize, n: usize, len: usize) -> usize {
+    if n >= len { i % len } else { i * len / n }
+}
+
 /// `n` episodes in one world, each executing its combination's oracle plan step by step
 /// (one primitive per episode per tick) and restarting from its initial state when the plan is
 /// done: the core's tick without planners.
@@ -70,7 +77,7 @@ pub struct CoreWorld<'p> {
 }
 
 impl<'p> CoreWorld<'p> {
-    /// Spawn `n` episodes (episode i replays plan i mod the number of plans) and build their
+    /// Spawn `n` episodes (episode i replays plan [`plan_of`]`(i, n, plans)`) and build their
     /// physics worlds. `plans` must not be empty.
     pub fn new(
         lib: &Library,
@@ -84,7 +91,7 @@ impl<'p> CoreWorld<'p> {
         let mut eps = vec![];
         for i in 0..n {
             // Episode i of combination c uses the grounding the plan was made for.
-            let k = i % plans.len();
+            let k = plan_of(i, n, plans.len());
             let ci = plans[k].0;
             let s = prepare_episode(lib, &[ci], 0, 0).expect("grounded when planned");
             let init = s.init.clone();
@@ -144,6 +151,15 @@ impl<'p> CoreWorld<'p> {
 /// Ticks every core measurement times at least (after one untimed tick).
 pub const MIN_TICKS: usize = 10;
 
+/// The ticks each world size is timed for, symbolic and physics: the same for every size, so
+/// that every row executes the same steps of the same plans (plans restart when they end) and
+/// the per-episode costs compare like for like. `steps` is the symbolic step count of a
+/// 64-episode world (physics takes a tenth of the ticks), at least [`MIN_TICKS`] each.
+pub fn ticks_for(steps: usize) -> (usize, usize) {
+    let sym = steps.div_ceil(64).max(MIN_TICKS);
+    (sym, (sym / 10).max(MIN_TICKS))
+}
+
 /// CPU seconds this process has used so far (every thread, user + system), where the OS
 /// reports it (`getrusage`).
 pub fn process_cpu_s() -> Option<f64> {
@@ -159,26 +175,24 @@ pub fn process_cpu_s() -> Option<f64> {
     Some(s(ru.ru_utime) + s(ru.ru_stime))
 }
 
-/// Run `n` episodes of [`CoreWorld`] for at least `min_steps` primitives; returns primitives
-/// resolved per second, the rapier steps taken and the process CPU microseconds per
-/// primitive.
+/// Run `n` episodes of [`CoreWorld`] for `ticks` ticks (every episode executes one primitive
+/// per tick); returns primitives resolved per second, the rapier steps taken and the process
+/// CPU microseconds per primitive.
 fn throughput(
     lib: &Library,
     plans: &[(usize, Vec<Action>)],
     n: usize,
     mode: ExecMode,
-    min_steps: usize,
+    ticks: usize,
     setup: &AppSetup,
 ) -> (f64, u64, Option<f64>) {
     if plans.is_empty() {
         return (0.0, 0, None);
     }
     let mut w = CoreWorld::new(lib, plans, n, mode, setup);
-    // One tick first, untimed: each episode's first step allocates its snapshot and logs,
-    // which at 4096 episodes and the default step count would otherwise be a fifth of the
-    // measurement. Then at least `MIN_TICKS` ticks are timed.
+    // One tick first, untimed: each episode's first step allocates its snapshot and logs.
     w.tick();
-    let min_steps = min_steps.max(n * MIN_TICKS);
+    let min_steps = n * ticks;
     let mut steps = 0usize;
     let cpu0 = process_cpu_s();
     let start = Instant::now();
@@ -229,16 +243,11 @@ pub fn run_bench(
     sizes
         .iter()
         .map(|&n| {
+            let (sym_ticks, phys_ticks) = ticks_for(min_steps);
             let (sym, _, sym_cpu) =
-                throughput(lib, &plans, n, ExecMode::Symbolic, min_steps.max(n), setup);
-            let (phys, rapier_steps, phys_cpu) = throughput(
-                lib,
-                &plans,
-                n,
-                ExecMode::Physical,
-                (min_steps / 10).max(n),
-                setup,
-            );
+                throughput(lib, &plans, n, ExecMode::Symbolic, sym_ticks, setup);
+            let (phys, rapier_steps, phys_cpu) =
+                throughput(lib, &plans, n, ExecMode::Physical, phys_ticks, setup);
             let (reset, bytes, ungroundable) = reset_and_bytes(lib, n, setup);
             BenchRow {
                 episodes: n,
@@ -413,5 +422,23 @@ pub fn run_report(
         physics_cost_ratio_4096_vs_64: cost_ratio(&core, |r| r.physics_steps_per_s),
         core,
         end_to_end,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::plan_of;
+
+    #[test]
+    fn small_worlds_sample_plans_from_the_whole_list() {
+        let picked: Vec<_> = (0..4).map(|i| plan_of(i, 4, 183)).collect();
+        assert_eq!(picked, [0, 45, 91, 137]);
+        // Large worlds use every plan, each equally often (to within one).
+        let mut counts = vec![0; 183];
+        for i in 0..1024 {
+            counts[plan_of(i, 1024, 183)] += 1;
+        }
+        assert!(counts.iter().all(|&c| c == 5 || c == 6), "{counts:?}");
+        assert_eq!(plan_of(0, 1, 183), 0);
     }
 }
