@@ -132,6 +132,11 @@ impl Plugin for CorePlugin {
     }
 }
 
+thread_local! {
+    /// Each worker's copy of the objects a step started from (see [`execute_proposals`]).
+    static BEFORE: std::cell::Cell<Vec<state::ObjDyn>> = const { std::cell::Cell::new(Vec::new()) };
+}
+
 type ObjQuery<'w, 's> =
     Query<'w, 's, (&'static mut WorldPose, &'static mut ObjectState), Without<RobotLink>>;
 
@@ -183,7 +188,10 @@ pub fn execute_proposals(
                 es.objs.len(),
                 k,
             );
-            let before = k.objs.clone();
+            // The copy lives in a per-thread buffer: a step allocates nothing for it.
+            let mut before = BEFORE.take();
+            before.clear();
+            before.extend_from_slice(&k.objs);
             let injected = inj.0.take();
             let step_no = ep.step + 1;
             if let Ok(a) = &p.action {
@@ -258,6 +266,7 @@ pub fn execute_proposals(
             // closure, so these writes and the other calls' gathers touch disjoint
             // entities.
             unsafe { scatter_changed_unchecked(members, &before, k, objects) };
+            BEFORE.set(before);
             ep.phase = Phase::NeedsDecision;
         },
     );

@@ -242,10 +242,11 @@ impl SimState {
     /// A stable digest of the state: quantised poses (1 mm), temperatures (0.1 °C), flags, masks,
     /// the robot and the clock. Equal states hash equal on every platform.
     pub fn digest(&self) -> u64 {
-        // 42 bytes per object and 18 for the robot and the clock, written one fixed-size
-        // record at a time into a buffer of the exact size.
+        // 42 bytes per object and 18 for the robot and the clock, each object's as one
+        // fixed-size record streamed into the hash (the same digest as hashing the whole
+        // buffer at once, without allocating it).
         const OBJ: usize = 42;
-        let mut buf: Vec<u8> = Vec::with_capacity(self.objs.len() * OBJ + 18);
+        let mut h = xxhash_rust::xxh3::Xxh3Default::new();
         let q = |v: f32| round_i32(v * 1000.0).to_le_bytes();
         for o in &self.objs {
             let (p, r, s) = (&o.pose.pos, &o.pose.rot.coords, &o.state);
@@ -264,15 +265,17 @@ impl SimState {
             rec[36..38].copy_from_slice(&s.saturated.to_le_bytes());
             rec[38..40].copy_from_slice(&s.filled.to_le_bytes());
             rec[40..42].copy_from_slice(&s.contains.to_le_bytes());
-            buf.extend_from_slice(&rec);
+            h.update(&rec);
         }
         let r = &self.robot;
-        for v in [r.x, r.y, r.yaw] {
-            buf.extend_from_slice(&q(v));
-        }
-        buf.extend_from_slice(&r.held.map_or(u16::MAX, |h| h).to_le_bytes());
-        buf.extend_from_slice(&self.ticks.to_le_bytes());
-        xxhash_rust::xxh3::xxh3_64(&buf)
+        let mut tail = [0u8; 18];
+        tail[0..4].copy_from_slice(&q(r.x));
+        tail[4..8].copy_from_slice(&q(r.y));
+        tail[8..12].copy_from_slice(&q(r.yaw));
+        tail[12..14].copy_from_slice(&r.held.map_or(u16::MAX, |h| h).to_le_bytes());
+        tail[14..18].copy_from_slice(&self.ticks.to_le_bytes());
+        h.update(&tail);
+        h.digest()
     }
 
     /// A coarser key for search: like [`digest`](Self::digest) but temperatures bucketed into the
@@ -329,7 +332,69 @@ pub fn round_i32(v: f32) -> i32 {
 
 #[cfg(test)]
 mod tests {
-    use super::round_i32;
+    use super::*;
+
+    /// The digest as first written: the whole buffer built, then hashed at once.
+    fn digest_by_buffer(st: &SimState) -> u64 {
+        let mut buf: Vec<u8> = vec![];
+        let q = |v: f32| (v * 1000.0).round() as i32;
+        for o in &st.objs {
+            for i in 0..3 {
+                buf.extend_from_slice(&q(o.pose.pos[i]).to_le_bytes());
+            }
+            let r = o.pose.rot.coords;
+            for i in 0..4 {
+                buf.extend_from_slice(&q(r[i]).to_le_bytes());
+            }
+            let s = &o.state;
+            buf.extend_from_slice(&s.flags.to_le_bytes());
+            buf.extend_from_slice(&((s.temperature * 10.0).round() as i32).to_le_bytes());
+            for m in [s.covered, s.saturated, s.filled, s.contains] {
+                buf.extend_from_slice(&m.to_le_bytes());
+            }
+        }
+        let r = &st.robot;
+        for v in [r.x, r.y, r.yaw] {
+            buf.extend_from_slice(&q(v).to_le_bytes());
+        }
+        buf.extend_from_slice(&r.held.map_or(u16::MAX, |h| h).to_le_bytes());
+        buf.extend_from_slice(&st.ticks.to_le_bytes());
+        xxhash_rust::xxh3::xxh3_64(&buf)
+    }
+
+    #[test]
+    fn streamed_digest_equals_the_buffered_one() {
+        // Object counts around the hasher's internal block sizes, varied poses and states.
+        for n in [0usize, 1, 2, 3, 5, 6, 7, 12, 25, 30, 61, 100, 257] {
+            let objs = (0..n)
+                .map(|i| {
+                    let f = i as f32;
+                    ObjDyn {
+                        pose: Pose::with_yaw(f * 0.137 - 2.0, 1.0 - f * 0.0005, f * 0.01, f * 0.3),
+                        state: ObjectState {
+                            flags: (i * 37 % 65_536) as u16,
+                            temperature: 20.0 + f * 1.55,
+                            covered: i as u16,
+                            saturated: (i * 3) as u16,
+                            filled: (i * 5) as u16,
+                            contains: (i * 7) as u16,
+                        },
+                    }
+                })
+                .collect();
+            let st = SimState {
+                objs,
+                robot: RobotState {
+                    x: 1.2345,
+                    y: -0.5,
+                    yaw: 3.0,
+                    held: (n % 2 == 0).then_some(n as ObjId),
+                },
+                ticks: n as u32 * 11,
+            };
+            assert_eq!(st.digest(), digest_by_buffer(&st), "{n} objects");
+        }
+    }
 
     #[test]
     fn round_i32_matches_round_then_cast() {
