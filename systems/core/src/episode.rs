@@ -280,18 +280,7 @@ pub fn gather(
     n_objs: usize,
     out: &mut SimState,
 ) {
-    out.objs.clear();
-    for &e in &members.entities()[..n_objs] {
-        let (p, s) = objects
-            .get(e)
-            .expect("episode member without object components");
-        out.objs.push(crate::state::ObjDyn {
-            pose: p.0,
-            state: *s,
-        });
-    }
-    out.robot = *robot;
-    out.ticks = ticks;
+    gather_read(members, robot, ticks, &objects.as_readonly(), n_objs, out);
 }
 
 /// [`gather`] through a read-only query, which may be shared between threads (each episode
