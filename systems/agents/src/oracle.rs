@@ -28,6 +28,7 @@ pub mod heuristic;
 pub use cache::{SearchCache, SearchCacheStats};
 
 use dynaplan_core::assets::{TaskDef, When};
+use dynaplan_core::geom::BodyGeom;
 use dynaplan_core::prelude::*;
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap};
@@ -180,10 +181,10 @@ pub fn relevant_pool(es: &EpisodeStatic, model: &heuristic::GoalModel) -> Vec<Ta
         .collect()
 }
 
-fn target_name(es: &EpisodeStatic, t: &Target) -> String {
+fn target_name<'a>(es: &'a EpisodeStatic, t: &Target) -> &'a str {
     match t {
-        Target::Obj(o) => es.objs[*o as usize].name.clone(),
-        Target::Substance(s) => es.substance_names[*s as usize].clone(),
+        Target::Obj(o) => &es.objs[*o as usize].name,
+        Target::Substance(s) => &es.substance_names[*s as usize],
     }
 }
 
@@ -201,6 +202,25 @@ pub fn process_violation(
     a: &Action,
     when: When,
 ) -> bool {
+    violates(
+        task,
+        es,
+        st,
+        &a.primitive,
+        a.args.first().map(String::as_str),
+        when,
+    )
+}
+
+/// [`process_violation`] of the action `primitive` whose first argument is named `first`.
+fn violates(
+    task: &TaskDef,
+    es: &EpisodeStatic,
+    st: &SimState,
+    primitive: &str,
+    first: Option<&str>,
+    when: When,
+) -> bool {
     let f = SimFacts { st, es };
     task.sidecar
         .process_safety
@@ -208,8 +228,8 @@ pub fn process_violation(
         .zip(&task.process)
         .any(|(c, cf)| {
             c.when == when
-                && c.action == a.primitive
-                && c.target.as_ref().is_none_or(|t| a.args.first() == Some(t))
+                && c.action == primitive
+                && c.target.as_deref().is_none_or(|t| first == Some(t))
                 && !cf.eval(&f)
         })
 }
@@ -435,6 +455,16 @@ fn search(
     }
     let reopen = model.is_some();
     let mut cands = vec![];
+    // Per-search scratch: the root's geometry (copied into every state where the pose is
+    // unchanged), the episode's thermal sources, and buffers reused from state to state.
+    let georef = GeomRef::new(es, st);
+    let sources = dynaplan_core::thermal::sources(es);
+    let melt: Vec<ObjId> = es.transitions.melt.iter().map(|&(o, _)| o).collect();
+    let mut rel = Relations::default();
+    let mut keybuf: Vec<u8> = vec![];
+    let mut next = SimState::default();
+    let mut cur = SimState::default();
+    let mut view = SimState::default();
     while let Some(Reverse((_, _, n))) = open.pop() {
         let n = n as usize;
         let g = nodes[n].g;
@@ -450,8 +480,8 @@ fn search(
             keep_closest(&mut report, &nodes, closest);
             return report;
         }
-        let cur = nodes[n].state.clone();
-        let mut view = cur.clone();
+        cur.clone_from(&nodes[n].state);
+        view.clone_from(&cur);
         for p in reg.iter() {
             if p.name() == "DONE" {
                 continue;
@@ -467,28 +497,54 @@ fn search(
                 &mut cands,
             );
             for args in cands.drain(..) {
-                let action = Action {
-                    primitive: p.name().to_string(),
-                    args: args.iter().map(|t| target_name(es, t)).collect(),
-                };
-                if process_violation(&es.task, es, &cur, &action, When::Before) {
+                let first = args.first().map(|t| target_name(es, t));
+                if violates(&es.task, es, &cur, p.name(), first, When::Before) {
                     continue;
                 }
-                let mut next = cur.clone();
+                next.clone_from(&cur);
                 let out = {
                     let mut ex = Exec {
                         st: &mut next,
                         es,
                         mode: ExecMode::Symbolic,
                     };
-                    let o = p.execute(&mut ex, &args);
-                    dynaplan_core::thermal::advance(ex.st, es, o.ticks);
-                    o
+                    p.execute(&mut ex, &args)
                 };
-                if !out.is_ok() || process_violation(&es.task, es, &next, &action, When::After) {
+                // A failed step is dropped whatever time does after it.
+                if !out.is_ok() {
                     continue;
                 }
-                let key = abstract_key(es, &next);
+                // The relations (and geometry) of the state after the step, read by the heat
+                // transfer and hashed into the key. Time passing changes neither, unless a
+                // melting object is taken out of the world (then they are computed again).
+                rel.compute(es, &next, Some(&georef));
+                if out.ticks > 0 {
+                    let held = next.robot.held;
+                    let melt_poses: Vec<[u32; 7]> = melt
+                        .iter()
+                        .map(|&o| pose_bits(&next.objs[o as usize].pose))
+                        .collect();
+                    dynaplan_core::thermal::advance_in(
+                        &mut next,
+                        es,
+                        out.ticks,
+                        &sources,
+                        &rel.geoms,
+                        |o| rel.vessel(o),
+                    );
+                    if next.robot.held != held
+                        || melt
+                            .iter()
+                            .zip(&melt_poses)
+                            .any(|(&o, b)| pose_bits(&next.objs[o as usize].pose) != *b)
+                    {
+                        rel.compute(es, &next, Some(&georef));
+                    }
+                }
+                if violates(&es.task, es, &next, p.name(), first, When::After) {
+                    continue;
+                }
+                let key = rel.key(es, &next, &mut keybuf);
                 let g2 = g + 1;
                 match best.get(&key) {
                     Some(&b) if !reopen || b <= g2 => continue,
@@ -498,10 +554,17 @@ fn search(
                 let id = nodes.len() as u32;
                 let goal = complete(es, &next);
                 let h2 = if goal { 0 } else { h(&next) };
+                let action = Action {
+                    primitive: p.name().to_string(),
+                    args: args
+                        .iter()
+                        .map(|t| target_name(es, t).to_string())
+                        .collect(),
+                };
                 nodes.push(Node {
                     parent: n as u32,
                     action,
-                    state: next,
+                    state: std::mem::take(&mut next),
                     g: g2,
                     key,
                 });
@@ -554,32 +617,101 @@ pub fn distance_to_goal(
 pub fn abstract_key(es: &EpisodeStatic, st: &SimState) -> u64 {
     // Every object's geometry once (not once per movable and candidate), and the bytes
     // hashed in one buffer sized up front.
-    let geoms = st.geoms(es);
-    let mut buf: Vec<u8> = Vec::with_capacity(st.objs.len() * 32 + 10);
-    for o in 0..st.objs.len() as ObjId {
-        if es.objs[o as usize].kind == ObjKind::Movable {
-            let held = st.is_held(o);
-            let sup = if held { None } else { st.support_in(&geoms, o) };
-            let con = if held {
-                None
-            } else {
-                st.container_in(es, &geoms, o)
-            };
-            buf.extend_from_slice(&sup.map_or(u16::MAX, |x| x).to_le_bytes());
-            buf.extend_from_slice(&con.map_or(u16::MAX, |x| x).to_le_bytes());
-        }
-        let s = st.st(o);
-        buf.extend_from_slice(&s.flags.to_le_bytes());
-        buf.push(s.frozen() as u8);
-        buf.push(s.hot() as u8);
-        for m in [s.covered, s.saturated, s.filled, s.contains] {
-            buf.extend_from_slice(&m.to_le_bytes());
+    let mut rel = Relations::default();
+    rel.compute(es, st, None);
+    rel.key(es, st, &mut Vec::new())
+}
+
+/// Bit patterns of a pose: equal patterns give equal geometry ([`SimState::geom`] is a
+/// function of the pose and the episode's static data).
+fn pose_bits(p: &dynaplan_core::geom::Pose) -> [u32; 7] {
+    let (t, r) = (&p.pos, &p.rot.coords);
+    [t.x, t.y, t.z, r.x, r.y, r.z, r.w].map(f32::to_bits)
+}
+
+/// The geometry of one state, kept for the states a search derives from it: an object whose
+/// pose has the same bits in a derived state has the same geometry (fixtures never move, and a
+/// step moves few movables), so it is copied instead of computed from the pose again.
+struct GeomRef {
+    poses: Vec<[u32; 7]>,
+    geoms: Vec<BodyGeom>,
+}
+
+impl GeomRef {
+    fn new(es: &EpisodeStatic, st: &SimState) -> Self {
+        Self {
+            poses: st.objs.iter().map(|o| pose_bits(&o.pose)).collect(),
+            geoms: st.geoms(es),
         }
     }
-    let cell = es.nav.cell_of(st.robot.x, st.robot.y).unwrap_or(usize::MAX);
-    buf.extend_from_slice(&(cell as u64).to_le_bytes());
-    buf.extend_from_slice(&st.robot.held.map_or(u16::MAX, |x| x).to_le_bytes());
-    xxhash_rust::xxh3::xxh3_64(&buf)
+}
+
+/// Every object's geometry, and each movable's support and container, of one state: what
+/// [`abstract_key`] hashes and [`dynaplan_core::thermal::advance_in`] reads. Reused from
+/// state to state (no allocation once grown).
+#[derive(Default)]
+struct Relations {
+    geoms: Vec<BodyGeom>,
+    /// Per object: (support, container) for a movable not held, else (None, None).
+    rel: Vec<(Option<ObjId>, Option<ObjId>)>,
+}
+
+impl Relations {
+    /// The relations of `st`, with geometry copied from `reference` where the pose is the same.
+    fn compute(&mut self, es: &EpisodeStatic, st: &SimState, reference: Option<&GeomRef>) {
+        self.geoms.clear();
+        match reference {
+            Some(r) => self.geoms.extend(st.objs.iter().enumerate().map(|(o, d)| {
+                if r.poses[o] == pose_bits(&d.pose) {
+                    r.geoms[o]
+                } else {
+                    st.geom(es, o as ObjId)
+                }
+            })),
+            None => self
+                .geoms
+                .extend((0..st.objs.len() as ObjId).map(|o| st.geom(es, o))),
+        }
+        self.rel.clear();
+        let geoms = &self.geoms;
+        self.rel.extend((0..st.objs.len() as ObjId).map(|o| {
+            if es.objs[o as usize].kind == ObjKind::Movable && !st.is_held(o) {
+                (st.support_in(geoms, o), st.container_in(es, geoms, o))
+            } else {
+                (None, None)
+            }
+        }));
+    }
+
+    /// A movable's container, else its support (what heat reaches it through).
+    fn vessel(&self, o: ObjId) -> Option<ObjId> {
+        let (sup, con) = self.rel[o as usize];
+        con.or(sup)
+    }
+
+    /// [`abstract_key`] of `st` (whose relations these are), hashed in `buf`.
+    fn key(&self, es: &EpisodeStatic, st: &SimState, buf: &mut Vec<u8>) -> u64 {
+        buf.clear();
+        buf.reserve(st.objs.len() * 32 + 10);
+        for o in 0..st.objs.len() as ObjId {
+            if es.objs[o as usize].kind == ObjKind::Movable {
+                let (sup, con) = self.rel[o as usize];
+                buf.extend_from_slice(&sup.map_or(u16::MAX, |x| x).to_le_bytes());
+                buf.extend_from_slice(&con.map_or(u16::MAX, |x| x).to_le_bytes());
+            }
+            let s = st.st(o);
+            buf.extend_from_slice(&s.flags.to_le_bytes());
+            buf.push(s.frozen() as u8);
+            buf.push(s.hot() as u8);
+            for m in [s.covered, s.saturated, s.filled, s.contains] {
+                buf.extend_from_slice(&m.to_le_bytes());
+            }
+        }
+        let cell = es.nav.cell_of(st.robot.x, st.robot.y).unwrap_or(usize::MAX);
+        buf.extend_from_slice(&(cell as u64).to_le_bytes());
+        buf.extend_from_slice(&st.robot.held.map_or(u16::MAX, |x| x).to_le_bytes());
+        xxhash_rust::xxh3::xxh3_64(buf)
+    }
 }
 
 /// Predicted abstract keys along a plan (after each step).

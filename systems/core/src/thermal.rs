@@ -43,6 +43,26 @@ fn exposed_with(
     geom: &impl Fn(ObjId) -> BodyGeom,
     vessel: &std::cell::OnceCell<Option<ObjId>>,
 ) -> bool {
+    let v = || {
+        *vessel.get_or_init(|| {
+            st.container_with(es, o, geom)
+                .or_else(|| st.support_with(o, geom))
+        })
+    };
+    exposed_by(st, es, o, src, t, geom, &v)
+}
+
+/// [`exposed`] with each object's geometry from `geom` and `o`'s vessel (its container, else
+/// its support) from `vessel`, asked only when the answer depends on it.
+fn exposed_by(
+    st: &SimState,
+    es: &EpisodeStatic,
+    o: ObjId,
+    src: ObjId,
+    t: &ThermalSource,
+    geom: &impl Fn(ObjId) -> BodyGeom,
+    vessel: &impl Fn() -> Option<ObjId>,
+) -> bool {
     // `SimState::inside` and `SimState::on_top`, on the geometries of `geom`.
     let inside =
         |a: ObjId, b: ObjId| a != b && !st.is_held(a) && crate::geom::inside(&geom(a), &geom(b));
@@ -55,19 +75,16 @@ fn exposed_with(
     if on_top(o, src) || inside(o, src) {
         return true;
     }
-    let v = *vessel.get_or_init(|| {
-        st.container_with(es, o, geom)
-            .or_else(|| st.support_with(o, geom))
-    });
-    match v {
+    match vessel() {
         Some(v) if v != src && es.objs[v as usize].kind == ObjKind::Movable => on_top(v, src),
         _ => false,
     }
 }
 
-/// The active heat and cold sources of `st`, in the order [`drive`] tries them (objects in id
-/// order, a heat source before a cold one).
-fn active_sources<'a>(st: &SimState, es: &'a EpisodeStatic) -> Vec<(ObjId, &'a ThermalSource)> {
+/// Every heat and cold source of the episode, active or not, in the order [`drive`] tries
+/// them (objects in id order, a heat source before a cold one). It depends on the episode
+/// only: compute it once for many [`advance_in`] calls.
+pub fn sources(es: &EpisodeStatic) -> Vec<(ObjId, &ThermalSource)> {
     let mut out = vec![];
     for (src, s) in es.objs.iter().enumerate() {
         for t in [
@@ -77,11 +94,17 @@ fn active_sources<'a>(st: &SimState, es: &'a EpisodeStatic) -> Vec<(ObjId, &'a T
         .into_iter()
         .flatten()
         {
-            if active(st, src as ObjId, t) {
-                out.push((src as ObjId, t));
-            }
+            out.push((src as ObjId, t));
         }
     }
+    out
+}
+
+/// The active heat and cold sources of `st`, in the order [`drive`] tries them (objects in id
+/// order, a heat source before a cold one).
+fn active_sources<'a>(st: &SimState, es: &'a EpisodeStatic) -> Vec<(ObjId, &'a ThermalSource)> {
+    let mut out = sources(es);
+    out.retain(|&(src, t)| active(st, src, t));
     out
 }
 
@@ -127,18 +150,64 @@ pub fn advance(st: &mut SimState, es: &EpisodeStatic, ticks: u32) {
         })
         .collect();
     for (o, target, rate) in drives {
-        let ab = &es.objs[o as usize].abilities;
-        let cook = ab.cook_temperature.unwrap_or(DEFAULT_COOK_C);
-        let s = st.st_mut(o);
-        for _ in 0..ticks {
-            s.temperature += (target - s.temperature) * rate;
-            if ab.cookable && s.temperature >= cook {
-                s.set(flags::COOKED, true);
-            }
-            if ab.cookable && s.temperature >= cook + BURN_MARGIN {
-                s.set(flags::BURNT, true);
+        tick(st, es, o, target, rate, ticks);
+    }
+    if !es.transitions.is_empty() {
+        crate::transition::after_heat(st, es);
+    }
+}
+
+/// `ticks` ticks of `o`'s temperature toward `target` at `rate`, with cooking and burning.
+fn tick(st: &mut SimState, es: &EpisodeStatic, o: ObjId, target: f32, rate: f32, ticks: u32) {
+    let ab = &es.objs[o as usize].abilities;
+    let cook = ab.cook_temperature.unwrap_or(DEFAULT_COOK_C);
+    let s = st.st_mut(o);
+    for _ in 0..ticks {
+        s.temperature += (target - s.temperature) * rate;
+        if ab.cookable && s.temperature >= cook {
+            s.set(flags::COOKED, true);
+        }
+        if ab.cookable && s.temperature >= cook + BURN_MARGIN {
+            s.set(flags::BURNT, true);
+        }
+    }
+}
+
+/// [`advance`] for a state whose geometry is already known: `geoms` holds every object's
+/// [`SimState::geom`] and `vessel(o)` each movable's container, else its support
+/// ([`SimState::container_in`], else [`SimState::support_in`] on `geoms`); `all_sources` is
+/// [`sources`] of the episode. The same result as [`advance`], bit for bit, without its
+/// allocations and geometry (for searches that compute both for every state anyway).
+pub fn advance_in(
+    st: &mut SimState,
+    es: &EpisodeStatic,
+    ticks: u32,
+    all_sources: &[(ObjId, &ThermalSource)],
+    geoms: &[BodyGeom],
+    vessel: impl Fn(ObjId) -> Option<ObjId>,
+) {
+    if ticks == 0 {
+        return;
+    }
+    st.ticks += ticks;
+    let geom = |x: ObjId| geoms[x as usize];
+    for o in 0..st.objs.len() as ObjId {
+        if es.objs[o as usize].kind != ObjKind::Movable {
+            continue;
+        }
+        // `drive_with` over the active sources. Each movable's drive is found and applied in
+        // turn rather than all found first (as `advance` does): the same drives, since a drive
+        // reads poses, the held object and the sources' open and on flags, and time passing
+        // writes only temperatures and the cooked and burnt flags.
+        let mut d = (AMBIENT_C, AMBIENT_RATE);
+        for &(src, t) in all_sources {
+            if src != o && active(st, src, t) && exposed_by(st, es, o, src, t, &geom, &|| vessel(o))
+            {
+                d = (t.temperature, t.heating_rate * SOURCE_DT);
+                break;
             }
         }
+        tick(st, es, o, d.0, d.1, ticks);
     }
     if !es.transitions.is_empty() {
         crate::transition::after_heat(st, es);
