@@ -2,6 +2,7 @@
 
 use super::*;
 use bevy_ecs::system::SystemParam;
+use rayon::prelude::*;
 
 /// What both injection systems read: the registries, the run's perturbation config and the
 /// red agent (live or replayed), if one chooses.
@@ -147,8 +148,96 @@ pub fn perturb_execution(
     }
 }
 
+/// One episode's object components as the world stage reads and writes them: through the
+/// live query (episodes one after another), or through a snapshot taken before the stage, whose
+/// writes are replayed afterwards in query order (episodes in parallel).
+trait EpisodeObjects {
+    /// [`gather`] into `k`.
+    fn gather(&mut self, k: &mut SimState);
+    /// [`scatter`] of `k`.
+    fn scatter(&mut self, k: &SimState);
+}
+
+/// The live components of one episode.
+struct Live<'a, 'w, 's> {
+    members: &'a EpisodeMembers,
+    robot: &'a RobotState,
+    ticks: u32,
+    n_objs: usize,
+    objects: &'a mut ObjQuery<'w, 's>,
+}
+
+impl EpisodeObjects for Live<'_, '_, '_> {
+    fn gather(&mut self, k: &mut SimState) {
+        gather(
+            self.members,
+            self.robot,
+            self.ticks,
+            self.objects,
+            self.n_objs,
+            k,
+        );
+    }
+    fn scatter(&mut self, k: &SimState) {
+        scatter(self.members, k, self.objects);
+    }
+}
+
+/// A snapshot of one episode's components (what [`gather`] reads) and the snapshots scattered
+/// since, in order. Gathering after a scatter reads what that scatter left: [`scatter`] writes
+/// a pose or state only where it differs (by `!=`) from the component's.
+struct Snapshot {
+    comp: SimState,
+    writes: Vec<SimState>,
+}
+
+impl EpisodeObjects for Snapshot {
+    fn gather(&mut self, k: &mut SimState) {
+        k.objs.clear();
+        k.objs.extend_from_slice(&self.comp.objs);
+        k.robot = self.comp.robot;
+        k.ticks = self.comp.ticks;
+    }
+    fn scatter(&mut self, k: &SimState) {
+        for (c, d) in self.comp.objs.iter_mut().zip(&k.objs) {
+            if c.pose != d.pose {
+                c.pose = d.pose;
+            }
+            if c.state != d.state {
+                c.state = d.state;
+            }
+        }
+        self.writes.push(k.clone());
+    }
+}
+
+/// What the world stage of every episode reads.
+struct WorldRun<'a> {
+    registry: &'a PrimitiveRegistry,
+    types: &'a PerturbationRegistry,
+    cfg: &'a PerturbConfig,
+    backends: RedBackends<'a>,
+    limits: oracle::SearchLimits,
+}
+
+/// Whether the world stage has anything to do for this episode now.
+fn world_due(ep: &Episode, plan: &PerturbPlan) -> bool {
+    if ep.end.is_some() || ep.phase == Phase::Done || ep.phase == Phase::Perturbing {
+        return false;
+    }
+    // A red-agent reply for the environment slot of the coming decision resumes here.
+    let red_ready = matches!(
+        plan.red_reply,
+        Some((s, PerturbLevel::Environment, _)) if s == ep.step + 1
+    );
+    ep.step != plan.world_seen || red_ready
+}
+
 /// Placement regression of the step that just ran, then environment changes before the next
-/// decision.
+/// decision. Each episode reads and writes only its own components and search memo. Without a
+/// live red agent (whose requests go out in query order) the episodes run in parallel on the
+/// ambient rayon pool: their components are gathered first and their writes scattered after,
+/// both in query order, so the result does not depend on threads.
 #[allow(clippy::type_complexity)]
 pub fn perturb_world(
     run: PerturbRun,
@@ -172,203 +261,291 @@ pub fn perturb_world(
         red,
         replay,
     } = run;
-    let limits = oracle::SearchLimits {
-        max_depth: 30,
-        max_nodes: cfg.recover_search_nodes,
+    let wr = WorldRun {
+        registry: &registry,
+        types: &types,
+        cfg: &cfg,
+        backends: RedBackends {
+            live: red.as_deref(),
+            replay: replay.as_deref(),
+        },
+        limits: oracle::SearchLimits {
+            max_depth: 30,
+            max_nodes: cfg.recover_search_nodes,
+        },
     };
-    for (mut ep, data, members, robot, mut kernel, mut log, mut settle, mut events, mut plan) in
-        &mut episodes
-    {
-        if ep.end.is_some() || ep.phase == Phase::Done || ep.phase == Phase::Perturbing {
-            continue;
-        }
-        // A red-agent reply for the environment slot of the coming decision resumes here.
-        let red_ready = matches!(
-            plan.red_reply,
-            Some((s, PerturbLevel::Environment, _)) if s == ep.step + 1
-        );
-        if ep.step == plan.world_seen && !red_ready {
-            continue;
-        }
-        let es = &data.0;
-        let plan = &mut *plan;
-        let fresh = ep.step != plan.world_seen;
-        plan.world_seen = ep.step;
-        // After: regression of the placement that just executed.
-        if fresh
-            && let Some((name, s, chosen_by)) = plan.after_pending.take()
-            && s == ep.step
-            && let Some(t) = types.get(&name).cloned()
-            && let Some(last) = log.0.last()
-            && let Some(action) = Action::parse(&last.action)
+    if red.is_some() {
+        for (mut ep, data, members, robot, mut kernel, mut log, mut settle, mut events, mut plan) in
+            &mut episodes
         {
-            let k = &mut kernel.0;
-            gather(members, robot, ep.ticks, &objects, es.objs.len(), k);
-            let cx = PerturbCx {
-                es,
-                st: k,
-                registry: &registry,
-                action: Some(&action),
-                last: Some(last),
-                subgoal: Default::default(),
+            if !world_due(&ep, &plan) {
+                continue;
+            }
+            let ticks = ep.ticks;
+            let mut live = Live {
+                members,
+                robot,
+                ticks,
+                n_objs: data.0.objs.len(),
+                objects: &mut objects,
             };
-            let cands = t.candidates(&cx);
-            if let Some((params, next, summary)) = try_world(
-                &*t,
-                &cx,
-                &cands,
-                &mut plan.rng,
-                &plan.search,
-                limits,
-                &registry,
-                es,
-            ) {
-                let moved: Vec<ObjId> = (0..k.objs.len())
-                    .filter(|&i| k.objs[i].pose != next.objs[i].pose)
-                    .map(|i| i as ObjId)
-                    .collect();
-                settle.0.retain(|(o, _)| !moved.contains(o));
-                *k = next;
-                scatter(members, k, &mut objects);
-                let ev = event(&*t, PerturbStage::After, &params, summary, &chosen_by);
-                if let Some(last) = log.0.last_mut() {
-                    if let Some(out) = t.after_outcome(&action) {
-                        last.status = out.status;
-                        last.reason = out.reason;
-                        last.message = out.message;
-                        last.injected = true;
-                    }
-                    last.perturbations.push(ev);
-                    last.goal_satisfied = es.task.compiled.goal_holds(&SimFacts { st: k, es });
-                    last.progress = dynaplan_core::goal_progress(es, &SimFacts { st: k, es });
-                    last.state_hash = format!("{:016x}", k.digest());
-                }
-                plan.applied.push(t.name().to_string());
-                plan.exec_at = None;
-            } else {
-                plan.unrecoverable += 1;
-            }
+            world_episode(
+                &wr,
+                &mut ep,
+                &data.0,
+                &mut kernel.0,
+                &mut log,
+                &mut settle,
+                &mut events,
+                &mut plan,
+                &mut live,
+            );
         }
-        // Before the next decision: environment-level changes (none if the episode ends now).
-        if ep.step >= ep.max_steps || ep.consecutive_parse_failures >= 3 {
-            continue;
+        return;
+    }
+    let mut work: Vec<_> = episodes
+        .iter_mut()
+        .filter(|(ep, .., plan)| world_due(ep, plan))
+        .map(|(ep, data, members, robot, kernel, log, settle, events, plan)| {
+            let mut comp = SimState::default();
+            gather(
+                members,
+                robot,
+                ep.ticks,
+                &objects,
+                data.0.objs.len(),
+                &mut comp,
+            );
+            let snap = Snapshot {
+                comp,
+                writes: vec![],
+            };
+            (ep, data, members, kernel, log, settle, events, plan, snap)
+        })
+        .collect();
+    work.par_iter_mut().for_each(
+        |(ep, data, _, kernel, log, settle, events, plan, snap)| {
+            world_episode(
+                &wr,
+                ep,
+                &data.0,
+                &mut kernel.0,
+                log,
+                settle,
+                events,
+                plan,
+                snap,
+            );
+        },
+    );
+    for (_, _, members, .., snap) in &work {
+        for k in &snap.writes {
+            scatter(members, k, &mut objects);
         }
-        let next_step = ep.step + 1;
-        let Some(at) = plan.env_at else { continue };
-        if next_step < at || (plan.strict_slots && next_step != at) {
-            if plan.strict_slots && next_step > at {
-                plan.env_at = None;
-            }
-            continue;
-        }
-        let k = &mut kernel.0;
-        gather(members, robot, ep.ticks, &objects, es.objs.len(), k);
-        if oracle::complete(es, k) {
-            // The next decision is the termination: no perturbation there.
-            continue;
-        }
+    }
+}
+
+/// The world stage of one episode (see [`perturb_world`]).
+#[allow(clippy::too_many_arguments)]
+fn world_episode(
+    wr: &WorldRun,
+    ep: &mut Episode,
+    es: &EpisodeStatic,
+    k: &mut SimState,
+    log: &mut StepLog,
+    settle: &mut PendingSettle,
+    events: &mut PendingEvents,
+    plan: &mut PerturbPlan,
+    objs: &mut impl EpisodeObjects,
+) {
+    let WorldRun {
+        registry,
+        types,
+        cfg,
+        backends,
+        limits,
+    } = *wr;
+    if ep.end.is_some() || ep.phase == Phase::Done || ep.phase == Phase::Perturbing {
+        return;
+    }
+    // A red-agent reply for the environment slot of the coming decision resumes here.
+    let red_ready = matches!(
+        plan.red_reply,
+        Some((s, PerturbLevel::Environment, _)) if s == ep.step + 1
+    );
+    if ep.step == plan.world_seen && !red_ready {
+        return;
+    }
+    let fresh = ep.step != plan.world_seen;
+    plan.world_seen = ep.step;
+    // After: regression of the placement that just executed.
+    if fresh
+        && let Some((name, s, chosen_by)) = plan.after_pending.take()
+        && s == ep.step
+        && let Some(t) = types.get(&name).cloned()
+        && let Some(last) = log.0.last()
+        && let Some(action) = Action::parse(&last.action)
+    {
+        objs.gather(k);
         let cx = PerturbCx {
             es,
             st: k,
             registry: &registry,
-            action: None,
-            last: log.0.last(),
+            action: Some(&action),
+            last: Some(last),
             subgoal: Default::default(),
         };
-        let mut options = applicable(&types, &cfg, PerturbLevel::Environment, &cx);
-        let mut applied = None;
-        let mut chosen_by = "sampler".to_string();
-        let backends = RedBackends {
-            live: red.as_deref(),
-            replay: replay.as_deref(),
-        };
-        if !options.is_empty() {
-            match red_decision(
-                backends,
-                plan,
-                es,
-                ep.index,
-                PerturbLevel::Environment,
-                next_step,
-                &options,
-                &log.0,
-                None,
-            ) {
-                Decision::Asked => {
-                    ep.phase = Phase::Perturbing;
-                    continue;
+        let cands = t.candidates(&cx);
+        if let Some((params, next, summary)) = try_world(
+            &*t,
+            &cx,
+            &cands,
+            &mut plan.rng,
+            &plan.search,
+            limits,
+            &registry,
+            es,
+        ) {
+            let moved: Vec<ObjId> = (0..k.objs.len())
+                .filter(|&i| k.objs[i].pose != next.objs[i].pose)
+                .map(|i| i as ObjId)
+                .collect();
+            settle.0.retain(|(o, _)| !moved.contains(o));
+            *k = next;
+            objs.scatter(k);
+            let ev = event(&*t, PerturbStage::After, &params, summary, &chosen_by);
+            if let Some(last) = log.0.last_mut() {
+                if let Some(out) = t.after_outcome(&action) {
+                    last.status = out.status;
+                    last.reason = out.reason;
+                    last.message = out.message;
+                    last.injected = true;
                 }
-                Decision::Skip => {
-                    plan.env_at = None;
-                    continue;
-                }
-                Decision::Red(name, params) => {
-                    let t = options
-                        .iter()
-                        .find(|(t, _)| t.name() == name)
-                        .expect("validated against the menu")
-                        .0
-                        .clone();
-                    // The chosen candidate, if it is recoverable; else the sampler goes on.
-                    if let Some(r) = try_world(
-                        &*t,
-                        &cx,
-                        &[params],
-                        &mut plan.rng,
-                        &plan.search,
-                        limits,
-                        &registry,
-                        es,
-                    ) {
-                        chosen_by = backends.label();
-                        applied = Some((t, r));
-                    } else {
-                        plan.unrecoverable += 1;
-                    }
-                }
-                Decision::Sample => {}
+                last.perturbations.push(ev);
+                last.goal_satisfied = es.task.compiled.goal_holds(&SimFacts { st: k, es });
+                last.progress = dynaplan_core::goal_progress(es, &SimFacts { st: k, es });
+                last.state_hash = format!("{:016x}", k.digest());
             }
-        }
-        while applied.is_none() && !options.is_empty() {
-            let Some(pick) = draw_type(&options, &cfg.preferred_planner_noise_types, &mut plan.rng)
-            else {
-                break;
-            };
-            let name = pick.0.name();
-            let (t, cands) = pick.clone();
-            if let Some(r) = try_world(
-                &*t,
-                &cx,
-                &cands,
-                &mut plan.rng,
-                &plan.search,
-                limits,
-                &registry,
-                es,
-            ) {
-                applied = Some((t, r));
-                break;
-            }
+            plan.applied.push(t.name().to_string());
+            plan.exec_at = None;
+        } else {
             plan.unrecoverable += 1;
-            options.retain(|(p, _)| p.name() != name);
         }
-        match applied {
-            Some((t, (params, next, summary))) => {
-                *k = next;
-                scatter(members, k, &mut objects);
-                events.0.push(event(
-                    &*t,
-                    PerturbStage::Before,
-                    &params,
-                    summary,
-                    &chosen_by,
-                ));
-                plan.applied.push(t.name().to_string());
-                plan.env_at = None;
+    }
+    // Before the next decision: environment-level changes (none if the episode ends now).
+    if ep.step >= ep.max_steps || ep.consecutive_parse_failures >= 3 {
+        return;
+    }
+    let next_step = ep.step + 1;
+    let Some(at) = plan.env_at else { return };
+    if next_step < at || (plan.strict_slots && next_step != at) {
+        if plan.strict_slots && next_step > at {
+            plan.env_at = None;
+        }
+        return;
+    }
+    objs.gather(k);
+    if oracle::complete(es, k) {
+        // The next decision is the termination: no perturbation there.
+        return;
+    }
+    let cx = PerturbCx {
+        es,
+        st: k,
+        registry: &registry,
+        action: None,
+        last: log.0.last(),
+        subgoal: Default::default(),
+    };
+    let mut options = applicable(&types, &cfg, PerturbLevel::Environment, &cx);
+    let mut applied = None;
+    let mut chosen_by = "sampler".to_string();
+    if !options.is_empty() {
+        match red_decision(
+            backends,
+            plan,
+            es,
+            ep.index,
+            PerturbLevel::Environment,
+            next_step,
+            &options,
+            &log.0,
+            None,
+        ) {
+            Decision::Asked => {
+                ep.phase = Phase::Perturbing;
+                return;
             }
-            None if plan.strict_slots => plan.env_at = None,
-            None => {}
+            Decision::Skip => {
+                plan.env_at = None;
+                return;
+            }
+            Decision::Red(name, params) => {
+                let t = options
+                    .iter()
+                    .find(|(t, _)| t.name() == name)
+                    .expect("validated against the menu")
+                    .0
+                    .clone();
+                // The chosen candidate, if it is recoverable; else the sampler goes on.
+                if let Some(r) = try_world(
+                    &*t,
+                    &cx,
+                    &[params],
+                    &mut plan.rng,
+                    &plan.search,
+                    limits,
+                    &registry,
+                    es,
+                ) {
+                    chosen_by = backends.label();
+                    applied = Some((t, r));
+                } else {
+                    plan.unrecoverable += 1;
+                }
+            }
+            Decision::Sample => {}
         }
+    }
+    while applied.is_none() && !options.is_empty() {
+        let Some(pick) = draw_type(&options, &cfg.preferred_planner_noise_types, &mut plan.rng)
+        else {
+            break;
+        };
+        let name = pick.0.name();
+        let (t, cands) = pick.clone();
+        if let Some(r) = try_world(
+            &*t,
+            &cx,
+            &cands,
+            &mut plan.rng,
+            &plan.search,
+            limits,
+            &registry,
+            es,
+        ) {
+            applied = Some((t, r));
+            break;
+        }
+        plan.unrecoverable += 1;
+        options.retain(|(p, _)| p.name() != name);
+    }
+    match applied {
+        Some((t, (params, next, summary))) => {
+            *k = next;
+            objs.scatter(k);
+            events.0.push(event(
+                &*t,
+                PerturbStage::Before,
+                &params,
+                summary,
+                &chosen_by,
+            ));
+            plan.applied.push(t.name().to_string());
+            plan.env_at = None;
+        }
+        None if plan.strict_slots => plan.env_at = None,
+        None => {}
     }
 }
 
