@@ -32,6 +32,7 @@ use dynaplan_core::geom::BodyGeom;
 use dynaplan_core::prelude::*;
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap};
+use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
 
 /// Search limits.
@@ -399,6 +400,28 @@ impl<'a> Pass<'a> {
     }
 }
 
+/// The abstract keys are xxh3 digests already: the map of best depths uses them as their own
+/// hash (it is only looked up and inserted into, never iterated, so the hasher cannot change a
+/// result).
+type KeyHash = std::hash::BuildHasherDefault<KeyHasher>;
+
+#[derive(Default)]
+struct KeyHasher(u64);
+
+impl std::hash::Hasher for KeyHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = self.0.rotate_left(8) ^ u64::from(b);
+        }
+    }
+    fn write_u64(&mut self, x: u64) {
+        self.0 = x;
+    }
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
 struct Node {
     parent: u32,
     action: Action,
@@ -429,7 +452,8 @@ fn search(
         g: 0,
         key: root_key,
     }];
-    let mut best: HashMap<u64, u32> = HashMap::from([(root_key, 0)]);
+    let mut best: HashMap<u64, u32, KeyHash> = HashMap::default();
+    best.insert(root_key, 0);
     let mut open: BinaryHeap<Reverse<(u64, u32, u32)>> = BinaryHeap::new();
     let h0 = h(st);
     open.push(Reverse((f_of(0, h0), h0, 0)));
@@ -454,17 +478,8 @@ fn search(
         return report;
     }
     let reopen = model.is_some();
-    let mut cands = vec![];
-    // Per-search scratch: the root's geometry (copied into every state where the pose is
-    // unchanged), the episode's thermal sources, and buffers reused from state to state.
-    let georef = GeomRef::new(es, st);
-    let sources = dynaplan_core::thermal::sources(es);
-    let melt: Vec<ObjId> = es.transitions.melt.iter().map(|&(o, _)| o).collect();
-    let mut rel = Relations::default();
-    let mut keybuf: Vec<u8> = vec![];
-    let mut next = SimState::default();
+    let mut ex = Expander::new(reg, es, st);
     let mut cur = SimState::default();
-    let mut view = SimState::default();
     while let Some(Reverse((_, _, n))) = open.pop() {
         let n = n as usize;
         let g = nodes[n].g;
@@ -481,35 +496,162 @@ fn search(
             return report;
         }
         cur.clone_from(&nodes[n].state);
-        view.clone_from(&cur);
+        let mut end = None;
+        ex.expand(&cur, pool, |p, args, next, key| {
+            let g2 = g + 1;
+            match best.get(&key) {
+                Some(&b) if !reopen || b <= g2 => return ControlFlow::Continue(()),
+                _ => {}
+            }
+            best.insert(key, g2);
+            let id = nodes.len() as u32;
+            let goal = complete(es, next);
+            let h2 = if goal { 0 } else { h(next) };
+            let action = Action {
+                primitive: p.name().to_string(),
+                args: args
+                    .iter()
+                    .map(|t| target_name(es, t).to_string())
+                    .collect(),
+            };
+            nodes.push(Node {
+                parent: n as u32,
+                action,
+                state: std::mem::take(next),
+                g: g2,
+                key,
+            });
+            report.nodes += 1;
+            if goal {
+                end = Some((SearchOutcome::Solved, id, g2));
+                return ControlFlow::Break(());
+            }
+            if h2 < closest.0 {
+                closest = (h2, id as usize);
+            }
+            if report.nodes >= budget {
+                end = Some((SearchOutcome::Budget, id, g2));
+                return ControlFlow::Break(());
+            }
+            open.push(Reverse((f_of(g2, h2), h2, id)));
+            ControlFlow::Continue(())
+        });
+        match end {
+            Some((SearchOutcome::Solved, id, g2)) => {
+                if std::env::var_os("DYNAPLAN_ORACLE_STATS").is_some() {
+                    eprintln!(
+                        "oracle: {} nodes, {} expanded, depth {}",
+                        report.nodes, report.expanded, g2
+                    );
+                }
+                let mut path = vec![done];
+                let mut c = id as usize;
+                while c != 0 {
+                    path.push(nodes[c].action.clone());
+                    c = nodes[c].parent as usize;
+                }
+                path.reverse();
+                report.plan = Some(path);
+                report.outcome = SearchOutcome::Solved;
+                return report;
+            }
+            Some((o, _, _)) => {
+                report.outcome = o;
+                keep_closest(&mut report, &nodes, closest);
+                return report;
+            }
+            None => {}
+        }
+    }
+    keep_closest(&mut report, &nodes, closest);
+    report
+}
+
+/// The search's successor function with its per-search scratch: every candidate of every
+/// primitive (but DONE) over a pool, executed symbolically from a state with the time it takes
+/// passing, that succeeds and breaks no process-safety condition, with its [`abstract_key`].
+/// Each successor is exactly what executing the primitive and [`dynaplan_core::thermal::advance`]
+/// give; the expander only computes it with less work: the root's geometry is copied where a
+/// pose is unchanged (fixtures never move), a successor's supports and containers are derived
+/// from its parent's where few objects changed (see [`Relations::derive`]), the same relations
+/// serve the heat transfer and the key, and buffers are reused.
+pub struct Expander<'a> {
+    reg: &'a PrimitiveRegistry,
+    es: &'a EpisodeStatic,
+    georef: GeomRef,
+    sources: Vec<(ObjId, &'a dynaplan_core::kb::ThermalSource)>,
+    melt: Vec<ObjId>,
+    /// The relations of the state being expanded, and of the successor at hand.
+    parent: Relations,
+    rel: Relations,
+    changed: Vec<ObjId>,
+    keybuf: Vec<u8>,
+    view: SimState,
+    next: SimState,
+    cands: Vec<Vec<Target>>,
+}
+
+impl<'a> Expander<'a> {
+    /// An expander for the states of a search from `root`.
+    pub fn new(reg: &'a PrimitiveRegistry, es: &'a EpisodeStatic, root: &SimState) -> Self {
+        Self {
+            reg,
+            es,
+            georef: GeomRef::new(es, root),
+            sources: dynaplan_core::thermal::sources(es),
+            melt: es.transitions.melt.iter().map(|&(o, _)| o).collect(),
+            parent: Relations::default(),
+            rel: Relations::default(),
+            changed: vec![],
+            keybuf: vec![],
+            view: SimState::default(),
+            next: SimState::default(),
+            cands: vec![],
+        }
+    }
+
+    /// Every successor of `cur` naming objects of `pool`, in the search's order (primitives in
+    /// registry order, each one's candidates in its order): `f(primitive, args, state, key)`.
+    /// `f` may take the state (`std::mem::take`); `Break` stops the expansion.
+    pub fn expand(
+        &mut self,
+        cur: &SimState,
+        pool: &[Target],
+        mut f: impl FnMut(&dyn Primitive, &[Target], &mut SimState, u64) -> ControlFlow<()>,
+    ) {
+        let (reg, es) = (self.reg, self.es);
+        self.view.clone_from(cur);
+        self.parent.compute(es, cur, Some(&self.georef));
         for p in reg.iter() {
             if p.name() == "DONE" {
                 continue;
             }
-            cands.clear();
+            self.cands.clear();
             p.candidates(
                 &Exec {
-                    st: &mut view,
+                    st: &mut self.view,
                     es,
                     mode: ExecMode::Symbolic,
                 },
                 pool,
-                &mut cands,
+                &mut self.cands,
             );
+            let mut cands = std::mem::take(&mut self.cands);
             for args in cands.drain(..) {
                 let first = args.first().map(|t| target_name(es, t));
-                if violates(&es.task, es, &cur, p.name(), first, When::Before) {
+                if violates(&es.task, es, cur, p.name(), first, When::Before) {
                     continue;
                 }
-                next.clone_from(&cur);
-                let out = {
-                    let mut ex = Exec {
-                        st: &mut next,
+                let next = &mut self.next;
+                next.clone_from(cur);
+                let out = p.execute(
+                    &mut Exec {
+                        st: next,
                         es,
                         mode: ExecMode::Symbolic,
-                    };
-                    p.execute(&mut ex, &args)
-                };
+                    },
+                    &args,
+                );
                 // A failed step is dropped whatever time does after it.
                 if !out.is_ok() {
                     continue;
@@ -517,90 +659,67 @@ fn search(
                 // The relations (and geometry) of the state after the step, read by the heat
                 // transfer and hashed into the key. Time passing changes neither, unless a
                 // melting object is taken out of the world (then they are computed again).
-                rel.compute(es, &next, Some(&georef));
+                if !self
+                    .rel
+                    .derive(es, cur, &self.parent, next, &mut self.changed)
+                {
+                    self.rel.compute(es, next, Some(&self.georef));
+                }
                 if out.ticks > 0 {
                     let held = next.robot.held;
-                    let melt_poses: Vec<[u32; 7]> = melt
+                    let melt_poses: Vec<[u32; 7]> = self
+                        .melt
                         .iter()
                         .map(|&o| pose_bits(&next.objs[o as usize].pose))
                         .collect();
+                    let rel = &self.rel;
                     dynaplan_core::thermal::advance_in(
-                        &mut next,
+                        next,
                         es,
                         out.ticks,
-                        &sources,
+                        &self.sources,
                         &rel.geoms,
                         |o| rel.vessel(o),
                     );
                     if next.robot.held != held
-                        || melt
+                        || self
+                            .melt
                             .iter()
                             .zip(&melt_poses)
                             .any(|(&o, b)| pose_bits(&next.objs[o as usize].pose) != *b)
                     {
-                        rel.compute(es, &next, Some(&georef));
+                        self.rel.compute(es, next, Some(&self.georef));
                     }
                 }
-                if violates(&es.task, es, &next, p.name(), first, When::After) {
+                if violates(&es.task, es, next, p.name(), first, When::After) {
                     continue;
                 }
-                let key = rel.key(es, &next, &mut keybuf);
-                let g2 = g + 1;
-                match best.get(&key) {
-                    Some(&b) if !reopen || b <= g2 => continue,
-                    _ => {}
+                let key = self.rel.key(es, next, &mut self.keybuf);
+                if f(&**p, &args, next, key).is_break() {
+                    return;
                 }
-                best.insert(key, g2);
-                let id = nodes.len() as u32;
-                let goal = complete(es, &next);
-                let h2 = if goal { 0 } else { h(&next) };
-                let action = Action {
-                    primitive: p.name().to_string(),
-                    args: args
-                        .iter()
-                        .map(|t| target_name(es, t).to_string())
-                        .collect(),
-                };
-                nodes.push(Node {
-                    parent: n as u32,
-                    action,
-                    state: std::mem::take(&mut next),
-                    g: g2,
-                    key,
-                });
-                report.nodes += 1;
-                if goal {
-                    if std::env::var_os("DYNAPLAN_ORACLE_STATS").is_some() {
-                        eprintln!(
-                            "oracle: {} nodes, {} expanded, depth {}",
-                            report.nodes, report.expanded, g2
-                        );
-                    }
-                    let mut path = vec![done];
-                    let mut c = id as usize;
-                    while c != 0 {
-                        path.push(nodes[c].action.clone());
-                        c = nodes[c].parent as usize;
-                    }
-                    path.reverse();
-                    report.plan = Some(path);
-                    report.outcome = SearchOutcome::Solved;
-                    return report;
-                }
-                if h2 < closest.0 {
-                    closest = (h2, id as usize);
-                }
-                if report.nodes >= budget {
-                    report.outcome = SearchOutcome::Budget;
-                    keep_closest(&mut report, &nodes, closest);
-                    return report;
-                }
-                open.push(Reverse((f_of(g2, h2), h2, id)));
             }
+            self.cands = cands;
         }
     }
-    keep_closest(&mut report, &nodes, closest);
-    report
+
+    /// Every successor of `cur` (see [`Expander::expand`]) as (action, state, key).
+    pub fn successors(&mut self, cur: &SimState, pool: &[Target]) -> Vec<(Action, SimState, u64)> {
+        let es = self.es;
+        let mut out = vec![];
+        self.expand(cur, pool, |p, args, next, key| {
+            let a = Action {
+                primitive: p.name().to_string(),
+                args: args
+                    .iter()
+                    .map(|t| target_name(es, t).to_string())
+                    .collect(),
+            };
+            out.push((a, next.clone(), key));
+            ControlFlow::Continue(())
+        });
+        out
+    }
 }
 
 /// Number of primitives (including DONE) the oracle needs from `st`.
@@ -654,6 +773,15 @@ struct Relations {
     geoms: Vec<BodyGeom>,
     /// Per object: (support, container) for a movable not held, else (None, None).
     rel: Vec<(Option<ObjId>, Option<ObjId>)>,
+    /// Every box is finite (then tops and volumes are totally ordered, which
+    /// [`Relations::derive`] relies on).
+    finite: bool,
+}
+
+/// A box whose tops and volumes compare as real numbers (no NaN, no infinity).
+fn finite_box(g: &BodyGeom) -> bool {
+    let a = &g.aabb;
+    a.min.iter().chain(a.max.iter()).all(|v| v.abs() < 1.0e6)
 }
 
 impl Relations {
@@ -672,6 +800,7 @@ impl Relations {
                 .geoms
                 .extend((0..st.objs.len() as ObjId).map(|o| st.geom(es, o))),
         }
+        self.finite = self.geoms.iter().all(finite_box);
         self.rel.clear();
         let geoms = &self.geoms;
         self.rel.extend((0..st.objs.len() as ObjId).map(|o| {
@@ -683,6 +812,106 @@ impl Relations {
         }));
     }
 
+    /// The relations of `next`, a successor of `cur` (whose relations are `parent`), derived
+    /// from the parent's: only objects whose pose bits or held status differ (`changed`, filled
+    /// here) get new geometry, and a movable that did not change keeps its support unless that
+    /// support changed, compared only with the changed objects that now qualify (likewise its
+    /// container). [`SimState::support_in`] takes the highest qualifying top, the lowest id
+    /// among equal tops, i.e. the maximum of (top, -id), and the maximum over a set is the
+    /// maximum of the maxima of its parts: the unchanged objects that qualify are the same as in
+    /// the parent, their maximum the parent's support; the container is the minimum of
+    /// (volume, id) in the same way. That needs totally ordered tops and volumes (finite boxes):
+    /// returns false (nothing derived; compute instead) otherwise.
+    fn derive(
+        &mut self,
+        es: &EpisodeStatic,
+        cur: &SimState,
+        parent: &Relations,
+        next: &SimState,
+        changed: &mut Vec<ObjId>,
+    ) -> bool {
+        if !parent.finite || cur.objs.len() != next.objs.len() {
+            return false;
+        }
+        changed.clear();
+        for (i, (a, b)) in cur.objs.iter().zip(&next.objs).enumerate() {
+            if pose_bits(&a.pose) != pose_bits(&b.pose) {
+                changed.push(i as ObjId);
+            }
+        }
+        if cur.robot.held != next.robot.held {
+            changed.extend(cur.robot.held);
+            changed.extend(next.robot.held);
+            changed.sort_unstable();
+            changed.dedup();
+        }
+        self.geoms.clone_from(&parent.geoms);
+        for &x in changed.iter() {
+            let g = next.geom(es, x);
+            if !finite_box(&g) {
+                return false;
+            }
+            self.geoms[x as usize] = g;
+        }
+        self.finite = true;
+        let geoms = &self.geoms;
+        let top = |s: ObjId| geoms[s as usize].aabb.max.z;
+        let volume = |c: ObjId| {
+            let a = geoms[c as usize].aabb;
+            (a.max - a.min).product()
+        };
+        self.rel.clear();
+        self.rel.extend((0..next.objs.len() as ObjId).map(|o| {
+            if es.objs[o as usize].kind != ObjKind::Movable || next.is_held(o) {
+                return (None, None);
+            }
+            let (sup, con) = parent.rel[o as usize];
+            let moved = |x: Option<ObjId>| x.is_some_and(|x| changed.binary_search(&x).is_ok());
+            if changed.binary_search(&o).is_ok() {
+                return (next.support_in(geoms, o), next.container_in(es, geoms, o));
+            }
+            let go = &geoms[o as usize];
+            let sup = if moved(sup) {
+                next.support_in(geoms, o)
+            } else {
+                let mut best = sup.map(|s| (top(s), s));
+                for &x in changed.iter() {
+                    if x == o
+                        || next.is_held(x)
+                        || !dynaplan_core::geom::on_top(go, &geoms[x as usize])
+                    {
+                        continue;
+                    }
+                    let t = top(x);
+                    if best.is_none_or(|(bt, b)| t > bt || (t == bt && x < b)) {
+                        best = Some((t, x));
+                    }
+                }
+                best.map(|(_, s)| s)
+            };
+            let con = if moved(con) {
+                next.container_in(es, geoms, o)
+            } else {
+                let mut best = con.map(|c| (volume(c), c));
+                for &x in changed.iter() {
+                    if x == o
+                        || es.objs[x as usize].interior.is_none()
+                        || !dynaplan_core::geom::inside(go, &geoms[x as usize])
+                    {
+                        continue;
+                    }
+                    let v = volume(x);
+                    if best.is_none_or(|(bv, b)| v < bv || (v == bv && x < b)) {
+                        best = Some((v, x));
+                    }
+                }
+                best.map(|(_, c)| c)
+            };
+            (sup, con)
+        }));
+        true
+    }
+
     /// A movable's container, else its support (what heat reaches it through).
     fn vessel(&self, o: ObjId) -> Option<ObjId> {
         let (sup, con) = self.rel[o as usize];
@@ -692,20 +921,29 @@ impl Relations {
     /// [`abstract_key`] of `st` (whose relations these are), hashed in `buf`.
     fn key(&self, es: &EpisodeStatic, st: &SimState, buf: &mut Vec<u8>) -> u64 {
         buf.clear();
-        buf.reserve(st.objs.len() * 32 + 10);
+        buf.reserve(st.objs.len() * 18 + 10);
         for o in 0..st.objs.len() as ObjId {
+            // One object's bytes: (support, container) of a movable, flags, frozen, hot, the
+            // four substance masks; little-endian, written at once.
+            let mut r = [0u8; 18];
+            let mut i = 0;
             if es.objs[o as usize].kind == ObjKind::Movable {
                 let (sup, con) = self.rel[o as usize];
-                buf.extend_from_slice(&sup.map_or(u16::MAX, |x| x).to_le_bytes());
-                buf.extend_from_slice(&con.map_or(u16::MAX, |x| x).to_le_bytes());
+                r[0..2].copy_from_slice(&sup.map_or(u16::MAX, |x| x).to_le_bytes());
+                r[2..4].copy_from_slice(&con.map_or(u16::MAX, |x| x).to_le_bytes());
+                i = 4;
             }
             let s = st.st(o);
-            buf.extend_from_slice(&s.flags.to_le_bytes());
-            buf.push(s.frozen() as u8);
-            buf.push(s.hot() as u8);
-            for m in [s.covered, s.saturated, s.filled, s.contains] {
-                buf.extend_from_slice(&m.to_le_bytes());
+            r[i..i + 2].copy_from_slice(&s.flags.to_le_bytes());
+            r[i + 2] = s.frozen() as u8;
+            r[i + 3] = s.hot() as u8;
+            for (j, m) in [s.covered, s.saturated, s.filled, s.contains]
+                .into_iter()
+                .enumerate()
+            {
+                r[i + 4 + 2 * j..i + 6 + 2 * j].copy_from_slice(&m.to_le_bytes());
             }
+            buf.extend_from_slice(&r[..i + 12]);
         }
         let cell = es.nav.cell_of(st.robot.x, st.robot.y).unwrap_or(usize::MAX);
         buf.extend_from_slice(&(cell as u64).to_le_bytes());

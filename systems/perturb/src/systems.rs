@@ -306,25 +306,27 @@ pub fn perturb_world(
     let mut work: Vec<_> = episodes
         .iter_mut()
         .filter(|(ep, .., plan)| world_due(ep, plan))
-        .map(|(ep, data, members, robot, kernel, log, settle, events, plan)| {
-            let mut comp = SimState::default();
-            gather(
-                members,
-                robot,
-                ep.ticks,
-                &objects,
-                data.0.objs.len(),
-                &mut comp,
-            );
-            let snap = Snapshot {
-                comp,
-                writes: vec![],
-            };
-            (ep, data, members, kernel, log, settle, events, plan, snap)
-        })
+        .map(
+            |(ep, data, members, robot, kernel, log, settle, events, plan)| {
+                let mut comp = SimState::default();
+                gather(
+                    members,
+                    robot,
+                    ep.ticks,
+                    &objects,
+                    data.0.objs.len(),
+                    &mut comp,
+                );
+                let snap = Snapshot {
+                    comp,
+                    writes: vec![],
+                };
+                (ep, data, members, kernel, log, settle, events, plan, snap)
+            },
+        )
         .collect();
-    work.par_iter_mut().for_each(
-        |(ep, data, _, kernel, log, settle, events, plan, snap)| {
+    work.par_iter_mut()
+        .for_each(|(ep, data, _, kernel, log, settle, events, plan, snap)| {
             world_episode(
                 &wr,
                 ep,
@@ -336,8 +338,7 @@ pub fn perturb_world(
                 plan,
                 snap,
             );
-        },
-    );
+        });
     for (_, _, members, .., snap) in &work {
         for k in &snap.writes {
             scatter(members, k, &mut objects);
