@@ -667,10 +667,10 @@ impl<'a> Expander<'a> {
                 }
                 if out.ticks > 0 {
                     let held = next.robot.held;
-                    let melt_poses: Vec<[u32; 7]> = self
+                    let melt_poses: Vec<dynaplan_core::geom::Pose> = self
                         .melt
                         .iter()
-                        .map(|&o| pose_bits(&next.objs[o as usize].pose))
+                        .map(|&o| next.objs[o as usize].pose)
                         .collect();
                     let rel = &self.rel;
                     dynaplan_core::thermal::advance_in(
@@ -686,7 +686,7 @@ impl<'a> Expander<'a> {
                             .melt
                             .iter()
                             .zip(&melt_poses)
-                            .any(|(&o, b)| pose_bits(&next.objs[o as usize].pose) != *b)
+                            .any(|(&o, b)| !same_pose(&next.objs[o as usize].pose, b))
                     {
                         self.rel.compute(es, next, Some(&self.georef));
                     }
@@ -741,25 +741,32 @@ pub fn abstract_key(es: &EpisodeStatic, st: &SimState) -> u64 {
     rel.key(es, st, &mut Vec::new())
 }
 
-/// Bit patterns of a pose: equal patterns give equal geometry ([`SimState::geom`] is a
-/// function of the pose and the episode's static data).
-fn pose_bits(p: &dynaplan_core::geom::Pose) -> [u32; 7] {
-    let (t, r) = (&p.pos, &p.rot.coords);
-    [t.x, t.y, t.z, r.x, r.y, r.z, r.w].map(f32::to_bits)
+/// Whether two poses have the same bits: then they give the same geometry
+/// ([`SimState::geom`] is a function of the pose and the episode's static data).
+fn same_pose(a: &dynaplan_core::geom::Pose, b: &dynaplan_core::geom::Pose) -> bool {
+    let (p, q) = (&a.pos, &b.pos);
+    let (r, t) = (&a.rot.coords, &b.rot.coords);
+    p.x.to_bits() == q.x.to_bits()
+        && p.y.to_bits() == q.y.to_bits()
+        && p.z.to_bits() == q.z.to_bits()
+        && r.x.to_bits() == t.x.to_bits()
+        && r.y.to_bits() == t.y.to_bits()
+        && r.z.to_bits() == t.z.to_bits()
+        && r.w.to_bits() == t.w.to_bits()
 }
 
 /// The geometry of one state, kept for the states a search derives from it: an object whose
 /// pose has the same bits in a derived state has the same geometry (fixtures never move, and a
 /// step moves few movables), so it is copied instead of computed from the pose again.
 struct GeomRef {
-    poses: Vec<[u32; 7]>,
+    poses: Vec<dynaplan_core::geom::Pose>,
     geoms: Vec<BodyGeom>,
 }
 
 impl GeomRef {
     fn new(es: &EpisodeStatic, st: &SimState) -> Self {
         Self {
-            poses: st.objs.iter().map(|o| pose_bits(&o.pose)).collect(),
+            poses: st.objs.iter().map(|o| o.pose).collect(),
             geoms: st.geoms(es),
         }
     }
@@ -790,7 +797,7 @@ impl Relations {
         self.geoms.clear();
         match reference {
             Some(r) => self.geoms.extend(st.objs.iter().enumerate().map(|(o, d)| {
-                if r.poses[o] == pose_bits(&d.pose) {
+                if same_pose(&r.poses[o], &d.pose) {
                     r.geoms[o]
                 } else {
                     st.geom(es, o as ObjId)
@@ -835,7 +842,7 @@ impl Relations {
         }
         changed.clear();
         for (i, (a, b)) in cur.objs.iter().zip(&next.objs).enumerate() {
-            if pose_bits(&a.pose) != pose_bits(&b.pose) {
+            if !same_pose(&a.pose, &b.pose) {
                 changed.push(i as ObjId);
             }
         }
@@ -920,31 +927,31 @@ impl Relations {
 
     /// [`abstract_key`] of `st` (whose relations these are), hashed in `buf`.
     fn key(&self, es: &EpisodeStatic, st: &SimState, buf: &mut Vec<u8>) -> u64 {
+        // Each object's bytes: (support, container) of a movable, flags, frozen, hot, the
+        // four substance masks, little-endian; then the robot's cell and held object.
         buf.clear();
-        buf.reserve(st.objs.len() * 18 + 10);
+        buf.resize(st.objs.len() * 16 + 10, 0);
+        let mut w = 0;
         for o in 0..st.objs.len() as ObjId {
-            // One object's bytes: (support, container) of a movable, flags, frozen, hot, the
-            // four substance masks; little-endian, written at once.
-            let mut r = [0u8; 18];
-            let mut i = 0;
             if es.objs[o as usize].kind == ObjKind::Movable {
                 let (sup, con) = self.rel[o as usize];
-                r[0..2].copy_from_slice(&sup.map_or(u16::MAX, |x| x).to_le_bytes());
-                r[2..4].copy_from_slice(&con.map_or(u16::MAX, |x| x).to_le_bytes());
-                i = 4;
+                buf[w..w + 2].copy_from_slice(&sup.map_or(u16::MAX, |x| x).to_le_bytes());
+                buf[w + 2..w + 4].copy_from_slice(&con.map_or(u16::MAX, |x| x).to_le_bytes());
+                w += 4;
             }
             let s = st.st(o);
-            r[i..i + 2].copy_from_slice(&s.flags.to_le_bytes());
-            r[i + 2] = s.frozen() as u8;
-            r[i + 3] = s.hot() as u8;
+            buf[w..w + 2].copy_from_slice(&s.flags.to_le_bytes());
+            buf[w + 2] = s.frozen() as u8;
+            buf[w + 3] = s.hot() as u8;
             for (j, m) in [s.covered, s.saturated, s.filled, s.contains]
                 .into_iter()
                 .enumerate()
             {
-                r[i + 4 + 2 * j..i + 6 + 2 * j].copy_from_slice(&m.to_le_bytes());
+                buf[w + 4 + 2 * j..w + 6 + 2 * j].copy_from_slice(&m.to_le_bytes());
             }
-            buf.extend_from_slice(&r[..i + 12]);
+            w += 12;
         }
+        buf.truncate(w);
         let cell = es.nav.cell_of(st.robot.x, st.robot.y).unwrap_or(usize::MAX);
         buf.extend_from_slice(&(cell as u64).to_le_bytes());
         buf.extend_from_slice(&st.robot.held.map_or(u16::MAX, |x| x).to_le_bytes());
