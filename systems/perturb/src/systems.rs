@@ -391,7 +391,7 @@ fn world_episode(
         let cx = PerturbCx {
             es,
             st: k,
-            registry: &registry,
+            registry,
             action: Some(&action),
             last: Some(last),
             subgoal: Default::default(),
@@ -404,7 +404,7 @@ fn world_episode(
             &mut plan.rng,
             &plan.search,
             limits,
-            &registry,
+            registry,
             es,
         ) {
             let moved: Vec<ObjId> = (0..k.objs.len())
@@ -453,12 +453,12 @@ fn world_episode(
     let cx = PerturbCx {
         es,
         st: k,
-        registry: &registry,
+        registry,
         action: None,
         last: log.0.last(),
         subgoal: Default::default(),
     };
-    let mut options = applicable(&types, &cfg, PerturbLevel::Environment, &cx);
+    let mut options = applicable(types, cfg, PerturbLevel::Environment, &cx);
     let mut applied = None;
     let mut chosen_by = "sampler".to_string();
     if !options.is_empty() {
@@ -496,7 +496,7 @@ fn world_episode(
                     &mut plan.rng,
                     &plan.search,
                     limits,
-                    &registry,
+                    registry,
                     es,
                 ) {
                     chosen_by = backends.label();
@@ -522,7 +522,7 @@ fn world_episode(
             &mut plan.rng,
             &plan.search,
             limits,
-            &registry,
+            registry,
             es,
         ) {
             applied = Some((t, r));
