@@ -357,11 +357,15 @@ fn semantic_map_image_of(es: &EpisodeStatic, st: &SimState, shown: &[bool], size
     }
 
     // Opaque premultiplied RGBA is plain RGBA: drop alpha.
-    let mut img = RgbImage::new(f.width, f.height, [0, 0, 0]);
-    for (dst, src) in img.data.chunks_exact_mut(3).zip(pm.data().chunks_exact(4)) {
+    let mut data = vec![0u8; f.width as usize * f.height as usize * 3];
+    for (dst, src) in data.chunks_exact_mut(3).zip(pm.data().chunks_exact(4)) {
         dst.copy_from_slice(&src[..3]);
     }
-    img
+    RgbImage {
+        width: f.width,
+        height: f.height,
+        data,
+    }
 }
 
 /// The semantic map as PNG bytes; `size` is the longer side in pixels (224 by default).

@@ -309,15 +309,11 @@ pub fn egocentric_image(es: &EpisodeStatic, st: &SimState, width: u32, height: u
             c,
         );
     }
-    let mut img = RgbImage {
+    RgbImage {
         width: r.w as u32,
         height: r.h as u32,
-        data: Vec::with_capacity(r.w * r.h * 3),
-    };
-    for c in &r.color {
-        img.data.extend_from_slice(c);
+        data: r.color.as_flattened().to_vec(),
     }
-    img
 }
 
 /// The first-person view as PNG bytes.
