@@ -86,7 +86,53 @@ fn paint(c: Rgb, aa: bool) -> Paint<'static> {
     p
 }
 
+/// tiny-skia's non-anti-aliased fill of an opaque rectangle, drawn directly: the same pixels
+/// (edges rounded as `Rect::round` does, at least one pixel wide and high, clipped to the
+/// image) without building a raster pipeline per call. Images wider or higher than tiny-skia's
+/// tiling limit go through tiny-skia itself. The tests compare both.
 fn fill_rect(pm: &mut Pixmap, (l, t, r, b): (f32, f32, f32, f32), c: Rgb) {
+    const TILING_LIMIT: u32 = 8191;
+    if pm.width() > TILING_LIMIT || pm.height() > TILING_LIMIT {
+        skia_fill_rect(pm, (l, t, r, b), c);
+        return;
+    }
+    if !(l.is_finite() && t.is_finite() && r.is_finite() && b.is_finite())
+        || !(l <= r && t <= b)
+        || !(r - l).is_finite()
+        || !(b - t).is_finite()
+    {
+        return;
+    }
+    // `i32::saturate_round` of tiny-skia: floor, add a half, truncate within the f32-exact range.
+    let round = |x: f32| {
+        const MAX: f32 = 2_147_483_520.0;
+        (x.floor() + 0.5).clamp(-MAX, MAX) as i32
+    };
+    let (li, ti, ri, bi) = (round(l), round(t), round(r), round(b));
+    let w = ri.saturating_sub(li).max(1) as i64;
+    let h = bi.saturating_sub(ti).max(1) as i64;
+    let (li, ti) = (li as i64, ti as i64);
+    if li + w > i32::MAX as i64 || ti + h > i32::MAX as i64 {
+        return;
+    }
+    let (x0, y0) = (li.max(0), ti.max(0));
+    let (x1, y1) = ((li + w).min(pm.width() as i64), (ti + h).min(pm.height() as i64));
+    if x1 <= x0 || y1 <= y0 {
+        return;
+    }
+    let px = [c[0], c[1], c[2], 255];
+    let stride = pm.width() as usize * 4;
+    let data = pm.data_mut();
+    for y in y0 as usize..y1 as usize {
+        let row = &mut data[y * stride + x0 as usize * 4..y * stride + x1 as usize * 4];
+        for p in row.chunks_exact_mut(4) {
+            p.copy_from_slice(&px);
+        }
+    }
+}
+
+/// The rectangle fill through tiny-skia (reference of [`fill_rect`]).
+fn skia_fill_rect(pm: &mut Pixmap, (l, t, r, b): (f32, f32, f32, f32), c: Rgb) {
     if let Some(rect) = Rect::from_ltrb(l, t, r, b) {
         pm.fill_rect(rect, &paint(c, false), Transform::identity(), None);
     }
@@ -435,6 +481,42 @@ mod tests {
             semantic_map_image(&es, &on, 224).get(x, y),
             style::OUTLINE_ON
         );
+    }
+
+    #[test]
+    fn direct_rectangle_fill_matches_tiny_skia() {
+        // Fractional, negative, degenerate, inverted, huge and off-image rectangles.
+        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+        let mut next = |span: f32| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            ((x >> 11) as f32 / (1u64 << 53) as f32 - 0.3) * span
+        };
+        let mut special = vec![
+            (0.0, 0.0, 0.0, 0.0),
+            (-0.5, -0.5, 0.5, 0.5),
+            (-1.5, -2.5, -1.2, -0.4),
+            (2.5, 2.5, 2.5, 2.5),
+            (3.49, 1.5, 3.51, 1.5),
+            (-1e9, -1e9, 1e9, 1e9),
+            (5.0, 5.0, 4.0, 6.0),
+            (f32::NAN, 0.0, 3.0, 3.0),
+            (-3e38, 0.0, 3e38, 2.0),
+            (30.5, 20.5, 80.5, 21.0),
+            (96.6, 70.2, 200.0, 100.0),
+        ];
+        for _ in 0..3000 {
+            let (l, t) = (next(120.0), next(90.0));
+            special.push((l, t, l + next(40.0) + 5.0, t + next(30.0) + 4.0));
+        }
+        let (mut a, mut b) = (Pixmap::new(97, 71).unwrap(), Pixmap::new(97, 71).unwrap());
+        for (i, &r) in special.iter().enumerate() {
+            let c = [(i * 37 % 256) as u8, (i * 91 % 256) as u8, (i * 13 % 256) as u8];
+            fill_rect(&mut a, r, c);
+            skia_fill_rect(&mut b, r, c);
+            assert!(a.data() == b.data(), "rectangle {i}: {r:?}");
+        }
     }
 
     #[test]

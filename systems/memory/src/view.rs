@@ -181,7 +181,10 @@ impl Raster {
                 1.0 / q.z,
             ]
         };
-        let s: Vec<[f32; 3]> = poly[..n].iter().map(p).collect();
+        let mut s = [[0.0f32; 3]; 4];
+        for (d, q) in s.iter_mut().zip(&poly[..n]) {
+            *d = p(q);
+        }
         for k in 1..n - 1 {
             self.fill(s[0], s[k], s[k + 1], c);
         }
@@ -251,13 +254,12 @@ impl Raster {
             let mut w1 = e1.0 * px0 + e1.1 * py + e1.2;
             let mut w2 = e2.0 * px0 + e2.1 * py + e2.2;
             let mut z = zx * px0 + zy * py + z0;
-            for x in x0..=x1 {
-                if w0 >= t0 && w1 >= t1 && w2 >= t2 {
-                    let i = row + x;
-                    if z > self.inv_z[i] {
-                        self.inv_z[i] = z;
-                        self.color[i] = col;
-                    }
+            let depth = &mut self.inv_z[row + x0..=row + x1];
+            let colour = &mut self.color[row + x0..=row + x1];
+            for (d, c) in depth.iter_mut().zip(colour.iter_mut()) {
+                if w0 >= t0 && w1 >= t1 && w2 >= t2 && z > *d {
+                    *d = z;
+                    *c = col;
                 }
                 w0 += e0.0;
                 w1 += e1.0;
@@ -272,12 +274,22 @@ impl Raster {
 /// it, so it is not drawn (its container's box would hide it anyway; skipping it keeps the view
 /// from depending on what is shut away even where boxes touch).
 pub fn in_closed_container(es: &EpisodeStatic, st: &SimState, o: ObjId) -> bool {
+    shut_in(es, st, o, |c| st.container_of(es, c))
+}
+
+/// [`in_closed_container`] with a container lookup (e.g. over precomputed geometries).
+fn shut_in(
+    es: &EpisodeStatic,
+    st: &SimState,
+    o: ObjId,
+    container_of: impl Fn(ObjId) -> Option<ObjId>,
+) -> bool {
     if es.objs[o as usize].kind != dynaplan_core::world::ObjKind::Movable || st.is_held(o) {
         return false;
     }
     let mut cur = o;
     for _ in 0..8 {
-        let Some(c) = st.container_of(es, cur) else {
+        let Some(c) = container_of(cur) else {
             return false;
         };
         if es.objs[c as usize].abilities.openable
@@ -297,8 +309,10 @@ pub fn egocentric_image(es: &EpisodeStatic, st: &SimState, width: u32, height: u
     for w in &es.walls {
         r.draw_aabb(&cam, w, style::WALL_VIEW);
     }
+    // Every object's geometry once, for the containment tests of all movables.
+    let geoms = st.geoms(es);
     for o in 0..es.objs.len() as ObjId {
-        if in_closed_container(es, st, o) {
+        if shut_in(es, st, o, |c| st.container_in(es, &geoms, c)) {
             continue;
         }
         let c = style::fill_rgb(es, st, o, true);
