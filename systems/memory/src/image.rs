@@ -147,9 +147,24 @@ fn cost(x: u8) -> u32 {
     (x as i8).unsigned_abs() as u32
 }
 
+/// Sum of the costs of 32 residuals (wrapping adds: no overflow checks in the loop, so it
+/// vectorises in debug-assertion builds too; the sum is at most 32 * 128).
+#[inline(always)]
+fn cost32(r: &[u8; 32]) -> u32 {
+    let mut acc = 0u32;
+    for &v in r {
+        acc = acc.wrapping_add(cost(v));
+    }
+    acc
+}
+
+/// Chunk length of the vectorised loops.
+const CH: usize = 32;
+
 /// Filter one row as the `png` crate's adaptive filter does: the cost of a filter is the sum of
 /// its residuals read as signed bytes; of Up, Sub, Avg and Paeth (in that order) the first with
-/// cost 0 wins, otherwise the last with the least cost. All four costs come from one pass.
+/// cost 0 wins, otherwise the last with the least cost. The four costs come from one pass over
+/// the row (the crate filters four times and sums four times).
 fn filter_row(prev: &[u8], cur: &[u8], out: &mut [u8]) -> RowFilter {
     let n = cur.len();
     if cur == prev {
@@ -168,23 +183,35 @@ fn filter_row(prev: &[u8], cur: &[u8], out: &mut [u8]) -> RowFilter {
     if n > BPP {
         let (x, b) = (&cur[BPP..], &prev[BPP..]);
         let (a, c) = (&cur[..n - BPP], &prev[..n - BPP]);
-        // Chunks of 32 bytes with 16-bit lane sums (at most 32 * 128 per lane) vectorise.
-        const CH: usize = 32;
-        let m = x.len() / CH * CH;
-        for j in (0..m).step_by(CH) {
-            let (x, a, b, c) = (&x[j..j + CH], &a[j..j + CH], &b[j..j + CH], &c[j..j + CH]);
-            let mut s = [0u16; 4];
+        let mut s = [0u32; 4];
+        for (((x, a), b), c) in x
+            .chunks_exact(CH)
+            .zip(a.chunks_exact(CH))
+            .zip(b.chunks_exact(CH))
+            .zip(c.chunks_exact(CH))
+        {
+            let mut r = [0u8; CH];
             for i in 0..CH {
-                s[0] += cost(x[i].wrapping_sub(b[i])) as u16;
-                s[1] += cost(x[i].wrapping_sub(a[i])) as u16;
-                s[2] += cost(x[i].wrapping_sub(avg(a[i], b[i]))) as u16;
-                s[3] += cost(x[i].wrapping_sub(paeth(a[i], b[i], c[i]))) as u16;
+                r[i] = x[i].wrapping_sub(b[i]);
             }
-            for f in 0..4 {
-                k[f] += s[f] as u32;
+            s[0] = s[0].wrapping_add(cost32(&r));
+            for i in 0..CH {
+                r[i] = x[i].wrapping_sub(a[i]);
             }
+            s[1] = s[1].wrapping_add(cost32(&r));
+            for i in 0..CH {
+                r[i] = x[i].wrapping_sub(avg(a[i], b[i]));
+            }
+            s[2] = s[2].wrapping_add(cost32(&r));
+            for i in 0..CH {
+                r[i] = x[i].wrapping_sub(paeth(a[i], b[i], c[i]));
+            }
+            s[3] = s[3].wrapping_add(cost32(&r));
         }
-        for i in m..x.len() {
+        for f in 0..4 {
+            k[f] += s[f];
+        }
+        for i in x.len() / CH * CH..x.len() {
             k[0] += cost(x[i].wrapping_sub(b[i]));
             k[1] += cost(x[i].wrapping_sub(a[i]));
             k[2] += cost(x[i].wrapping_sub(avg(a[i], b[i])));
@@ -204,53 +231,43 @@ fn filter_row(prev: &[u8], cur: &[u8], out: &mut [u8]) -> RowFilter {
             ORDER[k.iter().rposition(|&c| c == min).expect("a least cost")]
         }
     };
-    apply(choice, prev, cur, out);
+    match choice {
+        RowFilter::Up => apply(prev, cur, out, |_, b, _| b),
+        RowFilter::Sub => apply(prev, cur, out, |a, _, _| a),
+        RowFilter::Avg => apply(prev, cur, out, |a, b, _| avg(a, b)),
+        RowFilter::Paeth => apply(prev, cur, out, paeth),
+    }
     choice
 }
 
-/// Write the residuals of filter `f`.
-fn apply(f: RowFilter, prev: &[u8], cur: &[u8], out: &mut [u8]) {
+/// Write the residuals `x - predict(a, b, c)` of a row (a: left, b: up, c: up-left; 0 outside).
+#[inline(always)]
+fn apply(prev: &[u8], cur: &[u8], out: &mut [u8], predict: impl Fn(u8, u8, u8) -> u8) {
     let n = cur.len();
     let h = BPP.min(n);
-    match f {
-        RowFilter::Up => {
-            for ((o, &x), &b) in out.iter_mut().zip(cur).zip(prev) {
-                *o = x.wrapping_sub(b);
-            }
+    for i in 0..h {
+        out[i] = cur[i].wrapping_sub(predict(0, prev[i], 0));
+    }
+    if n <= BPP {
+        return;
+    }
+    let (x, b) = (&cur[BPP..], &prev[BPP..]);
+    let (a, c) = (&cur[..n - BPP], &prev[..n - BPP]);
+    let o = &mut out[BPP..];
+    let m = x.len() / CH * CH;
+    for ((((o, x), a), b), c) in o
+        .chunks_exact_mut(CH)
+        .zip(x.chunks_exact(CH))
+        .zip(a.chunks_exact(CH))
+        .zip(b.chunks_exact(CH))
+        .zip(c.chunks_exact(CH))
+    {
+        for i in 0..CH {
+            o[i] = x[i].wrapping_sub(predict(a[i], b[i], c[i]));
         }
-        RowFilter::Sub => {
-            out[..h].copy_from_slice(&cur[..h]);
-            for ((o, &x), &a) in out[h..].iter_mut().zip(&cur[h..]).zip(&cur[..n - h]) {
-                *o = x.wrapping_sub(a);
-            }
-        }
-        RowFilter::Avg => {
-            for i in 0..h {
-                out[i] = cur[i].wrapping_sub(prev[i] >> 1);
-            }
-            for (((o, &x), &a), &b) in out[h..]
-                .iter_mut()
-                .zip(&cur[h..])
-                .zip(&cur[..n - h])
-                .zip(&prev[h..])
-            {
-                *o = x.wrapping_sub(avg(a, b));
-            }
-        }
-        RowFilter::Paeth => {
-            for i in 0..h {
-                out[i] = cur[i].wrapping_sub(paeth(0, prev[i], 0));
-            }
-            for ((((o, &x), &a), &b), &c) in out[h..]
-                .iter_mut()
-                .zip(&cur[h..])
-                .zip(&cur[..n - h])
-                .zip(&prev[h..])
-                .zip(&prev[..n - h])
-            {
-                *o = x.wrapping_sub(paeth(a, b, c));
-            }
-        }
+    }
+    for i in m..x.len() {
+        o[i] = x[i].wrapping_sub(predict(a[i], b[i], c[i]));
     }
 }
 
