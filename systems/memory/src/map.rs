@@ -120,14 +120,12 @@ fn fill_rect(pm: &mut Pixmap, (l, t, r, b): (f32, f32, f32, f32), c: Rgb) {
     if x1 <= x0 || y1 <= y0 {
         return;
     }
-    let px = [c[0], c[1], c[2], 255];
-    let stride = pm.width() as usize * 4;
-    let data = pm.data_mut();
+    let px = tiny_skia::PremultipliedColorU8::from_rgba(c[0], c[1], c[2], 255)
+        .expect("opaque colours are premultiplied");
+    let stride = pm.width() as usize;
+    let pixels = pm.pixels_mut();
     for y in y0 as usize..y1 as usize {
-        let row = &mut data[y * stride + x0 as usize * 4..y * stride + x1 as usize * 4];
-        for p in row.chunks_exact_mut(4) {
-            p.copy_from_slice(&px);
-        }
+        pixels[y * stride + x0 as usize..y * stride + x1 as usize].fill(px);
     }
 }
 

@@ -92,6 +92,31 @@ struct Raster {
     color: Vec<Rgb>,
     /// 1 / depth; 0 is infinitely far.
     inv_z: Vec<f32>,
+    /// Row spans of the triangle being filled (kept to reuse the allocation).
+    runs: Vec<Run>,
+    /// Walk two rows at a time (the default); false walks one row after the other, as the
+    /// tests' reference does. Both write the same pixels and depths.
+    interleave: bool,
+}
+
+/// One row's span of a triangle: first pixel index, pixel count, the edge functions and 1/z at
+/// the first pixel centre.
+#[derive(Clone, Copy, Debug)]
+struct Run {
+    start: usize,
+    len: usize,
+    w: [f32; 3],
+    z: f32,
+}
+
+/// Per-pixel steps of a triangle: edge function and 1/z increments along x, edge tolerances,
+/// colour.
+#[derive(Clone, Copy)]
+struct Steps {
+    dw: [f32; 3],
+    dz: f32,
+    tol: [f32; 3],
+    col: Rgb,
 }
 
 impl Raster {
@@ -106,6 +131,8 @@ impl Raster {
             cy: h as f32 / 2.0,
             color: vec![background; w * h],
             inv_z: vec![0.0; w * h],
+            runs: vec![],
+            interleave: true,
         }
     }
 
@@ -227,6 +254,8 @@ impl Raster {
         let zy = (e0.1 * a[2] + e1.1 * b[2] + e2.1 * c[2]) * inv;
         let z0 = (e0.2 * a[2] + e1.2 * b[2] + e2.2 * c[2]) * inv;
         let (bx0, bx1) = (min_x as i64, max_x as i64);
+        let mut runs = std::mem::take(&mut self.runs);
+        runs.clear();
         for y in min_y as usize..=max_y as usize {
             let py = y as f32 + 0.5;
             // The row's span from the three edges (one pixel of slack each side; the exact
@@ -248,25 +277,96 @@ impl Raster {
             }
             let x0 = (lo.ceil() as i64).clamp(bx0, bx1) as usize;
             let x1 = (hi.floor() as i64).clamp(bx0, bx1) as usize;
+            if x1 < x0 {
+                continue;
+            }
             let row = y * self.w;
             let px0 = x0 as f32 + 0.5;
-            let mut w0 = e0.0 * px0 + e0.1 * py + e0.2;
-            let mut w1 = e1.0 * px0 + e1.1 * py + e1.2;
-            let mut w2 = e2.0 * px0 + e2.1 * py + e2.2;
-            let mut z = zx * px0 + zy * py + z0;
-            let depth = &mut self.inv_z[row + x0..=row + x1];
-            let colour = &mut self.color[row + x0..=row + x1];
-            for (d, c) in depth.iter_mut().zip(colour.iter_mut()) {
-                if w0 >= t0 && w1 >= t1 && w2 >= t2 && z > *d {
-                    *d = z;
-                    *c = col;
-                }
-                w0 += e0.0;
-                w1 += e1.0;
-                w2 += e2.0;
-                z += zx;
+            runs.push(Run {
+                start: row + x0,
+                len: x1 - x0 + 1,
+                w: [
+                    e0.0 * px0 + e0.1 * py + e0.2,
+                    e1.0 * px0 + e1.1 * py + e1.2,
+                    e2.0 * px0 + e2.1 * py + e2.2,
+                ],
+                z: zx * px0 + zy * py + z0,
+            });
+        }
+        let steps = Steps {
+            dw: [e0.0, e1.0, e2.0],
+            dz: zx,
+            tol: [t0, t1, t2],
+            col,
+        };
+        if self.interleave {
+            // Two rows at a time: their additions are independent chains, so the processor
+            // overlaps them (each row's values are still summed pixel by pixel, in order, and
+            // the rows of one triangle never share a pixel).
+            let mut pairs = runs.chunks_exact(2);
+            for p in &mut pairs {
+                let (a, b) = self.walk2(p[0], p[1], &steps);
+                self.walk(a, &steps);
+                self.walk(b, &steps);
+            }
+            for r in pairs.remainder() {
+                self.walk(*r, &steps);
+            }
+        } else {
+            for r in &runs {
+                self.walk(*r, &steps);
             }
         }
+        self.runs = runs;
+    }
+
+    /// Test and write one pixel: inside all three edges and nearer than what is there.
+    #[inline(always)]
+    fn pixel(&mut self, i: usize, w: &[f32; 3], z: f32, s: &Steps) {
+        if w[0] >= s.tol[0] && w[1] >= s.tol[1] && w[2] >= s.tol[2] && z > self.inv_z[i] {
+            self.inv_z[i] = z;
+            self.color[i] = s.col;
+        }
+    }
+
+    /// Walk a row span pixel by pixel.
+    fn walk(&mut self, r: Run, s: &Steps) {
+        let (mut w, mut z) = (r.w, r.z);
+        let depth = &mut self.inv_z[r.start..r.start + r.len];
+        let colour = &mut self.color[r.start..r.start + r.len];
+        for (d, c) in depth.iter_mut().zip(colour.iter_mut()) {
+            if w[0] >= s.tol[0] && w[1] >= s.tol[1] && w[2] >= s.tol[2] && z > *d {
+                *d = z;
+                *c = s.col;
+            }
+            w[0] += s.dw[0];
+            w[1] += s.dw[1];
+            w[2] += s.dw[2];
+            z += s.dz;
+        }
+    }
+
+    /// Walk two row spans side by side over their common length; returns what is left of each.
+    fn walk2(&mut self, a: Run, b: Run, s: &Steps) -> (Run, Run) {
+        let m = a.len.min(b.len);
+        let (mut wa, mut za, mut wb, mut zb) = (a.w, a.z, b.w, b.z);
+        for k in 0..m {
+            self.pixel(a.start + k, &wa, za, s);
+            self.pixel(b.start + k, &wb, zb, s);
+            for j in 0..3 {
+                wa[j] += s.dw[j];
+                wb[j] += s.dw[j];
+            }
+            za += s.dz;
+            zb += s.dz;
+        }
+        let rest = |r: Run, w: [f32; 3], z: f32| Run {
+            start: r.start + m,
+            len: r.len - m,
+            w,
+            z,
+        };
+        (rest(a, wa, za), rest(b, wb, zb))
     }
 }
 
@@ -412,6 +512,40 @@ mod tests {
             r.draw_box(&cam, &floor, &Vec3::new(30.0, 30.0, 0.025), [0, 200, 0]);
             let lower = &r.color[32 * 97..];
             assert!(lower.iter().all(|c| *c != [0, 0, 0]), "crack at k={k}");
+        }
+    }
+
+    #[test]
+    fn two_row_walk_writes_what_the_row_by_row_walk_writes() {
+        // Many overlapping boxes at random poses, some through the near plane, drawn by both
+        // walks into their own buffers: colours and depths bit for bit.
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f32 / (1u64 << 53) as f32
+        };
+        for (w, h) in [(224, 224), (97, 61), (56, 56), (3, 2)] {
+            let mut fast = blank(w, h);
+            let mut reference = blank(w, h);
+            reference.interleave = false;
+            for k in 0..300 {
+                let pose = Pose::with_yaw(
+                    next() * 6.0 - 0.5,
+                    next() * 6.0 - 3.0,
+                    next() * 2.0 - 1.0,
+                    next() * 6.3,
+                );
+                let half = Vec3::new(next() * 1.5, next() * 1.5, next() * 0.8);
+                let c = [(k * 7 % 256) as u8, (k * 31 % 256) as u8, (k % 256) as u8];
+                fast.draw_box(&cam(), &pose, &half, c);
+                reference.draw_box(&cam(), &pose, &half, c);
+            }
+            assert_eq!(fast.color, reference.color, "{w}x{h}");
+            let bits = |r: &Raster| r.inv_z.iter().map(|z| z.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&fast), bits(&reference), "{w}x{h}");
+            assert!(fast.color.iter().any(|c| *c != [0, 0, 0]));
         }
     }
 
