@@ -161,8 +161,13 @@ fn variants(es: &EpisodeStatic, init: &SimState) -> Vec<(String, Digest)> {
     out
 }
 
+/// (key, pixels line, bytes line) per state.
+type Rows = Vec<(String, String, String)>;
+/// key -> (pixels line, bytes line).
+type Golden = BTreeMap<String, (String, String)>;
+
 /// (key, pixels line, bytes line) of every combination's variants, and the total PNG bytes.
-fn current() -> (Vec<(String, String, String)>, usize) {
+fn current() -> (Rows, usize) {
     let lib = dynaplan::load_library(&dynaplan::default_assets()).expect("assets");
     let mut rows = vec![];
     let mut total = 0;
@@ -183,7 +188,7 @@ fn current() -> (Vec<(String, String, String)>, usize) {
     (rows, total)
 }
 
-fn golden() -> BTreeMap<String, (String, String)> {
+fn golden() -> Golden {
     let text = std::fs::read_to_string(golden_path()).unwrap_or_else(|e| {
         panic!(
             "{}: {e} (record it with DYNAPLAN_BLESS_GOLDEN=1)",
@@ -207,10 +212,7 @@ fn golden() -> BTreeMap<String, (String, String)> {
         .collect()
 }
 
-fn bless_or_load() -> (
-    Vec<(String, String, String)>,
-    BTreeMap<String, (String, String)>,
-) {
+fn bless_or_load() -> (Rows, Golden) {
     let (rows, total) = current();
     if std::env::var("DYNAPLAN_BLESS_GOLDEN").as_deref() == Ok("1") {
         let mut s = String::from(

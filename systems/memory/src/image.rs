@@ -306,20 +306,32 @@ mod tests {
         // Flat, striped, gradient, noisy and mixed images, every filter type winning somewhere,
         // odd sizes down to one pixel, and pure noise (stored-block fallback).
         let mut cases: Vec<(u32, u32, Vec<u8>)> = vec![];
-        for (w, h) in [(1, 1), (1, 7), (7, 1), (2, 3), (11, 13), (224, 224), (224, 181), (97, 61)]
-        {
+        for (w, h) in [
+            (1, 1),
+            (1, 7),
+            (7, 1),
+            (2, 3),
+            (11, 13),
+            (224, 224),
+            (224, 181),
+            (97, 61),
+        ] {
             let n = (w * h * 3) as usize;
             cases.push((w, h, vec![200; n]));
             cases.push((w, h, (0..n).map(|i| (i * 7 % 251) as u8).collect()));
             cases.push((
                 w,
                 h,
-                (0..n).map(|i| ((i / 3) % w as usize * 255 / w as usize) as u8).collect(),
+                (0..n)
+                    .map(|i| ((i / 3) % w as usize * 255 / w as usize) as u8)
+                    .collect(),
             ));
             cases.push((
                 w,
                 h,
-                (0..n).map(|i| ((i / (w as usize * 3)) * 3 + i % 3) as u8).collect(),
+                (0..n)
+                    .map(|i| ((i / (w as usize * 3)) * 3 + i % 3) as u8)
+                    .collect(),
             ));
             cases.push((w, h, noise(w as u64 * 31 + h as u64, n)));
             let mut mixed = vec![180u8; n];
@@ -346,7 +358,10 @@ mod tests {
                 prev = line.to_vec();
             }
         }
-        assert!(filters[1..].iter().all(|&n| n > 0), "filters used: {filters:?}");
+        assert!(
+            filters[1..].iter().all(|&n| n > 0),
+            "filters used: {filters:?}"
+        );
     }
 
     #[test]

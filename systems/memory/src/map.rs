@@ -96,11 +96,16 @@ fn fill_rect(pm: &mut Pixmap, (l, t, r, b): (f32, f32, f32, f32), c: Rgb) {
         skia_fill_rect(pm, (l, t, r, b), c);
         return;
     }
-    if !(l.is_finite() && t.is_finite() && r.is_finite() && b.is_finite())
-        || !(l <= r && t <= b)
-        || !(r - l).is_finite()
-        || !(b - t).is_finite()
-    {
+    // Rect::from_ltrb: finite, ordered, with finite sides.
+    let drawable = l.is_finite()
+        && t.is_finite()
+        && r.is_finite()
+        && b.is_finite()
+        && l <= r
+        && t <= b
+        && (r - l).is_finite()
+        && (b - t).is_finite();
+    if !drawable {
         return;
     }
     // `i32::saturate_round` of tiny-skia: floor, add a half, truncate within the f32-exact range.
@@ -116,7 +121,10 @@ fn fill_rect(pm: &mut Pixmap, (l, t, r, b): (f32, f32, f32, f32), c: Rgb) {
         return;
     }
     let (x0, y0) = (li.max(0), ti.max(0));
-    let (x1, y1) = ((li + w).min(pm.width() as i64), (ti + h).min(pm.height() as i64));
+    let (x1, y1) = (
+        (li + w).min(pm.width() as i64),
+        (ti + h).min(pm.height() as i64),
+    );
     if x1 <= x0 || y1 <= y0 {
         return;
     }
@@ -510,7 +518,11 @@ mod tests {
         }
         let (mut a, mut b) = (Pixmap::new(97, 71).unwrap(), Pixmap::new(97, 71).unwrap());
         for (i, &r) in special.iter().enumerate() {
-            let c = [(i * 37 % 256) as u8, (i * 91 % 256) as u8, (i * 13 % 256) as u8];
+            let c = [
+                (i * 37 % 256) as u8,
+                (i * 91 % 256) as u8,
+                (i * 13 % 256) as u8,
+            ];
             fill_rect(&mut a, r, c);
             skia_fill_rect(&mut b, r, c);
             assert!(a.data() == b.data(), "rectangle {i}: {r:?}");
