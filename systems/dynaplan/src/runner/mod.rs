@@ -247,10 +247,25 @@ pub fn run(
         .get_resource::<dynaplan_perturb::PerturbationRegistry>()
         .cloned()
         .unwrap_or_default();
+    // Episodes prepared (grounded) ahead of spawning, in index order.
+    let mut prepared: std::collections::VecDeque<Result<EpisodeSpawn, GroundError>> =
+        Default::default();
     loop {
         while live < batch && next < n {
+            if prepared.is_empty() {
+                // Grounding is a pure function of (library, seed, index), so the episodes about
+                // to start are prepared in parallel; they are spawned one by one, in order.
+                let k = (batch - live).min(n - next);
+                let idx = &order[next..next + k];
+                prepared.extend(pool.install(|| {
+                    use rayon::prelude::*;
+                    idx.par_iter()
+                        .map(|&i| prepare_episode_with(lib, &combos, cfg.seed, i, &cfg.variation))
+                        .collect::<Vec<_>>()
+                }));
+            }
             let index = order[next];
-            let spawn = match prepare_episode_with(lib, &combos, cfg.seed, index, &cfg.variation) {
+            let spawn = match prepared.pop_front().expect("prepared above") {
                 Ok(s) => s,
                 Err(err) => {
                     // Recorded and reported like any finished episode; the run goes on.
