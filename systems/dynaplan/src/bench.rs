@@ -163,9 +163,21 @@ pub fn ticks_for(steps: usize) -> (usize, usize) {
 /// CPU seconds this process has used so far (every thread, user + system), where the OS
 /// reports it (`getrusage`).
 pub fn process_cpu_s() -> Option<f64> {
+    rusage_s(libc::RUSAGE_SELF)
+}
+
+/// CPU seconds the calling thread has used so far (user + system), where the OS reports it.
+pub fn thread_cpu_s() -> Option<f64> {
+    #[cfg(any(target_os = "linux", target_os = "android"))]
+    return rusage_s(libc::RUSAGE_THREAD);
+    #[cfg(not(any(target_os = "linux", target_os = "android")))]
+    return None;
+}
+
+fn rusage_s(who: libc::c_int) -> Option<f64> {
     let mut ru = std::mem::MaybeUninit::<libc::rusage>::zeroed();
     // SAFETY: getrusage writes a `rusage` into the pointer it is given and nothing else.
-    let rc = unsafe { libc::getrusage(libc::RUSAGE_SELF, ru.as_mut_ptr()) };
+    let rc = unsafe { libc::getrusage(who, ru.as_mut_ptr()) };
     if rc != 0 {
         return None;
     }
@@ -369,9 +381,10 @@ pub fn synth_rate(lib: &Library, episodes: usize, threads: usize, setup: &AppSet
     (episodes as f64 / s, steps as f64 / s)
 }
 
-/// Milliseconds to build one planner context with both images (default memory settings),
-/// over the initial state of every combination that grounds (seed 0, episode 0), `rounds`
-/// times each.
+/// CPU milliseconds (of the calling thread, which builds every context itself) to build one
+/// planner context with both images (default memory settings), over the initial state of every
+/// combination that grounds (seed 0, episode 0), `rounds` times each. Wall-clock milliseconds
+/// where the OS does not report thread CPU time.
 pub fn context_ms(lib: &Library, rounds: usize) -> f64 {
     let cfg = dynaplan_agents::context::MemoryConfig::default();
     let eps: Vec<_> = (0..lib.combos.len())
@@ -381,6 +394,7 @@ pub fn context_ms(lib: &Library, rounds: usize) -> f64 {
         return 0.0;
     }
     let mut calls = 0usize;
+    let cpu0 = thread_cpu_s();
     let start = Instant::now();
     for _ in 0..rounds.max(1) {
         for s in &eps {
@@ -389,7 +403,11 @@ pub fn context_ms(lib: &Library, rounds: usize) -> f64 {
             calls += 1;
         }
     }
-    start.elapsed().as_secs_f64() * 1000.0 / calls as f64
+    let secs = match (cpu0, thread_cpu_s()) {
+        (Some(a), Some(b)) => b - a,
+        _ => start.elapsed().as_secs_f64(),
+    };
+    secs * 1000.0 / calls as f64
 }
 
 /// Measure the core at each world size and, unless `e2e_episodes` is 0, the end-to-end rates.
