@@ -11,6 +11,9 @@ use dynaplan_core::prelude::*;
 use dynaplan_core::spec::Combo;
 use engine::*;
 
+/// Per episode: index, end reason, step count and the steps as JSON.
+type Outcome = (u64, Option<EndReason>, usize, String);
+
 #[test]
 fn ungroundable_episodes_are_recorded_in_order_at_every_batch_size() {
     let mut lib = lib();
@@ -29,7 +32,7 @@ fn ungroundable_episodes_are_recorded_in_order_at_every_batch_size() {
         }
     }
     assert!(found, "some task cannot be grounded in some scene");
-    let runs: Vec<Vec<(u64, Option<EndReason>, usize, String)>> = [(0, 1), (2, 2), (3, 1)]
+    let runs: Vec<Vec<Outcome>> = [(0, 1), (2, 2), (3, 1)]
         .into_iter()
         .map(|(batch, threads)| {
             let cfg = RunConfig {
