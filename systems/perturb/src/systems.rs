@@ -47,11 +47,8 @@ pub fn perturb_execution(
             continue;
         }
         let step = ep.step + 1;
-        let Some(at) = plan.exec_at else { continue };
-        if step < at || (plan.strict_slots && step != at) {
-            if plan.strict_slots && step > at {
-                plan.exec_at = None;
-            }
+        let strict = plan.strict_slots;
+        if !slot_due(&mut plan.exec_at, step, strict) {
             continue;
         }
         let Some(Ok(action)) = prop.0.as_ref().map(|p| &p.action) else {
@@ -221,6 +218,20 @@ struct WorldRun<'a> {
 }
 
 /// Whether the world stage has anything to do for this episode now.
+/// Whether the perturbation slot `slot` (the step it is planned for) is due at `step`: from its
+/// step on, or with `strict` slots at that step only (a strict slot whose step has passed is
+/// dropped).
+fn slot_due(slot: &mut Option<u32>, step: u32, strict: bool) -> bool {
+    let Some(at) = *slot else { return false };
+    if step < at || (strict && step != at) {
+        if strict && step > at {
+            *slot = None;
+        }
+        return false;
+    }
+    true
+}
+
 fn world_due(ep: &Episode, plan: &PerturbPlan) -> bool {
     if ep.end.is_some() || ep.phase == Phase::Done || ep.phase == Phase::Perturbing {
         return false;
@@ -366,15 +377,7 @@ fn world_episode(
         backends,
         limits,
     } = *wr;
-    if ep.end.is_some() || ep.phase == Phase::Done || ep.phase == Phase::Perturbing {
-        return;
-    }
-    // A red-agent reply for the environment slot of the coming decision resumes here.
-    let red_ready = matches!(
-        plan.red_reply,
-        Some((s, PerturbLevel::Environment, _)) if s == ep.step + 1
-    );
-    if ep.step == plan.world_seen && !red_ready {
+    if !world_due(ep, plan) {
         return;
     }
     let fresh = ep.step != plan.world_seen;
@@ -438,11 +441,7 @@ fn world_episode(
         return;
     }
     let next_step = ep.step + 1;
-    let Some(at) = plan.env_at else { return };
-    if next_step < at || (plan.strict_slots && next_step != at) {
-        if plan.strict_slots && next_step > at {
-            plan.env_at = None;
-        }
+    if !slot_due(&mut plan.env_at, next_step, plan.strict_slots) {
         return;
     }
     objs.gather(k);
