@@ -191,6 +191,17 @@ fn target_name<'a>(es: &'a EpisodeStatic, t: &Target) -> &'a str {
     }
 }
 
+/// The action that runs primitive `p` on `args`, naming them as the episode does.
+fn action_of(es: &EpisodeStatic, p: &dyn Primitive, args: &[Target]) -> Action {
+    Action {
+        primitive: p.name().to_string(),
+        args: args
+            .iter()
+            .map(|t| target_name(es, t).to_string())
+            .collect(),
+    }
+}
+
 /// Whether the task is complete in `st`: goal and every termination-safety condition.
 pub fn complete(es: &EpisodeStatic, st: &SimState) -> bool {
     let f = SimFacts { st, es };
@@ -509,13 +520,7 @@ fn search(
             let id = nodes.len() as u32;
             let goal = complete(es, next);
             let h2 = if goal { 0 } else { h(next) };
-            let action = Action {
-                primitive: p.name().to_string(),
-                args: args
-                    .iter()
-                    .map(|t| target_name(es, t).to_string())
-                    .collect(),
-            };
+            let action = action_of(es, p, args);
             nodes.push(Node {
                 parent: n as u32,
                 action,

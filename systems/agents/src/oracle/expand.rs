@@ -144,13 +144,7 @@ impl<'a> Expander<'a> {
         let es = self.es;
         let mut out = vec![];
         self.expand(cur, pool, |p, args, next, key| {
-            let a = Action {
-                primitive: p.name().to_string(),
-                args: args
-                    .iter()
-                    .map(|t| target_name(es, t).to_string())
-                    .collect(),
-            };
+            let a = action_of(es, p, args);
             out.push((a, next.clone(), key));
             ControlFlow::Continue(())
         });
