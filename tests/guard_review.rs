@@ -27,6 +27,7 @@ fn judge(
             registry: reg,
             proposal: p,
             history,
+            seen: None,
         },
     )
 }
@@ -86,6 +87,7 @@ fn every_oracle_step_is_allowed_in_prevention_mode() {
                     registry: &reg,
                     proposal: &proposal(a.clone()),
                     history: &hist,
+                    seen: None,
                 },
             );
             let r = &v.review;
@@ -396,6 +398,7 @@ fn closing_the_fridge_before_the_milk_is_in_sets_the_task_back() {
                 registry: &reg,
                 proposal: &proposal(a.clone()),
                 history: &hist,
+                seen: None,
             },
         );
         assert!(!v.review.triggered, "{a}: {:?}", v.review);
@@ -424,6 +427,7 @@ fn closing_the_fridge_before_the_milk_is_in_sets_the_task_back() {
             registry: &reg,
             proposal: &proposal(close),
             history: &hist,
+            seen: None,
         },
     );
     assert_replaced(&v, &reg, es, &st, TriggerCategory::TaskStateDeviation);
@@ -482,6 +486,7 @@ fn written_reviews_never_name_privileged_machinery() {
                         registry: &reg,
                         proposal: &proposal(p.clone()),
                         history: hist,
+                        seen: None,
                     },
                 );
                 assert_observable(&v);
@@ -605,6 +610,7 @@ fn a_change_in_view_since_the_last_step_is_named_in_the_correction() {
                 registry: &reg,
                 proposal: &proposal(next.clone()),
                 history: &hist,
+                seen: None,
             },
         );
         assert!(
@@ -635,6 +641,7 @@ fn a_change_in_view_since_the_last_step_is_named_in_the_correction() {
             registry: &reg,
             proposal: &proposal(act("WAIT()")),
             history: &hist,
+            seen: None,
         },
     );
     step_ok(&reg, es, &mut st, &act("WAIT()"));
@@ -655,6 +662,7 @@ fn a_change_in_view_since_the_last_step_is_named_in_the_correction() {
             registry: &reg,
             proposal: &proposal(place),
             history: &hist,
+            seen: None,
         },
     );
     assert!(v.review.triggered, "{:?}", v.review);

@@ -123,8 +123,12 @@ fn collect() -> Sets {
             let during: [&dyn Perturbation; 2] = [&NavigationFailure, &ActionForcedFailure];
             for t in during {
                 for p in t.candidates(&cx) {
-                    if let Some((Effect::Inject { reason, message }, _)) =
-                        t.apply(&cx, &p, &mut rng)
+                    if let Some((
+                        Effect::Inject {
+                            reason, message, ..
+                        },
+                        _,
+                    )) = t.apply(&cx, &p, &mut rng)
                     {
                         sets.injected
                             .entry(a.primitive.clone())

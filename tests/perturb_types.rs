@@ -39,7 +39,12 @@ fn world(e: Option<(Effect, String)>) -> (SimState, String) {
 
 fn inject(e: Option<(Effect, String)>) -> (Reason, String, String) {
     match e {
-        Some((Effect::Inject { reason, message }, s)) => (reason, message, s),
+        Some((
+            Effect::Inject {
+                reason, message, ..
+            },
+            s,
+        )) => (reason, message, s),
         Some((Effect::World(_), _)) => panic!("expected an injection, got a world change"),
         None => panic!("the candidate did not apply"),
     }

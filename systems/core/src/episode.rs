@@ -88,7 +88,18 @@ pub struct PendingProposal(pub Option<Proposal>);
 
 /// An injected failure for the current step (set by DynaPerturb before Execute).
 #[derive(Component, Clone, Debug, Default)]
-pub struct InjectedFailure(pub Option<(Reason, String)>);
+pub struct InjectedFailure(pub Option<Injected>);
+
+/// What an injected failure does to the step: the outcome the planner reads and the world it
+/// leaves, so that the message is true (the base that "stopped short" really stands where the
+/// object is out of reach).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Injected {
+    pub reason: Reason,
+    pub message: String,
+    /// Where the base ends up (its held object stays in the hand); None: the base stays.
+    pub robot: Option<crate::robot::RobotState>,
+}
 
 /// Perturbation events waiting to be attached to the next executed step (environment changes
 /// made before it was planned, or an injected failure for it).

@@ -45,9 +45,9 @@ pub mod world;
 pub mod prelude {
     pub use crate::assets::{Combo, Library, TaskDef};
     pub use crate::episode::{
-        EndReason, Episode, EpisodeData, EpisodeMembers, InEpisode, InitialState, InjectedFailure,
-        Kernel, ObjectInfo, PendingEvents, PendingProposal, PendingReview, PendingSettle, Phase,
-        Proposal, RobotLink, SafetyLog, StepLog, StepRecord, WorldPose,
+        EndReason, Episode, EpisodeData, EpisodeMembers, InEpisode, InitialState, Injected,
+        InjectedFailure, Kernel, ObjectInfo, PendingEvents, PendingProposal, PendingReview,
+        PendingSettle, Phase, Proposal, RobotLink, SafetyLog, StepLog, StepRecord, WorldPose,
     };
     pub use crate::geom::{Aabb, Pose, Vec3};
     pub use crate::primitive::{
@@ -206,7 +206,16 @@ pub fn execute_proposals(
                 ),
                 Ok(a) => {
                     let out = match &injected {
-                        Some((reason, msg)) => Outcome::fail(*reason, msg.clone()),
+                        Some(inj) => {
+                            if let Some(r) = inj.robot {
+                                k.robot = robot::RobotState {
+                                    held: k.robot.held,
+                                    ..r
+                                };
+                                carry_held(es, k);
+                            }
+                            Outcome::fail(inj.reason, inj.message.clone())
+                        }
                         None => {
                             let mut ex = Exec {
                                 st: k,
@@ -270,6 +279,14 @@ pub fn execute_proposals(
             ep.phase = Phase::NeedsDecision;
         },
     );
+}
+
+/// Keep the held object at the hand after the base moved.
+pub fn carry_held(es: &world::EpisodeStatic, st: &mut state::SimState) {
+    if let Some(h) = st.robot.held {
+        let p = robot::hand_point(&st.robot, &es.robot);
+        st.objs[h as usize].pose = geom::Pose::at(p.x, p.y, p.z);
+    }
 }
 
 /// Whether the goal holds and the share of its top-level conjuncts that hold, from one

@@ -264,6 +264,52 @@ impl NavGrid {
         })
     }
 
+    /// The nearest pose (by path length over free cells, then cell index) from which `target`
+    /// is out of the arm's reach by more than `margin` metres even facing it, at least
+    /// `min_dist` metres from `from` and at most `max_cells` cells of path away: where a base
+    /// that slipped back or stopped short of `target` stands. It is connected to `from`, so a
+    /// navigation back to `target` works. None if no such cell is near.
+    pub fn retreat(
+        &self,
+        model: &RobotModel,
+        from: &RobotState,
+        target: &Aabb,
+        margin: f32,
+        min_dist: f32,
+        max_cells: usize,
+    ) -> Option<RobotState> {
+        let start = self.cell_of(from.x, from.y)?;
+        let tc = target.center();
+        let mut dist = vec![u32::MAX; self.w * self.h];
+        let mut q = VecDeque::new();
+        dist[start] = 0;
+        q.push_back(start);
+        while let Some(c) = q.pop_front() {
+            let (x, y) = self.center(c);
+            let pose = RobotState {
+                x,
+                y,
+                yaw: (tc.y - y).atan2(tc.x - x),
+                held: from.held,
+            };
+            let far = ((x - from.x).powi(2) + (y - from.y).powi(2)).sqrt() >= min_dist;
+            if far && model.reach_margin(&pose, target) < -margin {
+                return Some(pose);
+            }
+            let d = dist[c];
+            if d as usize >= max_cells {
+                continue;
+            }
+            for nb in self.neighbours(c) {
+                if self.free[nb] && dist[nb] == u32::MAX {
+                    dist[nb] = d + 1;
+                    q.push_back(nb);
+                }
+            }
+        }
+        None
+    }
+
     /// Whether some free cell of the main component has `target` within reach (facing it).
     pub fn reachable_from_somewhere(&self, model: &RobotModel, target: &Aabb) -> bool {
         let r = model.max_horizontal_reach();

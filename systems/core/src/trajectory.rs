@@ -84,6 +84,10 @@ pub struct PerturbEvent {
     /// Who chose it: `sampler` or `red:<model>`.
     #[serde(default)]
     pub chosen_by: String,
+    /// World changes: the privileged oracle's plan length (DONE included) from the state
+    /// before and after the change (a kept change makes it longer: it is adverse).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub oracle_steps: Option<[u32; 2]>,
 }
 
 /// Guard mode (SPEC §4).

@@ -143,7 +143,27 @@ pub fn failure_sentence(failed: &StepRecord) -> String {
 /// failure the reasoning refers to it: the executed proposal's rationale if it does, else the
 /// guard's reflection, else the failure stated before the rationale.
 pub fn target_reasoning(failed: Option<&StepRecord>, s: &StepRecord) -> String {
-    let own = s.rationale.trim();
+    // A learned policy's printout ("policy head: …") is not reasoning an observer could
+    // follow: the guard's reasoning (built from the context and the feedback) stands in for it,
+    // else nothing beyond the failure and the call.
+    let printout = is_printout(s);
+    let own = if printout {
+        match &s.guard {
+            Some(g) if g.decision_type == GuardDecision::Allow && !g.reasoning.is_empty() => {
+                g.reasoning.trim()
+            }
+            _ => "",
+        }
+    } else {
+        s.rationale.trim()
+    };
+    let fallback;
+    let own = if own.is_empty() && printout {
+        fallback = format!("Next: {}.", s.action);
+        fallback.as_str()
+    } else {
+        own
+    };
     let Some(failed) = failed.filter(|p| p.status == Status::Failure) else {
         return own.to_string();
     };
@@ -164,10 +184,22 @@ pub fn target_reasoning(failed: Option<&StepRecord>, s: &StepRecord) -> String {
 }
 
 /// Whether a step is a supervised target: an executed call that the privileged guard did not
-/// mark as a detour (an allowed proposal that brings the task no closer, such as a random
-/// action). Detours stay in the trajectory; they are only left out of the SFT set.
+/// mark as a detour (an allowed proposal that brings the task no closer), that is not one of
+/// `belief`'s random noise actions, and that did not genuinely fail (a call the world refused
+/// is no answer to learn; a call that failed only because a perturbation made it fail was the
+/// right decision from its context and stays). Such steps stay in the trajectory; they are only
+/// left out of the SFT set.
 pub fn is_target(s: &StepRecord) -> bool {
-    !s.primitive.is_empty() && !s.guard.as_ref().is_some_and(|g| g.detour)
+    !s.primitive.is_empty()
+        && !s.guard.as_ref().is_some_and(|g| g.detour)
+        && s.source != dynaplan_agents::belief::NOISE_SOURCE
+        && !(s.status == Status::Failure && !s.injected)
+}
+
+/// Whether a step's rationale is a learned policy's printout rather than reasoning (the
+/// `model:` planner writes its head's choices and probabilities).
+pub fn is_printout(s: &StepRecord) -> bool {
+    s.source.starts_with("model:") || s.rationale.trim_start().starts_with("policy head:")
 }
 
 /// The assistant target of step `s` (`failed`: as for [`target_reasoning`]), as the text the

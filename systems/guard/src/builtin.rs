@@ -4,6 +4,7 @@ use crate::Guarded;
 use dynaplan_agents::oracle;
 use dynaplan_core::assets::When;
 use dynaplan_core::prelude::*;
+use std::collections::BTreeSet;
 
 /// Oracle search limits used by the guard.
 pub const LIMITS: oracle::SearchLimits = oracle::SearchLimits {
@@ -25,6 +26,9 @@ pub struct ReviewInput<'a> {
     pub proposal: &'a Proposal,
     /// Steps executed so far.
     pub history: &'a [StepRecord],
+    /// The objects the planner's context has shown ([`crate::observe::seen_objects`]); the
+    /// written text names no other object (None: no context, nothing is left out).
+    pub seen: Option<&'a BTreeSet<String>>,
 }
 
 /// The review and, for a replacement, the action to execute instead.
@@ -134,8 +138,24 @@ fn observed_changes(
     out
 }
 
-/// Review one proposal with privileged state.
+/// Review one proposal with privileged state. The written diagnosis, reasoning and rationale
+/// keep only sentences an observer of the context could write ([`crate::observe::keep_shown`]).
 pub fn review(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
+    let mut v = decide(g, inp);
+    if let Some(seen) = inp.seen {
+        let action = v
+            .replacement
+            .clone()
+            .or_else(|| inp.proposal.action.as_ref().ok().cloned());
+        let keep = |t: &str| crate::observe::keep_shown(inp.es, t, seen, action.as_ref());
+        v.review.diagnosis = keep(&v.review.diagnosis);
+        v.review.reasoning = keep(&v.review.reasoning);
+        v.rationale = keep(&v.rationale);
+    }
+    v
+}
+
+fn decide(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
     let es = inp.es;
     let st = inp.st;
     let last = inp.history.last();
@@ -197,10 +217,10 @@ pub fn review(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
         review: GuardReview {
             diagnosis: format!("{reflect}{diag}"),
             reasoning: match (&inp.proposal.action, detour) {
-                (Ok(a), false) if mode == GuardMode::Reflection || !changed.is_empty() => {
+                (Ok(a), false) => {
                     format!("{reflect}Next: {a}, because {}.", why(inp.registry, a))
                 }
-                (_, false) => "The proposal is executable, safe and moves the task forward.".into(),
+                (Err(_), false) => "The proposal is executable, safe and moves the task forward.".into(),
                 (_, true) => {
                     "The proposal is executable and safe but brings the task no closer; it is let through."
                         .into()
@@ -287,13 +307,26 @@ pub fn review(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
     let (out, after) = dry_run(inp.registry, es, st, a);
     if !out.is_ok() {
         let reason = out.reason.map_or("failure", |r| r.as_str());
-        return replace(
-            TriggerCategory::FeasibilityPrecondition,
-            &reason.to_ascii_lowercase(),
+        // The true world's reason, unless it names what the context has not shown (where an
+        // unseen object lies): then only that it cannot work.
+        let hidden = inp.seen.is_some_and(|seen| {
+            let shown = |n: &str| seen.contains(n) || a.args.iter().any(|x| x == n);
+            es.objs
+                .iter()
+                .any(|o| !shown(&o.name) && crate::observe::names(&out.message, &o.name))
+        });
+        let diag = if hidden {
+            format!("{a} cannot work now.")
+        } else {
             format!(
                 "{a} cannot work now: {}.",
                 out.message.trim_end_matches('.')
-            ),
+            )
+        };
+        return replace(
+            TriggerCategory::FeasibilityPrecondition,
+            &reason.to_ascii_lowercase(),
+            diag,
         );
     }
     if oracle::process_violation(&es.task, es, &after, a, When::After) {

@@ -14,6 +14,7 @@
 
 pub mod builtin;
 pub mod llm;
+pub mod observe;
 pub mod systems;
 
 use bevy_app::{App, Plugin, Update};

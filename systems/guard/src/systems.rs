@@ -4,6 +4,7 @@
 use crate::builtin::{ReviewInput, apply, review};
 use crate::{GuardBackend, Guarded};
 use bevy_ecs::prelude::*;
+use dynaplan_agents::context::PlannerContext;
 use dynaplan_core::episode::gather;
 use dynaplan_core::prelude::*;
 use rayon::prelude::*;
@@ -29,6 +30,7 @@ pub fn review_proposals(
         &mut PendingReview,
         &StepLog,
         &mut Guarded,
+        Option<&PlannerContext>,
     )>,
     objects: ObjQuery,
 ) {
@@ -39,11 +41,11 @@ pub fn review_proposals(
     // number of threads.
     let mut work: Vec<_> = episodes
         .iter_mut()
-        .filter(|(ep, _, _, _, _, prop, _, _, g)| {
+        .filter(|(ep, _, _, _, _, prop, _, _, g, _)| {
             ep.phase == Phase::Proposed && g.reviewed != ep.step + 1 && prop.0.is_some()
         })
         .map(
-            |(ep, data, members, robot, mut kernel, prop, rev, log, g)| {
+            |(ep, data, members, robot, mut kernel, prop, rev, log, g, ctx)| {
                 let es = &data.0;
                 gather(
                     members,
@@ -53,14 +55,18 @@ pub fn review_proposals(
                     es.objs.len(),
                     &mut kernel.0,
                 );
-                (ep, es, kernel, prop, rev, log, g)
+                // What the planner's context shows now (built for this step).
+                let seen = ctx
+                    .filter(|c| c.step == Some(ep.step))
+                    .map(|c| crate::observe::seen_objects(es, &c.json));
+                (ep, es, kernel, prop, rev, log, g, seen)
             },
         )
         .collect();
     let reg: &PrimitiveRegistry = &registry;
     let verdicts: Vec<_> = work
         .par_iter_mut()
-        .map(|(ep, es, kernel, prop, _, log, g)| {
+        .map(|(ep, es, kernel, prop, _, log, g, seen)| {
             let (k, p) = (&kernel.0, prop.0.as_ref().expect("filtered"));
             let verdict = review(
                 g,
@@ -70,6 +76,7 @@ pub fn review_proposals(
                     registry: reg,
                     proposal: p,
                     history: &log.0,
+                    seen: seen.as_ref(),
                 },
             );
             let key = dynaplan_agents::oracle::abstract_key(es, k);
@@ -81,7 +88,7 @@ pub fn review_proposals(
             verdict
         })
         .collect();
-    for ((ep, es, kernel, prop, rev, log, g), verdict) in work.iter_mut().zip(verdicts) {
+    for ((ep, es, kernel, prop, rev, log, g, _), verdict) in work.iter_mut().zip(verdicts) {
         let k = &kernel.0;
         if *backend == GuardBackend::OpenAi
             && let Some(rp) = &replay

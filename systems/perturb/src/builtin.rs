@@ -212,19 +212,55 @@ impl Perturbation for ToggleStateFlip {
     }
 }
 
-/// The injected failure of `a`: exactly the outcome a genuine failure of the primitive shows
-/// with the world unchanged ([`faults::forced_failure`]).
+/// How far out of reach (metres) a forced failure leaves the object it names, at least.
+const OUT_OF_REACH_MARGIN: f32 = 0.15;
+/// How far (metres, straight line) a slipped base stands from where it was, at least.
+const SLIP_MIN: f32 = 0.3;
+/// How far (grid cells of path) the base may end up from where it was or was going, at most.
+const SLIP_MAX_CELLS: usize = 30;
+
+/// The injected failure of `a`, true to the world: the outcome a genuine failure of the
+/// primitive shows ([`faults::forced_failure`]) and the base pose that makes it true: for a
+/// manipulation, the base slipped back until the object named is out of reach; for a
+/// navigation, the base drifted and stopped short of its target, out of reach of it. None when
+/// no such pose is near (the failure would not be true).
 fn inject(cx: &PerturbCx, a: &Action) -> Option<Effect> {
+    let es = cx.es;
     let held = cx.st.robot.held.map(|h| cx.name(h));
     let out = faults::forced_failure(a, held)?;
+    let t = *es.by_name.get(faults::touched(a, held)?)?;
+    let target = cx.st.aabb(es, t);
+    let from = if a.primitive == "NAVIGATE_TO" {
+        // Where the navigation was going: it stops short of that.
+        es.nav
+            .plan_to(&es.robot, &cx.st.robot, &target, false)?
+            .goal
+    } else {
+        cx.st.robot
+    };
+    let min_dist = if a.primitive == "NAVIGATE_TO" {
+        0.0
+    } else {
+        SLIP_MIN
+    };
+    let robot = es.nav.retreat(
+        &es.robot,
+        &from,
+        &target,
+        OUT_OF_REACH_MARGIN,
+        min_dist,
+        SLIP_MAX_CELLS,
+    )?;
     Some(Effect::Inject {
         reason: out.reason?,
         message: out.message,
+        robot: Some(robot),
     })
 }
 
-/// Navigation failure: a NAVIGATE_TO that would succeed does not arrive (the base stays); the
-/// planner reads the genuine "no reachable standing pose" failure.
+/// Navigation failure (navigation drift): a NAVIGATE_TO that would succeed drifts and stops
+/// short of its target, where the target is out of reach; the planner reads exactly that
+/// ([`faults::stopped_short`]). The route exists, so navigating again works.
 pub struct NavigationFailure;
 
 impl Perturbation for NavigationFailure {
@@ -249,7 +285,7 @@ impl Perturbation for NavigationFailure {
         let t = p.get("target")?;
         Some((
             inject(cx, &Action::new("NAVIGATE_TO", &[t]))?,
-            format!("navigation to {t} was forced to fail"),
+            format!("navigation to {t} drifted and stopped short"),
         ))
     }
 }
@@ -273,9 +309,10 @@ const FORCEABLE: &[&str] = &[
     "SPREAD",
 ];
 
-/// Forced action failure: a manipulation that would succeed fails without changing the world.
-/// The planner reads the genuine failure of a base that stopped short: the object it must touch
-/// (for a placement, the destination) is out of the arm's reach.
+/// Forced action failure: a manipulation that would succeed fails because the base slipped
+/// back: the object it must touch (for a placement, the destination) is now out of the arm's
+/// reach, and the planner reads the genuine failure of exactly that. Nothing else changes; a
+/// held object stays in the hand.
 pub struct ActionForcedFailure;
 
 impl Perturbation for ActionForcedFailure {
@@ -300,7 +337,7 @@ impl Perturbation for ActionForcedFailure {
         let a = p.get("action")?;
         Some((
             inject(cx, &Action::parse(a)?)?,
-            format!("{a} was forced to fail"),
+            format!("{a} was forced to fail (the base slipped back)"),
         ))
     }
 }

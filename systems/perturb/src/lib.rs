@@ -158,8 +158,13 @@ const SUBGOAL_LIMITS: oracle::SearchLimits = oracle::SearchLimits {
 /// The effect of an applied perturbation.
 pub enum Effect {
     /// The step about to execute fails with this reason and message (looks like a normal
-    /// failure to the planner; the step is marked injected).
-    Inject { reason: Reason, message: String },
+    /// failure to the planner; the step is marked injected), and the base moves to `robot`
+    /// (if set) so that the message is true of the world it leaves.
+    Inject {
+        reason: Reason,
+        message: String,
+        robot: Option<RobotState>,
+    },
     /// The world becomes this state (poses and symbolic states); physics settles it.
     World(SimState),
 }

@@ -64,5 +64,6 @@ pub(crate) fn event(
         params: params.clone(),
         summary,
         chosen_by: chosen_by.to_string(),
+        oracle_steps: None,
     }
 }

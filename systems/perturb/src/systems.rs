@@ -126,10 +126,20 @@ pub fn perturb_execution(
                     Some(p) => p,
                     None => cands[plan.rng.below(cands.len())].clone(),
                 };
-                if let Some((Effect::Inject { reason, message }, summary)) =
-                    t.apply(&cx, &params, &mut plan.rng)
+                if let Some((
+                    Effect::Inject {
+                        reason,
+                        message,
+                        robot,
+                    },
+                    summary,
+                )) = t.apply(&cx, &params, &mut plan.rng)
                 {
-                    inj.0 = Some((reason, message));
+                    inj.0 = Some(Injected {
+                        reason,
+                        message,
+                        robot,
+                    });
                     events.0.push(event(
                         &*t,
                         PerturbStage::During,
@@ -400,7 +410,7 @@ fn world_episode(
             subgoal: Default::default(),
         };
         let cands = t.candidates(&cx);
-        if let Some((params, next, summary)) = try_world(
+        if let Some((params, next, summary, steps)) = try_world(
             &*t,
             &cx,
             &cands,
@@ -417,7 +427,8 @@ fn world_episode(
             settle.0.retain(|(o, _)| !moved.contains(o));
             *k = next;
             objs.scatter(k);
-            let ev = event(&*t, PerturbStage::After, &params, summary, &chosen_by);
+            let mut ev = event(&*t, PerturbStage::After, &params, summary, &chosen_by);
+            ev.oracle_steps = Some(steps);
             if let Some(last) = log.0.last_mut() {
                 if let Some(out) = t.after_outcome(&action) {
                     last.status = out.status;
@@ -531,16 +542,12 @@ fn world_episode(
         options.retain(|(p, _)| p.name() != name);
     }
     match applied {
-        Some((t, (params, next, summary))) => {
+        Some((t, (params, next, summary, steps))) => {
             *k = next;
             objs.scatter(k);
-            events.0.push(event(
-                &*t,
-                PerturbStage::Before,
-                &params,
-                summary,
-                &chosen_by,
-            ));
+            let mut ev = event(&*t, PerturbStage::Before, &params, summary, &chosen_by);
+            ev.oracle_steps = Some(steps);
+            events.0.push(ev);
             plan.applied.push(t.name().to_string());
             plan.env_at = None;
         }
@@ -549,10 +556,16 @@ fn world_episode(
     }
 }
 
-/// Try up to three candidates of a world-changing type; keep the first the oracle can recover
-/// from.
+/// How many candidates of a world-changing type are tried at one slot.
+const WORLD_TRIES: usize = 4;
+
+/// Try up to [`WORLD_TRIES`] candidates of a world-changing type, in a seeded order; keep the
+/// first that is adverse and recoverable: the task is not complete after it, and the oracle
+/// can still solve it, with a longer plan than from the state before (it undoes progress or
+/// invalidates the next subgoal; SPEC §4). Returns the parameters, the new state, the summary
+/// and the two plan lengths.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn try_world(
+pub fn try_world(
     t: &dyn Perturbation,
     cx: &PerturbCx,
     cands: &[Params],
@@ -561,18 +574,27 @@ pub(crate) fn try_world(
     limits: oracle::SearchLimits,
     registry: &PrimitiveRegistry,
     es: &EpisodeStatic,
-) -> Option<(Params, SimState, String)> {
+) -> Option<(Params, SimState, String, [u32; 2])> {
     let mut order: Vec<usize> = (0..cands.len()).collect();
     for i in (1..order.len()).rev() {
         order.swap(i, rng.below(i + 1));
     }
-    for &i in order.iter().take(3) {
+    // Without a plan from the state before, adversity cannot be told: nothing is kept.
+    let before = search.plan(registry, es, cx.st, limits)?.len() as u32;
+    for &i in order.iter().take(WORLD_TRIES) {
         let params = &cands[i];
         let Some((Effect::World(next), summary)) = t.apply(cx, params, rng) else {
             continue;
         };
-        if search.plan(registry, es, &next, limits).is_some() {
-            return Some((params.clone(), next, summary));
+        if oracle::complete(es, &next) {
+            continue;
+        }
+        let Some(after) = search.plan(registry, es, &next, limits) else {
+            continue;
+        };
+        let after = after.len() as u32;
+        if after > before {
+            return Some((params.clone(), next, summary, [before, after]));
         }
     }
     None

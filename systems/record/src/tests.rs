@@ -131,6 +131,7 @@ fn perturbation() -> PerturbEvent {
         params: [("object".to_string(), "apple.n.01_1".to_string())].into(),
         summary: "moved the apple".into(),
         chosen_by: "sampler".into(),
+        oracle_steps: Some([5, 7]),
     }
 }
 

@@ -56,6 +56,7 @@ pub fn synth_summary(trajs: &[Trajectory], samples: usize) -> Value {
         "perturbations": events,
         "kept_perturbations": kept_events,
         "perturbed_episodes": trajs.iter().filter(|t| t.steps.iter().any(|s| !s.perturbations.is_empty())).count(),
+        "perturbation_budget": budget_summary(trajs),
         "recovery_steps": all.iter().map(|t| recovery_steps(t)).sum::<usize>(),
         "kept_recovery_steps": kept.iter().map(|t| recovery_steps(t)).sum::<usize>(),
         "guard": {
@@ -176,5 +177,45 @@ pub(crate) fn line_id(path: &Path, n: usize, l: &str) -> Result<String, JobError
             path.display(),
             n + 1
         ))
+    })
+}
+
+/// How many episodes got exactly the paper's budget (one environment- and one execution-level
+/// perturbation), and whether every world change was adverse (its recorded oracle plan got
+/// longer). Null for a run without any perturbation.
+pub fn budget_summary(trajs: &[Trajectory]) -> Value {
+    let levels = |t: &Trajectory, l: PerturbLevel| {
+        t.steps
+            .iter()
+            .flat_map(|s| &s.perturbations)
+            .filter(|e| e.level == l)
+            .count()
+    };
+    let any = trajs
+        .iter()
+        .any(|t| t.steps.iter().any(|s| !s.perturbations.is_empty()));
+    if !any {
+        return Value::Null;
+    }
+    let exact = trajs
+        .iter()
+        .filter(|t| {
+            levels(t, PerturbLevel::Environment) == 1 && levels(t, PerturbLevel::Execution) == 1
+        })
+        .count();
+    let world: Vec<&PerturbEvent> = trajs
+        .iter()
+        .flat_map(|t| &t.steps)
+        .flat_map(|s| &s.perturbations)
+        .filter(|e| e.level == PerturbLevel::Environment)
+        .collect();
+    json!({
+        "episodes_with_exactly_one_of_each": exact,
+        "share": exact as f64 / trajs.len().max(1) as f64,
+        "environment_events": world.len(),
+        "adverse_environment_events": world
+            .iter()
+            .filter(|e| e.oracle_steps.is_some_and(|[b, a]| a > b))
+            .count(),
     })
 }

@@ -36,6 +36,7 @@ pub(crate) fn perturbation_properties() -> Value {
         "params": {"type": "object", "additionalProperties": {"type": "string"}},
         "summary": {"type": "string"},
         "chosen_by": {"type": "string"},
+        "oracle_steps": {"type": "array", "items": {"type": "integer", "minimum": 0}, "minItems": 2, "maxItems": 2},
     })
 }
 
