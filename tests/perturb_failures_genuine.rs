@@ -1,6 +1,8 @@
-//! Injected failures look like real ones: for every primitive that an execution-level
-//! perturbation hits, the set of (status, reason, message template) the injection produces is a
-//! subset of the set that genuine failures of that primitive produce. Genuine failures come from
+//! Injected manipulation failures look like real ones: for every primitive that a forced action
+//! failure hits, the set of (status, reason, message template) the injection produces is a
+//! subset of the set that genuine failures of that primitive produce. (Navigation drift has a
+//! message of its own, "stopped short", which no genuine navigation produces; that it is true is
+//! `tests/perturb_failures_true.rs`.) Genuine failures come from
 //! running the real primitives from states where they fail (the base elsewhere, the target out
 //! of every room); injections from the real perturbation types on the oracle's states.
 
@@ -9,7 +11,7 @@ mod engine;
 
 use dynaplan_core::prelude::*;
 use dynaplan_core::rng::{Rng, stream};
-use dynaplan_perturb::builtin::{ActionForcedFailure, NavigationFailure, PlacementRegression};
+use dynaplan_perturb::builtin::{ActionForcedFailure, PlacementRegression};
 use dynaplan_perturb::{Effect, PerturbCx, Perturbation};
 use engine::*;
 use std::collections::{BTreeMap, BTreeSet};
@@ -120,7 +122,7 @@ fn collect() -> Sets {
                 last: None,
                 subgoal: Default::default(),
             };
-            let during: [&dyn Perturbation; 2] = [&NavigationFailure, &ActionForcedFailure];
+            let during: [&dyn Perturbation; 1] = [&ActionForcedFailure];
             for t in during {
                 for p in t.candidates(&cx) {
                     if let Some((
@@ -155,7 +157,6 @@ fn every_injected_failure_is_a_genuine_failure_of_its_primitive() {
     let sets = collect();
     let hit: BTreeSet<&str> = sets.injected.keys().map(String::as_str).collect();
     for p in [
-        "NAVIGATE_TO",
         "GRASP",
         "PLACE_ON_TOP",
         "PLACE_INSIDE",
