@@ -44,6 +44,7 @@ pub mod jobs;
 pub mod reach;
 pub mod runner;
 pub mod sft;
+pub mod sft_check;
 pub mod splits;
 pub mod validate;
 
