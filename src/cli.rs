@@ -296,6 +296,11 @@ pub(crate) enum Cmd {
         #[command(subcommand)]
         cmd: KbCmd,
     },
+    /// SFT data tools.
+    Sft {
+        #[command(subcommand)]
+        cmd: SftCmd,
+    },
     /// BDDL tools.
     Bddl {
         #[command(subcommand)]
@@ -467,6 +472,27 @@ pub(crate) enum KbCmd {
         bddl: PathBuf,
         #[arg(long)]
         out: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+pub(crate) enum SftCmd {
+    /// Check what a synthesis folder's SFT set teaches, from DIR/trajectories.jsonl and
+    /// DIR/sft/messages.jsonl: per failure kind (reason/primitive; genuine and injected apart)
+    /// the count, retry-success rate and repeat-target share; the contradiction rate (samples
+    /// whose canonical context has targets of different actions); rationales naming objects
+    /// absent from their context; noise targets; model-printout rationales; targets whose step
+    /// failed. Exits 0 whenever the folder is readable (see --strict). docs/training.md.
+    Check {
+        /// A `dynaplan synthesize` (or `export`, `merge`) output folder.
+        dir: PathBuf,
+        /// Print the report as JSON (sorted keys) instead of tables.
+        #[arg(long)]
+        json: bool,
+        /// Exit 1 if any rationale names an unseen object, any target is a noise target or a
+        /// printout rationale, or the contradiction rate exceeds 2%.
+        #[arg(long)]
+        strict: bool,
     },
 }
 

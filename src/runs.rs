@@ -245,6 +245,9 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                 summary["guard"]["corrections"],
                 job.out.display()
             );
+            for l in dynaplan::sft_check::check(&job.out)?.summary_lines() {
+                println!("{l}");
+            }
         }
         Cmd::Eval {
             planner,

@@ -1,5 +1,5 @@
 //! The commands that inspect and prepare assets and measure the engine: list, scene,
-//! behavior, validate, bench, import, splits, kb, bddl.
+//! behavior, validate, bench, import, splits, kb, sft, bddl.
 
 use anyhow::{Context, Result, bail};
 use dynaplan::load_library;
@@ -397,6 +397,23 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
             let n = file.synsets.len();
             std::fs::write(&out, serde_json::to_string(&file)? + "\n")?;
             println!("imported {n} synsets into {}", out.display());
+        }
+        Cmd::Sft {
+            cmd: SftCmd::Check { dir, json, strict },
+        } => {
+            let r = dynaplan::sft_check::check(&dir)?;
+            if json {
+                print!("{}", r.to_json());
+            } else {
+                print!("{}", r.text());
+            }
+            let bad = r.strict_failures();
+            if strict && !bad.is_empty() {
+                for b in &bad {
+                    eprintln!("strict: {b}");
+                }
+                std::process::exit(1);
+            }
         }
         Cmd::Bddl {
             cmd: BddlCmd::Check { paths },
