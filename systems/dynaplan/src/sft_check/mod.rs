@@ -156,12 +156,19 @@ pub struct FailedTargets {
     pub examples: Vec<String>,
 }
 
-/// One line of `sft/messages.jsonl`.
+/// One line of `sft/messages.jsonl`, with what the measures need of its user text (not the
+/// text itself: a large set would hold every context twice).
 struct Sample {
     id: String,
     episode: u64,
     step: u32,
-    user: String,
+    /// Hash of the canonical context ([`canon::canonical_context`]).
+    context: u64,
+    /// The tokens of the user text with an instance suffix (the names it holds).
+    context_names: BTreeSet<String>,
+    /// Strings of its `object_list`, `nearby_task_objects` and `scene_graph` with an instance
+    /// suffix.
+    listed_names: Vec<String>,
     primitive: String,
     args: Vec<String>,
     rationale: String,
@@ -357,13 +364,10 @@ fn failures(t: &Trajectory, ep: Option<&Vec<(u32, usize)>>, samples: &[Sample], 
 }
 
 fn contradictions(samples: &[Sample]) -> Contradictions {
-    // Canonical context -> (first sample, sample indices).
-    let mut groups: HashMap<String, Vec<usize>> = HashMap::new();
+    // Canonical context -> sample indices.
+    let mut groups: HashMap<u64, Vec<usize>> = HashMap::new();
     for (i, s) in samples.iter().enumerate() {
-        groups
-            .entry(canon::canonical_context(&s.user))
-            .or_default()
-            .push(i);
+        groups.entry(s.context).or_default().push(i);
     }
     let mut c = Contradictions {
         groups: groups.len(),
@@ -425,18 +429,36 @@ fn episode_names(trajs: &[Trajectory], samples: &[Sample]) -> HashMap<u64, BTree
         }
     }
     for s in samples {
-        let Some(ctx) = s
-            .user
-            .split_once('\n')
-            .and_then(|(_, j)| serde_json::from_str::<Value>(j).ok())
-        else {
-            continue;
-        };
-        for key in ["object_list", "nearby_task_objects", "scene_graph"] {
-            strings(&ctx[key], &mut |x| add(s.episode, x));
-        }
+        s.listed_names.iter().for_each(|x| add(s.episode, x));
     }
     names
+}
+
+/// What a sample keeps of its user text: the hash of its canonical context, its tokens with an
+/// instance suffix, and the strings of its context JSON's name lists with one.
+fn context_digest(user: &str) -> (u64, BTreeSet<String>, Vec<String>) {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::hash::DefaultHasher::new();
+    canon::canonical_context(user).hash(&mut h);
+    let names = canon::tokens(user)
+        .map(|(_, t)| t)
+        .filter(|t| has_instance_suffix(t))
+        .map(str::to_string)
+        .collect();
+    let mut listed = vec![];
+    if let Some(ctx) = user
+        .split_once('\n')
+        .and_then(|(_, j)| serde_json::from_str::<Value>(j).ok())
+    {
+        for key in ["object_list", "nearby_task_objects", "scene_graph"] {
+            strings(&ctx[key], &mut |x| {
+                if has_instance_suffix(x) {
+                    listed.push(x.to_string())
+                }
+            });
+        }
+    }
+    (h.finish(), names, listed)
 }
 
 /// Every string of `v` (object keys included).
@@ -454,10 +476,11 @@ fn strings(v: &Value, f: &mut impl FnMut(&str)) {
 
 /// Object names the sample's rationale mentions that its user text does not hold (sorted).
 fn unseen_objects(s: &Sample, names: &BTreeSet<String>) -> Vec<String> {
-    let in_context: BTreeSet<&str> = canon::tokens(&s.user).map(|(_, t)| t).collect();
     canon::tokens(&s.rationale)
         .map(|(_, t)| t)
-        .filter(|t| (canon::is_bddl_instance(t) || names.contains(*t)) && !in_context.contains(t))
+        .filter(|t| {
+            (canon::is_bddl_instance(t) || names.contains(*t)) && !s.context_names.contains(*t)
+        })
         .map(str::to_string)
         .collect::<BTreeSet<_>>()
         .into_iter()
@@ -513,13 +536,15 @@ fn sample(line: &str) -> Result<Sample, String> {
             format!("the `{role}` message: expected a text content (a string or text parts)")
         })
     };
-    let user = turn("user")?;
+    let (context, context_names, listed_names) = context_digest(&turn("user")?);
     let (primitive, args, rationale) = parse_target(&turn("assistant")?)?;
     Ok(Sample {
         id: id.to_string(),
         episode,
         step,
-        user,
+        context,
+        context_names,
+        listed_names,
         primitive,
         args,
         rationale,
