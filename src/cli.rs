@@ -477,12 +477,14 @@ pub(crate) enum KbCmd {
 
 #[derive(Subcommand)]
 pub(crate) enum SftCmd {
-    /// Check what a synthesis folder's SFT set teaches, from DIR/trajectories.jsonl and
-    /// DIR/sft/messages.jsonl: per failure kind (reason/primitive; genuine and injected apart)
-    /// the count, retry-success rate and repeat-target share; the contradiction rate (samples
-    /// whose canonical context has targets of different actions); rationales naming objects
-    /// absent from their context; noise targets; model-printout rationales; targets whose step
-    /// failed. Exits 0 whenever the folder is readable (see --strict). docs/training.md.
+    /// Measure what a synthesis folder's SFT set teaches (docs/training.md, "sft check").
+    ///
+    /// Reads DIR/trajectories.jsonl and DIR/sft/messages.jsonl and reports: per failure kind
+    /// (reason/primitive; genuine and injected apart) the count, retry-success rate and
+    /// repeat-target share; the contradiction rate (samples whose canonical context has
+    /// targets of different actions); rationales naming objects absent from their context;
+    /// noise targets; model-printout rationales; targets whose step failed. Exits 0 whenever
+    /// the folder is readable (see --strict).
     Check {
         /// A `dynaplan synthesize` (or `export`, `merge`) output folder.
         dir: PathBuf,
