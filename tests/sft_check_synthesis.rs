@@ -38,7 +38,10 @@ fn lines(p: &std::path::Path) -> Vec<Value> {
         .collect()
 }
 
-/// (retried, retry succeeded, answered, repeat targets) per (injected, kind), and failed.
+/// A parsed sample: (episode, step, user text, target JSON, reasoning).
+type Parsed = (u64, u64, String, Value, String);
+
+/// [failed, retried, retry succeeded, answered, repeat targets] per (injected, kind).
 type Counts = BTreeMap<(bool, String), [usize; 5]>;
 
 #[test]
@@ -50,8 +53,7 @@ fn the_report_matches_an_independent_count() {
 
     let trajs = lines(&dir.path().join("trajectories.jsonl"));
     let samples = lines(&dir.path().join("sft/messages.jsonl"));
-    // Per sample: (episode, step, user text, target JSON, reasoning).
-    let parsed: Vec<(u64, u64, String, Value, String)> = samples
+    let parsed: Vec<Parsed> = samples
         .iter()
         .map(|s| {
             let id = s["id"].as_str().unwrap();
@@ -190,9 +192,7 @@ fn the_report_matches_an_independent_count() {
     assert_eq!(kinds, counts.len());
 
     // Failed, noise and printout targets.
-    let flagged = |f: &dyn Fn(&(u64, u64, String, Value, String)) -> bool| {
-        parsed.iter().filter(|p| f(p)).count()
-    };
+    let flagged = |f: &dyn Fn(&Parsed) -> bool| parsed.iter().filter(|p| f(p)).count();
     assert_eq!(
         r.failed_targets.count,
         flagged(&|p| step_of(p.0, p.1)["status"] == "Failure")
