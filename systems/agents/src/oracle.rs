@@ -28,6 +28,7 @@ pub mod heuristic;
 
 pub use cache::{SearchCache, SearchCacheStats};
 pub use expand::{Expander, abstract_key};
+pub use heuristic::Relevance;
 
 use dynaplan_core::assets::{TaskDef, When};
 use dynaplan_core::geom::BodyGeom;
@@ -81,6 +82,9 @@ pub struct SearchOptions {
     /// Wall-clock fallback (not deterministic; the node budget is the real limit). None: off,
     /// as in every search an episode runs.
     pub time_guard: Option<Duration>,
+    /// What the heuristic passes relate the goal's objects through to choose the
+    /// goal-relevant objects: the BDDL `:init` (privileged, the default) or the start state.
+    pub relevance: Relevance,
 }
 
 impl Default for SearchOptions {
@@ -96,6 +100,17 @@ impl SearchOptions {
             limits,
             strategy: Strategy::default(),
             time_guard: None,
+            relevance: Relevance::Init,
+        }
+    }
+
+    /// The same search with the goal-relevant objects taken from the start state instead of
+    /// the BDDL `:init` ([`Relevance::Believed`]): for a planner that searches its own belief
+    /// and must not read the true initial state.
+    pub fn believed(self) -> Self {
+        Self {
+            relevance: Relevance::Believed,
+            ..self
         }
     }
 
@@ -114,6 +129,7 @@ impl SearchOptions {
             limits,
             strategy: Strategy::Bfs,
             time_guard: None,
+            relevance: Relevance::Init,
         }
     }
 }
@@ -167,9 +183,27 @@ pub fn task_pool(es: &EpisodeStatic) -> Vec<Target> {
     v
 }
 
-/// The goal-relevant part of [`task_pool`] (every substance stays).
+/// The goal-relevant part of [`task_pool`] (every substance stays), related through `:init`.
 pub fn relevant_pool(es: &EpisodeStatic, model: &heuristic::GoalModel) -> Vec<Target> {
-    let rel = model.relevant(es);
+    pool_of(es, &model.relevant(es))
+}
+
+/// The goal-relevant part of [`task_pool`] for a search from `st`: related through `:init` or
+/// through `st` itself, as `relevance` says.
+pub fn relevant_pool_for(
+    es: &EpisodeStatic,
+    model: &heuristic::GoalModel,
+    st: &SimState,
+    relevance: Relevance,
+) -> Vec<Target> {
+    match relevance {
+        Relevance::Init => relevant_pool(es, model),
+        Relevance::Believed => pool_of(es, &model.relevant_in(es, st)),
+    }
+}
+
+/// The objects of [`task_pool`] among the problem object indices `rel`, and every substance.
+fn pool_of(es: &EpisodeStatic, rel: &std::collections::BTreeSet<usize>) -> Vec<Target> {
     let keep: std::collections::HashSet<Target> = rel
         .iter()
         .filter_map(|&i| match es.bindings[i] {
@@ -320,7 +354,7 @@ pub(crate) fn plan_with_first_pass(
             r
         }
         Strategy::Focused { weight_tenths } => {
-            focused::plan(reg, es, st, weight_tenths, opts.limits, deadline)
+            focused::plan(reg, es, st, weight_tenths, opts, deadline)
         }
         Strategy::Heuristic { weight_tenths } => {
             // Small problems first get the shortest plan: breadth-first within a small budget.
@@ -353,7 +387,7 @@ pub(crate) fn plan_with_first_pass(
                 };
             }
             let model = heuristic::GoalModel::new(&es.task);
-            let pool = relevant_pool(es, &model);
+            let pool = relevant_pool_for(es, &model, st, opts.relevance);
             let mut r = search(
                 reg,
                 es,

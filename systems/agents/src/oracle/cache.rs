@@ -1,7 +1,7 @@
 //! The per-episode search memo ([`SearchCache`]) shared by the privileged searchers.
 
 use super::{
-    BFS_FIRST, SearchLimits, SearchOptions, SearchOutcome, Strategy, abstract_key,
+    BFS_FIRST, Relevance, SearchLimits, SearchOptions, SearchOutcome, Strategy, abstract_key,
     plan_with_first_pass,
 };
 use dynaplan_core::prelude::*;
@@ -224,6 +224,11 @@ impl SearchCache {
         st: &SimState,
         opts: &SearchOptions,
     ) -> Option<Vec<Action>> {
+        if opts.relevance != Relevance::Init {
+            // Not memoised: entries are keyed by strategy, and a search of a belief is no
+            // search of the episode's world.
+            return plan_with_first_pass(reg, es, st, opts, false).plan;
+        }
         let akey = abstract_key(es, st);
         let exact = fingerprint(st);
         let key = (akey, opts.limits.max_depth, opts.strategy);

@@ -12,7 +12,9 @@
 //! valid.
 
 use super::heuristic::GoalModel;
-use super::{Pass, SearchLimits, SearchOutcome, SearchReport, relevant_pool, search, task_pool};
+use super::{
+    Pass, SearchOptions, SearchOutcome, SearchReport, relevant_pool_for, search, task_pool,
+};
 use dynaplan_core::prelude::*;
 use std::time::Instant;
 
@@ -22,12 +24,13 @@ pub(super) fn plan(
     es: &EpisodeStatic,
     st: &SimState,
     weight_tenths: u32,
-    limits: SearchLimits,
+    opts: &SearchOptions,
     deadline: Option<Instant>,
 ) -> SearchReport {
+    let limits = opts.limits;
     let full = task_pool(es);
     let model = GoalModel::new(&es.task);
-    let pool = relevant_pool(es, &model);
+    let pool = relevant_pool_for(es, &model, st, opts.relevance);
     let pass = |pool| Pass::new(pool, Some(&model), weight_tenths);
     let mut r = search(
         reg,

@@ -1,5 +1,7 @@
 //! The oracle's search guidance: a goal-distance estimate over the task's BDDL goal and
-//! termination-safety formulas, and goal-relevance pruning of the objects the search may name.
+//! termination-safety formulas, and goal-relevance pruning of the objects the search may name
+//! (related to the goal's objects through the BDDL `:init`, privileged, or through the search's
+//! start state, for a planner that plans on its belief: [`Relevance`]).
 //!
 //! The estimate walks the formulas as written (quantifiers expanded over their category's
 //! objects): a conjunction costs the sum of its parts, a disjunction the cheapest part, and a
@@ -178,8 +180,21 @@ impl GoalModel {
     /// and containers `:init` puts them on or in, and what their states call for (heat and
     /// cold sources for thermal states, the removers and sources of every substance they
     /// name, and the substances those removers and sources depend on), to a fixpoint.
+    /// Privileged: `:init` is the true initial state (the oracle's relevance, [`Relevance::Init`]).
     pub fn relevant(&self, es: &EpisodeStatic) -> BTreeSet<usize> {
-        let c = &es.task.compiled;
+        self.relevant_through(es, &Links::init(es))
+    }
+
+    /// [`GoalModel::relevant`] with the relations of `st` instead of `:init`
+    /// ([`Relevance::Believed`]): the supports and containers `st` has the objects on or in, the
+    /// objects holding or covered with the substances involved, and the floor the robot
+    /// stands on in `st`. For a planner that knows only its own believed state.
+    pub fn relevant_in(&self, es: &EpisodeStatic, st: &SimState) -> BTreeSet<usize> {
+        self.relevant_through(es, &Links::state(es, st))
+    }
+
+    /// The relevance closure over the relations `links`.
+    fn relevant_through(&self, es: &EpisodeStatic, links: &Links) -> BTreeSet<usize> {
         let mut rel: BTreeSet<usize> = self.named.clone();
         let mut preds: BTreeSet<String> = BTreeSet::new();
         for p in &self.parts {
@@ -201,28 +216,16 @@ impl GoalModel {
             .any(|p| matches!(p.as_str(), "sliced" | "diced"));
         loop {
             let before = rel.len();
-            for lit in c.init_literals() {
-                if !lit.positive || lit.args.len() < 2 {
-                    continue;
+            for &(a, b) in &links.placed {
+                // What a relevant object stands on or is in must be reached (and opened).
+                if rel.contains(&a) {
+                    rel.insert(b);
                 }
-                let (Some(Arg::Obj(a)), Some(Arg::Obj(b))) = (
-                    (!lit.args.is_empty()).then(|| lit.arg(0)),
-                    (lit.args.len() > 1).then(|| lit.arg(1)),
-                ) else {
-                    continue;
-                };
-                match lit.predicate.as_str() {
-                    // What a relevant object stands on or is in must be reached (and opened).
-                    "ontop" | "inside" | "under" | "nextto" | "onfloor" if rel.contains(&a) => {
-                        rel.insert(b);
-                    }
-                    // Sources and fillings of relevant substances.
-                    "insource" | "filled" | "contains" | "covered" | "saturated"
-                        if rel.contains(&b) =>
-                    {
-                        rel.insert(a);
-                    }
-                    _ => {}
+            }
+            for &(a, b) in &links.holds {
+                // Sources and fillings of relevant substances.
+                if rel.contains(&b) {
+                    rel.insert(a);
                 }
             }
             let subs: BTreeSet<String> = rel.iter().filter_map(|&i| sub_name(i)).collect();
@@ -249,24 +252,111 @@ impl GoalModel {
                     rel.insert(i);
                 }
             }
-            // The floor the agent starts on, so the robot may always stand somewhere named.
-            for lit in c.init_literals() {
-                if lit.predicate == "ontop"
-                    && let (Some(Arg::Obj(a)), Some(Arg::Obj(b))) = (
-                        (!lit.args.is_empty()).then(|| lit.arg(0)),
-                        (lit.args.len() > 1).then(|| lit.arg(1)),
-                    )
-                    && es.bindings.get(a) == Some(&Binding::Agent)
-                {
-                    rel.insert(b);
-                }
-            }
+            // The floor the agent stands on, so the robot may always stand somewhere named.
+            rel.extend(links.agent_floor.iter().copied());
             if rel.len() == before {
                 break;
             }
         }
         rel.retain(|&i| obj(i).is_some() || sub_name(i).is_some());
         rel
+    }
+}
+
+/// What the relevance closure of [`GoalModel`] reads the relations among the problem's
+/// objects from (the heuristic passes of a search).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Relevance {
+    /// The BDDL `:init`: the true initial state. Privileged; the oracle, the guard and the
+    /// perturber's checks.
+    #[default]
+    Init,
+    /// The search's start state: for a planner that plans on its own belief (`belief`), which
+    /// must never read `:init`.
+    Believed,
+}
+
+/// Relations between problem objects (indices into the problem's `:objects`).
+struct Links {
+    /// `(a, b)`: a is on, in, under or next to b.
+    placed: Vec<(usize, usize)>,
+    /// `(a, s)`: a holds, is covered with or is a source of substance s.
+    holds: Vec<(usize, usize)>,
+    /// The floors the agent stands on.
+    agent_floor: Vec<usize>,
+}
+
+impl Links {
+    /// From the BDDL `:init` (privileged).
+    fn init(es: &EpisodeStatic) -> Self {
+        let mut l = Links {
+            placed: vec![],
+            holds: vec![],
+            agent_floor: vec![],
+        };
+        for lit in es.task.compiled.init_literals() {
+            if !lit.positive || lit.args.len() < 2 {
+                continue;
+            }
+            let (Arg::Obj(a), Arg::Obj(b)) = (lit.arg(0), lit.arg(1)) else {
+                continue;
+            };
+            match lit.predicate.as_str() {
+                "ontop" if es.bindings.get(a) == Some(&Binding::Agent) => {
+                    l.agent_floor.push(b);
+                    l.placed.push((a, b));
+                }
+                "ontop" | "inside" | "under" | "nextto" | "onfloor" => l.placed.push((a, b)),
+                "insource" | "filled" | "contains" | "covered" | "saturated" => {
+                    l.holds.push((a, b))
+                }
+                _ => {}
+            }
+        }
+        l
+    }
+
+    /// From the relations of `st` (a believed state): supports and containers, substance
+    /// masks, and the floor of the room the robot stands in.
+    fn state(es: &EpisodeStatic, st: &SimState) -> Self {
+        let index = |o: ObjId| es.bindings.iter().position(|b| *b == Binding::Obj(o));
+        let sub_index = |s: u8| es.bindings.iter().position(|b| *b == Binding::Substance(s));
+        let mut l = Links {
+            placed: vec![],
+            holds: vec![],
+            agent_floor: vec![],
+        };
+        for (i, b) in es.bindings.iter().enumerate() {
+            let Binding::Obj(o) = *b else { continue };
+            for dest in [st.container_of(es, o), st.support_of(es, o)]
+                .into_iter()
+                .flatten()
+            {
+                if let Some(j) = index(dest) {
+                    l.placed.push((i, j));
+                }
+            }
+            let s = st.st(o);
+            let mask = s.covered | s.saturated | s.filled | s.contains;
+            for k in 0..es.substances.len().min(16) {
+                if mask & (1 << k) != 0
+                    && let Some(j) = sub_index(k as u8)
+                {
+                    l.holds.push((i, j));
+                }
+            }
+        }
+        let room = dynaplan_memory::graph::room_at(es, st.robot.x, st.robot.y);
+        l.agent_floor = (0..es.bindings.len())
+            .filter(|&i| match es.bindings[i] {
+                Binding::Obj(f) => {
+                    let s = &es.objs[f as usize];
+                    s.kind == ObjKind::Floor && room.is_some() && s.room == room
+                }
+                _ => false,
+            })
+            .collect();
+        l
     }
 }
 
