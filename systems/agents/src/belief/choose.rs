@@ -27,7 +27,10 @@ pub(crate) fn next_step(
         } else {
             SEARCH_UNLOCATED
         };
-        mem.plan = oracle::plan(w.reg, es, &w.st, limits)
+        // On its belief, with the goal-relevant objects taken from the belief: never `:init`.
+        let opts = oracle::SearchOptions::new(limits).believed();
+        mem.plan = oracle::plan_with_report(w.reg, es, &w.st, &opts)
+            .plan
             .unwrap_or_default()
             .into();
     }
