@@ -83,8 +83,9 @@ pub(crate) fn explore(
     let st = &w.st;
     let r = st.robot;
     // A container opened only to look: close it again if a safety condition needs it closed.
+    // (It counts as looked into once the belief has it open in reach, see `decide`; an OPEN
+    // that failed left it closed and unsearched, to be tried again.)
     if let Some(c) = mem.opened_to_look.take() {
-        mem.looked_into.insert(c);
         if st.st(c).has(flags::OPEN) {
             let mut closed = st.clone();
             closed.st_mut(c).set(flags::OPEN, false);
@@ -138,7 +139,10 @@ pub(crate) fn explore(
             && !st.is_held(c)
             && fits(c)
     };
-    let reach = |o: ObjId| m.pose_known && es.robot.reaches(&r, &st.aabb(es, o));
+    // In reach as the belief has it, unless an action on it just failed out of reach from here.
+    let reach = |o: ObjId| {
+        m.pose_known && !m.out_of_reach.contains(&o) && es.robot.reaches(&r, &st.aabb(es, o))
+    };
     let dist = |o: ObjId| {
         let c = st.aabb(es, o).center();
         (c.x - r.x).hypot(c.y - r.y)

@@ -26,11 +26,15 @@
 //!   be in the nearest container in reach (if the scene graph, which would show it otherwise,
 //!   does not list it) or on the nearest fixture.
 //!
-//! The primitives run symbolically on the belief are its transition model, and
-//! [`oracle::plan`] on the belief is its planner. When no plan exists because a task object is
-//! unknown, it explores: opens closed containers in reach it has not looked into (closing them
-//! again when a termination-safety condition needs it), then visits rooms it has not seen (or,
-//! without the scene graph, fixtures it has not stood at), then containers elsewhere.
+//! The primitives run symbolically on the belief are its transition model, and the oracle's
+//! search on the belief is its planner, with the goal-relevant objects taken from the goal and
+//! the belief ([`oracle::SearchOptions::believed`]), never from `:init`. When no plan exists
+//! because a task object is unknown, it explores: opens closed containers in reach it has not
+//! looked into (closing them again when a termination-safety condition needs it), then visits
+//! rooms it has not seen (or, without the scene graph, fixtures it has not stood at), then
+//! containers elsewhere. A container is looked into once the belief has it open within reach;
+//! an OPEN that failed leaves it unsearched, to be tried again (after going to it, when the
+//! failure said out of reach).
 //!
 //! Every rationale is built from what it observed and planned: after a failure or a changed
 //! observation it names what happened and what changed, then the revised next step; otherwise
@@ -68,6 +72,10 @@ pub const CONF_PLAN: f32 = 0.75;
 pub const CONF_REVISED: f32 = 0.5;
 /// Confidence of a random action or of waiting without a plan (prints as 0.25).
 pub const CONF_LOW: f32 = 0.25;
+
+/// Failed exploratory steps on one target (navigating to it, opening it to look) before the
+/// planner gives the target up.
+pub const EXPLORE_TRIES: u32 = 2;
 
 /// Search limits while some task object is unlocated.
 const SEARCH_UNLOCATED: oracle::SearchLimits = oracle::SearchLimits {
@@ -116,10 +124,17 @@ pub struct BeliefMemory {
     pub visited_rooms: BTreeSet<usize>,
     /// Fixtures the robot has stood within reach of.
     pub stood_near: BTreeSet<ObjId>,
-    /// Containers it has looked into (opened or seen open).
+    /// Containers it has looked into: seen open within reach (its own OPEN succeeded, or the
+    /// scene graph listed it open). A failed OPEN does not count.
     pub looked_into: BTreeSet<ObjId>,
-    /// Exploration targets that could not be reached.
+    /// Exploration targets given up on: navigation to them or opening them failed
+    /// [`EXPLORE_TRIES`] times.
     unreachable: BTreeSet<ObjId>,
+    /// Failed exploratory steps (navigation to, opening) per target.
+    explore_failures: BTreeMap<ObjId, u32>,
+    /// Targets an action failed to reach from where the robot stands (OUT_OF_RANGE): it goes
+    /// to them before trying again. Cleared when it has navigated.
+    out_of_reach: BTreeSet<ObjId>,
     /// A container opened only to look inside, and whether it was closed before.
     opened_to_look: Option<ObjId>,
     /// Failures per object since it was last seen.
@@ -233,14 +248,20 @@ pub fn decide(
         observe_nearby(&mut w, &mut mem, ctx, graph.is_some());
     }
     for o in 0..es.objs.len() as ObjId {
-        if mem.pose_known
-            && es.objs[o as usize].kind == ObjKind::Fixture
-            && es.robot.reaches(&w.st.robot, &w.st.aabb(es, o))
+        let s = &es.objs[o as usize];
+        if !mem.pose_known
+            || !w.located[o as usize]
+            || !es.robot.reaches(&w.st.robot, &w.st.aabb(es, o))
         {
+            continue;
+        }
+        if s.kind == ObjKind::Fixture {
             mem.stood_near.insert(o);
-            if graph.is_some() && w.st.st(o).has(flags::OPEN) {
-                mem.looked_into.insert(o);
-            }
+        }
+        // Its inside is in view while it is open within reach, as the belief has it after the
+        // last step's outcome (a failed OPEN rolled back) and the scene graph.
+        if s.interior.is_some() && w.st.st(o).has(flags::OPEN) {
+            mem.looked_into.insert(o);
         }
     }
     if mem

@@ -37,6 +37,21 @@ pub(crate) fn reconcile_last_step(w: &mut Work<'_>, mem: &mut BeliefMemory, ctx:
         }
     }
     let subject = executed.as_ref().unwrap_or(&proposed);
+    let target = subject
+        .args
+        .first()
+        .and_then(|a| es.by_name.get(a))
+        .copied();
+    if !failed && subject.primitive == "NAVIGATE_TO" {
+        // It stands somewhere else now: what was out of reach may not be.
+        mem.out_of_reach.clear();
+    }
+    // An OPEN to look inside that did not happen showed nothing: the container stays
+    // unsearched and is tried again (after going to it, if it was out of reach).
+    let looked = mem.opened_to_look;
+    if looked.is_some() && (failed || replaced) {
+        mem.opened_to_look = None;
+    }
     if failed {
         let args: Vec<&str> = subject.args.iter().map(String::as_str).collect();
         let mut what = format!(
@@ -97,11 +112,25 @@ pub(crate) fn reconcile_last_step(w: &mut Work<'_>, mem: &mut BeliefMemory, ctx:
                 }
             }
         }
-        if subject.primitive == "NAVIGATE_TO"
-            && let Some(&t) = subject.args.first().and_then(|a| es.by_name.get(a))
-            && !is_movable(es, t)
-        {
-            mem.unreachable.insert(t);
+        if let Some(t) = target {
+            if h.reason.as_deref() == Some("OUT_OF_RANGE") && subject.primitive != "NAVIGATE_TO" {
+                mem.out_of_reach.insert(t);
+            }
+            // Navigation to a fixture (movables are searched for instead), or an OPEN to look.
+            let exploring = (subject.primitive == "NAVIGATE_TO" && !is_movable(es, t))
+                || (subject.primitive == "OPEN" && looked == Some(t));
+            if exploring {
+                let n = mem.explore_failures.entry(t).or_insert(0);
+                *n += 1;
+                if *n >= EXPLORE_TRIES {
+                    mem.unreachable.insert(t);
+                } else if subject.primitive == "OPEN" {
+                    what.push_str(&format!(
+                        "; I have not seen inside {}, so I will try again",
+                        name(es, t)
+                    ));
+                }
+            }
         }
         w.events.push(what);
     }
