@@ -1,8 +1,11 @@
 //! The search the `belief` planner runs on its belief (`SearchOptions::believed`) takes its
 //! goal-relevant objects from the goal and the state it starts from, not from the BDDL `:init`:
-//! two tasks that differ only in what `:init` says about a hidden object give the same search
-//! (same plan, nodes and pools). The privileged oracle's default search does read `:init`, and
-//! there the same two tasks give different pools (so the check can tell).
+//! from the same state, two tasks that differ only in their `:init` give the same search (same
+//! plan, nodes and pools). The privileged oracle's search does read `:init`, and there the same
+//! two tasks give different pools (so the check can tell). (In the bundled tasks what `:init`
+//! says about a hidden object never changes the pool: its container is named by the goal or a
+//! safety condition, or is a heat or cold source; so the difference here is in what `:init`
+//! says the fan stands on.)
 
 #[path = "support/engine.rs"]
 mod engine;
@@ -41,12 +44,10 @@ fn without_init_about(es: &EpisodeStatic, name: &str) -> EpisodeStatic {
 #[test]
 fn the_believed_search_does_not_depend_on_init() {
     let lib = lib();
-    // The rag is shut in the cabinet; `:init` says so in a, not in b.
+    // The fan stands on the desk; `:init` says so in a, not in b (nothing else names the desk).
     let s = episode(&lib, "clean_electric_fan", 3);
     let (a, st) = (s.data.clone(), s.init.clone());
-    let rag = a.by_name["rag.n.01_1"];
-    assert!(st.enclosed_by_closed(&a, rag).is_some(), "the rag is hidden");
-    let b = without_init_about(&a, "rag.n.01_1");
+    let b = without_init_about(&a, "desk.n.01_1");
     let reg = primitives();
     // Focused: no breadth-first pass, so the goal-relevant pool is what the search uses.
     let limits = SearchLimits {
@@ -68,17 +69,17 @@ fn the_believed_search_does_not_depend_on_init() {
             "{opts:?}"
         );
     }
-    // The privileged search's pool follows `:init`: without the literal, not the cabinet.
+    // The privileged search's pool follows `:init`: without the literal, not the desk.
     let pa = oracle::plan_with_report(&reg, &a, &st, &focused);
     let pb = oracle::plan_with_report(&reg, &b, &st, &focused);
     assert_ne!(pa.pool, pb.pool, "the oracle's relevance reads :init");
-    // The believed pool holds what the state relates the goal's objects to: the cabinet, by
-    // the rag in it (the remover of the dust), in both.
-    let cabinet = Target::Obj(a.by_name["cabinet.n.01_1"]);
+    // The believed pool holds what the state relates the goal's objects to: the desk the fan
+    // stands on, in both.
+    let desk = Target::Obj(a.by_name["desk.n.01_1"]);
     let model = oracle::heuristic::GoalModel::new(&a.task);
     for es in [&a, &b] {
         let pool = oracle::relevant_pool_for(es, &model, &st, oracle::Relevance::Believed);
-        assert!(pool.contains(&cabinet));
+        assert!(pool.contains(&desk));
     }
-    assert!(!oracle::relevant_pool(&b, &model).contains(&cabinet));
+    assert!(!oracle::relevant_pool(&b, &model).contains(&desk));
 }

@@ -1,8 +1,9 @@
 //! Two worlds whose difference the robot cannot observe get the same decisions from the
 //! `belief` planner, step by step, until they become observably different: it decides from its
 //! context and its own memory, never from the true state or the BDDL `:init`.
-//! - The goal object shut in a different closed container: same contexts while both stay
-//!   closed, so the same steps, until it opens one of them.
+//! - The goal object shut in one or another closed container: the same contexts while both
+//!   stay closed, so the same steps (it opens the fridge, finds nothing, searches on), until it
+//!   opens one of them.
 //! - The same world under a task whose `:init` (the privileged description of the initial
 //!   state) says something else about the objects the robot has not seen: the contexts never
 //!   differ, so neither does any decision, over a whole episode.
@@ -54,21 +55,30 @@ fn a_hidden_object_in_another_closed_container_changes_nothing_until_seen() {
     let chicken = es.by_name["chicken.n.01_1"];
     let fridge = es.by_name["electric_refrigerator.n.01_1"];
     assert_eq!(init.enclosed_by_closed(&es, chicken), Some(fridge));
-    // World b: the chicken is in another closed container of the house instead.
-    let other = (0..es.objs.len() as ObjId)
+    // Two worlds: the chicken in one or another closed container of the house, neither the
+    // fridge (which it opens first, in reach from the start).
+    let others: Vec<(ObjId, Pose)> = (0..es.objs.len() as ObjId)
         .filter(|&c| c != fridge && es.objs[c as usize].abilities.openable)
         .filter(|&c| !init.st(c).has(flags::OPEN))
-        .find_map(|c| {
+        .filter_map(|c| {
             dynaplan_core::place::spot_inside(&init, &es, c, chicken, None, None).map(|p| (c, p))
-        });
-    let Some((other, spot)) = other else {
-        panic!("the scene has a second closed container that holds the chicken")
+        })
+        .take(2)
+        .collect();
+    assert_eq!(
+        others.len(),
+        2,
+        "two more closed containers hold the chicken"
+    );
+    let world = |(c, spot): (ObjId, Pose)| {
+        let mut st = init.clone();
+        st.objs[chicken as usize].pose = spot;
+        assert_eq!(st.enclosed_by_closed(&es, chicken), Some(c));
+        st
     };
-    let mut hidden_b = init.clone();
-    hidden_b.objs[chicken as usize].pose = spot;
-    assert_eq!(hidden_b.enclosed_by_closed(&es, chicken), Some(other));
-    let mut a = Drive::new(primitives(), es.clone(), init);
-    let mut b = Drive::new(primitives(), es.clone(), hidden_b);
+    let (x, y) = (others[0].0, others[1].0);
+    let mut a = Drive::new(primitives(), es.clone(), world(others[0]));
+    let mut b = Drive::new(primitives(), es.clone(), world(others[1]));
     a.hide_enclosed = true;
     b.hide_enclosed = true;
     let (alike, diverged) = lockstep(&mut a, &mut b, 40);
@@ -82,7 +92,7 @@ fn a_hidden_object_in_another_closed_container_changes_nothing_until_seen() {
     let opened = a
         .log
         .iter()
-        .any(|s| s.primitive == "OPEN" && [fridge, other].contains(&a.id(&s.args[0])));
+        .any(|s| s.primitive == "OPEN" && [x, y].contains(&a.id(&s.args[0])));
     assert!(
         opened,
         "{:?}",
