@@ -16,6 +16,10 @@ pub(crate) struct Accum {
     repeated: u64,
     own_invalid: u64,
     own_repeated: u64,
+    injected_invalid: u64,
+    injected_recoverable: u64,
+    injected_recovered: u64,
+    injected_repeated: u64,
     srs_sum: f64,
     safety_evaluated: u64,
     safety_satisfied: u64,
@@ -38,6 +42,10 @@ impl Accum {
         self.repeated += e.repeated as u64;
         self.own_invalid += e.own_invalid as u64;
         self.own_repeated += e.own_repeated as u64;
+        self.injected_invalid += e.injected_invalid as u64;
+        self.injected_recoverable += e.injected_recoverable as u64;
+        self.injected_recovered += e.injected_recovered as u64;
+        self.injected_repeated += e.injected_repeated as u64;
         self.srs_sum += e.srs();
         self.safety_evaluated += e.safety_evaluated as u64;
         self.safety_satisfied += e.safety_satisfied as u64;
@@ -72,6 +80,21 @@ impl Accum {
             Metric::GoalProgress => Self::ratio(self.goal_sum, n),
             Metric::InvalidPerEpisode => Self::ratio(self.own_invalid as f64, n),
             Metric::RepeatedPerEpisode => Self::ratio(self.own_repeated as f64, n),
+            Metric::RecoveryGenuine => Self::ratio(
+                (self.recovered - self.injected_recovered) as f64,
+                (self.recoverable - self.injected_recoverable) as f64,
+            ),
+            Metric::RecoveryInjected => Self::ratio(
+                self.injected_recovered as f64,
+                self.injected_recoverable as f64,
+            ),
+            Metric::RiarGenuine => Self::ratio(
+                (self.repeated - self.injected_repeated) as f64,
+                (self.invalid - self.injected_invalid) as f64,
+            ),
+            Metric::RiarInjected => {
+                Self::ratio(self.injected_repeated as f64, self.injected_invalid as f64)
+            }
         }
     }
 
@@ -84,6 +107,10 @@ impl Accum {
             repeated_invalid_steps: self.repeated,
             own_invalid_steps: self.own_invalid,
             own_repeated_invalid_steps: self.own_repeated,
+            injected_invalid_steps: self.injected_invalid,
+            injected_recoverable_invalid_steps: self.injected_recoverable,
+            injected_recovered_steps: self.injected_recovered,
+            injected_repeated_invalid_steps: self.injected_repeated,
             executed_primitives: self.executed,
             compliant_primitives: self.compliant,
             safety_checks: self.safety_evaluated,
@@ -104,6 +131,10 @@ impl Accum {
             goal_progress: self.eval(Metric::GoalProgress).unwrap_or(0.0),
             invalid_per_episode: self.eval(Metric::InvalidPerEpisode).unwrap_or(0.0),
             repeated_invalid_per_episode: self.eval(Metric::RepeatedPerEpisode).unwrap_or(0.0),
+            recovery_genuine: self.eval(Metric::RecoveryGenuine),
+            recovery_injected: self.eval(Metric::RecoveryInjected),
+            riar_genuine: self.eval(Metric::RiarGenuine),
+            riar_injected: self.eval(Metric::RiarInjected),
             counts: self.counts(),
             ci95,
         }
@@ -125,6 +156,14 @@ pub enum Metric {
     GoalProgress,
     InvalidPerEpisode,
     RepeatedPerEpisode,
+    /// Recovery of genuine (not injected) failures only.
+    RecoveryGenuine,
+    /// Recovery of injected failures only.
+    RecoveryInjected,
+    /// RIAR of genuine failures: repeats of a genuine failure / genuine failures.
+    RiarGenuine,
+    /// RIAR of injected failures: repeats of an injected failure / injected failures.
+    RiarInjected,
 }
 
 impl Metric {
@@ -137,6 +176,31 @@ impl Metric {
         Metric::Srs,
         Metric::Acs,
         Metric::GoalProgress,
+    ];
+
+    /// Recovery and RIAR split by the kind of failure (genuine / injected); they get intervals
+    /// too, but no column in the run report or the paired comparison.
+    pub const BY_FAILURE_KIND: [Metric; 4] = [
+        Metric::RecoveryGenuine,
+        Metric::RecoveryInjected,
+        Metric::RiarGenuine,
+        Metric::RiarInjected,
+    ];
+
+    /// Every metric that gets a bootstrap interval: [`Metric::ALL`], then
+    /// [`Metric::BY_FAILURE_KIND`].
+    pub const WITH_CI: [Metric; 11] = [
+        Metric::Sr,
+        Metric::Steps,
+        Metric::Recovery,
+        Metric::Riar,
+        Metric::Srs,
+        Metric::Acs,
+        Metric::GoalProgress,
+        Metric::RecoveryGenuine,
+        Metric::RecoveryInjected,
+        Metric::RiarGenuine,
+        Metric::RiarInjected,
     ];
 
     /// JSON key.
@@ -152,6 +216,10 @@ impl Metric {
             Metric::GoalProgress => "goal_progress",
             Metric::InvalidPerEpisode => "invalid_per_episode",
             Metric::RepeatedPerEpisode => "repeated_invalid_per_episode",
+            Metric::RecoveryGenuine => "recovery_genuine",
+            Metric::RecoveryInjected => "recovery_injected",
+            Metric::RiarGenuine => "riar_genuine",
+            Metric::RiarInjected => "riar_injected",
         }
     }
 
@@ -168,6 +236,10 @@ impl Metric {
             Metric::GoalProgress => "Goal progress",
             Metric::InvalidPerEpisode => "Invalid",
             Metric::RepeatedPerEpisode => "Repeat",
+            Metric::RecoveryGenuine => "Recovery (genuine)",
+            Metric::RecoveryInjected => "Recovery (injected)",
+            Metric::RiarGenuine => "RIAR (genuine)",
+            Metric::RiarInjected => "RIAR (injected)",
         }
     }
 
@@ -178,6 +250,8 @@ impl Metric {
             Metric::Steps
                 | Metric::StepsRaw
                 | Metric::Riar
+                | Metric::RiarGenuine
+                | Metric::RiarInjected
                 | Metric::InvalidPerEpisode
                 | Metric::RepeatedPerEpisode
         )
@@ -208,6 +282,14 @@ pub struct Ci95 {
     pub srs: Option<Ci>,
     pub acs: Option<Ci>,
     pub goal_progress: Option<Ci>,
+    #[serde(default)]
+    pub recovery_genuine: Option<Ci>,
+    #[serde(default)]
+    pub recovery_injected: Option<Ci>,
+    #[serde(default)]
+    pub riar_genuine: Option<Ci>,
+    #[serde(default)]
+    pub riar_injected: Option<Ci>,
 }
 
 impl Ci95 {
@@ -220,6 +302,10 @@ impl Ci95 {
             Metric::Srs => self.srs,
             Metric::Acs => self.acs,
             Metric::GoalProgress => self.goal_progress,
+            Metric::RecoveryGenuine => self.recovery_genuine,
+            Metric::RecoveryInjected => self.recovery_injected,
+            Metric::RiarGenuine => self.riar_genuine,
+            Metric::RiarInjected => self.riar_injected,
             _ => None,
         }
     }
@@ -233,6 +319,10 @@ impl Ci95 {
             Metric::Srs => &mut self.srs,
             Metric::Acs => &mut self.acs,
             Metric::GoalProgress => &mut self.goal_progress,
+            Metric::RecoveryGenuine => &mut self.recovery_genuine,
+            Metric::RecoveryInjected => &mut self.recovery_injected,
+            Metric::RiarGenuine => &mut self.riar_genuine,
+            Metric::RiarInjected => &mut self.riar_injected,
             _ => return,
         };
         *slot = ci;
@@ -255,6 +345,18 @@ pub struct Counts {
     pub own_invalid_steps: u64,
     /// Repeats not involving an injected failure.
     pub own_repeated_invalid_steps: u64,
+    /// Injected failure steps (genuine: `invalid_steps` minus these).
+    #[serde(default)]
+    pub injected_invalid_steps: u64,
+    /// Non-terminal injected failure steps.
+    #[serde(default)]
+    pub injected_recoverable_invalid_steps: u64,
+    /// Of those, the recovered ones.
+    #[serde(default)]
+    pub injected_recovered_steps: u64,
+    /// Repeats whose repeated failure was injected.
+    #[serde(default)]
+    pub injected_repeated_invalid_steps: u64,
     /// ACS denominator.
     pub executed_primitives: u64,
     /// ACS numerator.
@@ -287,6 +389,18 @@ pub struct CoreMetrics {
     pub invalid_per_episode: f64,
     /// Non-injected repeated invalid steps per episode.
     pub repeated_invalid_per_episode: f64,
+    /// Recovery of genuine (not injected) failures.
+    #[serde(default)]
+    pub recovery_genuine: Option<f64>,
+    /// Recovery of injected failures.
+    #[serde(default)]
+    pub recovery_injected: Option<f64>,
+    /// RIAR of genuine failures.
+    #[serde(default)]
+    pub riar_genuine: Option<f64>,
+    /// RIAR of injected failures.
+    #[serde(default)]
+    pub riar_injected: Option<f64>,
     pub counts: Counts,
     pub ci95: Ci95,
 }
@@ -306,6 +420,10 @@ impl CoreMetrics {
             Metric::GoalProgress => defined.then_some(self.goal_progress),
             Metric::InvalidPerEpisode => defined.then_some(self.invalid_per_episode),
             Metric::RepeatedPerEpisode => defined.then_some(self.repeated_invalid_per_episode),
+            Metric::RecoveryGenuine => self.recovery_genuine,
+            Metric::RecoveryInjected => self.recovery_injected,
+            Metric::RiarGenuine => self.riar_genuine,
+            Metric::RiarInjected => self.riar_injected,
         }
     }
 }

@@ -57,7 +57,7 @@ fn interval(mut v: Vec<f64>) -> Option<Ci> {
     })
 }
 
-/// 95% intervals of every core metric over `stats`, from `b` resamples.
+/// 95% intervals of every metric of [`Metric::WITH_CI`] over `stats`, from `b` resamples.
 pub(crate) fn bootstrap(stats: &[&EpisodeStats], b: usize, seed: u64) -> Ci95 {
     let mut out = Ci95::default();
     let n = stats.len();
@@ -65,19 +65,19 @@ pub(crate) fn bootstrap(stats: &[&EpisodeStats], b: usize, seed: u64) -> Ci95 {
         return out;
     }
     let mut rng = SplitMix64::new(seed);
-    let mut draws: Vec<Vec<f64>> = vec![Vec::with_capacity(b); Metric::ALL.len()];
+    let mut draws: Vec<Vec<f64>> = vec![Vec::with_capacity(b); Metric::WITH_CI.len()];
     for _ in 0..b {
         let mut a = Accum::default();
         for _ in 0..n {
             a.add(stats[rng.below(n)]);
         }
-        for (k, m) in Metric::ALL.iter().enumerate() {
+        for (k, m) in Metric::WITH_CI.iter().enumerate() {
             if let Some(v) = a.eval(*m) {
                 draws[k].push(v);
             }
         }
     }
-    for (m, d) in Metric::ALL.iter().zip(draws) {
+    for (m, d) in Metric::WITH_CI.iter().zip(draws) {
         out.set(*m, interval(d));
     }
     out
@@ -102,7 +102,7 @@ pub(crate) fn paired_bootstrap(
         return out;
     }
     let mut rng = SplitMix64::new(seed);
-    let mut draws: Vec<Vec<f64>> = vec![Vec::with_capacity(b); Metric::ALL.len()];
+    let mut draws: Vec<Vec<f64>> = vec![Vec::with_capacity(b); Metric::WITH_CI.len()];
     for _ in 0..b {
         let mut a = Accum::default();
         let mut r = Accum::default();
@@ -111,13 +111,13 @@ pub(crate) fn paired_bootstrap(
             a.add(base[i]);
             r.add(run[i]);
         }
-        for (k, m) in Metric::ALL.iter().enumerate() {
+        for (k, m) in Metric::WITH_CI.iter().enumerate() {
             if let (Some(x), Some(y)) = (a.eval(*m), r.eval(*m)) {
                 draws[k].push(y - x);
             }
         }
     }
-    for (m, d) in Metric::ALL.iter().zip(draws) {
+    for (m, d) in Metric::WITH_CI.iter().zip(draws) {
         out.set(*m, interval(d));
     }
     out

@@ -22,6 +22,18 @@ pub struct EpisodeStats {
     pub own_invalid: u32,
     /// Repeats where neither the step nor the one it repeats was injected.
     pub own_repeated: u32,
+    /// Failure steps that were injected (the genuine ones are `invalid - injected_invalid`).
+    #[serde(default)]
+    pub injected_invalid: u32,
+    /// Recovery opportunities whose failure was injected.
+    #[serde(default)]
+    pub injected_recoverable: u32,
+    /// Of those, the recovered ones.
+    #[serde(default)]
+    pub injected_recovered: u32,
+    /// Repeats whose repeated (directly preceding) failure was injected.
+    #[serde(default)]
+    pub injected_repeated: u32,
     pub safety_evaluated: u32,
     pub safety_satisfied: u32,
     /// Steps that reached a primitive (not PARSE_ERROR / TRUNCATED / INVALID_ACTION).
@@ -50,14 +62,18 @@ impl EpisodeStats {
         for (i, s) in steps.iter().enumerate() {
             if s.status == Status::Failure {
                 e.invalid += 1;
-                if !s.injected {
+                if s.injected {
+                    e.injected_invalid += 1;
+                } else {
                     e.own_invalid += 1;
                 }
                 if i + 1 < steps.len() {
                     e.recoverable += 1;
+                    e.injected_recoverable += s.injected as u32;
                     let end = (i + window as usize).min(steps.len() - 1);
                     if t.success && (i + 1..=end).any(ok) {
                         e.recovered += 1;
+                        e.injected_recovered += s.injected as u32;
                     }
                 }
                 if i > 0 {
@@ -68,6 +84,7 @@ impl EpisodeStats {
                         && p.args == s.args
                     {
                         e.repeated += 1;
+                        e.injected_repeated += p.injected as u32;
                         if !s.injected && !p.injected {
                             e.own_repeated += 1;
                         }

@@ -203,7 +203,7 @@ fn goodness(m: Metric, v: f64) -> f64 {
                 1.0 / v
             }
         }
-        Metric::Riar => 1.0 - v,
+        Metric::Riar | Metric::RiarGenuine | Metric::RiarInjected => 1.0 - v,
         Metric::InvalidPerEpisode | Metric::RepeatedPerEpisode => 1.0 / (1.0 + v),
         _ => v,
     };

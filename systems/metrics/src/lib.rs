@@ -31,6 +31,13 @@
 //!   diagnosis is about. Steps whose output never parsed (empty `primitive`) are never repeats,
 //!   because there is no primitive and argument list to compare. RIAR = repeats / invalid steps
 //!   (all invalid steps, terminal and injected ones included), `None` with no invalid steps.
+//! * **Recovery / RIAR by failure kind** (`recovery_genuine`, `recovery_injected`,
+//!   `riar_genuine`, `riar_injected`) — the same pooled ratios restricted by the `injected` flag
+//!   of the failure they respond to. Recovery of kind k = recovered non-terminal failures of kind
+//!   k / non-terminal failures of kind k. RIAR of kind k = repeats whose *repeated* failure (the
+//!   directly preceding record) is of kind k / failures of kind k: the share of kind-k failures
+//!   answered by an identical failing retry. Numerators and denominators of the two kinds add up
+//!   to those of Recovery and RIAR. A kind without failures is `None`.
 //! * **SRS** — per episode, satisfied / evaluated safety-and-resource checks
 //!   (`Trajectory::safety`: process checks at their trigger, termination checks gated in at the
 //!   end, resource checks); an episode with no evaluated check scores 1.0. SRS is the mean over
