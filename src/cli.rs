@@ -393,9 +393,13 @@ pub(crate) enum ImportCmd {
 
 #[derive(Subcommand)]
 pub(crate) enum ExperimentCmd {
-    /// Staged SFT of DynaPlanner-small: stage-1 synthesis on the train split, training, stage-2
-    /// synthesis with the stage-1 model under guard and DynaPerturb, training from stage 1, the
-    /// guard ablation, and the paired evaluation of base / stage 1 / stage 2 on val and test.
+    /// The matched staged-SFT experiment of DynaPlanner-small: stage-1 synthesis (noisy belief,
+    /// built-in guard, no perturbation) and training; three stage-2 variants from the stage-1
+    /// checkpoint on the same number of SFT samples and epochs (nominal: guard without
+    /// perturbation; DynaPerturb without guard; DynaPerturb with guard); a learning curve, a
+    /// memory ablation, and the paired evaluation of base / belief / stage 1 / the variants on
+    /// val and test with DynaPerturb on. Writes report.md, report.json (same seed, same bytes)
+    /// and timing.json (wall times).
     StagedSft {
         #[arg(long)]
         out: PathBuf,
@@ -405,18 +409,28 @@ pub(crate) enum ExperimentCmd {
         force: bool,
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Training epochs per stage.
-        #[arg(long, default_value_t = 20)]
-        epochs: usize,
-        /// Episodes per synthesis stage (default: one per train combination).
+        /// The smallest sizes that run every phase (6 episodes per synthesis, 2 combinations
+        /// per evaluation split once, 3 epochs, 50 resamples); the size flags override them.
+        #[arg(long)]
+        quick: bool,
+        /// Training epochs of every stage and variant [default: 20].
+        #[arg(long)]
+        epochs: Option<usize>,
+        /// Episodes per synthesis run [default: one per train combination].
         #[arg(long, value_parser = parse_episodes)]
         episodes: Option<usize>,
-        /// Evaluation episodes per combination of val and test.
-        #[arg(long, default_value_t = 1)]
-        eval_repeats: usize,
-        /// Bootstrap resamples.
-        #[arg(long, default_value_t = 2000)]
-        bootstrap: usize,
+        /// Evaluation episodes per val/test combination, each with its own seed [default: 3].
+        #[arg(long)]
+        eval_repeats: Option<usize>,
+        /// Evaluate at most N combinations per split, evenly spread [default: all].
+        #[arg(long)]
+        eval_combos: Option<usize>,
+        /// Bootstrap resamples [default: 2000].
+        #[arg(long)]
+        bootstrap: Option<usize>,
+        /// Worker threads of the runs (1..=256; the results do not depend on it).
+        #[arg(long, default_value_t = 2, value_parser = parse_threads)]
+        threads: usize,
         #[command(flatten)]
         common: Common,
     },

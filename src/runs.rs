@@ -328,29 +328,39 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                     out,
                     force,
                     seed,
+                    quick,
                     epochs,
                     episodes,
                     eval_repeats,
+                    eval_combos,
                     bootstrap,
+                    threads,
                     common,
                 },
         } => {
             let lib = load_library(&assets(&common))?;
             dynaplan::jobs::prepare_out(&out, dynaplan::jobs::outputs::EXPERIMENT, force, false)?;
+            let d = if quick {
+                dynaplan::experiment::StagedSftOptions::quick()
+            } else {
+                dynaplan::experiment::StagedSftOptions::default()
+            };
             let opts = dynaplan::experiment::StagedSftOptions {
                 seed,
-                epochs,
-                episodes,
-                eval_repeats,
-                bootstrap,
-                ..Default::default()
+                epochs: epochs.unwrap_or(d.epochs),
+                episodes: episodes.or(d.episodes),
+                eval_repeats: eval_repeats.unwrap_or(d.eval_repeats),
+                eval_combos: eval_combos.or(d.eval_combos),
+                bootstrap: bootstrap.unwrap_or(d.bootstrap),
+                threads,
+                ..d
             };
             let r = dynaplan::experiment::staged_sft(&lib, &out, &opts, |phase| {
                 eprintln!("staged-sft: {phase}")
             })?;
             print!("{}", r.table);
             println!(
-                "wrote {}/report.md (took {:.0} s)",
+                "wrote {}/report.md, report.json, timing.json (took {:.0} s)",
                 out.display(),
                 r.seconds
             );

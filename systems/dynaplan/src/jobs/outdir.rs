@@ -106,7 +106,15 @@ pub mod outputs {
         "eval_belief_no_episodic",
         "comparison.md",
     ];
-    pub const EXPERIMENT: &[&str] = &["models", "synth_*", "eval_*", "report.md"];
+    pub const EXPERIMENT: &[&str] = &[
+        "models",
+        "synth_*",
+        "eval_*",
+        "stage2_data",
+        "report.md",
+        "report.json",
+        "timing.json",
+    ];
 }
 
 pub(crate) fn owned_by(name: &str, owned: &[&str]) -> bool {
