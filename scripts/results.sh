@@ -39,9 +39,11 @@ for s in ("stage1", "stage2"):
           "kept_recovery_steps", j["kept_recovery_steps"], "perturbations", j["perturbations"],
           "guard", j["guard"]["per_category"])
 PY
-# 6. Staged SFT of DynaPlanner-small (dynaplan_learn): stage-1 data -> train -> stage-2 data with
-#    the stage-1 model (guard + DynaPerturb) -> train from stage 1, plus the guard ablation;
-#    base / stage 1 / stage 2 evaluated paired on val and test. Table: $out/staged_sft/report.md.
+# 6. Matched staged SFT of DynaPlanner-small (dynaplan_learn): stage-1 data -> train -> three
+#    stage-2 variants from the stage-1 checkpoint (nominal, perturbed w/o guard, full) on the
+#    same number of samples and epochs, a learning curve and a memory ablation; evaluated
+#    paired on val and test (3 episodes per combination). Tables: $out/staged_sft/report.md
+#    (numbers also in report.json; wall times in timing.json).
 if [[ -z ${SKIP_EXPERIMENT:-} ]]; then
   $d experiment staged-sft --seed 1 --force --out "$out/staged_sft"
 fi
