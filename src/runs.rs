@@ -245,6 +245,17 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                 summary["guard"]["corrections"],
                 job.out.display()
             );
+            let b = &summary["perturbation_budget"];
+            if !b.is_null() {
+                println!(
+                    "perturbation budget: {} of {} episodes got exactly one environment- and one execution-level perturbation ({:.1}%); {} of {} environment changes adverse",
+                    b["episodes_with_exactly_one_of_each"],
+                    summary["episodes"],
+                    b["share"].as_f64().unwrap_or(0.0) * 100.0,
+                    b["adverse_environment_events"],
+                    b["environment_events"],
+                );
+            }
             for l in dynaplan::sft_check::check(&job.out)?.summary_lines() {
                 println!("{l}");
             }

@@ -156,13 +156,7 @@ fn collect() -> Sets {
 fn every_injected_failure_is_a_genuine_failure_of_its_primitive() {
     let sets = collect();
     let hit: BTreeSet<&str> = sets.injected.keys().map(String::as_str).collect();
-    for p in [
-        "GRASP",
-        "PLACE_ON_TOP",
-        "PLACE_INSIDE",
-        "OPEN",
-        "CLOSE",
-    ] {
+    for p in ["GRASP", "PLACE_ON_TOP", "PLACE_INSIDE", "OPEN", "CLOSE"] {
         assert!(
             hit.contains(p),
             "no injection on {p}: the test would prove nothing"
