@@ -85,40 +85,40 @@ pub(crate) fn explore(
     // A container opened only to look: close it again if a safety condition needs it closed.
     // (It counts as looked into once the belief has it open in reach, see `decide`; an OPEN
     // that failed left it closed and unsearched, to be tried again.)
-    if let Some(c) = mem.opened_to_look.take() {
-        if st.st(c).has(flags::OPEN) {
-            let mut closed = st.clone();
-            closed.st_mut(c).set(flags::OPEN, false);
-            let f_now = SimFacts { st, es };
-            let f_closed = SimFacts { st: &closed, es };
-            let lits = goal_literals(es);
-            let goal_now = es.task.compiled.conjunct_truths(&f_now);
-            let goal_closed = es.task.compiled.conjunct_truths(&f_closed);
-            let needs = (0..goal_now.len())
-                .find(|&i| goal_closed[i] && !goal_now[i])
-                .map(|i| {
-                    format!(
-                        "the goal wants {}",
-                        lits.get(i).cloned().unwrap_or_default()
-                    )
-                })
-                .or_else(|| {
-                    es.task
-                        .termination
-                        .iter()
-                        .zip(&es.task.sidecar.termination_safety)
-                        .find(|(t, _)| t.eval(&f_closed) && !t.eval(&f_now))
-                        .map(|(_, t)| format!("\"{}\"", t.description))
-                });
-            if let Some(why) = needs {
-                return (
-                    Action::new("CLOSE", &[name(es, c)]),
-                    format!(
-                        "{missing} is not inside {}; closing it again, since {why}",
-                        name(es, c)
-                    ),
-                );
-            }
+    if let Some(c) = mem.opened_to_look.take()
+        && st.st(c).has(flags::OPEN)
+    {
+        let mut closed = st.clone();
+        closed.st_mut(c).set(flags::OPEN, false);
+        let f_now = SimFacts { st, es };
+        let f_closed = SimFacts { st: &closed, es };
+        let lits = goal_literals(es);
+        let goal_now = es.task.compiled.conjunct_truths(&f_now);
+        let goal_closed = es.task.compiled.conjunct_truths(&f_closed);
+        let needs = (0..goal_now.len())
+            .find(|&i| goal_closed[i] && !goal_now[i])
+            .map(|i| {
+                format!(
+                    "the goal wants {}",
+                    lits.get(i).cloned().unwrap_or_default()
+                )
+            })
+            .or_else(|| {
+                es.task
+                    .termination
+                    .iter()
+                    .zip(&es.task.sidecar.termination_safety)
+                    .find(|(t, _)| t.eval(&f_closed) && !t.eval(&f_now))
+                    .map(|(_, t)| format!("\"{}\"", t.description))
+            });
+        if let Some(why) = needs {
+            return (
+                Action::new("CLOSE", &[name(es, c)]),
+                format!(
+                    "{missing} is not inside {}; closing it again, since {why}",
+                    name(es, c)
+                ),
+            );
         }
     }
     // What it remembers, read-only for the choices below.
