@@ -336,21 +336,28 @@ fn an_open_appliance_that_only_runs_closed_is_not_switched_on() {
 
 #[test]
 fn navigation_failure_hits_only_navigations_that_would_succeed() {
+    let mut hits = 0;
     for task in ["clean_microwave", "store_milk"] {
         let (es, states, reg) = states_along(task);
         for st in states.iter().take(3) {
             for a in probe_actions(&es) {
                 let c = cx(&reg, &es, st, Some(&a), None);
                 let cands = NavigationFailure.candidates(&c);
+                // Only a navigation that would succeed, and only where a pose short of the
+                // target exists (the drift must be true).
                 let want = a.primitive == "NAVIGATE_TO" && c.would_succeed(&a);
-                assert_eq!(!cands.is_empty(), want, "{task}: {a}");
+                assert!(cands.is_empty() || want, "{task}: {a}");
+                hits += cands.len();
                 for p in &cands {
                     assert_eq!(param(p, "target"), a.args[0]);
                     let (reason, msg, _) = inject(NavigationFailure.apply(&c, p, &mut rng()));
-                    assert_eq!(reason, Reason::NavFailed);
+                    assert_eq!(reason, Reason::ExecutionFailed);
                     assert_eq!(
                         msg,
-                        format!("no reachable standing pose near {}", a.args[0])
+                        format!(
+                            "the base drifted and stopped short of {0}; {0} is out of reach from where it stands",
+                            a.args[0]
+                        )
                     );
                     assert!(dynaplan_guard::is_observable_text(&msg), "{msg}");
                 }
@@ -362,6 +369,7 @@ fn navigation_failure_hits_only_navigations_that_would_succeed() {
             "no action, no failure"
         );
     }
+    assert!(hits >= 4, "only {hits} drifts: the test proves little");
 }
 
 #[test]

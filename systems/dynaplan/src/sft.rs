@@ -193,7 +193,7 @@ pub fn is_target(s: &StepRecord) -> bool {
     !s.primitive.is_empty()
         && !s.guard.as_ref().is_some_and(|g| g.detour)
         && s.source != dynaplan_agents::belief::NOISE_SOURCE
-        && !(s.status == Status::Failure && !s.injected)
+        && (s.status != Status::Failure || s.injected)
 }
 
 /// Whether a step's rationale is a learned policy's printout rather than reasoning (the

@@ -275,7 +275,11 @@ impl Perturbation for NavigationFailure {
     }
     fn candidates(&self, cx: &PerturbCx) -> Vec<Params> {
         match cx.action {
-            Some(a) if a.primitive == "NAVIGATE_TO" && cx.would_succeed(a) => {
+            Some(a)
+                if a.primitive == "NAVIGATE_TO"
+                    && cx.would_succeed(a)
+                    && inject(cx, a).is_some() =>
+            {
                 vec![params(&[("target", a.args.first().map_or("", |s| s))])]
             }
             _ => vec![],
@@ -327,7 +331,11 @@ impl Perturbation for ActionForcedFailure {
     }
     fn candidates(&self, cx: &PerturbCx) -> Vec<Params> {
         match cx.action {
-            Some(a) if FORCEABLE.contains(&a.primitive.as_str()) && cx.would_succeed(a) => {
+            Some(a)
+                if FORCEABLE.contains(&a.primitive.as_str())
+                    && cx.would_succeed(a)
+                    && inject(cx, a).is_some() =>
+            {
                 vec![params(&[("action", &a.to_string())])]
             }
             _ => vec![],
