@@ -61,7 +61,7 @@ fn kept_world_changes_lengthen_the_plan_and_harmless_ones_are_refused() {
                     let got = try_world(
                         t,
                         &cx,
-                        &[c.clone()],
+                        std::slice::from_ref(&c),
                         &mut rng.clone(),
                         &cache,
                         LIMITS,

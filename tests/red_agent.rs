@@ -117,22 +117,32 @@ fn red_agent_runs_replay_from_their_log_without_the_server() {
     let server = last_choice_server(Arc::default());
     // With physics: placements settle while the episode waits for the red agent's reply, and
     // the replay (which never waits) must settle them the same way.
-    // Seed 3 has environment slots right after placements (checked below).
-    let results = perturbed_run_with(Some(&server), Some(&log), ExecMode::Physical, 3);
+    // The case that matters: an environment slot right after a placement that had to settle.
+    // The first seed from 3 on whose run has one is used (a seed's schedule depends on which
+    // world changes are adverse).
+    let after_place = |results: &[EpisodeResult]| {
+        results.iter().any(|r| {
+            r.steps.windows(2).any(|w| {
+                w[0].action.starts_with("PLACE")
+                    && w[1].perturbations.iter().any(|e| {
+                        e.applied_stage == PerturbStage::Before && e.chosen_by.starts_with("red:")
+                    })
+            })
+        })
+    };
+    let mut results = vec![];
+    for seed in 3..12 {
+        results = perturbed_run_with(Some(&server), Some(&log), ExecMode::Physical, seed);
+        if after_place(&results) {
+            break;
+        }
+    }
     assert!(
         events(&results)
             .iter()
             .any(|e| e.chosen_by.starts_with("red:"))
     );
-    // The case that matters: an environment slot right after a placement that had to settle.
-    let after_place = results.iter().any(|r| {
-        r.steps.windows(2).any(|w| {
-            w[0].action.starts_with("PLACE")
-                && w[1].perturbations.iter().any(|e| {
-                    e.applied_stage == PerturbStage::Before && e.chosen_by.starts_with("red:")
-                })
-        })
-    });
+    let after_place = after_place(&results);
     assert!(after_place, "no environment slot right after a placement");
     drop(server);
     let logged = dynaplan_record::read_log(&log).unwrap();

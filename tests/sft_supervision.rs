@@ -100,12 +100,22 @@ fn the_synthesis_has_detours_and_no_target_is_one() {
             "detour {d:?} exported as a target"
         );
     }
+    // Every other step is a target, but belief's noise actions and calls that genuinely failed.
+    let others: usize = kept(s)
+        .flat_map(|r| &r.steps)
+        .filter(|x| {
+            !x.guard.as_ref().is_some_and(|g| g.detour)
+                && (x.primitive.is_empty()
+                    || x.source == "belief:noise"
+                    || (x.status == Status::Failure && !x.injected))
+        })
+        .count();
     let steps: usize = kept(s).map(|r| r.steps.len()).sum();
-    assert_eq!(s.field.len() + detours.len(), steps);
+    assert_eq!(s.field.len() + detours.len() + others, steps);
 }
 
 /// Re-simulate each kept episode from its grounding (symbolic; the default perturbation set
-/// only flips flags before a step or fails a step without changing the world), check every
+/// flips flags before a step or fails a step with the base slipped back), check every
 /// state hash against the record, and check that every target's action brings the true state
 /// closer to the goal.
 #[test]
@@ -124,11 +134,24 @@ fn every_target_makes_progress_on_the_true_state() {
         let es = &*sp.data;
         let mut st = sp.init.clone();
         for x in &r.steps {
+            let mut slip = None;
             for e in &x.perturbations {
                 let flag = match e.noise_type.as_str() {
                     "pre_open_state_flip" => flags::OPEN,
                     "pre_toggle_state_flip" => flags::TOGGLED_ON,
-                    "action_forced_failure" => continue,
+                    "action_forced_failure" => {
+                        // The base slips back as the perturbation decided from this state.
+                        let a = Action::parse(&e.params["action"]).expect("an action");
+                        let cx = dynaplan_perturb::PerturbCx::new(es, &st, &reg, Some(&a), None);
+                        let Some(dynaplan_perturb::Effect::Inject {
+                            robot: Some(robot), ..
+                        }) = dynaplan_perturb::builtin::inject(&cx, &a)
+                        else {
+                            panic!("ep {} step {}: {a} could not fail", r.episode, x.step)
+                        };
+                        slip = Some(robot);
+                        continue;
+                    }
                     other => panic!("{other} is not in the default set"),
                 };
                 let o = es.by_name[&e.params["object"]];
@@ -157,6 +180,13 @@ fn every_target_makes_progress_on_the_true_state() {
                 );
                 checked += 1;
                 noisy += (x.source == "belief:noise") as usize;
+            }
+            if let Some(robot) = slip {
+                st.robot = RobotState {
+                    held: st.robot.held,
+                    ..robot
+                };
+                dynaplan_core::carry_held(es, &mut st);
             }
             if let Some(a) = &a
                 && !x.injected

@@ -224,7 +224,7 @@ const SLIP_MAX_CELLS: usize = 30;
 /// manipulation, the base slipped back until the object named is out of reach; for a
 /// navigation, the base drifted and stopped short of its target, out of reach of it. None when
 /// no such pose is near (the failure would not be true).
-fn inject(cx: &PerturbCx, a: &Action) -> Option<Effect> {
+pub fn inject(cx: &PerturbCx, a: &Action) -> Option<Effect> {
     let es = cx.es;
     let held = cx.st.robot.held.map(|h| cx.name(h));
     let out = faults::forced_failure(a, held)?;
