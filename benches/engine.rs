@@ -90,6 +90,7 @@ fn benches(c: &mut Criterion) {
                     registry: &reg,
                     proposal: &off_plan,
                     history: &[],
+                    seen: None,
                 },
             )
         })
