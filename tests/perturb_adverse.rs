@@ -14,18 +14,7 @@ use dynaplan_perturb::builtin::{ObjectRelocation, OpenStateFlip, ToggleStateFlip
 use dynaplan_perturb::{Effect, PerturbCx, Perturbation, try_world};
 use engine::*;
 
-const TASKS: [&str; 10] = [
-    "store_milk",
-    "clean_microwave",
-    "move_toaster",
-    "pack_cooler",
-    "heat_soup_microwave",
-    "clean_electric_fan",
-    "clean_boots",
-    "freeze_fish",
-    "fry_salmon",
-    "put_away_plates",
-];
+const TASKS: [&str; 10] = PLAN_TASKS;
 
 const LIMITS: oracle::SearchLimits = oracle::SearchLimits {
     max_depth: 30,

@@ -19,20 +19,7 @@ use std::collections::{BTreeMap, BTreeSet};
 /// (status, reason, message with every object and substance name replaced by `{}`).
 type Shape = (String, String, String);
 
-/// Tasks whose reference plans cover navigation, grasping, placing on and in, opening,
-/// closing, switching, wiping, soaking, filling and cutting.
-const TASKS: [&str; 10] = [
-    "store_milk",
-    "clean_microwave",
-    "move_toaster",
-    "pack_cooler",
-    "heat_soup_microwave",
-    "clean_electric_fan",
-    "clean_boots",
-    "freeze_fish",
-    "fry_salmon",
-    "put_away_plates",
-];
+const TASKS: [&str; 10] = PLAN_TASKS;
 
 fn template(es: &EpisodeStatic, message: &str) -> String {
     let mut names: Vec<&str> = es

@@ -17,18 +17,7 @@ use dynaplan_perturb::builtin::{ActionForcedFailure, NavigationFailure};
 use dynaplan_perturb::{Effect, PerturbCx, Perturbation};
 use engine::*;
 
-const TASKS: [&str; 10] = [
-    "store_milk",
-    "clean_microwave",
-    "move_toaster",
-    "pack_cooler",
-    "heat_soup_microwave",
-    "clean_electric_fan",
-    "clean_boots",
-    "freeze_fish",
-    "fry_salmon",
-    "put_away_plates",
-];
+const TASKS: [&str; 10] = PLAN_TASKS;
 
 /// The world an injected failure leaves: the base moved, the held object still in the hand.
 fn after_injection(es: &EpisodeStatic, st: &SimState, robot: RobotState) -> SimState {

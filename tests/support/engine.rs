@@ -9,6 +9,21 @@ use dynaplan_core::episode::EpisodeSpawn;
 use dynaplan_core::prelude::*;
 use dynaplan_perturb::PerturbationRegistry;
 
+/// Tasks whose reference plans cover navigation, grasping, placing on and in, opening,
+/// closing, switching, wiping, soaking, filling and cutting.
+pub const PLAN_TASKS: [&str; 10] = [
+    "store_milk",
+    "clean_microwave",
+    "move_toaster",
+    "pack_cooler",
+    "heat_soup_microwave",
+    "clean_electric_fan",
+    "clean_boots",
+    "freeze_fish",
+    "fry_salmon",
+    "put_away_plates",
+];
+
 pub fn lib() -> Library {
     dynaplan::load_library(&dynaplan::default_assets()).expect("bundled assets load")
 }

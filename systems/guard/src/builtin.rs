@@ -310,10 +310,7 @@ fn decide(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
         // The true world's reason, unless it names what the context has not shown (where an
         // unseen object lies): then only that it cannot work.
         let hidden = inp.seen.is_some_and(|seen| {
-            let shown = |n: &str| seen.contains(n) || a.args.iter().any(|x| x == n);
-            es.objs
-                .iter()
-                .any(|o| !shown(&o.name) && crate::observe::names(&out.message, &o.name))
+            !crate::observe::unshown(es, &out.message, seen, Some(a)).is_empty()
         });
         let diag = if hidden {
             format!("{a} cannot work now.")
