@@ -248,10 +248,12 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
             let b = &summary["perturbation_budget"];
             if !b.is_null() {
                 println!(
-                    "perturbation budget: {} of {} episodes got exactly one environment- and one execution-level perturbation ({:.1}%); {} of {} environment changes adverse",
+                    "perturbation budget: {} of {} episodes got exactly one environment- and one execution-level perturbation ({:.1}%; {:.1}% of the {} whose slots both had candidates); {} of {} environment changes adverse",
                     b["episodes_with_exactly_one_of_each"],
                     summary["episodes"],
                     b["share"].as_f64().unwrap_or(0.0) * 100.0,
+                    b["share_where_offered"].as_f64().unwrap_or(0.0) * 100.0,
+                    b["episodes_offered_both"],
                     b["adverse_environment_events"],
                     b["environment_events"],
                 );

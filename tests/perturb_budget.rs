@@ -237,10 +237,17 @@ fn every_episode_gets_one_environment_and_one_execution_perturbation_when_possib
             both += 1;
         }
     }
-    // exactly_total: a slot waits for a step with a task-relevant, recoverable candidate; a
-    // task whose objects offer none keeps fewer. With the paper's default set (flips only of
-    // objects the next subgoal depends on, no relocation) 8 of these 12 get both (seed 21);
-    // before the eligibility rule and with all six types enabled it was at least 10.
+    // exactly_total: a slot waits for a step with a task-relevant, adverse, recoverable
+    // candidate; a task whose objects offer none keeps fewer, and its trajectory says so.
+    let offered = results
+        .iter()
+        .filter(|r| {
+            r.perturb_slots.is_some_and(|s| {
+                s.environment != SlotOutcome::NoCandidate && s.execution != SlotOutcome::NoCandidate
+            })
+        })
+        .count();
+    assert_eq!(both, offered, "every episode offered both slots gets both");
     assert!(
         both * 3 >= results.len() * 2,
         "only {both} of {} episodes got both perturbations",

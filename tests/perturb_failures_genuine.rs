@@ -107,7 +107,6 @@ fn collect() -> Sets {
                 registry: &reg,
                 action: Some(a),
                 last: None,
-                subgoal: Default::default(),
             };
             let during: [&dyn Perturbation; 1] = [&ActionForcedFailure];
             for t in during {

@@ -1,5 +1,5 @@
 //! The six built-in DynaPerturb types on grounded episodes: candidates are task-relevant (flips
-//! only of objects the next subgoal depends on), applying one changes exactly what its
+//! only of task objects; a held appliance only switches off), applying one changes exactly what its
 //! parameters say, execution-level types only hit actions that would have succeeded (never
 //! DONE) and read as genuine failures, and a placement regression leaves the object on a floor.
 
@@ -229,14 +229,9 @@ fn open_flip_candidates_are_openable_task_objects_and_flip_only_open() {
         let (es, states, reg) = states_along(task);
         for st in &states {
             let c = cx(&reg, &es, st, None, None);
-            let focus = c.subgoal_objects();
             for p in OpenStateFlip.candidates(&c) {
                 let o = obj_id(&es, param(&p, "object"));
                 assert!(es.objs[o as usize].task_object && es.objs[o as usize].abilities.openable);
-                assert!(
-                    focus.contains(&o),
-                    "{task}: {p:?} is not what the next subgoal needs"
-                );
                 assert!(!st.is_held(o));
                 let was_open = st.st(o).has(flags::OPEN);
                 assert_eq!(param(&p, "to"), if was_open { "closed" } else { "open" });
@@ -311,16 +306,7 @@ fn an_open_appliance_that_only_runs_closed_is_not_switched_on() {
         es.objs[mw as usize].abilities.toggle_requires_closed,
         "precondition: the microwave only runs closed"
     );
-    // A state whose next subgoal involves the microwave (flips only target those objects).
-    let mut st = states
-        .iter()
-        .find(|st| {
-            cx(&reg, &es, st, None, None)
-                .subgoal_objects()
-                .contains(&mw)
-        })
-        .expect("the plan uses the microwave")
-        .clone();
+    let mut st = states[0].clone();
     st.st_mut(mw).set(flags::TOGGLED_ON, false);
     st.st_mut(mw).set(flags::OPEN, false);
     let on = |st: &SimState| {
@@ -633,65 +619,45 @@ fn a_held_appliance_is_not_switched_on() {
 }
 
 #[test]
-fn flips_target_only_what_the_next_subgoal_depends_on() {
-    let mut excluded = 0;
-    let mut kept = 0;
-    for task in [
-        "store_milk",
-        "heat_soup_microwave",
-        "clean_electric_fan",
-        "pack_cooler",
+fn a_held_running_appliance_can_lose_power_and_that_is_adverse() {
+    let lib = lib();
+    let reg = primitives();
+    let sp = episode(&lib, "vacuum_sofa", 0);
+    let es = &*sp.data;
+    let mut st = sp.init.clone();
+    let vacuum = obj_id(es, "vacuum.n.04_1");
+    for a in [
+        "NAVIGATE_TO(vacuum.n.04_1)",
+        "GRASP(vacuum.n.04_1)",
+        "TOGGLE_ON(vacuum.n.04_1)",
     ] {
-        let (es, states, reg) = states_along(task);
-        for st in &states {
-            let c = cx(&reg, &es, st, None, None);
-            let focus = c.subgoal_objects();
-            // The focus: objects of unsatisfied goal conjuncts plus the next oracle step's.
-            let facts = SimFacts { st, es: &es };
-            let compiled = &es.task.compiled;
-            let next = oracle_plan(&reg, &es, st).remove(0);
-            for n in &next.args {
-                if let Some(&o) = es.by_name.get(n) {
-                    assert!(focus.contains(&o), "{task}: {n} of {next} not in the focus");
-                }
-            }
-            for o in focus {
-                let name = &es.objs[*o as usize].name;
-                let named_by_open_literal = compiled
-                    .conjunct_truths(&facts)
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, h)| !**h)
-                    .any(|(i, _)| {
-                        compiled.goal().conjunct_objects(i).into_iter().any(|b| {
-                            es.bindings.get(b) == Some(&dynaplan_core::world::Binding::Obj(*o))
-                        })
-                    });
-                assert!(
-                    named_by_open_literal || next.args.contains(name),
-                    "{task}: {name} in the focus for no reason"
-                );
-            }
-            let flipped: Vec<ObjId> = OpenStateFlip
-                .candidates(&c)
-                .iter()
-                .chain(&ToggleStateFlip.candidates(&c))
-                .map(|p| obj_id(&es, param(p, "object")))
-                .collect();
-            for o in es.objs.iter().enumerate().filter(|(i, o)| {
-                o.task_object
-                    && (o.abilities.openable || o.abilities.toggleable)
-                    && !st.is_held(*i as ObjId)
-            }) {
-                let id = o.0 as ObjId;
-                if focus.contains(&id) {
-                    kept += flipped.contains(&id) as usize;
-                } else {
-                    assert!(!flipped.contains(&id), "{task}: {} flips", o.1.name);
-                    excluded += 1;
-                }
-            }
-        }
+        step_ok(&reg, es, &mut st, &act(a));
     }
-    assert!(excluded > 0 && kept > 0, "excluded {excluded}, kept {kept}");
+    assert!(st.is_held(vacuum) && st.st(vacuum).has(flags::TOGGLED_ON));
+    let c = cx(&reg, es, &st, None, None);
+    let cands = ToggleStateFlip.candidates(&c);
+    let p = cands
+        .iter()
+        .find(|p| param(p, "object") == "vacuum.n.04_1")
+        .expect("the running vacuum in the hand can switch off");
+    assert_eq!(param(p, "to"), "off");
+    let limits = dynaplan_agents::oracle::SearchLimits {
+        max_depth: 30,
+        max_nodes: 60_000,
+    };
+    let kept = dynaplan_perturb::try_world(
+        &ToggleStateFlip,
+        &c,
+        std::slice::from_ref(p),
+        &mut rng(),
+        &dynaplan_agents::oracle::SearchCache::default(),
+        limits,
+        &reg,
+        es,
+    )
+    .expect("switching the vacuum off before the sofa is cleaned sets progress back");
+    let [before, after] = kept.3;
+    assert!(after > before, "{before} -> {after}");
+    assert!(!kept.1.st(vacuum).has(flags::TOGGLED_ON));
+    assert!(kept.1.is_held(vacuum), "it stays in the hand");
 }

@@ -94,7 +94,6 @@ fn oracle_recovers_from_knocks_in_closed_loop() {
                 registry: &reg,
                 action: None,
                 last: None,
-                subgoal: Default::default(),
             };
             !KnockToFloor.candidates(&cx).is_empty()
         })

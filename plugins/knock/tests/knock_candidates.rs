@@ -40,7 +40,6 @@ fn cx<'a>(es: &'a EpisodeStatic, st: &'a SimState) -> PerturbCx<'a> {
         registry: registry(),
         action: None,
         last: None,
-        subgoal: Default::default(),
     }
 }
 

@@ -98,7 +98,6 @@ fn dust_settles_on_clean_objects_in_the_open_only() {
         registry: &reg,
         action: None,
         last: None,
-        subgoal: Default::default(),
     };
     let names: Vec<String> = DustSettles
         .candidates(&cx)

@@ -59,8 +59,8 @@ pub mod prelude {
     };
     pub use crate::state::{ObjId, ObjectState, RobotState, SimState, flags};
     pub use crate::trajectory::{
-        GuardDecision, GuardMode, GuardReview, PerturbEvent, PerturbLevel, PerturbStage,
-        SafetyCheck, SafetyKind, Trajectory, TriggerCategory,
+        GuardDecision, GuardMode, GuardReview, PerturbEvent, PerturbLevel, PerturbSlots,
+        PerturbStage, SafetyCheck, SafetyKind, SlotOutcome, Trajectory, TriggerCategory,
     };
     pub use crate::world::{EpisodeStatic, ObjKind, SimFacts};
     pub use crate::{CorePlugin, EngineConfig, RegisterPrimitive};

@@ -203,6 +203,7 @@ pub fn assemble_trajectories(
             agent: None,
             guard_agent: None,
             red_agent: None,
+            perturb_slots: None,
             ground_error: None,
             steps: log.0.clone(),
         };

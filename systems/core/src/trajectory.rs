@@ -187,6 +187,32 @@ pub struct SafetyCheck {
     pub satisfied: bool,
 }
 
+/// What became of one perturbation slot of an episode (DynaPerturb's budget: at most one
+/// environment-level and one execution-level perturbation).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SlotOutcome {
+    /// The episode's budget had no slot of this level.
+    #[default]
+    Unplanned,
+    /// A perturbation of this level applied.
+    Applied,
+    /// No enabled type had a candidate while the slot was due.
+    NoCandidate,
+    /// Candidates were offered but none was kept (for the environment: none was adverse and
+    /// recoverable; for a placement regression: it could not be recovered from).
+    Rejected,
+    /// The red agent chose no perturbation for it.
+    Declined,
+}
+
+/// The outcome of an episode's two perturbation slots.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PerturbSlots {
+    pub environment: SlotOutcome,
+    pub execution: SlotOutcome,
+}
+
 /// Per-episode agent-server counters (openai planner, LLM guard, red agent).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct AgentCounts {
@@ -239,6 +265,9 @@ pub struct Trajectory {
     /// Red agent counters (when a model chose the perturbations).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub red_agent: Option<AgentCounts>,
+    /// What became of the episode's perturbation slots (perturbed runs only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub perturb_slots: Option<PerturbSlots>,
     /// Why the episode could not be grounded (end reason `ungroundable`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ground_error: Option<String>,

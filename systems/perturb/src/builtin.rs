@@ -112,18 +112,19 @@ impl Perturbation for ObjectRelocation {
     }
 }
 
-/// Candidates of a flag flip: each eligible task object the next subgoal depends on
-/// ([`PerturbCx::subgoal_objects`]), with the state it would flip to (`words.0` when the flag is
-/// unset now, `words.1` when it is set).
+/// Candidates of a flag flip: each eligible task object, with the state it
+/// would flip to (`words.0` when the flag is unset now, `words.1` when it is set). Which of them
+/// matter is left to the adversity check ([`crate::try_world`]): a flip is kept only when the
+/// oracle's plan from the flipped state is longer, so some coming subgoal depends on the object's
+/// access, containment or state.
 fn flip_candidates(
     cx: &PerturbCx,
     flag: u16,
     words: (&str, &str),
     eligible: impl Fn(ObjId) -> bool,
 ) -> Vec<Params> {
-    let focus = cx.subgoal_objects();
     cx.task_objects()
-        .filter(|&o| focus.contains(&o) && !cx.st.is_held(o) && eligible(o))
+        .filter(|&o| eligible(o))
         .map(|o| {
             let to = if cx.st.st(o).has(flag) {
                 words.1
@@ -167,8 +168,11 @@ impl Perturbation for OpenStateFlip {
     fn candidates(&self, cx: &PerturbCx) -> Vec<Params> {
         flip_candidates(cx, flags::OPEN, ("open", "closed"), |o| {
             let ab = &cx.es.objs[o as usize].abilities;
-            // A running appliance that only runs closed does not swing open.
-            ab.openable && !(ab.toggle_requires_closed && cx.st.st(o).has(flags::TOGGLED_ON))
+            // A held object is not opened or closed by someone else; a running appliance that
+            // only runs closed does not swing open.
+            ab.openable
+                && !cx.st.is_held(o)
+                && !(ab.toggle_requires_closed && cx.st.st(o).has(flags::TOGGLED_ON))
         })
     }
     fn apply(&self, cx: &PerturbCx, p: &Params, _rng: &mut Rng) -> Option<(Effect, String)> {
@@ -193,8 +197,10 @@ impl Perturbation for ToggleStateFlip {
         flip_candidates(cx, flags::TOGGLED_ON, ("on", "off"), |o| {
             let ab = &cx.es.objs[o as usize].abilities;
             let s = cx.st.st(o);
-            // An appliance that only runs closed cannot come on while open.
+            // An appliance that only runs closed cannot come on while open. A held one can
+            // switch off in the hand (a tool losing power is part of using it), never on.
             ab.toggleable
+                && !(cx.st.is_held(o) && !s.has(flags::TOGGLED_ON))
                 && !(ab.toggle_requires_closed
                     && ab.openable
                     && s.has(flags::OPEN)

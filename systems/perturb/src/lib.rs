@@ -33,7 +33,6 @@ use dynaplan_core::episode::{gather, scatter};
 use dynaplan_core::prelude::*;
 use dynaplan_core::rng::{Rng, stream};
 use dynaplan_core::trajectory::AgentCounts;
-use dynaplan_core::world::Binding;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -60,8 +59,6 @@ pub struct PerturbCx<'a> {
     pub action: Option<&'a Action>,
     /// `After`: the step record of the action that just executed (None while predicting).
     pub last: Option<&'a StepRecord>,
-    /// Cache of [`PerturbCx::subgoal_objects`] (leave it empty: `Default::default()`).
-    pub subgoal: std::cell::OnceCell<Vec<ObjId>>,
 }
 
 impl<'a> PerturbCx<'a> {
@@ -78,7 +75,6 @@ impl<'a> PerturbCx<'a> {
             registry,
             action,
             last,
-            subgoal: Default::default(),
         }
     }
 }
@@ -108,52 +104,7 @@ impl PerturbCx<'_> {
     pub fn name(&self, o: ObjId) -> &str {
         &self.es.objs[o as usize].name
     }
-
-    /// Objects the next subgoal depends on (the paper's eligibility for state flips): those
-    /// named by a top-level goal conjunct that does not hold now, and the arguments of the
-    /// oracle's next step from the current state. Privileged, like every perturbation. Sorted,
-    /// without duplicates; computed once per context.
-    pub fn subgoal_objects(&self) -> &[ObjId] {
-        self.subgoal.get_or_init(|| self.find_subgoal_objects())
-    }
-
-    fn find_subgoal_objects(&self) -> Vec<ObjId> {
-        let es = self.es;
-        let compiled = &es.task.compiled;
-        let facts = SimFacts { st: self.st, es };
-        let mut out: Vec<ObjId> = vec![];
-        for (i, holds) in compiled.conjunct_truths(&facts).into_iter().enumerate() {
-            if holds {
-                continue;
-            }
-            out.extend(
-                compiled
-                    .goal()
-                    .conjunct_objects(i)
-                    .into_iter()
-                    .filter_map(|b| match es.bindings.get(b) {
-                        Some(Binding::Obj(o)) => Some(*o),
-                        _ => None,
-                    }),
-            );
-        }
-        if let Some(next) = oracle::plan(self.registry, es, self.st, SUBGOAL_LIMITS)
-            .as_ref()
-            .and_then(|p| p.first())
-        {
-            out.extend(next.args.iter().filter_map(|n| es.by_name.get(n).copied()));
-        }
-        out.sort_unstable();
-        out.dedup();
-        out
-    }
 }
-
-/// Search limits of the oracle step that [`PerturbCx::subgoal_objects`] looks at.
-const SUBGOAL_LIMITS: oracle::SearchLimits = oracle::SearchLimits {
-    max_depth: 30,
-    max_nodes: 60_000,
-};
 
 /// The effect of an applied perturbation.
 pub enum Effect {
@@ -245,6 +196,8 @@ pub struct PerturbPlan {
     pub applied: Vec<String>,
     /// Candidates rejected because the oracle could not recover from them.
     pub unrecoverable: u32,
+    /// What has become of the two slots so far (into the trajectory when the episode ends).
+    pub slots: PerturbSlots,
     /// The last executed step the world stage looked at (it acts once per executed step, so
     /// agent latency never changes what happens).
     pub world_seen: u32,
@@ -301,11 +254,15 @@ impl PerturbPlan {
             }
             left -= 1;
         }
-        // The last reference step is DONE (no termination perturbations): execution slots
-        // fall in steps 1..len-1, environment slots before steps 2..len-1.
+        // The last reference step is DONE (no termination perturbations). A slot opens at a
+        // drawn step and stays due until a candidate applies (or, with strict slots, at that step
+        // only): execution slots open in the first two thirds of steps 1..len-1, environment
+        // slots before the first two thirds of steps 2..len-1, so that an episode shorter than
+        // the reference, or one whose first eligible moment comes late, still gets its budget.
         let span = ref_len.saturating_sub(1).max(1);
-        let exec_at = (exec > 0).then(|| 1 + rng.below(span) as u32);
-        let env_at = (env > 0).then(|| 2 + rng.below(span.saturating_sub(1).max(1)) as u32);
+        let early = |n: usize| (n * 2).div_ceil(3).max(1);
+        let exec_at = (exec > 0).then(|| 1 + rng.below(early(span)) as u32);
+        let env_at = (env > 0).then(|| 2 + rng.below(early(span.saturating_sub(1))) as u32);
         Self {
             rng,
             env_at,
@@ -314,12 +271,41 @@ impl PerturbPlan {
             after_pending: None,
             applied: vec![],
             unrecoverable: 0,
+            slots: PerturbSlots {
+                environment: Self::open_slot(env_at),
+                execution: Self::open_slot(exec_at),
+            },
             world_seen: 0,
             red_pending: None,
             red_reply: None,
             red_counts: AgentCounts::default(),
             red_log: vec![],
             search: oracle::SearchCache::default(),
+        }
+    }
+}
+
+impl PerturbPlan {
+    fn open_slot(at: Option<u32>) -> SlotOutcome {
+        match at {
+            Some(_) => SlotOutcome::NoCandidate,
+            None => SlotOutcome::Unplanned,
+        }
+    }
+
+    /// The slot of `level`.
+    pub fn slot_mut(&mut self, level: PerturbLevel) -> &mut SlotOutcome {
+        match level {
+            PerturbLevel::Environment => &mut self.slots.environment,
+            PerturbLevel::Execution => &mut self.slots.execution,
+        }
+    }
+
+    /// Note that the open slot of `level` was offered candidates (none kept yet).
+    pub(crate) fn offered(&mut self, level: PerturbLevel) {
+        let s = self.slot_mut(level);
+        if *s == SlotOutcome::NoCandidate {
+            *s = SlotOutcome::Rejected;
         }
     }
 }
@@ -347,10 +333,17 @@ impl Plugin for PerturbPlugin {
             .add_systems(Update, perturb_world.in_set(EpisodeSystems::PerturbWorld))
             .add_systems(
                 Update,
-                annotate_red_counts
+                (annotate_red_counts, annotate_slots)
                     .in_set(EvaluateSystems::Annotate)
                     .ambiguous_with(EvaluateSystems::Annotate),
             );
+    }
+}
+
+/// What became of the perturbation slots of every episode that just ended, into its trajectory.
+pub fn annotate_slots(mut ended: Query<(&mut Finished, &PerturbPlan), Added<Finished>>) {
+    for (mut f, p) in &mut ended {
+        f.0.perturb_slots = Some(p.slots);
     }
 }
 

@@ -66,10 +66,12 @@ pub fn perturb_execution(
             registry: &registry,
             action: Some(action),
             last: None,
-            subgoal: Default::default(),
         };
         let options = applicable(&types, &cfg, PerturbLevel::Execution, &cx);
         let plan = &mut *plan;
+        if !options.is_empty() {
+            plan.offered(PerturbLevel::Execution);
+        }
         let backends = RedBackends {
             live: red.as_deref(),
             replay: replay.as_deref(),
@@ -96,6 +98,7 @@ pub fn perturb_execution(
             }
             Decision::Skip => {
                 plan.exec_at = None;
+                plan.slots.execution = SlotOutcome::Declined;
                 continue;
             }
             Decision::Red(name, params) => (
@@ -149,6 +152,7 @@ pub fn perturb_execution(
                     ));
                     plan.applied.push(t.name().to_string());
                     plan.exec_at = None;
+                    plan.slots.execution = SlotOutcome::Applied;
                 }
             }
         }
@@ -407,7 +411,6 @@ fn world_episode(
             registry,
             action: Some(&action),
             last: Some(last),
-            subgoal: Default::default(),
         };
         let cands = t.candidates(&cx);
         if let Some((params, next, summary, steps)) = try_world(
@@ -443,6 +446,7 @@ fn world_episode(
             }
             plan.applied.push(t.name().to_string());
             plan.exec_at = None;
+            plan.slots.execution = SlotOutcome::Applied;
         } else {
             plan.unrecoverable += 1;
         }
@@ -466,9 +470,11 @@ fn world_episode(
         registry,
         action: None,
         last: log.0.last(),
-        subgoal: Default::default(),
     };
     let mut options = applicable(types, cfg, PerturbLevel::Environment, &cx);
+    if !options.is_empty() {
+        plan.offered(PerturbLevel::Environment);
+    }
     let mut applied = None;
     let mut chosen_by = "sampler".to_string();
     if !options.is_empty() {
@@ -489,6 +495,7 @@ fn world_episode(
             }
             Decision::Skip => {
                 plan.env_at = None;
+                plan.slots.environment = SlotOutcome::Declined;
                 return;
             }
             Decision::Red(name, params) => {
@@ -550,6 +557,7 @@ fn world_episode(
             events.0.push(ev);
             plan.applied.push(t.name().to_string());
             plan.env_at = None;
+            plan.slots.environment = SlotOutcome::Applied;
         }
         None if plan.strict_slots => plan.env_at = None,
         None => {}

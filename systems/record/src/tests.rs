@@ -209,6 +209,7 @@ fn trajectory(world: &World, ep: Entity) -> Trajectory {
         scene: "kitchen".into(),
         scene_variant: None,
         red_agent: None,
+        perturb_slots: None,
         combo: e.combo,
         split: None,
         regime: None,

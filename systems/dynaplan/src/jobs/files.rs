@@ -197,12 +197,19 @@ pub fn budget_summary(trajs: &[Trajectory]) -> Value {
     if !any {
         return Value::Null;
     }
-    let exact = trajs
-        .iter()
-        .filter(|t| {
-            levels(t, PerturbLevel::Environment) == 1 && levels(t, PerturbLevel::Execution) == 1
+    let exact = |t: &Trajectory| {
+        levels(t, PerturbLevel::Environment) == 1 && levels(t, PerturbLevel::Execution) == 1
+    };
+    // Episodes in which both slots were offered a candidate at some point (the budget was
+    // possible there); a slot without any is a task the enabled types have nothing for.
+    let offered = |t: &Trajectory| {
+        t.perturb_slots.is_some_and(|s| {
+            [s.environment, s.execution]
+                .iter()
+                .all(|o| !matches!(o, SlotOutcome::NoCandidate | SlotOutcome::Unplanned))
         })
-        .count();
+    };
+    let possible: Vec<&Trajectory> = trajs.iter().filter(|t| offered(t)).collect();
     let world: Vec<&PerturbEvent> = trajs
         .iter()
         .flat_map(|t| &t.steps)
@@ -210,12 +217,28 @@ pub fn budget_summary(trajs: &[Trajectory]) -> Value {
         .filter(|e| e.level == PerturbLevel::Environment)
         .collect();
     json!({
-        "episodes_with_exactly_one_of_each": exact,
-        "share": exact as f64 / trajs.len().max(1) as f64,
+        "episodes_with_exactly_one_of_each": trajs.iter().filter(|t| exact(t)).count(),
+        "share": trajs.iter().filter(|t| exact(t)).count() as f64 / trajs.len().max(1) as f64,
+        "episodes_offered_both": possible.len(),
+        "share_where_offered": possible.iter().filter(|t| exact(t)).count() as f64
+            / possible.len().max(1) as f64,
+        "environment_slots": slot_counts(trajs, |s| s.environment),
+        "execution_slots": slot_counts(trajs, |s| s.execution),
         "environment_events": world.len(),
         "adverse_environment_events": world
             .iter()
             .filter(|e| e.oracle_steps.is_some_and(|[b, a]| a > b))
             .count(),
     })
+}
+
+/// How many episodes' slots ended each way (`applied`, `no_candidate`, ...).
+fn slot_counts(trajs: &[Trajectory], level: impl Fn(&PerturbSlots) -> SlotOutcome) -> Value {
+    let mut n: BTreeMap<String, usize> = BTreeMap::new();
+    for s in trajs.iter().filter_map(|t| t.perturb_slots.as_ref()) {
+        let key = serde_json::to_value(level(s)).expect("serialisable");
+        *n.entry(key.as_str().unwrap_or_default().to_string())
+            .or_default() += 1;
+    }
+    json!(n)
 }

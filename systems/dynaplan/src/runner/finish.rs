@@ -128,6 +128,7 @@ pub(crate) fn ungroundable(
             agent: None,
             guard_agent: None,
             red_agent: None,
+            perturb_slots: None,
             ground_error: Some(err.to_string()),
             steps: vec![],
         },
