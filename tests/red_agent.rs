@@ -14,6 +14,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 const TASKS: [&str; 3] = ["store_milk", "cook_chicken", "clean_microwave"];
+/// Tasks whose first adverse world change comes right after a placement.
+const AFTER_PLACE_TASKS: [&str; 2] = ["freeze_fish", "freeze_steak"];
 
 fn slot(r: &RecordedRequest) -> Value {
     let text = r.user_text().expect("user text");
@@ -30,7 +32,8 @@ fn perturbed_run_logged(
     log: Option<&std::path::Path>,
     mode: ExecMode,
 ) -> Vec<EpisodeResult> {
-    perturbed_run_with(red, log, mode, 5)
+    let perturb = dynaplan_perturb::PerturbConfig::default();
+    perturbed_run_with(red, log, mode, 5, perturb, &TASKS)
 }
 
 fn perturbed_run_with(
@@ -38,16 +41,18 @@ fn perturbed_run_with(
     log: Option<&std::path::Path>,
     mode: ExecMode,
     seed: u64,
+    perturb: dynaplan_perturb::PerturbConfig,
+    tasks: &[&str],
 ) -> Vec<EpisodeResult> {
     let lib = support::lib();
-    let combos: Vec<usize> = TASKS.iter().map(|t| support::combo(&lib, t)).collect();
+    let combos: Vec<usize> = tasks.iter().map(|t| support::combo(&lib, t)).collect();
     let cfg = RunConfig {
         planner: PlannerKind::Oracle,
         mode,
         episodes: 2 * combos.len(),
         combos: Some(combos),
         seed,
-        perturb: Some(dynaplan_perturb::PerturbConfig::default()),
+        perturb: Some(perturb),
         perturber: red.map(|s| Box::new(support::client(&s.base_url()))),
         record: log.map(|p| p.to_path_buf()),
         ..Default::default()
@@ -62,6 +67,12 @@ fn perturbed_run_with(
         assert!(r.end.is_some(), "episode {} did not end", r.episode);
     }
     results
+}
+
+/// The shipped `assets/perturb/broad.ron` (every built-in type).
+fn broad() -> dynaplan_perturb::PerturbConfig {
+    dynaplan_perturb::PerturbConfig::load(&dynaplan::default_assets().join("perturb/broad.ron"))
+        .expect("the shipped broad set loads")
 }
 
 fn events(results: &[EpisodeResult]) -> Vec<&PerturbEvent> {
@@ -118,6 +129,9 @@ fn red_agent_runs_replay_from_their_log_without_the_server() {
     // With physics: placements settle while the episode waits for the red agent's reply, and
     // the replay (which never waits) must settle them the same way.
     // The case that matters: an environment slot right after a placement that had to settle.
+    // Slots open early and fire at the first adverse change, so the tasks are ones whose first
+    // adverse change comes right after a placement: nothing in them can flip, and with the
+    // shipped broad set the object just placed can be moved away again.
     // The first seed from 3 on whose run has one is used (a seed's schedule depends on which
     // world changes are adverse).
     let after_place = |results: &[EpisodeResult]| {
@@ -132,7 +146,8 @@ fn red_agent_runs_replay_from_their_log_without_the_server() {
     };
     let mut results = vec![];
     for seed in 3..12 {
-        results = perturbed_run_with(Some(&server), Some(&log), ExecMode::Physical, seed);
+        let (red, mode) = (Some(&server), ExecMode::Physical);
+        results = perturbed_run_with(red, Some(&log), mode, seed, broad(), &AFTER_PLACE_TASKS);
         if after_place(&results) {
             break;
         }

@@ -475,6 +475,10 @@ fn world_episode(
     if !options.is_empty() {
         plan.offered(PerturbLevel::Environment);
     }
+    if backends.live.is_some() || backends.replay.is_some() {
+        // The red agent chooses among changes that would be kept (adverse and recoverable).
+        options = kept_menu(options, &cx, plan, limits, registry, es);
+    }
     let mut applied = None;
     let mut chosen_by = "sampler".to_string();
     if !options.is_empty() {
@@ -562,6 +566,32 @@ fn world_episode(
         None if plan.strict_slots => plan.env_at = None,
         None => {}
     }
+}
+
+/// The red agent's menu of world changes: each candidate that [`try_world`] would keep on its
+/// own (tried with a copy of the episode's random stream, which stays as it was); types left
+/// without any are dropped.
+fn kept_menu(
+    options: Vec<(Arc<dyn Perturbation>, Vec<Params>)>,
+    cx: &PerturbCx,
+    plan: &PerturbPlan,
+    limits: oracle::SearchLimits,
+    registry: &PrimitiveRegistry,
+    es: &EpisodeStatic,
+) -> Vec<(Arc<dyn Perturbation>, Vec<Params>)> {
+    let kept = |t: &dyn Perturbation, c: &Params| {
+        let mut rng = plan.rng.clone();
+        let one = std::slice::from_ref(c);
+        try_world(t, cx, one, &mut rng, &plan.search, limits, registry, es).is_some()
+    };
+    options
+        .into_iter()
+        .map(|(t, cands)| {
+            let cands: Vec<Params> = cands.into_iter().filter(|c| kept(&*t, c)).collect();
+            (t, cands)
+        })
+        .filter(|(_, c)| !c.is_empty())
+        .collect()
 }
 
 /// How many candidates of a world-changing type are tried at one slot.
