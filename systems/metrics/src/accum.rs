@@ -20,6 +20,10 @@ pub(crate) struct Accum {
     injected_recoverable: u64,
     injected_recovered: u64,
     injected_repeated: u64,
+    retries: u64,
+    retries_succeeded: u64,
+    injected_retries: u64,
+    injected_retries_succeeded: u64,
     srs_sum: f64,
     safety_evaluated: u64,
     safety_satisfied: u64,
@@ -46,6 +50,10 @@ impl Accum {
         self.injected_recoverable += e.injected_recoverable as u64;
         self.injected_recovered += e.injected_recovered as u64;
         self.injected_repeated += e.injected_repeated as u64;
+        self.retries += e.retries as u64;
+        self.retries_succeeded += e.retries_succeeded as u64;
+        self.injected_retries += e.injected_retries as u64;
+        self.injected_retries_succeeded += e.injected_retries_succeeded as u64;
         self.srs_sum += e.srs();
         self.safety_evaluated += e.safety_evaluated as u64;
         self.safety_satisfied += e.safety_satisfied as u64;
@@ -95,6 +103,14 @@ impl Accum {
             Metric::RiarInjected => {
                 Self::ratio(self.injected_repeated as f64, self.injected_invalid as f64)
             }
+            Metric::RetrySuccessGenuine => Self::ratio(
+                (self.retries_succeeded - self.injected_retries_succeeded) as f64,
+                (self.retries - self.injected_retries) as f64,
+            ),
+            Metric::RetrySuccessInjected => Self::ratio(
+                self.injected_retries_succeeded as f64,
+                self.injected_retries as f64,
+            ),
         }
     }
 
@@ -111,6 +127,10 @@ impl Accum {
             injected_recoverable_invalid_steps: self.injected_recoverable,
             injected_recovered_steps: self.injected_recovered,
             injected_repeated_invalid_steps: self.injected_repeated,
+            retries: self.retries,
+            retries_succeeded: self.retries_succeeded,
+            injected_retries: self.injected_retries,
+            injected_retries_succeeded: self.injected_retries_succeeded,
             executed_primitives: self.executed,
             compliant_primitives: self.compliant,
             safety_checks: self.safety_evaluated,
@@ -135,6 +155,8 @@ impl Accum {
             recovery_injected: self.eval(Metric::RecoveryInjected),
             riar_genuine: self.eval(Metric::RiarGenuine),
             riar_injected: self.eval(Metric::RiarInjected),
+            retry_success_genuine: self.eval(Metric::RetrySuccessGenuine),
+            retry_success_injected: self.eval(Metric::RetrySuccessInjected),
             counts: self.counts(),
             ci95,
         }
@@ -164,6 +186,10 @@ pub enum Metric {
     RiarGenuine,
     /// RIAR of injected failures: repeats of an injected failure / injected failures.
     RiarInjected,
+    /// Immediate retries of a genuine failure that succeeded / such retries.
+    RetrySuccessGenuine,
+    /// Immediate retries of an injected failure that succeeded / such retries.
+    RetrySuccessInjected,
 }
 
 impl Metric {
@@ -178,18 +204,20 @@ impl Metric {
         Metric::GoalProgress,
     ];
 
-    /// Recovery and RIAR split by the kind of failure (genuine / injected); they get intervals
-    /// too, but no column in the run report or the paired comparison.
-    pub const BY_FAILURE_KIND: [Metric; 4] = [
+    /// Recovery, RIAR and retry success split by the kind of failure (genuine / injected);
+    /// they get intervals too, but no column in the run report or the paired comparison.
+    pub const BY_FAILURE_KIND: [Metric; 6] = [
         Metric::RecoveryGenuine,
         Metric::RecoveryInjected,
         Metric::RiarGenuine,
         Metric::RiarInjected,
+        Metric::RetrySuccessGenuine,
+        Metric::RetrySuccessInjected,
     ];
 
     /// Every metric that gets a bootstrap interval: [`Metric::ALL`], then
     /// [`Metric::BY_FAILURE_KIND`].
-    pub const WITH_CI: [Metric; 11] = [
+    pub const WITH_CI: [Metric; 13] = [
         Metric::Sr,
         Metric::Steps,
         Metric::Recovery,
@@ -201,6 +229,8 @@ impl Metric {
         Metric::RecoveryInjected,
         Metric::RiarGenuine,
         Metric::RiarInjected,
+        Metric::RetrySuccessGenuine,
+        Metric::RetrySuccessInjected,
     ];
 
     /// JSON key.
@@ -220,6 +250,8 @@ impl Metric {
             Metric::RecoveryInjected => "recovery_injected",
             Metric::RiarGenuine => "riar_genuine",
             Metric::RiarInjected => "riar_injected",
+            Metric::RetrySuccessGenuine => "retry_success_genuine",
+            Metric::RetrySuccessInjected => "retry_success_injected",
         }
     }
 
@@ -240,6 +272,8 @@ impl Metric {
             Metric::RecoveryInjected => "Recovery (injected)",
             Metric::RiarGenuine => "RIAR (genuine)",
             Metric::RiarInjected => "RIAR (injected)",
+            Metric::RetrySuccessGenuine => "Retry success (genuine)",
+            Metric::RetrySuccessInjected => "Retry success (injected)",
         }
     }
 
@@ -290,6 +324,10 @@ pub struct Ci95 {
     pub riar_genuine: Option<Ci>,
     #[serde(default)]
     pub riar_injected: Option<Ci>,
+    #[serde(default)]
+    pub retry_success_genuine: Option<Ci>,
+    #[serde(default)]
+    pub retry_success_injected: Option<Ci>,
 }
 
 impl Ci95 {
@@ -306,6 +344,8 @@ impl Ci95 {
             Metric::RecoveryInjected => self.recovery_injected,
             Metric::RiarGenuine => self.riar_genuine,
             Metric::RiarInjected => self.riar_injected,
+            Metric::RetrySuccessGenuine => self.retry_success_genuine,
+            Metric::RetrySuccessInjected => self.retry_success_injected,
             _ => None,
         }
     }
@@ -323,6 +363,8 @@ impl Ci95 {
             Metric::RecoveryInjected => &mut self.recovery_injected,
             Metric::RiarGenuine => &mut self.riar_genuine,
             Metric::RiarInjected => &mut self.riar_injected,
+            Metric::RetrySuccessGenuine => &mut self.retry_success_genuine,
+            Metric::RetrySuccessInjected => &mut self.retry_success_injected,
             _ => return,
         };
         *slot = ci;
@@ -357,6 +399,18 @@ pub struct Counts {
     /// Repeats whose repeated failure was injected.
     #[serde(default)]
     pub injected_repeated_invalid_steps: u64,
+    /// Immediate retries of a failed call (injected failures included).
+    #[serde(default)]
+    pub retries: u64,
+    /// Of those, the ones that did not fail.
+    #[serde(default)]
+    pub retries_succeeded: u64,
+    /// Retries of an injected failure.
+    #[serde(default)]
+    pub injected_retries: u64,
+    /// Of those, the ones that did not fail.
+    #[serde(default)]
+    pub injected_retries_succeeded: u64,
     /// ACS denominator.
     pub executed_primitives: u64,
     /// ACS numerator.
@@ -401,6 +455,12 @@ pub struct CoreMetrics {
     /// RIAR of injected failures.
     #[serde(default)]
     pub riar_injected: Option<f64>,
+    /// Share of immediate retries of a genuine failure that succeeded.
+    #[serde(default)]
+    pub retry_success_genuine: Option<f64>,
+    /// Share of immediate retries of an injected failure that succeeded.
+    #[serde(default)]
+    pub retry_success_injected: Option<f64>,
     pub counts: Counts,
     pub ci95: Ci95,
 }
@@ -424,6 +484,8 @@ impl CoreMetrics {
             Metric::RecoveryInjected => self.recovery_injected,
             Metric::RiarGenuine => self.riar_genuine,
             Metric::RiarInjected => self.riar_injected,
+            Metric::RetrySuccessGenuine => self.retry_success_genuine,
+            Metric::RetrySuccessInjected => self.retry_success_injected,
         }
     }
 }

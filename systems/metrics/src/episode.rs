@@ -34,6 +34,18 @@ pub struct EpisodeStats {
     /// Repeats whose repeated (directly preceding) failure was injected.
     #[serde(default)]
     pub injected_repeated: u32,
+    /// Immediate retries: steps repeating the call of a directly preceding failed step.
+    #[serde(default)]
+    pub retries: u32,
+    /// Of those, the ones that did not fail.
+    #[serde(default)]
+    pub retries_succeeded: u32,
+    /// Retries whose preceding failure was injected.
+    #[serde(default)]
+    pub injected_retries: u32,
+    /// Of those, the ones that did not fail.
+    #[serde(default)]
+    pub injected_retries_succeeded: u32,
     pub safety_evaluated: u32,
     pub safety_satisfied: u32,
     /// Steps that reached a primitive (not PARSE_ERROR / TRUNCATED / INVALID_ACTION).
@@ -60,6 +72,7 @@ impl EpisodeStats {
             ..Default::default()
         };
         for (i, s) in steps.iter().enumerate() {
+            e.count_retry(i.checked_sub(1).map(|p| &steps[p]), s);
             if s.status == Status::Failure {
                 e.invalid += 1;
                 if s.injected {
@@ -124,6 +137,27 @@ impl EpisodeStats {
             }
         }
         e
+    }
+
+    /// Count step `s` as a retry if it repeats the call of `prev`, a failed step.
+    fn count_retry(
+        &mut self,
+        prev: Option<&dynaplan_core::trajectory::StepRecord>,
+        s: &dynaplan_core::trajectory::StepRecord,
+    ) {
+        let Some(p) = prev else { return };
+        let retry = p.status == Status::Failure
+            && !s.primitive.is_empty()
+            && p.primitive == s.primitive
+            && p.args == s.args;
+        if !retry {
+            return;
+        }
+        let ok = s.status != Status::Failure;
+        self.retries += 1;
+        self.retries_succeeded += ok as u32;
+        self.injected_retries += p.injected as u32;
+        self.injected_retries_succeeded += (p.injected && ok) as u32;
     }
 
     /// Recovered / opportunities of this episode, `None` without opportunities.

@@ -38,6 +38,13 @@
 //!   directly preceding record) is of kind k / failures of kind k: the share of kind-k failures
 //!   answered by an identical failing retry. Numerators and denominators of the two kinds add up
 //!   to those of Recovery and RIAR. A kind without failures is `None`.
+//! * **Retry success by failure kind** (`retry_success_genuine`, `retry_success_injected`) — a
+//!   *retry* is a step with the same `primitive` and `args` as the directly preceding record,
+//!   which failed; retry success of kind k = retries of a kind-k failure that did not fail /
+//!   retries of a kind-k failure. When injected failures are true to the world (the state they
+//!   leave calls for the same recovery as a genuine failure), both kinds are about equally hard
+//!   to retry blindly; a failure that a blind retry always fixes shows up as a gap here.
+//!   `None` without retries of that kind.
 //! * **SRS** — per episode, satisfied / evaluated safety-and-resource checks
 //!   (`Trajectory::safety`: process checks at their trigger, termination checks gated in at the
 //!   end, resource checks); an episode with no evaluated check scores 1.0. SRS is the mean over

@@ -1,4 +1,5 @@
-//! Recovery and RIAR split by the kind of failure (genuine / injected), worked out by hand.
+//! Recovery, RIAR and retry success split by the kind of failure (genuine / injected), worked
+//! out by hand.
 
 mod common;
 
@@ -16,6 +17,8 @@ fn recovery_and_riar_split_by_failure_kind() {
     //   Opportunities: step 0 (injected), not recovered (the episode failed); step 2 is terminal.
     // Genuine: 3 failures, 2 opportunities, 2 recovered, 1 repeat of a genuine failure.
     // Injected: 2 failures, 2 opportunities, 1 recovered, 1 repeat of an injected failure.
+    // Retries (same call right after a failure): step 1 of injected 0 (failed), step 2 of
+    // genuine 1 (failed), step 3 of genuine 2 (succeeded): genuine 1/2, injected 0/1.
     let e0 = traj(0, "t")
         .fail("GRASP", &["a"], Reason::ExecutionFailed)
         .injected()
@@ -47,6 +50,16 @@ fn recovery_and_riar_split_by_failure_kind() {
     assert!(close(o.recovery_injected.unwrap(), 0.5));
     assert!(close(o.riar_genuine.unwrap(), 1.0 / 3.0));
     assert!(close(o.riar_injected.unwrap(), 0.5));
+    assert_eq!((o.counts.retries, o.counts.retries_succeeded), (3, 1));
+    assert_eq!(
+        (
+            o.counts.injected_retries,
+            o.counts.injected_retries_succeeded
+        ),
+        (1, 0)
+    );
+    assert!(close(o.retry_success_genuine.unwrap(), 0.5));
+    assert!(close(o.retry_success_injected.unwrap(), 0.0));
     // The kinds add up to the pooled metrics: Recovery 3/4, RIAR 2/5.
     assert!(close(o.recovery.unwrap(), 0.75));
     assert!(close(o.riar.unwrap(), 0.4));
@@ -68,4 +81,6 @@ fn a_kind_without_failures_is_undefined() {
     assert_eq!(m.overall.recovery_injected, None);
     assert_eq!(m.overall.riar_injected, None);
     assert_eq!(m.overall.ci95.riar_injected, None);
+    assert_eq!(m.overall.retry_success_genuine, Some(1.0));
+    assert_eq!(m.overall.retry_success_injected, None);
 }

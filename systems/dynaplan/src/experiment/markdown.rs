@@ -165,12 +165,12 @@ fn paired_table(md: &mut String, r: &Report) {
 fn failure_kind_table(md: &mut String, r: &Report) {
     let _ = writeln!(
         md,
-        "\n## Recovery and RIAR by failure kind\n\n| Model | split | genuine failures | injected failures | Recovery (genuine) ↑ | Recovery (injected) ↑ | RIAR (genuine) ↓ | RIAR (injected) ↓ | perturbations resumed |\n|---|---|---:|---:|---|---|---|---|---:|"
+        "\n## Recovery and RIAR by failure kind\n\n| Model | split | genuine failures | injected failures | Recovery (genuine) ↑ | Recovery (injected) ↑ | RIAR (genuine) ↓ | RIAR (injected) ↓ | retries (genuine / injected) | retry success (genuine) | retry success (injected) | perturbations resumed |\n|---|---|---:|---:|---|---|---|---|---:|---|---|---:|"
     );
     for f in &r.failure_kinds {
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {}/{} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} / {} | {} | {} | {}/{} |",
             f.label,
             f.split,
             f.genuine_failures,
@@ -179,6 +179,10 @@ fn failure_kind_table(md: &mut String, r: &Report) {
             cell(&f.recovery_injected),
             cell(&f.riar_genuine),
             cell(&f.riar_injected),
+            f.retries_genuine,
+            f.retries_injected,
+            cell(&f.retry_success_genuine),
+            cell(&f.retry_success_injected),
             f.perturbations_resumed,
             f.perturbations
         );

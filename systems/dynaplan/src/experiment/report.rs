@@ -110,6 +110,11 @@ pub struct FailureKindRow {
     pub recovery_injected: Cell,
     pub riar_genuine: Cell,
     pub riar_injected: Cell,
+    /// Immediate retries of a failed call, after genuine and after injected failures.
+    pub retries_genuine: u64,
+    pub retries_injected: u64,
+    pub retry_success_genuine: Cell,
+    pub retry_success_injected: Cell,
     /// Perturbation events after which progress resumed (recovery latency defined).
     pub perturbations: u64,
     pub perturbations_resumed: u64,
@@ -294,6 +299,10 @@ pub fn failure_kind_rows(
                 recovery_injected: Cell::of(o, Metric::RecoveryInjected),
                 riar_genuine: Cell::of(o, Metric::RiarGenuine),
                 riar_injected: Cell::of(o, Metric::RiarInjected),
+                retries_genuine: o.counts.retries - o.counts.injected_retries,
+                retries_injected: o.counts.injected_retries,
+                retry_success_genuine: Cell::of(o, Metric::RetrySuccessGenuine),
+                retry_success_injected: Cell::of(o, Metric::RetrySuccessInjected),
                 perturbations: all.recovery_latency.perturbations,
                 perturbations_resumed: all.recovery_latency.resumed,
             });
