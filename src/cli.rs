@@ -267,8 +267,9 @@ pub(crate) enum Cmd {
         init: Option<PathBuf>,
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        #[arg(long, default_value_t = 20)]
-        epochs: usize,
+        /// Passes over the data (at least 1).
+        #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..))]
+        epochs: u64,
         /// Mini-batch size.
         #[arg(long, default_value_t = 32)]
         batch: usize,
@@ -418,9 +419,9 @@ pub(crate) enum ExperimentCmd {
         /// per evaluation split once, 3 epochs, 50 resamples); the size flags override them.
         #[arg(long)]
         quick: bool,
-        /// Training epochs of every stage and variant [default: 20].
-        #[arg(long)]
-        epochs: Option<usize>,
+        /// Training epochs of every stage and variant (at least 1) [default: 20].
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+        epochs: Option<u64>,
         /// Episodes per synthesis run [default: one per train combination].
         #[arg(long, value_parser = parse_episodes)]
         episodes: Option<usize>,

@@ -311,7 +311,7 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                 out: out.clone(),
                 init,
                 seed,
-                epochs,
+                epochs: epochs as usize,
                 batch,
                 lr,
                 ..Default::default()
@@ -363,7 +363,7 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
             };
             let opts = dynaplan::experiment::StagedSftOptions {
                 seed,
-                epochs: epochs.unwrap_or(d.epochs),
+                epochs: epochs.map_or(d.epochs, |e| e as usize),
                 episodes: episodes.or(d.episodes),
                 eval_repeats: eval_repeats.unwrap_or(d.eval_repeats),
                 eval_combos: eval_combos.or(d.eval_combos),

@@ -447,10 +447,16 @@ impl Policy {
         let path = dir.join("model.safetensors");
         let tensors = candle_core::safetensors::load(&path, &Device::Cpu)
             .map_err(|e| LearnError::Input(format!("{}: {e}", path.display())))?;
+        check_config(&cfg, &vocab, &tensors).map_err(|m| {
+            LearnError::Input(format!("{}: {m}", dir.join("config.json").display()))
+        })?;
         let mut params = Params::new();
         for (name, shape) in param_shapes(&cfg, &vocab) {
             let t = tensors.get(&name).ok_or_else(|| {
                 LearnError::Input(format!("{}: tensor `{name}` is missing", path.display()))
+            })?;
+            check_values(t).map_err(|m| {
+                LearnError::Input(format!("{}: tensor `{name}` {m}", path.display()))
             })?;
             if t.dims() != shape.as_slice() {
                 return Err(LearnError::Input(format!(
@@ -526,4 +532,53 @@ pub(crate) fn read_json(path: &Path) -> Result<serde_json::Value, LearnError> {
     })?;
     serde_json::from_str(&t)
         .map_err(|e| LearnError::Input(format!("{}: invalid JSON ({e})", path.display())))
+}
+
+/// A checkpoint's configuration checked against itself and its tensors before anything is
+/// allocated: sizes that divide, a non-empty vocabulary, and no more layers than the file holds.
+fn check_config(
+    cfg: &ModelConfig,
+    vocab: &Vocab,
+    tensors: &HashMap<String, Tensor>,
+) -> Result<(), String> {
+    if cfg.heads == 0 || cfg.d_model == 0 || cfg.d_model % cfg.heads != 0 {
+        return Err(format!(
+            "`model.d_model` {} must be a positive multiple of `model.heads` {}",
+            cfg.d_model, cfg.heads
+        ));
+    }
+    if cfg.d_ff == 0 {
+        return Err("`model.d_ff` must be at least 1".into());
+    }
+    if vocab.primitives.is_empty() || vocab.words.is_empty() {
+        return Err("the vocabulary has no primitives or no words".into());
+    }
+    let held = (0..)
+        .take_while(|l| tensors.contains_key(&format!("layer{l}.ln1.g")))
+        .count();
+    if cfg.layers > held {
+        return Err(format!(
+            "`model.layers` is {}, but model.safetensors holds {held} layers (no `layer{held}.ln1.g`)",
+            cfg.layers
+        ));
+    }
+    Ok(())
+}
+
+/// A tensor of the checkpoint holds finite 32-bit floats.
+fn check_values(t: &Tensor) -> Result<(), String> {
+    if t.dtype() != candle_core::DType::F32 {
+        return Err(format!("is {:?}, expected F32", t.dtype()));
+    }
+    let bad = t
+        .flatten_all()
+        .and_then(|v| v.to_vec1::<f32>())
+        .map_err(|e| e.to_string())?
+        .into_iter()
+        .filter(|x| !x.is_finite())
+        .count();
+    if bad > 0 {
+        return Err(format!("holds {bad} non-finite values (NaN or infinite)"));
+    }
+    Ok(())
 }

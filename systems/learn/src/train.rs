@@ -261,14 +261,47 @@ pub fn accuracy(policy: &Policy, samples: &[Sample]) -> Result<(f64, f64), Learn
     Ok((exact as f64 / n, prim as f64 / n))
 }
 
+/// Refuse options that cannot train: no batch, a learning rate or weight decay that is not a
+/// finite number (a NaN rate would write an all-NaN model). `epochs: 0` writes the initial
+/// weights (the experiment's untrained reference); the CLI refuses `--epochs 0`.
+fn check_options(opts: &TrainOptions) -> Result<(), LearnError> {
+    if opts.batch == 0 {
+        return Err(LearnError::Input("--batch must be at least 1".into()));
+    }
+    if !(opts.lr.is_finite() && opts.lr > 0.0) {
+        return Err(LearnError::Input(format!(
+            "--lr must be a finite number above 0, got {}",
+            opts.lr
+        )));
+    }
+    if !(opts.weight_decay.is_finite() && opts.weight_decay >= 0.0) {
+        return Err(LearnError::Input(format!(
+            "--weight-decay must be a finite number of at least 0, got {}",
+            opts.weight_decay
+        )));
+    }
+    Ok(())
+}
+
+/// The ids of the samples of a batch, for an error message (at most 4, then a count).
+fn sample_ids(samples: &[Sample], chunk: &[usize]) -> String {
+    let ids: Vec<&str> = chunk
+        .iter()
+        .take(4)
+        .map(|&i| samples[i].origin.as_str())
+        .collect();
+    match chunk.len() {
+        n if n > 4 => format!("{} and {} more", ids.join(", "), n - 4),
+        _ => ids.join(", "),
+    }
+}
+
 /// Train and write the checkpoint; `log` is told each epoch's mean loss.
 pub fn train(
     opts: &TrainOptions,
     mut log: impl FnMut(usize, f64),
 ) -> Result<TrainReport, LearnError> {
-    if opts.batch == 0 {
-        return Err(LearnError::Input("--batch must be at least 1".into()));
-    }
+    check_options(opts)?;
     let samples = data::read_dirs(&opts.data)?;
     if samples.is_empty() {
         return Err(LearnError::Input(format!(
@@ -335,7 +368,17 @@ pub fn train(
             let t: Vec<&Target> = chunk.iter().map(|&i| &tg[i]).collect();
             let batch = Batch::new(&items, &index)?;
             let loss = loss_of(&params, &cfg, &batch, &t).map_err(err)?;
-            sum += loss.to_scalar::<f32>().map_err(err)? as f64;
+            let value = loss.to_scalar::<f32>().map_err(err)? as f64;
+            if !value.is_finite() {
+                return Err(LearnError::Model(format!(
+                    "the loss became {value} in epoch {} at batch {} (samples {}); nothing was \
+                     written: lower --lr or check the data",
+                    epoch + 1,
+                    batches + 1,
+                    sample_ids(&samples, chunk)
+                )));
+            }
+            sum += value;
             batches += 1;
             opt.backward_step(&loss).map_err(err)?;
         }

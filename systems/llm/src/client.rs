@@ -47,6 +47,38 @@ impl std::fmt::Debug for ApiKey {
     }
 }
 
+impl ApiKey {
+    /// The forms in which a server could echo the key: as it is, escaped inside a JSON string
+    /// (`"` and `\` and control characters), and percent-encoded (in a URL or a form body);
+    /// longest first, so no form is cut by a shorter one.
+    fn forms(&self) -> Vec<String> {
+        let k = &self.0;
+        let json = serde_json::to_string(k).unwrap_or_default();
+        let json = json
+            .strip_prefix('"')
+            .and_then(|j| j.strip_suffix('"'))
+            .unwrap_or_default()
+            .to_string();
+        let url = percent_encoding::utf8_percent_encode(k, percent_encoding::NON_ALPHANUMERIC)
+            .to_string();
+        let mut v = vec![k.clone(), json, url];
+        v.retain(|f| !f.is_empty());
+        v.sort_by_key(|f| std::cmp::Reverse(f.len()));
+        v.dedup();
+        v
+    }
+
+    /// `message` with every form of the key replaced by `<redacted>`.
+    fn redact(&self, mut message: String) -> String {
+        for f in self.forms() {
+            if message.contains(f.as_str()) {
+                message = message.replace(f.as_str(), "<redacted>");
+            }
+        }
+        message
+    }
+}
+
 static RUSTLS_PROVIDER: Once = Once::new();
 
 fn install_crypto_provider() {
@@ -473,10 +505,8 @@ impl LlmClient {
 
     fn redact(&self, message: String) -> String {
         match &self.api_key {
-            Some(ApiKey(k)) if message.contains(k.as_str()) => {
-                message.replace(k.as_str(), "<redacted>")
-            }
-            _ => message,
+            Some(k) => k.redact(message),
+            None => message,
         }
     }
 
