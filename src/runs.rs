@@ -128,6 +128,11 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
             println!();
             print!("{}", d.comparison);
             println!();
+            println!(
+                "models: {} (stage 1), {} (stage 2)",
+                d.models[0].display(),
+                d.models[1].display()
+            );
             println!("report: {}", d.report.display());
             for e in &d.evals {
                 println!("eval folder: {}", e.display());

@@ -102,8 +102,9 @@ pub mod outputs {
     pub const DEMO: &[&str] = &[
         "stage1",
         "stage2",
-        "eval_belief",
-        "eval_belief_no_episodic",
+        "models",
+        "eval_stage1",
+        "eval_stage2",
         "comparison.md",
     ];
     pub const EXPERIMENT: &[&str] = &[
