@@ -200,7 +200,7 @@ impl Perturbation for ToggleStateFlip {
             // An appliance that only runs closed cannot come on while open. A held one can
             // switch off in the hand (a tool losing power is part of using it), never on.
             ab.toggleable
-                && !(cx.st.is_held(o) && !s.has(flags::TOGGLED_ON))
+                && (!cx.st.is_held(o) || s.has(flags::TOGGLED_ON))
                 && !(ab.toggle_requires_closed
                     && ab.openable
                     && s.has(flags::OPEN)
