@@ -120,6 +120,35 @@ impl PlannerContext {
     }
 }
 
+/// Raw RGB images of an episode's current context, kept when the driver asks for arrays (the
+/// Python package's environments): the same pixels as the context's PNGs, before encoding.
+#[derive(Component, Clone, Debug, Default)]
+pub struct RawImages {
+    pub semantic_map: Option<dynaplan_memory::image::RgbImage>,
+    pub egocentric: Option<dynaplan_memory::image::RgbImage>,
+    /// Episodic frames `(step, image)`, oldest first, as [`PlannerContext::history`].
+    pub history: Vec<(u32, dynaplan_memory::image::RgbImage)>,
+}
+
+impl RawImages {
+    /// The images of a new context: the previous view (of the context built for step
+    /// `prev`) joins the episodic frames, which keep only the steps of `tail`.
+    pub fn keep(
+        &mut self,
+        prev: Option<u32>,
+        map: Option<dynaplan_memory::image::RgbImage>,
+        view: Option<dynaplan_memory::image::RgbImage>,
+        tail: &[u32],
+    ) {
+        if let (Some(s), Some(v)) = (prev, self.egocentric.take()) {
+            self.history.push((s + 1, v));
+        }
+        self.history.retain(|(s, _)| tail.contains(s));
+        self.semantic_map = map;
+        self.egocentric = view;
+    }
+}
+
 /// How an attached image is described in the context's `attached_images` list.
 pub fn image_description(name: &str) -> String {
     match name {
@@ -441,12 +470,13 @@ pub fn build_contexts(
             &StepLog,
             &mut PlannerContext,
             &mut Observation,
+            Option<&mut RawImages>,
         ),
         With<NeedsContext>,
     >,
     objects: Query<(&mut WorldPose, &mut ObjectState), Without<RobotLink>>,
 ) {
-    for (ep, data, members, robot, mut kernel, log, mut ctx, mut obs) in &mut episodes {
+    for (ep, data, members, robot, mut kernel, log, mut ctx, mut obs, raw) in &mut episodes {
         if ep.phase != Phase::NeedsDecision || ctx.step == Some(ep.step) {
             continue;
         }
@@ -476,14 +506,19 @@ pub fn build_contexts(
             vec![]
         };
         ctx.history.retain(|(s, _)| tail.contains(s));
-        ctx.semantic_map = (cfg.semantic_map && cfg.images).then(|| match mem {
-            Some(m) => dynaplan_memory::observed_semantic_map_png(es, k, m, cfg.map_size),
-            None => dynaplan_memory::semantic_map_png(es, k, cfg.map_size),
+        let map = (cfg.semantic_map && cfg.images).then(|| match mem {
+            Some(m) => dynaplan_memory::observed_semantic_map_image(es, k, m, cfg.map_size),
+            None => dynaplan_memory::semantic_map_image(es, k, cfg.map_size),
         });
         // The camera sees the true scene in view (never what is shut in closed containers).
-        ctx.egocentric = cfg
+        let view = cfg
             .images
-            .then(|| dynaplan_memory::egocentric_png(es, k, cfg.view_size.0, cfg.view_size.1));
+            .then(|| dynaplan_memory::egocentric_image(es, k, cfg.view_size.0, cfg.view_size.1));
+        ctx.semantic_map = map.as_ref().map(|m| m.to_png());
+        ctx.egocentric = view.as_ref().map(|v| v.to_png());
+        if let Some(mut raw) = raw {
+            raw.keep(ctx.step, map, view, &tail);
+        }
         json["attached_images"] = Value::Array(
             ctx.images()
                 .iter()

@@ -7,6 +7,7 @@
 
 pub mod belief;
 pub mod context;
+pub mod external;
 pub mod openai;
 pub mod oracle;
 pub mod replay;
@@ -50,6 +51,7 @@ impl Plugin for AgentsPlugin {
                     belief::decide_belief,
                     openai::decide_openai,
                     replay::decide_replay,
+                    external::decide_external,
                 )
                     .chain()
                     .in_set(EpisodeSystems::Decide),

@@ -39,6 +39,7 @@ pub mod bench;
 pub mod catalogue;
 pub mod demo;
 pub mod experiment;
+pub mod gym;
 pub mod isbench;
 pub mod jobs;
 pub mod reach;

@@ -88,9 +88,14 @@ pub(crate) fn replay_log(
     let spec = spec_of(log, path)?;
     let mut cfg = spec.config();
     cfg.setup = plugins.setup(&spec.plugins)?;
-    if let runner::PlannerKind::OpenAi(c) = &cfg.planner {
+    let model = match &cfg.planner {
+        runner::PlannerKind::OpenAi(c) => Some(c.model.clone()),
+        runner::PlannerKind::External { name, .. } => Some(name.clone()),
+        _ => None,
+    };
+    if let Some(model) = model {
         cfg.planner = runner::PlannerKind::Replay {
-            model: c.model.clone(),
+            model,
             replies: Arc::new(log.replies.clone()),
         };
     }

@@ -22,6 +22,14 @@ pub enum PlannerKind {
     },
     /// A trained `dynaplan_learn` checkpoint folder, run in-process (`--planner model:DIR`).
     Model { dir: std::path::PathBuf },
+    /// Decisions made outside the engine ([`dynaplan_agents::external`]): `hook` answers the
+    /// episodes waiting for a decision, all of them at once. A log records only the name and
+    /// the answers, and replays from those.
+    External {
+        name: String,
+        #[serde(skip)]
+        hook: Option<ExternalHook>,
+    },
 }
 
 impl PlannerKind {
@@ -32,6 +40,7 @@ impl PlannerKind {
             Self::OpenAi(c) => format!("openai:{}", c.model),
             Self::Replay { model, .. } => format!("openai:{model}"),
             Self::Model { dir } => format!("model:{}", dir.display()),
+            Self::External { name, .. } => format!("external:{name}"),
         }
     }
 }

@@ -18,9 +18,13 @@ use serde::Serialize;
 use std::sync::Arc;
 
 mod config;
+mod external;
 mod finish;
+mod setup;
 pub use config::*;
+pub use external::*;
 pub use finish::*;
+pub(crate) use setup::*;
 
 /// The engine app with the default plugins, ready to be updated by hand.
 pub fn build_app(mode: ExecMode) -> App {
@@ -144,93 +148,7 @@ pub fn run(
         .num_threads(cfg.threads.max(1))
         .build()
         .expect("thread pool");
-    let policy = match &cfg.planner {
-        PlannerKind::Model { dir } => Some(Arc::new(
-            dynaplan_learn::Policy::load(dir)
-                .map_err(|e| RunError::Agent(format!("--planner model:{}: {e}", dir.display())))?,
-        )),
-        _ => None,
-    };
-    let mut app = build_app_with(cfg.mode, |app| {
-        cfg.setup.apply(app);
-        if policy.is_some() {
-            app.add_plugins(dynaplan_learn::LearnPlugin);
-        }
-        if let Some(path) = &cfg.record {
-            app.add_plugins(dynaplan_record::RecordPlugin {
-                path: path.clone(),
-                meta: cfg.record_meta.clone(),
-                carry: cfg.carry.clone(),
-            });
-        }
-    });
-    app.insert_resource(cfg.memory.clone());
-    app.insert_resource(RunLabels {
-        planner: cfg.planner.name(),
-        stage: cfg.stage,
-        combos: cfg.labels.as_deref().cloned().unwrap_or_default(),
-    });
-    if let PlannerKind::OpenAi(c) = &cfg.planner {
-        let pool = dynaplan_llm::LlmPool::new((**c).clone())
-            .map_err(|e| RunError::Agent(e.to_string()))?;
-        app.insert_resource(OpenAiBackend {
-            pool,
-            system_prompt: planner_system_prompt(app.world().resource::<PrimitiveRegistry>()),
-            model: c.model.clone(),
-        });
-    }
-    if let Some(policy) = policy {
-        app.insert_resource(dynaplan_learn::ModelBackend { policy });
-    }
-    if let PlannerKind::Replay { model, replies } = &cfg.planner {
-        app.insert_resource(dynaplan_agents::replay::ReplayBackend {
-            model: model.clone(),
-            replies: replies.clone(),
-        });
-    }
-    if let Some(p) = &cfg.perturb {
-        app.insert_resource(p.clone());
-        match (&cfg.perturber, &cfg.perturber_replay) {
-            (Some(c), Some(replies)) => {
-                app.insert_resource(dynaplan_perturb::red::RedReplay {
-                    model: c.model.clone(),
-                    replies: replies.clone(),
-                });
-            }
-            (Some(c), None) => {
-                let pool = dynaplan_llm::LlmPool::new((**c).clone())
-                    .map_err(|e| RunError::Agent(e.to_string()))?;
-                app.insert_resource(dynaplan_perturb::red::RedAgent {
-                    pool,
-                    model: c.model.clone(),
-                });
-            }
-            (None, _) => {}
-        }
-    }
-    match &cfg.guard {
-        Some(GuardKind::OpenAi(c)) if cfg.guard_replay.is_some() => {
-            app.insert_resource(dynaplan_guard::GuardBackend::OpenAi);
-            app.insert_resource(dynaplan_guard::llm::GuardReplay {
-                model: c.model.clone(),
-                replies: cfg.guard_replay.clone().expect("checked"),
-            });
-        }
-        Some(GuardKind::OpenAi(c)) => {
-            let pool = dynaplan_llm::LlmPool::new((**c).clone())
-                .map_err(|e| RunError::Agent(e.to_string()))?;
-            app.insert_resource(dynaplan_guard::GuardBackend::OpenAi);
-            let system_prompt = dynaplan_guard::llm::guard_system_prompt(
-                app.world().resource::<PrimitiveRegistry>(),
-            );
-            app.insert_resource(dynaplan_guard::llm::GuardLlm {
-                pool,
-                model: c.model.clone(),
-                system_prompt,
-            });
-        }
-        Some(GuardKind::Builtin) | None => {}
-    }
+    let (mut app, hook) = run_app(cfg)?;
     let order: Vec<u64> = cfg
         .only
         .clone()
@@ -242,11 +160,7 @@ pub fn run(
     let mut results: Vec<Option<EpisodeResult>> = vec![None; n];
     let mut next = 0usize;
     let mut live = 0usize;
-    let types = app
-        .world()
-        .get_resource::<dynaplan_perturb::PerturbationRegistry>()
-        .cloned()
-        .unwrap_or_default();
+    let types = perturbation_types(&app);
     // Episodes prepared (grounded) ahead of spawning, in index order.
     let mut prepared: std::collections::VecDeque<Result<EpisodeSpawn, GroundError>> =
         Default::default();
@@ -280,49 +194,8 @@ pub fn run(
                     continue;
                 }
             };
-            let ref_len = lib.tasks[lib.combos[spawn.combo].task]
-                .sidecar
-                .reference_plan
-                .len();
-            let e = spawn_episode(app.world_mut(), spawn);
-            let mut em = app.world_mut().entity_mut(e);
-            // One search memo per episode, shared by the privileged searchers.
-            let search = dynaplan_agents::oracle::SearchCache::default();
-            if let Some(p) = &cfg.perturb {
-                let mut pp =
-                    dynaplan_perturb::PerturbPlan::new(p, &types, cfg.seed, index, ref_len);
-                pp.search = search.clone();
-                em.insert(pp);
-            }
-            if cfg.guard.is_some() {
-                let mut g = dynaplan_guard::Guarded::default();
-                g.search = search.clone();
-                em.insert(g);
-            }
-            match &cfg.planner {
-                PlannerKind::Oracle => {
-                    em.insert(OraclePlanner {
-                        cache: search,
-                        ..Default::default()
-                    });
-                }
-                // Planners that read a context require its components (`#[require]`).
-                PlannerKind::Belief { noise } => {
-                    em.insert(BeliefPlanner::new(*noise));
-                }
-                PlannerKind::OpenAi(_) => {
-                    em.insert(OpenAiPlanner::default());
-                }
-                PlannerKind::Model { .. } => {
-                    em.insert(dynaplan_learn::ModelPlanner::default());
-                }
-                PlannerKind::Replay { .. } => {
-                    em.insert(dynaplan_agents::replay::ReplayPlanner::default());
-                }
-            }
-            if cfg.save_contexts || cfg.record.is_some() {
-                em.insert(ContextLog::default());
-            }
+            let rl = ref_len(lib, &spawn);
+            attach_episode(&mut app, cfg, &types, spawn, rl);
             live += 1;
             next += 1;
         }
@@ -330,6 +203,9 @@ pub fn run(
             break;
         }
         tick(&mut app, &pool);
+        if let Some(h) = &hook {
+            serve_external(app.world_mut(), h);
+        }
         wait_for_agents(&mut app);
         for mut r in collect_done(app.world_mut()) {
             live -= 1;
