@@ -170,6 +170,12 @@ fn synthesize(py: Python<'_>, options: &str, agent: Option<Py<PyAny>>) -> PyResu
             )));
         }
     };
+    if let Some(u) = o.get("image_urls").and_then(Value::as_str) {
+        base.image_urls = u.parse().map_err(value_err)?;
+    }
+    if let Some(r) = o.get("reasoning").and_then(Value::as_str) {
+        base.reasoning = r.parse().map_err(value_err)?;
+    }
     let mut cfg =
         dynaplan::jobs::synthesis_config(base, stage, guard.clone().unwrap_or(GuardKind::Builtin));
     cfg.guard = guard;

@@ -27,7 +27,8 @@ def test_ray_sharded_synthesis_with_a_killed_shard_equals_the_unsharded_run(tmp_
         need("ray", "pip install ray (the Ray synthesis test)")
     import dynaplan.ray as dray
 
-    opts = dict(episodes=8, seed=3, symbolic=True, view_size=(64, 64), map_size=64)
+    # Data URLs: messages.jsonl then names no folder (file URLs are absolute paths).
+    opts = dict(episodes=8, seed=3, symbolic=True, view_size=(64, 64), map_size=64, image_urls="data")
     whole = tmp_path / "whole"
     dynaplan.synthesize(whole, "belief", 1, **opts)
     marker = tmp_path / "kill-shard-1"

@@ -18,6 +18,11 @@ from gymnasium.vector import AutoresetMode
 from . import _native
 from .spaces import ActionSpace, ContextSpace, ImageSpace, action_text
 
+try:  # contexts are large JSON objects: orjson decodes them several times faster
+    from orjson import loads as _loads
+except ImportError:  # pragma: no cover - the package depends on orjson; json works too
+    _loads = json.loads
+
 # Infos of every step, with their numpy dtypes (vector infos are arrays with `_key` masks).
 INFO_FIELDS = {
     "episode": np.int64,
@@ -98,6 +103,7 @@ class _Slots:
         self.world = _native.World(json.dumps(options), num_envs, options["agent"], self.images)
         self.num_envs = num_envs
         self.last_obs: list[Any] = [None] * num_envs
+        self.episode = [-1] * num_envs
         self.progress = [0.0] * num_envs
 
     def observation_space(self) -> spaces.Dict:
@@ -126,11 +132,12 @@ class _Slots:
             raise RuntimeError(f"slot {j} has no live episode")
         images = self.world.images(j) if self.images else []
         self.last_obs[j] = (ctx[2], images)
+        self.episode[j] = int(ctx[0])
 
     def obs(self, j: int) -> dict:
         """Slot j's last observation, built anew (no object shared with an earlier one)."""
         text, images = self.last_obs[j]
-        out: dict[str, Any] = {"context": json.loads(text)}
+        out: dict[str, Any] = {"context": _loads(text)}
         if not self.images:
             return out
         arrays = {n: np.frombuffer(b, np.uint8).reshape(h, w, 3) for n, h, w, b in images}
@@ -145,7 +152,7 @@ class _Slots:
 
     def outcome(self, j: int, step: dict | None, traj: dict | None) -> tuple[float, dict]:
         """Reward (change in goal progress) and infos of slot j's step."""
-        info: dict[str, Any] = {"episode": -1, "step": 0, "status": None, "reason": None, "message": None}
+        info: dict[str, Any] = {"episode": self.episode[j], "step": 0}
         reward = 0.0
         if step is not None:
             reward = float(step["progress"]) - self.progress[j]
@@ -166,15 +173,35 @@ class _Slots:
                 end=traj.get("end"),
                 agent=traj.get("agent"),
             )
-        else:
-            ctx = self.world.context(j)
-            if ctx is not None:
-                info["episode"] = int(ctx[0])
         return reward, info
 
 
 def _ended(traj_text: str | None) -> dict | None:
-    return None if traj_text is None else json.loads(traj_text)
+    return None if traj_text is None else _loads(traj_text)
+
+
+def batch_infos(infos: list[dict]) -> dict[str, Any]:
+    """Vector infos (Gymnasium's layout): per key, an array over the envs and a ``_key`` mask of
+    the envs that have it."""
+    out: dict[str, Any] = {}
+    n = len(infos)
+    keys = list(dict.fromkeys(k for i in infos for k in i))
+    for k in keys:
+        mask = np.array([k in i for i in infos], dtype=np.bool_)
+        vals = [i.get(k) for i in infos]
+        dtype = INFO_FIELDS.get(k, object)
+        if dtype is object:
+            arr = np.empty(n, dtype=object)
+            for j, v in enumerate(vals):
+                arr[j] = v
+        else:
+            arr = np.zeros(n, dtype=dtype)
+            for j, v in enumerate(vals):
+                if v is not None:
+                    arr[j] = v
+        out[k] = arr
+        out["_" + k] = mask
+    return out
 
 
 class VectorEnv(gym.vector.VectorEnv):
@@ -208,12 +235,11 @@ class VectorEnv(gym.vector.VectorEnv):
             self._slots.start(j)
         self._slots.world.advance()
         self._autoreset[:] = False
-        infos: dict[str, Any] = {}
+        infos = []
         for j in range(self.num_envs):
             self._slots.capture(j)
-            _, info = self._slots.outcome(j, None, None)
-            infos = self._add_info(infos, info, j)
-        return self._batch([self._slots.obs(j) for j in range(self.num_envs)]), infos
+            infos.append(self._slots.outcome(j, None, None)[1])
+        return self._batch([self._slots.obs(j) for j in range(self.num_envs)]), batch_infos(infos)
 
     def step(self, actions):
         if len(actions) != self.num_envs:
@@ -228,7 +254,7 @@ class VectorEnv(gym.vector.VectorEnv):
         rewards = np.zeros(self.num_envs, dtype=np.float64)
         terminated = np.zeros(self.num_envs, dtype=np.bool_)
         truncated = np.zeros(self.num_envs, dtype=np.bool_)
-        infos: dict[str, Any] = {}
+        infos = []
         for j in range(self.num_envs):
             traj = ended[j]
             if restarted[j]:
@@ -241,12 +267,12 @@ class VectorEnv(gym.vector.VectorEnv):
                 terminated[j] = not truncated[j]
             else:
                 self._slots.capture(j)
-                step = json.loads(self._slots.world.last_step(j))
+                step = _loads(self._slots.world.last_step(j))
                 rewards[j], info = self._slots.outcome(j, step, None)
-            infos = self._add_info(infos, info, j)
+            infos.append(info)
         self._autoreset = terminated | truncated
         obs = self._batch([self._slots.obs(j) for j in range(self.num_envs)])
-        return obs, rewards, terminated, truncated, infos
+        return obs, rewards, terminated, truncated, batch_infos(infos)
 
     def _batch(self, items: list[dict]) -> dict:
         out: dict[str, Any] = {}
@@ -297,7 +323,7 @@ class Env(gym.Env):
             truncated = traj.get("end") == "max_steps"
             return self._slots.obs(0), reward, not truncated, truncated, info
         self._slots.capture(0)
-        reward, info = self._slots.outcome(0, json.loads(self._slots.world.last_step(0)), None)
+        reward, info = self._slots.outcome(0, _loads(self._slots.world.last_step(0)), None)
         return self._slots.obs(0), reward, False, False, info
 
     def close(self):

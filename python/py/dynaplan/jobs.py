@@ -14,7 +14,10 @@ from .env import world_options
 
 def _options(out: str | os.PathLike, planner: Any, kw: dict[str, Any]) -> tuple[dict, Any]:
     """Job options from keyword arguments (the CLI's flags, `_` for `-`)."""
-    job_keys = {"episodes", "shard", "force", "resume", "window", "bootstrap", "stage", "guard", "noise"}
+    job_keys = {
+        "episodes", "shard", "force", "resume", "window", "bootstrap", "stage", "guard", "noise",
+        "image_urls", "reasoning",
+    }
     job = {k: kw.pop(k) for k in list(kw) if k in job_keys}
     perturb = kw.pop("perturb", "default")
     batch = kw.pop("batch", 0)
@@ -43,7 +46,9 @@ def evaluate(out: str | os.PathLike, planner: str | Planner = "belief", **kw: An
 def synthesize(out: str | os.PathLike, planner: str | Planner = "belief", stage: int = 1, **kw: Any) -> dict:
     """``dynaplan synthesize``: stage 1 (nominal) or 2 (under perturbation) on the train split,
     reviewed by the built-in guard (``guard="none"`` for none), with seeded scene variants
-    (jitter 0.3, clutter 4 unless given). Returns the folder's summary."""
+    (jitter 0.3, clutter 4 unless given). ``image_urls="data"`` embeds the images in
+    messages.jsonl (``"file"``, the default, names them by absolute path); ``reasoning="think"``
+    puts the reasoning in a think block. Returns the folder's summary."""
     o, hook = _options(out, planner, dict(kw, stage=stage))
     if stage == 1:
         o["perturb"] = None
