@@ -91,19 +91,15 @@ fn planner(o: &Value, noise0: f32) -> Result<PlannerKind, String> {
     }
 }
 
+/// Chosen combinations and their split labels (None: every combination, unlabelled).
+type Selection = (
+    Option<Vec<usize>>,
+    Option<Arc<dynaplan::runner::ComboLabels>>,
+);
+
 /// Combinations: `combos` as given, else `split` of the split file `splits` (or the default
 /// split), else `default_split` (None: every combination, as `dynaplan run`).
-fn selection(
-    lib: &Library,
-    o: &Value,
-    default_split: Option<&str>,
-) -> Result<
-    (
-        Option<Vec<usize>>,
-        Option<Arc<dynaplan::runner::ComboLabels>>,
-    ),
-    String,
-> {
+fn selection(lib: &Library, o: &Value, default_split: Option<&str>) -> Result<Selection, String> {
     if let Some(c) = o.get("combos").filter(|c| !c.is_null()) {
         let v: Vec<usize> =
             serde_json::from_value(c.clone()).map_err(|e| format!("`combos`: {e}"))?;
