@@ -541,7 +541,7 @@ fn check_config(
     vocab: &Vocab,
     tensors: &HashMap<String, Tensor>,
 ) -> Result<(), String> {
-    if cfg.heads == 0 || cfg.d_model == 0 || cfg.d_model % cfg.heads != 0 {
+    if cfg.heads == 0 || cfg.d_model == 0 || !cfg.d_model.is_multiple_of(cfg.heads) {
         return Err(format!(
             "`model.d_model` {} must be a positive multiple of `model.heads` {}",
             cfg.d_model, cfg.heads
