@@ -50,6 +50,9 @@ fn cli(args: &[&str]) -> (Option<i32>, String) {
     )
 }
 
+/// A damaged configuration: folder name, the edit, what the error must say.
+type ConfigCase = (&'static str, fn(&mut Value), &'static str);
+
 /// A copy of checkpoint `good` with `config.json` changed by `edit`.
 fn with_config(good: &Path, at: PathBuf, edit: impl FnOnce(&mut Value)) -> PathBuf {
     std::fs::create_dir_all(&at).unwrap();
@@ -144,7 +147,7 @@ fn bad_training_options_and_damaged_checkpoints_are_refused() {
         "{err}"
     );
 
-    let cases: [(&str, fn(&mut Value), &str); 4] = [
+    let cases: [ConfigCase; 4] = [
         (
             "heads0",
             |c| c["model"]["heads"] = 0.into(),
