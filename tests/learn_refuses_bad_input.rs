@@ -4,30 +4,11 @@
 //! `heads: 0` / `heads: 3` (64 is not a multiple), an empty primitive list, a layer count the
 //! file does not hold, NaN weights and F16 tensors.
 
-use dynaplan::jobs;
-use dynaplan::runner::{GuardKind, PlannerKind, RunConfig};
-use dynaplan_core::prelude::ExecMode;
+#[path = "support/learn.rs"]
+mod learn;
+
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-
-fn tiny_synthesis(dir: &Path) {
-    let lib = dynaplan::load_library(&dynaplan::default_assets()).unwrap();
-    let train = jobs::select(&lib, None, "train").unwrap();
-    let cfg = jobs::synthesis_config(
-        RunConfig {
-            planner: PlannerKind::Belief { noise: 0.3 },
-            episodes: 2,
-            seed: 5,
-            mode: ExecMode::Symbolic,
-            combos: Some(train.combos.clone()),
-            labels: Some(train.labels.clone()),
-            ..Default::default()
-        },
-        1,
-        GuardKind::Builtin,
-    );
-    jobs::synthesize(&lib, &cfg, dir, |_| {}).unwrap();
-}
 
 fn opts(data: &Path, out: &Path) -> dynaplan_learn::TrainOptions {
     dynaplan_learn::TrainOptions {
@@ -77,7 +58,7 @@ fn load_error(dir: &Path) -> String {
 fn bad_training_options_and_damaged_checkpoints_are_refused() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("synth");
-    tiny_synthesis(&data);
+    learn::tiny_synthesis(&data, 2);
     let good = tmp.path().join("good");
     dynaplan_learn::train(&opts(&data, &good), |_, _| {}).unwrap();
 

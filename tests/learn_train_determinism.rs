@@ -2,28 +2,8 @@
 //! same checkpoint bytes; another seed gives other weights. The samples are a real (tiny)
 //! stage-1 synthesis written by the real exporter.
 
-use dynaplan::jobs;
-use dynaplan::runner::{GuardKind, PlannerKind, RunConfig};
-use dynaplan_core::prelude::ExecMode;
-
-fn tiny_synthesis(dir: &std::path::Path) {
-    let lib = dynaplan::load_library(&dynaplan::default_assets()).unwrap();
-    let train = jobs::select(&lib, None, "train").unwrap();
-    let cfg = jobs::synthesis_config(
-        RunConfig {
-            planner: PlannerKind::Belief { noise: 0.3 },
-            episodes: 3,
-            seed: 5,
-            mode: ExecMode::Symbolic,
-            combos: Some(train.combos.clone()),
-            labels: Some(train.labels.clone()),
-            ..Default::default()
-        },
-        1,
-        GuardKind::Builtin,
-    );
-    jobs::synthesize(&lib, &cfg, dir, |_| {}).unwrap();
-}
+#[path = "support/learn.rs"]
+mod learn;
 
 fn train(data: &std::path::Path, out: &std::path::Path, seed: u64, init: Option<&std::path::Path>) {
     let opts = dynaplan_learn::TrainOptions {
@@ -51,7 +31,7 @@ fn bytes(dir: &std::path::Path) -> Vec<Vec<u8>> {
 fn same_seed_same_checkpoint_bytes_other_seed_other_weights() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("synth");
-    tiny_synthesis(&data);
+    learn::tiny_synthesis(&data, 3);
     let (a, b, c) = (
         tmp.path().join("a"),
         tmp.path().join("b"),
