@@ -17,7 +17,8 @@ pub(crate) struct Cli {
 
 #[derive(Subcommand)]
 pub(crate) enum Cmd {
-    /// Run the bundled default job offline and print where the output went.
+    /// Run the bundled default job offline (stage-1 synthesis and SFT, stage-2 synthesis and SFT,
+    /// both models evaluated under DynaPerturb and compared) and print where the output went.
     Demo {
         #[arg(long, default_value = "out/demo")]
         out: PathBuf,

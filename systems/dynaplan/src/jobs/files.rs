@@ -216,9 +216,10 @@ pub fn budget_summary(trajs: &[Trajectory]) -> Value {
         .flat_map(|s| &s.perturbations)
         .filter(|e| e.level == PerturbLevel::Environment)
         .collect();
+    let met = trajs.iter().filter(|t| exact(t)).count();
     json!({
-        "episodes_with_exactly_one_of_each": trajs.iter().filter(|t| exact(t)).count(),
-        "share": trajs.iter().filter(|t| exact(t)).count() as f64 / trajs.len().max(1) as f64,
+        "episodes_with_exactly_one_of_each": met,
+        "share": met as f64 / trajs.len().max(1) as f64,
         "episodes_offered_both": possible.len(),
         "share_where_offered": possible.iter().filter(|t| exact(t)).count() as f64
             / possible.len().max(1) as f64,
