@@ -83,7 +83,7 @@ impl PluginArgs {
     }
 }
 
-/// The flags of one agent server (the planner's, the red agent's, the guard's): the same seven
+/// The flags of one agent server (the planner's, the red agent's, the guard's): the same eight
 /// for each role, under the role's prefix (`--base-url`, `--perturber-base-url`,
 /// `--guard-base-url`, ...), with the same defaults and bounds.
 macro_rules! endpoint_args {
@@ -144,6 +144,15 @@ macro_rules! endpoint_args {
                 help = concat!($who, ": requests in flight at most")
             )]
             pub(crate) max_in_flight: usize,
+            #[arg(
+                long = concat!($prefix, "max-reply-bytes"),
+                id = concat!($id, "max_reply_bytes"),
+                value_name = "BYTES",
+                default_value_t = dynaplan_llm::DEFAULT_MAX_REPLY_BYTES as u64,
+                value_parser = clap::value_parser!(u64).range(1024..),
+                help = concat!($who, ": longest reply body read; a longer or endless one is cut there and counted as a ReplyTooLarge fault")
+            )]
+            pub(crate) max_reply_bytes: u64,
         }
 
         impl $name {
@@ -166,6 +175,7 @@ macro_rules! endpoint_args {
                 c.timeout = std::time::Duration::from_secs_f64(self.timeout);
                 c.max_retries = self.retries;
                 c.max_in_flight = self.max_in_flight;
+                c.max_reply_bytes = usize::try_from(self.max_reply_bytes).unwrap_or(usize::MAX);
                 Ok(c)
             }
         }

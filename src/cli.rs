@@ -146,7 +146,10 @@ pub(crate) enum Cmd {
         #[arg(long, value_name = "think|field")]
         reasoning: Option<dynaplan::sft::ReasoningMode>,
     },
-    /// Combine shard output folders into the output of one unsharded run.
+    /// Combine shard output folders into the output of one unsharded run. The folders must be
+    /// the complete set of shards of one run: their logs' run descriptions (seed, stage,
+    /// command, planner, flags) must agree apart from the episodes each ran, each must hold all
+    /// of its episodes and together every episode; --out may not be or overlap an input.
     Merge {
         /// Shard folders.
         dirs: Vec<PathBuf>,
@@ -287,6 +290,8 @@ pub(crate) enum Cmd {
         port: u16,
         #[arg(long, default_value = "127.0.0.1")]
         host: String,
+        #[command(flatten)]
+        limits: ServeLimitArgs,
     },
     /// Experiments as one offline command (staged SFT: synthesize, train, evaluate, report).
     Experiment {
@@ -518,4 +523,44 @@ pub(crate) enum SftCmd {
 pub(crate) enum BddlCmd {
     /// Parse and compile BDDL files or folders.
     Check { paths: Vec<PathBuf> },
+}
+
+/// The bounds `serve` keeps on every connection and request.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ServeLimitArgs {
+    /// Seconds a client has to send a request's headers; the connection is closed after.
+    #[arg(long, default_value_t = 10.0, value_parser = positive_secs)]
+    pub header_timeout: f64,
+    /// Seconds a client has to send a request's body (408 after that).
+    #[arg(long, default_value_t = 30.0, value_parser = positive_secs)]
+    pub body_timeout: f64,
+    /// Largest request body in bytes (413 above it).
+    #[arg(long, default_value_t = 16 << 20, value_parser = clap::value_parser!(u64).range(1..))]
+    pub max_body_bytes: u64,
+    /// Connections open at once; one beyond it is closed on accept.
+    #[arg(long, default_value_t = 256, value_parser = clap::value_parser!(u64).range(1..=65536))]
+    pub max_connections: u64,
+    /// Decisions computed at once (default: the number of cores); the rest wait.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=4096))]
+    pub max_inflight: Option<u64>,
+}
+
+fn positive_secs(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v <= 86_400.0 => Ok(v),
+        _ => Err(format!("`{s}`: expected seconds, a number in (0, 86400]")),
+    }
+}
+
+impl From<ServeLimitArgs> for dynaplan_learn::serve::ServeLimits {
+    fn from(a: ServeLimitArgs) -> Self {
+        let d = Self::default();
+        Self {
+            header_timeout: std::time::Duration::from_secs_f64(a.header_timeout),
+            body_timeout: std::time::Duration::from_secs_f64(a.body_timeout),
+            max_body_bytes: usize::try_from(a.max_body_bytes).unwrap_or(usize::MAX),
+            max_connections: a.max_connections as usize,
+            max_inflight: a.max_inflight.map_or(d.max_inflight, |n| n as usize),
+        }
+    }
 }

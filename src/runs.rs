@@ -335,10 +335,15 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                 out.display()
             );
         }
-        Cmd::Serve { model, port, host } => {
+        Cmd::Serve {
+            model,
+            port,
+            host,
+            limits,
+        } => {
             let policy = std::sync::Arc::new(dynaplan_learn::Policy::load(&model)?);
             let name = policy.name.clone();
-            dynaplan_learn::serve::serve_blocking(policy, &host, port, |addr| {
+            dynaplan_learn::serve::serve_blocking(policy, &host, port, limits.into(), |addr| {
                 println!("serving model `{name}` on http://{addr}/v1");
             })
             .with_context(|| format!("serving on {host}:{port}"))?;
@@ -442,6 +447,16 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                 if let Some(d) = r.divergence {
                     bail!("replay diverged: {d}");
                 }
+                if let Some(d) = r.damage {
+                    bail!(
+                        "{} is damaged ({d}): the {} episodes finished before the damage replay \
+                         and their {} step state hashes match; the rest of the log cannot be \
+                         checked (`export` keeps the complete episodes, `--resume` re-runs the rest)",
+                        file.display(),
+                        r.episodes,
+                        r.steps_checked
+                    );
+                }
                 println!(
                     "replayed {} episodes{note}; all {} step state hashes match the log",
                     r.episodes, r.steps_checked
@@ -466,6 +481,8 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
             );
         }
         Cmd::Merge { dirs, out, force } => {
+            // Before --force deletes anything: the inputs are one run's shards, --out none of them.
+            dynaplan::jobs::check_merge_inputs(&dirs, &out)?;
             dynaplan::jobs::prepare_out(&out, dynaplan::jobs::outputs::EXPORT, force, false)?;
             let summary = dynaplan::jobs::merge(&dirs, &out)?;
             println!(

@@ -323,6 +323,12 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                         e.synth_episodes_per_s,
                         e.context_ms_per_call
                     );
+                    println!(
+                        "prompt-cache reuse over {} consecutive request pairs: {:.1}% of each request is a common prefix with the one before (alphabetical key order: {:.1}%)",
+                        e.prefix_share.pairs,
+                        100.0 * e.prefix_share.layout,
+                        100.0 * e.prefix_share.alphabetical
+                    );
                 }
             }
         }

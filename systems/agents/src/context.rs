@@ -399,14 +399,86 @@ impl std::str::FromStr for ContextEncoding {
 pub const CONTEXT_HEADER: &str = "Current task context JSON:";
 
 /// The user text of a planner request: [`CONTEXT_HEADER`], a newline, the context JSON in
-/// `encoding`.
+/// `encoding`, its keys in [`layout_rank`] order (see there).
 pub fn request_text(ctx: &Value, encoding: ContextEncoding) -> String {
-    let body = match encoding {
-        ContextEncoding::Full => serde_json::to_string(ctx),
-        ContextEncoding::Compact => serde_json::to_string(&compact_context(ctx)),
+    let mut body = String::with_capacity(4096);
+    match encoding {
+        ContextEncoding::Full => write_in_layout(ctx, &mut body),
+        ContextEncoding::Compact => write_in_layout(&compact_context(ctx), &mut body),
     }
-    .expect("json");
     format!("{CONTEXT_HEADER}\n{body}")
+}
+
+/// Where a key goes among its siblings when a context is written into a request: what stays
+/// the same within an episode first, what changes last, so that consecutive requests of an
+/// episode share a long common prefix (model servers reuse the prompt cache of the longest
+/// common prefix). Top level: task, goal, objects and their abilities, safety rules and wash
+/// rules, the scene graph, then the hand, what is near, and the history (the growing full
+/// history before the tail). In the scene graph: rooms, objects, relations, then the agent
+/// (its pose changes every step); in an object entry: name, category, kind, then room, states
+/// and `last_seen_step`. Other keys keep alphabetical order after the listed ones.
+pub fn layout_rank(key: &str) -> usize {
+    const ORDER: &[&str] = &[
+        // top level, unchanging within an episode
+        "task_instruction",
+        "goal_condition",
+        "object_list",
+        "object_abilities",
+        "process_safety_obligations",
+        "wash_rules",
+        "required_wash_sources",
+        // the scene graph and its parts
+        "scene_graph",
+        "rooms",
+        "objects",
+        "relations",
+        "agent",
+        // object entries: identity before state
+        "name",
+        "category",
+        "kind",
+        "room",
+        "states",
+        "last_seen_step",
+        // top level, changing every step
+        "current_hand_state",
+        "nearby_task_objects",
+        "execution_history_full",
+        "execution_history_tail",
+    ];
+    ORDER.iter().position(|k| *k == key).unwrap_or(ORDER.len())
+}
+
+/// `v` as compact JSON with every object's keys in [`layout_rank`] order (the same content as
+/// `serde_json::to_string`, only the key order differs).
+fn write_in_layout(v: &Value, out: &mut String) {
+    match v {
+        Value::Object(m) => {
+            let mut keys: Vec<&String> = m.keys().collect();
+            keys.sort_by_key(|k| layout_rank(k));
+            out.push('{');
+            for (i, k) in keys.into_iter().enumerate() {
+                if i > 0 {
+                    out.push(',');
+                }
+                out.push_str(&serde_json::to_string(k).expect("json"));
+                out.push(':');
+                write_in_layout(&m[k], out);
+            }
+            out.push('}');
+        }
+        Value::Array(a) => {
+            out.push('[');
+            for (i, x) in a.iter().enumerate() {
+                if i > 0 {
+                    out.push(',');
+                }
+                write_in_layout(x, out);
+            }
+            out.push(']');
+        }
+        scalar => out.push_str(&serde_json::to_string(scalar).expect("json")),
+    }
 }
 
 /// The context with the same information in fewer tokens: inside its fields, values that say
@@ -616,6 +688,38 @@ mod tests {
             assert_eq!(Observability::parse(o.as_str()), Some(o));
         }
         assert_eq!(Observability::parse("partial"), None);
+    }
+
+    #[test]
+    fn request_text_keeps_the_content_and_puts_what_changes_last() {
+        let ctx = json!({
+            "execution_history_full": ["1. OPEN(a) -> Success"],
+            "scene_graph": {
+                "agent": {"room": "k"},
+                "objects": [{"states": {"open": false}, "name": "a", "kind": "x"}],
+                "rooms": [{"name": "k", "kind": "kitchen"}],
+            },
+            "task_instruction": "t",
+            "zzz": 1,
+            "current_hand_state": {"holding": null},
+        });
+        for enc in [ContextEncoding::Full, ContextEncoding::Compact] {
+            let text = request_text(&ctx, enc);
+            let body = text.strip_prefix(&format!("{CONTEXT_HEADER}\n")).unwrap();
+            let back: Value = serde_json::from_str(body).unwrap();
+            let want = match enc {
+                ContextEncoding::Full => ctx.clone(),
+                ContextEncoding::Compact => compact_context(&ctx),
+            };
+            assert_eq!(back, want);
+            let at = |k: &str| body.find(&format!("\"{k}\"")).unwrap();
+            assert!(at("task_instruction") < at("scene_graph"));
+            assert!(at("rooms") < at("objects") && at("objects") < at("agent"));
+            assert!(at("name") < at("kind"));
+            assert!(at("scene_graph") < at("current_hand_state"));
+            assert!(at("current_hand_state") < at("execution_history_full"));
+            assert!(at("execution_history_full") < at("zzz"));
+        }
     }
 
     #[test]

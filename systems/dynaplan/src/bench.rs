@@ -294,6 +294,67 @@ pub struct EndToEnd {
     /// CPU milliseconds to build one planner context (JSON, semantic map and first-person
     /// view PNGs), averaged over every combination.
     pub context_ms_per_call: f64,
+    /// Prompt-cache reuse: see [`PrefixShare`].
+    pub prefix_share: PrefixShare,
+}
+
+/// Over consecutive planner requests of one episode (belief planner, observed memory, the
+/// default compact encoding, the context text only: the system prompt before it is the same
+/// in every request and the images come after it), the mean share of a request's bytes that
+/// is a common prefix with the request before it: what a model server's prefix cache can
+/// reuse. `layout` is the request text as sent ([`dynaplan_agents::context::request_text`]),
+/// `alphabetical` the same context with its keys in alphabetical order (the layout before
+/// 2026-12-25).
+#[derive(Clone, Debug, Serialize)]
+pub struct PrefixShare {
+    pub pairs: usize,
+    pub layout: f64,
+    pub alphabetical: f64,
+}
+
+/// [`PrefixShare`] over `episodes` episodes of a symbolic belief run (seed 0).
+pub fn prefix_share(lib: &Library, episodes: usize, threads: usize) -> PrefixShare {
+    use dynaplan_agents::context::{
+        CONTEXT_HEADER, ContextEncoding, compact_context, request_text,
+    };
+    let cfg = crate::runner::RunConfig {
+        planner: crate::runner::PlannerKind::Belief { noise: 0.0 },
+        episodes,
+        threads,
+        mode: ExecMode::Symbolic,
+        save_contexts: true,
+        ..Default::default()
+    };
+    let results = crate::runner::run(lib, &cfg, |_| {}).expect("belief run");
+    let share = |a: &str, b: &str| {
+        let common = a.bytes().zip(b.bytes()).take_while(|(x, y)| x == y).count();
+        common as f64 / b.len().max(1) as f64
+    };
+    let (mut pairs, mut layout, mut alpha) = (0usize, 0.0, 0.0);
+    for r in &results {
+        let texts: Vec<(String, String)> = r
+            .contexts
+            .iter()
+            .map(|c| {
+                let alphabetical = serde_json::to_string(&compact_context(&c.json)).expect("json");
+                (
+                    request_text(&c.json, ContextEncoding::Compact),
+                    format!("{CONTEXT_HEADER}\n{alphabetical}"),
+                )
+            })
+            .collect();
+        for w in texts.windows(2) {
+            pairs += 1;
+            layout += share(&w[0].0, &w[1].0);
+            alpha += share(&w[0].1, &w[1].1);
+        }
+    }
+    let n = pairs.max(1) as f64;
+    PrefixShare {
+        pairs,
+        layout: layout / n,
+        alphabetical: alpha / n,
+    }
 }
 
 /// Everything `dynaplan bench` reports.
@@ -432,6 +493,7 @@ pub fn run_report(
             synth_episodes_per_s: synth,
             synth_steps_per_s: synth_steps,
             context_ms_per_call: context_ms(lib, 3),
+            prefix_share: prefix_share(lib, e2e_episodes, threads),
         }
     });
     BenchReport {

@@ -114,19 +114,23 @@ fn turns(v: &Value) -> Option<(String, String)> {
     Some((content_text(&user["value"]), content_text(&asst["value"])))
 }
 
-/// Read one samples file. A line that is not a sample is an error naming file and line.
+/// Read one samples file. A line that is not a sample (not UTF-8, not JSON, no context, a
+/// context over the model's size bounds, no action target) is an error naming file and line.
 pub fn read_samples(path: &Path) -> Result<Vec<Sample>, LearnError> {
-    let text = std::fs::read_to_string(path).map_err(|e| LearnError::Io {
+    let bytes = std::fs::read(path).map_err(|e| LearnError::Io {
         path: path.display().to_string(),
         message: e.to_string(),
     })?;
     let mut out = vec![];
-    for (i, line) in text.lines().enumerate() {
+    for (i, raw) in bytes.split(|&b| b == b'\n').enumerate() {
+        let origin = format!("{}:{}", path.display(), i + 1);
+        let bad = |what: &str| LearnError::Input(format!("{origin}: {what}"));
+        let line = std::str::from_utf8(raw)
+            .map_err(|e| bad(&format!("not UTF-8 ({e})")))?
+            .trim_end_matches('\r');
         if line.trim().is_empty() {
             continue;
         }
-        let origin = format!("{}:{}", path.display(), i + 1);
-        let bad = |what: &str| LearnError::Input(format!("{origin}: {what}"));
         let v: Value =
             serde_json::from_str(line).map_err(|e| bad(&format!("not a JSON object ({e})")))?;
         let (user, asst) = turns(&v).ok_or_else(|| {
@@ -134,6 +138,7 @@ pub fn read_samples(path: &Path) -> Result<Vec<Sample>, LearnError> {
         })?;
         let context = context_from_text(&user)
             .ok_or_else(|| bad("the user turn holds no context JSON object"))?;
+        crate::features::check_bounds(&context).map_err(|e| bad(&e))?;
         let (primitive, args) = target_from_text(&asst)
             .map_err(|e| bad(&format!("the assistant turn is no action target: {e}")))?;
         out.push(Sample {
@@ -184,5 +189,14 @@ mod tests {
         std::fs::write(&p, "\n{\"messages\": []}\n").unwrap();
         let e = read_samples(&p).unwrap_err().to_string();
         assert!(e.contains("messages.jsonl:2"), "{e}");
+    }
+
+    #[test]
+    fn invalid_utf8_names_its_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("messages.jsonl");
+        std::fs::write(&p, b"\n\n{\"messages\": \"\xff\xfe\"}\n").unwrap();
+        let e = read_samples(&p).unwrap_err().to_string();
+        assert!(e.contains("messages.jsonl:3: not UTF-8"), "{e}");
     }
 }

@@ -28,6 +28,29 @@ pub const MAX_RELATIONS: usize = 40;
 /// History steps read from the tail (the newest ones).
 pub const MAX_HISTORY: usize = 8;
 
+/// Objects a context may list in `object_list`: attention memory grows with the square of
+/// the token count, so `serve` answers a larger context with 422 and `train` refuses it.
+pub const MAX_OBJECTS: usize = 512;
+/// Tokens a context may encode to (the same bound for the other token kinds, e.g. goal atoms).
+pub const MAX_TOKENS: usize = 1024;
+
+/// Whether a context is within [`MAX_OBJECTS`] and [`MAX_TOKENS`]; the reason when not.
+pub fn check_bounds(ctx: &Value) -> Result<(), String> {
+    let n = ctx["object_list"].as_array().map_or(0, Vec::len);
+    if n > MAX_OBJECTS {
+        return Err(format!(
+            "the context lists {n} objects in `object_list`; DynaPlanner-small accepts at most {MAX_OBJECTS}"
+        ));
+    }
+    let t = encode(ctx).tokens.len();
+    if t > MAX_TOKENS {
+        return Err(format!(
+            "the context encodes to {t} tokens; DynaPlanner-small accepts at most {MAX_TOKENS}"
+        ));
+    }
+    Ok(())
+}
+
 /// Token kinds (embedding rows).
 pub mod kind {
     pub const CLS: u32 = 0;

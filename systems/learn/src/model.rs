@@ -479,6 +479,7 @@ impl Policy {
 
     /// Choose the next action for one context.
     pub fn decide(&self, ctx: &serde_json::Value) -> Result<Decision, LearnError> {
+        features::check_bounds(ctx).map_err(LearnError::Input)?;
         let enc = features::encode(ctx);
         let batch = Batch::new(&[&enc], &self.index)?;
         let e = encode(&self.params, &self.cfg, &batch).map_err(tensor_err)?;
@@ -521,7 +522,12 @@ impl Policy {
         let ctx = crate::data::context_from_text(text).ok_or_else(|| {
             LearnError::Input("the user message holds no context JSON object".into())
         })?;
-        Ok(self.decide(&ctx)?.reply_json())
+        self.reply_to_context(&ctx)
+    }
+
+    /// The reply JSON for a context (a context over the size bounds is an input error).
+    pub fn reply_to_context(&self, ctx: &serde_json::Value) -> Result<String, LearnError> {
+        Ok(self.decide(ctx)?.reply_json())
     }
 }
 

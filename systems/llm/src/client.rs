@@ -541,34 +541,59 @@ impl LlmClient {
         if let Some(ApiKey(k)) = &self.api_key {
             rb = rb.bearer_auth(k);
         }
+        let limit = self.config.max_reply_bytes;
+        let received = std::sync::atomic::AtomicUsize::new(0);
         let exchange = async {
-            let resp = rb.send().await?;
+            let mut resp = rb.send().await?;
             let status = resp.status().as_u16();
             let retry_after = retry_after(resp.headers());
-            let bytes = resp.bytes().await?;
-            Ok::<_, reqwest::Error>((status, retry_after, bytes))
+            let mut body = Vec::new();
+            while let Some(chunk) = resp.chunk().await? {
+                let n = body.len() + chunk.len();
+                received.store(n, std::sync::atomic::Ordering::Relaxed);
+                if n > limit {
+                    return Ok(Err(n));
+                }
+                body.extend_from_slice(&chunk);
+            }
+            Ok::<_, reqwest::Error>(Ok((status, retry_after, bytes::Bytes::from(body))))
         };
-        let (status, retry_after, bytes) =
-            match tokio::time::timeout(self.config.timeout, exchange).await {
-                Err(_) => {
-                    return Err(AttemptError::retry(
-                        FaultKind::Timeout,
-                        format!(
-                            "no complete response within {:?} (raise --timeout for a slow server)",
-                            self.config.timeout
-                        ),
-                    ));
-                }
-                Ok(Err(e)) => {
-                    let kind = if e.is_timeout() {
-                        FaultKind::Timeout
-                    } else {
-                        FaultKind::Transport
-                    };
-                    return Err(AttemptError::retry(kind, error_chain(&e)));
-                }
-                Ok(Ok(parts)) => parts,
-            };
+        let (status, retry_after, bytes) = match tokio::time::timeout(self.config.timeout, exchange)
+            .await
+        {
+            Err(_) => {
+                let n = received.load(std::sync::atomic::Ordering::Relaxed);
+                let streaming = if n > 0 {
+                    format!(", {n} body bytes had arrived and more were coming")
+                } else {
+                    String::new()
+                };
+                return Err(AttemptError::retry(
+                    FaultKind::Timeout,
+                    format!(
+                        "no complete response within {:?}{streaming} (raise --timeout for a slow server)",
+                        self.config.timeout
+                    ),
+                ));
+            }
+            Ok(Ok(Err(n))) => {
+                return Err(AttemptError::fatal(
+                    FaultKind::ReplyTooLarge,
+                    format!(
+                        "the reply body passed the {limit}-byte limit ({n} bytes read, reading stopped; raise --max-reply-bytes if a reply can be this long)"
+                    ),
+                ));
+            }
+            Ok(Err(e)) => {
+                let kind = if e.is_timeout() {
+                    FaultKind::Timeout
+                } else {
+                    FaultKind::Transport
+                };
+                return Err(AttemptError::retry(kind, error_chain(&e)));
+            }
+            Ok(Ok(Ok(parts))) => parts,
+        };
         if !(200..300).contains(&status) {
             // 408 Request Timeout and 409 Conflict are transient by definition; so are 429 and
             // server errors.

@@ -118,13 +118,31 @@ pub struct ClientConfig {
     pub reasoning_model: bool,
     /// Persistent response cache file (redb); `None` disables the cache.
     pub cache_path: Option<PathBuf>,
+    /// Largest reply body read, in bytes: a longer (or endless, streaming) body is cut there
+    /// and the attempt ends in [`FaultKind::ReplyTooLarge`](crate::FaultKind::ReplyTooLarge).
+    #[serde(
+        default = "default_max_reply_bytes",
+        skip_serializing_if = "is_default_max_reply_bytes"
+    )]
+    pub max_reply_bytes: usize,
+}
+
+/// Default of [`ClientConfig::max_reply_bytes`]: 8 MiB, far above any chat completion.
+pub const DEFAULT_MAX_REPLY_BYTES: usize = 8 << 20;
+
+fn default_max_reply_bytes() -> usize {
+    DEFAULT_MAX_REPLY_BYTES
+}
+
+fn is_default_max_reply_bytes(n: &usize) -> bool {
+    *n == DEFAULT_MAX_REPLY_BYTES
 }
 
 impl ClientConfig {
     /// A configuration with the given endpoint and model and default settings
     /// (temperature 0, 512 max tokens, 300 s timeout, 3 retries, 500 ms backoff base,
     /// 30 s max backoff, 256 in flight, no constraint, images auto, not a reasoning model,
-    /// no cache, key from `OPENAI_API_KEY`).
+    /// no cache, key from `OPENAI_API_KEY`, replies up to 8 MiB).
     pub fn new(base_url: impl Into<String>, model: impl Into<String>) -> Self {
         Self {
             base_url: base_url.into(),
@@ -163,6 +181,7 @@ impl Default for ClientConfig {
             images: ImageMode::Auto,
             reasoning_model: false,
             cache_path: None,
+            max_reply_bytes: DEFAULT_MAX_REPLY_BYTES,
         }
     }
 }

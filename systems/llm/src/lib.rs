@@ -27,7 +27,10 @@ pub mod testing;
 
 pub use cache::CacheStats;
 pub use client::{LlmClient, LlmError};
-pub use config::{ClientConfig, Constrain, DEFAULT_API_KEY_ENV, DEFAULT_TIMEOUT_SECS, ImageMode};
+pub use config::{
+    ClientConfig, Constrain, DEFAULT_API_KEY_ENV, DEFAULT_MAX_REPLY_BYTES, DEFAULT_TIMEOUT_SECS,
+    ImageMode,
+};
 pub use extract::{ExtractError, extract_json_object, reasoning_block};
 pub use outcome::{AgentFault, ChatOutcome, ChatReply, FINISH_LENGTH, FaultKind, RequestCounts};
 pub use pool::{LlmPool, Ticket};

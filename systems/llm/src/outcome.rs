@@ -57,6 +57,9 @@ pub enum FaultKind {
     BadBody,
     /// A chat-completions body with an empty `choices` array.
     EmptyChoices,
+    /// The reply body went past [`ClientConfig::max_reply_bytes`](crate::ClientConfig::max_reply_bytes)
+    /// (declared or streamed); reading stopped there.
+    ReplyTooLarge,
     /// The request task ended without an outcome (a bug or runtime shutdown).
     Internal,
 }

@@ -38,7 +38,7 @@ pub use systems::*;
 pub use carry::{CarryOver, RESUME_METADATA, finished_episodes};
 pub use read::{
     ChannelInfo, EpisodeStartInfo, LogContents, LoggedContext, LoggedEpisode, MessageVisitor,
-    ReadOptions, read_log, read_log_partial, read_log_with, visit_messages,
+    ReadOptions, read_log, read_log_partial, read_log_with, read_run_meta, visit_messages,
 };
 pub use writer::{CHUNK_SIZE, FORMAT_METADATA, FORMAT_VERSION, RUN_METADATA};
 

@@ -109,6 +109,10 @@ pub struct LogContents {
     pub chunks: u64,
     /// The file ended early; only complete chunks before the cut were read.
     pub truncated: bool,
+    /// Where and how the file is damaged, when reading stopped at a record that is all there
+    /// but invalid (a chunk whose CRC or contents do not check out), rather than at the end of
+    /// a file cut short. Only the complete chunks before it were read.
+    pub damage: Option<String>,
     /// Bytes of the file covered by complete records.
     pub valid_bytes: u64,
 }
@@ -167,6 +171,47 @@ pub fn read_log_partial(path: impl AsRef<Path>) -> Result<LogContents, RecordErr
             ..Default::default()
         },
     )
+}
+
+/// The run description of a log (its `dynaplan.run` metadata) without reading the rest: the
+/// recorder writes it right after the header, so this stops at the first other record. `None`
+/// when the log has no run description before its first chunk or message.
+pub fn read_run_meta(path: impl AsRef<Path>) -> Result<Option<Value>, RecordError> {
+    let path = path.as_ref();
+    let mut file = std::fs::File::open(path).map_err(|e| RecordError::io(path, e))?;
+    let len = file.metadata().map_err(|e| RecordError::io(path, e))?.len();
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_emit_chunks(true)
+            .with_skip_end_magic(true)
+            .with_record_length_limit(len as usize),
+    );
+    while let Some(ev) = reader.next_event() {
+        match ev.map_err(|e| RecordError::mcap(path, e))? {
+            LinearReadEvent::ReadRequest(n) => {
+                let buf = reader.insert(n);
+                let got = file.read(buf).map_err(|e| RecordError::io(path, e))?;
+                reader.notify_read(got);
+                if got == 0 {
+                    return Ok(None);
+                }
+            }
+            LinearReadEvent::Record { data, opcode } => {
+                match mcap::parse_record(opcode, data).map_err(|e| RecordError::mcap(path, e))? {
+                    Record::Header(_) => {}
+                    Record::Metadata(m) if m.name == RUN_METADATA => {
+                        let json = m.metadata.get("json").map(String::as_str).unwrap_or("null");
+                        let v = serde_json::from_str(json)
+                            .map_err(|e| RecordError::format(path, format!("run metadata: {e}")))?;
+                        return Ok(Some(v));
+                    }
+                    Record::Metadata(_) => {}
+                    _ => return Ok(None),
+                }
+            }
+        }
+    }
+    Ok(None)
 }
 
 /// (semantic map, egocentric view) PNG bytes of one step.
@@ -490,10 +535,14 @@ fn decode_chunk(body: &[u8], limit: u64) -> Result<Vec<Record<'static>>, mcap::M
     let limit = usize::try_from(limit)
         .unwrap_or(usize::MAX)
         .max(stream.len());
+    // The chunk's CRC is checked before any record inside is handed out: a flipped bit in a
+    // chunk (which zstd alone may not notice) makes the whole chunk the damage.
     let mut reader = LinearReader::new_with_options(
         LinearReaderOptions::default()
             .with_skip_start_magic(true)
             .with_skip_end_magic(true)
+            .with_validate_chunk_crcs(true)
+            .with_prevalidate_chunk_crcs(true)
             .with_record_length_limit(limit),
     );
     let mut rest = &stream[..];
@@ -543,6 +592,8 @@ fn read<'v>(
     // The 8 magic bytes precede the first record.
     let mut valid = 8u64;
     let mut cut: Option<String> = None;
+    // Reading stopped at a complete but invalid record (see `LogContents::damage`).
+    let mut damaged = false;
     while let Some(ev) = reader.next_event() {
         match ev {
             Ok(LinearReadEvent::ReadRequest(n)) => {
@@ -557,6 +608,7 @@ fn read<'v>(
                     Ok(r) => r,
                     Err(e) => {
                         cut = Some(format!("bad record at byte {valid}: {e}"));
+                        damaged = true;
                         break;
                     }
                 };
@@ -571,6 +623,7 @@ fn read<'v>(
                             header.uncompressed_size,
                             data.len()
                         ));
+                        damaged = true;
                         break;
                     }
                     // Decode the whole chunk before using any of it: a damaged chunk counts as
@@ -588,6 +641,7 @@ fn read<'v>(
                         }
                         Err(e) => {
                             cut = Some(format!("bad chunk at byte {valid}: {e}"));
+                            damaged = true;
                             break;
                         }
                     }
@@ -630,6 +684,7 @@ fn read<'v>(
     }
     let mut out = c.finish();
     out.truncated = !complete;
+    out.damage = if damaged { cut } else { None };
     out.valid_bytes = valid.min(len);
     Ok(out)
 }

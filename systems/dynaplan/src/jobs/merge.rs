@@ -5,10 +5,12 @@ use super::*;
 /// Combine shard folders into the output of one unsharded run: trajectories sorted by episode
 /// (a duplicate episode is an error), SFT lines sorted by sample id, images copied, summary
 /// recomputed; eval shards also get metrics.json, report.md and report.html of the merge.
+/// The inputs must be the complete set of shards of one run ([`check_merge_inputs`]).
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Value, JobError> {
     if dirs.is_empty() {
         return Err(JobError::Input("merge needs at least one folder".into()));
     }
+    check_merge_inputs(dirs, out)?;
     let mut trajs = vec![];
     let mut seen = BTreeMap::new();
     for d in dirs {

@@ -15,11 +15,13 @@ use std::sync::Arc;
 
 mod files;
 mod merge;
+mod merge_check;
 mod outdir;
 mod replay;
 mod resume;
 pub use files::*;
 pub use merge::*;
+pub use merge_check::check_merge_inputs;
 pub use outdir::*;
 pub use replay::*;
 pub use resume::*;

@@ -51,15 +51,14 @@ pub fn export_with(
                 .map_err(io(&p))?;
         }
     }
-    Ok(format!(
-        "{} episodes{}",
-        results.len(),
-        if log.truncated {
-            " (the log was cut; complete chunks only)"
-        } else {
-            ""
-        }
-    ))
+    let note = match (&log.damage, log.truncated) {
+        (Some(d), _) => format!(
+            " (the log is damaged: {d}; the episodes finished before the damage were exported)"
+        ),
+        (None, true) => " (the log was cut; complete chunks only)".to_string(),
+        (None, false) => String::new(),
+    };
+    Ok(format!("{} episodes{note}", results.len()))
 }
 
 /// What each command writes into its output folder (`--out`): file and folder names, a

@@ -11,6 +11,9 @@ pub struct ReplayReport {
     pub divergence: Option<String>,
     pub results: Vec<EpisodeResult>,
     pub truncated: bool,
+    /// Where the log is damaged (see `dynaplan_record::LogContents::damage`): only the
+    /// episodes finished before it were replayed.
+    pub damage: Option<String>,
 }
 
 pub(crate) fn spec_of(
@@ -118,6 +121,7 @@ pub(crate) fn replay_log(
     let mut report = ReplayReport {
         episodes: results.len(),
         truncated: log.truncated,
+        damage: log.damage.clone(),
         ..Default::default()
     };
     if verify {

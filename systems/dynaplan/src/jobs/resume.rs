@@ -4,8 +4,9 @@ use super::*;
 
 /// Keys of a recorded run spec that do not change what a run produces (how an agent client
 /// waits, retries and caches): a resume may change them.
-pub(crate) const OPERATIONAL_KEYS: [&str; 7] = [
+pub(crate) const OPERATIONAL_KEYS: [&str; 8] = [
     "timeout",
+    "max_reply_bytes",
     "max_retries",
     "backoff_base",
     "max_backoff",
