@@ -324,9 +324,10 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                         e.context_ms_per_call
                     );
                     println!(
-                        "prompt-cache reuse over {} consecutive request pairs: {:.1}% of each request is a common prefix with the one before (alphabetical key order: {:.1}%)",
+                        "prompt-cache reuse over {} consecutive request pairs (system prompt and context text): {:.1}% of each request is a common prefix with the one before ({:.1}% with full observability; the alphabetical layout: {:.1}%)",
                         e.prefix_share.pairs,
-                        100.0 * e.prefix_share.layout,
+                        100.0 * e.prefix_share.observed,
+                        100.0 * e.prefix_share.full,
                         100.0 * e.prefix_share.alphabetical
                     );
                 }

@@ -402,11 +402,45 @@ pub const CONTEXT_HEADER: &str = "Current task context JSON:";
 /// `encoding`, its keys in [`layout_rank`] order (see there).
 pub fn request_text(ctx: &Value, encoding: ContextEncoding) -> String {
     let mut body = String::with_capacity(4096);
-    match encoding {
-        ContextEncoding::Full => write_in_layout(ctx, &mut body),
-        ContextEncoding::Compact => write_in_layout(&compact_context(ctx), &mut body),
-    }
+    let mut v = match encoding {
+        ContextEncoding::Full => ctx.clone(),
+        ContextEncoding::Compact => compact_context(ctx),
+    };
+    order_by_recency(&mut v);
+    write_in_layout(&v, &mut body);
     format!("{CONTEXT_HEADER}\n{body}")
+}
+
+/// In an observed scene graph, the objects in order of `last_seen_step` (never seen first,
+/// then the longest unseen; ties keep the graph's order) and the relations in the order of
+/// the more recently seen of their two objects. What the robot sees now, whose entries change
+/// every step, then comes last, and the entries that have not changed since the previous
+/// request stay in front. A graph without `last_seen_step` (full observability) keeps its
+/// order. Only the order of the two lists changes.
+fn order_by_recency(ctx: &mut Value) {
+    let Some(g) = ctx.get_mut("scene_graph").and_then(Value::as_object_mut) else {
+        return;
+    };
+    let seen = |o: &Value| o.get("last_seen_step").and_then(Value::as_u64);
+    let mut last: std::collections::HashMap<String, Option<u64>> = Default::default();
+    if let Some(objs) = g.get_mut("objects").and_then(Value::as_array_mut) {
+        if !objs.iter().any(|o| o.get("last_seen_step").is_some()) {
+            return;
+        }
+        objs.sort_by_key(|o| seen(o));
+        for o in objs.iter() {
+            if let Some(n) = o.get("name").and_then(Value::as_str) {
+                last.insert(n.to_string(), seen(o));
+            }
+        }
+    }
+    if let Some(rels) = g.get_mut("relations").and_then(Value::as_array_mut) {
+        let at = |v: Option<&Value>| {
+            v.and_then(Value::as_str)
+                .and_then(|n| last.get(n).copied().flatten())
+        };
+        rels.sort_by_key(|r| at(r.get(0)).max(at(r.get(2))));
+    }
 }
 
 /// Where a key goes among its siblings when a context is written into a request: what stays
@@ -416,7 +450,9 @@ pub fn request_text(ctx: &Value, encoding: ContextEncoding) -> String {
 /// rules, the scene graph, then the hand, what is near, and the history (the growing full
 /// history before the tail). In the scene graph: rooms, objects, relations, then the agent
 /// (its pose changes every step); in an object entry: name, category, kind, then room, states
-/// and `last_seen_step`. Other keys keep alphabetical order after the listed ones.
+/// and `last_seen_step`. Other keys keep alphabetical order after the listed ones. The
+/// observed scene graph's objects and relations are also put in order of recency
+/// (`order_by_recency`).
 pub fn layout_rank(key: &str) -> usize {
     const ORDER: &[&str] = &[
         // top level, unchanging within an episode

@@ -5,6 +5,7 @@ use dynaplan_core::assets::Library;
 use dynaplan_core::episode::spawn_episode;
 use dynaplan_core::prelude::*;
 use serde::Serialize;
+use serde_json::Value;
 use std::time::Instant;
 
 /// Figures for one world size.
@@ -298,62 +299,79 @@ pub struct EndToEnd {
     pub prefix_share: PrefixShare,
 }
 
-/// Over consecutive planner requests of one episode (belief planner, observed memory, the
-/// default compact encoding, the context text only: the system prompt before it is the same
-/// in every request and the images come after it), the mean share of a request's bytes that
-/// is a common prefix with the request before it: what a model server's prefix cache can
-/// reuse. `layout` is the request text as sent ([`dynaplan_agents::context::request_text`]),
-/// `alphabetical` the same context with its keys in alphabetical order (the layout before
-/// 2026-12-25).
+/// Over consecutive planner requests of one episode (belief planner, the default compact
+/// encoding; the text of a request: the system prompt, then the user text with the context;
+/// the images that follow it are not counted), the mean share of a request's bytes that is a
+/// common prefix with the request before it: what a model server's prefix cache can reuse.
+/// `observed` / `full` are the two observabilities as sent
+/// ([`dynaplan_agents::context::request_text`]); `alphabetical` is the observed context with
+/// its keys in alphabetical order and its lists as built (the layout before 2026-12-25).
 #[derive(Clone, Debug, Serialize)]
 pub struct PrefixShare {
     pub pairs: usize,
-    pub layout: f64,
+    pub observed: f64,
+    pub full: f64,
     pub alphabetical: f64,
 }
 
-/// [`PrefixShare`] over `episodes` episodes of a symbolic belief run (seed 0).
+/// [`PrefixShare`] over `episodes` episodes of a symbolic belief run (seed 0) per observability.
 pub fn prefix_share(lib: &Library, episodes: usize, threads: usize) -> PrefixShare {
     use dynaplan_agents::context::{
-        CONTEXT_HEADER, ContextEncoding, compact_context, request_text,
+        CONTEXT_HEADER, ContextEncoding, Observability, compact_context, request_text,
     };
-    let cfg = crate::runner::RunConfig {
-        planner: crate::runner::PlannerKind::Belief { noise: 0.0 },
-        episodes,
-        threads,
-        mode: ExecMode::Symbolic,
-        save_contexts: true,
-        ..Default::default()
+    let mut reg = dynaplan_core::primitive::PrimitiveRegistry::default();
+    dynaplan_skills::primitives::register_builtins(&mut reg);
+    let system = dynaplan_agents::openai::planner_system_prompt(&reg);
+    let run = |observability| {
+        let cfg = crate::runner::RunConfig {
+            planner: crate::runner::PlannerKind::Belief { noise: 0.0 },
+            episodes,
+            threads,
+            mode: ExecMode::Symbolic,
+            save_contexts: true,
+            memory: dynaplan_agents::context::MemoryConfig {
+                observability,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        crate::runner::run(lib, &cfg, |_| {}).expect("belief run")
     };
-    let results = crate::runner::run(lib, &cfg, |_| {}).expect("belief run");
-    let share = |a: &str, b: &str| {
-        let common = a.bytes().zip(b.bytes()).take_while(|(x, y)| x == y).count();
-        common as f64 / b.len().max(1) as f64
-    };
-    let (mut pairs, mut layout, mut alpha) = (0usize, 0.0, 0.0);
-    for r in &results {
-        let texts: Vec<(String, String)> = r
-            .contexts
-            .iter()
-            .map(|c| {
-                let alphabetical = serde_json::to_string(&compact_context(&c.json)).expect("json");
-                (
-                    request_text(&c.json, ContextEncoding::Compact),
-                    format!("{CONTEXT_HEADER}\n{alphabetical}"),
-                )
-            })
-            .collect();
-        for w in texts.windows(2) {
-            pairs += 1;
-            layout += share(&w[0].0, &w[1].0);
-            alpha += share(&w[0].1, &w[1].1);
+    // Mean over consecutive pairs of request texts (`text` of a context).
+    let mean = |results: &[crate::runner::EpisodeResult], text: &dyn Fn(&Value) -> String| {
+        let (mut pairs, mut sum) = (0usize, 0.0);
+        for r in results {
+            let texts: Vec<String> = r
+                .contexts
+                .iter()
+                .map(|c| format!("{system}{}", text(&c.json)))
+                .collect();
+            for w in texts.windows(2) {
+                let common = w[0]
+                    .bytes()
+                    .zip(w[1].bytes())
+                    .take_while(|(x, y)| x == y)
+                    .count();
+                sum += common as f64 / w[1].len().max(1) as f64;
+                pairs += 1;
+            }
         }
-    }
-    let n = pairs.max(1) as f64;
+        (pairs, sum / pairs.max(1) as f64)
+    };
+    let sent = |c: &Value| request_text(c, ContextEncoding::Compact);
+    let alphabetical = |c: &Value| {
+        let body = serde_json::to_string(&compact_context(c)).expect("json");
+        format!("{CONTEXT_HEADER}\n{body}")
+    };
+    let observed = run(Observability::Observed);
+    let (pairs, obs) = mean(&observed, &sent);
+    let (_, alpha) = mean(&observed, &alphabetical);
+    let (_, full) = mean(&run(Observability::Full), &sent);
     PrefixShare {
         pairs,
-        layout: layout / n,
-        alphabetical: alpha / n,
+        observed: obs,
+        full,
+        alphabetical: alpha,
     }
 }
 
