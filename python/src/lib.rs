@@ -65,9 +65,11 @@ impl World {
     }
 
     /// Tick until every live slot waits for an action; per slot, the trajectory JSON of an
-    /// episode that ended.
-    fn advance(&mut self) -> PyResult<Vec<Option<String>>> {
-        let ended = self.inner.advance().map_err(runtime)?;
+    /// episode that ended. Other Python threads run meanwhile (the GIL is released: the
+    /// engine calls no Python here).
+    fn advance(&mut self, py: Python<'_>) -> PyResult<Vec<Option<String>>> {
+        let world = OnThisThread(&mut self.inner);
+        let ended = py.detach(move || world.run(EnvWorld::advance)).map_err(runtime)?;
         Ok(ended.iter().map(|r| r.as_ref().map(ended_json)).collect())
     }
 
@@ -121,6 +123,22 @@ impl World {
     /// Finish the recording, if any.
     fn close(&mut self) -> PyResult<()> {
         self.inner.close().map_err(runtime)
+    }
+}
+
+/// A `&mut` of this thread's world handed to [`Python::detach`], whose closure must be `Send`.
+/// The bevy `App` inside is not `Send`, but `detach` runs the closure on the calling thread
+/// before it returns, and the world (an `unsendable` pyclass, mutably borrowed for the call) is
+/// reachable from no other thread meanwhile.
+struct OnThisThread<'a>(&'a mut EnvWorld);
+
+// SAFETY: see the type's comment: the value never leaves the thread that made it.
+unsafe impl Send for OnThisThread<'_> {}
+
+impl OnThisThread<'_> {
+    /// Call `f` on the world (a method, so the closure captures the whole `Send` wrapper).
+    fn run<R>(self, f: impl FnOnce(&mut EnvWorld) -> R) -> R {
+        f(self.0)
     }
 }
 

@@ -3,6 +3,8 @@ once (and the shard retried), merged into a folder equal to the unsharded run by
 
 from __future__ import annotations
 
+import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -27,22 +29,34 @@ def test_ray_sharded_synthesis_with_a_killed_shard_equals_the_unsharded_run(tmp_
         need("ray", "pip install ray (the Ray synthesis test)")
     import dynaplan.ray as dray
 
-    # Data URLs: messages.jsonl then names no folder (file URLs are absolute paths).
-    opts = dict(episodes=8, seed=3, symbolic=True, view_size=(64, 64), map_size=64, image_urls="data")
-    whole = tmp_path / "whole"
-    dynaplan.synthesize(whole, "belief", 1, **opts)
+    # The default image URLs: messages.jsonl names sft/images/ by absolute path, as `file://`
+    # URLs and in the `images` column (what the `datasets` Image feature TRL's loaders use
+    # opens: a relative path would be read from the trainer's working folder). So the
+    # unsharded run is written to the folder the merge then writes, and the bytes must match
+    # with nothing rewritten by the test.
+    opts = dict(episodes=8, seed=3, symbolic=True, view_size=(64, 64), map_size=64)
+    out = tmp_path / "out"
+    dynaplan.synthesize(out, "belief", 1, **opts)
+    a = files(out)
+    assert b"file://" in a["sft/messages.jsonl"]
+    shutil.rmtree(out)
     marker = tmp_path / "kill-shard-1"
     marker.write_text("die once")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         merged = dray.synthesize(
-            tmp_path / "merged", 4, "belief", 1, shard_root=tmp_path / "shards", kill_once={1: str(marker)}, **opts
+            out, 4, "belief", 1, shard_root=tmp_path / "shards", kill_once={1: str(marker)}, **opts
         )
     finally:
         ray.shutdown()
     assert not marker.exists(), "shard 1's first worker died"
     assert len(merged["shards"]) == 4 and merged["episodes"] == 8
-    a, b = files(whole), files(tmp_path / "merged")
+    b = files(out)
     assert sorted(a) == sorted(b)
     diff = [k for k in a if a[k] != b[k]]
     assert not diff, diff
+    # The merged records name the merged folder's images.
+    for line in (out / "sft" / "messages.jsonl").read_text().splitlines():
+        for p in json.loads(line)["images"]:
+            assert Path(p).is_absolute() and Path(p).parent == (out / "sft" / "images").absolute(), p
+            assert Path(p).is_file(), p

@@ -3,7 +3,18 @@
 :func:`synthesize`, :func:`compare`, :func:`merge`, :func:`replay`); ``dynaplan.ray`` runs
 sharded synthesis on a Ray cluster. See docs/python.md."""
 
-import gymnasium as _gym
+import os as _os
+from pathlib import Path as _Path
+
+# The engine's assets: $DYNAPLAN_ASSETS if set, else the copy inside this package (a wheel
+# carries it; in a checkout it is a link to assets/), so an installed package works from any
+# folder. The engine reads the variable (jobs, replay and environments alike); set here, it is
+# also what subprocesses such as the `dynaplan` CLI see.
+_BUNDLED = _Path(__file__).resolve().parent / "assets"
+if not _os.environ.get("DYNAPLAN_ASSETS") and (_BUNDLED / "robots" / "humanoid.urdf").is_file():
+    _os.environ["DYNAPLAN_ASSETS"] = str(_BUNDLED)
+
+import gymnasium as _gym  # noqa: E402
 
 from .agents import Request
 from .env import Env, VectorEnv
