@@ -69,6 +69,15 @@ def test_openai_agent_example_against_a_local_server(tmp_path, capsys):
     assert [p["type"] for p in parts[:3]] == ["text", "image_url", "image_url"]
 
 
-def test_transformers_agent_example(tmp_path):
-    pytest.importorskip("transformers", reason="optional dependency of this example")
+def test_transformers_agent_example(tmp_path, capsys):
+    # Not installed by .ci/run: torch from PyPI is gigabytes (CUDA wheels) and no model hub is
+    # reachable from the CI machine, so there is no tiny model to load either.
+    pytest.importorskip("transformers", reason="transformers is an optional dependency of this example, not installed")
     run_example("transformers_agent.py", str(tmp_path / "ev"))
+    out = capsys.readouterr().out.strip().splitlines()
+    if out and out[-1].startswith("cannot load"):
+        pytest.skip(f"the example's model is not available offline: {out[-1]}")
+    m = json.loads(out[-1])
+    assert m["episodes"] == 2
+    ts = [json.loads(l) for l in (tmp_path / "ev" / "trajectories.jsonl").read_text().splitlines()]
+    assert all(t["planner"] == "external:transformers_agent" for t in ts)
