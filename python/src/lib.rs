@@ -69,7 +69,9 @@ impl World {
     /// engine calls no Python here).
     fn advance(&mut self, py: Python<'_>) -> PyResult<Vec<Option<String>>> {
         let world = OnThisThread(&mut self.inner);
-        let ended = py.detach(move || world.run(EnvWorld::advance)).map_err(runtime)?;
+        let ended = py
+            .detach(move || world.run(EnvWorld::advance))
+            .map_err(runtime)?;
         Ok(ended.iter().map(|r| r.as_ref().map(ended_json)).collect())
     }
 
