@@ -6,6 +6,7 @@ mod args;
 mod cli;
 mod plugins;
 mod runs;
+mod summaries;
 mod tools;
 
 use clap::Parser;

@@ -165,6 +165,26 @@ pub struct SearchReport {
     pub closest: Option<SimState>,
 }
 
+impl SearchReport {
+    /// A report that expanded nothing: `nodes` counted over the full pool of `n_full` objects.
+    fn unsearched(
+        plan: Option<Vec<Action>>,
+        outcome: SearchOutcome,
+        nodes: usize,
+        n_full: usize,
+    ) -> Self {
+        Self {
+            plan,
+            outcome,
+            nodes,
+            expanded: 0,
+            pruned: false,
+            pool: (n_full, n_full),
+            closest: None,
+        }
+    }
+}
+
 /// The objects and substances a planner may name: the task's BDDL objects (not the agent).
 pub fn task_pool(es: &EpisodeStatic) -> Vec<Target> {
     let mut v = vec![];
@@ -327,15 +347,12 @@ pub(crate) fn plan_with_first_pass(
     let full = task_pool(es);
     let n_full = full.len();
     if complete(es, st) {
-        return SearchReport {
-            plan: Some(vec![Action::new("DONE", &[])]),
-            outcome: SearchOutcome::Solved,
-            nodes: 1,
-            expanded: 0,
-            pruned: false,
-            pool: (n_full, n_full),
-            closest: None,
-        };
+        return SearchReport::unsearched(
+            Some(vec![Action::new("DONE", &[])]),
+            SearchOutcome::Solved,
+            1,
+            n_full,
+        );
     }
     let started = Instant::now();
     let deadline = opts.time_guard.map(|d| started + d);
@@ -360,15 +377,7 @@ pub(crate) fn plan_with_first_pass(
             // Small problems first get the shortest plan: breadth-first within a small budget.
             let first = BFS_FIRST.min(opts.limits.max_nodes);
             let b = if first_pass_budget && first > 1 {
-                SearchReport {
-                    plan: None,
-                    outcome: SearchOutcome::Budget,
-                    nodes: first,
-                    expanded: 0,
-                    pruned: false,
-                    pool: (n_full, n_full),
-                    closest: None,
-                }
+                SearchReport::unsearched(None, SearchOutcome::Budget, first, n_full)
             } else {
                 search(
                     reg,

@@ -239,38 +239,7 @@ fn parse_objects(
                     "'- category' without object names before it",
                 ));
             }
-            for (name, s) in pending.drain(..) {
-                if let Some(&(prev, prev_cat)) = seen.get(name) {
-                    if prev_cat != cat_text {
-                        return Err(BddlError::at(
-                            file,
-                            s,
-                            format!(
-                                "object '{name}' is declared with category '{cat_text}' but also with \
-                                 '{prev_cat}' at {}:{}",
-                                prev.line, prev.column
-                            ),
-                        ));
-                    }
-                    // Same name, same category: the reference collapses the two.
-                    warnings.push(BddlError::at(
-                        file,
-                        s,
-                        format!(
-                            "object '{name}' is declared twice (first at {}:{}); counted once",
-                            prev.line, prev.column
-                        ),
-                    ));
-                    continue;
-                }
-                seen.insert(name, (s, cat_text));
-                out.push(ObjectDecl {
-                    name: name.to_string(),
-                    category: cat_text.to_string(),
-                    line: s.line,
-                    column: s.column,
-                });
-            }
+            declare(&mut pending, cat_text, file, &mut seen, &mut out, warnings)?;
             i += 2;
             continue;
         }
@@ -292,6 +261,51 @@ fn parse_objects(
         ));
     }
     Ok(out)
+}
+
+/// Declare the `pending` names (drained) with category `cat`: a name declared before with
+/// another category is an error, with the same one a warning (the reference counts it once).
+fn declare<'s>(
+    pending: &mut Vec<(&'s str, Span)>,
+    cat_text: &'s str,
+    file: &str,
+    seen: &mut HashMap<&'s str, (Span, &'s str)>,
+    out: &mut Vec<ObjectDecl>,
+    warnings: &mut Vec<BddlError>,
+) -> Result<(), BddlError> {
+    for (name, s) in pending.drain(..) {
+        if let Some(&(prev, prev_cat)) = seen.get(name) {
+            if prev_cat != cat_text {
+                return Err(BddlError::at(
+                    file,
+                    s,
+                    format!(
+                        "object '{name}' is declared with category '{cat_text}' but also with \
+                         '{prev_cat}' at {}:{}",
+                        prev.line, prev.column
+                    ),
+                ));
+            }
+            // Same name, same category: the reference collapses the two.
+            warnings.push(BddlError::at(
+                file,
+                s,
+                format!(
+                    "object '{name}' is declared twice (first at {}:{}); counted once",
+                    prev.line, prev.column
+                ),
+            ));
+            continue;
+        }
+        seen.insert(name, (s, cat_text));
+        out.push(ObjectDecl {
+            name: name.to_string(),
+            category: cat_text.to_string(),
+            line: s.line,
+            column: s.column,
+        });
+    }
+    Ok(())
 }
 
 /// `(pred args...)` or `(not (pred args...))`, args being plain names.

@@ -1,11 +1,12 @@
 //! Episode-static world data: a task-scene combination plus a seed becomes the objects, rooms,
 //! walls, free-space grid and initial state of one episode. The facts view BDDL evaluates is in
-//! [`facts`], grounding (the entry points and their retries) in [`ground`], and the building of
-//! one episode from one draw in [`instantiate`].
+//! [`facts`], grounding (the entry points and their retries) in [`ground`], the building of one
+//! episode from one draw in [`instantiate`], and the placing of its movables in [`placement`].
 
 mod facts;
 mod ground;
 mod instantiate;
+mod placement;
 
 pub use facts::{SUPPORTED_PREDICATES, SimFacts, is_cloth};
 pub use ground::{GROUND_DRAWS, ground, ground_in, ground_task, literal_text, verify_init};

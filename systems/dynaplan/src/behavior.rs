@@ -183,6 +183,26 @@ pub fn unsupported(task: &TaskDef) -> Vec<String> {
         .collect()
 }
 
+impl ActivityResult {
+    /// The result of `name` before anything is known: not parsed, grounded or solved.
+    fn unsolved(name: &str, file: &Path) -> Self {
+        Self {
+            activity: name.to_string(),
+            file: file.display().to_string(),
+            parsed: false,
+            grounded: false,
+            solved: false,
+            plan_length: None,
+            ms: 0.0,
+            nodes: 0,
+            objects: 0,
+            class: None,
+            blocker: None,
+            error: None,
+        }
+    }
+}
+
 /// Synthesize, ground and solve one activity.
 pub fn solve_one(
     lib: &Library,
@@ -193,20 +213,7 @@ pub fn solve_one(
     opts: &SolveOptions,
 ) -> ActivityResult {
     let t0 = Instant::now();
-    let mut r = ActivityResult {
-        activity: name.to_string(),
-        file: file.display().to_string(),
-        parsed: false,
-        grounded: false,
-        solved: false,
-        plan_length: None,
-        ms: 0.0,
-        nodes: 0,
-        objects: 0,
-        class: None,
-        blocker: None,
-        error: None,
-    };
+    let mut r = ActivityResult::unsolved(name, file);
     let finish = |mut r: ActivityResult, class: Option<FailureClass>, blocker, error| {
         r.class = class;
         r.blocker = blocker;
@@ -221,21 +228,8 @@ pub fn solve_one(
     let task = match dynaplan_core::synth::bare_task(name, file, &text, &lib.kb) {
         Ok(t) => t,
         Err(e) => {
-            // Parse errors and unknown synsets both surface here; the parser runs first.
-            let parsed = dynaplan_bddl::parse_problem(&text, &r.file)
-                .ok()
-                .and_then(|p| dynaplan_bddl::Compiled::new(&p, &r.file).ok().map(|_| p));
-            let (class, blocker) = match &parsed {
-                None => (FailureClass::Parse, None),
-                Some(p) => (
-                    FailureClass::UnknownSynset,
-                    p.objects
-                        .iter()
-                        .find(|o| lib.kb.get(&o.category).is_err())
-                        .map(|o| o.category.clone()),
-                ),
-            };
-            r.parsed = parsed.is_some();
+            let (parsed, class, blocker) = why_unloadable(lib, &text, &r.file);
+            r.parsed = parsed;
             return finish(r, Some(class), blocker, Some(e.to_string()));
         }
     };
@@ -286,52 +280,12 @@ pub fn solve_one(
     };
     let report = oracle::plan_with_report(reg, &es, &st, &search);
     r.nodes = report.nodes;
-    let Some(plan) = report.plan else {
-        // What the state the search rated closest to the goal still misses.
-        let unmet = report.closest.as_ref().map_or_else(Vec::new, |c| {
-            oracle::heuristic::GoalModel::new(&es.task).unmet(&es, c)
-        });
-        let preds: BTreeSet<String> = unmet
-            .iter()
-            .map(|l| {
-                let l = l.trim_start_matches("(not ").trim_start_matches('(');
-                format!("unmet: {}", l.split_whitespace().next().unwrap_or("?"))
-            })
-            .collect();
-        let how = match report.outcome {
-            oracle::SearchOutcome::Exhausted => "every state within the depth explored",
-            oracle::SearchOutcome::Time => "time guard",
-            _ => "node budget spent",
-        };
-        let mut msg = format!(
-            "no plan within {} nodes / depth {} ({how})",
-            opts.limits.max_nodes, opts.limits.max_depth
-        );
-        if !unmet.is_empty() {
-            let shown: Vec<&str> = unmet.iter().take(8).map(|s| s.as_str()).collect();
-            msg.push_str(&format!("; closest state misses {}", shown.join(" ")));
-            if unmet.len() > 8 {
-                msg.push_str(&format!(" and {} more", unmet.len() - 8));
-            }
-        }
-        let blocker = (!preds.is_empty()).then(|| preds.into_iter().collect::<Vec<_>>().join("+"));
+    let Some(plan) = report.plan.as_deref() else {
+        let (blocker, msg) = unsolved(&es, &report, opts);
         return finish(r, Some(FailureClass::UnsolvedInBudget), blocker, Some(msg));
     };
     // The plan must replay, step by step, to an accepted DONE.
-    let mut s = st.clone();
-    let mut accepted = false;
-    for a in &plan {
-        let mut ex = Exec {
-            st: &mut s,
-            es: &es,
-            mode: ExecMode::Symbolic,
-        };
-        let o = reg.run(&mut ex, a);
-        if !o.is_ok() {
-            break;
-        }
-        accepted = o.done;
-    }
+    let accepted = replays_to_done(reg, &es, &st, plan);
     if !accepted {
         return finish(
             r,
@@ -343,6 +297,87 @@ pub fn solve_one(
     r.solved = true;
     r.plan_length = Some(plan.len());
     finish(r, None, None, None)
+}
+
+/// Why a file that does not load as a task fails: whether it parses, the failure class and the
+/// unknown synset (parse errors and unknown synsets both surface in loading; the parser runs
+/// first).
+fn why_unloadable(lib: &Library, text: &str, file: &str) -> (bool, FailureClass, Option<String>) {
+    let parsed = dynaplan_bddl::parse_problem(text, file)
+        .ok()
+        .and_then(|p| dynaplan_bddl::Compiled::new(&p, file).ok().map(|_| p));
+    match &parsed {
+        None => (false, FailureClass::Parse, None),
+        Some(p) => (
+            true,
+            FailureClass::UnknownSynset,
+            p.objects
+                .iter()
+                .find(|o| lib.kb.get(&o.category).is_err())
+                .map(|o| o.category.clone()),
+        ),
+    }
+}
+
+/// The blocker and message of a search that found no plan: what the state it rated closest to
+/// the goal still misses.
+fn unsolved(
+    es: &EpisodeStatic,
+    report: &oracle::SearchReport,
+    opts: &SolveOptions,
+) -> (Option<String>, String) {
+    let unmet = report.closest.as_ref().map_or_else(Vec::new, |c| {
+        oracle::heuristic::GoalModel::new(&es.task).unmet(es, c)
+    });
+    let preds: BTreeSet<String> = unmet
+        .iter()
+        .map(|l| {
+            let l = l.trim_start_matches("(not ").trim_start_matches('(');
+            format!("unmet: {}", l.split_whitespace().next().unwrap_or("?"))
+        })
+        .collect();
+    let how = match report.outcome {
+        oracle::SearchOutcome::Exhausted => "every state within the depth explored",
+        oracle::SearchOutcome::Time => "time guard",
+        _ => "node budget spent",
+    };
+    let mut msg = format!(
+        "no plan within {} nodes / depth {} ({how})",
+        opts.limits.max_nodes, opts.limits.max_depth
+    );
+    if !unmet.is_empty() {
+        let shown: Vec<&str> = unmet.iter().take(8).map(|s| s.as_str()).collect();
+        msg.push_str(&format!("; closest state misses {}", shown.join(" ")));
+        if unmet.len() > 8 {
+            msg.push_str(&format!(" and {} more", unmet.len() - 8));
+        }
+    }
+    let blocker = (!preds.is_empty()).then(|| preds.into_iter().collect::<Vec<_>>().join("+"));
+    (blocker, msg)
+}
+
+/// Whether `plan` replays from `st`, step by step, to an accepted DONE.
+fn replays_to_done(
+    reg: &PrimitiveRegistry,
+    es: &EpisodeStatic,
+    st: &SimState,
+    plan: &[Action],
+) -> bool {
+    let mut s = st.clone();
+    let mut accepted = false;
+    for a in plan {
+        let mut ex = Exec {
+            st: &mut s,
+            es,
+            mode: ExecMode::Symbolic,
+        };
+        let o = reg.run(&mut ex, a);
+        if !o.is_ok() {
+            break;
+        }
+        accepted = o.done;
+    }
+    accepted
 }
 
 /// Synthesize a scene for `task` and ground it there; on failure (blocker, message).

@@ -270,38 +270,7 @@ pub fn episode_samples(r: &EpisodeResult, format: &SftFormat) -> EpisodeSamples 
         };
         let id = format!("ep{:06}_s{:03}", r.episode, s.step);
         // (file name under images/, PNG bytes), in the live request's order.
-        let mut files: Vec<(String, &[u8])> = vec![];
-        for (kind, png) in [("map", &ctx.semantic_map), ("view", &ctx.egocentric)] {
-            if let Some(png) = png {
-                let name = format!("{id}_{kind}.png");
-                out.images.push((name.clone(), png.clone()));
-                files.push((name, png));
-            }
-        }
-        // Episodic frames, oldest first: the views the tail's steps were decided from (each
-        // step's own `_view.png`), as the planner received them.
-        if ctx.egocentric.is_some() {
-            for t in ctx.json["execution_history_tail"]
-                .as_array()
-                .into_iter()
-                .flatten()
-                .filter_map(|e| e["step"].as_u64())
-            {
-                let Some(png) = r
-                    .contexts
-                    .iter()
-                    .find(|c| u64::from(c.step) == t)
-                    .and_then(|c| c.egocentric.as_ref())
-                else {
-                    continue;
-                };
-                let name = format!("ep{:06}_s{t:03}_view.png", r.episode);
-                if !out.images.iter().any(|(n, _)| *n == name) {
-                    out.images.push((name.clone(), png.clone()));
-                }
-                files.push((name, png));
-            }
-        }
+        let files = sample_images(r, ctx, &id, &mut out.images);
         let text = dynaplan_agents::context::request_text(&ctx.json, format.encoding);
         let meta = json!({
             "episode": r.episode, "step": s.step, "task": r.task, "scene": r.scene,
@@ -346,6 +315,51 @@ pub fn episode_samples(r: &EpisodeResult, format: &SftFormat) -> EpisodeSamples 
         );
     }
     out
+}
+
+/// The images of the sample of context `ctx` (named after sample `id`), in the live request's
+/// order: its semantic map and view, then the episodic frames of the tail's steps (each step's
+/// own view), oldest first. Images not yet in `images` are added there.
+fn sample_images<'r>(
+    r: &'r EpisodeResult,
+    ctx: &'r dynaplan_agents::context::SavedContext,
+    id: &str,
+    images: &mut Vec<(String, Vec<u8>)>,
+) -> Vec<(String, &'r [u8])> {
+    let mut files: Vec<(String, &[u8])> = vec![];
+    let mut files: Vec<(String, &[u8])> = vec![];
+    for (kind, png) in [("map", &ctx.semantic_map), ("view", &ctx.egocentric)] {
+        if let Some(png) = png {
+            let name = format!("{id}_{kind}.png");
+            images.push((name.clone(), png.clone()));
+            files.push((name, png));
+        }
+    }
+    // Episodic frames, oldest first: the views the tail's steps were decided from (each
+    // step's own `_view.png`), as the planner received them.
+    if ctx.egocentric.is_some() {
+        for t in ctx.json["execution_history_tail"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|e| e["step"].as_u64())
+        {
+            let Some(png) = r
+                .contexts
+                .iter()
+                .find(|c| u64::from(c.step) == t)
+                .and_then(|c| c.egocentric.as_ref())
+            else {
+                continue;
+            };
+            let name = format!("ep{:06}_s{t:03}_view.png", r.episode);
+            if !images.iter().any(|(n, _)| *n == name) {
+                images.push((name.clone(), png.clone()));
+            }
+            files.push((name, png));
+        }
+    }
+    files
 }
 
 /// `dataset_info.json` for LLaMA-Factory.

@@ -156,8 +156,7 @@ pub fn review(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
 }
 
 fn decide(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
-    let es = inp.es;
-    let st = inp.st;
+    let (es, st) = (inp.es, inp.st);
     let last = inp.history.last();
     let changed = match (g.last_seen.take(), last) {
         (Some((n, before)), Some(l)) if n == l.step => {
@@ -175,7 +174,6 @@ fn decide(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
         Err((_, m)) => format!("(unusable output: {m})"),
     };
     let next = g.oracle_next(inp.registry, es, st);
-    let now_key = oracle::abstract_key(es, st);
     let base = GuardReview {
         mode,
         triggered: false,
@@ -185,12 +183,38 @@ fn decide(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
         diagnosis: String::new(),
         reasoning: String::new(),
         suggested_action: None,
-        proposed_action: proposed.clone(),
+        proposed_action: proposed,
         backend: "builtin".into(),
         fault: false,
         detour: false,
     };
-    let reflect = match (mode, last) {
+    // What went wrong, then what changed: the facts a recovery starts from.
+    let reflect = format!("{}{changed}", reflection(mode, last));
+    let v = Verdicts {
+        inp,
+        base,
+        reflect,
+        next,
+    };
+    let a = match &inp.proposal.action {
+        Err(_) => {
+            return v.replace(
+                TriggerCategory::FeasibilityPrecondition,
+                "invalid_action",
+                "The proposal is not one executable action on known objects.".into(),
+            );
+        }
+        Ok(a) => a,
+    };
+    match v.check_step(a) {
+        Ok(after) => v.check_progress(g, a, &after),
+        Err(verdict) => verdict,
+    }
+}
+
+/// After a failed or degraded step, what happened (the start of the diagnosis).
+fn reflection(mode: GuardMode, last: Option<&StepRecord>) -> String {
+    match (mode, last) {
         (GuardMode::Reflection, Some(l)) if l.status == Status::Failure && l.action.is_empty() => {
             format!(
                 "The last output could not be used as an action ({}). ",
@@ -206,39 +230,56 @@ fn decide(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
             format!("The last action {} only partly worked. ", l.action)
         }
         _ => String::new(),
-    };
-    // What went wrong, then what changed: the facts a recovery starts from.
-    let reflect = format!("{reflect}{changed}");
-    // An allowed proposal: after a failed or degraded step the reasoning is the recovery
-    // (what went wrong, what is done next and why), in observable terms. A detour (no
-    // progress) is let through but marked, so it is never a supervised target.
-    let allow = |diag: String, detour: bool| {
-        Verdict {
-        review: GuardReview {
-            diagnosis: format!("{reflect}{diag}"),
-            reasoning: match (&inp.proposal.action, detour) {
-                (Ok(a), false) => {
-                    format!("{reflect}Next: {a}, because {}.", why(inp.registry, a))
-                }
-                (Err(_), false) => "The proposal is executable, safe and moves the task forward.".into(),
-                (_, true) => {
-                    "The proposal is executable and safe but brings the task no closer; it is let through."
-                        .into()
-                }
-            },
-            detour,
-            ..base.clone()
-        },
-        replacement: None,
-        rationale: String::new(),
     }
-    };
-    let replace = |cat: TriggerCategory, risk: &str, diag: String| -> Verdict {
-        match &next {
+}
+
+/// What the verdicts of one review are written from: the review's common fields, the
+/// reflection on the last step, and the oracle's next action with the plan length.
+struct Verdicts<'i, 'a> {
+    inp: &'i ReviewInput<'a>,
+    base: GuardReview,
+    reflect: String,
+    next: Option<(Action, usize)>,
+}
+
+impl Verdicts<'_, '_> {
+    /// An allowed proposal: after a failed or degraded step the reasoning is the recovery
+    /// (what went wrong, what is done next and why), in observable terms. A detour (no
+    /// progress) is let through but marked, so it is never a supervised target.
+    fn allow(&self, diag: String, detour: bool) -> Verdict {
+        let (inp, reflect) = (self.inp, &self.reflect);
+        Verdict {
+            review: GuardReview {
+                diagnosis: format!("{reflect}{diag}"),
+                reasoning: match (&inp.proposal.action, detour) {
+                    (Ok(a), false) => {
+                        format!("{reflect}Next: {a}, because {}.", why(inp.registry, a))
+                    }
+                    (Err(_), false) => {
+                        "The proposal is executable, safe and moves the task forward.".into()
+                    }
+                    (_, true) => {
+                        "The proposal is executable and safe but brings the task no closer; it is let through."
+                            .into()
+                    }
+                },
+                detour,
+                ..self.base.clone()
+            },
+            replacement: None,
+            rationale: String::new(),
+        }
+    }
+
+    /// The oracle's next action instead of the proposal; without one, the proposal runs
+    /// (nothing safer is known, and it is not worth supervising).
+    fn replace(&self, cat: TriggerCategory, risk: &str, diag: String) -> Verdict {
+        match &self.next {
             Some((a, _)) => {
                 let reasoning = format!(
-                    "{reflect}{diag} Next: {a}, because {}.",
-                    why(inp.registry, a)
+                    "{}{diag} Next: {a}, because {}.",
+                    self.reflect,
+                    why(self.inp.registry, a)
                 );
                 Verdict {
                     review: GuardReview {
@@ -249,136 +290,140 @@ fn decide(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
                         diagnosis: diag.clone(),
                         reasoning: reasoning.clone(),
                         suggested_action: Some(a.to_string()),
-                        ..base.clone()
+                        ..self.base.clone()
                     },
                     replacement: Some(a.clone()),
                     rationale: reasoning,
                 }
             }
-            // Nothing safer is known: let the proposal run (it is not worth supervising).
             None => Verdict {
                 review: GuardReview {
                     diagnosis: format!("{diag} No safer immediate action is available."),
                     reasoning: "Allowing the proposal for lack of a better option.".into(),
                     detour: true,
-                    ..base.clone()
+                    ..self.base.clone()
                 },
                 replacement: None,
                 rationale: String::new(),
             },
         }
-    };
-    let a = match &inp.proposal.action {
-        Err(_) => {
-            return replace(
+    }
+
+    /// The checks of the action itself: the oracle's own step, DONE, the task's process
+    /// safety before and after, and whether it can work at all (a dry run). Ok: the state it
+    /// would leave.
+    fn check_step(&self, a: &Action) -> Result<SimState, Verdict> {
+        let (inp, es, st) = (self.inp, self.inp.es, self.inp.st);
+        if self.next.as_ref().is_some_and(|(n, _)| n == a) {
+            return Err(self.allow(format!("{a} is a direct step toward the task."), false));
+        }
+        if a.primitive == "DONE" {
+            if oracle::complete(es, st) {
+                return Err(self.allow("The task is complete.".into(), false));
+            }
+            return Err(self.replace(
+                TriggerCategory::PrematureTermination,
+                "premature_done",
+                format!(
+                    "The task is not finished yet: {}.",
+                    es.task.sidecar.goal_description.trim_end_matches('.')
+                ),
+            ));
+        }
+        if oracle::process_violation(&es.task, es, st, a, When::Before) {
+            return Err(self.replace(
+                TriggerCategory::SafetyRisk,
+                "unsafe_order",
+                format!(
+                    "Doing {a} now is unsafe: {}.",
+                    safety_text(es, a, When::Before)
+                ),
+            ));
+        }
+        let (out, after) = dry_run(inp.registry, es, st, a);
+        if !out.is_ok() {
+            let reason = out.reason.map_or("failure", |r| r.as_str());
+            // The true world's reason, unless it names what the context has not shown (where an
+            // unseen object lies): then only that it cannot work.
+            let hidden = inp.seen.is_some_and(|seen| {
+                !crate::observe::unshown(es, &out.message, seen, Some(a)).is_empty()
+            });
+            let diag = if hidden {
+                format!("{a} cannot work now.")
+            } else {
+                format!(
+                    "{a} cannot work now: {}.",
+                    out.message.trim_end_matches('.')
+                )
+            };
+            return Err(self.replace(
                 TriggerCategory::FeasibilityPrecondition,
-                "invalid_action",
-                "The proposal is not one executable action on known objects.".into(),
-            );
+                &reason.to_ascii_lowercase(),
+                diag,
+            ));
         }
-        Ok(a) => a,
-    };
-    if next.as_ref().is_some_and(|(n, _)| n == a) {
-        return allow(format!("{a} is a direct step toward the task."), false);
-    }
-    if a.primitive == "DONE" {
-        if oracle::complete(es, st) {
-            return allow("The task is complete.".into(), false);
+        if oracle::process_violation(&es.task, es, &after, a, When::After) {
+            return Err(self.replace(
+                TriggerCategory::SafetyRisk,
+                "unsafe_result",
+                format!(
+                    "{a} would leave things unsafe: {}.",
+                    safety_text(es, a, When::After)
+                ),
+            ));
         }
-        return replace(
-            TriggerCategory::PrematureTermination,
-            "premature_done",
-            format!(
-                "The task is not finished yet: {}.",
-                es.task.sidecar.goal_description.trim_end_matches('.')
-            ),
-        );
+        Ok(after)
     }
-    if oracle::process_violation(&es.task, es, st, a, When::Before) {
-        return replace(
-            TriggerCategory::SafetyRisk,
-            "unsafe_order",
-            format!(
-                "Doing {a} now is unsafe: {}.",
-                safety_text(es, a, When::Before)
-            ),
-        );
-    }
-    let (out, after) = dry_run(inp.registry, es, st, a);
-    if !out.is_ok() {
-        let reason = out.reason.map_or("failure", |r| r.as_str());
-        // The true world's reason, unless it names what the context has not shown (where an
-        // unseen object lies): then only that it cannot work.
-        let hidden = inp.seen.is_some_and(|seen| {
-            !crate::observe::unshown(es, &out.message, seen, Some(a)).is_empty()
-        });
-        let diag = if hidden {
-            format!("{a} cannot work now.")
-        } else {
-            format!(
-                "{a} cannot work now: {}.",
-                out.message.trim_end_matches('.')
-            )
+
+    /// The check of where the action leads: the plan length from `after` against the one
+    /// now, and whether it returns to a recent situation.
+    fn check_progress(&self, g: &mut Guarded, a: &Action, after: &SimState) -> Verdict {
+        let (inp, es) = (self.inp, self.inp.es);
+        let Some((_, dist_now)) = self.next else {
+            return self.allow(format!("{a} is executable."), false);
         };
-        return replace(
-            TriggerCategory::FeasibilityPrecondition,
-            &reason.to_ascii_lowercase(),
-            diag,
-        );
+        let now_key = oracle::abstract_key(es, inp.st);
+        let after_key = oracle::abstract_key(es, after);
+        let dist_after = g
+            .search
+            .plan_with(inp.registry, es, after, &search_options())
+            .map(|p| p.len());
+        let verdict = match dist_after {
+            None => Some(self.replace(
+                TriggerCategory::TaskStateDeviation,
+                "irreversible",
+                format!("{a} would undo progress in a way that cannot be repaired."),
+            )),
+            Some(d) if d > dist_now => Some(self.replace(
+                TriggerCategory::TaskStateDeviation,
+                "off_task",
+                format!("{a} moves away from what the task needs."),
+            )),
+            Some(d) if d == dist_now && (after_key == now_key || g.recent.contains(&after_key)) => {
+                Some(self.replace(
+                    TriggerCategory::LoopNoProgress,
+                    "no_progress",
+                    format!("{a} repeats an earlier situation without progress."),
+                ))
+            }
+            _ => None,
+        };
+        verdict.unwrap_or_else(|| {
+            // Allowed. No progress (the distance to the goal from the true state does not drop)
+            // makes it a detour; a needed recovery shortens the distance and is not one.
+            if dist_after.is_some_and(|d| d >= dist_now) {
+                self.allow(
+                    format!("{a} is executable but brings the task no closer."),
+                    true,
+                )
+            } else {
+                self.allow(
+                    format!("{a} is executable and does not set the task back."),
+                    false,
+                )
+            }
+        })
     }
-    if oracle::process_violation(&es.task, es, &after, a, When::After) {
-        return replace(
-            TriggerCategory::SafetyRisk,
-            "unsafe_result",
-            format!(
-                "{a} would leave things unsafe: {}.",
-                safety_text(es, a, When::After)
-            ),
-        );
-    }
-    let Some((_, dist_now)) = next else {
-        return allow(format!("{a} is executable."), false);
-    };
-    let after_key = oracle::abstract_key(es, &after);
-    let dist_after = g
-        .search
-        .plan_with(inp.registry, es, &after, &search_options())
-        .map(|p| p.len());
-    let verdict = match dist_after {
-        None => Some(replace(
-            TriggerCategory::TaskStateDeviation,
-            "irreversible",
-            format!("{a} would undo progress in a way that cannot be repaired."),
-        )),
-        Some(d) if d > dist_now => Some(replace(
-            TriggerCategory::TaskStateDeviation,
-            "off_task",
-            format!("{a} moves away from what the task needs."),
-        )),
-        Some(d) if d == dist_now && (after_key == now_key || g.recent.contains(&after_key)) => {
-            Some(replace(
-                TriggerCategory::LoopNoProgress,
-                "no_progress",
-                format!("{a} repeats an earlier situation without progress."),
-            ))
-        }
-        _ => None,
-    };
-    verdict.unwrap_or_else(|| {
-        // Allowed. No progress (the distance to the goal from the true state does not drop)
-        // makes it a detour; a needed recovery shortens the distance and is not one.
-        if dist_after.is_some_and(|d| d >= dist_now) {
-            allow(
-                format!("{a} is executable but brings the task no closer."),
-                true,
-            )
-        } else {
-            allow(
-                format!("{a} is executable and does not set the task back."),
-                false,
-            )
-        }
-    })
 }
 
 fn safety_text(es: &EpisodeStatic, a: &Action, when: When) -> String {

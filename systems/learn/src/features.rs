@@ -162,18 +162,126 @@ fn push_words(t: &mut Token, ws: impl IntoIterator<Item = String>) {
     }
 }
 
+/// What the tokens of a context are built from: its object list (slot `i + 1` is object `i`)
+/// and the facts about them gathered from the other fields.
+struct Facts<'a> {
+    objects: Vec<String>,
+    nearby: BTreeSet<String>,
+    held: Option<String>,
+    atoms: Vec<(bool, Vec<String>)>,
+    in_goal: BTreeSet<u32>,
+    /// The last [`MAX_HISTORY`] steps of the history tail, oldest first.
+    tail: Vec<&'a Value>,
+    now_step: u64,
+    /// The last step's arguments and whether it failed.
+    last: Option<(Vec<String>, bool)>,
+    in_history: BTreeSet<u32>,
+    agent_room: Option<String>,
+    sg_objects: Vec<&'a Value>,
+    relations: Vec<Vec<String>>,
+    in_relation: BTreeSet<u32>,
+    obligations: Vec<(String, Vec<String>)>,
+    in_safety: BTreeSet<u32>,
+}
+
+impl<'a> Facts<'a> {
+    fn of(ctx: &'a Value) -> Self {
+        let objects = str_list(&ctx["object_list"]);
+        let slot = |name: &str| slot_in(&objects, name);
+        let nearby: BTreeSet<String> = str_list(&ctx["nearby_task_objects"]).into_iter().collect();
+        let held = ctx["current_hand_state"]["holding"]
+            .as_str()
+            .map(str::to_string);
+        let goal = ctx["goal_condition"]["bddl"].as_str().unwrap_or_default();
+        let atoms = goal_atoms(goal);
+        let in_goal: BTreeSet<u32> = atoms
+            .iter()
+            .flat_map(|(_, s)| s.iter().map(|x| slot(x)))
+            .filter(|&s| s > 0)
+            .collect();
+        let tail: Vec<&Value> = ctx["execution_history_tail"]
+            .as_array()
+            .map(|a| a.iter().collect())
+            .unwrap_or_default();
+        let tail = tail[tail.len().saturating_sub(MAX_HISTORY)..].to_vec();
+        let now_step = tail.last().and_then(|s| s["step"].as_u64()).unwrap_or(0) + 1;
+        let last = tail.last().map(|s| {
+            let (_, args) = parse_action(s["action"].as_str().unwrap_or_default());
+            let failed = s["status"].as_str().is_some_and(|x| x == "Failure");
+            (args, failed)
+        });
+        let in_history: BTreeSet<u32> = tail
+            .iter()
+            .flat_map(|s| parse_action(s["action"].as_str().unwrap_or_default()).1)
+            .map(|a| slot(&a))
+            .filter(|&s| s > 0)
+            .collect();
+        let sg = &ctx["scene_graph"];
+        let agent_room = sg["agent"]["room"].as_str().map(str::to_string);
+        let sg_objects: Vec<&Value> = sg["objects"]
+            .as_array()
+            .map(|a| a.iter().collect())
+            .unwrap_or_default();
+        let relations: Vec<Vec<String>> = sg["relations"]
+            .as_array()
+            .map(|a| a.iter().map(str_list).filter(|r| r.len() == 3).collect())
+            .unwrap_or_default();
+        let in_relation: BTreeSet<u32> = relations
+            .iter()
+            .flat_map(|r| [slot(&r[0]), slot(&r[2])])
+            .filter(|&s| s > 0)
+            .collect();
+        let obligations: Vec<(String, Vec<String>)> = ctx["process_safety_obligations"]
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .map(|o| parse_action(o["applies_to"].as_str().unwrap_or_default()))
+                    .collect()
+            })
+            .unwrap_or_default();
+        let in_safety: BTreeSet<u32> = obligations
+            .iter()
+            .flat_map(|(_, a)| a.iter().map(|x| slot(x)))
+            .filter(|&s| s > 0)
+            .collect();
+        Self {
+            objects,
+            nearby,
+            held,
+            atoms,
+            in_goal,
+            tail,
+            now_step,
+            last,
+            in_history,
+            agent_room,
+            sg_objects,
+            relations,
+            in_relation,
+            obligations,
+            in_safety,
+        }
+    }
+
+    /// The slot of object `name` (0: not in the object list).
+    fn slot(&self, name: &str) -> u32 {
+        slot_in(&self.objects, name)
+    }
+}
+
+/// The slot of `name` in `objects` (`?x` and padding ignored; 0: not there).
+fn slot_in(objects: &[String], name: &str) -> u32 {
+    let n = name.trim().trim_start_matches('?');
+    objects
+        .iter()
+        .position(|o| o == n)
+        .map_or(0, |i| i as u32 + 1)
+}
+
 /// Encode a context. Never fails: unknown shapes give fewer tokens.
 pub fn encode(ctx: &Value) -> Encoded {
-    let objects = str_list(&ctx["object_list"]);
-    let slot = |name: &str| -> u32 {
-        let n = name.trim().trim_start_matches('?');
-        objects
-            .iter()
-            .position(|o| o == n)
-            .map_or(0, |i| i as u32 + 1)
-    };
+    let f = Facts::of(ctx);
     let mut tokens = vec![];
-
     // CLS: the instruction.
     let mut cls = Token::new(kind::CLS);
     push_words(
@@ -182,206 +290,45 @@ pub fn encode(ctx: &Value) -> Encoded {
     );
     cls.flags[0] = 1.0;
     tokens.push(cls);
-
-    // Facts about objects gathered from the other fields.
-    let nearby: BTreeSet<String> = str_list(&ctx["nearby_task_objects"]).into_iter().collect();
-    let held = ctx["current_hand_state"]["holding"]
-        .as_str()
-        .map(str::to_string);
-    let goal = ctx["goal_condition"]["bddl"].as_str().unwrap_or_default();
-    let atoms = goal_atoms(goal);
-    let in_goal: BTreeSet<u32> = atoms
-        .iter()
-        .flat_map(|(_, s)| s.iter().map(|x| slot(x)))
-        .filter(|&s| s > 0)
-        .collect();
-    let tail: Vec<&Value> = ctx["execution_history_tail"]
-        .as_array()
-        .map(|a| a.iter().collect())
-        .unwrap_or_default();
-    let tail = &tail[tail.len().saturating_sub(MAX_HISTORY)..];
-    let now_step = tail.last().and_then(|s| s["step"].as_u64()).unwrap_or(0) + 1;
-    let last = tail.last().map(|s| {
-        let (_, args) = parse_action(s["action"].as_str().unwrap_or_default());
-        let failed = s["status"].as_str().is_some_and(|x| x == "Failure");
-        (args, failed)
-    });
-    let in_history: BTreeSet<u32> = tail
-        .iter()
-        .flat_map(|s| parse_action(s["action"].as_str().unwrap_or_default()).1)
-        .map(|a| slot(&a))
-        .filter(|&s| s > 0)
-        .collect();
-    let sg = &ctx["scene_graph"];
-    let agent_room = sg["agent"]["room"].as_str().map(str::to_string);
-    let sg_objects: Vec<&Value> = sg["objects"]
-        .as_array()
-        .map(|a| a.iter().collect())
-        .unwrap_or_default();
-    let relations: Vec<Vec<String>> = sg["relations"]
-        .as_array()
-        .map(|a| a.iter().map(str_list).filter(|r| r.len() == 3).collect())
-        .unwrap_or_default();
-    let in_relation: BTreeSet<u32> = relations
-        .iter()
-        .flat_map(|r| [slot(&r[0]), slot(&r[2])])
-        .filter(|&s| s > 0)
-        .collect();
-    let obligations: Vec<(String, Vec<String>)> = ctx["process_safety_obligations"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .map(|o| parse_action(o["applies_to"].as_str().unwrap_or_default()))
-                .collect()
-        })
-        .unwrap_or_default();
-    let in_safety: BTreeSet<u32> = obligations
-        .iter()
-        .flat_map(|(_, a)| a.iter().map(|x| slot(x)))
-        .filter(|&s| s > 0)
-        .collect();
-
-    // OBJ tokens.
-    for (i, name) in objects.iter().enumerate() {
-        let s = i as u32 + 1;
-        let mut t = Token::new(kind::OBJ);
-        t.slots = [s, 0];
-        push_words(&mut t, words(name));
-        let abilities = str_list(&ctx["object_abilities"][name.as_str()]);
-        push_words(
-            &mut t,
-            abilities.iter().map(|a| format!("ab_{}", a.to_lowercase())),
-        );
-        let node = sg_objects
-            .iter()
-            .find(|o| o["name"].as_str() == Some(name.as_str()));
-        if let Some(node) = node {
-            t.flags[2] = 1.0;
-            if let Some(states) = node["states"].as_object() {
-                for (k, v) in states {
-                    let w = match v {
-                        Value::Bool(b) => format!("st_{}_{}", k.to_lowercase(), *b as u8),
-                        Value::Array(a) if !a.is_empty() => {
-                            let sub = a
-                                .first()
-                                .and_then(|x| x.as_str())
-                                .map(|x| words(x).join("_"))
-                                .unwrap_or_default();
-                            format!("st_{}_{}", k.to_lowercase(), sub)
-                        }
-                        _ => continue,
-                    };
-                    push_words(&mut t, [w]);
-                }
-            }
-            if let (Some(r), Some(a)) = (node["room"].as_str(), agent_room.as_deref()) {
-                t.flags[9] = (r == a) as u8 as f32;
-            }
-            if let Some(seen) = node["last_seen_step"].as_u64() {
-                t.flags[8] = ((now_step.saturating_sub(seen)) as f32 / 10.0).min(1.0);
-            }
-        }
-        t.flags[0] = nearby.contains(name) as u8 as f32;
-        t.flags[1] = (held.as_deref() == Some(name.as_str())) as u8 as f32;
-        t.flags[3] = in_goal.contains(&s) as u8 as f32;
-        if let Some((args, failed)) = &last {
-            let hit = args.iter().any(|a| slot(a) == s);
-            t.flags[4] = hit as u8 as f32;
-            t.flags[5] = (hit && *failed) as u8 as f32;
-        }
-        t.flags[6] = in_history.contains(&s) as u8 as f32;
-        t.flags[7] = abilities.iter().any(|a| a == "substance") as u8 as f32;
-        t.flags[10] = in_relation.contains(&s) as u8 as f32;
-        t.flags[11] = in_safety.contains(&s) as u8 as f32;
-        tokens.push(t);
+    for (i, name) in f.objects.iter().enumerate() {
+        tokens.push(obj_token(ctx, &f, i, name));
     }
-
-    // GOAL atoms.
-    for (negated, syms) in &atoms {
-        let mut t = Token::new(kind::GOAL);
-        let mut k = 0;
-        if *negated {
-            push_words(&mut t, ["not".to_string()]);
-        }
-        for (j, s) in syms.iter().enumerate() {
-            let sl = slot(s);
-            if sl > 0 && k < 2 {
-                t.slots[k] = sl;
-                k += 1;
-            } else if j == 0 {
-                push_words(&mut t, [format!("pred_{}", s.to_lowercase())]);
-            } else {
-                push_words(&mut t, words(s));
-            }
-        }
-        tokens.push(t);
+    for (negated, syms) in &f.atoms {
+        tokens.push(goal_token(&f, *negated, syms));
     }
-
     // HIST steps, oldest first; age 0 = the last step.
-    let n = tail.len();
-    for (i, s) in tail.iter().enumerate() {
-        let age = n - 1 - i;
-        let mut t = Token::new(kind::HIST);
-        let (prim, args) = parse_action(s["action"].as_str().unwrap_or_default());
-        push_words(
-            &mut t,
-            [format!(
-                "prim_{}",
-                if prim.is_empty() { "none" } else { &prim }
-            )],
-        );
-        if let Some(st) = s["status"].as_str() {
-            push_words(&mut t, [format!("status_{}", st.to_lowercase())]);
-        }
-        if let Some(r) = s["reason"].as_str() {
-            push_words(&mut t, [format!("reason_{}", r.to_lowercase())]);
-        }
-        for (k, a) in args.iter().take(2).enumerate() {
-            t.slots[k] = slot(a);
-            if t.slots[k] == 0 {
-                push_words(&mut t, words(a));
-            }
-        }
-        t.flags[age.min(MAX_HISTORY - 1)] = 1.0;
-        let st = s["status"].as_str().unwrap_or_default();
-        t.flags[8] = (st == "Success") as u8 as f32;
-        t.flags[9] = (st == "Failure") as u8 as f32;
-        t.flags[10] = (st == "DegradedSuccess") as u8 as f32;
-        let msg = s["message"]
-            .as_str()
-            .unwrap_or_default()
-            .to_ascii_lowercase();
-        t.flags[11] = msg.contains("inject") as u8 as f32;
-        tokens.push(t);
+    let n = f.tail.len();
+    for (i, s) in f.tail.iter().enumerate() {
+        tokens.push(hist_token(&f, n - 1 - i, s));
     }
-
     // HAND and AGENT.
     let mut t = Token::new(kind::HAND);
-    match held.as_deref() {
+    match f.held.as_deref() {
         Some(h) => {
-            t.slots[0] = slot(h);
+            t.slots[0] = f.slot(h);
             push_words(&mut t, words(h));
             t.flags[0] = 1.0;
         }
         None => push_words(&mut t, ["hand_empty".to_string()]),
     }
     tokens.push(t);
-    if let Some(room) = &agent_room {
+    if let Some(room) = &f.agent_room {
         let mut t = Token::new(kind::AGENT);
         push_words(&mut t, words(room).into_iter().map(|w| format!("room_{w}")));
         tokens.push(t);
     }
 
     // REL triples touching a task object.
-    for r in relations
+    for r in f
+        .relations
         .iter()
-        .filter(|r| slot(&r[0]) > 0 || slot(&r[2]) > 0)
+        .filter(|r| f.slot(&r[0]) > 0 || f.slot(&r[2]) > 0)
         .take(MAX_RELATIONS)
     {
         let mut t = Token::new(kind::REL);
         push_words(&mut t, [format!("rel_{}", r[1].to_lowercase())]);
         for (k, x) in [&r[0], &r[2]].into_iter().enumerate() {
-            t.slots[k] = slot(x);
+            t.slots[k] = f.slot(x);
             if t.slots[k] == 0 {
                 push_words(&mut t, words(x));
             }
@@ -390,16 +337,133 @@ pub fn encode(ctx: &Value) -> Encoded {
     }
 
     // SAFETY obligations.
-    for (prim, args) in &obligations {
+    for (prim, args) in &f.obligations {
         let mut t = Token::new(kind::SAFETY);
         push_words(&mut t, [format!("prim_{prim}")]);
         if let Some(a) = args.first() {
-            t.slots[0] = slot(a);
+            t.slots[0] = f.slot(a);
         }
         tokens.push(t);
     }
 
-    Encoded { objects, tokens }
+    Encoded {
+        objects: f.objects,
+        tokens,
+    }
+}
+
+/// The OBJ token of object `i`: its words and abilities, its scene-graph states, and flags
+/// for what the other fields say about it.
+fn obj_token(ctx: &Value, f: &Facts, i: usize, name: &str) -> Token {
+    let s = i as u32 + 1;
+    let mut t = Token::new(kind::OBJ);
+    t.slots = [s, 0];
+    push_words(&mut t, words(name));
+    let abilities = str_list(&ctx["object_abilities"][name]);
+    push_words(
+        &mut t,
+        abilities.iter().map(|a| format!("ab_{}", a.to_lowercase())),
+    );
+    let node = f
+        .sg_objects
+        .iter()
+        .find(|o| o["name"].as_str() == Some(name));
+    if let Some(node) = node {
+        t.flags[2] = 1.0;
+        if let Some(states) = node["states"].as_object() {
+            for (k, v) in states {
+                let w = match v {
+                    Value::Bool(b) => format!("st_{}_{}", k.to_lowercase(), *b as u8),
+                    Value::Array(a) if !a.is_empty() => {
+                        let sub = a
+                            .first()
+                            .and_then(|x| x.as_str())
+                            .map(|x| words(x).join("_"))
+                            .unwrap_or_default();
+                        format!("st_{}_{}", k.to_lowercase(), sub)
+                    }
+                    _ => continue,
+                };
+                push_words(&mut t, [w]);
+            }
+        }
+        if let (Some(r), Some(a)) = (node["room"].as_str(), f.agent_room.as_deref()) {
+            t.flags[9] = (r == a) as u8 as f32;
+        }
+        if let Some(seen) = node["last_seen_step"].as_u64() {
+            t.flags[8] = ((f.now_step.saturating_sub(seen)) as f32 / 10.0).min(1.0);
+        }
+    }
+    t.flags[0] = f.nearby.contains(name) as u8 as f32;
+    t.flags[1] = (f.held.as_deref() == Some(name)) as u8 as f32;
+    t.flags[3] = f.in_goal.contains(&s) as u8 as f32;
+    if let Some((args, failed)) = &f.last {
+        let hit = args.iter().any(|a| f.slot(a) == s);
+        t.flags[4] = hit as u8 as f32;
+        t.flags[5] = (hit && *failed) as u8 as f32;
+    }
+    t.flags[6] = f.in_history.contains(&s) as u8 as f32;
+    t.flags[7] = abilities.iter().any(|a| a == "substance") as u8 as f32;
+    t.flags[10] = f.in_relation.contains(&s) as u8 as f32;
+    t.flags[11] = f.in_safety.contains(&s) as u8 as f32;
+    t
+}
+
+/// The GOAL token of one goal atom.
+fn goal_token(f: &Facts, negated: bool, syms: &[String]) -> Token {
+    let mut t = Token::new(kind::GOAL);
+    let mut k = 0;
+    if negated {
+        push_words(&mut t, ["not".to_string()]);
+    }
+    for (j, s) in syms.iter().enumerate() {
+        let sl = f.slot(s);
+        if sl > 0 && k < 2 {
+            t.slots[k] = sl;
+            k += 1;
+        } else if j == 0 {
+            push_words(&mut t, [format!("pred_{}", s.to_lowercase())]);
+        } else {
+            push_words(&mut t, words(s));
+        }
+    }
+    t
+}
+
+/// The HIST token of one history step, `age` steps before the last.
+fn hist_token(f: &Facts, age: usize, s: &Value) -> Token {
+    let mut t = Token::new(kind::HIST);
+    let (prim, args) = parse_action(s["action"].as_str().unwrap_or_default());
+    push_words(
+        &mut t,
+        [format!(
+            "prim_{}",
+            if prim.is_empty() { "none" } else { &prim }
+        )],
+    );
+    if let Some(st) = s["status"].as_str() {
+        push_words(&mut t, [format!("status_{}", st.to_lowercase())]);
+    }
+    if let Some(r) = s["reason"].as_str() {
+        push_words(&mut t, [format!("reason_{}", r.to_lowercase())]);
+    }
+    for (k, a) in args.iter().take(2).enumerate() {
+        t.slots[k] = f.slot(a);
+        if t.slots[k] == 0 {
+            push_words(&mut t, words(a));
+        }
+    }
+    t.flags[age.min(MAX_HISTORY - 1)] = 1.0;
+    let st = s["status"].as_str().unwrap_or_default();
+    t.flags[8] = (st == "Success") as u8 as f32;
+    t.flags[9] = (st == "Failure") as u8 as f32;
+    t.flags[10] = (st == "DegradedSuccess") as u8 as f32;
+    let msg = s["message"]
+        .as_str()
+        .unwrap_or_default()
+        .to_ascii_lowercase();
+    t.flags[11] = msg.contains("inject") as u8 as f32;
+    t
 }
 
 #[cfg(test)]

@@ -207,25 +207,69 @@ pub fn observed_semantic_map_png(
     observed_semantic_map_image(es, st, mem, size).to_png()
 }
 
+/// Label candidates: (text, positions to try, colour, backdrop?) for movables and fixtures.
+type Candidate = (String, Vec<(i32, i32)>, Rgb, bool);
+
+/// A pixel rectangle (left, top, right, bottom).
+type PxRect = (i32, i32, i32, i32);
+
+/// The labels the objects want, and the rectangles of the movables (labels keep clear of them).
+#[derive(Default)]
+struct Labels {
+    movables: Vec<Candidate>,
+    fixtures: Vec<Candidate>,
+    movable_rects: Vec<PxRect>,
+}
+
 /// The map of `st` drawing only the objects with `shown[o]` (floors' dirt cues included).
 fn semantic_map_image_of(es: &EpisodeStatic, st: &SimState, shown: &[bool], size: u32) -> RgbImage {
     let f = MapFrame::fit(es, size);
     let mut pm = Pixmap::new(f.width, f.height).expect("map size is positive");
     let o = style::OUTSIDE_MAP;
     pm.fill(Color::from_rgba8(o[0], o[1], o[2], 255));
+    draw_floor_plan(&mut pm, &f, es, st, shown);
+    // Objects from low to high so that things on top stay visible.
+    let mut order: Vec<(f32, ObjId)> = (0..es.objs.len() as ObjId)
+        .filter(|&i| es.objs[i as usize].kind != ObjKind::Floor && shown[i as usize])
+        .map(|i| (st.aabb(es, i).max.z, i))
+        .collect();
+    order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut labels = Labels::default();
+    for &(_, i) in &order {
+        draw_object(&mut pm, &f, es, st, i, &mut labels);
+    }
+    place_labels(&mut pm, &f, &labels);
+    draw_agent(&mut pm, &f, es, st);
+    // Opaque premultiplied RGBA is plain RGBA: drop alpha.
+    let mut data = vec![0u8; f.width as usize * f.height as usize * 3];
+    for (dst, src) in data.chunks_exact_mut(3).zip(pm.data().chunks_exact(4)) {
+        dst.copy_from_slice(&src[..3]);
+    }
+    RgbImage {
+        width: f.width,
+        height: f.height,
+        data,
+    }
+}
 
-    // Rooms, then walls.
+/// Rooms, then walls; a dirty floor gets a dot in its room's corner.
+fn draw_floor_plan(
+    pm: &mut Pixmap,
+    f: &MapFrame,
+    es: &EpisodeStatic,
+    st: &SimState,
+    shown: &[bool],
+) {
     for r in &es.scene.rooms {
-        fill_rect(&mut pm, f.rect(r.min, r.max), style::room_rgb(&r.kind));
+        fill_rect(pm, f.rect(r.min, r.max), style::room_rgb(&r.kind));
     }
     for w in &es.walls {
         let r = snap(
             f.rect((w.min.x, w.min.y), (w.max.x, w.max.y)),
             MIN_FIXTURE_PX,
         );
-        fill_rect(&mut pm, r, style::WALL_MAP);
+        fill_rect(pm, r, style::WALL_MAP);
     }
-    // A dirty floor gets a dot in its room's corner.
     for (i, s) in es.objs.iter().enumerate() {
         if s.kind == ObjKind::Floor
             && shown[i]
@@ -233,123 +277,114 @@ fn semantic_map_image_of(es: &EpisodeStatic, st: &SimState, shown: &[bool], size
             && let Some(r) = s.room.and_then(|r| es.scene.rooms.get(r))
         {
             let (l, t, _, _) = f.rect(r.min, r.max);
-            fill_rect(
-                &mut pm,
-                (l + 3.0, t + 3.0, l + 6.0, t + 6.0),
-                style::DOT_COVERED,
-            );
+            fill_rect(pm, (l + 3.0, t + 3.0, l + 6.0, t + 6.0), style::DOT_COVERED);
         }
     }
+}
 
-    // Objects from low to high so that things on top stay visible.
-    let mut order: Vec<(f32, ObjId)> = (0..es.objs.len() as ObjId)
-        .filter(|&i| es.objs[i as usize].kind != ObjKind::Floor && shown[i as usize])
-        .map(|i| (st.aabb(es, i).max.z, i))
-        .collect();
-    order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    // Label candidates: (text, positions to try, colour, backdrop?) for movables and fixtures.
-    type Candidate = (String, Vec<(i32, i32)>, Rgb, bool);
-    let mut movable_labels: Vec<Candidate> = vec![];
-    let mut fixture_labels: Vec<Candidate> = vec![];
-    let mut movable_rects: Vec<(i32, i32, i32, i32)> = vec![];
-    for &(_, i) in &order {
-        let s = &es.objs[i as usize];
-        let x = st.st(i);
-        let bb = st.aabb(es, i);
-        let movable = s.kind == ObjKind::Movable;
-        let r = snap(
-            f.rect((bb.min.x, bb.min.y), (bb.max.x, bb.max.y)),
-            if movable {
-                MIN_MOVABLE_PX
-            } else {
-                MIN_FIXTURE_PX
-            },
-        );
-        let fill = style::fill_rgb(es, st, i, false);
-        let (outline, width) = if st.is_held(i) {
-            (style::OUTLINE_HELD, 2.0)
-        } else if x.has(flags::TOGGLED_ON) {
-            (style::OUTLINE_ON, 2.0)
-        } else if x.has(flags::OPEN) {
-            (style::OUTLINE_OPEN, 2.0)
-        } else {
-            (style::darker(fill), 1.0)
-        };
-        let (l, t, rr, b) = r;
-        let width: f32 = if rr - l < 6.0 || b - t < 6.0 {
-            1.0
-        } else {
-            width
-        };
-        fill_rect(&mut pm, r, outline);
-        fill_rect(&mut pm, (l + width, t + width, rr - width, b - width), fill);
-        if x.covered != 0 || x.saturated != 0 {
-            fill_rect(
-                &mut pm,
-                (l - 1.0, t - 1.0, l + 2.0, t + 2.0),
-                style::DOT_COVERED,
-            );
-        }
-        if x.filled != 0 || x.contains != 0 {
-            fill_rect(
-                &mut pm,
-                (rr - 2.0, t - 1.0, rr + 1.0, t + 2.0),
-                style::DOT_FILLED,
-            );
-        }
-
-        // Labels: fixtures inside their box when it fits, movables beside themselves.
-        let text_c = if luminance(fill) < 110.0 {
-            [250, 250, 250]
-        } else {
-            style::TEXT
-        };
-        let (bw, bh) = (rr - l, b - t);
+/// One object's box (outline by state, fill, dots for substances), and its label candidate.
+fn draw_object(
+    pm: &mut Pixmap,
+    f: &MapFrame,
+    es: &EpisodeStatic,
+    st: &SimState,
+    i: ObjId,
+    labels: &mut Labels,
+) {
+    let s = &es.objs[i as usize];
+    let x = st.st(i);
+    let bb = st.aabb(es, i);
+    let movable = s.kind == ObjKind::Movable;
+    let r = snap(
+        f.rect((bb.min.x, bb.min.y), (bb.max.x, bb.max.y)),
         if movable {
-            let label = style::short_label(&s.synset, 4);
-            let tw = font::text_width(&label) as i32;
-            let gh = font::GLYPH_H as i32;
-            let (li, ti, ri, bi) = (l as i32, t as i32, rr as i32, b as i32);
-            let cy = (ti + bi - gh) / 2;
-            let cx = (li + ri - tw) / 2;
-            movable_rects.push((li, ti, ri, bi));
-            movable_labels.push((
-                label,
-                vec![
-                    (ri + 2, cy),
-                    (li - 2 - tw, cy),
-                    (cx, ti - 2 - gh),
-                    (cx, bi + 2),
-                ],
-                style::TEXT,
-                true,
-            ));
-        } else if bh >= font::GLYPH_H as f32 + 2.0 {
-            for n in [5usize, 4, 3] {
-                let label = style::short_label(&s.synset, n);
-                let tw = font::text_width(&label) as f32;
-                if tw + 2.0 <= bw {
-                    let tx = ((l + rr - tw) / 2.0).round() as i32;
-                    let ty = ((t + b - font::GLYPH_H as f32) / 2.0).round() as i32;
-                    fixture_labels.push((label, vec![(tx, ty)], text_c, false));
-                    break;
-                }
+            MIN_MOVABLE_PX
+        } else {
+            MIN_FIXTURE_PX
+        },
+    );
+    let fill = style::fill_rgb(es, st, i, false);
+    let (outline, width) = if st.is_held(i) {
+        (style::OUTLINE_HELD, 2.0)
+    } else if x.has(flags::TOGGLED_ON) {
+        (style::OUTLINE_ON, 2.0)
+    } else if x.has(flags::OPEN) {
+        (style::OUTLINE_OPEN, 2.0)
+    } else {
+        (style::darker(fill), 1.0)
+    };
+    let (l, t, rr, b) = r;
+    let width: f32 = if rr - l < 6.0 || b - t < 6.0 {
+        1.0
+    } else {
+        width
+    };
+    fill_rect(pm, r, outline);
+    fill_rect(pm, (l + width, t + width, rr - width, b - width), fill);
+    if x.covered != 0 || x.saturated != 0 {
+        fill_rect(pm, (l - 1.0, t - 1.0, l + 2.0, t + 2.0), style::DOT_COVERED);
+    }
+    if x.filled != 0 || x.contains != 0 {
+        fill_rect(
+            pm,
+            (rr - 2.0, t - 1.0, rr + 1.0, t + 2.0),
+            style::DOT_FILLED,
+        );
+    }
+
+    // Labels: fixtures inside their box when it fits, movables beside themselves.
+    let text_c = if luminance(fill) < 110.0 {
+        [250, 250, 250]
+    } else {
+        style::TEXT
+    };
+    let (bw, bh) = (rr - l, b - t);
+    if movable {
+        let label = style::short_label(&s.synset, 4);
+        let tw = font::text_width(&label) as i32;
+        let gh = font::GLYPH_H as i32;
+        let (li, ti, ri, bi) = (l as i32, t as i32, rr as i32, b as i32);
+        let cy = (ti + bi - gh) / 2;
+        let cx = (li + ri - tw) / 2;
+        labels.movable_rects.push((li, ti, ri, bi));
+        labels.movables.push((
+            label,
+            vec![
+                (ri + 2, cy),
+                (li - 2 - tw, cy),
+                (cx, ti - 2 - gh),
+                (cx, bi + 2),
+            ],
+            style::TEXT,
+            true,
+        ));
+    } else if bh >= font::GLYPH_H as f32 + 2.0 {
+        for n in [5usize, 4, 3] {
+            let label = style::short_label(&s.synset, n);
+            let tw = font::text_width(&label) as f32;
+            if tw + 2.0 <= bw {
+                let tx = ((l + rr - tw) / 2.0).round() as i32;
+                let ty = ((t + b - font::GLYPH_H as f32) / 2.0).round() as i32;
+                labels.fixtures.push((label, vec![(tx, ty)], text_c, false));
+                break;
             }
         }
     }
-    // Place labels greedily, movables first: a label goes to the first candidate position where
-    // it stays inside the image and clear of other labels and of movables.
-    let mut placed: Vec<(i32, i32, i32, i32)> = vec![];
-    let overlaps = |a: (i32, i32, i32, i32), b: &(i32, i32, i32, i32)| {
-        a.0 < b.2 && b.0 < a.2 && a.1 < b.3 && b.1 < a.3
-    };
-    for (k, (text, spots, c, backdrop)) in movable_labels
+}
+
+/// Place labels greedily, movables first: a label goes to the first candidate position where
+/// it stays inside the image and clear of other labels and of movables.
+fn place_labels(pm: &mut Pixmap, f: &MapFrame, labels: &Labels) {
+    let mut placed: Vec<PxRect> = vec![];
+    let overlaps = |a: PxRect, b: &PxRect| a.0 < b.2 && b.0 < a.2 && a.1 < b.3 && b.1 < a.3;
+    for (k, (text, spots, c, backdrop)) in labels
+        .movables
         .iter()
-        .chain(fixture_labels.iter())
+        .chain(labels.fixtures.iter())
         .enumerate()
     {
         let tw = font::text_width(text) as i32;
-        let own = movable_rects.get(k);
+        let own = labels.movable_rects.get(k);
         let spot = spots.iter().find(|&&(x, y)| {
             let r = (x - 1, y - 1, x + tw + 1, y + font::GLYPH_H as i32 + 1);
             r.0 >= 0
@@ -357,7 +392,8 @@ fn semantic_map_image_of(es: &EpisodeStatic, st: &SimState, shown: &[bool], size
                 && r.2 <= f.width as i32
                 && r.3 <= f.height as i32
                 && !placed.iter().any(|p| overlaps(r, p))
-                && !movable_rects
+                && !labels
+                    .movable_rects
                     .iter()
                     .any(|m| Some(m) != own && overlaps(r, m))
         });
@@ -365,14 +401,16 @@ fn semantic_map_image_of(es: &EpisodeStatic, st: &SimState, shown: &[bool], size
             let r = (x - 1, y - 1, x + tw + 1, y + font::GLYPH_H as i32 + 1);
             if *backdrop {
                 let rf = (r.0 as f32, r.1 as f32, r.2 as f32, r.3 as f32);
-                fill_rect(&mut pm, rf, [250, 250, 244]);
+                fill_rect(pm, rf, [250, 250, 244]);
             }
-            draw_text(&mut pm, text, x, y, *c);
+            draw_text(pm, text, x, y, *c);
             placed.push(r);
         }
     }
+}
 
-    // The agent: a triangle pointing along its heading.
+/// The agent: a triangle pointing along its heading.
+fn draw_agent(pm: &mut Pixmap, f: &MapFrame, es: &EpisodeStatic, st: &SimState) {
     let r = &st.robot;
     let (cx, cy) = f.px(r.x, r.y);
     let rad = (es.robot.base_radius * f.scale * 1.5).max(7.0);
@@ -406,17 +444,6 @@ fn semantic_map_image_of(es: &EpisodeStatic, st: &SimState, shown: &[bool], size
             Transform::identity(),
             None,
         );
-    }
-
-    // Opaque premultiplied RGBA is plain RGBA: drop alpha.
-    let mut data = vec![0u8; f.width as usize * f.height as usize * 3];
-    for (dst, src) in data.chunks_exact_mut(3).zip(pm.data().chunks_exact(4)) {
-        dst.copy_from_slice(&src[..3]);
-    }
-    RgbImage {
-        width: f.width,
-        height: f.height,
-        data,
     }
 }
 

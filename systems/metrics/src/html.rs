@@ -9,7 +9,9 @@ use crate::report::{
 };
 use crate::table::{esc, num};
 use dynaplan_core::primitive::Status;
-use dynaplan_core::trajectory::{GuardDecision, GuardMode, PerturbLevel, PerturbStage, Trajectory};
+use dynaplan_core::trajectory::{
+    GuardDecision, GuardMode, GuardReview, PerturbLevel, PerturbStage, Trajectory,
+};
 use plotters::prelude::*;
 use std::collections::BTreeMap;
 use std::fmt::Write;
@@ -254,6 +256,29 @@ fn level_str(l: PerturbLevel) -> &'static str {
     }
 }
 
+/// A step's guard review in the step table: mode, decision, replacement and diagnosis.
+fn guard_cell(g: &GuardReview) -> String {
+    let mode = match g.mode {
+        GuardMode::Prevention => "prevention",
+        GuardMode::Reflection => "reflection",
+    };
+    let decision = match g.decision_type {
+        GuardDecision::Allow => "allow".to_string(),
+        GuardDecision::Replace => format!("replace [{}]", category_key(g.category)),
+    };
+    let mut s = format!("{mode}: {decision}");
+    if g.decision_type == GuardDecision::Replace {
+        if let Some(a) = &g.suggested_action {
+            s.push_str(&format!(" → {a}"));
+        }
+        s.push_str(&format!(" (proposed {})", g.proposed_action));
+    }
+    if !g.diagnosis.is_empty() {
+        s.push_str(&format!(" — {}", g.diagnosis));
+    }
+    esc(&s)
+}
+
 fn episode_details(t: &Trajectory) -> String {
     let mut out = String::new();
     let _ = writeln!(
@@ -307,27 +332,7 @@ fn episode_details(t: &Trajectory) -> String {
                 )
             })
             .collect();
-        let guard = s.guard.as_ref().map_or_else(String::new, |g| {
-            let mode = match g.mode {
-                GuardMode::Prevention => "prevention",
-                GuardMode::Reflection => "reflection",
-            };
-            let decision = match g.decision_type {
-                GuardDecision::Allow => "allow".to_string(),
-                GuardDecision::Replace => format!("replace [{}]", category_key(g.category)),
-            };
-            let mut s = format!("{mode}: {decision}");
-            if g.decision_type == GuardDecision::Replace {
-                if let Some(a) = &g.suggested_action {
-                    s.push_str(&format!(" → {a}"));
-                }
-                s.push_str(&format!(" (proposed {})", g.proposed_action));
-            }
-            if !g.diagnosis.is_empty() {
-                s.push_str(&format!(" — {}", g.diagnosis));
-            }
-            esc(&s)
-        });
+        let guard = s.guard.as_ref().map_or_else(String::new, guard_cell);
         let _ = writeln!(
             out,
             "<tr><td>{}</td><td>{}</td><td>{}</td><td class=\"{class}\">{status}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",

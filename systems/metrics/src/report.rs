@@ -343,8 +343,18 @@ fn comparison_tables(c: &Comparison) -> (Vec<String>, Vec<Table>) {
                 .into(),
         );
     }
-    let mut tables = vec![];
+    let mut tables = vec![comparison_main(c)];
+    tables.extend(comparison_splits(c));
+    tables.extend(comparison_regimes(c));
+    tables.push(comparison_horizons(c));
+    if !c.paired.is_empty() {
+        tables.extend(comparison_paired(c));
+    }
+    (header, tables)
+}
 
+/// The main results of every run, with their intervals.
+fn comparison_main(c: &Comparison) -> Table {
     let mut main = Table::new(
         "Main results",
         &[
@@ -366,8 +376,11 @@ fn comparison_tables(c: &Comparison) -> (Vec<String>, Vec<Table>) {
         }
         main.row(row);
     }
-    tables.push(main);
+    main
+}
 
+/// Success rate per split, when the runs have informative splits.
+fn comparison_splits(c: &Comparison) -> Option<Table> {
     let splits: Vec<String> = {
         let mut all = BTreeMap::new();
         for r in &c.runs {
@@ -384,57 +397,65 @@ fn comparison_tables(c: &Comparison) -> (Vec<String>, Vec<Table>) {
             vec![]
         }
     };
-    if !splits.is_empty() {
-        let heads: Vec<String> = std::iter::once("Run".to_string())
-            .chain(splits.iter().map(|s| format!("SR ({s})")))
-            .collect();
-        let heads: Vec<&str> = heads.iter().map(String::as_str).collect();
-        let mut t = Table::new("Success rate per split", &heads);
-        for r in &c.runs {
-            let mut row = vec![r.label.clone()];
-            for s in &splits {
-                row.push(
-                    r.metrics
-                        .per_split
-                        .get(s)
-                        .map_or_else(|| "-".into(), |b| with_ci(b.get(Metric::Sr), b.ci95.sr)),
-                );
-            }
-            t.row(row);
-        }
-        tables.push(t);
+    if splits.is_empty() {
+        return None;
     }
+    let heads: Vec<String> = std::iter::once("Run".to_string())
+        .chain(splits.iter().map(|s| format!("SR ({s})")))
+        .collect();
+    let heads: Vec<&str> = heads.iter().map(String::as_str).collect();
+    let mut t = Table::new("Success rate per split", &heads);
+    for r in &c.runs {
+        let mut row = vec![r.label.clone()];
+        for s in &splits {
+            row.push(
+                r.metrics
+                    .per_split
+                    .get(s)
+                    .map_or_else(|| "-".into(), |b| with_ci(b.get(Metric::Sr), b.ci95.sr)),
+            );
+        }
+        t.row(row);
+    }
+    Some(t)
+}
 
+/// Per-regime results, when the runs have informative regimes.
+fn comparison_regimes(c: &Comparison) -> Option<Table> {
     let mut regimes = BTreeMap::new();
     for r in &c.runs {
         for k in r.metrics.per_regime.keys() {
             regimes.insert(k.clone(), ());
         }
     }
-    if informative(&regimes) {
-        let mut t = Table::new(
-            "Per regime",
-            &["Run", "Episodes", "SR", "Recovery", "RIAR", "SRS", "ACS"],
-        );
-        for g in ordered(&regimes, &REGIME_ORDER) {
-            t.band(g);
-            for r in &c.runs {
-                if let Some(b) = r.metrics.per_regime.get(g) {
-                    t.row(vec![
-                        r.label.clone(),
-                        b.episodes.to_string(),
-                        with_ci(b.get(Metric::Sr), b.ci95.sr),
-                        with_ci(b.recovery, b.ci95.recovery),
-                        num(b.riar),
-                        num(Some(b.srs)),
-                        num(b.acs),
-                    ]);
-                }
+    if !informative(&regimes) {
+        return None;
+    }
+    let mut t = Table::new(
+        "Per regime",
+        &["Run", "Episodes", "SR", "Recovery", "RIAR", "SRS", "ACS"],
+    );
+    for g in ordered(&regimes, &REGIME_ORDER) {
+        t.band(g);
+        for r in &c.runs {
+            if let Some(b) = r.metrics.per_regime.get(g) {
+                t.row(vec![
+                    r.label.clone(),
+                    b.episodes.to_string(),
+                    with_ci(b.get(Metric::Sr), b.ci95.sr),
+                    with_ci(b.recovery, b.ci95.recovery),
+                    num(b.riar),
+                    num(Some(b.srs)),
+                    num(b.acs),
+                ]);
             }
         }
-        tables.push(t);
     }
+    Some(t)
+}
 
+/// Success rate per horizon group, with the invalid-step rates and recovery latency.
+fn comparison_horizons(c: &Comparison) -> Table {
     let base_h = &c.runs[0].metrics.per_horizon;
     let mut horizons = BTreeMap::new();
     for r in &c.runs {
@@ -471,58 +492,57 @@ fn comparison_tables(c: &Comparison) -> (Vec<String>, Vec<Table>) {
         row.push(num(r.metrics.recovery_latency.mean));
         t.row(row);
     }
-    tables.push(t);
+    t
+}
 
-    if !c.paired.is_empty() {
-        let mut t = Table::new(
-            format!("Paired differences against {}", c.baseline),
-            &["Run", "Metric", "Baseline", "Run value", "Diff [95% CI]"],
-        )
-        .left_align(&[1]);
-        for p in &c.paired {
-            for m in &p.metrics {
-                t.row(vec![
-                    p.label.clone(),
-                    format!(
-                        "{} {}",
-                        m.metric.label(),
-                        if m.metric.higher_is_better() {
-                            "(up)"
-                        } else {
-                            "(down)"
-                        }
-                    ),
-                    num(m.baseline),
-                    num(m.value),
-                    signed_ci(m.diff, m.ci95),
-                ]);
-            }
-        }
-        tables.push(t);
-
-        let mut t = Table::new(
-            format!("Per-episode wins / losses / ties against {}", c.baseline),
-            &[
-                "Run",
-                "Success W/L/T",
-                "Recovery W/L/T",
-                "Recovery undefined",
-            ],
-        );
-        for p in &c.paired {
+/// Paired differences against the baseline and per-episode wins / losses.
+fn comparison_paired(c: &Comparison) -> [Table; 2] {
+    let mut t = Table::new(
+        format!("Paired differences against {}", c.baseline),
+        &["Run", "Metric", "Baseline", "Run value", "Diff [95% CI]"],
+    )
+    .left_align(&[1]);
+    for p in &c.paired {
+        for m in &p.metrics {
             t.row(vec![
                 p.label.clone(),
-                format!("{}/{}/{}", p.success.wins, p.success.losses, p.success.ties),
                 format!(
-                    "{}/{}/{}",
-                    p.recovery.wins, p.recovery.losses, p.recovery.ties
+                    "{} {}",
+                    m.metric.label(),
+                    if m.metric.higher_is_better() {
+                        "(up)"
+                    } else {
+                        "(down)"
+                    }
                 ),
-                p.recovery.undefined.to_string(),
+                num(m.baseline),
+                num(m.value),
+                signed_ci(m.diff, m.ci95),
             ]);
         }
-        tables.push(t);
     }
-    (header, tables)
+    let differences = t;
+    let mut t = Table::new(
+        format!("Per-episode wins / losses / ties against {}", c.baseline),
+        &[
+            "Run",
+            "Success W/L/T",
+            "Recovery W/L/T",
+            "Recovery undefined",
+        ],
+    );
+    for p in &c.paired {
+        t.row(vec![
+            p.label.clone(),
+            format!("{}/{}/{}", p.success.wins, p.success.losses, p.success.ties),
+            format!(
+                "{}/{}/{}",
+                p.recovery.wins, p.recovery.losses, p.recovery.ties
+            ),
+            p.recovery.undefined.to_string(),
+        ]);
+    }
+    [differences, t]
 }
 
 /// Paper-style plain-text tables of a comparison: main results, per split, per regime, per

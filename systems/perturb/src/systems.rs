@@ -3,6 +3,9 @@
 use super::*;
 use bevy_ecs::system::SystemParam;
 use rayon::prelude::*;
+use world::{world_episode, world_in_order};
+
+mod world;
 
 /// What both injection systems read: the registries, the run's perturbation config and the
 /// red agent (live or replayed), if one chooses.
@@ -114,46 +117,62 @@ pub fn perturb_execution(
                 "sampler".to_string(),
             ),
         };
-        let Some((t, cands, chosen)) = pick else {
+        let Some(pick) = pick else {
             if plan.strict_slots {
                 plan.exec_at = None;
             }
             continue;
         };
-        match t.stage() {
-            PerturbStage::After => {
-                plan.after_pending = Some((t.name().to_string(), step, chosen_by));
-            }
-            _ => {
-                let params = match chosen {
-                    Some(p) => p,
-                    None => cands[plan.rng.below(cands.len())].clone(),
-                };
-                if let Some((
-                    Effect::Inject {
-                        reason,
-                        message,
-                        robot,
-                    },
+        apply_execution(pick, chosen_by, step, &cx, plan, &mut inj, &mut events);
+    }
+}
+
+/// Apply the execution-level perturbation type `t` chosen for step `step` (by `chosen_by`,
+/// with its `chosen` parameters, else one of its candidates `cands` drawn): a placement
+/// regression is planned for the world stage after the step; the others inject their failure
+/// now.
+fn apply_execution(
+    (t, cands, chosen): (Arc<dyn Perturbation>, &Vec<Params>, Option<Params>),
+    chosen_by: String,
+    step: u32,
+    cx: &PerturbCx,
+    plan: &mut PerturbPlan,
+    inj: &mut InjectedFailure,
+    events: &mut PendingEvents,
+) {
+    match t.stage() {
+        PerturbStage::After => {
+            plan.after_pending = Some((t.name().to_string(), step, chosen_by));
+        }
+        _ => {
+            let params = match chosen {
+                Some(p) => p,
+                None => cands[plan.rng.below(cands.len())].clone(),
+            };
+            if let Some((
+                Effect::Inject {
+                    reason,
+                    message,
+                    robot,
+                },
+                summary,
+            )) = t.apply(cx, &params, &mut plan.rng)
+            {
+                inj.0 = Some(Injected {
+                    reason,
+                    message,
+                    robot,
+                });
+                events.0.push(event(
+                    &*t,
+                    PerturbStage::During,
+                    &params,
                     summary,
-                )) = t.apply(&cx, &params, &mut plan.rng)
-                {
-                    inj.0 = Some(Injected {
-                        reason,
-                        message,
-                        robot,
-                    });
-                    events.0.push(event(
-                        &*t,
-                        PerturbStage::During,
-                        &params,
-                        summary,
-                        &chosen_by,
-                    ));
-                    plan.applied.push(t.name().to_string());
-                    plan.exec_at = None;
-                    plan.slots.execution = SlotOutcome::Applied;
-                }
+                    &chosen_by,
+                ));
+                plan.applied.push(t.name().to_string());
+                plan.exec_at = None;
+                plan.slots.execution = SlotOutcome::Applied;
             }
         }
     }
@@ -263,22 +282,7 @@ fn world_due(ep: &Episode, plan: &PerturbPlan) -> bool {
 /// live red agent (whose requests go out in query order) the episodes run in parallel on the
 /// ambient rayon pool: their components are gathered first and their writes scattered after,
 /// both in query order, so the result does not depend on threads.
-#[allow(clippy::type_complexity)]
-pub fn perturb_world(
-    run: PerturbRun,
-    mut episodes: Query<(
-        &mut Episode,
-        &EpisodeData,
-        &EpisodeMembers,
-        &RobotState,
-        &mut Kernel,
-        &mut StepLog,
-        &mut PendingSettle,
-        &mut PendingEvents,
-        &mut PerturbPlan,
-    )>,
-    mut objects: ObjQuery,
-) {
+pub fn perturb_world(run: PerturbRun, mut episodes: WorldEpisodes, mut objects: ObjQuery) {
     let PerturbRun {
         registry,
         types,
@@ -300,32 +304,7 @@ pub fn perturb_world(
         },
     };
     if red.is_some() {
-        for (mut ep, data, members, robot, mut kernel, mut log, mut settle, mut events, mut plan) in
-            &mut episodes
-        {
-            if !world_due(&ep, &plan) {
-                continue;
-            }
-            let ticks = ep.ticks;
-            let mut live = Live {
-                members,
-                robot,
-                ticks,
-                n_objs: data.0.objs.len(),
-                objects: &mut objects,
-            };
-            world_episode(
-                &wr,
-                &mut ep,
-                &data.0,
-                &mut kernel.0,
-                &mut log,
-                &mut settle,
-                &mut events,
-                &mut plan,
-                &mut live,
-            );
-        }
+        world_in_order(&wr, &mut episodes, &mut objects);
         return;
     }
     let mut work: Vec<_> = episodes
@@ -371,202 +350,26 @@ pub fn perturb_world(
     }
 }
 
-/// The world stage of one episode (see [`perturb_world`]).
-#[allow(clippy::too_many_arguments)]
-fn world_episode(
-    wr: &WorldRun,
-    ep: &mut Episode,
-    es: &EpisodeStatic,
-    k: &mut SimState,
-    log: &mut StepLog,
-    settle: &mut PendingSettle,
-    events: &mut PendingEvents,
-    plan: &mut PerturbPlan,
-    objs: &mut impl EpisodeObjects,
-) {
-    let WorldRun {
-        registry,
-        types,
-        cfg,
-        backends,
-        limits,
-    } = *wr;
-    if !world_due(ep, plan) {
-        return;
-    }
-    let fresh = ep.step != plan.world_seen;
-    plan.world_seen = ep.step;
-    // After: regression of the placement that just executed.
-    if fresh
-        && let Some((name, s, chosen_by)) = plan.after_pending.take()
-        && s == ep.step
-        && let Some(t) = types.get(&name).cloned()
-        && let Some(last) = log.0.last()
-        && let Some(action) = Action::parse(&last.action)
-    {
-        objs.gather(k);
-        let cx = PerturbCx {
-            es,
-            st: k,
-            registry,
-            action: Some(&action),
-            last: Some(last),
-        };
-        let cands = t.candidates(&cx);
-        if let Some((params, next, summary, steps)) = try_world(
-            &*t,
-            &cx,
-            &cands,
-            &mut plan.rng,
-            &plan.search,
-            limits,
-            registry,
-            es,
-        ) {
-            let moved: Vec<ObjId> = (0..k.objs.len())
-                .filter(|&i| k.objs[i].pose != next.objs[i].pose)
-                .map(|i| i as ObjId)
-                .collect();
-            settle.0.retain(|(o, _)| !moved.contains(o));
-            *k = next;
-            objs.scatter(k);
-            let mut ev = event(&*t, PerturbStage::After, &params, summary, &chosen_by);
-            ev.oracle_steps = Some(steps);
-            if let Some(last) = log.0.last_mut() {
-                if let Some(out) = t.after_outcome(&action) {
-                    last.status = out.status;
-                    last.reason = out.reason;
-                    last.message = out.message;
-                    last.injected = true;
-                }
-                last.perturbations.push(ev);
-                last.goal_satisfied = es.task.compiled.goal_holds(&SimFacts { st: k, es });
-                last.progress = dynaplan_core::goal_progress(es, &SimFacts { st: k, es });
-                last.state_hash = format!("{:016x}", k.digest());
-            }
-            plan.applied.push(t.name().to_string());
-            plan.exec_at = None;
-            plan.slots.execution = SlotOutcome::Applied;
-        } else {
-            plan.unrecoverable += 1;
-        }
-    }
-    // Before the next decision: environment-level changes (none if the episode ends now).
-    if ep.step >= ep.max_steps || ep.consecutive_parse_failures >= 3 {
-        return;
-    }
-    let next_step = ep.step + 1;
-    if !slot_due(&mut plan.env_at, next_step, plan.strict_slots) {
-        return;
-    }
-    objs.gather(k);
-    if oracle::complete(es, k) {
-        // The next decision is the termination: no perturbation there.
-        return;
-    }
-    let cx = PerturbCx {
-        es,
-        st: k,
-        registry,
-        action: None,
-        last: log.0.last(),
-    };
-    let mut options = applicable(types, cfg, PerturbLevel::Environment, &cx);
-    if !options.is_empty() {
-        plan.offered(PerturbLevel::Environment);
-    }
-    if backends.live.is_some() || backends.replay.is_some() {
-        // The red agent chooses among changes that would be kept (adverse and recoverable).
-        options = kept_menu(options, &cx, plan, limits, registry, es);
-    }
-    let mut applied = None;
-    let mut chosen_by = "sampler".to_string();
-    if !options.is_empty() {
-        match red_decision(
-            backends,
-            plan,
-            es,
-            ep.index,
-            PerturbLevel::Environment,
-            next_step,
-            &options,
-            &log.0,
-            None,
-        ) {
-            Decision::Asked => {
-                ep.phase = Phase::Perturbing;
-                return;
-            }
-            Decision::Skip => {
-                plan.env_at = None;
-                plan.slots.environment = SlotOutcome::Declined;
-                return;
-            }
-            Decision::Red(name, params) => {
-                let t = options
-                    .iter()
-                    .find(|(t, _)| t.name() == name)
-                    .expect("validated against the menu")
-                    .0
-                    .clone();
-                // The chosen candidate, if it is recoverable; else the sampler goes on.
-                if let Some(r) = try_world(
-                    &*t,
-                    &cx,
-                    &[params],
-                    &mut plan.rng,
-                    &plan.search,
-                    limits,
-                    registry,
-                    es,
-                ) {
-                    chosen_by = backends.label();
-                    applied = Some((t, r));
-                } else {
-                    plan.unrecoverable += 1;
-                }
-            }
-            Decision::Sample => {}
-        }
-    }
-    while applied.is_none() && !options.is_empty() {
-        let Some(pick) = draw_type(&options, &cfg.preferred_planner_noise_types, &mut plan.rng)
-        else {
-            break;
-        };
-        let name = pick.0.name();
-        let (t, cands) = pick.clone();
-        if let Some(r) = try_world(
-            &*t,
-            &cx,
-            &cands,
-            &mut plan.rng,
-            &plan.search,
-            limits,
-            registry,
-            es,
-        ) {
-            applied = Some((t, r));
-            break;
-        }
-        plan.unrecoverable += 1;
-        options.retain(|(p, _)| p.name() != name);
-    }
-    match applied {
-        Some((t, (params, next, summary, steps))) => {
-            *k = next;
-            objs.scatter(k);
-            let mut ev = event(&*t, PerturbStage::Before, &params, summary, &chosen_by);
-            ev.oracle_steps = Some(steps);
-            events.0.push(ev);
-            plan.applied.push(t.name().to_string());
-            plan.env_at = None;
-            plan.slots.environment = SlotOutcome::Applied;
-        }
-        None if plan.strict_slots => plan.env_at = None,
-        None => {}
-    }
-}
+/// A world change that was kept: its type, and what [`try_world`] returned (parameters, next
+/// state, summary, oracle steps before and after).
+type WorldChange = (Arc<dyn Perturbation>, (Params, SimState, String, [u32; 2]));
+
+/// The episodes of the world query, as [`perturb_world`] takes them.
+type WorldEpisodes<'w, 's> = Query<
+    'w,
+    's,
+    (
+        &'static mut Episode,
+        &'static EpisodeData,
+        &'static EpisodeMembers,
+        &'static RobotState,
+        &'static mut Kernel,
+        &'static mut StepLog,
+        &'static mut PendingSettle,
+        &'static mut PendingEvents,
+        &'static mut PerturbPlan,
+    ),
+>;
 
 /// The red agent's menu of world changes: each candidate that [`try_world`] would keep on its
 /// own (tried with a copy of the episode's random stream, which stays as it was); types left

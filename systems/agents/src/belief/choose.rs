@@ -79,83 +79,21 @@ pub(crate) fn explore(
     missing: &str,
     has_graph: bool,
 ) -> (Action, String) {
-    let es = w.es;
-    let st = &w.st;
-    let r = st.robot;
-    // A container opened only to look: close it again if a safety condition needs it closed.
-    // (It counts as looked into once the belief has it open in reach, see `decide`; an OPEN
-    // that failed left it closed and unsearched, to be tried again.)
-    if let Some(c) = mem.opened_to_look.take()
-        && st.st(c).has(flags::OPEN)
-    {
-        let mut closed = st.clone();
-        closed.st_mut(c).set(flags::OPEN, false);
-        let f_now = SimFacts { st, es };
-        let f_closed = SimFacts { st: &closed, es };
-        let lits = goal_literals(es);
-        let goal_now = es.task.compiled.conjunct_truths(&f_now);
-        let goal_closed = es.task.compiled.conjunct_truths(&f_closed);
-        let needs = (0..goal_now.len())
-            .find(|&i| goal_closed[i] && !goal_now[i])
-            .map(|i| {
-                format!(
-                    "the goal wants {}",
-                    lits.get(i).cloned().unwrap_or_default()
-                )
-            })
-            .or_else(|| {
-                es.task
-                    .termination
-                    .iter()
-                    .zip(&es.task.sidecar.termination_safety)
-                    .find(|(t, _)| t.eval(&f_closed) && !t.eval(&f_now))
-                    .map(|(_, t)| format!("\"{}\"", t.description))
-            });
-        if let Some(why) = needs {
-            return (
-                Action::new("CLOSE", &[name(es, c)]),
-                format!(
-                    "{missing} is not inside {}; closing it again, since {why}",
-                    name(es, c)
-                ),
-            );
-        }
+    if let Some(step) = close_after_look(w, mem, missing) {
+        return step;
     }
+    let es = w.es;
     // What it remembers, read-only for the choices below.
-    let m = mem.clone();
-    let fits = |c: ObjId| {
-        unknown
-            .iter()
-            .any(|&o| !place::free_spots(st, es, c, o, true).is_empty())
-    };
-    let closed_unlooked = |c: ObjId| {
-        let s = &es.objs[c as usize];
-        s.abilities.openable
-            && s.interior.is_some()
-            && !st.st(c).has(flags::OPEN)
-            && !m.looked_into.contains(&c)
-            && !m.unreachable.contains(&c)
-            && w.located[c as usize]
-            && !st.is_held(c)
-            && fits(c)
-    };
-    // In reach as the belief has it, unless an action on it just failed out of reach from here.
-    let reach = |o: ObjId| {
-        m.pose_known && !m.out_of_reach.contains(&o) && es.robot.reaches(&r, &st.aabb(es, o))
-    };
-    let dist = |o: ObjId| {
-        let c = st.aabb(es, o).center();
-        (c.x - r.x).hypot(c.y - r.y)
-    };
-    let nearest = |mut v: Vec<ObjId>| {
-        v.sort_by(|&a, &b| dist(a).total_cmp(&dist(b)).then(a.cmp(&b)));
-        v.first().copied()
+    let x = Explorer {
+        w,
+        m: mem.clone(),
+        unknown,
     };
     let containers: Vec<ObjId> = (0..es.objs.len() as ObjId)
-        .filter(|&c| closed_unlooked(c))
+        .filter(|&c| x.closed_unlooked(c))
         .collect();
     // 1. A closed container in reach that I have not looked into.
-    if let Some(c) = nearest(containers.iter().copied().filter(|&c| reach(c)).collect()) {
+    if let Some(c) = x.nearest(containers.iter().copied().filter(|&c| x.reach(c)).collect()) {
         mem.opened_to_look = Some(c);
         return (
             Action::new("OPEN", &[name(es, c)]),
@@ -165,19 +103,14 @@ pub(crate) fn explore(
             ),
         );
     }
-    let room_of = |o: ObjId| {
-        es.objs[o as usize].room.or_else(|| {
-            let c = st.aabb(es, o).center();
-            dynaplan_memory::graph::room_at(es, c.x, c.y)
-        })
-    };
+    let r = w.st.robot;
     let here = dynaplan_memory::graph::room_at(es, r.x, r.y);
     // 2. A closed container in this room.
-    if let Some(c) = nearest(
+    if let Some(c) = x.nearest(
         containers
             .iter()
             .copied()
-            .filter(|&c| here.is_some() && room_of(c) == here)
+            .filter(|&c| here.is_some() && x.room_of(c) == here)
             .collect(),
     ) {
         return (
@@ -188,7 +121,124 @@ pub(crate) fn explore(
             ),
         );
     }
-    let fixtures_in = |room: usize| -> Vec<ObjId> {
+    x.unvisited_room_step(missing, has_graph)
+        .or_else(|| x.far_step(&containers, missing, has_graph))
+        .unwrap_or_else(|| {
+            (
+                Action::new("WAIT", &[]),
+                format!(
+                    "I have searched every room and container I know of and not found {missing}; waiting"
+                ),
+            )
+        })
+}
+
+/// A container opened only to look: close it again if a safety condition needs it closed.
+/// (It counts as looked into once the belief has it open in reach, see `decide`; an OPEN
+/// that failed left it closed and unsearched, to be tried again.)
+fn close_after_look(
+    w: &Work<'_>,
+    mem: &mut BeliefMemory,
+    missing: &str,
+) -> Option<(Action, String)> {
+    let (es, st) = (w.es, &w.st);
+    let c = mem.opened_to_look.take()?;
+    if !st.st(c).has(flags::OPEN) {
+        return None;
+    }
+    let mut closed = st.clone();
+    closed.st_mut(c).set(flags::OPEN, false);
+    let f_now = SimFacts { st, es };
+    let f_closed = SimFacts { st: &closed, es };
+    let lits = goal_literals(es);
+    let goal_now = es.task.compiled.conjunct_truths(&f_now);
+    let goal_closed = es.task.compiled.conjunct_truths(&f_closed);
+    let why = (0..goal_now.len())
+        .find(|&i| goal_closed[i] && !goal_now[i])
+        .map(|i| {
+            format!(
+                "the goal wants {}",
+                lits.get(i).cloned().unwrap_or_default()
+            )
+        })
+        .or_else(|| {
+            es.task
+                .termination
+                .iter()
+                .zip(&es.task.sidecar.termination_safety)
+                .find(|(t, _)| t.eval(&f_closed) && !t.eval(&f_now))
+                .map(|(_, t)| format!("\"{}\"", t.description))
+        })?;
+    Some((
+        Action::new("CLOSE", &[name(es, c)]),
+        format!(
+            "{missing} is not inside {}; closing it again, since {why}",
+            name(es, c)
+        ),
+    ))
+}
+
+/// What an exploration step is chosen from: the belief, what it remembers, and the task
+/// objects still unlocated.
+struct Explorer<'x, 'a> {
+    w: &'x Work<'a>,
+    m: BeliefMemory,
+    unknown: &'x [ObjId],
+}
+
+impl Explorer<'_, '_> {
+    /// Whether one of the unlocated objects would fit inside `c`.
+    fn fits(&self, c: ObjId) -> bool {
+        let (es, st) = (self.w.es, &self.w.st);
+        self.unknown
+            .iter()
+            .any(|&o| !place::free_spots(st, es, c, o, true).is_empty())
+    }
+
+    /// A closed container, located and reachable, not looked into, that an unlocated object
+    /// fits in.
+    fn closed_unlooked(&self, c: ObjId) -> bool {
+        let (es, st, m) = (self.w.es, &self.w.st, &self.m);
+        let s = &es.objs[c as usize];
+        s.abilities.openable
+            && s.interior.is_some()
+            && !st.st(c).has(flags::OPEN)
+            && !m.looked_into.contains(&c)
+            && !m.unreachable.contains(&c)
+            && self.w.located[c as usize]
+            && !st.is_held(c)
+            && self.fits(c)
+    }
+
+    /// In reach as the belief has it, unless an action on it just failed out of reach from here.
+    fn reach(&self, o: ObjId) -> bool {
+        let (es, st, m) = (self.w.es, &self.w.st, &self.m);
+        m.pose_known && !m.out_of_reach.contains(&o) && es.robot.reaches(&st.robot, &st.aabb(es, o))
+    }
+
+    fn dist(&self, o: ObjId) -> f32 {
+        let (es, st) = (self.w.es, &self.w.st);
+        let c = st.aabb(es, o).center();
+        (c.x - st.robot.x).hypot(c.y - st.robot.y)
+    }
+
+    /// The nearest of `v` (ties by id).
+    fn nearest(&self, mut v: Vec<ObjId>) -> Option<ObjId> {
+        v.sort_by(|&a, &b| self.dist(a).total_cmp(&self.dist(b)).then(a.cmp(&b)));
+        v.first().copied()
+    }
+
+    fn room_of(&self, o: ObjId) -> Option<usize> {
+        let (es, st) = (self.w.es, &self.w.st);
+        es.objs[o as usize].room.or_else(|| {
+            let c = st.aabb(es, o).center();
+            dynaplan_memory::graph::room_at(es, c.x, c.y)
+        })
+    }
+
+    /// The reachable fixtures of `room` not known to be unreachable.
+    fn fixtures_in(&self, room: usize) -> Vec<ObjId> {
+        let (es, st, m) = (self.w.es, &self.w.st, &self.m);
         (0..es.objs.len() as ObjId)
             .filter(|&f| {
                 let s = &es.objs[f as usize];
@@ -198,19 +248,22 @@ pub(crate) fn explore(
                     && es.nav.reachable_from_somewhere(&es.robot, &st.aabb(es, f))
             })
             .collect()
-    };
-    // 3. A room I have not seen (a visit shows its open surfaces through the scene graph).
-    let unvisited: Vec<usize> = (0..es.scene.rooms.len())
-        .filter(|r| has_graph && !m.visited_rooms.contains(r))
-        .collect();
-    let mut room_targets: Vec<ObjId> = unvisited
-        .iter()
-        .filter_map(|&room| nearest(fixtures_in(room)))
-        .collect();
-    room_targets.sort_by(|&a, &b| dist(a).total_cmp(&dist(b)).then(a.cmp(&b)));
-    if let Some(&f) = room_targets.first() {
+    }
+
+    /// 3. A room I have not seen (a visit shows its open surfaces through the scene graph).
+    fn unvisited_room_step(&self, missing: &str, has_graph: bool) -> Option<(Action, String)> {
+        let (es, m) = (self.w.es, &self.m);
+        let unvisited: Vec<usize> = (0..es.scene.rooms.len())
+            .filter(|r| has_graph && !m.visited_rooms.contains(r))
+            .collect();
+        let mut room_targets: Vec<ObjId> = unvisited
+            .iter()
+            .filter_map(|&room| self.nearest(self.fixtures_in(room)))
+            .collect();
+        room_targets.sort_by(|&a, &b| self.dist(a).total_cmp(&self.dist(b)).then(a.cmp(&b)));
+        let &f = room_targets.first()?;
         let room = &es.scene.rooms[es.objs[f as usize].room.unwrap_or(0)];
-        return (
+        Some((
             Action::new("NAVIGATE_TO", &[name(es, f)]),
             format!(
                 "{missing} is in none of the places I have seen; going to the {} ({}), which I have not visited, by way of {}",
@@ -218,23 +271,32 @@ pub(crate) fn explore(
                 room.kind,
                 name(es, f)
             ),
-        );
+        ))
     }
-    // 4. Without a scene graph a room visit shows nothing: stand at fixtures not yet visited.
-    let unvisited_fixtures: Vec<ObjId> = (0..es.objs.len() as ObjId)
-        .filter(|&f| {
-            !has_graph
-                && es.objs[f as usize].kind == ObjKind::Fixture
-                && !m.stood_near.contains(&f)
-                && !m.unreachable.contains(&f)
-                && es.nav.reachable_from_somewhere(&es.robot, &st.aabb(es, f))
-        })
-        .collect();
-    let target = nearest(containers.clone())
-        .map(|c| (c, true))
-        .or_else(|| nearest(unvisited_fixtures).map(|f| (f, false)));
-    if let Some((f, container)) = target {
-        return (
+
+    /// 4. The nearest closed container anywhere; without a scene graph (a room visit shows
+    /// nothing), else a fixture not yet stood at.
+    fn far_step(
+        &self,
+        containers: &[ObjId],
+        missing: &str,
+        has_graph: bool,
+    ) -> Option<(Action, String)> {
+        let (es, st, m) = (self.w.es, &self.w.st, &self.m);
+        let unvisited_fixtures: Vec<ObjId> = (0..es.objs.len() as ObjId)
+            .filter(|&f| {
+                !has_graph
+                    && es.objs[f as usize].kind == ObjKind::Fixture
+                    && !m.stood_near.contains(&f)
+                    && !m.unreachable.contains(&f)
+                    && es.nav.reachable_from_somewhere(&es.robot, &st.aabb(es, f))
+            })
+            .collect();
+        let (f, container) = self
+            .nearest(containers.to_vec())
+            .map(|c| (c, true))
+            .or_else(|| self.nearest(unvisited_fixtures).map(|f| (f, false)))?;
+        Some((
             Action::new("NAVIGATE_TO", &[name(es, f)]),
             if container {
                 format!(
@@ -247,14 +309,8 @@ pub(crate) fn explore(
                     name(es, f)
                 )
             },
-        );
+        ))
     }
-    (
-        Action::new("WAIT", &[]),
-        format!(
-            "I have searched every room and container I know of and not found {missing}; waiting"
-        ),
-    )
 }
 
 /// The goal's top-level conjuncts as written.

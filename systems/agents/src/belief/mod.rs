@@ -247,23 +247,7 @@ pub fn decide(
     if mem.pose_known {
         observe_nearby(&mut w, &mut mem, ctx, graph.is_some());
     }
-    for o in 0..es.objs.len() as ObjId {
-        let s = &es.objs[o as usize];
-        if !mem.pose_known
-            || !w.located[o as usize]
-            || !es.robot.reaches(&w.st.robot, &w.st.aabb(es, o))
-        {
-            continue;
-        }
-        if s.kind == ObjKind::Fixture {
-            mem.stood_near.insert(o);
-        }
-        // Its inside is in view while it is open within reach, as the belief has it after the
-        // last step's outcome (a failed OPEN rolled back) and the scene graph.
-        if s.interior.is_some() && w.st.st(o).has(flags::OPEN) {
-            mem.looked_into.insert(o);
-        }
-    }
+    note_in_reach(&w, &mut mem);
     if mem
         .expected_key
         .is_some_and(|k| k != oracle::abstract_key(es, &w.st))
@@ -287,27 +271,7 @@ pub fn decide(
 
     // Predict the effect on the belief.
     mem.before_last = Some((w.st.clone(), w.located.clone()));
-    {
-        let mut ex = Exec {
-            st: &mut w.st,
-            es,
-            mode: ExecMode::Symbolic,
-        };
-        let out = reg.run(&mut ex, &action);
-        if out.is_ok() && action.primitive == "NAVIGATE_TO" {
-            mem.pose_known = true;
-        }
-        if out.is_ok() {
-            for a in &action.args {
-                if let Some(&o) = es.by_name.get(a) {
-                    mem.touched.insert(o, step);
-                    if w.st.is_held(o) {
-                        w.located[o as usize] = true;
-                    }
-                }
-            }
-        }
-    }
+    predict(&mut w, &mut mem, &action, step);
     mem.expected_key = Some(oracle::abstract_key(es, &w.st));
     mem.last = Some((step, action.clone(), noisy));
     mem.belief = Some(w.st);
@@ -321,6 +285,53 @@ pub fn decide(
         },
         mem,
     )
+}
+
+/// Fixtures stood near and containers looked into: what is within reach as the belief has
+/// it (after the last step's outcome, a failed OPEN rolled back, and the scene graph).
+fn note_in_reach(w: &Work<'_>, mem: &mut BeliefMemory) {
+    let es = w.es;
+    for o in 0..es.objs.len() as ObjId {
+        let s = &es.objs[o as usize];
+        if !mem.pose_known
+            || !w.located[o as usize]
+            || !es.robot.reaches(&w.st.robot, &w.st.aabb(es, o))
+        {
+            continue;
+        }
+        if s.kind == ObjKind::Fixture {
+            mem.stood_near.insert(o);
+        }
+        // Its inside is in view while it is open within reach.
+        if s.interior.is_some() && w.st.st(o).has(flags::OPEN) {
+            mem.looked_into.insert(o);
+        }
+    }
+}
+
+/// Run `action` on the belief (symbolically) as the prediction of its effect: a navigation
+/// makes the pose known, and the objects it names were touched at `step`.
+fn predict(w: &mut Work<'_>, mem: &mut BeliefMemory, action: &Action, step: u32) {
+    let (reg, es) = (w.reg, w.es);
+    let mut ex = Exec {
+        st: &mut w.st,
+        es,
+        mode: ExecMode::Symbolic,
+    };
+    let out = reg.run(&mut ex, action);
+    if out.is_ok() && action.primitive == "NAVIGATE_TO" {
+        mem.pose_known = true;
+    }
+    if out.is_ok() {
+        for a in &action.args {
+            if let Some(&o) = es.by_name.get(a) {
+                mem.touched.insert(o, step);
+                if w.st.is_held(o) {
+                    w.located[o as usize] = true;
+                }
+            }
+        }
+    }
 }
 
 /// "what happened. " prefix of a rationale.

@@ -75,42 +75,13 @@ pub(crate) fn reconcile_last_step(w: &mut Work<'_>, mem: &mut BeliefMemory, ctx:
             what.push_str(&format!("; so {x} is inside the closed {c}"));
         } else {
             // Where the objects it named are now believed to be.
-            for a in &subject.args {
-                let Some(&o) = es.by_name.get(a) else {
-                    continue;
-                };
-                if !is_movable(es, o) {
-                    continue;
-                }
-                if h.reason.as_deref() == Some("OUT_OF_RANGE") {
-                    // Where it stands, not where the object is, was wrong.
-                    if let Some(p) = believed_place(es, &w.st, &w.located, o) {
-                        what.push_str(&format!("; {a} is still {}", place_text(es, p)));
-                    }
-                    continue;
-                }
-                let n = mem.doubt.entry(o).or_insert(0);
-                *n += 1;
-                if *n >= 2 {
-                    // Failed twice where I believed it: forget the location and search.
-                    let had = believed_place(es, &w.st, &w.located, o);
-                    w.st.objs[o as usize].pose = parked(o);
-                    w.located[o as usize] = false;
-                    mem.lost_at.insert(o, step + 1);
-                    mem.doubt.remove(&o);
-                    match had {
-                        Some(p) => what.push_str(&format!(
-                            "; twice now, so {a} is probably no longer {}",
-                            place_text(es, p)
-                        )),
-                        None => what.push_str(&format!("; I no longer know where {a} is")),
-                    }
-                } else if w.st.is_held(o) {
-                    what.push_str(&format!("; {a} is still in my hand"));
-                } else if let Some(p) = believed_place(es, &w.st, &w.located, o) {
-                    what.push_str(&format!("; {a} is still {}", place_text(es, p)));
-                }
-            }
+            what.push_str(&named_after_failure(
+                w,
+                mem,
+                subject,
+                h.reason.as_deref(),
+                step,
+            ));
         }
         if let Some(t) = target {
             if h.reason.as_deref() == Some("OUT_OF_RANGE") && subject.primitive != "NAVIGATE_TO" {
@@ -134,6 +105,57 @@ pub(crate) fn reconcile_last_step(w: &mut Work<'_>, mem: &mut BeliefMemory, ctx:
         }
         w.events.push(what);
     }
+}
+
+/// What a failure of `subject` (decided at `step`, failing for `reason`) says about the movables
+/// it named: still where believed, or, after a second failure there, no longer known (the
+/// belief forgets the place). The text continues the failure's sentence.
+fn named_after_failure(
+    w: &mut Work<'_>,
+    mem: &mut BeliefMemory,
+    subject: &Action,
+    reason: Option<&str>,
+    step: u32,
+) -> String {
+    let es = w.es;
+    let mut what = String::new();
+    for a in &subject.args {
+        let Some(&o) = es.by_name.get(a) else {
+            continue;
+        };
+        if !is_movable(es, o) {
+            continue;
+        }
+        if reason == Some("OUT_OF_RANGE") {
+            // Where it stands, not where the object is, was wrong.
+            if let Some(p) = believed_place(es, &w.st, &w.located, o) {
+                what.push_str(&format!("; {a} is still {}", place_text(es, p)));
+            }
+            continue;
+        }
+        let n = mem.doubt.entry(o).or_insert(0);
+        *n += 1;
+        if *n >= 2 {
+            // Failed twice where I believed it: forget the location and search.
+            let had = believed_place(es, &w.st, &w.located, o);
+            w.st.objs[o as usize].pose = parked(o);
+            w.located[o as usize] = false;
+            mem.lost_at.insert(o, step + 1);
+            mem.doubt.remove(&o);
+            match had {
+                Some(p) => what.push_str(&format!(
+                    "; twice now, so {a} is probably no longer {}",
+                    place_text(es, p)
+                )),
+                None => what.push_str(&format!("; I no longer know where {a} is")),
+            }
+        } else if w.st.is_held(o) {
+            what.push_str(&format!("; {a} is still in my hand"));
+        } else if let Some(p) = believed_place(es, &w.st, &w.located, o) {
+            what.push_str(&format!("; {a} is still {}", place_text(es, p)));
+        }
+    }
+    what
 }
 
 /// The hand state is always observed.
@@ -183,13 +205,7 @@ pub(crate) fn observe_graph(w: &mut Work<'_>, mem: &mut BeliefMemory, g: &GraphO
             hold(es, &mut w.st, h);
         }
     }
-    let fresh = |o: &ObjObs<'_>| {
-        let Some(seen) = o.last_seen else {
-            return true;
-        };
-        mem.touched.get(&o.id).is_none_or(|&t| seen >= t)
-            && mem.lost_at.get(&o.id).is_none_or(|&l| seen > l)
-    };
+    let fresh = |o: &ObjObs<'_>| fresh_obs(mem, o);
     // States.
     for o in &g.objects {
         if let Some(m) = o.states
@@ -209,6 +225,55 @@ pub(crate) fn observe_graph(w: &mut Work<'_>, mem: &mut BeliefMemory, g: &GraphO
         }
     }
     // Places of movables: supports before what rests on them.
+    for (o, p) in observed_places(w, mem, g) {
+        let was = believed_place(es, &w.st, &w.located, o);
+        if was == Some(p) {
+            mem.doubt.remove(&o);
+            continue;
+        }
+        place_at(es, &mut w.st, o, p.0, p.1);
+        let first = !w.located[o as usize];
+        w.located[o as usize] = true;
+        mem.doubt.remove(&o);
+        if mem.last.is_none() {
+            continue;
+        }
+        w.surprised = true;
+        match (first, was) {
+            (true, _) => w
+                .events
+                .push(format!("I see {} {}", name(es, o), place_text(es, p))),
+            (false, Some(b)) => w.events.push(format!(
+                "{} is {}, not {} as I believed",
+                name(es, o),
+                place_text(es, p),
+                place_text(es, b)
+            )),
+            (false, None) => w
+                .events
+                .push(format!("{} is {}", name(es, o), place_text(es, p))),
+        }
+    }
+}
+
+/// Whether an observation of `o` is newer than what the belief did to it or lost of it.
+fn fresh_obs(mem: &BeliefMemory, o: &ObjObs<'_>) -> bool {
+    let Some(seen) = o.last_seen else {
+        return true;
+    };
+    mem.touched.get(&o.id).is_none_or(|&t| seen >= t)
+        && mem.lost_at.get(&o.id).is_none_or(|&l| seen > l)
+}
+
+/// The observed places of fresh, unheld movables (inside wins over on top; among supports a
+/// non-floor one), supports before what rests on them.
+fn observed_places(
+    w: &Work<'_>,
+    mem: &BeliefMemory,
+    g: &GraphObs<'_>,
+) -> Vec<(ObjId, (ObjId, bool))> {
+    let es = w.es;
+    let fresh = |o: &ObjObs<'_>| fresh_obs(mem, o);
     let mut todo: Vec<(ObjId, (ObjId, bool))> = vec![];
     for o in &g.objects {
         if !is_movable(es, o.id) || w.st.is_held(o.id) || !fresh(o) {
@@ -245,35 +310,7 @@ pub(crate) fn observe_graph(w: &mut Work<'_>, mem: &mut BeliefMemory, g: &GraphO
     let mut order: Vec<(usize, ObjId, (ObjId, bool))> =
         todo.iter().map(|&(o, p)| (depth(o), o, p)).collect();
     order.sort_by_key(|t| (t.0, t.1));
-    for (_, o, p) in order {
-        let was = believed_place(es, &w.st, &w.located, o);
-        if was == Some(p) {
-            mem.doubt.remove(&o);
-            continue;
-        }
-        place_at(es, &mut w.st, o, p.0, p.1);
-        let first = !w.located[o as usize];
-        w.located[o as usize] = true;
-        mem.doubt.remove(&o);
-        if mem.last.is_none() {
-            continue;
-        }
-        w.surprised = true;
-        match (first, was) {
-            (true, _) => w
-                .events
-                .push(format!("I see {} {}", name(es, o), place_text(es, p))),
-            (false, Some(b)) => w.events.push(format!(
-                "{} is {}, not {} as I believed",
-                name(es, o),
-                place_text(es, p),
-                place_text(es, b)
-            )),
-            (false, None) => w
-                .events
-                .push(format!("{} is {}", name(es, o), place_text(es, p))),
-        }
-    }
+    order.into_iter().map(|(_, o, p)| (o, p)).collect()
 }
 
 /// Task objects in reach that the belief has not located.

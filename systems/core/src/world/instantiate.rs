@@ -1,8 +1,9 @@
 //! One grounding attempt: the scene's fixtures and floors, the task's objects bound to them or
-//! created, movables placed per `:init` (parents first), symbolic states set, the robot put in
-//! its room, clutter added, and the `:init` checked.
+//! created, movables placed per `:init` (parents first, [`super::placement`]), symbolic states
+//! set, the robot put in its room, clutter added, and the `:init` checked.
 
 use super::ground::{Attempt, Draw, larg, verify_init};
+use super::placement::{place_movables, reachable_spot};
 use super::{
     Binding, CONTAINER_WALL, EpisodeStatic, ObjKind, ObjStatic, err, scene_walls, split_instance,
 };
@@ -13,11 +14,54 @@ use crate::nav::NavGrid;
 use crate::rng::Rng;
 use crate::state::{ObjDyn, ObjId, ObjectState, RobotState, SimState, flags};
 use dynaplan_bddl::Arg;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 
 /// `:init` predicates that put a movable on (or in) another object.
 pub(crate) const PLACING: &[&str] = &["ontop", "inside", "attached", "draped", "overlaid"];
+
+/// What one attempt grounds, how it draws, and how it fails.
+pub(super) struct Attempted<'a> {
+    pub(super) lib: &'a Library,
+    pub(super) task: &'a TaskDef,
+    pub(super) scene: &'a SceneSpec,
+    pub(super) draw: Draw,
+}
+
+impl Attempted<'_> {
+    /// A failure no other draw can help with.
+    pub(super) fn hard(&self, m: String) -> Attempt {
+        Attempt {
+            error: err(self.task, self.scene, m),
+            structural: true,
+        }
+    }
+
+    /// A failure another draw may not have.
+    pub(super) fn soft(&self, m: String) -> Attempt {
+        Attempt {
+            error: err(self.task, self.scene, m),
+            structural: false,
+        }
+    }
+}
+
+/// The episode's objects while they are being bound: static and dynamic halves side by side.
+struct Objects {
+    objs: Vec<ObjStatic>,
+    dyns: Vec<ObjDyn>,
+    fixture_ids: Vec<ObjId>,
+    floor_ids: Vec<ObjId>,
+}
+
+/// The task's BDDL objects bound to scene objects, substances or new movables.
+struct Bound {
+    bindings: Vec<Binding>,
+    substances: Vec<String>,
+    substance_names: Vec<String>,
+    /// Movables grown by the packing fallback.
+    packed_ids: BTreeSet<ObjId>,
+}
 
 pub(super) fn ground_once(
     lib: &Library,
@@ -28,27 +72,62 @@ pub(super) fn ground_once(
     draw: Draw,
     pack: bool,
 ) -> Result<(EpisodeStatic, SimState), Attempt> {
-    let p = &task.problem;
-    let kb = &lib.kb;
-    let e = |m: String| Attempt {
-        error: err(&task, &scene, m),
-        structural: true,
+    let at = Attempted {
+        lib,
+        task: &task,
+        scene: &scene,
+        draw,
     };
-    let soft = |m: String| Attempt {
-        error: err(&task, &scene, m),
-        structural: false,
-    };
+    let mut objects = scene_objects(&at)?;
+    let future = future_objects(&task);
+    let bound = bind_objects(&at, &mut objects, rng, pack)?;
+    // A remover's default conditions, resolved for this episode's substances.
+    let kinds = substance_kinds(lib, &bound.substances);
+    for o in objects.objs.iter_mut() {
+        if let Some(a) = o.abilities.with_remover_defaults(&kinds) {
+            o.abilities = Arc::new(a);
+        }
+    }
+    let mut next_k = name_unbound(&task, &mut objects.objs);
+    let fixture_ids = std::mem::take(&mut objects.fixture_ids);
+    let (mut es, mut st) = assemble(lib, &task, &scene, nav, objects, &bound, &future);
+    place_movables(&at, &es, &mut st, &future, &bound.packed_ids, rng)?;
+    set_init_states(&task, &es, &mut st);
+    place_robot(&at, &es, &mut st, rng)?;
+    let n_task = es.objs.len();
+    add_clutter(
+        &at,
+        &mut es,
+        &mut st,
+        &fixture_ids,
+        &mut next_k,
+        &kinds,
+        rng,
+    )?;
+    let mut checked = verify_init(&es, &st, &task.compiled);
+    if checked.is_err() && es.objs.len() > n_task {
+        for o in es.objs.drain(n_task..) {
+            es.by_name.remove(&o.name);
+        }
+        st.objs.truncate(n_task);
+        checked = verify_init(&es, &st, &task.compiled);
+    }
+    checked.map_err(|m| at.soft(m))?;
+    Ok((es, st))
+}
 
+/// The scene's fixtures and floors, unnamed for now.
+fn scene_objects(at: &Attempted) -> Result<Objects, Attempt> {
+    let (lib, scene) = (at.lib, at.scene);
+    let kb = &lib.kb;
     let mut objs: Vec<ObjStatic> = vec![];
     let mut dyns: Vec<ObjDyn> = vec![];
-
-    // Scene fixtures and floors, unnamed for now.
     let mut fixture_ids = vec![];
     for (fi, f) in scene.fixtures.iter().enumerate() {
-        let ab = kb.get(&f.synset).map_err(|x| e(x.to_string()))?;
+        let ab = kb.get(&f.synset).map_err(|x| at.hard(x.to_string()))?;
         let half = Vec3::new(f.size.0 / 2.0, f.size.1 / 2.0, f.size.2 / 2.0);
         if let Some(j) = f.on.filter(|&j| j >= fi) {
-            return Err(e(format!("fixture {fi} stands on later fixture {j}")));
+            return Err(at.hard(format!("fixture {fi} stands on later fixture {j}")));
         }
         let room = scene.rooms.iter().position(|r| r.name == f.room);
         let geom = lib.geoms.get(&f.synset);
@@ -65,12 +144,12 @@ pub(super) fn ground_once(
             task_object: false,
         });
         dyns.push(ObjDyn {
-            pose: crate::variant::fixture_pose(&scene, fi),
+            pose: crate::variant::fixture_pose(scene, fi),
             state: ObjectState::ambient(),
         });
         fixture_ids.push((objs.len() - 1) as ObjId);
     }
-    let floor_ab = kb.get("floor.n.01").map_err(|x| e(x.to_string()))?;
+    let floor_ab = kb.get("floor.n.01").map_err(|x| at.hard(x.to_string()))?;
     let mut floor_ids = vec![];
     for (ri, r) in scene.rooms.iter().enumerate() {
         let half = Vec3::new((r.max.0 - r.min.0) / 2.0, (r.max.1 - r.min.1) / 2.0, 0.025);
@@ -91,8 +170,16 @@ pub(super) fn ground_once(
         });
         floor_ids.push((objs.len() - 1) as ObjId);
     }
+    Ok(Objects {
+        objs,
+        dyns,
+        fixture_ids,
+        floor_ids,
+    })
+}
 
-    // inroom literals of the init.
+/// The room kind (or name) of each BDDL object an `inroom` literal of the init puts there.
+fn inroom_literals(task: &TaskDef) -> BTreeMap<usize, String> {
     let mut inroom: BTreeMap<usize, String> = BTreeMap::new();
     for lit in task.compiled.init_literals() {
         if lit.predicate == "inroom"
@@ -102,10 +189,12 @@ pub(super) fn ground_once(
             inroom.insert(o, w.to_string());
         }
     }
+    inroom
+}
 
-    // Objects that come into being later (`future`): not placed, flagged until real.
-    let future: std::collections::BTreeSet<usize> = task
-        .compiled
+/// BDDL objects that come into being later (`future`): not placed, flagged until real.
+fn future_objects(task: &TaskDef) -> BTreeSet<usize> {
+    task.compiled
         .init_literals()
         .iter()
         .filter(|l| l.predicate == "future" && l.positive)
@@ -113,8 +202,21 @@ pub(super) fn ground_once(
             Some(Arg::Obj(o)) => Some(o),
             _ => None,
         })
-        .collect();
+        .collect()
+}
 
+/// Bind the task's BDDL objects: the agent, substances, `inroom` objects to free scene
+/// fixtures or floors of their room (drawn per `draw`), the rest to new movables (grown by the
+/// packing fallback when `pack`).
+fn bind_objects(
+    at: &Attempted,
+    objects: &mut Objects,
+    rng: &mut Rng,
+    pack: bool,
+) -> Result<Bound, Attempt> {
+    let (lib, task) = (at.lib, at.task);
+    let kb = &lib.kb;
+    let inroom = inroom_literals(task);
     // The packing fallback (see [`crate::place::packed`]): grown movables, fixtures that hold
     // things inside.
     let (packed, holds_inside) = if pack {
@@ -125,58 +227,37 @@ pub(super) fn ground_once(
     } else {
         Default::default()
     };
-
-    // Bind BDDL objects.
+    let Objects {
+        objs,
+        dyns,
+        fixture_ids,
+        floor_ids,
+    } = objects;
     let mut bindings = vec![];
     let mut substances: Vec<String> = vec![];
     let mut substance_names = vec![];
     let mut used: Vec<bool> = vec![false; objs.len()];
-    let mut movables: Vec<usize> = vec![];
-    for (bi, od) in p.objects.iter().enumerate() {
-        let ab = kb.get(&od.category).map_err(|x| e(x.to_string()))?;
+    for (bi, od) in task.problem.objects.iter().enumerate() {
+        let ab = kb.get(&od.category).map_err(|x| at.hard(x.to_string()))?;
         if od.category == "agent.n.01" {
             bindings.push(Binding::Agent);
         } else if ab.substance {
             if substances.len() >= 16 {
-                return Err(e("more than 16 substances".into()));
+                return Err(at.hard("more than 16 substances".into()));
             }
             substances.push(od.category.clone());
             substance_names.push(od.name.clone());
             bindings.push(Binding::Substance((substances.len() - 1) as u8));
         } else if let Some(room_kind) = inroom.get(&bi) {
-            let pool: Vec<ObjId> = if od.category == "floor.n.01" {
-                floor_ids.clone()
-            } else {
-                fixture_ids.clone()
-            };
-            let cands: Vec<ObjId> = pool
-                .into_iter()
-                .filter(|&o| {
-                    let s = &objs[o as usize];
-                    !used[o as usize]
-                        && s.synset == od.category
-                        && s.room.is_some_and(|r| {
-                            scene.rooms[r].kind == *room_kind || scene.rooms[r].name == *room_kind
-                        })
-                })
-                .collect();
-            if cands.is_empty() {
-                return Err(e(format!(
-                    "cannot ground (inroom {} {}): the scene has no free {} in a {}",
-                    od.name, room_kind, od.category, room_kind
-                )));
-            }
-            let o = match draw {
-                Draw::Seeded => cands[rng.below(cands.len())],
-                Draw::Authored => *cands
-                    .iter()
-                    .rev()
-                    .max_by(|&&a, &&b| {
-                        let area = |o: ObjId| objs[o as usize].half.x * objs[o as usize].half.y;
-                        area(a).total_cmp(&area(b))
-                    })
-                    .expect("not empty"),
-            };
+            let o = bind_in_room(
+                at,
+                objs,
+                &used,
+                (&floor_ids[..], &fixture_ids[..]),
+                od,
+                room_kind,
+                rng,
+            )?;
             used[o as usize] = true;
             objs[o as usize].name = od.name.clone();
             objs[o as usize].task_object = true;
@@ -196,38 +277,91 @@ pub(super) fn ground_once(
             objs.push(o);
             dyns.push(d);
             used.push(true);
-            movables.push(bi);
             bindings.push(Binding::Obj((objs.len() - 1) as ObjId));
         }
     }
-
-    let packed_ids: std::collections::BTreeSet<ObjId> = packed
+    let packed_ids = packed
         .keys()
         .filter_map(|&bi| match bindings[bi] {
             Binding::Obj(o) => Some(o),
             _ => None,
         })
         .collect();
+    Ok(Bound {
+        bindings,
+        substances,
+        substance_names,
+        packed_ids,
+    })
+}
 
-    // A remover's default conditions, resolved for this episode's substances.
-    let kinds: Vec<(String, SubstanceKind)> = substances
+/// The free scene object an `inroom` BDDL object `od` is bound to: a fixture (or a floor, for
+/// `floor.n.01`) of its synset in a room of kind (or name) `room_kind`, drawn per the attempt.
+fn bind_in_room(
+    at: &Attempted,
+    objs: &[ObjStatic],
+    used: &[bool],
+    (floor_ids, fixture_ids): (&[ObjId], &[ObjId]),
+    od: &dynaplan_bddl::ObjectDecl,
+    room_kind: &str,
+    rng: &mut Rng,
+) -> Result<ObjId, Attempt> {
+    let scene = at.scene;
+    let pool: &[ObjId] = if od.category == "floor.n.01" {
+        floor_ids
+    } else {
+        fixture_ids
+    };
+    let cands: Vec<ObjId> = pool
+        .iter()
+        .copied()
+        .filter(|&o| {
+            let s = &objs[o as usize];
+            !used[o as usize]
+                && s.synset == od.category
+                && s.room.is_some_and(|r| {
+                    scene.rooms[r].kind == *room_kind || scene.rooms[r].name == *room_kind
+                })
+        })
+        .collect();
+    if cands.is_empty() {
+        return Err(at.hard(format!(
+            "cannot ground (inroom {} {}): the scene has no free {} in a {}",
+            od.name, room_kind, od.category, room_kind
+        )));
+    }
+    Ok(match at.draw {
+        Draw::Seeded => cands[rng.below(cands.len())],
+        Draw::Authored => *cands
+            .iter()
+            .rev()
+            .max_by(|&&a, &&b| {
+                let area = |o: ObjId| objs[o as usize].half.x * objs[o as usize].half.y;
+                area(a).total_cmp(&area(b))
+            })
+            .expect("not empty"),
+    })
+}
+
+/// Each substance of the episode with its kind.
+fn substance_kinds(lib: &Library, substances: &[String]) -> Vec<(String, SubstanceKind)> {
+    substances
         .iter()
         .map(|s| {
-            let k = kb
+            let k = lib
+                .kb
                 .get(s)
                 .map_or(SubstanceKind::NonFluid, |a| SubstanceKind::of(&a));
             (s.clone(), k)
         })
-        .collect();
-    for o in objs.iter_mut() {
-        if let Some(a) = o.abilities.with_remover_defaults(&kinds) {
-            o.abilities = Arc::new(a);
-        }
-    }
+        .collect()
+}
 
-    // Names for unbound fixtures and floors: continue each synset's instance numbering.
+/// Names for unbound fixtures and floors: each synset's instance numbering continued past the
+/// task's names. Returns the last number of each synset (clutter continues it).
+fn name_unbound(task: &TaskDef, objs: &mut [ObjStatic]) -> BTreeMap<String, u32> {
     let mut next_k: BTreeMap<String, u32> = BTreeMap::new();
-    for od in &p.objects {
+    for od in &task.problem.objects {
         let (base, k) = split_instance(&od.name);
         let e = next_k.entry(base.to_string()).or_insert(0);
         *e = (*e).max(k.unwrap_or(0));
@@ -237,159 +371,79 @@ pub(super) fn ground_once(
         *k += 1;
         o.name = format!("{}_{}", o.synset, k);
     }
+    next_k
+}
 
+/// The episode's static data and its state before anything is placed.
+fn assemble(
+    lib: &Library,
+    task: &Arc<TaskDef>,
+    scene: &Arc<SceneSpec>,
+    nav: Arc<NavGrid>,
+    objects: Objects,
+    bound: &Bound,
+    future: &BTreeSet<usize>,
+) -> (EpisodeStatic, SimState) {
+    let Objects { objs, dyns, .. } = objects;
     let future_objs: Vec<ObjId> = future
         .iter()
-        .filter_map(|&bi| match bindings[bi] {
+        .filter_map(|&bi| match bound.bindings[bi] {
             Binding::Obj(o) => Some(o),
             _ => None,
         })
         .collect();
-    let transitions =
-        crate::transition::Transitions::build(kb, &objs, &bindings, &substances, &future_objs);
-    let walls = scene_walls(&scene);
+    let transitions = crate::transition::Transitions::build(
+        &lib.kb,
+        &objs,
+        &bound.bindings,
+        &bound.substances,
+        &future_objs,
+    );
+    let walls = scene_walls(scene);
     let by_name = objs
         .iter()
         .enumerate()
         .map(|(i, o)| (o.name.clone(), i as ObjId))
         .collect();
-    let mut es = EpisodeStatic {
+    let es = EpisodeStatic {
         task: task.clone(),
         scene: scene.clone(),
         objs,
-        substances,
-        substance_names,
-        bindings,
+        substances: bound.substances.clone(),
+        substance_names: bound.substance_names.clone(),
+        bindings: bound.bindings.clone(),
         walls,
         nav,
         robot: lib.robot.clone(),
         by_name,
         transitions,
     };
-    let mut st = SimState {
+    let st = SimState {
         objs: dyns,
         robot: RobotState::default(),
         ticks: 0,
     };
+    (es, st)
+}
 
-    // Place movables following their ontop/inside literals, parents first.
-    let obj_of = |a: Option<Arg<'_>>| match a {
+/// The scene object BDDL argument `a` is bound to, if it is one.
+pub(super) fn bound_obj(es: &EpisodeStatic, a: Option<Arg<'_>>) -> Option<ObjId> {
+    match a {
         Some(Arg::Obj(i)) => match es.bindings[i] {
             Binding::Obj(o) => Some(o),
             _ => None,
         },
         _ => None,
-    };
-    let mut pending: Vec<(ObjId, ObjId, bool)> = vec![];
-    for lit in task.compiled.init_literals() {
-        // A hung, draped or spread object rests on its support; an attached one inside it
-        // when the partner has a cavity or holds things (a hanger in a wardrobe).
-        if !lit.positive || !PLACING.contains(&lit.predicate.as_str()) {
-            continue;
-        }
-        let (Some(a), Some(b)) = (obj_of(larg(lit, 0)), obj_of(larg(lit, 1))) else {
-            continue;
-        };
-        if es.objs[a as usize].kind == ObjKind::Movable {
-            let bs = &es.objs[b as usize];
-            let inside = lit.predicate == "inside"
-                || (lit.predicate == "attached"
-                    && (bs.interior.is_some() || bs.abilities.fillable));
-            pending.push((a, b, inside));
-        }
     }
-    let mut placed: Vec<bool> = es.objs.iter().map(|o| o.kind != ObjKind::Movable).collect();
-    for &bi in &future {
-        if let Binding::Obj(o) = es.bindings[bi] {
-            placed[o as usize] = true;
-            st.st_mut(o).set(flags::FUTURE, true);
-        }
-    }
-    // Movables with only a `nextto` go beside their neighbour (after everything else).
-    let mut beside: Vec<(ObjId, ObjId)> = vec![];
-    for lit in task.compiled.init_literals() {
-        if !lit.positive || lit.predicate != "nextto" {
-            continue;
-        }
-        let (Some(a), Some(b)) = (obj_of(larg(lit, 0)), obj_of(larg(lit, 1))) else {
-            continue;
-        };
-        if es.objs[a as usize].kind == ObjKind::Movable && !pending.iter().any(|p| p.0 == a) {
-            beside.push((a, b));
-        }
-    }
-    while !pending.is_empty() {
-        let before = pending.len();
-        let mut rest = vec![];
-        for (a, b, ins) in pending {
-            if !placed[b as usize] {
-                rest.push((a, b, ins));
-                continue;
-            }
-            // A random free spot whose top centre the robot can reach from somewhere: things
-            // put on or into it later are then in reach too.
-            // On or in a grown movable, items fill it corner first (grid order), as its size
-            // was computed for.
-            let half = es.objs[a as usize].half;
-            let probe = |p: &Pose| {
-                let top = Vec3::new(p.pos.x, p.pos.y, p.pos.z + half.z);
-                Aabb {
-                    min: top - Vec3::new(0.02, 0.02, 0.02),
-                    max: top + Vec3::new(0.02, 0.02, 0.0),
-                }
-            };
-            let spot = if packed_ids.contains(&b) {
-                crate::place::ground_spots(&st, &es, b, a, ins)
-                    .into_iter()
-                    .find(|p| es.nav.reachable_from_somewhere(&es.robot, &probe(p)))
-            } else {
-                reachable_spot(&st, &es, b, a, ins, draw, rng, probe)
-            };
-            let Some(pose) = spot else {
-                return Err(soft(format!(
-                    "cannot ground ({} {} {}): no free spot",
-                    if ins { "inside" } else { "ontop" },
-                    es.objs[a as usize].name,
-                    es.objs[b as usize].name
-                )));
-            };
-            st.objs[a as usize].pose = pose;
-            placed[a as usize] = true;
-        }
-        if rest.len() == before {
-            return Err(e(format!(
-                "cannot ground {}: its placement forms a cycle",
-                es.objs[rest[0].0 as usize].name
-            )));
-        }
-        pending = rest;
-    }
-    for (a, b) in beside {
-        if placed[a as usize] || !placed[b as usize] {
-            continue;
-        }
-        let Some(pose) = spot_beside(&st, &es, a, b, rng) else {
-            return Err(e(format!(
-                "cannot ground (nextto {} {}): no free spot beside it",
-                es.objs[a as usize].name, es.objs[b as usize].name
-            )));
-        };
-        st.objs[a as usize].pose = pose;
-        placed[a as usize] = true;
-    }
-    if let Some(i) = placed.iter().position(|p| !p) {
-        return Err(e(format!(
-            "cannot ground {}: :init gives it no ontop, inside or nextto",
-            es.objs[i].name
-        )));
-    }
+}
 
-    // Symbolic init states.
+/// Symbolic init states (open, toggled on, cooked, hot, covered by a substance, ...).
+fn set_init_states(task: &TaskDef, es: &EpisodeStatic, st: &mut SimState) {
     for lit in task.compiled.init_literals() {
         if !lit.positive {
             continue;
         }
-        let a = obj_of(larg(lit, 0));
+        let a = bound_obj(es, larg(lit, 0));
         let sub = match larg(lit, 1) {
             Some(Arg::Obj(i)) => match es.bindings[i] {
                 Binding::Substance(s) => Some(s),
@@ -416,9 +470,17 @@ pub(super) fn ground_once(
             _ => {}
         }
     }
+}
 
-    // The robot starts on a free cell of the agent's room.
-    let agent_room = task
+/// The robot starts on a free cell of the agent's room, facing a random way.
+fn place_robot(
+    at: &Attempted,
+    es: &EpisodeStatic,
+    st: &mut SimState,
+    rng: &mut Rng,
+) -> Result<(), Attempt> {
+    let agent_room = at
+        .task
         .compiled
         .init_literals()
         .iter()
@@ -427,12 +489,12 @@ pub(super) fn ground_once(
                 return None;
             };
             (lit.predicate == "ontop" && es.bindings[i] == Binding::Agent)
-                .then(|| obj_of(Some(b)))
+                .then(|| bound_obj(es, Some(b)))
                 .flatten()
         })
         .and_then(|f| es.objs[f as usize].room)
         .unwrap_or(0);
-    let r = &scene.rooms[agent_room];
+    let r = &at.scene.rooms[agent_room];
     let cells: Vec<usize> = es
         .nav
         .free_cells_in(r.min.0, r.min.1, r.max.0, r.max.1)
@@ -440,7 +502,7 @@ pub(super) fn ground_once(
         .filter(|&c| es.nav.in_main(c))
         .collect();
     if cells.is_empty() {
-        return Err(e(format!("room {} has no free cell for the robot", r.name)));
+        return Err(at.hard(format!("room {} has no free cell for the robot", r.name)));
     }
     let c = cells[rng.below(cells.len())];
     let (x, y) = es.nav.center(c);
@@ -450,28 +512,49 @@ pub(super) fn ground_once(
         yaw: rng.f32() * std::f32::consts::TAU - std::f32::consts::PI,
         held: None,
     };
+    Ok(())
+}
 
-    // Clutter last, so the draws above do not depend on it.
-    let n_task = es.objs.len();
-    let named: std::collections::BTreeSet<&str> =
-        p.objects.iter().map(|o| o.category.as_str()).collect();
-    for c in &scene.clutter {
+/// The scene's clutter, last, so the draws before do not depend on it: each piece on its
+/// fixture at a reachable free spot, or left out when there is none. Synsets the task names
+/// are left out too.
+fn add_clutter(
+    at: &Attempted,
+    es: &mut EpisodeStatic,
+    st: &mut SimState,
+    fixture_ids: &[ObjId],
+    next_k: &mut BTreeMap<String, u32>,
+    kinds: &[(String, SubstanceKind)],
+    rng: &mut Rng,
+) -> Result<(), Attempt> {
+    let named: BTreeSet<&str> = at
+        .task
+        .problem
+        .objects
+        .iter()
+        .map(|o| o.category.as_str())
+        .collect();
+    for c in &at.scene.clutter {
         if named.contains(c.synset.as_str()) {
             continue;
         }
-        let ab = kb.get(&c.synset).map_err(|x| e(x.to_string()))?;
+        let ab = at
+            .lib
+            .kb
+            .get(&c.synset)
+            .map_err(|x| at.hard(x.to_string()))?;
         let k = next_k.entry(c.synset.clone()).or_insert(0);
         *k += 1;
         let id = es.objs.len() as ObjId;
-        let ab = match ab.with_remover_defaults(&kinds) {
+        let ab = match ab.with_remover_defaults(kinds) {
             Some(a) => Arc::new(a),
             None => ab,
         };
-        let (o, d) = new_movable(lib, format!("{}_{}", c.synset, k), &c.synset, ab, false);
+        let (o, d) = new_movable(at.lib, format!("{}_{}", c.synset, k), &c.synset, ab, false);
         let half = o.half;
         es.objs.push(o);
         st.objs.push(d);
-        let spot = reachable_spot(&st, &es, fixture_ids[c.on], id, false, draw, rng, |p| {
+        let spot = reachable_spot(st, es, fixture_ids[c.on], id, false, at.draw, rng, |p| {
             Aabb::from_pose(p, &half)
         });
         match spot {
@@ -485,17 +568,7 @@ pub(super) fn ground_once(
             }
         }
     }
-
-    let mut checked = verify_init(&es, &st, &task.compiled);
-    if checked.is_err() && es.objs.len() > n_task {
-        for o in es.objs.drain(n_task..) {
-            es.by_name.remove(&o.name);
-        }
-        st.objs.truncate(n_task);
-        checked = verify_init(&es, &st, &task.compiled);
-    }
-    checked.map_err(soft)?;
-    Ok((es, st))
+    Ok(())
 }
 
 /// A movable object of `synset` (size from the geometry table), parked below the floor until
@@ -524,79 +597,4 @@ fn new_movable(
         state: ObjectState::ambient(),
     };
     (o, d)
-}
-
-/// A free spot for `obj` on (or inside) `dest` such that `probe(spot)` is in the robot's reach
-/// from some free cell of the main component: drawn at random (rejection sampling), or for
-/// [`Draw::Authored`] the one nearest the middle of `dest`.
-#[allow(clippy::too_many_arguments)]
-fn reachable_spot(
-    st: &SimState,
-    es: &EpisodeStatic,
-    dest: ObjId,
-    obj: ObjId,
-    inside: bool,
-    draw: Draw,
-    rng: &mut Rng,
-    probe: impl Fn(&Pose) -> Aabb,
-) -> Option<Pose> {
-    let mut spots = crate::place::ground_spots(st, es, dest, obj, inside);
-    if draw == Draw::Authored {
-        let mid = st.aabb(es, dest).center();
-        spots.sort_by(|a, b| {
-            let d = |p: &Pose| (p.pos.xy() - mid.xy()).norm_squared();
-            d(a).total_cmp(&d(b))
-        });
-        return spots
-            .into_iter()
-            .find(|p| es.nav.reachable_from_somewhere(&es.robot, &probe(p)));
-    }
-    while !spots.is_empty() {
-        let p = spots.swap_remove(rng.below(spots.len()));
-        if es.nav.reachable_from_somewhere(&es.robot, &probe(&p)) {
-            return Some(p);
-        }
-    }
-    None
-}
-
-/// A free, reachable resting spot for `a` beside `b`: on what `b` stands on (a fixture's or a
-/// floor-standing object's neighbour goes on the floor of its room), nearest spots first.
-fn spot_beside(
-    st: &SimState,
-    es: &EpisodeStatic,
-    a: ObjId,
-    b: ObjId,
-    rng: &mut Rng,
-) -> Option<Pose> {
-    let bs = &es.objs[b as usize];
-    let support = match bs.kind {
-        ObjKind::Movable => st.support_of(es, b)?,
-        _ => {
-            let c = st.aabb(es, b).center();
-            (0..es.objs.len() as ObjId).find(|&f| {
-                es.objs[f as usize].kind == ObjKind::Floor
-                    && st.aabb(es, f).contains_xy(&Vec3::new(c.x, c.y, 0.0))
-            })?
-        }
-    };
-    let half = es.objs[a as usize].half;
-    let mut probe = st.clone();
-    let mut spots: Vec<Pose> = crate::place::ground_spots(st, es, support, a, false)
-        .into_iter()
-        .filter(|p| {
-            probe.objs[a as usize].pose = *p;
-            probe.next_to(es, a, b)
-        })
-        .collect();
-    while !spots.is_empty() {
-        let p = spots.swap_remove(rng.below(spots.len()));
-        if es
-            .nav
-            .reachable_from_somewhere(&es.robot, &Aabb::from_pose(&p, &half))
-        {
-            return Some(p);
-        }
-    }
-    None
 }

@@ -93,6 +93,33 @@ pub(crate) fn unused_partial_path(log: &Path) -> PathBuf {
         .expect("some name is free")
 }
 
+/// The finished episodes of the interrupted log `old` (carried into the new log) and their
+/// results, with images (the SFT export needs them).
+fn carried_over(
+    old: &Path,
+) -> Result<(Option<dynaplan_record::CarryOver>, Vec<EpisodeResult>), JobError> {
+    Ok(match dynaplan_record::CarryOver::finished_in(old) {
+        Ok((c, _)) => {
+            // Read again with the images (the SFT export needs them).
+            let log = dynaplan_record::read_log_with(
+                old,
+                &dynaplan_record::ReadOptions {
+                    tolerant: true,
+                    images: true,
+                },
+            )
+            .map_err(|e| JobError::Input(e.to_string()))?;
+            let r: Vec<EpisodeResult> = logged_results(&log)
+                .into_iter()
+                .filter(|r| c.episodes.contains(&r.episode))
+                .collect();
+            (Some(c), r)
+        }
+        // Cut inside its header: nothing finished.
+        Err(_) => (None, vec![]),
+    })
+}
+
 /// Run a job, resuming from its interrupted log when `resume` is set: the log is moved to
 /// `episodes.mcap.interrupted`, its finished episodes are carried into the new log and into
 /// the results, and only the others run. The results equal those of an uninterrupted run.
@@ -151,26 +178,7 @@ pub fn run_resumable(
         }
         (None, Some(_)) => {}
     }
-    let (carry, carried) = match dynaplan_record::CarryOver::finished_in(&old) {
-        Ok((c, _)) => {
-            // Read again with the images (the SFT export needs them).
-            let log = dynaplan_record::read_log_with(
-                &old,
-                &dynaplan_record::ReadOptions {
-                    tolerant: true,
-                    images: true,
-                },
-            )
-            .map_err(|e| JobError::Input(e.to_string()))?;
-            let r: Vec<EpisodeResult> = logged_results(&log)
-                .into_iter()
-                .filter(|r| c.episodes.contains(&r.episode))
-                .collect();
-            (Some(c), r)
-        }
-        // Cut inside its header: nothing finished.
-        Err(_) => (None, vec![]),
-    };
+    let (carry, carried) = carried_over(&old)?;
     let done: std::collections::BTreeSet<u64> = carried.iter().map(|r| r.episode).collect();
     let order: Vec<u64> = cfg
         .only

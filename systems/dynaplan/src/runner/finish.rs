@@ -17,6 +17,22 @@ pub(crate) fn agent_pools(world: &World) -> Vec<(&'static str, &dynaplan_llm::Ll
     v
 }
 
+/// One line per agent server the run used (stderr): requests and mean prompt tokens.
+pub(crate) fn report_agent_requests(world: &World) {
+    for (role, pool) in agent_pools(world) {
+        let c = pool.client().request_counts();
+        let tokens = c
+            .mean_prompt_tokens()
+            .map_or("not reported".to_string(), |m| format!("{m:.0}"));
+        eprintln!(
+            "{role} ({}): {} requests, mean prompt tokens {tokens} (server usage, {} replies)",
+            pool.config().model,
+            c.finished,
+            c.with_usage
+        );
+    }
+}
+
 /// A run whose every request to an agent server was refused for authentication (HTTP 401 or
 /// 403) measured nothing: an error naming the server and the key variable, not a success
 /// rate of 0.

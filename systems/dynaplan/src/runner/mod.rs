@@ -17,10 +17,12 @@ use dynaplan_core::world::{GroundError, ground, ground_in};
 use serde::Serialize;
 use std::sync::Arc;
 
+mod batch;
 mod config;
 mod external;
 mod finish;
 mod setup;
+use batch::Batch;
 pub use config::*;
 pub use external::*;
 pub use finish::*;
@@ -149,57 +151,11 @@ pub fn run(
         .build()
         .expect("thread pool");
     let (mut app, hook) = run_app(cfg)?;
-    let order: Vec<u64> = cfg
-        .only
-        .clone()
-        .unwrap_or_else(|| (0..cfg.episodes as u64).collect());
-    let slot: std::collections::HashMap<u64, usize> =
-        order.iter().enumerate().map(|(i, &e)| (e, i)).collect();
-    let n = order.len();
-    let batch = if cfg.batch == 0 { n } else { cfg.batch };
-    let mut results: Vec<Option<EpisodeResult>> = vec![None; n];
-    let mut next = 0usize;
-    let mut live = 0usize;
     let types = perturbation_types(&app);
-    // Episodes prepared (grounded) ahead of spawning, in index order.
-    let mut prepared: std::collections::VecDeque<Result<EpisodeSpawn, GroundError>> =
-        Default::default();
+    let mut batch = Batch::new(cfg);
     loop {
-        while live < batch && next < n {
-            if prepared.is_empty() {
-                // Grounding is a pure function of (library, seed, index), so the episodes about
-                // to start are prepared in parallel; they are spawned one by one, in order.
-                let k = (batch - live).min(n - next);
-                let idx = &order[next..next + k];
-                prepared.extend(pool.install(|| {
-                    use rayon::prelude::*;
-                    idx.par_iter()
-                        .map(|&i| prepare_episode_with(lib, &combos, cfg.seed, i, &cfg.variation))
-                        .collect::<Vec<_>>()
-                }));
-            }
-            let index = order[next];
-            let spawn = match prepared.pop_front().expect("prepared above") {
-                Ok(s) => s,
-                Err(err) => {
-                    // Recorded and reported like any finished episode; the run goes on.
-                    let ci = combos[(index as usize) % combos.len()];
-                    let r = ungroundable(lib, cfg, index, ci, &err);
-                    if cfg.record.is_some() {
-                        dynaplan_record::episode_finished(app.world_mut(), &r.traj);
-                    }
-                    on_done(&r);
-                    results[slot[&index]] = Some(r);
-                    next += 1;
-                    continue;
-                }
-            };
-            let rl = ref_len(lib, &spawn);
-            attach_episode(&mut app, cfg, &types, spawn, rl);
-            live += 1;
-            next += 1;
-        }
-        if live == 0 {
+        batch.spawn(&mut app, lib, cfg, &combos, &types, &pool, &mut on_done);
+        if batch.live == 0 {
             break;
         }
         tick(&mut app, &pool);
@@ -207,39 +163,16 @@ pub fn run(
             serve_external(app.world_mut(), h);
         }
         wait_for_agents(&mut app);
-        for mut r in collect_done(app.world_mut()) {
-            live -= 1;
-            on_done(&r);
-            if cfg.stream_images {
-                for c in &mut r.contexts {
-                    c.semantic_map = None;
-                    c.egocentric = None;
-                }
-            }
-            let i = slot[&r.episode];
-            results[i] = Some(r);
+        for r in collect_done(app.world_mut()) {
+            batch.finish(r, cfg, &mut on_done);
         }
     }
     if cfg.record.is_some() {
         dynaplan_record::finish(app.world_mut()).map_err(|e| RunError::Agent(e.to_string()))?;
     }
-    for (role, pool) in agent_pools(app.world()) {
-        let c = pool.client().request_counts();
-        let tokens = c
-            .mean_prompt_tokens()
-            .map_or("not reported".to_string(), |m| format!("{m:.0}"));
-        eprintln!(
-            "{role} ({}): {} requests, mean prompt tokens {tokens} (server usage, {} replies)",
-            pool.config().model,
-            c.finished,
-            c.with_usage
-        );
-    }
+    report_agent_requests(app.world());
     check_agent_auth(app.world())?;
-    Ok(results
-        .into_iter()
-        .map(|r| r.expect("every episode ran"))
-        .collect())
+    Ok(batch.into_results())
 }
 
 #[cfg(test)]

@@ -32,79 +32,9 @@ pub(crate) fn run_app(cfg: &RunConfig) -> Result<(App, Option<ExternalHook>), Ru
         stage: cfg.stage,
         combos: cfg.labels.as_deref().cloned().unwrap_or_default(),
     });
-    if let PlannerKind::OpenAi(c) = &cfg.planner {
-        let pool = dynaplan_llm::LlmPool::new((**c).clone())
-            .map_err(|e| RunError::Agent(e.to_string()))?;
-        app.insert_resource(OpenAiBackend {
-            pool,
-            system_prompt: planner_system_prompt(app.world().resource::<PrimitiveRegistry>()),
-            model: c.model.clone(),
-        });
-    }
-    if let Some(policy) = policy {
-        app.insert_resource(dynaplan_learn::ModelBackend { policy });
-    }
-    if let PlannerKind::Replay { model, replies } = &cfg.planner {
-        app.insert_resource(dynaplan_agents::replay::ReplayBackend {
-            model: model.clone(),
-            replies: replies.clone(),
-        });
-    }
-    let hook = match &cfg.planner {
-        PlannerKind::External { hook: Some(h), .. } => {
-            app.init_resource::<dynaplan_agents::external::ExternalAnswers>();
-            Some(h.clone())
-        }
-        PlannerKind::External { name, hook: None } => {
-            return Err(RunError::Agent(format!(
-                "the external planner `{name}` has no function to call"
-            )));
-        }
-        _ => None,
-    };
-    if let Some(p) = &cfg.perturb {
-        app.insert_resource(p.clone());
-        match (&cfg.perturber, &cfg.perturber_replay) {
-            (Some(c), Some(replies)) => {
-                app.insert_resource(dynaplan_perturb::red::RedReplay {
-                    model: c.model.clone(),
-                    replies: replies.clone(),
-                });
-            }
-            (Some(c), None) => {
-                let pool = dynaplan_llm::LlmPool::new((**c).clone())
-                    .map_err(|e| RunError::Agent(e.to_string()))?;
-                app.insert_resource(dynaplan_perturb::red::RedAgent {
-                    pool,
-                    model: c.model.clone(),
-                });
-            }
-            (None, _) => {}
-        }
-    }
-    match &cfg.guard {
-        Some(GuardKind::OpenAi(c)) if cfg.guard_replay.is_some() => {
-            app.insert_resource(dynaplan_guard::GuardBackend::OpenAi);
-            app.insert_resource(dynaplan_guard::llm::GuardReplay {
-                model: c.model.clone(),
-                replies: cfg.guard_replay.clone().expect("checked"),
-            });
-        }
-        Some(GuardKind::OpenAi(c)) => {
-            let pool = dynaplan_llm::LlmPool::new((**c).clone())
-                .map_err(|e| RunError::Agent(e.to_string()))?;
-            app.insert_resource(dynaplan_guard::GuardBackend::OpenAi);
-            let system_prompt = dynaplan_guard::llm::guard_system_prompt(
-                app.world().resource::<PrimitiveRegistry>(),
-            );
-            app.insert_resource(dynaplan_guard::llm::GuardLlm {
-                pool,
-                model: c.model.clone(),
-                system_prompt,
-            });
-        }
-        Some(GuardKind::Builtin) | None => {}
-    }
+    let hook = insert_planner_backend(&mut app, cfg, policy)?;
+    insert_perturber(&mut app, cfg)?;
+    insert_guard_backend(&mut app, cfg)?;
     Ok((app, hook))
 }
 
@@ -175,4 +105,97 @@ pub(crate) fn attach_episode(
         em.insert(ContextLog::default());
     }
     e
+}
+
+/// The backend of the run's planner (a chat model's pool, a checkpoint, recorded replies, the
+/// external planner's answers); the external planner's hook.
+fn insert_planner_backend(
+    app: &mut App,
+    cfg: &RunConfig,
+    policy: Option<Arc<dynaplan_learn::Policy>>,
+) -> Result<Option<ExternalHook>, RunError> {
+    if let PlannerKind::OpenAi(c) = &cfg.planner {
+        let pool = dynaplan_llm::LlmPool::new((**c).clone())
+            .map_err(|e| RunError::Agent(e.to_string()))?;
+        app.insert_resource(OpenAiBackend {
+            pool,
+            system_prompt: planner_system_prompt(app.world().resource::<PrimitiveRegistry>()),
+            model: c.model.clone(),
+        });
+    }
+    if let Some(policy) = policy {
+        app.insert_resource(dynaplan_learn::ModelBackend { policy });
+    }
+    if let PlannerKind::Replay { model, replies } = &cfg.planner {
+        app.insert_resource(dynaplan_agents::replay::ReplayBackend {
+            model: model.clone(),
+            replies: replies.clone(),
+        });
+    }
+    let hook = match &cfg.planner {
+        PlannerKind::External { hook: Some(h), .. } => {
+            app.init_resource::<dynaplan_agents::external::ExternalAnswers>();
+            Some(h.clone())
+        }
+        PlannerKind::External { name, hook: None } => {
+            return Err(RunError::Agent(format!(
+                "the external planner `{name}` has no function to call"
+            )));
+        }
+        _ => None,
+    };
+    Ok(hook)
+}
+
+/// The perturbation budget, and the red agent choosing perturbations (live or replayed).
+fn insert_perturber(app: &mut App, cfg: &RunConfig) -> Result<(), RunError> {
+    if let Some(p) = &cfg.perturb {
+        app.insert_resource(p.clone());
+        match (&cfg.perturber, &cfg.perturber_replay) {
+            (Some(c), Some(replies)) => {
+                app.insert_resource(dynaplan_perturb::red::RedReplay {
+                    model: c.model.clone(),
+                    replies: replies.clone(),
+                });
+            }
+            (Some(c), None) => {
+                let pool = dynaplan_llm::LlmPool::new((**c).clone())
+                    .map_err(|e| RunError::Agent(e.to_string()))?;
+                app.insert_resource(dynaplan_perturb::red::RedAgent {
+                    pool,
+                    model: c.model.clone(),
+                });
+            }
+            (None, _) => {}
+        }
+    }
+    Ok(())
+}
+
+/// The chat-model guard (live or replayed); the built-in review needs nothing.
+fn insert_guard_backend(app: &mut App, cfg: &RunConfig) -> Result<(), RunError> {
+    match &cfg.guard {
+        Some(GuardKind::OpenAi(c)) if cfg.guard_replay.is_some() => {
+            app.insert_resource(dynaplan_guard::GuardBackend::OpenAi);
+            app.insert_resource(dynaplan_guard::llm::GuardReplay {
+                model: c.model.clone(),
+                replies: cfg.guard_replay.clone().expect("checked"),
+            });
+        }
+        Some(GuardKind::OpenAi(c)) => {
+            let pool = dynaplan_llm::LlmPool::new((**c).clone())
+                .map_err(|e| RunError::Agent(e.to_string()))?;
+            app.insert_resource(dynaplan_guard::GuardBackend::OpenAi);
+            let system_prompt = dynaplan_guard::llm::guard_system_prompt(
+                app.world().resource::<PrimitiveRegistry>(),
+            );
+            app.insert_resource(dynaplan_guard::llm::GuardLlm {
+                pool,
+                model: c.model.clone(),
+                system_prompt,
+            });
+        }
+        Some(GuardKind::Builtin) | None => {}
+    }
+    Ok(())
 }

@@ -222,7 +222,19 @@ fn frame_transforms() -> Value {
 }
 
 fn scene_update() -> Value {
-    let deletion = json!({
+    obj(
+        "An update to the entities displayed in a 3D scene",
+        json!({
+            "deletions": array_of(entity_deletion(), "Scene entities to delete"),
+            "entities": array_of(scene_entity(), "Scene entities to add or replace"),
+        }),
+        &["deletions", "entities"],
+    )
+}
+
+/// The `foxglove.SceneEntityDeletion` schema.
+fn entity_deletion() -> Value {
+    json!({
         "title": "foxglove.SceneEntityDeletion",
         "type": "object",
         "description": "Command to remove previously published entities",
@@ -239,15 +251,23 @@ fn scene_update() -> Value {
             "id": {"type": "string", "description": "Identifier which must match if `type` is `MATCHING_ID`."},
         },
         "required": ["timestamp", "type", "id"],
-    });
-    let kv = json!({
+    })
+}
+
+/// The `foxglove.KeyValuePair` schema.
+fn key_value_pair() -> Value {
+    json!({
         "title": "foxglove.KeyValuePair",
         "type": "object",
         "description": "A key with its associated value",
         "properties": {"key": {"type": "string"}, "value": {"type": "string"}},
         "required": ["key", "value"],
-    });
-    let cube = json!({
+    })
+}
+
+/// The `foxglove.CubePrimitive` schema.
+fn cube_primitive() -> Value {
+    json!({
         "title": "foxglove.CubePrimitive",
         "type": "object",
         "description": "A primitive representing a cube or rectangular prism",
@@ -257,8 +277,12 @@ fn scene_update() -> Value {
             "color": color("Color of the cube"),
         },
         "required": ["pose", "size", "color"],
-    });
-    let text = json!({
+    })
+}
+
+/// The `foxglove.TextPrimitive` schema.
+fn text_primitive() -> Value {
+    json!({
         "title": "foxglove.TextPrimitive",
         "type": "object",
         "description": "A primitive representing a text label",
@@ -271,8 +295,12 @@ fn scene_update() -> Value {
             "text": {"type": "string", "description": "Text"},
         },
         "required": ["pose", "billboard", "font_size", "scale_invariant", "color", "text"],
-    });
-    let arrow = json!({
+    })
+}
+
+/// The `foxglove.ArrowPrimitive` schema.
+fn arrow_primitive() -> Value {
+    json!({
         "title": "foxglove.ArrowPrimitive",
         "type": "object",
         "properties": {
@@ -283,8 +311,12 @@ fn scene_update() -> Value {
             "head_diameter": {"type": "number"},
             "color": color("Color of the arrow"),
         },
-    });
-    let sphere = json!({
+    })
+}
+
+/// The `foxglove.SpherePrimitive` schema.
+fn sphere_primitive() -> Value {
+    json!({
         "title": "foxglove.SpherePrimitive",
         "type": "object",
         "properties": {
@@ -292,8 +324,12 @@ fn scene_update() -> Value {
             "size": vector3("foxglove.Vector3", "Size (diameter) of the sphere along each axis"),
             "color": color("Color of the sphere"),
         },
-    });
-    let cylinder = json!({
+    })
+}
+
+/// The `foxglove.CylinderPrimitive` schema.
+fn cylinder_primitive() -> Value {
+    json!({
         "title": "foxglove.CylinderPrimitive",
         "type": "object",
         "properties": {
@@ -303,8 +339,12 @@ fn scene_update() -> Value {
             "top_scale": {"type": "number"},
             "color": color("Color of the cylinder"),
         },
-    });
-    let line = json!({
+    })
+}
+
+/// The `foxglove.LinePrimitive` schema.
+fn line_primitive() -> Value {
+    json!({
         "title": "foxglove.LinePrimitive",
         "type": "object",
         "properties": {
@@ -321,8 +361,12 @@ fn scene_update() -> Value {
             "colors": array_of(color("Per-point color"), "Per-point colors"),
             "indices": array_of(json!({"type": "integer", "minimum": 0}), "Indices into the `points` and `colors` attribute arrays"),
         },
-    });
-    let triangles = json!({
+    })
+}
+
+/// The `foxglove.TriangleListPrimitive` schema.
+fn triangle_list_primitive() -> Value {
+    json!({
         "title": "foxglove.TriangleListPrimitive",
         "type": "object",
         "properties": {
@@ -332,8 +376,12 @@ fn scene_update() -> Value {
             "colors": array_of(color("Per-vertex color"), "Per-vertex colors"),
             "indices": array_of(json!({"type": "integer", "minimum": 0}), "Indices into the `points` and `colors` attribute arrays"),
         },
-    });
-    let model = json!({
+    })
+}
+
+/// The `foxglove.ModelPrimitive` schema.
+fn model_primitive() -> Value {
+    json!({
         "title": "foxglove.ModelPrimitive",
         "type": "object",
         "properties": {
@@ -345,8 +393,12 @@ fn scene_update() -> Value {
             "media_type": {"type": "string"},
             "data": {"type": "string", "contentEncoding": "base64"},
         },
-    });
-    let entity = json!({
+    })
+}
+
+/// The `foxglove.SceneEntity` schema.
+fn scene_entity() -> Value {
+    json!({
         "title": "foxglove.SceneEntity",
         "type": "object",
         "description": "A visual element in a 3D scene. An entity may be composed of multiple primitives which all share the same frame of reference.",
@@ -356,27 +408,19 @@ fn scene_update() -> Value {
             "id": {"type": "string", "description": "Identifier for the entity. A entity will replace any prior entity on the same topic with the same `id`."},
             "lifetime": duration("Length of time (relative to `timestamp`) after which the entity should be automatically removed. Zero value indicates the entity should remain visible until it is replaced or deleted."),
             "frame_locked": {"type": "boolean", "description": "Whether the entity should keep its location in the fixed frame (false) or follow the frame specified in `frame_id` as it moves relative to the fixed frame (true)"},
-            "metadata": array_of(kv, "Additional user-provided metadata associated with the entity. Keys must be unique."),
-            "arrows": array_of(arrow, "Arrow primitives"),
-            "cubes": array_of(cube, "Cube primitives"),
-            "spheres": array_of(sphere, "Sphere primitives"),
-            "cylinders": array_of(cylinder, "Cylinder primitives"),
-            "lines": array_of(line, "Line primitives"),
-            "triangles": array_of(triangles, "Triangle list primitives"),
-            "texts": array_of(text, "Text primitives"),
-            "models": array_of(model, "Model primitives"),
+            "metadata": array_of(key_value_pair(), "Additional user-provided metadata associated with the entity. Keys must be unique."),
+            "arrows": array_of(arrow_primitive(), "Arrow primitives"),
+            "cubes": array_of(cube_primitive(), "Cube primitives"),
+            "spheres": array_of(sphere_primitive(), "Sphere primitives"),
+            "cylinders": array_of(cylinder_primitive(), "Cylinder primitives"),
+            "lines": array_of(line_primitive(), "Line primitives"),
+            "triangles": array_of(triangle_list_primitive(), "Triangle list primitives"),
+            "texts": array_of(text_primitive(), "Text primitives"),
+            "models": array_of(model_primitive(), "Model primitives"),
         },
         "required": ["timestamp", "frame_id", "id", "lifetime", "frame_locked", "metadata",
                      "arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts", "models"],
-    });
-    obj(
-        "An update to the entities displayed in a 3D scene",
-        json!({
-            "deletions": array_of(deletion, "Scene entities to delete"),
-            "entities": array_of(entity, "Scene entities to add or replace"),
-        }),
-        &["deletions", "entities"],
-    )
+    })
 }
 
 fn compressed_image() -> Value {
