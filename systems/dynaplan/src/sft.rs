@@ -327,7 +327,6 @@ fn sample_images<'r>(
     images: &mut Vec<(String, Vec<u8>)>,
 ) -> Vec<(String, &'r [u8])> {
     let mut files: Vec<(String, &[u8])> = vec![];
-    let mut files: Vec<(String, &[u8])> = vec![];
     for (kind, png) in [("map", &ctx.semantic_map), ("view", &ctx.egocentric)] {
         if let Some(png) = png {
             let name = format!("{id}_{kind}.png");
