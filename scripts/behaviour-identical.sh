@@ -13,7 +13,7 @@
 # splits, bddl check, sft check). Compared: every file they write (trajectories, SFT files and images,
 # MCAP logs, summaries, metrics and reports) and each command's stdout. The runs write to one
 # fixed folder (WORK, default /tmp/dynaplan-behaviour/work), because file:// URLs in the SFT
-# files carry absolute paths.
+# files carry absolute paths. A check took 1 minute here (3 with 2 cores shared by four builds).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 mode=${1:?usage: $0 record|check REF}
