@@ -563,6 +563,28 @@ fn decode_chunk(body: &[u8], limit: u64) -> Result<Vec<Record<'static>>, mcap::M
     Ok(out)
 }
 
+/// The records of the chunk at byte `at` (its raw record body `raw`, `compressed` bytes of
+/// data declaring `uncompressed`), or why the chunk is damaged. The decompressor allocates the
+/// declared size up front, so a damaged header must not make it allocate more than any real
+/// chunk of the file needs; the whole chunk is decoded (and its CRC checked) before any of it
+/// is used, so a damaged chunk is the cut, never half an episode. Every record inside is
+/// bounded by the same limit.
+fn chunk_records(
+    uncompressed: u64,
+    compressed: usize,
+    raw: &[u8],
+    at: u64,
+) -> Result<Vec<Record<'static>>, String> {
+    let limit = chunk_size_limit(compressed as u64);
+    if uncompressed > limit {
+        return Err(format!(
+            "bad chunk at byte {at}: it declares {uncompressed} bytes uncompressed from \
+             {compressed} compressed (at most {limit} expected; damaged chunk header?)"
+        ));
+    }
+    decode_chunk(raw, limit).map_err(|e| format!("bad chunk at byte {at}: {e}"))
+}
+
 fn read<'v>(
     path: &Path,
     opts: &ReadOptions,
@@ -613,24 +635,8 @@ fn read<'v>(
                     }
                 };
                 if let Record::Chunk { header, data } = rec {
-                    // The decompressor allocates the declared size up front: a damaged header
-                    // must not make it allocate more than any real chunk of this file needs.
-                    let limit = chunk_size_limit(data.len() as u64);
-                    if header.uncompressed_size > limit {
-                        cut = Some(format!(
-                            "bad chunk at byte {valid}: it declares {} bytes uncompressed from {} \
-                             compressed (at most {limit} expected; damaged chunk header?)",
-                            header.uncompressed_size,
-                            data.len()
-                        ));
-                        damaged = true;
-                        break;
-                    }
-                    // Decode the whole chunk before using any of it: a damaged chunk counts as
-                    // the cut, never as half an episode.
-                    // Every record inside is bounded by the same limit.
-                    let inner = decode_chunk(raw_chunk.as_deref().unwrap_or_default(), limit);
-                    match inner {
+                    let raw = raw_chunk.as_deref().unwrap_or_default();
+                    match chunk_records(header.uncompressed_size, data.len(), raw, valid) {
                         Ok(records) => {
                             for r in records {
                                 c.record(r)?;
@@ -639,8 +645,8 @@ fn read<'v>(
                                 c.out.chunks += 1;
                             }
                         }
-                        Err(e) => {
-                            cut = Some(format!("bad chunk at byte {valid}: {e}"));
+                        Err(why) => {
+                            cut = Some(why);
                             damaged = true;
                             break;
                         }

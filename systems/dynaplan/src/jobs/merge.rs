@@ -74,36 +74,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Value, JobError> {
     let summary = if synth {
         synth_summary(&trajs, samples)
     } else if eval {
-        // Eval shards: metrics and reports of the merged episodes, labelled like the shards.
-        let first: Value = std::fs::read_to_string(dirs[0].join("summary.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok())
-            .unwrap_or_default();
-        let label = first["label"].as_str().unwrap_or("merged").to_string();
-        let mcfg = dynaplan_metrics::MetricsConfig {
-            seed: trajs.first().map_or(0, |t| t.seed),
-            ..Default::default()
-        };
-        let m = dynaplan_metrics::compute(&trajs, &mcfg);
-        let title = format!("dynaplan eval: {label}");
-        for (name, text) in [
-            (
-                "metrics.json",
-                serde_json::to_string_pretty(&m).expect("json") + "\n",
-            ),
-            ("report.md", dynaplan_metrics::report_md(&title, &m, &trajs)),
-            (
-                "report.html",
-                dynaplan_metrics::report_html(&title, &m, &trajs),
-            ),
-        ] {
-            let p = out.join(name);
-            std::fs::write(&p, text).map_err(io(&p))?;
-        }
-        let mut s = run_summary(&trajs);
-        s["label"] = json!(label);
-        s["perturbed"] = first["perturbed"].clone();
-        s
+        merged_eval(dirs, out, &trajs)?
     } else {
         run_summary(&trajs)
     };
@@ -114,4 +85,38 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Value, JobError> {
     )
     .map_err(io(&p))?;
     Ok(summary)
+}
+
+/// Eval shards: metrics and reports of the merged episodes, labelled like the shards; the
+/// merged summary.
+fn merged_eval(dirs: &[PathBuf], out: &Path, trajs: &[Trajectory]) -> Result<Value, JobError> {
+    let first: Value = std::fs::read_to_string(dirs[0].join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_default();
+    let label = first["label"].as_str().unwrap_or("merged").to_string();
+    let mcfg = dynaplan_metrics::MetricsConfig {
+        seed: trajs.first().map_or(0, |t| t.seed),
+        ..Default::default()
+    };
+    let m = dynaplan_metrics::compute(trajs, &mcfg);
+    let title = format!("dynaplan eval: {label}");
+    for (name, text) in [
+        (
+            "metrics.json",
+            serde_json::to_string_pretty(&m).expect("json") + "\n",
+        ),
+        ("report.md", dynaplan_metrics::report_md(&title, &m, trajs)),
+        (
+            "report.html",
+            dynaplan_metrics::report_html(&title, &m, trajs),
+        ),
+    ] {
+        let p = out.join(name);
+        std::fs::write(&p, text).map_err(io(&p))?;
+    }
+    let mut s = run_summary(trajs);
+    s["label"] = json!(label);
+    s["perturbed"] = first["perturbed"].clone();
+    Ok(s)
 }
