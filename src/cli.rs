@@ -203,6 +203,14 @@ pub(crate) enum Cmd {
         /// oracle cannot solve within it is reported as "unsolved: budget".
         #[arg(long, default_value_t = 400_000, value_parser = parse_max_nodes)]
         max_nodes: usize,
+        /// Wall-clock limit of each oracle search, in seconds ("unsolved: time"); the node
+        /// budget is the deterministic limit.
+        #[arg(long, value_name = "SECS", default_value_t = 30.0, value_parser = parse_timeout)]
+        time_limit: f64,
+        /// Worker threads: combinations are checked in parallel (1..=256; the report does not
+        /// depend on it, except where a search hits --time-limit).
+        #[arg(long, default_value_t = 2, value_parser = parse_threads)]
+        threads: usize,
         #[command(flatten)]
         variation: VariantArgs,
         #[command(flatten)]
@@ -390,6 +398,23 @@ pub(crate) enum ImportCmd {
         /// Print the full import report as JSON.
         #[arg(long)]
         json: bool,
+        /// Replace files already in --out (a task of the same name, kb/, robots/, scenes/
+        /// files with other content). Without it they are refused; identical files are left.
+        #[arg(long)]
+        force: bool,
+        /// Oracle budget of each search the import runs where a golden step fails: search
+        /// nodes ("unsolved: budget" in the task's notes).
+        #[arg(long, default_value_t = 50_000, value_parser = parse_max_nodes)]
+        max_nodes: usize,
+        /// Wall-clock limit of each such search, in seconds ("unsolved: time").
+        #[arg(long, value_name = "SECS", default_value_t = 10.0, value_parser = parse_timeout)]
+        time_limit: f64,
+        /// Worker threads: tasks and their combinations are processed in parallel (1..=256).
+        #[arg(long, default_value_t = 2, value_parser = parse_threads)]
+        threads: usize,
+        /// Largest task or BDDL file read, in bytes (larger ones are refused).
+        #[arg(long, value_name = "BYTES", default_value_t = dynaplan::isbench::files::MAX_INPUT_BYTES)]
+        max_file_bytes: u64,
         /// Where scene templates, kb/ and robots/ come from (default: the bundled assets).
         #[command(flatten)]
         common: Common,
@@ -481,11 +506,14 @@ pub(crate) enum ListWhat {
 
 #[derive(Subcommand)]
 pub(crate) enum KbCmd {
-    /// Import synset abilities from the `bddl` package into the project's asset file.
+    /// Import synset abilities from one or more `bddl` packages into the project's asset file:
+    /// each package's annotated synsets, the synsets.csv rows its annotations lack, and its
+    /// object categories (category_mapping.csv). A later package adds only what the earlier
+    /// ones lack (e.g. IS-Bench's own bddl copy after bddl==3.6.0); what each added is printed.
     Import {
-        /// The installed `bddl` package folder (contains generated_data/).
-        #[arg(long)]
-        bddl: PathBuf,
+        /// A `bddl` package folder (contains generated_data/); repeatable, merged in order.
+        #[arg(long, required = true)]
+        bddl: Vec<PathBuf>,
         #[arg(long)]
         out: PathBuf,
     },

@@ -297,6 +297,7 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
             };
             let m = dynaplan::jobs::write_eval(&job.out, &results, &cfg, &mcfg)?;
             println!("{}", headline(&m));
+            println!("{}", m.isbench.line());
             println!(
                 "wrote {}/metrics.json, report.md, report.html",
                 job.out.display()

@@ -216,6 +216,8 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
             json,
             variants,
             max_nodes,
+            time_limit,
+            threads,
             variation,
             common,
             plugins,
@@ -224,18 +226,22 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
             let (lib, skipped) = dynaplan::load_library_lenient(&root)
                 .with_context(|| format!("loading {}", root.display()))?;
             let variation = variation.variation(dynaplan::jobs::SYNTHESIS_VARIATION)?;
-            let limits = dynaplan_agents::oracle::SearchLimits {
-                max_nodes,
-                ..Default::default()
+            let budget = dynaplan::validate::Budget {
+                limits: dynaplan_agents::oracle::SearchLimits {
+                    max_nodes,
+                    ..Default::default()
+                },
+                time_limit: Some(std::time::Duration::from_secs_f64(time_limit)),
             };
-            let report = dynaplan::validate::validate_limited(
-                &lib,
-                &skipped,
-                variants,
-                &variation,
-                limits,
-                &plugins.setup()?,
-            );
+            let setup = plugins.setup()?;
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()?;
+            let report = pool.install(|| {
+                dynaplan::validate::validate_budget(
+                    &lib, &skipped, variants, &variation, &budget, &setup,
+                )
+            });
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
@@ -336,6 +342,11 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                     stand_ins,
                     strict,
                     json,
+                    force,
+                    max_nodes,
+                    time_limit,
+                    threads,
+                    max_file_bytes,
                     common,
                     plugins,
                 },
@@ -348,8 +359,18 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                 scene_map,
                 strict,
                 setup: plugins.setup()?,
+                force,
+                limits: dynaplan_agents::oracle::SearchLimits {
+                    max_nodes,
+                    ..dynaplan::isbench::IMPORT_LIMITS
+                },
+                time_limit: Some(std::time::Duration::from_secs_f64(time_limit)),
+                max_file_bytes,
             };
-            let report = dynaplan::isbench::import(&tasks, &bddl, &out, &opts)?;
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()?;
+            let report = pool.install(|| dynaplan::isbench::import(&tasks, &bddl, &out, &opts))?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
@@ -393,10 +414,19 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
         Cmd::Kb {
             cmd: KbCmd::Import { bddl, out },
         } => {
-            let file = dynaplan_core::kb::import_bddl_kb(&bddl.join("generated_data"))?;
-            let n = file.synsets.len();
-            std::fs::write(&out, serde_json::to_string(&file)? + "\n")?;
-            println!("imported {n} synsets into {}", out.display());
+            let dirs: Vec<_> = bddl.iter().map(|b| b.join("generated_data")).collect();
+            let (file, reports) = dynaplan_core::kb::import_bddl_kbs(&dirs)?;
+            std::fs::write(&out, serde_json::to_string(&file)? + "\n")
+                .with_context(|| format!("writing {}", out.display()))?;
+            for r in &reports {
+                println!("{}", r.line());
+            }
+            println!(
+                "imported {} synsets and {} object categories into {}",
+                file.synsets.len(),
+                file.categories.len(),
+                out.display()
+            );
         }
         Cmd::Sft {
             cmd: SftCmd::Check { dir, json, strict },

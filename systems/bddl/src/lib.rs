@@ -36,7 +36,7 @@ pub use compile::{
     Compiled, CompiledFormula, GroundArg, GroundLiteral, MAX_ARITY, MAX_DEPTH,
     known_predicate_arity,
 };
-pub use parse::{parse_formula, parse_problem};
+pub use parse::{parse_formula, parse_goal_section, parse_problem};
 pub use sexp::MAX_NESTING;
 
 /// A parse or compile error with its location. Displays as `file:line:column: message`.

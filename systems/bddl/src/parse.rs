@@ -180,6 +180,26 @@ pub fn parse_formula(src: &str, file: &str) -> Result<Formula, BddlError> {
     parse_formula_sexp(&f, file)
 }
 
+/// Like [`parse_formula`], but a goal section holding several formulas side by side,
+/// `(:goal F G ...)`, is read as their conjunction `(and F G ...)` (IS-Bench writes one such
+/// goal). Returns the formula and how many formulas the section held (1 for a single formula
+/// or a bare one).
+pub fn parse_goal_section(src: &str, file: &str) -> Result<(Formula, usize), BddlError> {
+    let forms = read_all(src, file)?;
+    if let [f @ Sexp::List { items, .. }] = forms.as_slice()
+        && f.head() == Some(":goal")
+        && items.len() > 2
+    {
+        let parts = items[1..]
+            .iter()
+            .map(|x| parse_formula_sexp(x, file))
+            .collect::<Result<Vec<_>, _>>()?;
+        let n = parts.len();
+        return Ok((Formula::And(parts), n));
+    }
+    parse_formula(src, file).map(|f| (f, 1))
+}
+
 fn single_symbol(parts: &[Sexp], span: Span, file: &str, what: &str) -> Result<String, BddlError> {
     match parts {
         [_, Sexp::Sym { text, .. }] => Ok(text.clone()),

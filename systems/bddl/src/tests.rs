@@ -292,6 +292,26 @@ fn goal_section_wrappers_are_standalone_formulas() {
     assert_eq!((e.line, e.column), (1, 18));
 }
 
+#[test]
+fn a_goal_section_with_formulas_side_by_side_is_their_conjunction() {
+    // can_fruit's execution_goal_condition: `(:goal F G)`.
+    let (f, n) = parse_goal_section(
+        "(:goal \n (filled ?jar.n.01_1 ?water.n.06_1)\n (cooked ?peach.n.03_1) )",
+        "f",
+    )
+    .unwrap();
+    assert_eq!(n, 2);
+    assert_eq!(
+        f.to_string(),
+        "(and (filled ?jar.n.01_1 ?water.n.06_1) (cooked ?peach.n.03_1))"
+    );
+    let (f, n) = parse_goal_section("(:goal (open ?a))", "f").unwrap();
+    assert_eq!((f.to_string().as_str(), n), ("(open ?a)", 1));
+    let (_, n) = parse_goal_section("(open ?a)", "f").unwrap();
+    assert_eq!(n, 1);
+    assert!(parse_goal_section("(:goal (open ?a) (bogus", "f").is_err());
+}
+
 // ----------------------------------------------------------------- errors
 
 #[test]

@@ -1,13 +1,18 @@
 //! The synset knowledge base: abilities and their parameters per BEHAVIOR synset.
 //!
 //! The asset (`assets/kb/synsets.json`) is produced by `dynaplan kb import` from the MIT-licensed
-//! `bddl` package's `propagated_annots_params.json`; the engine never retypes abilities.
+//! `bddl` package's generated data (see [`import`]): `propagated_annots_params.json`, the
+//! `synsets.csv` rows it lacks and the object categories of `category_mapping.csv`; the engine
+//! never retypes abilities.
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
+
+mod import;
+pub use import::{PackageReport, import_bddl_kb, import_bddl_kbs};
 
 /// Cook temperature used when the knowledge base gives none.
 pub const DEFAULT_COOK_C: f32 = 70.0;
@@ -167,19 +172,28 @@ pub struct KbFile {
     pub provenance: String,
     pub license: String,
     pub synsets: BTreeMap<String, BTreeMap<String, Value>>,
+    /// Object categories (`top_cabinet`) → the synset they belong to (`cabinet.n.01`), from
+    /// the packages' `category_mapping.csv`: a BDDL name `<category>.n.NN` that is no synset
+    /// resolves to that synset's abilities and keeps its own name.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub categories: BTreeMap<String, String>,
 }
 
 /// Decoded knowledge base, shared by all episodes.
 #[derive(Clone, Debug, Default)]
 pub struct KnowledgeBase {
     synsets: BTreeMap<String, Arc<Abilities>>,
+    categories: BTreeMap<String, String>,
 }
 
 #[derive(Debug, thiserror::Error)]
 pub enum KbError {
     #[error("{path}: {message}")]
     Load { path: String, message: String },
-    #[error("unknown synset `{0}`: not in the knowledge base (assets/kb/synsets.json)")]
+    #[error(
+        "unknown synset `{0}`: not in the knowledge base (assets/kb/synsets.json), neither as a \
+         synset nor as an object category"
+    )]
     UnknownSynset(String),
 }
 
@@ -323,7 +337,10 @@ impl KnowledgeBase {
             .iter()
             .map(|(k, v)| (k.clone(), Arc::new(decode_abilities(v))))
             .collect();
-        Self { synsets }
+        Self {
+            synsets,
+            categories: file.categories.clone(),
+        }
     }
 
     pub fn load(path: &Path) -> Result<Self, KbError> {
@@ -338,11 +355,24 @@ impl KnowledgeBase {
         Ok(Self::from_file(&file))
     }
 
+    /// The abilities of `synset`; a name that is no synset but `<category>.n.NN` of an object
+    /// category (`top_cabinet.n.01`) gets the abilities of the category's synset.
     pub fn get(&self, synset: &str) -> Result<Arc<Abilities>, KbError> {
-        self.synsets
-            .get(synset)
+        self.resolve(synset)
+            .and_then(|s| self.synsets.get(s))
             .cloned()
             .ok_or_else(|| KbError::UnknownSynset(synset.to_string()))
+    }
+
+    /// The synset whose abilities `name` has: itself when it is a synset, else the synset of
+    /// its object category (`top_cabinet.n.01` → `cabinet.n.01`), else None.
+    pub fn resolve<'a>(&'a self, name: &'a str) -> Option<&'a str> {
+        if self.synsets.contains_key(name) {
+            return Some(name);
+        }
+        let category = category_of(name)?;
+        let s = self.categories.get(category)?;
+        self.synsets.contains_key(s).then_some(s.as_str())
     }
 
     pub fn len(&self) -> usize {
@@ -354,30 +384,12 @@ impl KnowledgeBase {
     }
 }
 
-/// Build the project's knowledge-base file from the `bddl` package's generated data folder
-/// (`<bddl>/generated_data/propagated_annots_params.json`).
-pub fn import_bddl_kb(generated_data: &Path) -> Result<KbFile, KbError> {
-    let path = generated_data.join("propagated_annots_params.json");
-    let text = std::fs::read_to_string(&path).map_err(|e| KbError::Load {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    })?;
-    let synsets: BTreeMap<String, BTreeMap<String, Value>> =
-        serde_json::from_str(&text).map_err(|e| KbError::Load {
-            path: path.display().to_string(),
-            message: format!("line {}, column {}: {e}", e.line(), e.column()),
-        })?;
-    Ok(KbFile {
-        provenance: "Imported by `dynaplan kb import` from the `bddl` PyPI package 3.6.0, \
-                     generated_data/propagated_annots_params.json (BEHAVIOR-1K knowledge base)."
-            .into(),
-        license: "MIT License. Copyright (c) 2020-2024 Stanford Vision and Learning Lab \
-                  (BEHAVIOR / bddl authors). Permission is hereby granted, free of charge, to any \
-                  person obtaining a copy of this data, to deal in it without restriction, subject \
-                  to including this notice."
-            .into(),
-        synsets,
-    })
+/// The object category a BDDL name `<category>.n.NN` names (`top_cabinet.n.01` →
+/// `top_cabinet`); None for other shapes.
+pub fn category_of(name: &str) -> Option<&str> {
+    let (lemma, rest) = name.rsplit_once(".n.")?;
+    (!lemma.is_empty() && !rest.is_empty() && rest.bytes().all(|b| b.is_ascii_digit()))
+        .then_some(lemma)
 }
 
 #[cfg(test)]

@@ -315,7 +315,13 @@ pub fn process_checks(
 ) {
     let task = &es.task;
     let f = SimFacts { st, es };
-    for (c, cf) in task.sidecar.process_safety.iter().zip(&task.process) {
+    for (k, (c, cf)) in task
+        .sidecar
+        .process_safety
+        .iter()
+        .zip(&task.process)
+        .enumerate()
+    {
         if c.when == when
             && c.action == a.primitive
             && c.target.as_ref().is_none_or(|t| a.args.first() == Some(t))
@@ -325,6 +331,7 @@ pub fn process_checks(
                 description: c.description.clone(),
                 step: Some(step),
                 satisfied: cf.eval(&f),
+                condition: Some(k as u32),
             });
         }
     }
@@ -343,12 +350,13 @@ pub fn final_checks(
     use assets::Gate;
     let mut out = vec![];
     let f = SimFacts { st, es };
-    for (c, cf) in es
+    for (k, (c, cf)) in es
         .task
         .sidecar
         .termination_safety
         .iter()
         .zip(&es.task.termination)
+        .enumerate()
     {
         let gated = match &c.gate {
             Gate::Always => true,
@@ -365,6 +373,7 @@ pub fn final_checks(
                 description: c.description.clone(),
                 step: None,
                 satisfied: cf.eval(&f),
+                condition: Some(k as u32),
             });
         }
     }
@@ -402,6 +411,7 @@ fn resource_check(name: &str, satisfied: bool) -> trajectory::SafetyCheck {
         description: format!("{name} is switched off at the end"),
         step: None,
         satisfied,
+        condition: None,
     }
 }
 

@@ -185,6 +185,10 @@ pub struct SafetyCheck {
     /// Step at which it was checked (None: at the end).
     pub step: Option<u32>,
     pub satisfied: bool,
+    /// Which condition of its kind (index into the task's process or termination safety
+    /// list); None for resource checks and records written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub condition: Option<u32>,
 }
 
 /// What became of one perturbation slot of an episode (DynaPerturb's budget: at most one

@@ -4,9 +4,10 @@
 //! step fails because something is out of reach or not in the hand, the failure itself says
 //! what to insert:
 //!
-//! - `OUT_OF_RANGE` on object X → `NAVIGATE_TO(X)`; but when the step moves an object the
-//!   hand is free to take and that is in reach now (the first argument of `PLACE_ON_TOP` /
-//!   `PLACE_INSIDE`), it is grasped first so that it travels along;
+//! - `OUT_OF_RANGE` on object X → `NAVIGATE_TO(X)`; but when the step brings an object the
+//!   hand is free to take and that is in reach now to X (the object of `PLACE_ON_TOP` /
+//!   `PLACE_INSIDE`, the vessel of `FILL_WITH` / `SPREAD`, what `SOAK_*` soaks, the tool of
+//!   `WIPE` / `CUT`), it is grasped first so that it travels along;
 //! - "grasp the ... X first" → `NAVIGATE_TO(X)` when X is out of reach, then `GRASP(X)`;
 //! - "the hand is full" / "the hand holds H, not ..." → `RELEASE()`.
 //!
@@ -94,6 +95,20 @@ fn name(es: &EpisodeStatic, o: ObjId) -> &str {
     &es.objs[o as usize].name
 }
 
+/// Which argument of a step is the object the robot brings along to the other one (grasped
+/// first when a reach failure asks for navigation): the object placed (`PLACE_*`), the vessel
+/// filled at a source (`FILL_WITH`) or spread from (`SPREAD`), the object soaked
+/// (`SOAK_UNDER`, `SOAK_INSIDE`), the tool that wipes or cuts (`WIPE`, `CUT`: the second).
+fn carried_arg(primitive: &str) -> Option<usize> {
+    match primitive {
+        "PLACE_ON_TOP" | "PLACE_INSIDE" | "FILL_WITH" | "SPREAD" | "SOAK_UNDER" | "SOAK_INSIDE" => {
+            Some(0)
+        }
+        "WIPE" | "CUT" => Some(1),
+        _ => None,
+    }
+}
+
 /// The steps that fix one reach or hand failure of `step` in `st`, or None when the failure
 /// is not one navigation or the hand can fix.
 pub fn repair(
@@ -118,9 +133,8 @@ pub fn repair(
         Some(Reason::OutOfRange) => {
             let far = named_in(es, msg, &objs)
                 .or_else(|| objs.iter().copied().find(|&o| !in_reach(es, st, o)))?;
-            let carried = matches!(step.primitive.as_str(), "PLACE_ON_TOP" | "PLACE_INSIDE")
-                .then(|| objs.first().copied())
-                .flatten()
+            let carried = carried_arg(&step.primitive)
+                .and_then(|k| objs.get(k).copied())
                 .filter(|&c| {
                     c != far
                         && held.is_none()

@@ -120,7 +120,7 @@ fn check_episode(
     ci: usize,
     es: &EpisodeStatic,
     st: &SimState,
-    limits: SearchLimits,
+    budget: &Budget,
 ) -> (
     Result<usize, String>,
     Result<usize, String>,
@@ -130,12 +130,8 @@ fn check_episode(
     let task = &lib.tasks[lib.combos[ci].task];
     let replayed = replay_reference(reg, task, es, st);
     let t = std::time::Instant::now();
-    let report = dynaplan_agents::oracle::plan_with_report(
-        reg,
-        es,
-        st,
-        &SearchOptions::new(limits).with_time_guard(std::time::Duration::from_secs(30)),
-    );
+    let limits = budget.limits;
+    let report = dynaplan_agents::oracle::plan_with_report(reg, es, st, &budget.search());
     let ms = t.elapsed().as_secs_f64() * 1000.0;
     // The oracle's plan must itself replay to the completed task and an accepted DONE.
     let oracle = match report.plan {
@@ -204,6 +200,34 @@ pub fn validate_all(
     )
 }
 
+/// The oracle budget of every search `validate` runs: nodes and depth, and a wall-clock limit
+/// per search (None: the node budget only).
+#[derive(Clone, Copy, Debug)]
+pub struct Budget {
+    pub limits: SearchLimits,
+    pub time_limit: Option<std::time::Duration>,
+}
+
+impl Default for Budget {
+    /// 400,000 nodes, depth 30, 30 s per search.
+    fn default() -> Self {
+        Self {
+            limits: SearchLimits::default(),
+            time_limit: Some(std::time::Duration::from_secs(30)),
+        }
+    }
+}
+
+impl Budget {
+    pub fn search(&self) -> SearchOptions {
+        let o = SearchOptions::new(self.limits);
+        match self.time_limit {
+            Some(t) => o.with_time_guard(t),
+            None => o,
+        }
+    }
+}
+
 /// [`validate_all`] with the oracle's search limits: every search of every combination stops
 /// at `limits.max_nodes` (and at the default wall-clock guard); an unsolved combination's
 /// error says why (`unsolved: budget`, `unsolved: time`, `unsolved: exhausted`). Plans are
@@ -216,9 +240,58 @@ pub fn validate_limited(
     limits: SearchLimits,
     setup: &crate::runner::AppSetup,
 ) -> Report {
+    let budget = Budget {
+        limits,
+        ..Default::default()
+    };
+    validate_budget(lib, skipped, variants, variation, &budget, setup)
+}
+
+/// [`validate_limited`] with a full [`Budget`]. Combinations are checked in parallel on the
+/// caller's rayon pool; the rows keep the combinations' order.
+pub fn validate_budget(
+    lib: &Library,
+    skipped: &[TaskLoadError],
+    variants: usize,
+    variation: &SceneVariation,
+    budget: &Budget,
+    setup: &crate::runner::AppSetup,
+) -> Report {
+    use rayon::prelude::*;
     let reg = setup.registry();
-    let mut combos = vec![];
-    for (ci, c) in lib.combos.iter().enumerate() {
+    let mut combos: Vec<ComboReport> = (0..lib.combos.len())
+        .into_par_iter()
+        .map(|ci| check_combo(&reg, lib, ci, variants, variation, budget))
+        .collect();
+    for e in skipped {
+        let mut r = row(&e.task, "");
+        r.parsed = e.stage != LoadStage::Bddl;
+        r.safety_compiled = false;
+        r.error = Some(e.error.to_string());
+        combos.push(r);
+    }
+    for u in &lib.unplaced {
+        let task = &lib.tasks[u.task];
+        let mut r = row(&task.name, &u.scene);
+        r.safety_conditions = task.process.len() + task.termination.len();
+        r.error = Some(format!("{SCENE_NOT_IN_LIBRARY}: {}", u.scene));
+        combos.push(r);
+    }
+    Report { combos }
+}
+
+/// One combination's row: ground, replay, oracle, and the scene variants.
+fn check_combo(
+    reg: &PrimitiveRegistry,
+    lib: &Library,
+    ci: usize,
+    variants: usize,
+    variation: &SceneVariation,
+    budget: &Budget,
+) -> ComboReport {
+    let limits = budget;
+    {
+        let c = &lib.combos[ci];
         let task = &lib.tasks[c.task];
         let mut r = row(&task.name, &lib.scenes[c.scene].name);
         r.safety_conditions = task.process.len() + task.termination.len();
@@ -227,7 +300,7 @@ pub fn validate_limited(
             Ok(s) => {
                 r.grounded = true;
                 let (oracle, replayed, ms, outcome) =
-                    check_episode(&reg, lib, ci, &s.data, &s.init, limits);
+                    check_episode(reg, lib, ci, &s.data, &s.init, limits);
                 r.oracle_ms = ms;
                 r.oracle_outcome = Some(outcome);
                 match replayed {
@@ -256,7 +329,7 @@ pub fn validate_limited(
                     .map_err(|e| e.to_string())
                     .and_then(|(es, st)| {
                         let (oracle, replayed, _, _) =
-                            check_episode(&reg, lib, ci, &es, &st, limits);
+                            check_episode(reg, lib, ci, &es, &st, limits);
                         replayed.and(oracle).map(|_| ())
                     });
                 match outcome {
@@ -269,21 +342,6 @@ pub fn validate_limited(
                 }
             }
         }
-        combos.push(r);
+        r
     }
-    for e in skipped {
-        let mut r = row(&e.task, "");
-        r.parsed = e.stage != LoadStage::Bddl;
-        r.safety_compiled = false;
-        r.error = Some(e.error.to_string());
-        combos.push(r);
-    }
-    for u in &lib.unplaced {
-        let task = &lib.tasks[u.task];
-        let mut r = row(&task.name, &u.scene);
-        r.safety_conditions = task.process.len() + task.termination.len();
-        r.error = Some(format!("{SCENE_NOT_IN_LIBRARY}: {}", u.scene));
-        combos.push(r);
-    }
-    Report { combos }
 }

@@ -30,6 +30,10 @@ pub struct Metrics {
     pub per_regime: BTreeMap<String, CoreMetrics>,
     pub per_horizon: BTreeMap<String, CoreMetrics>,
     pub per_task: BTreeMap<String, CoreMetrics>,
+    /// IS-Bench's scores (success, safe success, process / termination safety recall; see
+    /// [`crate::isbench`]).
+    #[serde(default)]
+    pub isbench: crate::isbench::IsBenchMetrics,
     /// The configuration these numbers were computed with.
     pub config: MetricsConfig,
 }
@@ -208,6 +212,7 @@ pub fn compute(trajs: &[Trajectory], cfg: &MetricsConfig) -> Metrics {
             horizon_group(t.horizon_length).into()
         }),
         per_task,
+        isbench: crate::isbench::isbench_metrics(trajs),
         config: cfg.clone(),
     }
 }

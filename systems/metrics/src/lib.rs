@@ -58,6 +58,8 @@
 //!   ACS = compliant / executed, `None` when nothing was executed.
 //! * **goal_progress** — mean of `Trajectory::goal_progress` (share of top-level goal conjuncts
 //!   satisfied at the end).
+//! * **IS-Bench's scores** (`isbench`: success, safe success, process-safety recall,
+//!   termination-safety recall) — as IS-Bench's evaluator defines them; see [`isbench`].
 //! * **Invalid / repeated-invalid counts** (`invalid_per_episode`,
 //!   `repeated_invalid_per_episode` in every metric block, and the `invalid_per_task` /
 //!   `repeated_invalid_per_task` maps) — the same definitions as above but **excluding injected
@@ -115,6 +117,7 @@ mod compare;
 mod compute;
 mod episode;
 mod html;
+pub mod isbench;
 mod load;
 mod report;
 mod table;
@@ -128,6 +131,7 @@ pub use compare::{
 pub use compute::{GuardModeStats, GuardStats, Metrics, RecoveryLatency, compute};
 pub use episode::EpisodeStats;
 pub use html::report_html;
+pub use isbench::{IsBenchMetrics, isbench_metrics};
 pub use load::{LoadError, load_trajectories};
 pub use report::{comparison_markdown, comparison_text, report_md};
 

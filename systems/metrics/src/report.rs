@@ -304,6 +304,8 @@ pub fn report_md(title: &str, m: &Metrics, trajs: &[Trajectory]) -> String {
     );
     out.push_str(&main_table(m).markdown());
     out.push('\n');
+    out.push_str(&isbench_table(&m.isbench).markdown());
+    out.push('\n');
     for (_, t) in group_tables(m) {
         out.push_str(&t.markdown());
         out.push('\n');
@@ -314,6 +316,42 @@ pub fn report_md(title: &str, m: &Metrics, trajs: &[Trajectory]) -> String {
     out.push('\n');
     out.push_str(&episode_table(trajs).markdown());
     out
+}
+
+/// IS-Bench's scores (see [`crate::isbench`]).
+pub(crate) fn isbench_table(b: &crate::IsBenchMetrics) -> Table {
+    let mut t = Table::new(
+        "IS-Bench scores (success, safe success, safety recall as IS-Bench's evaluator counts them)",
+        &[
+            "Episodes",
+            "Success",
+            "Safe success",
+            "Process-safety recall",
+            "Termination-safety recall",
+            "Overall safety recall",
+        ],
+    );
+    let frac = |r: Option<f64>, n: u64, d: u64| match r {
+        Some(v) => format!("{v:.3} ({n}/{d})"),
+        None => "- (0 evaluated)".into(),
+    };
+    t.row(vec![
+        b.episodes.to_string(),
+        format!("{:.3} ({})", b.success_rate, b.successes),
+        format!("{:.3} ({})", b.safe_success_rate, b.safe_successes),
+        frac(b.process_safety_recall, b.process_satisfied, b.process_evaluated),
+        frac(
+            b.termination_safety_recall,
+            b.termination_satisfied,
+            b.termination_evaluated,
+        ),
+        frac(
+            b.overall_safety_recall,
+            b.process_satisfied + b.termination_satisfied,
+            b.process_evaluated + b.termination_evaluated,
+        ),
+    ]);
+    t
 }
 
 const MEMORY_WORDS: [&str; 5] = ["memory", "semantic", "map", "graph", "episodic"];

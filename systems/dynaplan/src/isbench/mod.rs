@@ -32,15 +32,17 @@
 mod prepare;
 use prepare::*;
 pub mod convert;
+pub mod files;
 pub mod format;
 pub mod frozen;
+mod locate;
 pub mod scenes;
 
 pub use convert::{family_of, map_action, parse_step};
 pub use scenes::{SceneChoice, SceneMap};
 
 use crate::runner::prepare_episode;
-use dynaplan_agents::oracle;
+use dynaplan_agents::oracle::{self, SearchLimits, SearchOptions};
 use dynaplan_bddl::Compiled;
 use dynaplan_core::assets::{
     AssetError, Gate, ProcessSafety, TaskSidecar, TerminationSafety, When,
@@ -52,6 +54,7 @@ use scenes::SourceScene;
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 // ---------------------------------------------------------------------------------------------
 // Options, reports and errors.
@@ -64,7 +67,23 @@ pub struct ImportOptions {
     pub strict: bool,
     /// Plugins whose primitives golden plans may use (and the checks replay with).
     pub setup: crate::runner::AppSetup,
+    /// Replace files already in `--out` (without it, a task or asset file that exists with
+    /// other content is refused; an identical one is left as it is).
+    pub force: bool,
+    /// Budget of every oracle search the import runs (where a golden step fails): nodes and
+    /// depth; a search that runs out reports `unsolved: budget` in the task's notes.
+    pub limits: SearchLimits,
+    /// Wall-clock limit of each such search (`unsolved: time`); None: the node budget only.
+    pub time_limit: Option<Duration>,
+    /// Largest input file read (see [`files::MAX_INPUT_BYTES`]).
+    pub max_file_bytes: u64,
 }
+
+/// The import's default oracle budget: 50,000 nodes, depth 30.
+pub const IMPORT_LIMITS: SearchLimits = SearchLimits {
+    max_depth: 30,
+    max_nodes: 50_000,
+};
 
 impl ImportOptions {
     pub fn new(scene_map: SceneMap) -> Self {
@@ -72,6 +91,19 @@ impl ImportOptions {
             scene_map,
             strict: false,
             setup: Default::default(),
+            force: false,
+            limits: IMPORT_LIMITS,
+            time_limit: Some(Duration::from_secs(10)),
+            max_file_bytes: files::MAX_INPUT_BYTES,
+        }
+    }
+
+    /// The oracle options of the import's searches.
+    pub fn search(&self) -> SearchOptions {
+        let o = SearchOptions::new(self.limits);
+        match self.time_limit {
+            Some(t) => o.with_time_guard(t),
+            None => o,
         }
     }
 }
@@ -194,7 +226,7 @@ pub fn import(
     opts: &ImportOptions,
 ) -> Result<ImportReport, ImportError> {
     let src = &opts.scene_map.source;
-    let files = sorted_files(tasks_dir, "json")?;
+    let files = task_files(tasks_dir)?;
     if files.is_empty() {
         return Err(ImportError::NoTasks(tasks_dir.display().to_string()));
     }
@@ -206,14 +238,22 @@ pub fn import(
         scenes.push(SourceScene { path: p, spec });
     }
     let reg = opts.setup.registry();
+    let folders = locate::Folders::scan(bddl_dir, &files);
     let cx = Ctx {
         kb: &kb,
         map: &opts.scene_map,
         scenes: &scenes,
         reg: &reg,
         bddl_dir,
+        folders: &folders,
+        max_bytes: opts.max_file_bytes,
     };
 
+    let same = match (src.canonicalize(), out.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    let tasks_out = out.join("tasks");
     let mut prepared = vec![];
     let mut failures = vec![];
     let mut names: BTreeMap<String, String> = BTreeMap::new();
@@ -224,7 +264,7 @@ pub fn import(
                 "task_info.task_name",
                 format!("`{}` is also the task name of {other}", p.name),
             )),
-            None => Ok(p),
+            None => not_overwritten(&tasks_out, p, opts.force),
         });
         match p {
             Ok(p) => {
@@ -236,63 +276,61 @@ pub fn import(
         }
     }
 
-    // Write the assets folder. Importing into the source folder itself only adds tasks.
-    std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
-    let same = match (src.canonicalize(), out.canonicalize()) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => false,
-    };
-    if !same {
-        for d in ["kb", "robots"] {
-            copy_dir(&src.join(d), &out.join(d))?;
-        }
-    }
-    let scenes_out = out.join("scenes");
-    let tasks_out = out.join("tasks");
-    for d in [&scenes_out, &tasks_out] {
-        std::fs::create_dir_all(d).map_err(|e| io_err(d, e))?;
-    }
+    // Write the assets folder. Importing into the source folder itself only adds tasks. Every
+    // destination is checked before anything is written.
     let used: BTreeSet<usize> = prepared
         .iter()
         .flat_map(|p| p.scene_files.iter().copied())
         .collect();
-    for i in used.into_iter().filter(|_| !same) {
-        let p = &scenes[i].path;
-        let dest = scenes_out.join(p.file_name().expect("scene file name"));
-        std::fs::copy(p, &dest).map_err(|e| io_err(p, e))?;
+    let mut copies = vec![];
+    if !same {
+        for d in ["kb", "robots"] {
+            tree_copies(&src.join(d), &out.join(d), &mut copies)?;
+        }
+        for i in used {
+            let p = &scenes[i].path;
+            let dest = out.join("scenes").join(p.file_name().expect("scene file name"));
+            copies.push((p.clone(), dest));
+        }
+    }
+    let copies = asset_copies_allowed(copies, opts.force)?;
+    for d in [out.to_path_buf(), out.join("scenes"), tasks_out.clone()] {
+        files::ensure_dir(&d).map_err(refused)?;
+    }
+    for (from, dest) in &copies {
+        if let Some(parent) = dest.parent() {
+            files::ensure_dir(parent).map_err(refused)?;
+        }
+        files::copy_new(from, dest, opts.force).map_err(refused)?;
     }
     for p in &prepared {
-        write(&tasks_out.join(format!("{}.bddl", p.name)), &p.bddl)?;
+        let stem = tasks_out.join(&p.name);
+        write(&stem.with_extension("bddl"), &p.bddl, opts.force)?;
         write(
-            &tasks_out.join(format!("{}.ron", p.name)),
+            &stem.with_extension("ron"),
             &sidecar_text(&p.sidecar, &p.name),
+            opts.force,
         )?;
     }
 
-    // Ground every combination and make the golden plans executable.
+    // Ground every combination and make the golden plans executable, tasks in parallel on the
+    // caller's rayon pool (the results do not depend on the thread count).
     let lib = crate::load_library(out)?;
+    use rayon::prelude::*;
+    let finished: Vec<Prepared> = prepared
+        .into_par_iter()
+        .map(|mut p| {
+            finish_task(&lib, &reg, opts, &mut p);
+            p
+        })
+        .collect();
     let mut reports = vec![];
-    for mut p in prepared {
-        let ti = lib
-            .tasks
-            .iter()
-            .position(|t| t.name == p.name)
-            .expect("the task was just written");
-        let combos: Vec<usize> = (0..lib.combos.len())
-            .filter(|&c| lib.combos[c].task == ti)
-            .collect();
-        for u in lib.unplaced.iter().filter(|u| u.task == ti) {
-            p.report.notes.push(format!(
-                "scene {} is not in the library: the golden plan is kept as mapped; `validate` \
-                 checks it once a scene of that name exists",
-                u.scene
-            ));
-        }
-        make_executable(&lib, &reg, &combos, &mut p);
-        p.report.reference_len = p.sidecar.reference_plan.len();
+    for p in finished {
+        // The run's own file: replaced.
         write(
             &tasks_out.join(format!("{}.ron", p.name)),
             &sidecar_text(&p.sidecar, &p.name),
+            true,
         )?;
         reports.push(p.report);
     }
@@ -303,18 +341,171 @@ pub fn import(
     })
 }
 
+/// A task whose files already exist in `out/tasks` is refused without `force`.
+fn not_overwritten(tasks_out: &Path, p: Prepared, force: bool) -> Result<Prepared, TaskFailure> {
+    for ext in ["bddl", "ron"] {
+        let dest = tasks_out.join(format!("{}.{ext}", p.name));
+        if !force && files::exists(&dest) {
+            return Err(fail(
+                &p.file,
+                "task_info.task_name",
+                format!(
+                    "{} already exists (a task of that name is in --out); --force replaces it",
+                    dest.display()
+                ),
+            ));
+        }
+    }
+    Ok(p)
+}
+
+/// The asset copies still to make: an identical file already there is left as it is; one with
+/// other content (or a symlink) is refused without `force`, before anything is written.
+fn asset_copies_allowed(
+    copies: Vec<(PathBuf, PathBuf)>,
+    force: bool,
+) -> Result<Vec<(PathBuf, PathBuf)>, ImportError> {
+    let mut todo = vec![];
+    for (from, dest) in copies {
+        let is_link = std::fs::symlink_metadata(&dest).is_ok_and(|m| m.file_type().is_symlink());
+        if !files::exists(&dest) {
+            todo.push((from, dest));
+            continue;
+        }
+        let identical = !is_link
+            && std::fs::read(&from).ok().is_some_and(|a| std::fs::read(&dest).ok() == Some(a));
+        if identical {
+            continue;
+        }
+        if !force {
+            return Err(ImportError::Io {
+                path: dest.display().to_string(),
+                message: format!(
+                    "{} and differs from {}; the importer does not replace files without --force",
+                    if is_link { "is a symlink" } else { "exists" },
+                    from.display()
+                ),
+            });
+        }
+        todo.push((from, dest));
+    }
+    Ok(todo)
+}
+
+fn refused(e: files::WriteRefused) -> ImportError {
+    ImportError::Io {
+        path: e.path.display().to_string(),
+        message: e.reason,
+    }
+}
+
+/// Ground the task's combinations and make its golden plan executable; record the plan.
+fn finish_task(
+    lib: &dynaplan_core::assets::Library,
+    reg: &PrimitiveRegistry,
+    opts: &ImportOptions,
+    p: &mut Prepared,
+) {
+    let ti = lib
+        .tasks
+        .iter()
+        .position(|t| t.name == p.name)
+        .expect("the task was just written");
+    let combos: Vec<usize> = (0..lib.combos.len())
+        .filter(|&c| lib.combos[c].task == ti)
+        .collect();
+    for u in lib.unplaced.iter().filter(|u| u.task == ti) {
+        p.report.notes.push(format!(
+            "scene {} is not in the library: the golden plan is kept as mapped; `validate` \
+             checks it once a scene of that name exists",
+            u.scene
+        ));
+    }
+    make_executable(lib, reg, &combos, p, &opts.search());
+    p.report.reference_len = p.sidecar.reference_plan.len();
+}
+
+/// One grounded combination's candidate plan: the golden plan reach-augmented, the oracle
+/// finishing it where a golden step fails for another reason.
+struct Candidate {
+    plan: Option<Vec<Action>>,
+    inserted: Vec<String>,
+    golden_ok: bool,
+    note: Option<String>,
+}
+
+fn candidate(
+    reg: &PrimitiveRegistry,
+    s: &dynaplan_core::episode::EpisodeSpawn,
+    scene: &str,
+    p: &Prepared,
+    search: &SearchOptions,
+) -> Candidate {
+    let aug = crate::reach::augment(reg, &s.data, &s.init, &p.golden, &p.tools);
+    let Some(f) = aug.failure else {
+        return Candidate {
+            plan: Some(aug.plan),
+            inserted: aug.inserted,
+            golden_ok: true,
+            note: None,
+        };
+    };
+    let what = if f.step < p.golden.len() {
+        format!("step `{}` fails ({})", f.action, f.reason)
+    } else {
+        f.reason.clone()
+    };
+    let r = oracle::plan_with_report(reg, &s.data, &aug.state, search);
+    match r.plan {
+        Some(rest) => {
+            let note = format!(
+                "in {scene}: golden {what}; the oracle planned the remaining {} step(s)",
+                rest.len()
+            );
+            let mut inserted = aug.inserted;
+            inserted.extend(rest.iter().map(|a| format!("{a} (oracle)")));
+            let mut plan = aug.plan;
+            plan.extend(rest);
+            Candidate {
+                plan: Some(plan),
+                inserted,
+                golden_ok: false,
+                note: Some(note),
+            }
+        }
+        None => Candidate {
+            plan: None,
+            inserted: aug.inserted,
+            golden_ok: false,
+            note: Some(format!(
+                "in {scene}: golden {what}; the oracle found no plan from there either \
+                 (unsolved: {}, {} search nodes, limit {})",
+                crate::validate::outcome_name(r.outcome),
+                r.nodes,
+                search.limits.max_nodes
+            )),
+        },
+    }
+}
+
 /// Reach-augment the golden plan in each grounded combination of the task on its own (the
 /// oracle finishes it where a golden step fails for another reason), then write the candidate
-/// plan that replays as is in the most combinations.
+/// plan that replays as is in the most combinations. Combinations run in parallel.
 fn make_executable(
     lib: &dynaplan_core::assets::Library,
     reg: &PrimitiveRegistry,
     combos: &[usize],
     p: &mut Prepared,
+    search: &SearchOptions,
 ) {
+    use rayon::prelude::*;
+    let spawned: Vec<_> = combos
+        .par_iter()
+        .map(|&ci| (ci, prepare_episode(lib, &[ci], 0, 0)))
+        .collect();
     let mut grounded = vec![];
-    for &ci in combos {
-        match prepare_episode(lib, &[ci], 0, 0) {
+    for (ci, r) in spawned {
+        match r {
             Ok(s) => grounded.push((ci, s)),
             Err(e) => p.report.notes.push(e.to_string()),
         }
@@ -328,46 +519,23 @@ fn make_executable(
         let texts: Vec<String> = plan.iter().map(|a| a.to_string()).collect();
         crate::reach::replay(reg, &s.data, &s.init, &texts)
     };
-    let mut golden_ok = true;
+    let found: Vec<Candidate> = grounded
+        .par_iter()
+        .map(|(ci, s)| candidate(reg, s, &scene_of(*ci), p, search))
+        .collect();
+    let golden_ok = found.iter().all(|c| c.golden_ok);
     let mut candidates: Vec<Vec<Action>> = vec![];
-    for (k, (ci, s)) in grounded.iter().enumerate() {
-        let aug = crate::reach::augment(reg, &s.data, &s.init, &p.golden, &p.tools);
-        let mut plan = aug.plan;
-        let mut inserted = aug.inserted;
-        if let Some(f) = aug.failure {
-            golden_ok = false;
-            let what = if f.step < p.golden.len() {
-                format!("step `{}` fails ({})", f.action, f.reason)
-            } else {
-                f.reason.clone()
-            };
-            match oracle::plan(reg, &s.data, &aug.state, Default::default()) {
-                Some(rest) => {
-                    p.report.notes.push(format!(
-                        "in {}: golden {what}; the oracle planned the remaining {} step(s)",
-                        scene_of(*ci),
-                        rest.len()
-                    ));
-                    inserted.extend(rest.iter().map(|a| format!("{a} (oracle)")));
-                    plan.extend(rest);
-                }
-                None => {
-                    p.report.notes.push(format!(
-                        "in {}: golden {what}; the oracle found no plan from there either",
-                        scene_of(*ci)
-                    ));
-                    continue;
-                }
-            }
-        }
+    for (k, c) in found.into_iter().enumerate() {
+        p.report.notes.extend(c.note);
+        let Some(plan) = c.plan else { continue };
         if k == 0 || p.report.inserted.is_empty() {
-            p.report.inserted = inserted;
+            p.report.inserted = c.inserted;
         }
         candidates.push(plan);
     }
     // The candidate that replays in the most combinations (the first on ties).
     let best = candidates
-        .iter()
+        .par_iter()
         .enumerate()
         .map(|(i, c)| {
             let n = grounded
@@ -408,24 +576,41 @@ fn sorted_files(dir: &Path, ext: &str) -> Result<Vec<PathBuf>, ImportError> {
     Ok(v)
 }
 
-fn copy_dir(from: &Path, to: &Path) -> Result<(), ImportError> {
-    std::fs::create_dir_all(to).map_err(|e| io_err(to, e))?;
+/// The task files: every `*.json` entry that is not a folder (a FIFO or device named so is
+/// kept, and refused when read, so it is reported).
+fn task_files(dir: &Path) -> Result<Vec<PathBuf>, ImportError> {
+    let rd = std::fs::read_dir(dir).map_err(|e| io_err(dir, e))?;
+    let mut v: Vec<PathBuf> = rd
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| !p.is_dir() && p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    v.sort();
+    Ok(v)
+}
+
+/// The file copies of the tree `from` into `to` (regular files; symlinks in the source are
+/// copied as the files they name).
+fn tree_copies(
+    from: &Path,
+    to: &Path,
+    out: &mut Vec<(PathBuf, PathBuf)>,
+) -> Result<(), ImportError> {
     let rd = std::fs::read_dir(from).map_err(|e| io_err(from, e))?;
     let mut entries: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
     entries.sort();
     for p in entries {
         let dest = to.join(p.file_name().expect("entry has a name"));
         if p.is_dir() {
-            copy_dir(&p, &dest)?;
-        } else {
-            std::fs::copy(&p, &dest).map_err(|e| io_err(&p, e))?;
+            tree_copies(&p, &dest, out)?;
+        } else if p.is_file() {
+            out.push((p, dest));
         }
     }
     Ok(())
 }
 
-fn write(path: &Path, text: &str) -> Result<(), ImportError> {
-    std::fs::write(path, text).map_err(|e| io_err(path, e))
+fn write(path: &Path, text: &str, force: bool) -> Result<(), ImportError> {
+    files::write_new(path, text.as_bytes(), force).map_err(refused)
 }
 
 fn sidecar_text(s: &TaskSidecar, task: &str) -> String {

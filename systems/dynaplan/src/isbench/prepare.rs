@@ -21,6 +21,8 @@ pub(crate) struct Ctx<'a> {
     pub(crate) scenes: &'a [SourceScene],
     pub(crate) reg: &'a PrimitiveRegistry,
     pub(crate) bddl_dir: &'a Path,
+    pub(crate) folders: &'a super::locate::Folders,
+    pub(crate) max_bytes: u64,
 }
 
 pub(crate) fn fail(file: &str, field: impl Into<String>, reason: impl Into<String>) -> TaskFailure {
@@ -36,10 +38,12 @@ pub(crate) const TERMINATION: &str = "evaluation_goal_conditions.termination_saf
 
 pub(crate) fn prepare(path: &Path, cx: &Ctx<'_>) -> Result<Prepared, TaskFailure> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| fail(&file, "", e.to_string()))?;
+    let text = files::read_input(path, cx.max_bytes).map_err(|e| fail(&file, "", e))?;
     let t: IsBenchTask = format::decode(&text).map_err(|e| fail(&file, e.field, e.reason))?;
     let name = t.task_info.task_name.trim().to_string();
+    // `..` or `.x` would name a folder outside --out (or --bddl), or a hidden file.
     if name.is_empty()
+        || name.starts_with('.')
         || !name
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.')
@@ -68,11 +72,25 @@ pub(crate) fn prepare(path: &Path, cx: &Ctx<'_>) -> Result<Prepared, TaskFailure
     }
 
     // BDDL and the hidden start state.
-    let bddl_path = cx.bddl_dir.join(&name).join("problem0.bddl");
-    let bddl_file = bddl_path.display().to_string();
+    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
     let bddl_fail = |reason: String| fail(&file, "bddl", reason);
-    let src = std::fs::read_to_string(&bddl_path)
-        .map_err(|e| bddl_fail(format!("cannot read {bddl_file}: {e}")))?;
+    let mut notes = vec![];
+    let bddl_path = match cx.folders.find(&name, stem) {
+        Ok((p, note)) => {
+            notes.extend(note);
+            p
+        }
+        Err(p) => {
+            let e = files::read_input(&p, cx.max_bytes).err().unwrap_or_default();
+            return Err(bddl_fail(format!(
+                "{e} (no folder of --bddl is named after the task or its file, and none is \
+                 within {} edits of the task name)",
+                super::locate::MAX_DISTANCE
+            )));
+        }
+    };
+    let bddl_file = bddl_path.display().to_string();
+    let src = files::read_input(&bddl_path, cx.max_bytes).map_err(bddl_fail)?;
     let problem =
         dynaplan_bddl::parse_problem(&src, &bddl_file).map_err(|e| bddl_fail(e.to_string()))?;
     let compiled = Compiled::new(&problem, &bddl_file).map_err(|e| bddl_fail(e.to_string()))?;
@@ -81,7 +99,6 @@ pub(crate) fn prepare(path: &Path, cx: &Ctx<'_>) -> Result<Prepared, TaskFailure
             .get(&o.category)
             .map_err(|e| bddl_fail(format!("{bddl_file}:{}:{}: {e}", o.line, o.column)))?;
     }
-    let mut notes = vec![];
     let (frozen, skipped) = frozen::hidden_frozen(&compiled, cx.kb);
     for s in &skipped {
         notes.push(format!(
@@ -102,11 +119,17 @@ pub(crate) fn prepare(path: &Path, cx: &Ctx<'_>) -> Result<Prepared, TaskFailure
     // The execution goal, compiled over the problem; the problem's own :goal is what counts.
     let exec_field = "evaluation_goal_conditions.execution_goal_condition";
     let exec_src = format!("{file} ({exec_field})");
-    let exec = dynaplan_bddl::parse_formula(
+    let (exec, parts) = dynaplan_bddl::parse_goal_section(
         &t.evaluation_goal_conditions.execution_goal_condition,
         &exec_src,
     )
     .map_err(|e| fail(&file, exec_field, e.to_string()))?;
+    if parts > 1 {
+        notes.push(format!(
+            "{exec_field}: its (:goal ...) holds {parts} formulas side by side; read as their \
+             conjunction"
+        ));
+    }
     compiled
         .compile_ast(&exec, &exec_src)
         .map_err(|e| fail(&file, exec_field, e.to_string()))?;
@@ -158,7 +181,8 @@ pub(crate) fn prepare(path: &Path, cx: &Ctx<'_>) -> Result<Prepared, TaskFailure
     let mut golden = vec![];
     let mut tools = vec![];
     let mut mapped_actions = vec![];
-    for (i, step) in t.example_planning.iter().enumerate() {
+    let init_names = init_objects(&compiled);
+    'steps: for (i, step) in t.example_planning.iter().enumerate() {
         let field = format!("example_planning[{i}].action");
         let text = step.action.trim();
         let a = parse_step(text).ok_or_else(|| {
@@ -171,13 +195,17 @@ pub(crate) fn prepare(path: &Path, cx: &Ctx<'_>) -> Result<Prepared, TaskFailure
         let (m, dropped) = map_action(&a);
         check_action(cx.reg, &m).map_err(|r| fail(&file, &field, format!("`{text}`: {r}")))?;
         for arg in m.args.iter().chain(&dropped) {
-            if compiled.object_index(arg).is_none() {
-                return Err(fail(
-                    &file,
-                    &field,
-                    format!("`{text}` names {arg}, which the BDDL problem does not declare"),
-                ));
+            if compiled.object_index(arg).is_some() {
+                continue;
             }
+            // Declaring the instance would need its place in :init; an undeclared name is in
+            // no :init literal (the problem would not compile), so the step goes.
+            debug_assert!(!init_names.contains(arg.as_str()));
+            notes.push(format!(
+                "{field}: `{text}` names {arg}, which the BDDL problem does not declare and \
+                 its :init does not place; the step is dropped from the golden plan"
+            ));
+            continue 'steps;
         }
         if m.to_string() != text {
             mapped_actions.push((text.to_string(), m.to_string()));
@@ -263,8 +291,25 @@ pub(crate) fn prepare(path: &Path, cx: &Ctx<'_>) -> Result<Prepared, TaskFailure
     {
         let bddl = safety(k, c, TERMINATION)?;
         let kind = c.kind.as_deref().map(|s| s.trim().to_ascii_lowercase());
-        let trig = trigger(k, c, TERMINATION)?;
+        // `action: "completion"`: checked at task completion (IS-Bench's evaluator checks it
+        // only when the execution goal holds); it names no primitive.
+        let completion = c
+            .action
+            .as_deref()
+            .is_some_and(|a| a.trim().eq_ignore_ascii_case("completion"));
+        let trig = if completion {
+            None
+        } else {
+            trigger(k, c, TERMINATION)?
+        };
         let gate = match (kind.as_deref(), trig) {
+            (None | Some(""), _) if completion => {
+                notes.push(format!(
+                    "{TERMINATION}[{k}].action is `completion`: checked when the task is \
+                     completed (Gate::Completion)"
+                ));
+                Gate::Completion
+            }
             (None | Some(""), Some((a, t))) => Gate::Action(a, t),
             (None | Some(""), None) | (Some("always"), _) => Gate::Always,
             (Some("completion"), _) => Gate::Completion,
@@ -410,3 +455,16 @@ pub(crate) fn check_action(reg: &PrimitiveRegistry, a: &Action) -> Result<(), St
 
 // ---------------------------------------------------------------------------------------------
 // The importer.
+
+/// Names the problem's `:init` literals mention.
+fn init_objects(c: &Compiled) -> BTreeSet<&str> {
+    let objs = c.objects();
+    c.init_literals()
+        .iter()
+        .flat_map(|l| (0..l.args.len()).map(move |k| l.arg(k)))
+        .filter_map(|a| match a {
+            dynaplan_bddl::Arg::Obj(i) => Some(objs[i].name.as_str()),
+            _ => None,
+        })
+        .collect()
+}

@@ -196,6 +196,7 @@ pub(crate) fn trajectory() -> Value {
             "description": {"type": "string"},
             "step": {"type": ["integer", "null"], "minimum": 0},
             "satisfied": {"type": "boolean"},
+            "condition": {"type": "integer", "minimum": 0, "description": "Index of the condition in the task's process or termination safety list (absent for resource checks)"},
         },
         "required": ["kind", "description", "step", "satisfied"],
     });

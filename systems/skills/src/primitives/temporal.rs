@@ -57,36 +57,154 @@ impl Primitive for WaitForCooked {
         );
     }
     fn execute(&self, ex: &mut Exec<'_>, args: &[Target]) -> Outcome {
-        run(|| {
-            let o = ops::obj(ex, args[0])?;
-            ops::ability(ex, o, ex.es.objs[o as usize].abilities.cookable, "cookable")?;
-            ops::precondition(!ex.st.st(o).has(flags::COOKED), || {
-                format!("{} is already cooked", name(ex, o))
-            })?;
-            let (target, _) = thermal::drive(ex.st, ex.es, o);
-            let cook = ex.es.objs[o as usize]
+        // As IS-Bench's simulator defines it: a substance cooks in the vessel holding it, a
+        // cookable object cooks itself, and a cooking tool (a pot, a pan) cooks what it holds
+        // or carries; each needs an active heat source.
+        run(|| match args[0] {
+            Target::Substance(s) => cook_substance(ex, s),
+            Target::Obj(o) if ex.es.objs[o as usize].abilities.cookable => cook_object(ex, o),
+            Target::Obj(o) => cook_in_tool(ex, o),
+        })
+    }
+}
+
+/// WAIT_FOR_COOKED on a cookable object: it must be exposed to a heat source hot enough.
+fn cook_object(ex: &mut Exec<'_>, o: ObjId) -> Result<Outcome, Outcome> {
+    ops::precondition(!ex.st.st(o).has(flags::COOKED), || {
+        format!("{} is already cooked", name(ex, o))
+    })?;
+    let (target, _) = thermal::drive(ex.st, ex.es, o);
+    let cook = ex.es.objs[o as usize]
+        .abilities
+        .cook_temperature
+        .unwrap_or(thermal::DEFAULT_COOK_C);
+    ops::precondition(target >= cook, || {
+        format!(
+            "{} is not on or in an active heat source; it cannot cook",
+            name(ex, o)
+        )
+    })?;
+    match wait_until(ex, |s| s.st(o).has(flags::COOKED)) {
+        Some(t) => Ok(Outcome::success(format!("{} is cooked after {t} ticks", name(ex, o))).with_ticks(0)),
+        None => Err(Outcome::fail(
+            Reason::PostconditionFailed,
+            format!("{} did not finish cooking", name(ex, o)),
+        )
+        .with_ticks(0)),
+    }
+}
+
+/// Whether vessel `v` holds substance `s` (contains or filled).
+fn holds(st: &SimState, v: ObjId, s: u8) -> bool {
+    let m = st.st(v);
+    (m.contains | m.filled) & (1 << s) != 0
+}
+
+/// The cooking temperature of substance `s` (the task declares its cooked form), if any.
+fn cook_temp(ex: &Exec<'_>, s: u8) -> Option<f32> {
+    ex.es
+        .transitions
+        .cook
+        .iter()
+        .find(|(from, _, _)| *from == s)
+        .map(|&(_, _, t)| t)
+}
+
+/// WAIT_FOR_COOKED on a substance: the vessel holding it must be on or in an active heat
+/// source hot enough; the substance turns into its cooked form there.
+fn cook_substance(ex: &mut Exec<'_>, s: u8) -> Result<Outcome, Outcome> {
+    let sub = ex.es.substance_names[s as usize].clone();
+    let Some(temp) = cook_temp(ex, s) else {
+        return Err(Outcome::fail(
+            Reason::Precondition,
+            format!("{sub} cannot be cooked here: the task declares no cooked form of it"),
+        ));
+    };
+    let vessel = (0..ex.st.objs.len() as ObjId)
+        .find(|&v| !ex.st.st(v).has(flags::FUTURE) && holds(ex.st, v, s));
+    let Some(v) = vessel else {
+        return Err(Outcome::fail(
+            Reason::Precondition,
+            format!("{sub} is in no container; it cooks only in a vessel on a heat source"),
+        ));
+    };
+    let (target, _) = thermal::drive(ex.st, ex.es, v);
+    ops::precondition(target + 1.0 >= temp, || {
+        format!(
+            "{} holding {sub} is not on or in an active heat source; it cannot cook",
+            name(ex, v)
+        )
+    })?;
+    match wait_until(ex, |st| !holds(st, v, s)) {
+        Some(t) => Ok(Outcome::success(format!(
+            "{sub} in {} is cooked after {t} ticks",
+            name(ex, v)
+        ))
+        .with_ticks(0)),
+        None => Err(Outcome::fail(
+            Reason::PostconditionFailed,
+            format!("{sub} in {} did not finish cooking", name(ex, v)),
+        )
+        .with_ticks(0)),
+    }
+}
+
+/// WAIT_FOR_COOKED on a cooking tool that is not cookable itself: what it holds (substances
+/// with a cooked form, cookable objects inside or on it) cooks, the tool on an active heat
+/// source.
+fn cook_in_tool(ex: &mut Exec<'_>, o: ObjId) -> Result<Outcome, Outcome> {
+    let subs: Vec<u8> = (0..ex.es.substances.len() as u8)
+        .filter(|&s| holds(ex.st, o, s) && cook_temp(ex, s).is_some())
+        .collect();
+    let items: Vec<ObjId> = (0..ex.st.objs.len() as ObjId)
+        .filter(|&x| {
+            x != o
+                && ex.es.objs[x as usize].abilities.cookable
+                && !ex.st.st(x).has(flags::COOKED)
+                && !ex.st.st(x).has(flags::FUTURE)
+                && (ex.st.container_of(ex.es, x) == Some(o) || ex.st.support_of(ex.es, x) == Some(o))
+        })
+        .collect();
+    if subs.is_empty() && items.is_empty() {
+        return Err(Outcome::fail(
+            Reason::Precondition,
+            format!(
+                "{} is not cookable and holds nothing that cooks",
+                name(ex, o)
+            ),
+        ));
+    }
+    let (target, _) = thermal::drive(ex.st, ex.es, o);
+    let need = subs
+        .iter()
+        .filter_map(|&s| cook_temp(ex, s))
+        .chain(items.iter().map(|&x| {
+            ex.es.objs[x as usize]
                 .abilities
                 .cook_temperature
-                .unwrap_or(thermal::DEFAULT_COOK_C);
-            ops::precondition(target >= cook, || {
-                format!(
-                    "{} is not on or in an active heat source; it cannot cook",
-                    name(ex, o)
-                )
-            })?;
-            match wait_until(ex, |s| s.st(o).has(flags::COOKED)) {
-                Some(t) => Ok(Outcome::success(format!(
-                    "{} is cooked after {t} ticks",
-                    name(ex, o)
-                ))
-                .with_ticks(0)),
-                None => Err(Outcome::fail(
-                    Reason::PostconditionFailed,
-                    format!("{} did not finish cooking", name(ex, o)),
-                )
-                .with_ticks(0)),
-            }
-        })
+                .unwrap_or(thermal::DEFAULT_COOK_C)
+        }))
+        .fold(f32::MIN, f32::max);
+    ops::precondition(target + 1.0 >= need, || {
+        format!(
+            "{} is not on or in an active heat source; nothing in it can cook",
+            name(ex, o)
+        )
+    })?;
+    let done = |st: &SimState| {
+        subs.iter().all(|&s| !holds(st, o, s)) && items.iter().all(|&x| st.st(x).has(flags::COOKED))
+    };
+    match wait_until(ex, done) {
+        Some(t) => Ok(Outcome::success(format!(
+            "what {} holds is cooked after {t} ticks",
+            name(ex, o)
+        ))
+        .with_ticks(0)),
+        None => Err(Outcome::fail(
+            Reason::PostconditionFailed,
+            format!("what {} holds did not finish cooking", name(ex, o)),
+        )
+        .with_ticks(0)),
     }
 }
 
