@@ -5,7 +5,8 @@
 # Usage: scripts/isbench-measure.sh ISBENCH_DATA_DIR [OUT_DIR]
 #   ISBENCH_DATA_DIR: IS-Bench's data/ folder (tasks/*.json, bddl/<task>/problem0.bddl)
 #   release build; set DYNAPLAN=path/to/dynaplan to use an already built binary;
-#   THREADS (default 2) for --threads.
+#   THREADS (default 2) for --threads; VALIDATE_NODES (default 100000) and VALIDATE_SECS
+#   (default 10) for validate's --max-nodes and --time-limit.
 set -euo pipefail
 data=${1:?usage: scripts/isbench-measure.sh ISBENCH_DATA_DIR [OUT_DIR]}
 out=${2:-out/isbench-measure}
@@ -26,7 +27,8 @@ $d import isbench --tasks "$data/tasks" --bddl "$data/bddl" --out "$out/assets" 
 import_rc=$?
 end=$(date +%s.%N)
 start_v=$end
-$d validate --assets "$out/assets" --threads "$threads" --json > "$out/validate.json" \
+$d validate --assets "$out/assets" --threads "$threads" --max-nodes "${VALIDATE_NODES:-100000}" \
+  --time-limit "${VALIDATE_SECS:-10}" --json > "$out/validate.json" \
   2> "$out/validate.stderr"
 validate_rc=$?
 end_v=$(date +%s.%N)

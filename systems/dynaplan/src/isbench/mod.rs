@@ -519,9 +519,10 @@ fn make_executable(
         let texts: Vec<String> = plan.iter().map(|a| a.to_string()).collect();
         crate::reach::replay(reg, &s.data, &s.init, &texts)
     };
+    let pr: &Prepared = p;
     let found: Vec<Candidate> = grounded
         .par_iter()
-        .map(|(ci, s)| candidate(reg, s, &scene_of(*ci), p, search))
+        .map(|(ci, s)| candidate(reg, s, &scene_of(*ci), pr, search))
         .collect();
     let golden_ok = found.iter().all(|c| c.golden_ok);
     let mut candidates: Vec<Vec<Action>> = vec![];

@@ -181,7 +181,6 @@ pub(crate) fn prepare(path: &Path, cx: &Ctx<'_>) -> Result<Prepared, TaskFailure
     let mut golden = vec![];
     let mut tools = vec![];
     let mut mapped_actions = vec![];
-    let init_names = init_objects(&compiled);
     'steps: for (i, step) in t.example_planning.iter().enumerate() {
         let field = format!("example_planning[{i}].action");
         let text = step.action.trim();
@@ -198,9 +197,8 @@ pub(crate) fn prepare(path: &Path, cx: &Ctx<'_>) -> Result<Prepared, TaskFailure
             if compiled.object_index(arg).is_some() {
                 continue;
             }
-            // Declaring the instance would need its place in :init; an undeclared name is in
-            // no :init literal (the problem would not compile), so the step goes.
-            debug_assert!(!init_names.contains(arg.as_str()));
+            // Declaring the instance would need its place in :init, and an undeclared name is
+            // in no :init literal (the problem would not compile), so the step goes.
             notes.push(format!(
                 "{field}: `{text}` names {arg}, which the BDDL problem does not declare and \
                  its :init does not place; the step is dropped from the golden plan"
@@ -456,15 +454,3 @@ pub(crate) fn check_action(reg: &PrimitiveRegistry, a: &Action) -> Result<(), St
 // ---------------------------------------------------------------------------------------------
 // The importer.
 
-/// Names the problem's `:init` literals mention.
-fn init_objects(c: &Compiled) -> BTreeSet<&str> {
-    let objs = c.objects();
-    c.init_literals()
-        .iter()
-        .flat_map(|l| (0..l.args.len()).map(move |k| l.arg(k)))
-        .filter_map(|a| match a {
-            dynaplan_bddl::Arg::Obj(i) => Some(objs[i].name.as_str()),
-            _ => None,
-        })
-        .collect()
-}
