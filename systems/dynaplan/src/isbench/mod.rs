@@ -304,10 +304,14 @@ pub fn import(
         files::copy_new(from, dest, opts.force).map_err(refused)?;
     }
     for p in &prepared {
-        let stem = tasks_out.join(&p.name);
-        write(&stem.with_extension("bddl"), &p.bddl, opts.force)?;
+        // Not `with_extension`: a task name may hold a '.'.
         write(
-            &stem.with_extension("ron"),
+            &tasks_out.join(format!("{}.bddl", p.name)),
+            &p.bddl,
+            opts.force,
+        )?;
+        write(
+            &tasks_out.join(format!("{}.ron", p.name)),
             &sidecar_text(&p.sidecar, &p.name),
             opts.force,
         )?;
@@ -317,10 +321,11 @@ pub fn import(
     // caller's rayon pool (the results do not depend on the thread count).
     let lib = crate::load_library(out)?;
     use rayon::prelude::*;
+    let search = opts.search();
     let finished: Vec<Prepared> = prepared
         .into_par_iter()
         .map(|mut p| {
-            finish_task(&lib, &reg, opts, &mut p);
+            finish_task(&lib, &reg, &search, &mut p);
             p
         })
         .collect();
@@ -403,7 +408,7 @@ fn refused(e: files::WriteRefused) -> ImportError {
 fn finish_task(
     lib: &dynaplan_core::assets::Library,
     reg: &PrimitiveRegistry,
-    opts: &ImportOptions,
+    search: &SearchOptions,
     p: &mut Prepared,
 ) {
     let ti = lib
@@ -421,7 +426,7 @@ fn finish_task(
             u.scene
         ));
     }
-    make_executable(lib, reg, &combos, p, &opts.search());
+    make_executable(lib, reg, &combos, p, search);
     p.report.reference_len = p.sidecar.reference_plan.len();
 }
 
