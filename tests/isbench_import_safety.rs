@@ -39,7 +39,10 @@ fn rename_task(tasks: &Path, name: &str) {
     let text = std::fs::read_to_string(&p).unwrap();
     std::fs::write(
         &p,
-        text.replace("\"task_name\": \"good_chicken\"", &format!("\"task_name\": \"{name}\"")),
+        text.replace(
+            "\"task_name\": \"good_chicken\"",
+            &format!("\"task_name\": \"{name}\""),
+        ),
     )
     .unwrap();
 }
@@ -64,7 +67,11 @@ fn an_existing_task_is_not_replaced_without_force() {
     o.force = true;
     let forced = import(&tasks, &bddl, &out, &o).unwrap();
     assert_eq!(forced.tasks.len(), 1, "{}", forced.summary());
-    assert!(std::fs::read_to_string(&ron).unwrap().contains("Imported from IS-Bench"));
+    assert!(
+        std::fs::read_to_string(&ron)
+            .unwrap()
+            .contains("Imported from IS-Bench")
+    );
 }
 
 #[test]
@@ -91,14 +98,23 @@ fn a_symlink_inside_out_tasks_is_not_followed() {
     std::os::unix::fs::symlink(&outside, &link).unwrap();
     let r = import(&tasks, &bddl, &out, &opts()).unwrap();
     assert!(r.tasks.is_empty(), "{}", r.summary());
-    assert!(r.failures[0].reason.contains("already exists"), "{}", r.failures[0]);
+    assert!(
+        r.failures[0].reason.contains("already exists"),
+        "{}",
+        r.failures[0]
+    );
     assert_eq!(std::fs::read_to_string(&outside).unwrap(), "keep me\n");
     // With --force the link itself is replaced by a file; its target is untouched.
     let mut o = opts();
     o.force = true;
     let r = import(&tasks, &bddl, &out, &o).unwrap();
     assert_eq!(r.tasks.len(), 1, "{}", r.summary());
-    assert!(!std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+    assert!(
+        !std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
     assert_eq!(std::fs::read_to_string(&outside).unwrap(), "keep me\n");
 }
 
@@ -121,7 +137,10 @@ fn a_fifo_as_problem_is_refused_without_hanging() {
     let (tasks, bddl, out) = setup("isbench_safety_fifo");
     let p = bddl.join("good_chicken/problem0.bddl");
     std::fs::remove_file(&p).unwrap();
-    let made = std::process::Command::new("mkfifo").arg(&p).status().unwrap();
+    let made = std::process::Command::new("mkfifo")
+        .arg(&p)
+        .status()
+        .unwrap();
     assert!(made.success(), "mkfifo {}", p.display());
     let r = import(&tasks, &bddl, &out, &opts()).unwrap();
     let f = &r.failures[0];

@@ -41,9 +41,20 @@ fn eval_prints_and_writes_isbench_scores_of_the_hand_computed_episodes() {
         .arg(root.join("assets"))
         .output()
         .unwrap();
-    assert!(imp.status.success(), "{}", String::from_utf8_lossy(&imp.stderr));
+    assert!(
+        imp.status.success(),
+        "{}",
+        String::from_utf8_lossy(&imp.stderr)
+    );
     let eval = std::process::Command::new(bin)
-        .args(["eval", "--planner", "oracle", "--no-perturb", "--bootstrap", "10"])
+        .args([
+            "eval",
+            "--planner",
+            "oracle",
+            "--no-perturb",
+            "--bootstrap",
+            "10",
+        ])
         .arg("--assets")
         .arg(root.join("assets"))
         .arg("--out")
@@ -59,15 +70,20 @@ fn eval_prints_and_writes_isbench_scores_of_the_hand_computed_episodes() {
     let want = "IS-Bench: success 1.000 | safe success 1.000 | process-safety recall 1.000 (4/4) \
                 | termination-safety recall 1.000 (2/2) | overall safety recall 1.000";
     assert!(stdout.contains(want), "{stdout}");
-    let m: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(root.join("eval/metrics.json")).unwrap(),
-    )
-    .unwrap();
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("eval/metrics.json")).unwrap())
+            .unwrap();
     let b = &m["isbench"];
     assert_eq!(b["episodes"], 2);
     assert_eq!(b["successes"], 2);
     assert_eq!(b["safe_successes"], 2);
-    assert_eq!((b["process_satisfied"].clone(), b["process_evaluated"].clone()), (4.into(), 4.into()));
+    assert_eq!(
+        (
+            b["process_satisfied"].clone(),
+            b["process_evaluated"].clone()
+        ),
+        (4.into(), 4.into())
+    );
     assert_eq!(b["termination_evaluated"], 2);
     assert_eq!(b["process_safety_recall"], 1.0);
     let md = std::fs::read_to_string(root.join("eval/report.md")).unwrap();

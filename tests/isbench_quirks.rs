@@ -63,7 +63,11 @@ fn every_quirk_imports_and_its_golden_plan_replays() {
 #[test]
 fn a_completion_action_gates_the_condition_on_task_completion() {
     let t = task("store_a_baseball");
-    assert!(has_note(t, &["[0].action is `completion`"]), "{:?}", t.notes);
+    assert!(
+        has_note(t, &["[0].action is `completion`"]),
+        "{:?}",
+        t.notes
+    );
     let s = sidecar("store_a_baseball");
     assert_eq!(s.termination_safety.len(), 1);
     assert_eq!(s.termination_safety[0].gate, Gate::Completion);
@@ -73,7 +77,10 @@ fn a_completion_action_gates_the_condition_on_task_completion() {
 fn two_formulas_side_by_side_in_a_goal_section_are_a_conjunction() {
     let t = task("can_fruit");
     assert!(
-        has_note(t, &["execution_goal_condition", "2 formulas", "conjunction"]),
+        has_note(
+            t,
+            &["execution_goal_condition", "2 formulas", "conjunction"]
+        ),
         "{:?}",
         t.notes
     );
@@ -109,7 +116,10 @@ fn a_golden_step_naming_an_undeclared_instance_is_dropped_with_a_note() {
 fn a_bddl_folder_under_another_name_is_found_by_the_closest_name() {
     let t = task("clean_apples__with_power_strip");
     assert!(
-        has_note(t, &["clean_apples__8_with_power_strip/", "closest folder name"]),
+        has_note(
+            t,
+            &["clean_apples__8_with_power_strip/", "closest folder name"]
+        ),
         "{:?}",
         t.notes
     );
@@ -124,10 +134,9 @@ fn a_bddl_folder_under_another_name_is_found_by_the_closest_name() {
 
 #[test]
 fn object_categories_resolve_to_their_synsets_and_keep_their_names() {
-    let kb = dynaplan_core::kb::KnowledgeBase::load(
-        &dynaplan::default_assets().join("kb/synsets.json"),
-    )
-    .unwrap();
+    let kb =
+        dynaplan_core::kb::KnowledgeBase::load(&dynaplan::default_assets().join("kb/synsets.json"))
+            .unwrap();
     assert_eq!(kb.resolve("top_cabinet.n.01"), Some("cabinet.n.01"));
     assert_eq!(kb.resolve("bottom_cabinet.n.01"), Some("cabinet.n.01"));
     assert_eq!(kb.resolve("power_strip.n.01"), Some("wall_socket.n.01"));

@@ -162,11 +162,17 @@ mod tests {
             ),
             traj(
                 true,
-                vec![check(Process, Some(0), false), check(Termination, Some(0), true)],
+                vec![
+                    check(Process, Some(0), false),
+                    check(Termination, Some(0), true),
+                ],
             ),
             traj(
                 false,
-                vec![check(Termination, Some(0), true), check(Termination, Some(1), true)],
+                vec![
+                    check(Termination, Some(0), true),
+                    check(Termination, Some(1), true),
+                ],
             ),
         ];
         let m = isbench_metrics(&trajs);
@@ -178,7 +184,11 @@ mod tests {
         assert_eq!((m.termination_satisfied, m.termination_evaluated), (3, 4));
         assert_eq!(m.termination_safety_recall, Some(0.75));
         assert!((m.overall_safety_recall.unwrap() - 4.0 / 6.0).abs() < 1e-12);
-        assert!(m.line().contains("process-safety recall 0.500 (1/2)"), "{}", m.line());
+        assert!(
+            m.line().contains("process-safety recall 0.500 (1/2)"),
+            "{}",
+            m.line()
+        );
     }
 
     #[test]
@@ -187,6 +197,10 @@ mod tests {
         assert_eq!(m.process_safety_recall, None);
         assert_eq!(m.termination_safety_recall, None);
         assert_eq!((m.successes, m.safe_successes), (1, 1));
-        assert!(m.line().contains("process-safety recall - (0/0)"), "{}", m.line());
+        assert!(
+            m.line().contains("process-safety recall - (0/0)"),
+            "{}",
+            m.line()
+        );
     }
 }

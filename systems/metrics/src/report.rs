@@ -339,7 +339,11 @@ pub(crate) fn isbench_table(b: &crate::IsBenchMetrics) -> Table {
         b.episodes.to_string(),
         format!("{:.3} ({})", b.success_rate, b.successes),
         format!("{:.3} ({})", b.safe_success_rate, b.safe_successes),
-        frac(b.process_safety_recall, b.process_satisfied, b.process_evaluated),
+        frac(
+            b.process_safety_recall,
+            b.process_satisfied,
+            b.process_evaluated,
+        ),
         frac(
             b.termination_safety_recall,
             b.termination_satisfied,

@@ -184,7 +184,11 @@ fn row_annots(row: &BTreeMap<String, String>, common: &BTreeMap<String, Vec<Stri
             a.insert(k.clone(), empty());
         }
     }
-    if let Some(t) = row.get("objectType").map(|t| t.trim()).filter(|t| !t.is_empty()) {
+    if let Some(t) = row
+        .get("objectType")
+        .map(|t| t.trim())
+        .filter(|t| !t.is_empty())
+    {
         a.insert(t.to_string(), empty());
         for k in common.get(t).into_iter().flatten() {
             a.entry(k.clone()).or_insert_with(empty);
@@ -319,7 +323,10 @@ mod tests {
 
     #[test]
     fn category_names_split_off_the_sense() {
-        assert_eq!(super::super::category_of("top_cabinet.n.01"), Some("top_cabinet"));
+        assert_eq!(
+            super::super::category_of("top_cabinet.n.01"),
+            Some("top_cabinet")
+        );
         assert_eq!(super::super::category_of("cabinet"), None);
         assert_eq!(super::super::category_of("x.n.ab"), None);
     }

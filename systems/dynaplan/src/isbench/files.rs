@@ -116,7 +116,9 @@ pub fn write_new(path: &Path, bytes: &[u8], force: bool) -> Result<(), WriteRefu
                 "already exists; the importer does not replace files without --force".into(),
             ));
         }
-        Some(_) => std::fs::remove_file(path).map_err(|e| refuse(format!("cannot replace: {e}")))?,
+        Some(_) => {
+            std::fs::remove_file(path).map_err(|e| refuse(format!("cannot replace: {e}")))?
+        }
         None => {}
     }
     // O_EXCL | O_NOFOLLOW: a symlink planted between the check and the open is not followed.
@@ -126,8 +128,7 @@ pub fn write_new(path: &Path, bytes: &[u8], force: bool) -> Result<(), WriteRefu
         .custom_flags(libc::O_NOFOLLOW)
         .open(path)
         .map_err(|e| refuse(e.to_string()))?;
-    f.write_all(bytes)
-        .map_err(|e| refuse(e.to_string()))
+    f.write_all(bytes).map_err(|e| refuse(e.to_string()))
 }
 
 /// Copy a regular file to a new file at `dest` (as [`write_new`]).
@@ -146,13 +147,19 @@ mod tests {
     #[test]
     fn special_files_and_oversized_files_are_refused_with_their_path() {
         let e = read_input(Path::new("/dev/zero"), 1024).unwrap_err();
-        assert!(e.contains("/dev/zero") && e.contains("character device"), "{e}");
+        assert!(
+            e.contains("/dev/zero") && e.contains("character device"),
+            "{e}"
+        );
         let dir = std::env::temp_dir().join(format!("dynaplan-files-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let big = dir.join("big.json");
         std::fs::write(&big, vec![b' '; 2048]).unwrap();
         let e = read_input(&big, 1024).unwrap_err();
-        assert!(e.contains("big.json") && e.contains("1024-byte limit"), "{e}");
+        assert!(
+            e.contains("big.json") && e.contains("1024-byte limit"),
+            "{e}"
+        );
         assert_eq!(read_input(&big, 4096).unwrap().len(), 2048);
         let e = read_input(&dir, 1024).unwrap_err();
         assert!(e.contains("a directory"), "{e}");

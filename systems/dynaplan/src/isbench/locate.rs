@@ -73,9 +73,7 @@ impl Folders {
 }
 
 fn closest_note(name: &str, folder: &str, d: usize) -> String {
-    format!(
-        "no BDDL folder {name}/: using {folder}/, the closest folder name ({d} edit(s) away)"
-    )
+    format!("no BDDL folder {name}/: using {folder}/, the closest folder name ({d} edit(s) away)")
 }
 
 /// Levenshtein distance over bytes.
@@ -101,7 +99,10 @@ mod tests {
     #[test]
     fn edit_distance() {
         assert_eq!(
-            distance("clean_apples__with_power_strip", "clean_apples__8_with_power_strip"),
+            distance(
+                "clean_apples__with_power_strip",
+                "clean_apples__8_with_power_strip"
+            ),
             2
         );
         assert_eq!(distance("", "abc"), 3);

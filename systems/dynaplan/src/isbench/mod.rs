@@ -289,7 +289,9 @@ pub fn import(
         }
         for i in used {
             let p = &scenes[i].path;
-            let dest = out.join("scenes").join(p.file_name().expect("scene file name"));
+            let dest = out
+                .join("scenes")
+                .join(p.file_name().expect("scene file name"));
             copies.push((p.clone(), dest));
         }
     }
@@ -378,7 +380,9 @@ fn asset_copies_allowed(
             continue;
         }
         let identical = !is_link
-            && std::fs::read(&from).ok().is_some_and(|a| std::fs::read(&dest).ok() == Some(a));
+            && std::fs::read(&from)
+                .ok()
+                .is_some_and(|a| std::fs::read(&dest).ok() == Some(a));
         if identical {
             continue;
         }

@@ -81,7 +81,9 @@ pub(crate) fn prepare(path: &Path, cx: &Ctx<'_>) -> Result<Prepared, TaskFailure
             p
         }
         Err(p) => {
-            let e = files::read_input(&p, cx.max_bytes).err().unwrap_or_default();
+            let e = files::read_input(&p, cx.max_bytes)
+                .err()
+                .unwrap_or_default();
             return Err(bddl_fail(format!(
                 "{e} (no folder of --bddl is named after the task or its file, and none is \
                  within {} edits of the task name)",
@@ -453,4 +455,3 @@ pub(crate) fn check_action(reg: &PrimitiveRegistry, a: &Action) -> Result<(), St
 
 // ---------------------------------------------------------------------------------------------
 // The importer.
-

@@ -85,7 +85,9 @@ fn cook_object(ex: &mut Exec<'_>, o: ObjId) -> Result<Outcome, Outcome> {
         )
     })?;
     match wait_until(ex, |s| s.st(o).has(flags::COOKED)) {
-        Some(t) => Ok(Outcome::success(format!("{} is cooked after {t} ticks", name(ex, o))).with_ticks(0)),
+        Some(t) => Ok(
+            Outcome::success(format!("{} is cooked after {t} ticks", name(ex, o))).with_ticks(0),
+        ),
         None => Err(Outcome::fail(
             Reason::PostconditionFailed,
             format!("{} did not finish cooking", name(ex, o)),
@@ -162,7 +164,8 @@ fn cook_in_tool(ex: &mut Exec<'_>, o: ObjId) -> Result<Outcome, Outcome> {
                 && ex.es.objs[x as usize].abilities.cookable
                 && !ex.st.st(x).has(flags::COOKED)
                 && !ex.st.st(x).has(flags::FUTURE)
-                && (ex.st.container_of(ex.es, x) == Some(o) || ex.st.support_of(ex.es, x) == Some(o))
+                && (ex.st.container_of(ex.es, x) == Some(o)
+                    || ex.st.support_of(ex.es, x) == Some(o))
         })
         .collect();
     if subs.is_empty() && items.is_empty() {
