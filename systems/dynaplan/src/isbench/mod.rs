@@ -244,7 +244,6 @@ pub fn import(
         map: &opts.scene_map,
         scenes: &scenes,
         reg: &reg,
-        bddl_dir,
         folders: &folders,
         max_bytes: opts.max_file_bytes,
     };

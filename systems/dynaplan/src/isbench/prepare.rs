@@ -20,7 +20,6 @@ pub(crate) struct Ctx<'a> {
     pub(crate) map: &'a SceneMap,
     pub(crate) scenes: &'a [SourceScene],
     pub(crate) reg: &'a PrimitiveRegistry,
-    pub(crate) bddl_dir: &'a Path,
     pub(crate) folders: &'a super::locate::Folders,
     pub(crate) max_bytes: u64,
 }
