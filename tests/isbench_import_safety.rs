@@ -53,7 +53,8 @@ fn an_existing_task_is_not_replaced_without_force() {
     let first = import(&tasks, &bddl, &out, &opts()).unwrap();
     assert_eq!(first.tasks.len(), 1, "{}", first.summary());
     let ron = out.join("tasks/good_chicken.ron");
-    std::fs::write(&ron, "// hand-edited\n").unwrap();
+    let edited = format!("// hand-edited\n{}", std::fs::read_to_string(&ron).unwrap());
+    std::fs::write(&ron, &edited).unwrap();
     let again = import(&tasks, &bddl, &out, &opts()).unwrap();
     assert!(again.tasks.is_empty());
     let f = &again.failures[0];
@@ -62,7 +63,7 @@ fn an_existing_task_is_not_replaced_without_force() {
         f.reason.contains("good_chicken.bddl") && f.reason.contains("--force"),
         "{f}"
     );
-    assert_eq!(std::fs::read_to_string(&ron).unwrap(), "// hand-edited\n");
+    assert_eq!(std::fs::read_to_string(&ron).unwrap(), edited);
     let mut o = opts();
     o.force = true;
     let forced = import(&tasks, &bddl, &out, &o).unwrap();
