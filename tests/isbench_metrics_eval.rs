@@ -52,6 +52,8 @@ fn eval_prints_and_writes_isbench_scores_of_the_hand_computed_episodes() {
             "--planner",
             "oracle",
             "--no-perturb",
+            "--split",
+            "all",
             "--bootstrap",
             "10",
         ])
