@@ -370,6 +370,7 @@ fn eval(planner: PlannerArgs, window: u32, bootstrap: usize, job: JobArgs) -> Re
     };
     let m = dynaplan::jobs::write_eval(&job.out, &results, &cfg, &mcfg)?;
     println!("{}", headline(&m));
+    println!("{}", m.isbench.line());
     println!(
         "wrote {}/metrics.json, report.md, report.html",
         job.out.display()

@@ -31,10 +31,19 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
             json,
             variants,
             max_nodes,
+            time_limit,
+            threads,
             variation,
             common,
             plugins,
-        } => validate(json, variants, max_nodes, variation, common, plugins),
+        } => validate(
+            json,
+            variants,
+            (max_nodes, time_limit, threads),
+            variation,
+            common,
+            plugins,
+        ),
         Cmd::Bench {
             json,
             sizes,
@@ -44,48 +53,7 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
             common,
             plugins,
         } => bench(json, sizes, steps, e2e, threads, common, plugins),
-        Cmd::Import {
-            cmd:
-                ImportCmd::Isbench {
-                    tasks,
-                    bddl,
-                    out,
-                    map,
-                    stand_ins,
-                    strict,
-                    json,
-                    common,
-                    plugins,
-                },
-        } => {
-            let scene_map = dynaplan::isbench::SceneMap::builtin(assets(&common))
-                .with_pins(map.iter().map(String::as_str))
-                .map_err(anyhow::Error::msg)?
-                .stand_ins(stand_ins);
-            let opts = dynaplan::isbench::ImportOptions {
-                scene_map,
-                strict,
-                setup: plugins.setup()?,
-            };
-            let report = dynaplan::isbench::import(&tasks, &bddl, &out, &opts)?;
-            if json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
-            } else {
-                println!("{}", report.summary());
-                println!(
-                    "`dynaplan validate --assets {}` checks every task-scene combination",
-                    out.display()
-                );
-            }
-            if !report.failures.is_empty() {
-                eprintln!(
-                    "{} task file(s) could not be imported (see the report)",
-                    report.failures.len()
-                );
-                std::process::exit(1);
-            }
-            Ok(())
-        }
+        Cmd::Import { cmd } => import(cmd),
         Cmd::Splits {
             seed,
             out,
@@ -95,16 +63,82 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
         Cmd::Kb {
             cmd: KbCmd::Import { bddl, out },
         } => {
-            let file = dynaplan_core::kb::import_bddl_kb(&bddl.join("generated_data"))?;
-            let n = file.synsets.len();
-            std::fs::write(&out, serde_json::to_string(&file)? + "\n")?;
-            println!("imported {n} synsets into {}", out.display());
+            let dirs: Vec<_> = bddl.iter().map(|b| b.join("generated_data")).collect();
+            let (file, reports) = dynaplan_core::kb::import_bddl_kbs(&dirs)?;
+            std::fs::write(&out, serde_json::to_string(&file)? + "\n")
+                .with_context(|| format!("writing {}", out.display()))?;
+            for r in &reports {
+                println!("{}", r.line());
+            }
+            println!(
+                "imported {} synsets and {} object categories into {}",
+                file.synsets.len(),
+                file.categories.len(),
+                out.display()
+            );
             Ok(())
         }
         Cmd::Sft { cmd } => sft(cmd),
         Cmd::Bddl { cmd } => bddl(cmd),
         _ => unreachable!("main dispatches the other commands to runs"),
     }
+}
+
+/// `import isbench`: IS-Bench task files as an assets folder; exit status 1 if one fails.
+fn import(cmd: ImportCmd) -> Result<()> {
+    let ImportCmd::Isbench {
+        tasks,
+        bddl,
+        out,
+        map,
+        stand_ins,
+        strict,
+        json,
+        force,
+        max_nodes,
+        time_limit,
+        threads,
+        max_file_bytes,
+        common,
+        plugins,
+    } = cmd;
+    let scene_map = dynaplan::isbench::SceneMap::builtin(assets(&common))
+        .with_pins(map.iter().map(String::as_str))
+        .map_err(anyhow::Error::msg)?
+        .stand_ins(stand_ins);
+    let opts = dynaplan::isbench::ImportOptions {
+        scene_map,
+        strict,
+        setup: plugins.setup()?,
+        force,
+        limits: dynaplan_agents::oracle::SearchLimits {
+            max_nodes,
+            ..dynaplan::isbench::IMPORT_LIMITS
+        },
+        time_limit: Some(std::time::Duration::from_secs_f64(time_limit)),
+        max_file_bytes,
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    let report = pool.install(|| dynaplan::isbench::import(&tasks, &bddl, &out, &opts))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!("{}", report.summary());
+        println!(
+            "`dynaplan validate --assets {}` checks every task-scene combination",
+            out.display()
+        );
+    }
+    if !report.failures.is_empty() {
+        eprintln!(
+            "{} task file(s) could not be imported (see the report)",
+            report.failures.len()
+        );
+        std::process::exit(1);
+    }
+    Ok(())
 }
 
 /// `list`: one line per task, scene, combination, primitive, perturbation type or plugin.
@@ -315,7 +349,7 @@ fn behavior(cmd: BehaviorCmd) -> Result<()> {
 fn validate(
     json: bool,
     variants: usize,
-    max_nodes: usize,
+    (max_nodes, time_limit, threads): (usize, f64, usize),
     variation: VariantArgs,
     common: Common,
     plugins: PluginArgs,
@@ -324,18 +358,20 @@ fn validate(
     let (lib, skipped) = dynaplan::load_library_lenient(&root)
         .with_context(|| format!("loading {}", root.display()))?;
     let variation = variation.variation(dynaplan::jobs::SYNTHESIS_VARIATION)?;
-    let limits = dynaplan_agents::oracle::SearchLimits {
-        max_nodes,
-        ..Default::default()
+    let budget = dynaplan::validate::Budget {
+        limits: dynaplan_agents::oracle::SearchLimits {
+            max_nodes,
+            ..Default::default()
+        },
+        time_limit: Some(std::time::Duration::from_secs_f64(time_limit)),
     };
-    let report = dynaplan::validate::validate_limited(
-        &lib,
-        &skipped,
-        variants,
-        &variation,
-        limits,
-        &plugins.setup()?,
-    );
+    let setup = plugins.setup()?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    let report = pool.install(|| {
+        dynaplan::validate::validate_budget(&lib, &skipped, variants, &variation, &budget, &setup)
+    });
     if json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

@@ -147,6 +147,18 @@ pub enum SearchOutcome {
     Time,
 }
 
+impl SearchOutcome {
+    /// The serialised name (`solved`, `exhausted`, `budget`, `time`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Solved => "solved",
+            Self::Exhausted => "exhausted",
+            Self::Budget => "budget",
+            Self::Time => "time",
+        }
+    }
+}
+
 /// A plan (or none) and what the search cost.
 #[derive(Clone, Debug)]
 pub struct SearchReport {

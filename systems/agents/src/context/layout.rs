@@ -1,0 +1,148 @@
+//! The order in which a context is written into a request (prefix caching; see
+//! [`layout_rank`]).
+
+use serde_json::Value;
+
+/// In an observed scene graph, the objects in order of `last_seen_step` (never seen first,
+/// then the longest unseen; ties keep the graph's order) and the relations in the order of
+/// the more recently seen of their two objects. What the robot sees now, whose entries change
+/// every step, then comes last, and the entries that have not changed since the previous
+/// request stay in front. A graph without `last_seen_step` (full observability) keeps its
+/// order. Only the order of the two lists changes.
+pub(super) fn order_by_recency(ctx: &mut Value) {
+    let Some(g) = ctx.get_mut("scene_graph").and_then(Value::as_object_mut) else {
+        return;
+    };
+    let seen = |o: &Value| o.get("last_seen_step").and_then(Value::as_u64);
+    let mut last: std::collections::HashMap<String, Option<u64>> = Default::default();
+    if let Some(objs) = g.get_mut("objects").and_then(Value::as_array_mut) {
+        if !objs.iter().any(|o| o.get("last_seen_step").is_some()) {
+            return;
+        }
+        objs.sort_by_key(|o| seen(o));
+        for o in objs.iter() {
+            if let Some(n) = o.get("name").and_then(Value::as_str) {
+                last.insert(n.to_string(), seen(o));
+            }
+        }
+    }
+    if let Some(rels) = g.get_mut("relations").and_then(Value::as_array_mut) {
+        let at = |v: Option<&Value>| {
+            v.and_then(Value::as_str)
+                .and_then(|n| last.get(n).copied().flatten())
+        };
+        rels.sort_by_key(|r| at(r.get(0)).max(at(r.get(2))));
+    }
+}
+
+/// Where a key goes among its siblings when a context is written into a request: what stays
+/// the same within an episode first, what changes last, so that consecutive requests of an
+/// episode share a long common prefix (model servers reuse the prompt cache of the longest
+/// common prefix). Top level: task, goal, objects and their abilities, safety rules and wash
+/// rules, the scene graph, then the hand, what is near, and the history (the growing full
+/// history before the tail). In the scene graph: rooms, objects, relations, then the agent
+/// (its pose changes every step); in an object entry: name, category, kind, then room, states
+/// and `last_seen_step`. Other keys keep alphabetical order after the listed ones. The
+/// observed scene graph's objects and relations are also put in order of recency
+/// (`order_by_recency`).
+pub fn layout_rank(key: &str) -> usize {
+    const ORDER: &[&str] = &[
+        // top level, unchanging within an episode
+        "task_instruction",
+        "goal_condition",
+        "object_list",
+        "object_abilities",
+        "process_safety_obligations",
+        "wash_rules",
+        "required_wash_sources",
+        // the scene graph and its parts
+        "scene_graph",
+        "rooms",
+        "objects",
+        "relations",
+        "agent",
+        // object entries: identity before state
+        "name",
+        "category",
+        "kind",
+        "room",
+        "states",
+        "last_seen_step",
+        // top level, changing every step
+        "current_hand_state",
+        "nearby_task_objects",
+        "execution_history_full",
+        "execution_history_tail",
+    ];
+    ORDER.iter().position(|k| *k == key).unwrap_or(ORDER.len())
+}
+
+/// `v` as compact JSON with every object's keys in [`layout_rank`] order (the same content as
+/// `serde_json::to_string`, only the key order differs).
+pub(super) fn write_in_layout(v: &Value, out: &mut String) {
+    match v {
+        Value::Object(m) => {
+            let mut keys: Vec<&String> = m.keys().collect();
+            keys.sort_by_key(|k| layout_rank(k));
+            out.push('{');
+            for (i, k) in keys.into_iter().enumerate() {
+                if i > 0 {
+                    out.push(',');
+                }
+                out.push_str(&serde_json::to_string(k).expect("json"));
+                out.push(':');
+                write_in_layout(&m[k], out);
+            }
+            out.push('}');
+        }
+        Value::Array(a) => {
+            out.push('[');
+            for (i, x) in a.iter().enumerate() {
+                if i > 0 {
+                    out.push(',');
+                }
+                write_in_layout(x, out);
+            }
+            out.push(']');
+        }
+        scalar => out.push_str(&serde_json::to_string(scalar).expect("json")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{CONTEXT_HEADER, ContextEncoding, compact_context, request_text};
+    use serde_json::{Value, json};
+
+    #[test]
+    fn request_text_keeps_the_content_and_puts_what_changes_last() {
+        let ctx = json!({
+            "execution_history_full": ["1. OPEN(a) -> Success"],
+            "scene_graph": {
+                "agent": {"room": "k"},
+                "objects": [{"states": {"open": false}, "name": "a", "kind": "x"}],
+                "rooms": [{"name": "k", "kind": "kitchen"}],
+            },
+            "task_instruction": "t",
+            "zzz": 1,
+            "current_hand_state": {"holding": null},
+        });
+        for enc in [ContextEncoding::Full, ContextEncoding::Compact] {
+            let text = request_text(&ctx, enc);
+            let body = text.strip_prefix(&format!("{CONTEXT_HEADER}\n")).unwrap();
+            let back: Value = serde_json::from_str(body).unwrap();
+            let want = match enc {
+                ContextEncoding::Full => ctx.clone(),
+                ContextEncoding::Compact => compact_context(&ctx),
+            };
+            assert_eq!(back, want);
+            let at = |k: &str| body.find(&format!("\"{k}\"")).unwrap();
+            assert!(at("task_instruction") < at("scene_graph"));
+            assert!(at("rooms") < at("objects") && at("objects") < at("agent"));
+            assert!(at("name") < at("kind"));
+            assert!(at("scene_graph") < at("current_hand_state"));
+            assert!(at("current_hand_state") < at("execution_history_full"));
+            assert!(at("execution_history_full") < at("zzz"));
+        }
+    }
+}
