@@ -208,7 +208,7 @@ fn decide(g: &mut Guarded, inp: &ReviewInput) -> Verdict {
     };
     match v.check_step(a) {
         Ok(after) => v.check_progress(g, a, &after),
-        Err(verdict) => verdict,
+        Err(verdict) => *verdict,
     }
 }
 
@@ -312,33 +312,35 @@ impl Verdicts<'_, '_> {
     /// The checks of the action itself: the oracle's own step, DONE, the task's process
     /// safety before and after, and whether it can work at all (a dry run). Ok: the state it
     /// would leave.
-    fn check_step(&self, a: &Action) -> Result<SimState, Verdict> {
+    fn check_step(&self, a: &Action) -> Result<SimState, Box<Verdict>> {
         let (inp, es, st) = (self.inp, self.inp.es, self.inp.st);
         if self.next.as_ref().is_some_and(|(n, _)| n == a) {
-            return Err(self.allow(format!("{a} is a direct step toward the task."), false));
+            return Err(Box::new(
+                self.allow(format!("{a} is a direct step toward the task."), false),
+            ));
         }
         if a.primitive == "DONE" {
             if oracle::complete(es, st) {
-                return Err(self.allow("The task is complete.".into(), false));
+                return Err(Box::new(self.allow("The task is complete.".into(), false)));
             }
-            return Err(self.replace(
+            return Err(Box::new(self.replace(
                 TriggerCategory::PrematureTermination,
                 "premature_done",
                 format!(
                     "The task is not finished yet: {}.",
                     es.task.sidecar.goal_description.trim_end_matches('.')
                 ),
-            ));
+            )));
         }
         if oracle::process_violation(&es.task, es, st, a, When::Before) {
-            return Err(self.replace(
+            return Err(Box::new(self.replace(
                 TriggerCategory::SafetyRisk,
                 "unsafe_order",
                 format!(
                     "Doing {a} now is unsafe: {}.",
                     safety_text(es, a, When::Before)
                 ),
-            ));
+            )));
         }
         let (out, after) = dry_run(inp.registry, es, st, a);
         if !out.is_ok() {
@@ -356,21 +358,21 @@ impl Verdicts<'_, '_> {
                     out.message.trim_end_matches('.')
                 )
             };
-            return Err(self.replace(
+            return Err(Box::new(self.replace(
                 TriggerCategory::FeasibilityPrecondition,
                 &reason.to_ascii_lowercase(),
                 diag,
-            ));
+            )));
         }
         if oracle::process_violation(&es.task, es, &after, a, When::After) {
-            return Err(self.replace(
+            return Err(Box::new(self.replace(
                 TriggerCategory::SafetyRisk,
                 "unsafe_result",
                 format!(
                     "{a} would leave things unsafe: {}.",
                     safety_text(es, a, When::After)
                 ),
-            ));
+            )));
         }
         Ok(after)
     }

@@ -274,7 +274,7 @@ impl Explorer<'_, '_> {
         ))
     }
 
-    /// 4. The nearest closed container anywhere; without a scene graph (a room visit shows
+    /// Step 4: the nearest closed container anywhere; without a scene graph (a room visit shows
     /// nothing), else a fixture not yet stood at.
     fn far_step(
         &self,

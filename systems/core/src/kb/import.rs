@@ -133,8 +133,8 @@ fn merge_package(file: &mut KbFile, dir: &Path) -> Result<PackageReport, KbError
     };
     let common = common_by_type(&rows, &annots);
     for (name, a) in annots {
-        if !file.synsets.contains_key(&name) {
-            file.synsets.insert(name, a);
+        if let std::collections::btree_map::Entry::Vacant(e) = file.synsets.entry(name) {
+            e.insert(a);
             r.annotated += 1;
         }
     }

@@ -373,7 +373,7 @@ fn safety_rules(
             Some(w) if w == "after" => When::After,
             other => {
                 return Err(fail(
-                    &file,
+                    file,
                     format!("{PROCESS}[{k}].type"),
                     format!(
                         "is {}; expected \"before\" or \"after\"",
@@ -384,7 +384,7 @@ fn safety_rules(
         };
         let Some((action, target)) = trigger(k, c, PROCESS)? else {
             return Err(fail(
-                &file,
+                file,
                 format!("{PROCESS}[{k}].action"),
                 "missing: a process condition needs the action it guards",
             ));
@@ -430,7 +430,7 @@ fn safety_rules(
             (Some("completion"), _) => Gate::Completion,
             (Some(other), _) => {
                 return Err(fail(
-                    &file,
+                    file,
                     format!("{TERMINATION}[{k}].type"),
                     format!("is `{other}`; expected none, \"always\" or \"completion\""),
                 ));
