@@ -110,8 +110,9 @@ fn a_substance_where_an_object_is_needed_is_an_invalid_action() {
     let mut s = Sim::task("clean_coffee_table");
     for (name, arity) in SPEC {
         for pos in 0..arity {
-            // SPREAD's first argument may name the substance itself.
-            if name == "SPREAD" && pos == 0 {
+            // SPREAD's first argument may name the substance itself, and WAIT_FOR_COOKED may
+            // wait on a substance cooking in its vessel (IS-Bench's semantics).
+            if (name == "SPREAD" || name == "WAIT_FOR_COOKED") && pos == 0 {
                 continue;
             }
             let mut args = vec!["coffee_table.n.01_1"; arity];

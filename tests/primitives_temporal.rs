@@ -193,11 +193,17 @@ fn wait_for_cooked_without_an_active_heat_source_is_a_precondition_failure() {
 }
 
 #[test]
-fn wait_for_cooked_of_a_non_cookable_is_an_affordance_failure() {
+fn wait_for_cooked_of_a_cooking_tool_waits_for_what_it_holds() {
+    // IS-Bench's golden plans wait on the pan: the pan itself is not cookable, what it holds is.
     let mut s = chicken_in_pan();
     s.ok("TOGGLE_ON(stove.n.01_1)");
     let out = s.run("WAIT_FOR_COOKED(frying_pan.n.01_1)");
-    assert_fail(&out, Reason::Affordance, &[PAN, "not cookable"]);
+    assert_eq!(out.status, Status::Success, "{}", out.message);
+    assert!(out.message.contains(PAN), "{}", out.message);
+    assert!(
+        s.has(CHICKEN, flags::COOKED),
+        "the chicken in the pan is cooked"
+    );
 }
 
 #[test]

@@ -665,7 +665,8 @@ fn read<'v>(
             }
         }
     }
-    let complete = cut.is_none() && c.saw_footer;
+    // The closing magic (8 bytes) must follow the footer too: a file cut inside it is cut.
+    let complete = cut.is_none() && c.saw_footer && len >= valid + 8;
     if !opts.tolerant {
         if let Some(why) = cut {
             return Err(RecordError::format(
@@ -675,6 +676,12 @@ fn read<'v>(
         }
         if !c.saw_footer {
             return Err(RecordError::format(path, "not a complete log: no footer"));
+        }
+        if !complete {
+            return Err(RecordError::format(
+                path,
+                "not a complete log: cut inside the closing magic bytes",
+            ));
         }
         if let Some(n) = c.statistics
             && n != c.out.messages

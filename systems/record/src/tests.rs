@@ -572,7 +572,12 @@ fn truncation_anywhere_after_a_finished_episode_keeps_it() {
             Err(_) if cut < 8 + 9 + 29 => continue,
             Err(e) => panic!("cut at {cut}: {e}"),
         };
-        assert!(log.truncated, "cut at {cut}");
+        assert!(
+            log.truncated,
+            "cut at {cut} of {}: {:?}",
+            bytes.len(),
+            log.damage
+        );
         let got = log.episodes.len();
         assert!(
             got == must || (got == must + 1 && cut > sizes[..must].last().copied().unwrap_or(0)),
