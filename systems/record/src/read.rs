@@ -535,8 +535,7 @@ fn decode_chunk(body: &[u8], limit: u64) -> Result<Vec<Record<'static>>, mcap::M
     let limit = usize::try_from(limit)
         .unwrap_or(usize::MAX)
         .max(stream.len());
-    // The chunk's CRC is checked before any record inside is handed out: a flipped bit in a
-    // chunk (which zstd alone may not notice) makes the whole chunk the damage.
+    // The CRC is checked before any record is handed out (zstd alone misses some flips).
     let mut reader = LinearReader::new_with_options(
         LinearReaderOptions::default()
             .with_skip_start_magic(true)
@@ -563,12 +562,9 @@ fn decode_chunk(body: &[u8], limit: u64) -> Result<Vec<Record<'static>>, mcap::M
     Ok(out)
 }
 
-/// The records of the chunk at byte `at` (its raw record body `raw`, `compressed` bytes of
-/// data declaring `uncompressed`), or why the chunk is damaged. The decompressor allocates the
-/// declared size up front, so a damaged header must not make it allocate more than any real
-/// chunk of the file needs; the whole chunk is decoded (and its CRC checked) before any of it
-/// is used, so a damaged chunk is the cut, never half an episode. Every record inside is
-/// bounded by the same limit.
+/// The records of the chunk at byte `at` (raw record body `raw`), or why it is damaged. The
+/// declared size is bounded before decompressing, and the whole chunk is decoded and its CRC
+/// checked before any of it is used: a damaged chunk is the cut, never half an episode.
 fn chunk_records(
     uncompressed: u64,
     compressed: usize,
