@@ -20,6 +20,13 @@ pub(crate) fn spec_of(
     log: &dynaplan_record::LogContents,
     path: &Path,
 ) -> Result<runner::RunSpec, JobError> {
+    if log.meta.is_null() {
+        return Err(JobError::Input(format!(
+            "{}: no run description (no dynaplan.run metadata): not a dynaplan log, or cut \
+             before its first records",
+            path.display()
+        )));
+    }
     serde_json::from_value(log.meta.clone()).map_err(|e| {
         JobError::Input(format!(
             "{}: the log's dynaplan.run metadata is not a run description ({e})",
@@ -193,4 +200,16 @@ pub fn logged_results(log: &dynaplan_record::LogContents) -> Vec<EpisodeResult> 
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_log_without_a_run_description_says_so() {
+        let log = dynaplan_record::LogContents::default();
+        let e = super::spec_of(&log, std::path::Path::new("x.mcap"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("x.mcap: no run description"), "{e}");
+    }
 }
