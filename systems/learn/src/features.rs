@@ -36,19 +36,25 @@ pub const MAX_TOKENS: usize = 1024;
 
 /// Whether a context is within [`MAX_OBJECTS`] and [`MAX_TOKENS`]; the reason when not.
 pub fn check_bounds(ctx: &Value) -> Result<(), String> {
+    encode_bounded(ctx).map(|_| ())
+}
+
+/// [`encode`], refusing a context over [`MAX_OBJECTS`] (before encoding) or [`MAX_TOKENS`].
+pub fn encode_bounded(ctx: &Value) -> Result<Encoded, String> {
     let n = ctx["object_list"].as_array().map_or(0, Vec::len);
     if n > MAX_OBJECTS {
         return Err(format!(
             "the context lists {n} objects in `object_list`; DynaPlanner-small accepts at most {MAX_OBJECTS}"
         ));
     }
-    let t = encode(ctx).tokens.len();
+    let e = encode(ctx);
+    let t = e.tokens.len();
     if t > MAX_TOKENS {
         return Err(format!(
             "the context encodes to {t} tokens; DynaPlanner-small accepts at most {MAX_TOKENS}"
         ));
     }
-    Ok(())
+    Ok(e)
 }
 
 /// Token kinds (embedding rows).

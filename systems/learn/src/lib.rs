@@ -32,4 +32,7 @@ pub enum LearnError {
     Io { path: String, message: String },
     #[error("model: {0}")]
     Model(String),
+    /// A context over the model's size bounds (`features::MAX_OBJECTS`, `MAX_TOKENS`).
+    #[error("{0}")]
+    TooLarge(String),
 }

@@ -479,8 +479,7 @@ impl Policy {
 
     /// Choose the next action for one context.
     pub fn decide(&self, ctx: &serde_json::Value) -> Result<Decision, LearnError> {
-        features::check_bounds(ctx).map_err(LearnError::Input)?;
-        let enc = features::encode(ctx);
+        let enc = features::encode_bounded(ctx).map_err(LearnError::TooLarge)?;
         let batch = Batch::new(&[&enc], &self.index)?;
         let e = encode(&self.params, &self.cfg, &batch).map_err(tensor_err)?;
         let logits = prim_logits(&self.params, &e)

@@ -121,9 +121,6 @@ async fn chat(State(s): State<Arc<Served>>, body: axum::body::Body) -> Response 
             "the user message holds no context JSON object".into(),
         );
     };
-    if let Err(e) = crate::features::check_bounds(&ctx) {
-        return error(StatusCode::UNPROCESSABLE_ENTITY, e);
-    }
     let Ok(_turn) = s.inflight.acquire().await else {
         return error(StatusCode::SERVICE_UNAVAILABLE, "server closing".into());
     };
@@ -131,6 +128,9 @@ async fn chat(State(s): State<Arc<Served>>, body: axum::body::Body) -> Response 
     let reply = tokio::task::spawn_blocking(move || policy.reply_to_context(&ctx)).await;
     let content = match reply {
         Ok(Ok(c)) => c,
+        Ok(Err(e @ crate::LearnError::TooLarge(_))) => {
+            return error(StatusCode::UNPROCESSABLE_ENTITY, e.to_string());
+        }
         Ok(Err(e)) => return error(StatusCode::BAD_REQUEST, e.to_string()),
         Err(e) => return error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
     };
