@@ -22,6 +22,7 @@
 //! a search ended ([`SearchOutcome`]). Also the distance-to-goal used by metrics.
 
 mod cache;
+mod derived;
 mod expand;
 mod focused;
 pub mod heuristic;

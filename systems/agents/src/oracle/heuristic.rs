@@ -204,11 +204,15 @@ impl GoalModel {
             Some(Binding::Obj(o)) => Some(*o),
             _ => None,
         };
+        let sub_idx = |i: usize| match es.bindings.get(i) {
+            Some(Binding::Substance(s)) => Some(*s),
+            _ => None,
+        };
         let sub_name = |i: usize| match es.bindings.get(i) {
             Some(Binding::Substance(s)) => Some(es.substances[*s as usize].clone()),
             _ => None,
         };
-        let thermal = preds
+        let mut thermal = preds
             .iter()
             .any(|p| matches!(p.as_str(), "cooked" | "hot" | "frozen" | "burnt"));
         let slicing = preds
@@ -226,6 +230,13 @@ impl GoalModel {
                 // Sources and fillings of relevant substances.
                 if rel.contains(&b) {
                     rel.insert(a);
+                }
+            }
+            // A substance that comes into being by cooking needs its raw form and the heat.
+            for x in rel.iter().filter_map(|&i| sub_idx(i)).collect::<Vec<_>>() {
+                if let Some((from, _)) = super::derived::cooked_from(es, x) {
+                    thermal = true;
+                    rel.extend((0..es.bindings.len()).filter(|&j| sub_idx(j) == Some(from)));
                 }
             }
             let subs: BTreeSet<String> = rel.iter().filter_map(|&i| sub_name(i)).collect();
@@ -466,6 +477,18 @@ fn cost(
             }
             if f.holds(pred, &buf[..n]) == want {
                 return 0;
+            }
+            if want {
+                let mut idx = [0usize; 8];
+                for (k, a) in buf[..n].iter().enumerate() {
+                    idx[k] = match a {
+                        Arg::Obj(i) => *i,
+                        Arg::Word(_) => usize::MAX,
+                    };
+                }
+                if let Some(c) = super::derived::literal(pred, &idx[..n], es, st) {
+                    return c;
+                }
             }
             let obj = |k: usize| match buf.get(k).filter(|_| k < n) {
                 Some(Arg::Obj(i)) => match es.bindings.get(*i) {

@@ -49,10 +49,20 @@ impl Primitive for WaitForCooked {
     );
     justify!(|_x, _y| "the change takes time and nothing else is needed meanwhile".into());
     fn candidates(&self, ex: &Exec<'_>, pool: &[Target], out: &mut Vec<Vec<Target>>) {
+        // Cookable objects not cooked yet, and vessels holding a substance that cooks into
+        // another (water into boiling water).
+        let raw = ex
+            .es
+            .transitions
+            .cook
+            .iter()
+            .fold(0u16, |m, &(from, _, _)| m | (1 << from));
         unary(
             out,
             objs_where(ex, pool, |o| {
-                ex.es.objs[o as usize].abilities.cookable && !ex.st.st(o).has(flags::COOKED)
+                let s = ex.st.st(o);
+                (ex.es.objs[o as usize].abilities.cookable && !s.has(flags::COOKED))
+                    || (s.contains | s.filled) & raw != 0
             }),
         );
     }
