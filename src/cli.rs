@@ -512,8 +512,9 @@ pub(crate) enum ListWhat {
 #[derive(Subcommand)]
 pub(crate) enum KbCmd {
     /// Import synset abilities from one or more `bddl` packages into the project's asset file:
-    /// each package's annotated synsets, the synsets.csv rows its annotations lack, and its
-    /// object categories (category_mapping.csv). A later package adds only what the earlier
+    /// each package's annotated synsets, the synsets.csv rows its annotations lack, its
+    /// object categories (category_mapping.csv) and the recipes of its transition map
+    /// (mixing, machines, cooking in a container). A later package adds only what the earlier
     /// ones lack (e.g. IS-Bench's own bddl copy after bddl==3.6.0); what each added is printed.
     Import {
         /// A `bddl` package folder (contains generated_data/); repeatable, merged in order.

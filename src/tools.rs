@@ -71,9 +71,10 @@ pub(crate) fn dispatch(cmd: Cmd) -> Result<()> {
                 println!("{}", r.line());
             }
             println!(
-                "imported {} synsets and {} object categories into {}",
+                "imported {} synsets, {} object categories and {} recipes into {}",
                 file.synsets.len(),
                 file.categories.len(),
+                file.recipes.len(),
                 out.display()
             );
             Ok(())

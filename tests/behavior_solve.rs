@@ -129,3 +129,30 @@ fn same_seed_same_outcomes() {
     assert_eq!(a.activities.len(), 12);
     assert_eq!(key(&a), key(&b));
 }
+
+#[test]
+fn recipes_make_what_no_single_transition_can() {
+    let Some(dir) = activities_or_skip("recipes_make_what_no_single_transition_can") else {
+        return;
+    };
+    let lib = dynaplan::load_library(&dynaplan::default_assets()).unwrap();
+    let reg = registry();
+    // Drip coffee (a machine: beans and water in the coffee maker, switched on) and lemonade
+    // (mixing: water, sugar and lemon juice in the pitcher, a wooden spoon put in or on it):
+    // recipes of the knowledge base (kb/synsets.json `recipes`, from bddl's transition map).
+    // Without them `real drip_coffee` / `real lemonade` can never hold. Lemonade's 23-step
+    // plan takes about 150,000 nodes.
+    let opts = SolveOptions {
+        only: vec!["make_coffee".into(), "make_lemonade".into()],
+        limits: SearchLimits {
+            max_depth: 30,
+            max_nodes: 250_000,
+        },
+        ..Default::default()
+    };
+    let report = solve(&lib, &reg, &dir, &opts, |_| {}).unwrap();
+    assert_eq!(report.activities.len(), 2, "{:?}", report.activities);
+    for r in &report.activities {
+        assert!(r.grounded && r.solved, "{r:?}");
+    }
+}

@@ -12,7 +12,9 @@ use std::path::Path;
 use std::sync::Arc;
 
 mod import;
+mod recipes;
 pub use import::{PackageReport, import_bddl_kb, import_bddl_kbs};
+pub use recipes::{Recipe, RecipeKind, import_recipes};
 
 /// Cook temperature used when the knowledge base gives none.
 pub const DEFAULT_COOK_C: f32 = 70.0;
@@ -177,6 +179,10 @@ pub struct KbFile {
     /// resolves to that synset's abilities and keeps its own name.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub categories: BTreeMap<String, String>,
+    /// Multi-input transition rules (mixing, machines, cooking in a container), from the
+    /// packages' transition map ([`Recipe`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub recipes: Vec<Recipe>,
 }
 
 /// Decoded knowledge base, shared by all episodes.
@@ -184,6 +190,7 @@ pub struct KbFile {
 pub struct KnowledgeBase {
     synsets: BTreeMap<String, Arc<Abilities>>,
     categories: BTreeMap<String, String>,
+    recipes: Arc<Vec<Recipe>>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -340,6 +347,7 @@ impl KnowledgeBase {
         Self {
             synsets,
             categories: file.categories.clone(),
+            recipes: Arc::new(file.recipes.clone()),
         }
     }
 
@@ -373,6 +381,11 @@ impl KnowledgeBase {
         let category = category_of(name)?;
         let s = self.categories.get(category)?;
         self.synsets.contains_key(s).then_some(s.as_str())
+    }
+
+    /// The recipes (multi-input transition rules) of the knowledge base.
+    pub fn recipes(&self) -> &[Recipe] {
+        &self.recipes
     }
 
     pub fn len(&self) -> usize {

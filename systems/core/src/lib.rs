@@ -29,6 +29,7 @@ pub mod model;
 pub mod nav;
 pub mod place;
 pub mod primitive;
+pub mod recipe;
 pub mod rng;
 pub mod robot;
 pub mod schedule;

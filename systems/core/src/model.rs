@@ -84,6 +84,8 @@ pub struct Transitions {
     pub slice: Vec<(ObjId, Vec<ObjId>)>,
     /// `(object, substance)`: cutting the object dices it into the substance.
     pub dice: Vec<(ObjId, u8)>,
+    /// The knowledge base's recipes among this episode's objects ([`crate::recipe`]).
+    pub recipes: Vec<crate::recipe::EpRecipe>,
 }
 
 impl Transitions {
@@ -138,6 +140,7 @@ impl Transitions {
                 t.dice.push((o, d));
             }
         }
+        t.recipes = crate::recipe::bind(kb, objs, substances, future_objs);
         t
     }
 
@@ -146,5 +149,6 @@ impl Transitions {
             && self.melt.is_empty()
             && self.slice.is_empty()
             && self.dice.is_empty()
+            && self.recipes.is_empty()
     }
 }

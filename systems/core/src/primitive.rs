@@ -243,8 +243,14 @@ impl PrimitiveRegistry {
                 }
             }
         }
-        let out = p.execute(ex, &args);
+        let mut out = p.execute(ex, &args);
         crate::thermal::advance(ex.st, ex.es, out.ticks);
+        if !ex.es.transitions.recipes.is_empty() {
+            let made = crate::recipe::apply(ex.st, ex.es);
+            if !made.is_empty() {
+                out.message = format!("{}; {}", out.message, made.join("; "));
+            }
+        }
         out
     }
 }

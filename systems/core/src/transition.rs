@@ -18,7 +18,7 @@ fn vessel(st: &SimState, es: &EpisodeStatic, o: ObjId) -> Option<ObjId> {
 }
 
 /// Take `o` out of the world.
-fn consume(st: &mut SimState, o: ObjId) {
+pub(crate) fn consume(st: &mut SimState, o: ObjId) {
     if st.robot.held == Some(o) {
         st.robot.held = None;
     }

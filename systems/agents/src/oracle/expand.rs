@@ -6,8 +6,8 @@ use super::*;
 /// The search's successor function with its per-search scratch: every candidate of every
 /// primitive (but DONE) over a pool, executed symbolically from a state with the time it takes
 /// passing, that succeeds and breaks no process-safety condition, with its [`abstract_key`].
-/// Each successor is exactly what executing the primitive and [`dynaplan_core::thermal::advance`]
-/// give; the expander only computes it with less work: the root's geometry is copied where a
+/// Each successor is exactly what executing the primitive, [`dynaplan_core::thermal::advance`]
+/// and [`dynaplan_core::recipe::apply`] give (as [`PrimitiveRegistry::run`]); the expander only computes it with less work: the root's geometry is copied where a
 /// pose is unchanged (fixtures never move), a successor's supports and containers are derived
 /// from its parent's where few objects changed (see [`Relations::derive`]), the same relations
 /// serve the heat transfer and the key, and buffers are reused.
@@ -126,6 +126,12 @@ impl<'a> Expander<'a> {
                     {
                         self.rel.compute(es, next, Some(&self.georef));
                     }
+                }
+                // What a recipe makes after the step, as `PrimitiveRegistry::run` does.
+                if !es.transitions.recipes.is_empty()
+                    && !dynaplan_core::recipe::apply(next, es).is_empty()
+                {
+                    self.rel.compute(es, next, Some(&self.georef));
                 }
                 if violates(&es.task, es, next, p.name(), first, When::After) {
                     continue;

@@ -9,7 +9,8 @@
 //!   that object type carries in the same package (`nonSubstance`, `dustyable`, ... for a
 //!   rigid body; `substance`, `physicalSubstance` for a granular one);
 //! - every row of `category_mapping.csv` (`top_cabinet` → `cabinet.n.01`) whose synset is
-//!   known by then.
+//!   known by then;
+//! - the recipes of `transition_map/tm_jsons/` (see [`super::Recipe`]) not already read.
 
 use super::{KbError, KbFile};
 use serde::Serialize;
@@ -36,6 +37,8 @@ pub struct PackageReport {
     pub categories_known: usize,
     /// Categories whose synset no package read so far defines (left out).
     pub categories_unresolved: Vec<String>,
+    /// Recipes added from the transition map (`transition_map/tm_jsons/`).
+    pub recipes: usize,
 }
 
 impl PackageReport {
@@ -43,7 +46,7 @@ impl PackageReport {
     pub fn line(&self) -> String {
         format!(
             "{}{}: {} synset(s) from the annotations, {} from synsets.csv rows{}, {} object \
-             categor(ies) ({} already mapped, {} naming no known synset)",
+             categor(ies) ({} already mapped, {} naming no known synset), {} recipe(s)",
             self.generated_data.display(),
             self.version
                 .as_ref()
@@ -58,7 +61,8 @@ impl PackageReport {
             },
             self.categories,
             self.categories_known,
-            self.categories_unresolved.len()
+            self.categories_unresolved.len(),
+            self.recipes
         )
     }
 }
@@ -81,6 +85,7 @@ pub fn import_bddl_kbs(dirs: &[PathBuf]) -> Result<(KbFile, Vec<PackageReport>),
         license: LICENSE.into(),
         synsets: BTreeMap::new(),
         categories: BTreeMap::new(),
+        recipes: vec![],
     };
     let mut reports = vec![];
     let mut sources = vec![];
@@ -94,8 +99,8 @@ pub fn import_bddl_kbs(dirs: &[PathBuf]) -> Result<(KbFile, Vec<PackageReport>),
     }
     file.provenance = format!(
         "Imported by `dynaplan kb import` from the generated data of {} \
-         (propagated_annots_params.json, synsets.csv rows it lacks, category_mapping.csv; \
-         BEHAVIOR-1K knowledge base).",
+         (propagated_annots_params.json, synsets.csv rows it lacks, category_mapping.csv, \
+         the recipes of transition_map/tm_jsons; BEHAVIOR-1K knowledge base).",
         sources.join(", then ")
     );
     Ok((file, reports))
@@ -166,6 +171,16 @@ fn merge_package(file: &mut KbFile, dir: &Path) -> Result<PackageReport, KbError
             } else {
                 r.categories_unresolved.push(c.to_string());
             }
+        }
+    }
+    for recipe in super::import_recipes(dir)? {
+        let known = file
+            .recipes
+            .iter()
+            .any(|x| x.kind == recipe.kind && x.name == recipe.name);
+        if !known {
+            file.recipes.push(recipe);
+            r.recipes += 1;
         }
     }
     Ok(r)
