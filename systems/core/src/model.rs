@@ -84,8 +84,26 @@ pub struct Transitions {
     pub slice: Vec<(ObjId, Vec<ObjId>)>,
     /// `(object, substance)`: cutting the object dices it into the substance.
     pub dice: Vec<(ObjId, u8)>,
-    /// The knowledge base's recipes among this episode's objects ([`crate::recipe`]).
-    pub recipes: Vec<crate::recipe::EpRecipe>,
+    /// The knowledge base's recipes among this episode's objects (bound and fired by
+    /// `crate::recipe`; grounding fills them in).
+    pub recipes: Vec<EpRecipe>,
+}
+
+/// One recipe of an episode (see `crate::recipe`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EpRecipe {
+    pub name: String,
+    pub kind: crate::kb::RecipeKind,
+    /// Input substances (bits of the episode's substance table).
+    pub subs_in: u16,
+    /// Input objects: the episode's objects of each input synset, with how many it takes.
+    pub objs_in: Vec<(Vec<ObjId>, u32)>,
+    /// Output substances.
+    pub subs_out: u16,
+    /// Output objects (future objects of the output synsets) that come into being.
+    pub objs_out: Vec<ObjId>,
+    /// Where it may happen: the machines or containers it names, or (empty) any vessel.
+    pub vessels: Vec<ObjId>,
 }
 
 impl Transitions {
@@ -140,7 +158,6 @@ impl Transitions {
                 t.dice.push((o, d));
             }
         }
-        t.recipes = crate::recipe::bind(kb, objs, substances, future_objs);
         t
     }
 

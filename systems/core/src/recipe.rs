@@ -10,25 +10,9 @@
 //! output objects come into being inside it (cooked, for heat_cook).
 
 use crate::kb::{DEFAULT_COOK_C, KnowledgeBase, RecipeKind};
+pub use crate::model::EpRecipe;
 use crate::model::{EpisodeStatic, ObjKind, ObjStatic};
 use crate::state::{HOT_C, ObjId, SimState, flags};
-
-/// One recipe of an episode.
-#[derive(Clone, Debug, PartialEq)]
-pub struct EpRecipe {
-    pub name: String,
-    pub kind: RecipeKind,
-    /// Input substances (bits of the episode's substance table).
-    pub subs_in: u16,
-    /// Input objects: the episode's objects of each input synset, with how many it takes.
-    pub objs_in: Vec<(Vec<ObjId>, u32)>,
-    /// Output substances.
-    pub subs_out: u16,
-    /// Output objects (future objects of the output synsets) that come into being.
-    pub objs_out: Vec<ObjId>,
-    /// Where it may happen: the machines or containers it names, or (empty) any vessel.
-    pub vessels: Vec<ObjId>,
-}
 
 fn synset_is(kb: &KnowledgeBase, o: &ObjStatic, synset: &str) -> bool {
     o.synset == synset || kb.resolve(&o.synset) == Some(synset)

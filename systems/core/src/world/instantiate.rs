@@ -392,13 +392,14 @@ fn assemble(
             _ => None,
         })
         .collect();
-    let transitions = crate::transition::Transitions::build(
+    let mut transitions = crate::transition::Transitions::build(
         &lib.kb,
         &objs,
         &bound.bindings,
         &bound.substances,
         &future_objs,
     );
+    transitions.recipes = crate::recipe::bind(&lib.kb, &objs, &bound.substances, &future_objs);
     let walls = scene_walls(scene);
     let by_name = objs
         .iter()
