@@ -90,36 +90,30 @@ async fn read_body(s: &Served, body: axum::body::Body) -> Result<axum::body::Byt
     }
 }
 
+/// The context JSON of a chat-completions request body (the last user message's context), or
+/// what is wrong with the body (answered with 400).
+pub fn request_context(body: &[u8]) -> Result<Value, String> {
+    let req: Value = serde_json::from_slice(body).map_err(|e| format!("body is not JSON: {e}"))?;
+    if req["stream"].as_bool() == Some(true) {
+        return Err("stream: true is not supported by this server".into());
+    }
+    let user = req["messages"]
+        .as_array()
+        .and_then(|m| m.iter().rev().find(|t| t["role"] == "user"))
+        .ok_or("`messages` has no user message")?;
+    let text = content_text(&user["content"]);
+    crate::data::context_from_text(&text)
+        .ok_or_else(|| "the user message holds no context JSON object".into())
+}
+
 async fn chat(State(s): State<Arc<Served>>, body: axum::body::Body) -> Response {
     let body = match read_body(&s, body).await {
         Ok(b) => b,
         Err(r) => return r,
     };
-    let req: Value = match serde_json::from_slice(&body) {
-        Ok(v) => v,
-        Err(e) => return error(StatusCode::BAD_REQUEST, format!("body is not JSON: {e}")),
-    };
-    if req["stream"].as_bool() == Some(true) {
-        return error(
-            StatusCode::BAD_REQUEST,
-            "stream: true is not supported by this server".into(),
-        );
-    }
-    let Some(user) = req["messages"]
-        .as_array()
-        .and_then(|m| m.iter().rev().find(|t| t["role"] == "user"))
-    else {
-        return error(
-            StatusCode::BAD_REQUEST,
-            "`messages` has no user message".into(),
-        );
-    };
-    let text = content_text(&user["content"]);
-    let Some(ctx) = crate::data::context_from_text(&text) else {
-        return error(
-            StatusCode::BAD_REQUEST,
-            "the user message holds no context JSON object".into(),
-        );
+    let ctx = match request_context(&body) {
+        Ok(c) => c,
+        Err(m) => return error(StatusCode::BAD_REQUEST, m),
     };
     let Ok(_turn) = s.inflight.acquire().await else {
         return error(StatusCode::SERVICE_UNAVAILABLE, "server closing".into());
