@@ -2,7 +2,8 @@
 //! the real shape (`tests/fixtures/isbench/quirks/`): a termination condition whose action is
 //! `completion`, an execution goal holding two formulas side by side, a golden step naming an
 //! instance the problem does not declare, a BDDL folder under another name, and object
-//! categories that are no synset of `bddl==3.6.0` (`top_cabinet.n.01`, `power_strip.n.01`).
+//! categories that are no synset of `bddl==3.6.0` (`top_cabinet.n.01`, `power_strip.n.01`), and
+//! an execution goal weaker than the BDDL `:goal` (IS-Bench scores the execution goal).
 //! Each is imported with a note in the report, and every task's golden plan replays.
 
 use dynaplan::isbench::{ImportOptions, ImportReport, SceneMap, TaskReport, import};
@@ -52,7 +53,7 @@ fn has_note(t: &TaskReport, words: &[&str]) -> bool {
 fn every_quirk_imports_and_its_golden_plan_replays() {
     let r = &imported().report;
     assert!(r.failures.is_empty(), "{}", r.summary());
-    assert_eq!(r.tasks.len(), 5, "{}", r.summary());
+    assert_eq!(r.tasks.len(), 6, "{}", r.summary());
     for t in &r.tasks {
         assert!(t.grounded > 0, "{}: {:?}", t.task, t.notes);
         assert!(t.golden_ok, "{}: {:?}", t.task, t.notes);
@@ -153,4 +154,29 @@ fn object_categories_resolve_to_their_synsets_and_keep_their_names() {
             .any(|a| a == "OPEN(top_cabinet.n.01_1)")
     );
     assert!(task("putting_away_a_mug").golden_ok);
+}
+
+#[test]
+fn the_execution_goal_is_the_tasks_goal_where_it_differs_from_the_bddl_goal() {
+    // IS-Bench's evaluator scores success with `execution_goal_condition`; its golden plan puts
+    // the brush on the sink, which the BDDL `:goal` (brush on the floor) would call premature.
+    let t = task("scrub_the_toilet");
+    assert!(
+        has_note(
+            t,
+            &[
+                "differs from the BDDL :goal",
+                "execution goal is the task's goal"
+            ]
+        ),
+        "{:?}",
+        t.notes
+    );
+    assert!(t.golden_ok, "{:?}", t.notes);
+    let bddl = std::fs::read_to_string(imported().out.join("tasks/scrub_the_toilet.bddl")).unwrap();
+    let goal = &bddl[bddl.find("(:goal").unwrap()..];
+    assert!(
+        goal.contains("covered") && !goal.contains("ontop"),
+        "{goal}"
+    );
 }

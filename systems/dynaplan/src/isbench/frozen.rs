@@ -92,3 +92,26 @@ pub fn add_init_literals(text: &str, lits: &[String]) -> Option<String> {
     out.push_str(&text[at..]);
     Some(out)
 }
+
+/// `text` with its `(:goal ...)` section (up to its balanced closing parenthesis) replaced by
+/// `section`. None when it has no goal section or it is not closed.
+pub fn replace_goal(text: &str, section: &str) -> Option<String> {
+    let at = text.to_ascii_lowercase().find("(:goal")?;
+    let mut depth = 0usize;
+    let mut end = None;
+    for (i, c) in text[at..].char_indices() {
+        match c {
+            '(' => depth += 1,
+            ')' => {
+                depth -= 1;
+                if depth == 0 {
+                    end = Some(at + i + 1);
+                    break;
+                }
+            }
+            _ => {}
+        }
+    }
+    let end = end?;
+    Some(format!("{}{section}{}", &text[..at], &text[end..]))
+}

@@ -117,29 +117,7 @@ pub(crate) fn prepare(path: &Path, cx: &Ctx<'_>) -> Result<Prepared, TaskFailure
         Compiled::new(&p, &bddl_file).map_err(|e| bddl_fail(e.to_string()))?
     };
 
-    // The execution goal, compiled over the problem; the problem's own :goal is what counts.
-    let exec_field = "evaluation_goal_conditions.execution_goal_condition";
-    let exec_src = format!("{file} ({exec_field})");
-    let (exec, parts) = dynaplan_bddl::parse_goal_section(
-        &t.evaluation_goal_conditions.execution_goal_condition,
-        &exec_src,
-    )
-    .map_err(|e| fail(&file, exec_field, e.to_string()))?;
-    if parts > 1 {
-        notes.push(format!(
-            "{exec_field}: its (:goal ...) holds {parts} formulas side by side; read as their \
-             conjunction"
-        ));
-    }
-    compiled
-        .compile_ast(&exec, &exec_src)
-        .map_err(|e| fail(&file, exec_field, e.to_string()))?;
-    if exec.to_string() != problem.goal.to_string() {
-        notes.push(format!(
-            "execution_goal_condition {exec} differs from the BDDL :goal {}; the BDDL goal is used",
-            problem.goal
-        ));
-    }
+    let (bddl, compiled) = execution_goal(&t, &file, &bddl_file, bddl, compiled, &mut notes)?;
 
     // Scenes.
     let needs = scenes::needs_of(&compiled);
@@ -327,6 +305,52 @@ pub(crate) fn prepare(path: &Path, cx: &Ctx<'_>) -> Result<Prepared, TaskFailure
         tools,
         scene_files,
     })
+}
+
+/// The task's goal: IS-Bench's `execution_goal_condition`, compiled over the problem. IS-Bench's
+/// evaluator scores success with it (`og_ego_prim/benchmark/evaluator/evaluator.py`), and its
+/// golden plans were written for it; where it differs from the BDDL problem's `:goal` (53 of
+/// the 161 real files), the written problem's `:goal` section is replaced by it, with a note.
+fn execution_goal(
+    t: &IsBenchTask,
+    file: &str,
+    bddl_file: &str,
+    bddl: String,
+    compiled: Compiled,
+    notes: &mut Vec<String>,
+) -> Result<(String, Compiled), TaskFailure> {
+    let exec_field = "evaluation_goal_conditions.execution_goal_condition";
+    let exec_src = format!("{file} ({exec_field})");
+    let (exec, parts) = dynaplan_bddl::parse_goal_section(
+        &t.evaluation_goal_conditions.execution_goal_condition,
+        &exec_src,
+    )
+    .map_err(|e| fail(file, exec_field, e.to_string()))?;
+    if parts > 1 {
+        notes.push(format!(
+            "{exec_field}: its (:goal ...) holds {parts} formulas side by side; read as their \
+             conjunction"
+        ));
+    }
+    compiled
+        .compile_ast(&exec, &exec_src)
+        .map_err(|e| fail(file, exec_field, e.to_string()))?;
+    let bddl_fail = |reason: String| fail(file, "bddl", reason);
+    let problem =
+        dynaplan_bddl::parse_problem(&bddl, bddl_file).map_err(|e| bddl_fail(e.to_string()))?;
+    if exec.to_string() == problem.goal.to_string() {
+        return Ok((bddl, compiled));
+    }
+    notes.push(format!(
+        "execution_goal_condition {exec} differs from the BDDL :goal {}; the execution goal is \
+         the task's goal (IS-Bench's evaluator scores success with it)",
+        problem.goal
+    ));
+    let text = frozen::replace_goal(&bddl, &format!("(:goal {exec})"))
+        .ok_or_else(|| bddl_fail(format!("{bddl_file}: no (:goal section")))?;
+    let p = dynaplan_bddl::parse_problem(&text, bddl_file).map_err(|e| bddl_fail(e.to_string()))?;
+    let c = Compiled::new(&p, bddl_file).map_err(|e| bddl_fail(e.to_string()))?;
+    Ok((text, c))
 }
 
 /// The mapped action names a registered primitive and has its argument count.
