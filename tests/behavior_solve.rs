@@ -137,13 +137,21 @@ fn recipes_make_what_no_single_transition_can() {
     };
     let lib = dynaplan::load_library(&dynaplan::default_assets()).unwrap();
     let reg = registry();
-    // Drip coffee (a machine: beans and water in the coffee maker, switched on) and lemonade
-    // (mixing: water, sugar and lemon juice in the pitcher, a wooden spoon put in or on it):
-    // recipes of the knowledge base (kb/synsets.json `recipes`, from bddl's transition map).
-    // Without them `real drip_coffee` / `real lemonade` can never hold. Lemonade's 23-step
-    // plan takes about 150,000 nodes.
+    // One activity per recipe kind of the knowledge base (kb/synsets.json `recipes`, from
+    // bddl's transition map): drip coffee (a machine: beans and water in the coffee maker,
+    // switched on), lemonade (mixing: water, sugar and lemon juice in the pitcher, a wooden
+    // spoon put in or on it), brine (heat-cook: water and salt in the stockpot, heated) and
+    // chickpeas (water-cook: chickpeas in boiling water). Without them what each goal wants
+    // real can never hold. Lemonade's 23-step plan takes about 150,000 nodes.
     let opts = SolveOptions {
-        only: vec!["make_coffee".into(), "make_lemonade".into()],
+        only: [
+            "make_coffee",
+            "make_lemonade",
+            "make_a_basic_brine",
+            "cook_chickpeas",
+        ]
+        .map(String::from)
+        .to_vec(),
         limits: SearchLimits {
             max_depth: 30,
             max_nodes: 250_000,
@@ -151,7 +159,7 @@ fn recipes_make_what_no_single_transition_can() {
         ..Default::default()
     };
     let report = solve(&lib, &reg, &dir, &opts, |_| {}).unwrap();
-    assert_eq!(report.activities.len(), 2, "{:?}", report.activities);
+    assert_eq!(report.activities.len(), 4, "{:?}", report.activities);
     for r in &report.activities {
         assert!(r.grounded && r.solved, "{r:?}");
     }
