@@ -1,8 +1,10 @@
 //! Argument groups shared by several commands, their value parsers and the run configuration
 //! they build.
 
+use crate::plugins::KindParser;
 use anyhow::{Result, bail};
 use dynaplan::default_assets;
+use dynaplan::kinds::{KindSpec, Role};
 use dynaplan::runner::{self, PlannerKind, RunConfig};
 use dynaplan_core::prelude::ExecMode;
 use dynaplan_core::variant::SceneVariation;
@@ -188,10 +190,11 @@ endpoint_args!(GuardEndpoint, "guard-", "guard_", "Guard model");
 
 #[derive(clap::Args, Clone)]
 pub(crate) struct PlannerArgs {
-    /// Planner: oracle (privileged search), belief (context only), openai (chat model),
-    /// model:DIR (a checkpoint of `dynaplan train`, in-process). Default: oracle for run, belief for synthesize and eval.
-    #[arg(long)]
-    pub(crate) planner: Option<String>,
+    /// Planner kind: oracle (privileged search), belief (context only), openai (chat model),
+    /// model:DIR (a checkpoint of `dynaplan train`, in-process), or a kind a plugin registers
+    /// (run with that --plugin). Default: oracle for run, belief for synthesize and eval.
+    #[arg(long, value_parser = KindParser(Role::Planner))]
+    pub(crate) planner: Option<KindSpec>,
     /// belief: rate of random actions (0..1). Default: 0 (synthesize: 0.3).
     #[arg(long)]
     pub(crate) noise: Option<f32>,
@@ -251,8 +254,11 @@ impl PlannerArgs {
     }
 
     pub(crate) fn planner_or(&self, default: &str, default_noise: f32) -> Result<PlannerKind> {
-        let name = self.planner.as_deref().unwrap_or(default);
-        Ok(match name {
+        let spec = self
+            .planner
+            .clone()
+            .unwrap_or_else(|| KindSpec::new(default, serde_json::Value::Null));
+        Ok(match spec.name.as_str() {
             "oracle" => PlannerKind::Oracle,
             "belief" => {
                 let noise = self.noise.unwrap_or(default_noise);
@@ -270,19 +276,23 @@ impl PlannerArgs {
                 c.images = self.image_mode();
                 PlannerKind::OpenAi(Box::new(c))
             }
-            m if m.starts_with("model:") => {
-                let dir = PathBuf::from(&m["model:".len()..]);
+            "model" => {
+                let PlannerKind::Model { dir } =
+                    PlannerKind::from_spec(&spec).map_err(anyhow::Error::msg)?
+                else {
+                    unreachable!("the model kind reads as a model planner")
+                };
                 if !dir.join("model.safetensors").is_file() {
                     bail!(
-                        "--planner {m}: {} has no model.safetensors (train one with `dynaplan train`)",
+                        "--planner model:{}: {} has no model.safetensors (train one with `dynaplan train`)",
+                        dir.display(),
                         dir.display()
                     );
                 }
                 PlannerKind::Model { dir }
             }
-            other => {
-                bail!("unknown planner `{other}` (available: oracle, belief, openai, model:DIR)")
-            }
+            // The value parser let through only registered names: the rest are plugins'.
+            _ => PlannerKind::Plugin(spec),
         })
     }
 
@@ -379,35 +389,27 @@ pub(crate) struct JobArgs {
     pub(crate) plugins: PluginArgs,
 }
 
-/// Who chooses the perturbations (`--perturber`).
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) enum PerturberChoice {
-    /// Budgeted and seeded.
-    Sampler,
-    /// A chat model picks from the applicable candidates; the sampler is its fallback.
-    Openai,
-}
-
 /// Who chooses the perturbations at each budget slot.
 #[derive(clap::Args, Clone)]
 pub(crate) struct PerturberArgs {
-    /// sampler (budgeted, seeded) or openai (a chat model picks from the applicable
-    /// candidates; the sampler is its fallback).
-    #[arg(long, value_enum, default_value_t = PerturberChoice::Sampler)]
-    pub(crate) perturber: PerturberChoice,
+    /// Perturber kind: sampler (budgeted, seeded), openai (a chat model picks from the
+    /// applicable candidates; the sampler is its fallback), or a kind a plugin registers.
+    #[arg(long, value_parser = KindParser(Role::Perturber), default_value = "sampler")]
+    pub(crate) perturber: KindSpec,
     #[command(flatten)]
     pub(crate) endpoint: PerturberEndpoint,
 }
 
 impl PerturberArgs {
-    pub(crate) fn perturber(&self) -> Result<Option<Box<dynaplan_llm::ClientConfig>>> {
-        Ok(match self.perturber {
-            PerturberChoice::Sampler => None,
-            PerturberChoice::Openai => {
+    pub(crate) fn perturber(&self) -> Result<Option<runner::PerturberKind>> {
+        Ok(match self.perturber.name.as_str() {
+            "sampler" => None,
+            "openai" => {
                 let mut c = self.endpoint.client("--perturber openai")?;
                 c.constrain = dynaplan_llm::Constrain::Json;
-                Some(Box::new(c))
+                Some(runner::PerturberKind::OpenAi(Box::new(c)))
             }
+            _ => Some(runner::PerturberKind::Plugin(self.perturber.clone())),
         })
     }
 }
@@ -448,37 +450,33 @@ impl VariantArgs {
 }
 
 /// Guard flags of `synthesize`.
-/// The guard backend (`--guard`).
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) enum GuardChoice {
-    /// The privileged built-in review.
-    Builtin,
-    /// A chat model, with the built-in review as fallback.
-    Openai,
-    /// No review: the planner's own proposals are the targets (the component ablation).
-    None,
-}
-
 #[derive(clap::Args, Clone)]
 pub(crate) struct GuardArgs {
-    /// Guard backend: builtin (privileged review), openai (chat model; built-in fallback) or
-    /// none (no review: the planner's own proposals are the targets; the component ablation).
-    #[arg(long, value_enum, default_value_t = GuardChoice::Builtin)]
-    pub(crate) guard: GuardChoice,
+    /// Guard backend: builtin (privileged review), openai (chat model; built-in fallback),
+    /// none (no review: the planner's own proposals are the targets; the component ablation),
+    /// or a backend a plugin registers. Default: builtin for synthesize, none for run.
+    #[arg(long, value_parser = KindParser(Role::Guard))]
+    pub(crate) guard: Option<KindSpec>,
     #[command(flatten)]
     pub(crate) endpoint: GuardEndpoint,
 }
 
 impl GuardArgs {
-    pub(crate) fn guard(&self) -> Result<Option<runner::GuardKind>> {
-        Ok(Some(match self.guard {
-            GuardChoice::None => return Ok(None),
-            GuardChoice::Builtin => runner::GuardKind::Builtin,
-            GuardChoice::Openai => {
+    /// The guard `--guard` names (`default` without the flag).
+    pub(crate) fn guard_or(&self, default: &str) -> Result<Option<runner::GuardKind>> {
+        let spec = self
+            .guard
+            .clone()
+            .unwrap_or_else(|| KindSpec::new(default, serde_json::Value::Null));
+        Ok(Some(match spec.name.as_str() {
+            "none" => return Ok(None),
+            "builtin" => runner::GuardKind::Builtin,
+            "openai" => {
                 let mut c = self.endpoint.client("--guard openai")?;
                 c.constrain = dynaplan_llm::Constrain::Json;
                 runner::GuardKind::OpenAi(Box::new(c))
             }
+            _ => runner::GuardKind::Plugin(spec),
         }))
     }
 }
@@ -548,7 +546,7 @@ pub(crate) fn job_config(
         only: dynaplan::jobs::shard_indices(episodes, shard),
         perturber: match &perturb {
             Some(_) => job.perturber.perturber()?,
-            None if job.perturber.perturber != PerturberChoice::Sampler => {
+            None if job.perturber.perturber.name != "sampler" => {
                 bail!("--perturber needs perturbations (not --no-perturb / stage 1)")
             }
             None => None,

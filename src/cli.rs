@@ -57,6 +57,9 @@ pub(crate) enum Cmd {
         force: bool,
         #[command(flatten)]
         variants: VariantArgs,
+        // --guard (default none here; synthesize reviews with builtin).
+        #[command(flatten)]
+        guard: GuardArgs,
         #[command(flatten)]
         common: Common,
         #[command(flatten)]
@@ -507,6 +510,9 @@ pub(crate) enum ListWhat {
     Perturbations,
     /// The plugins --plugin accepts: name, what they add.
     Plugins,
+    /// The kinds --planner, --guard and --perturber accept: flag, name, the plugin that
+    /// registers it (- built in), what it does.
+    Kinds,
 }
 
 #[derive(Subcommand)]

@@ -235,6 +235,7 @@ fn run(cmd: Cmd) -> Result<()> {
         out,
         force,
         variants,
+        guard,
         common,
         plugins,
     } = cmd
@@ -244,9 +245,11 @@ fn run(cmd: Cmd) -> Result<()> {
     let memory = planner.memory();
     let variation = variants.variation(SceneVariation::default())?;
     let planner = planner.planner()?;
+    let guard = guard.guard_or("none")?;
     let lib = load_library(&assets(&common))?;
     let cfg = RunConfig {
         planner,
+        guard,
         memory,
         save_contexts,
         episodes,
@@ -309,7 +312,7 @@ fn synthesize(
         job.force,
         job.resume,
     )?;
-    let guard = guard.guard()?;
+    let guard = guard.guard_or("builtin")?;
     let mut cfg = dynaplan::jobs::synthesis_config(
         base,
         stage,

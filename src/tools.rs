@@ -197,8 +197,21 @@ fn list(what: ListWhat, common: Common, plugins: PluginArgs) -> Result<()> {
                 println!("{}\t{}", e.name, e.about);
             }
         }
+        ListWhat::Kinds => list_kinds(),
     }
     Ok(())
+}
+
+/// `list kinds`: role, name, the plugin that registers it (`-` built in), what it does.
+fn list_kinds() {
+    use dynaplan::kinds::Role;
+    let cat = crate::plugins::catalogue();
+    for role in [Role::Planner, Role::Guard, Role::Perturber] {
+        for k in cat.kinds(role) {
+            let from = cat.kind_plugin(role, k.name).map_or("-", |e| e.name);
+            println!("{}\t{}\t{from}\t{}", role.flag(), k.usage(), k.about);
+        }
+    }
 }
 
 /// `scene`: a template, one of its seeded variants, or a scene synthesized from a BDDL

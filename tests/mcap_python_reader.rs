@@ -394,7 +394,9 @@ fn red_agent_and_llm_guard_channels_validate_in_python() {
         seed: 4,
         mode: dynaplan_core::prelude::ExecMode::Symbolic,
         perturb: Some(dynaplan_perturb::PerturbConfig::default()),
-        perturber: Some(Box::new(client(&red.base_url()))),
+        perturber: Some(dynaplan::runner::PerturberKind::OpenAi(Box::new(client(
+            &red.base_url(),
+        )))),
         guard: Some(dynaplan::runner::GuardKind::OpenAi(Box::new(client(
             &guard.base_url(),
         )))),

@@ -53,7 +53,9 @@ fn perturbed_run_with(
         combos: Some(combos),
         seed,
         perturb: Some(perturb),
-        perturber: red.map(|s| Box::new(support::client(&s.base_url()))),
+        perturber: red.map(|s| {
+            dynaplan::runner::PerturberKind::OpenAi(Box::new(support::client(&s.base_url())))
+        }),
         record: log.map(|p| p.to_path_buf()),
         ..Default::default()
     };

@@ -21,6 +21,7 @@
 //! ```
 
 use crate::jobs::JobError;
+use crate::kinds::{BUILTIN, KindEntry, Kinds, Role};
 use crate::runner::AppSetup;
 use bevy_app::{App, Plugin};
 
@@ -33,6 +34,8 @@ pub struct PluginEntry {
     pub about: &'static str,
     /// Adds the plugin to an app.
     pub add: fn(&mut App),
+    /// The planner, guard and perturber kinds the plugin registers ([`crate::kinds`]).
+    pub kinds: &'static [KindEntry],
 }
 
 impl PluginEntry {
@@ -44,7 +47,14 @@ impl PluginEntry {
             add: |app| {
                 app.add_plugins(P::default());
             },
+            kinds: &[],
         }
+    }
+
+    /// This entry, registering `kinds` (`--planner NAME` etc. accept them; a run of one calls
+    /// its `install`).
+    pub fn with_kinds(self, kinds: &'static [KindEntry]) -> Self {
+        Self { kinds, ..self }
     }
 }
 
@@ -85,9 +95,28 @@ impl PluginCatalogue {
         self.entries.iter().find(|e| e.name == name)
     }
 
-    /// The app setup that adds the named plugins, in the order given (duplicates once).
+    /// The kinds of `role` a run can name: the built-in ones, then the plugins' (in catalogue
+    /// order).
+    pub fn kinds(&self, role: Role) -> Vec<KindEntry> {
+        BUILTIN
+            .iter()
+            .chain(self.entries.iter().flat_map(|e| e.kinds))
+            .filter(|k| k.role == role)
+            .copied()
+            .collect()
+    }
+
+    /// The catalogue entry whose plugin registers the kind `name` of `role`.
+    pub fn kind_plugin(&self, role: Role, name: &str) -> Option<&PluginEntry> {
+        self.entries
+            .iter()
+            .find(|e| e.kinds.iter().any(|k| k.role == role && k.name == name))
+    }
+
+    /// The app setup that adds the named plugins, in the order given (duplicates once), and
+    /// registers their kinds in the app's [`Kinds`].
     pub fn setup(&self, names: &[String]) -> Result<AppSetup, JobError> {
-        let mut adds: Vec<fn(&mut App)> = Vec::new();
+        let mut adds: Vec<(fn(&mut App), &'static [KindEntry])> = Vec::new();
         let mut seen: Vec<&str> = Vec::new();
         for n in names {
             let Some(e) = self.get(n) else {
@@ -103,15 +132,20 @@ impl PluginCatalogue {
             };
             if !seen.contains(&e.name) {
                 seen.push(e.name);
-                adds.push(e.add);
+                adds.push((e.add, e.kinds));
             }
         }
         if adds.is_empty() {
             return Ok(AppSetup::default());
         }
         Ok(AppSetup::new(move |app| {
-            for add in &adds {
+            for (add, kinds) in &adds {
                 add(app);
+                if !kinds.is_empty() {
+                    app.world_mut()
+                        .get_resource_or_insert_with(Kinds::default)
+                        .register(kinds);
+                }
             }
         })
         .named(seen.iter().map(|s| s.to_string()).collect()))

@@ -38,7 +38,6 @@ pub struct EnvWorld {
     combos: Vec<usize>,
     app: App,
     pool: rayon::ThreadPool,
-    types: dynaplan_perturb::PerturbationRegistry,
     slots: Vec<Slot>,
     raw_images: bool,
 }
@@ -72,20 +71,18 @@ impl EnvWorld {
             name: agent.to_string(),
             hook: Some(hook),
         };
-        let (mut app, _) = runner::run_app(&cfg)?;
+        let (mut app, _) = runner::run_app(&lib, &cfg)?;
         app.init_resource::<ExternalAnswers>();
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(cfg.threads.max(1))
             .build()
             .expect("thread pool");
-        let types = runner::perturbation_types(&app);
         Ok(Self {
             lib,
             cfg,
             combos,
             app,
             pool,
-            types,
             slots: vec![Slot::default(); num_envs],
             raw_images,
         })
@@ -166,8 +163,7 @@ impl EnvWorld {
                 es: &spawn.data,
             },
         );
-        let rl = runner::ref_len(&self.lib, &spawn);
-        let e = runner::attach_episode(&mut self.app, &self.cfg, &self.types, spawn, rl);
+        let e = dynaplan_core::episode::spawn_episode(self.app.world_mut(), spawn);
         if self.raw_images {
             self.app
                 .world_mut()

@@ -34,6 +34,8 @@
 //! ```
 
 pub mod alloc;
+pub mod app;
+pub mod assembly;
 pub mod behavior;
 pub mod bench;
 pub mod catalogue;
@@ -42,7 +44,9 @@ pub mod experiment;
 pub mod gym;
 pub mod isbench;
 pub mod jobs;
+pub mod kinds;
 pub mod reach;
+pub mod run_config;
 pub mod runner;
 pub mod sft;
 pub mod sft_check;

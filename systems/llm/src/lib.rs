@@ -33,7 +33,7 @@ pub use config::{
 };
 pub use extract::{ExtractError, extract_json_object, reasoning_block};
 pub use outcome::{AgentFault, ChatOutcome, ChatReply, FINISH_LENGTH, FaultKind, RequestCounts};
-pub use pool::{LlmPool, Ticket};
+pub use pool::{LlmPool, PoolInner, Ticket};
 pub use request::{
     ChatRequest, ImagePng, JsonSchema, SchemaForm, Wire, request_body, request_body_with,
 };

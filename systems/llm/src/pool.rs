@@ -14,7 +14,7 @@ use crate::request::ChatRequest;
 /// Worker threads of the pool's runtime (network I/O only; the work is waiting).
 const WORKER_THREADS: usize = 2;
 
-/// Handle for one submitted request; redeem it with [`LlmPool::try_take`] on
+/// Handle for one submitted request; redeem it with [`PoolInner::try_take`] on
 /// the pool that issued it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct Ticket {
@@ -88,9 +88,21 @@ impl Drop for CompletionGuard {
 /// returns at once, `try_take` polls without blocking, and `wait_any` lets an
 /// idle driver sleep until something completes.
 ///
-/// Owns a small multi-thread tokio runtime (2 worker threads). Dropping the
-/// pool cancels requests still in flight.
-pub struct LlmPool {
+/// Owns a small multi-thread tokio runtime (2 worker threads). A clone is another handle on
+/// the same pool (one runtime, one queue); dropping the last handle cancels requests still
+/// in flight.
+#[derive(Clone)]
+pub struct LlmPool(Arc<PoolInner>);
+
+impl std::ops::Deref for LlmPool {
+    type Target = PoolInner;
+    fn deref(&self) -> &PoolInner {
+        &self.0
+    }
+}
+
+/// The pool behind every [`LlmPool`] handle (its methods are the pool's).
+pub struct PoolInner {
     runtime: Option<tokio::runtime::Runtime>,
     client: Arc<LlmClient>,
     shared: Arc<Shared>,
@@ -111,6 +123,12 @@ impl std::fmt::Debug for LlmPool {
 impl LlmPool {
     /// Builds the client (reads the key, opens the cache) and starts the runtime.
     pub fn new(config: ClientConfig) -> Result<Self, LlmError> {
+        PoolInner::new(config).map(|p| Self(Arc::new(p)))
+    }
+}
+
+impl PoolInner {
+    fn new(config: ClientConfig) -> Result<Self, LlmError> {
         let client = LlmClient::new(config)?;
         let runtime = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(WORKER_THREADS)
@@ -268,7 +286,7 @@ impl LlmPool {
     }
 }
 
-impl Drop for LlmPool {
+impl Drop for PoolInner {
     fn drop(&mut self) {
         if let Some(rt) = self.runtime.take() {
             if tokio::runtime::Handle::try_current().is_ok() {
@@ -279,5 +297,24 @@ impl Drop for LlmPool {
                 rt.shutdown_timeout(Duration::from_secs(2));
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_clone_is_a_handle_on_the_same_pool() {
+        fn clone_of<T: Clone>(t: &T) -> T {
+            t.clone()
+        }
+        let p = LlmPool::new(ClientConfig::new("http://127.0.0.1:9/v1", "m")).unwrap();
+        let q = clone_of(&p);
+        assert!(Arc::ptr_eq(&p.0, &q.0));
+        drop(p);
+        // The remaining handle still owns the runtime and the queue.
+        assert_eq!(q.in_flight(), 0);
+        assert!(q.runtime.is_some());
     }
 }

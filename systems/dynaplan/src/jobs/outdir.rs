@@ -25,7 +25,9 @@ pub fn export_with(
 ) -> Result<String, JobError> {
     let log = read_any_log(path)?;
     let spec = spec_of(&log, path)?;
-    let mut cfg = spec.config();
+    let mut cfg = spec
+        .config()
+        .map_err(|e| JobError::Input(format!("{}: dynaplan.run: {e}", path.display())))?;
     cfg.setup = plugins.setup(&spec.plugins)?;
     let results = logged_results(&log);
     match (spec.command.as_str(), spec.stage) {

@@ -96,7 +96,9 @@ pub(crate) fn replay_log(
     plugins: &crate::PluginCatalogue,
 ) -> Result<ReplayReport, JobError> {
     let spec = spec_of(log, path)?;
-    let mut cfg = spec.config();
+    let mut cfg = spec
+        .config()
+        .map_err(|e| JobError::Input(format!("{}: dynaplan.run: {e}", path.display())))?;
     cfg.setup = plugins.setup(&spec.plugins)?;
     let model = match &cfg.planner {
         runner::PlannerKind::OpenAi(c) => Some(c.model.clone()),
@@ -109,12 +111,10 @@ pub(crate) fn replay_log(
             replies: Arc::new(log.replies.clone()),
         };
     }
-    if matches!(cfg.guard, Some(GuardKind::OpenAi(_))) {
-        cfg.guard_replay = Some(Arc::new(log.guard_replies.clone()));
-    }
-    if cfg.perturber.is_some() {
-        cfg.perturber_replay = Some(Arc::new(log.red_replies.clone()));
-    }
+    cfg.replayed = Some(runner::RecordedReplies {
+        guard: Arc::new(log.guard_replies.clone()),
+        red: Arc::new(log.red_replies.clone()),
+    });
     let finished: Vec<u64> = log.episodes.iter().map(|e| e.trajectory.episode).collect();
     if finished.is_empty() {
         return Err(JobError::Input(format!(

@@ -28,13 +28,39 @@ pub(crate) fn without_operational(v: &Value) -> Value {
     }
 }
 
+/// The run description with its kinds (planner, guard, perturber) in today's form, so a log
+/// written before kinds were registered (`open_ai`, a bare perturber client) compares equal.
+fn kinds_normalised(v: &Value) -> Value {
+    match serde_json::from_value::<runner::RunSpec>(v.clone()) {
+        Ok(spec) => {
+            let mut out = v.clone();
+            let now = serde_json::to_value(spec).expect("a run spec is JSON");
+            for k in ["planner", "guard", "perturber"] {
+                match now.get(k) {
+                    Some(x) => out[k] = x.clone(),
+                    None => {
+                        if let Some(m) = out.as_object_mut() {
+                            m.remove(k);
+                        }
+                    }
+                }
+            }
+            out
+        }
+        Err(_) => v.clone(),
+    }
+}
+
 /// Refuse to resume a log recorded with another run spec (seed, stage, planner, split...):
 /// its episodes would be mixed with episodes of this configuration. Lists what differs.
 pub fn check_resume_spec(log_meta: &Value, now: &Value, log: &Path) -> Result<(), JobError> {
     if log_meta.is_null() || now.is_null() {
         return Ok(());
     }
-    let (a, b) = (without_operational(log_meta), without_operational(now));
+    let (a, b) = (
+        without_operational(&kinds_normalised(log_meta)),
+        without_operational(&kinds_normalised(now)),
+    );
     if a == b {
         return Ok(());
     }

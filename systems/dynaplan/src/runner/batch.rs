@@ -41,15 +41,15 @@ impl Batch {
     }
 
     /// Spawn episodes until `batch` are alive or none is left. An episode that cannot be
-    /// grounded is recorded and reported like any finished one, and the run goes on.
-    #[allow(clippy::too_many_arguments)]
+    /// grounded is recorded and reported like any finished one, and the run goes on. A
+    /// spawned episode gets the run's components from the kit's observer
+    /// ([`crate::assembly`]).
     pub(super) fn spawn(
         &mut self,
         app: &mut App,
         lib: &Library,
         cfg: &RunConfig,
         combos: &[usize],
-        types: &dynaplan_perturb::PerturbationRegistry,
         pool: &rayon::ThreadPool,
         on_done: &mut impl FnMut(&EpisodeResult),
     ) {
@@ -71,8 +71,7 @@ impl Batch {
             self.next += 1;
             match self.prepared.pop_front().expect("prepared above") {
                 Ok(spawn) => {
-                    let rl = ref_len(lib, &spawn);
-                    attach_episode(app, cfg, types, spawn, rl);
+                    spawn_episode(app.world_mut(), spawn);
                     self.live += 1;
                 }
                 Err(err) => {

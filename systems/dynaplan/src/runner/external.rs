@@ -5,41 +5,6 @@ use super::*;
 use dynaplan_agents::context::PlannerContext;
 use dynaplan_agents::external::{Answer, ExternalAnswers};
 
-/// One episode waiting for an external decision.
-#[derive(Clone, Copy)]
-pub struct ExternalRequest<'a> {
-    pub episode: u64,
-    /// Steps taken so far (the answer decides step `step + 1`).
-    pub step: u32,
-    /// The context the planner is given (JSON and PNG images, exactly as a chat model gets).
-    pub context: &'a PlannerContext,
-}
-
-/// The function behind an `external` planner: one answer per request, in request order.
-pub type ExternalFn = dyn Fn(&[ExternalRequest]) -> Vec<Answer> + Send + Sync;
-
-/// A shareable [`ExternalFn`].
-#[derive(Clone)]
-pub struct ExternalHook(pub Arc<ExternalFn>);
-
-impl ExternalHook {
-    pub fn new(f: impl Fn(&[ExternalRequest]) -> Vec<Answer> + Send + Sync + 'static) -> Self {
-        Self(Arc::new(f))
-    }
-}
-
-impl std::fmt::Debug for ExternalHook {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("ExternalHook(..)")
-    }
-}
-
-impl PartialEq for ExternalHook {
-    fn eq(&self, other: &Self) -> bool {
-        Arc::ptr_eq(&self.0, &other.0)
-    }
-}
-
 /// Answer every episode waiting for an external decision with one call of `hook`, in episode
 /// order. Missing answers (a hook that returned fewer) are faults of those episodes.
 pub fn serve_external(world: &mut World, hook: &ExternalHook) {

@@ -2,19 +2,12 @@
 
 use super::*;
 
-/// The pools of the agent servers a run used, by role.
+/// The pools of the agent servers a run used, by role (handles put there by the assembly).
 pub(crate) fn agent_pools(world: &World) -> Vec<(&'static str, &dynaplan_llm::LlmPool)> {
-    let mut v = vec![];
-    if let Some(b) = world.get_resource::<OpenAiBackend>() {
-        v.push(("planner", &b.pool));
-    }
-    if let Some(g) = world.get_resource::<dynaplan_guard::llm::GuardLlm>() {
-        v.push(("guard", &g.pool));
-    }
-    if let Some(r) = world.get_resource::<dynaplan_perturb::red::RedAgent>() {
-        v.push(("perturber", &r.pool));
-    }
-    v
+    world
+        .get_resource::<crate::assembly::AgentPools>()
+        .map(|p| p.0.iter().map(|a| (a.role, &a.pool)).collect())
+        .unwrap_or_default()
 }
 
 /// One line per agent server the run used (stderr): requests and mean prompt tokens.
@@ -60,35 +53,30 @@ pub(crate) fn check_agent_auth(world: &World) -> Result<(), RunError> {
 }
 
 /// When every live episode waits on an agent server, sleep until a reply arrives instead of
-/// spinning.
+/// spinning (on each pool some episode waits on, a share of 50 ms).
 pub(crate) fn wait_for_agents(app: &mut App) {
+    const WAITING: [Phase; 3] = [Phase::Waiting, Phase::Reviewing, Phase::Perturbing];
     let world = app.world_mut();
     let mut q = world.query::<&Episode>();
-    let (mut waiting, mut reviewing, mut perturbing, mut other) = (false, false, false, false);
+    let mut waiting = [false; 3];
     for e in q.iter(world) {
-        match e.phase {
-            Phase::Waiting => waiting = true,
-            Phase::Reviewing => reviewing = true,
-            Phase::Perturbing => perturbing = true,
-            _ => other = true,
+        match WAITING.iter().position(|p| *p == e.phase) {
+            Some(i) => waiting[i] = true,
+            None => return,
         }
     }
-    let kinds = [waiting, reviewing, perturbing]
-        .iter()
-        .filter(|&&b| b)
-        .count();
-    if other || kinds == 0 {
+    let kinds = waiting.iter().filter(|&&b| b).count();
+    if kinds == 0 {
         return;
     }
     let d = std::time::Duration::from_millis(50 / kinds as u64);
-    if waiting && let Some(b) = world.get_resource::<OpenAiBackend>() {
-        b.pool.wait_any(d);
-    }
-    if reviewing && let Some(g) = world.get_resource::<dynaplan_guard::llm::GuardLlm>() {
-        g.pool.wait_any(d);
-    }
-    if perturbing && let Some(r) = world.get_resource::<dynaplan_perturb::red::RedAgent>() {
-        r.pool.wait_any(d);
+    let Some(pools) = world.get_resource::<crate::assembly::AgentPools>() else {
+        return;
+    };
+    for a in &pools.0 {
+        if WAITING.iter().zip(waiting).any(|(p, w)| w && *p == a.phase) {
+            a.pool.wait_any(d);
+        }
     }
 }
 

@@ -1,68 +1,27 @@
 //! Batch runner: spawns episodes into one world (at most `batch` alive at once), ticks the
 //! schedule until all end, and collects their trajectories in episode order.
 
-use crate::DynaplanPlugins;
-use bevy_app::{App, PluginGroup};
+use bevy_app::App;
 use bevy_ecs::prelude::*;
-use dynaplan_agents::OraclePlanner;
-use dynaplan_agents::belief::BeliefPlanner;
-use dynaplan_agents::context::{ContextLog, MemoryConfig, SavedContext};
-use dynaplan_agents::openai::{OpenAiBackend, OpenAiPlanner, planner_system_prompt};
+use dynaplan_agents::context::ContextLog;
 use dynaplan_core::assets::Library;
 use dynaplan_core::episode::{EpisodeSpawn, spawn_episode};
 use dynaplan_core::prelude::*;
 use dynaplan_core::rng::{Rng, stream};
 use dynaplan_core::variant::SceneVariation;
 use dynaplan_core::world::{GroundError, ground, ground_in};
-use serde::Serialize;
 use std::sync::Arc;
 
 mod batch;
-mod config;
 mod external;
 mod finish;
 mod setup;
+pub use crate::app::{AppSetup, SetupFn, build_app, build_app_with};
+pub use crate::run_config::*;
 use batch::Batch;
-pub use config::*;
 pub use external::*;
 pub use finish::*;
 pub(crate) use setup::*;
-
-/// The engine app with the default plugins, ready to be updated by hand.
-pub fn build_app(mode: ExecMode) -> App {
-    build_app_with(mode, |_| {})
-}
-
-/// Like [`build_app`], with `extra` adding plugins before the app is finished.
-pub fn build_app_with(mode: ExecMode, extra: impl FnOnce(&mut App)) -> App {
-    let mut app = App::new();
-    // A symbolic run has no rigid bodies: the physics plugin is left out, not skipped.
-    app.add_plugins(match mode {
-        ExecMode::Physical => DynaplanPlugins.build(),
-        ExecMode::Symbolic => DynaplanPlugins
-            .build()
-            .disable::<dynaplan_physics::PhysicsPlugin>(),
-    });
-    app.insert_resource(EngineConfig {
-        mode,
-        ..Default::default()
-    });
-    extra(&mut app);
-    app.finish();
-    app.cleanup();
-    // The stages are a chain, so the multi-threaded executor has nothing to overlap, and in
-    // the other schedules (First, PostUpdate, ...) it would only hand a few message and
-    // bookkeeping systems to the task pool each tick; parallel work happens inside systems
-    // (rayon), per episode.
-    for (_, s) in app
-        .world_mut()
-        .resource_mut::<bevy_ecs::schedule::Schedules>()
-        .iter_mut()
-    {
-        s.set_executor(bevy_ecs::schedule::SingleThreadedExecutor::new());
-    }
-    app
-}
 
 /// Episode `i` of a run: which combination and the grounded world (scene templates as
 /// authored).
@@ -150,11 +109,10 @@ pub fn run(
         .num_threads(cfg.threads.max(1))
         .build()
         .expect("thread pool");
-    let (mut app, hook) = run_app(cfg)?;
-    let types = perturbation_types(&app);
+    let (mut app, hook) = run_app(lib, cfg)?;
     let mut batch = Batch::new(cfg);
     loop {
-        batch.spawn(&mut app, lib, cfg, &combos, &types, &pool, &mut on_done);
+        batch.spawn(&mut app, lib, cfg, &combos, &pool, &mut on_done);
         if batch.live == 0 {
             break;
         }
@@ -178,6 +136,7 @@ pub fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use dynaplan_agents::OraclePlanner;
 
     #[test]
     fn symbolic_apps_leave_the_physics_plugin_out() {
