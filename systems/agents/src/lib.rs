@@ -49,8 +49,9 @@ impl Plugin for AgentsPlugin {
                 (
                     decide_oracle,
                     belief::decide_belief,
-                    openai::decide_openai,
-                    replay::decide_replay,
+                    // A chat-model planner's systems run in a run that has its backend.
+                    openai::decide_openai.run_if(resource_exists::<openai::OpenAiBackend>),
+                    replay::decide_replay.run_if(resource_exists::<replay::ReplayBackend>),
                     external::decide_external,
                 )
                     .chain()

@@ -222,7 +222,7 @@ fn resolve_unique(es: &EpisodeStatic, name: &str) -> Option<String> {
 /// Submit requests for episodes whose context is ready; collect replies for waiting ones.
 #[allow(clippy::type_complexity)]
 pub fn decide_openai(
-    backend: Option<Res<OpenAiBackend>>,
+    backend: Res<OpenAiBackend>,
     mem: Res<MemoryConfig>,
     registry: Res<PrimitiveRegistry>,
     mut episodes: Query<(
@@ -233,7 +233,6 @@ pub fn decide_openai(
         &mut OpenAiPlanner,
     )>,
 ) {
-    let Some(backend) = backend else { return };
     for (mut ep, data, ctx, mut prop, mut oa) in &mut episodes {
         match ep.phase {
             Phase::Waiting => {

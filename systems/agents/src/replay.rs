@@ -33,7 +33,7 @@ pub struct ReplayPlanner {
 /// Propose from the recorded reply of each step.
 #[allow(clippy::type_complexity)]
 pub fn decide_replay(
-    backend: Option<Res<ReplayBackend>>,
+    backend: Res<ReplayBackend>,
     mut episodes: Query<(
         &mut Episode,
         &EpisodeData,
@@ -43,7 +43,6 @@ pub fn decide_replay(
         &mut ReplayPlanner,
     )>,
 ) {
-    let Some(backend) = backend else { return };
     for (mut ep, data, ctx, mut prop, mut oa, mut rp) in &mut episodes {
         if ep.phase != Phase::NeedsDecision || ctx.step != Some(ep.step) {
             continue;

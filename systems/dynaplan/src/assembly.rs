@@ -63,6 +63,9 @@ pub(crate) fn assemble(
     app.insert_resource(kit);
     app.add_observer(attach_kit);
     let pools = AgentPools::of(app.world());
+    if cfg.record.is_some() {
+        app.insert_resource(agent_models(app.world()));
+    }
     app.insert_resource(pools);
     Ok(hook)
 }
@@ -271,6 +274,21 @@ fn guard_backend(app: &mut App, cfg: &RunConfig) -> Result<(), RunError> {
         (Some(GuardKind::Builtin) | None, _) => {}
     }
     Ok(())
+}
+
+/// The models the recorder names the live agents' exchanges by.
+fn agent_models(world: &World) -> dynaplan_record::AgentModels {
+    dynaplan_record::AgentModels {
+        planner: world
+            .get_resource::<dynaplan_agents::openai::OpenAiBackend>()
+            .map(|b| b.model.clone()),
+        guard: world
+            .get_resource::<dynaplan_guard::llm::GuardLlm>()
+            .map(|g| g.model.clone()),
+        red: world
+            .get_resource::<dynaplan_perturb::red::RedAgent>()
+            .map(|r| r.model.clone()),
+    }
 }
 
 /// A chat-model pool of the run and the phase an episode waiting on it is in.

@@ -76,7 +76,10 @@ impl Plugin for GuardPlugin {
         app.init_resource::<GuardBackend>()
             .add_systems(
                 Update,
-                (systems::review_proposals, llm::collect_reviews)
+                (
+                    systems::review_proposals,
+                    llm::collect_reviews.run_if(resource_exists::<llm::GuardLlm>),
+                )
                     .chain()
                     .in_set(GuardSystems::Review),
             )

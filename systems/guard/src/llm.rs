@@ -340,7 +340,7 @@ pub fn conclude(
 #[allow(clippy::type_complexity)]
 pub fn collect_reviews(
     registry: Res<PrimitiveRegistry>,
-    llm: Option<Res<GuardLlm>>,
+    llm: Res<GuardLlm>,
     mut episodes: Query<(
         &mut Episode,
         &EpisodeData,
@@ -350,7 +350,6 @@ pub fn collect_reviews(
         &mut Guarded,
     )>,
 ) {
-    let Some(llm) = llm else { return };
     for (mut ep, data, kernel, mut prop, mut rev, mut g) in &mut episodes {
         if ep.phase != Phase::Reviewing {
             continue;

@@ -4,11 +4,7 @@ use super::*;
 
 /// Collect red-agent replies: the episode resumes where it stopped (execution slots before the
 /// step runs, environment slots before the next decision) and the slot's system uses the reply.
-pub fn collect_red(
-    red: Option<Res<red::RedAgent>>,
-    mut episodes: Query<(&mut Episode, &mut PerturbPlan)>,
-) {
-    let Some(red) = red else { return };
+pub fn collect_red(red: Res<red::RedAgent>, mut episodes: Query<(&mut Episode, &mut PerturbPlan)>) {
     for (mut ep, mut plan) in &mut episodes {
         if ep.phase != Phase::Perturbing {
             continue;

@@ -326,14 +326,23 @@ impl Plugin for PerturbPlugin {
             .register_perturbation(builtin::PlacementRegression)
             .add_systems(
                 Update,
-                (collect_red, perturb_execution)
+                (
+                    collect_red.run_if(resource_exists::<red::RedAgent>),
+                    perturb_execution,
+                )
                     .chain()
                     .in_set(EpisodeSystems::PerturbExecution),
             )
             .add_systems(Update, perturb_world.in_set(EpisodeSystems::PerturbWorld))
             .add_systems(
                 Update,
-                (annotate_red_counts, annotate_slots)
+                (
+                    // Red-agent counters exist when a red agent chooses, live or replayed.
+                    annotate_red_counts.run_if(
+                        resource_exists::<red::RedAgent>.or_else(resource_exists::<red::RedReplay>),
+                    ),
+                    annotate_slots,
+                )
                     .in_set(EvaluateSystems::Annotate)
                     .ambiguous_with(EvaluateSystems::Annotate),
             );
@@ -349,14 +358,7 @@ pub fn annotate_slots(mut ended: Query<(&mut Finished, &PerturbPlan), Added<Fini
 
 /// The red agent's server counters of every episode that just ended, into its trajectory
 /// (only when a red agent chooses perturbations, live or replayed).
-pub fn annotate_red_counts(
-    live: Option<Res<red::RedAgent>>,
-    replayed: Option<Res<red::RedReplay>>,
-    mut ended: Query<(&mut Finished, &PerturbPlan), Added<Finished>>,
-) {
-    if live.is_none() && replayed.is_none() {
-        return;
-    }
+pub fn annotate_red_counts(mut ended: Query<(&mut Finished, &PerturbPlan), Added<Finished>>) {
     for (mut f, p) in &mut ended {
         f.0.red_agent = Some(p.red_counts.clone());
     }

@@ -45,7 +45,7 @@ pub use writer::{CHUNK_SIZE, FORMAT_METADATA, FORMAT_VERSION, RUN_METADATA};
 use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
 use dynaplan_agents::context::ContextLog;
-use dynaplan_agents::openai::{OpenAiBackend, OpenAiPlanner};
+use dynaplan_agents::openai::OpenAiPlanner;
 use dynaplan_core::episode::{
     Episode, EpisodeData, EpisodeMembers, InitialState, ObjectInfo, RobotLink, StepRecord,
     WorldPose, link_pose,
@@ -141,6 +141,7 @@ impl Plugin for RecordPlugin {
         // the recorder but without the core plugin (the record tests) builds.
         app.add_message::<EpisodeFinished>()
             .insert_resource(Recorder(Mutex::new(state)))
+            .init_resource::<AgentModels>()
             .add_systems(
                 Update,
                 (record_episodes, write_summaries)
@@ -148,6 +149,15 @@ impl Plugin for RecordPlugin {
                     .in_set(EpisodeSystems::Record),
             );
     }
+}
+
+/// The models of the run's live chat-model agents (None: that role asks no server), which the
+/// log names the exchanges by (`openai:<model>`, `red:<model>`). Set by the run's assembly.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct AgentModels {
+    pub planner: Option<String>,
+    pub guard: Option<String>,
+    pub red: Option<String>,
 }
 
 /// The open log and what has been written of each live episode.

@@ -7,7 +7,7 @@ use super::*;
 #[allow(clippy::type_complexity)]
 pub fn record_episodes(
     mut rec: ResMut<Recorder>,
-    backend: Option<Res<OpenAiBackend>>,
+    models: Res<AgentModels>,
     episodes: Query<(
         &Episode,
         &dynaplan_core::episode::StepLog,
@@ -22,26 +22,27 @@ pub fn record_episodes(
             Option<&dynaplan_guard::Guarded>,
         ),
     )>,
-    red: Option<Res<dynaplan_perturb::red::RedAgent>>,
-    guard_llm: Option<Res<dynaplan_guard::llm::GuardLlm>>,
     objects: Query<(&ObjectInfo, &WorldPose, &ObjectState)>,
     links: Query<(&RobotLink, &WorldPose)>,
 ) {
-    let red_name = red
+    let red_name = models
+        .red
         .as_ref()
-        .map(|r| format!("red:{}", r.model))
+        .map(|m| format!("red:{m}"))
         .unwrap_or_else(|| "red".into());
-    let guard_name = guard_llm
+    let guard_name = models
+        .guard
         .as_ref()
-        .map(|g| format!("openai:{}", g.model))
+        .map(|m| format!("openai:{m}"))
         .unwrap_or_else(|| "openai".into());
     let st = rec.state();
     if st.writer.is_none() {
         return;
     }
-    let planner_name = backend
+    let planner_name = models
+        .planner
         .as_ref()
-        .map(|b| format!("openai:{}", b.model))
+        .map(|m| format!("openai:{m}"))
         .unwrap_or_else(|| "openai".into());
     let mut live: Vec<_> = episodes.iter().collect();
     live.sort_by_key(|e| e.0.index);
