@@ -116,7 +116,7 @@ impl PluginCatalogue {
     /// The app setup that adds the named plugins, in the order given (duplicates once), and
     /// registers their kinds in the app's [`Kinds`].
     pub fn setup(&self, names: &[String]) -> Result<AppSetup, JobError> {
-        let mut adds: Vec<(fn(&mut App), &'static [KindEntry])> = Vec::new();
+        let mut adds: Vec<PluginEntry> = Vec::new();
         let mut seen: Vec<&str> = Vec::new();
         for n in names {
             let Some(e) = self.get(n) else {
@@ -132,19 +132,19 @@ impl PluginCatalogue {
             };
             if !seen.contains(&e.name) {
                 seen.push(e.name);
-                adds.push((e.add, e.kinds));
+                adds.push(*e);
             }
         }
         if adds.is_empty() {
             return Ok(AppSetup::default());
         }
         Ok(AppSetup::new(move |app| {
-            for (add, kinds) in &adds {
-                add(app);
-                if !kinds.is_empty() {
+            for e in &adds {
+                (e.add)(app);
+                if !e.kinds.is_empty() {
                     app.world_mut()
                         .get_resource_or_insert_with(Kinds::default)
-                        .register(kinds);
+                        .register(e.kinds);
                 }
             }
         })
