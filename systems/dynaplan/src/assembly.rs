@@ -249,24 +249,26 @@ fn perturber(app: &mut App, cfg: &RunConfig) -> Result<(), RunError> {
 fn guard_backend(app: &mut App, cfg: &RunConfig) -> Result<(), RunError> {
     match (&cfg.guard, &cfg.replayed) {
         (Some(GuardKind::OpenAi(c)), Some(r)) => {
-            app.insert_resource(dynaplan_guard::GuardBackend::OpenAi);
-            app.insert_resource(dynaplan_guard::llm::GuardReplay {
-                model: c.model.clone(),
-                replies: r.guard.clone(),
-            });
+            app.insert_resource(dynaplan_guard::GuardBackend::Replay(
+                dynaplan_guard::llm::GuardReplay {
+                    model: c.model.clone(),
+                    replies: r.guard.clone(),
+                },
+            ));
         }
         (Some(GuardKind::OpenAi(c)), None) => {
             let pool = dynaplan_llm::LlmPool::new((**c).clone())
                 .map_err(|e| RunError::Agent(e.to_string()))?;
-            app.insert_resource(dynaplan_guard::GuardBackend::OpenAi);
             let system_prompt = dynaplan_guard::llm::guard_system_prompt(
                 app.world().resource::<PrimitiveRegistry>(),
             );
-            app.insert_resource(dynaplan_guard::llm::GuardLlm {
-                pool,
-                model: c.model.clone(),
-                system_prompt,
-            });
+            app.insert_resource(dynaplan_guard::GuardBackend::OpenAi(
+                dynaplan_guard::llm::GuardLlm {
+                    pool,
+                    model: c.model.clone(),
+                    system_prompt,
+                },
+            ));
         }
         (Some(GuardKind::Plugin(spec)), _) => {
             Kinds::install(app, Role::Guard, spec).map_err(RunError::Agent)?;
@@ -283,7 +285,8 @@ fn agent_models(world: &World) -> dynaplan_record::AgentModels {
             .get_resource::<dynaplan_agents::openai::OpenAiBackend>()
             .map(|b| b.model.clone()),
         guard: world
-            .get_resource::<dynaplan_guard::llm::GuardLlm>()
+            .get_resource::<dynaplan_guard::GuardBackend>()
+            .and_then(|b| b.llm())
             .map(|g| g.model.clone()),
         red: world
             .get_resource::<dynaplan_perturb::red::RedAgent>()
@@ -317,7 +320,10 @@ impl AgentPools {
         if let Some(b) = world.get_resource::<dynaplan_agents::openai::OpenAiBackend>() {
             add("planner", Phase::Waiting, &b.pool);
         }
-        if let Some(g) = world.get_resource::<dynaplan_guard::llm::GuardLlm>() {
+        if let Some(g) = world
+            .get_resource::<dynaplan_guard::GuardBackend>()
+            .and_then(|b| b.llm())
+        {
             add("guard", Phase::Reviewing, &g.pool);
         }
         if let Some(r) = world.get_resource::<dynaplan_perturb::red::RedAgent>() {

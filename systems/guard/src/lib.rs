@@ -58,13 +58,31 @@ pub struct AgentCountsLite {
     pub cached: u32,
 }
 
-/// Which backend reviews proposals.
-#[derive(Resource, Clone, Debug, Default, PartialEq)]
+/// Which backend reviews proposals, with what it needs (the run's assembly sets it; the
+/// plugin starts with the built-in review).
+#[derive(Resource, Default)]
 pub enum GuardBackend {
     #[default]
     Builtin,
     /// A chat model; the built-in review is its fallback.
-    OpenAi,
+    OpenAi(llm::GuardLlm),
+    /// The chat model's recorded replies stand in for its server (replay).
+    Replay(llm::GuardReplay),
+}
+
+impl GuardBackend {
+    /// The live chat model, if it reviews.
+    pub fn llm(&self) -> Option<&llm::GuardLlm> {
+        match self {
+            Self::OpenAi(l) => Some(l),
+            _ => None,
+        }
+    }
+
+    /// Whether a chat model reviews (live or replayed).
+    pub fn is_chat_model(&self) -> bool {
+        !matches!(self, Self::Builtin)
+    }
 }
 
 /// Adds the review systems (after the planner contexts are saved).
@@ -78,7 +96,7 @@ impl Plugin for GuardPlugin {
                 Update,
                 (
                     systems::review_proposals,
-                    llm::collect_reviews.run_if(resource_exists::<llm::GuardLlm>),
+                    llm::collect_reviews.run_if(|b: Res<GuardBackend>| b.llm().is_some()),
                 )
                     .chain()
                     .in_set(GuardSystems::Review),
@@ -98,7 +116,7 @@ pub fn annotate_guard_counts(
     backend: Res<GuardBackend>,
     mut ended: Query<(&mut Finished, &Guarded), Added<Finished>>,
 ) {
-    if *backend != GuardBackend::OpenAi {
+    if !backend.is_chat_model() {
         return;
     }
     for (mut f, g) in &mut ended {

@@ -39,8 +39,7 @@ pub fn guard_system_prompt(registry: &PrimitiveRegistry) -> String {
     )
 }
 
-/// Shared client for the LLM guard.
-#[derive(Resource)]
+/// Shared client for the LLM guard ([`crate::GuardBackend::OpenAi`]).
 pub struct GuardLlm {
     pub pool: LlmPool,
     pub model: String,
@@ -253,8 +252,8 @@ pub fn parse_review(
 /// Recorded guard replies (text, cached) by (episode, step reviewed).
 pub type GuardReplies = std::collections::BTreeMap<(u64, u32), (String, bool)>;
 
-/// Replay: recorded guard replies stand in for the server.
-#[derive(Resource, Clone)]
+/// Replay: recorded guard replies stand in for the server ([`crate::GuardBackend::Replay`]).
+#[derive(Clone)]
 pub struct GuardReplay {
     pub model: String,
     pub replies: std::sync::Arc<GuardReplies>,
@@ -340,7 +339,7 @@ pub fn conclude(
 #[allow(clippy::type_complexity)]
 pub fn collect_reviews(
     registry: Res<PrimitiveRegistry>,
-    llm: Res<GuardLlm>,
+    backend: Res<crate::GuardBackend>,
     mut episodes: Query<(
         &mut Episode,
         &EpisodeData,
@@ -350,6 +349,7 @@ pub fn collect_reviews(
         &mut Guarded,
     )>,
 ) {
+    let Some(llm) = backend.llm() else { return };
     for (mut ep, data, kernel, mut prop, mut rev, mut g) in &mut episodes {
         if ep.phase != Phase::Reviewing {
             continue;

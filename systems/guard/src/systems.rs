@@ -18,8 +18,6 @@ type ObjQuery<'w, 's> =
 pub fn review_proposals(
     registry: Res<PrimitiveRegistry>,
     backend: Res<GuardBackend>,
-    llm: Option<Res<crate::llm::GuardLlm>>,
-    replay: Option<Res<crate::llm::GuardReplay>>,
     mut episodes: Query<(
         &mut Episode,
         &EpisodeData,
@@ -90,9 +88,7 @@ pub fn review_proposals(
         .collect();
     for ((ep, es, kernel, prop, rev, log, g, _), verdict) in work.iter_mut().zip(verdicts) {
         let k = &kernel.0;
-        if *backend == GuardBackend::OpenAi
-            && let Some(rp) = &replay
-        {
+        if let GuardBackend::Replay(rp) = &*backend {
             // Replay: the recorded reply of this review, concluded at once.
             let step = ep.step + 1;
             let (text, cached) = rp
@@ -124,9 +120,7 @@ pub fn review_proposals(
             );
             continue;
         }
-        if *backend == GuardBackend::OpenAi
-            && let Some(llm) = &llm
-        {
+        if let GuardBackend::OpenAi(llm) = &*backend {
             let p = prop.0.as_ref().expect("filtered");
             let ticket = crate::llm::submit(llm, es, k, p, &log.0, &verdict);
             g.pending = Some((ticket, verdict.review, verdict.replacement));
