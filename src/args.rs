@@ -259,7 +259,6 @@ impl PlannerArgs {
             .clone()
             .unwrap_or_else(|| KindSpec::new(default, serde_json::Value::Null));
         Ok(match spec.name.as_str() {
-            "oracle" => PlannerKind::Oracle,
             "belief" => {
                 let noise = self.noise.unwrap_or(default_noise);
                 if !(0.0..=1.0).contains(&noise) {
@@ -291,8 +290,9 @@ impl PlannerArgs {
                 }
                 PlannerKind::Model { dir }
             }
-            // The value parser let through only registered names: the rest are plugins'.
-            _ => PlannerKind::Plugin(spec),
+            // The value parser let through only registered names; the rest need no flags
+            // (oracle, plugins' kinds): their spec is their configuration.
+            _ => PlannerKind::from_spec(&spec).map_err(anyhow::Error::msg)?,
         })
     }
 
