@@ -223,18 +223,22 @@ fn perturber(app: &mut App, cfg: &RunConfig) -> Result<(), RunError> {
     app.insert_resource(p.clone());
     match (&cfg.perturber, &cfg.replayed) {
         (Some(PerturberKind::OpenAi(c)), Some(r)) => {
-            app.insert_resource(dynaplan_perturb::red::RedReplay {
-                model: c.model.clone(),
-                replies: r.red.clone(),
-            });
+            app.insert_resource(dynaplan_perturb::red::RedBackend::Replay(
+                dynaplan_perturb::red::RedReplay {
+                    model: c.model.clone(),
+                    replies: r.red.clone(),
+                },
+            ));
         }
         (Some(PerturberKind::OpenAi(c)), None) => {
             let pool = dynaplan_llm::LlmPool::new((**c).clone())
                 .map_err(|e| RunError::Agent(e.to_string()))?;
-            app.insert_resource(dynaplan_perturb::red::RedAgent {
-                pool,
-                model: c.model.clone(),
-            });
+            app.insert_resource(dynaplan_perturb::red::RedBackend::Live(
+                dynaplan_perturb::red::RedAgent {
+                    pool,
+                    model: c.model.clone(),
+                },
+            ));
         }
         (Some(PerturberKind::Plugin(spec)), _) => {
             Kinds::install(app, Role::Perturber, spec).map_err(RunError::Agent)?;
@@ -289,7 +293,8 @@ fn agent_models(world: &World) -> dynaplan_record::AgentModels {
             .and_then(|b| b.llm())
             .map(|g| g.model.clone()),
         red: world
-            .get_resource::<dynaplan_perturb::red::RedAgent>()
+            .get_resource::<dynaplan_perturb::red::RedBackend>()
+            .and_then(|b| b.live())
             .map(|r| r.model.clone()),
     }
 }
@@ -326,7 +331,10 @@ impl AgentPools {
         {
             add("guard", Phase::Reviewing, &g.pool);
         }
-        if let Some(r) = world.get_resource::<dynaplan_perturb::red::RedAgent>() {
+        if let Some(r) = world
+            .get_resource::<dynaplan_perturb::red::RedBackend>()
+            .and_then(|b| b.live())
+        {
             add("perturber", Phase::Perturbing, &r.pool);
         }
         Self(v)

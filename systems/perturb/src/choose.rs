@@ -4,7 +4,11 @@ use super::*;
 
 /// Collect red-agent replies: the episode resumes where it stopped (execution slots before the
 /// step runs, environment slots before the next decision) and the slot's system uses the reply.
-pub fn collect_red(red: Res<red::RedAgent>, mut episodes: Query<(&mut Episode, &mut PerturbPlan)>) {
+pub fn collect_red(
+    backend: Res<red::RedBackend>,
+    mut episodes: Query<(&mut Episode, &mut PerturbPlan)>,
+) {
+    let Some(red) = backend.live() else { return };
     for (mut ep, mut plan) in &mut episodes {
         if ep.phase != Phase::Perturbing {
             continue;

@@ -11,7 +11,7 @@
 //! Every type is a [`Perturbation`] registered through [`RegisterPerturbation`], the same public
 //! API a plugin uses (see `plugins/knock`). Which type acts when is decided by the budgeted
 //! sampler ([`PerturbPlan`], configured by [`PerturbConfig`], SPEC §4), deterministic from the
-//! episode's seed, or, with a [`red::RedAgent`] resource, by a chat model choosing from the menu
+//! episode's seed, or, with a red agent ([`red::RedBackend`]), by a chat model choosing from the menu
 //! of applicable candidates at each slot (the sampler is its fallback). A world change is kept
 //! only if the privileged oracle can still solve the task from the perturbed state
 //! (recoverable); otherwise the next candidate is tried.
@@ -318,6 +318,7 @@ pub struct PerturbPlugin;
 impl Plugin for PerturbPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<PerturbConfig>()
+            .init_resource::<red::RedBackend>()
             .register_perturbation(builtin::ObjectRelocation)
             .register_perturbation(builtin::OpenStateFlip)
             .register_perturbation(builtin::ToggleStateFlip)
@@ -327,7 +328,7 @@ impl Plugin for PerturbPlugin {
             .add_systems(
                 Update,
                 (
-                    collect_red.run_if(resource_exists::<red::RedAgent>),
+                    collect_red.run_if(|b: Res<red::RedBackend>| b.live().is_some()),
                     perturb_execution,
                 )
                     .chain()
@@ -338,9 +339,7 @@ impl Plugin for PerturbPlugin {
                 Update,
                 (
                     // Red-agent counters exist when a red agent chooses, live or replayed.
-                    annotate_red_counts.run_if(
-                        resource_exists::<red::RedAgent>.or_else(resource_exists::<red::RedReplay>),
-                    ),
+                    annotate_red_counts.run_if(|b: Res<red::RedBackend>| b.is_red_agent()),
                     annotate_slots,
                 )
                     .in_set(EvaluateSystems::Annotate)

@@ -41,8 +41,42 @@ pub type RedReplies = BTreeMap<(u64, u32, bool), (String, bool)>;
 /// Parameter sets shown (and accepted) per type on the menu.
 pub const MENU_MAX: usize = 16;
 
+/// Who chooses at the budget's slots: the seeded sampler alone, or a red agent (live or
+/// replayed) with the sampler as its fallback. The plugin starts with the sampler; the run's
+/// assembly sets the red agent.
+#[derive(Resource, Default)]
+pub enum RedBackend {
+    #[default]
+    Sampler,
+    Live(RedAgent),
+    Replay(RedReplay),
+}
+
+impl RedBackend {
+    /// The live red agent, if it chooses.
+    pub fn live(&self) -> Option<&RedAgent> {
+        match self {
+            Self::Live(r) => Some(r),
+            _ => None,
+        }
+    }
+
+    /// The recorded replies, if they choose (replay).
+    pub fn replay(&self) -> Option<&RedReplay> {
+        match self {
+            Self::Replay(r) => Some(r),
+            _ => None,
+        }
+    }
+
+    /// Whether a red agent chooses (live or replayed).
+    pub fn is_red_agent(&self) -> bool {
+        !matches!(self, Self::Sampler)
+    }
+}
+
 /// Replay: recorded red-agent replies stand in for the server (no request is sent).
-#[derive(Resource, Clone)]
+#[derive(Clone)]
 pub struct RedReplay {
     pub model: String,
     pub replies: Arc<RedReplies>,
@@ -63,8 +97,7 @@ Answer with one JSON object and nothing else:
 
 Prefer disturbances that touch what the robot needs next or has just achieved. Answer "none" only if the menu says none is allowed."#;
 
-/// Shared client of the red agent.
-#[derive(Resource)]
+/// Shared client of the red agent ([`RedBackend::Live`]).
 pub struct RedAgent {
     pub pool: LlmPool,
     pub model: String,

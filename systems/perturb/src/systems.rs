@@ -14,8 +14,7 @@ pub struct PerturbRun<'w> {
     registry: Res<'w, PrimitiveRegistry>,
     types: Res<'w, PerturbationRegistry>,
     cfg: Res<'w, PerturbConfig>,
-    red: Option<Res<'w, red::RedAgent>>,
-    replay: Option<Res<'w, red::RedReplay>>,
+    red: Res<'w, red::RedBackend>,
 }
 
 /// Execution-level perturbations of the proposal about to execute.
@@ -41,7 +40,6 @@ pub fn perturb_execution(
         types,
         cfg,
         red,
-        replay,
     } = run;
     for (mut ep, data, members, robot, mut kernel, prop, mut inj, mut events, mut plan, log) in
         &mut episodes
@@ -76,8 +74,8 @@ pub fn perturb_execution(
             plan.offered(PerturbLevel::Execution);
         }
         let backends = RedBackends {
-            live: red.as_deref(),
-            replay: replay.as_deref(),
+            live: red.live(),
+            replay: red.replay(),
         };
         let decision = if options.is_empty() {
             Decision::Sample
@@ -288,22 +286,21 @@ pub fn perturb_world(run: PerturbRun, mut episodes: WorldEpisodes, mut objects: 
         types,
         cfg,
         red,
-        replay,
     } = run;
     let wr = WorldRun {
         registry: &registry,
         types: &types,
         cfg: &cfg,
         backends: RedBackends {
-            live: red.as_deref(),
-            replay: replay.as_deref(),
+            live: red.live(),
+            replay: red.replay(),
         },
         limits: oracle::SearchLimits {
             max_depth: 30,
             max_nodes: cfg.recover_search_nodes,
         },
     };
-    if red.is_some() {
+    if red.live().is_some() {
         world_in_order(&wr, &mut episodes, &mut objects);
         return;
     }
