@@ -11,7 +11,7 @@
 //! Every type is a [`Perturbation`] registered through [`RegisterPerturbation`], the same public
 //! API a plugin uses (see `plugins/knock`). Which type acts when is decided by the budgeted
 //! sampler ([`PerturbPlan`], configured by [`PerturbConfig`], SPEC §4), deterministic from the
-//! episode's seed, or, with a [`red::RedAgent`] resource, by a chat model choosing from the menu
+//! episode's seed, or, with a red agent ([`red::RedBackend`]), by a chat model choosing from the menu
 //! of applicable candidates at each slot (the sampler is its fallback). A world change is kept
 //! only if the privileged oracle can still solve the task from the perturbed state
 //! (recoverable); otherwise the next candidate is tried.
@@ -318,6 +318,7 @@ pub struct PerturbPlugin;
 impl Plugin for PerturbPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<PerturbConfig>()
+            .init_resource::<red::RedBackend>()
             .register_perturbation(builtin::ObjectRelocation)
             .register_perturbation(builtin::OpenStateFlip)
             .register_perturbation(builtin::ToggleStateFlip)
@@ -326,14 +327,21 @@ impl Plugin for PerturbPlugin {
             .register_perturbation(builtin::PlacementRegression)
             .add_systems(
                 Update,
-                (collect_red, perturb_execution)
+                (
+                    collect_red.run_if(|b: Res<red::RedBackend>| b.live().is_some()),
+                    perturb_execution,
+                )
                     .chain()
                     .in_set(EpisodeSystems::PerturbExecution),
             )
             .add_systems(Update, perturb_world.in_set(EpisodeSystems::PerturbWorld))
             .add_systems(
                 Update,
-                (annotate_red_counts, annotate_slots)
+                (
+                    // Red-agent counters exist when a red agent chooses, live or replayed.
+                    annotate_red_counts.run_if(|b: Res<red::RedBackend>| b.is_red_agent()),
+                    annotate_slots,
+                )
                     .in_set(EvaluateSystems::Annotate)
                     .ambiguous_with(EvaluateSystems::Annotate),
             );
@@ -349,14 +357,7 @@ pub fn annotate_slots(mut ended: Query<(&mut Finished, &PerturbPlan), Added<Fini
 
 /// The red agent's server counters of every episode that just ended, into its trajectory
 /// (only when a red agent chooses perturbations, live or replayed).
-pub fn annotate_red_counts(
-    live: Option<Res<red::RedAgent>>,
-    replayed: Option<Res<red::RedReplay>>,
-    mut ended: Query<(&mut Finished, &PerturbPlan), Added<Finished>>,
-) {
-    if live.is_none() && replayed.is_none() {
-        return;
-    }
+pub fn annotate_red_counts(mut ended: Query<(&mut Finished, &PerturbPlan), Added<Finished>>) {
     for (mut f, p) in &mut ended {
         f.0.red_agent = Some(p.red_counts.clone());
     }
