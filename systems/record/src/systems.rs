@@ -25,16 +25,8 @@ pub fn record_episodes(
     objects: Query<(&ObjectInfo, &WorldPose, &ObjectState)>,
     links: Query<(&RobotLink, &WorldPose)>,
 ) {
-    let red_name = models
-        .red
-        .as_ref()
-        .map(|m| format!("red:{m}"))
-        .unwrap_or_else(|| "red".into());
-    let guard_name = models
-        .guard
-        .as_ref()
-        .map(|m| format!("openai:{m}"))
-        .unwrap_or_else(|| "openai".into());
+    let named = |m: &Option<String>, p: &str| m.as_ref().map_or(p.into(), |m| format!("{p}:{m}"));
+    let (red_name, guard_name) = (named(&models.red, "red"), named(&models.guard, "openai"));
     let st = rec.state();
     if st.writer.is_none() {
         return;
