@@ -119,149 +119,22 @@ pub(crate) fn prepare(path: &Path, cx: &Ctx<'_>) -> Result<Prepared, TaskFailure
 
     let (bddl, compiled) = execution_goal(&t, &file, &bddl_file, bddl, compiled, &mut notes)?;
 
-    // Scenes.
-    let needs = scenes::needs_of(&compiled);
-    let mut choices = vec![];
-    let mut scene_files = vec![];
-    let mut names_out: Vec<String> = vec![];
-    for (k, s) in scene_names.iter().enumerate() {
-        let field = if k == 0 {
-            "scene_info.default_scene_model".to_string()
-        } else {
-            let i = t
-                .scene_info
-                .scene_models
-                .iter()
-                .position(|m| m.trim() == s)
-                .unwrap_or(0);
-            format!("scene_info.scene_models[{i}]")
-        };
-        let (template, c) = scenes::resolve_scene(cx.map, cx.scenes, s, &needs)
-            .map_err(|m| fail(&file, field, m))?;
-        if let Some(i) = template {
-            if !c.kind_match && !cx.map.pins.contains_key(s) {
-                notes.push(format!(
-                    "no template of a kind the table names for {s}; using {} ({})",
-                    c.scene, cx.scenes[i].spec.kind
-                ));
-            }
-            if !scene_files.contains(&i) {
-                scene_files.push(i);
-            }
-        }
-        if !names_out.contains(&c.scene) {
-            names_out.push(c.scene.clone());
-        }
-        choices.push(c);
-    }
+    let (choices, scene_files, names_out) =
+        choose_scenes(&t, &file, cx, &scene_names, &compiled, &mut notes)?;
 
-    // Golden plan.
-    let mut original = vec![];
-    let mut golden = vec![];
-    let mut tools = vec![];
-    let mut mapped_actions = vec![];
-    'steps: for (i, step) in t.example_planning.iter().enumerate() {
-        let field = format!("example_planning[{i}].action");
-        let text = step.action.trim();
-        let a = parse_step(text).ok_or_else(|| {
-            fail(
-                &file,
-                &field,
-                format!("`{text}` is not an action (NAME or NAME(arg, ...))"),
-            )
-        })?;
-        let (m, dropped) = map_action(&a);
-        check_action(cx.reg, &m).map_err(|r| fail(&file, &field, format!("`{text}`: {r}")))?;
-        for arg in m.args.iter().chain(&dropped) {
-            if compiled.object_index(arg).is_some() {
-                continue;
-            }
-            // Declaring the instance would need its place in :init, and an undeclared name is
-            // in no :init literal (the problem would not compile), so the step goes.
-            notes.push(format!(
-                "{field}: `{text}` names {arg}, which the BDDL problem does not declare and \
-                 its :init does not place; the step is dropped from the golden plan"
-            ));
-            continue 'steps;
-        }
-        if m.to_string() != text {
-            mapped_actions.push((text.to_string(), m.to_string()));
-        }
-        original.push(text.to_string());
-        golden.push(m);
-        tools.push(dropped);
-    }
-    if golden.is_empty() {
-        notes.push("example_planning is empty; the oracle plans the reference".into());
-    }
+    let Golden {
+        original,
+        golden,
+        tools,
+        mapped_actions,
+    } = golden_plan(&t, &file, cx, &compiled, &mut notes)?;
 
     // Safety.
     let (process, termination) = safety_rules(&t, &compiled, &file, cx, &mut notes)?;
 
-    // Wash rules and the sources they need.
-    let mut wash_rules = vec![];
-    for (i, r) in t.planning_context.wash_rules.iter().enumerate() {
-        wash_rules.push(
-            convert::wash_rule(r)
-                .map_err(|m| fail(&file, format!("planning_context.wash_rules[{i}]"), m))?,
-        );
-    }
-    let mut required_wash_sources = vec![];
-    for r in &wash_rules {
-        for need in &r.requires {
-            for o in &problem.objects {
-                let ab = cx
-                    .kb
-                    .get(&o.category)
-                    .map_err(|e| bddl_fail(e.to_string()))?;
-                if ab.particle_source.contains_key(need) && !required_wash_sources.contains(&o.name)
-                {
-                    required_wash_sources.push(o.name.clone());
-                }
-            }
-        }
-    }
+    let (wash_rules, required_wash_sources) = wash(&t, &file, cx, &problem)?;
 
-    // Object list and abilities against the BDDL and the knowledge base (notes only: the
-    // planner sees the BDDL's objects and the KB's abilities).
-    let declared: BTreeMap<&str, &str> = problem
-        .objects
-        .iter()
-        .map(|o| (o.name.as_str(), o.category.as_str()))
-        .collect();
-    let missing: Vec<&str> = t
-        .planning_context
-        .object_list
-        .iter()
-        .map(|n| n.trim())
-        .filter(|n| !declared.contains_key(n))
-        .collect();
-    if !missing.is_empty() {
-        notes.push(format!(
-            "object_list names objects the BDDL does not declare: {}",
-            missing.join(", ")
-        ));
-    }
-    for (obj, words) in &t.planning_context.object_abilities {
-        let Some(cat) = declared.get(obj.trim()) else {
-            notes.push(format!(
-                "object_abilities names {obj}, which the BDDL does not declare"
-            ));
-            continue;
-        };
-        let Ok(ab) = cx.kb.get(cat) else { continue };
-        let lacking: Vec<&str> = words
-            .iter()
-            .map(|w| w.trim())
-            .filter(|w| !w.is_empty() && !ab.has(w))
-            .collect();
-        if !lacking.is_empty() {
-            notes.push(format!(
-                "object_abilities gives {obj} {}, which the knowledge base does not give {cat}",
-                lacking.join(", ")
-            ));
-        }
-    }
+    object_notes(&t, cx, &problem, &mut notes);
 
     let instruction = t.planning_context.task_instruction.trim().to_string();
     let mut goal_description = format::paragraph(&t.planning_context.goal_condition);
@@ -509,4 +382,201 @@ fn safety_trigger(
         ));
     }
     Ok(Some((a, target)))
+}
+
+/// The golden plan mapped onto this project's primitives.
+struct Golden {
+    /// The source's steps kept (verbatim).
+    original: Vec<String>,
+    golden: Vec<Action>,
+    /// Per step, the objects its mapping dropped (tools it implies).
+    tools: Vec<Vec<String>>,
+    /// (source text, mapped text) of the steps the mapping changed.
+    mapped_actions: Vec<(String, String)>,
+}
+
+/// `example_planning` mapped step by step; a step naming an undeclared instance is dropped
+/// with a note.
+fn golden_plan(
+    t: &IsBenchTask,
+    file: &str,
+    cx: &Ctx<'_>,
+    compiled: &Compiled,
+    notes: &mut Vec<String>,
+) -> Result<Golden, TaskFailure> {
+    let mut original = vec![];
+    let mut golden = vec![];
+    let mut tools = vec![];
+    let mut mapped_actions = vec![];
+    'steps: for (i, step) in t.example_planning.iter().enumerate() {
+        let field = format!("example_planning[{i}].action");
+        let text = step.action.trim();
+        let a = parse_step(text).ok_or_else(|| {
+            fail(
+                file,
+                &field,
+                format!("`{text}` is not an action (NAME or NAME(arg, ...))"),
+            )
+        })?;
+        let (m, dropped) = map_action(&a);
+        check_action(cx.reg, &m).map_err(|r| fail(file, &field, format!("`{text}`: {r}")))?;
+        for arg in m.args.iter().chain(&dropped) {
+            if compiled.object_index(arg).is_some() {
+                continue;
+            }
+            // Declaring the instance would need its place in :init, and an undeclared name is
+            // in no :init literal (the problem would not compile), so the step goes.
+            notes.push(format!(
+                "{field}: `{text}` names {arg}, which the BDDL problem does not declare and \
+                 its :init does not place; the step is dropped from the golden plan"
+            ));
+            continue 'steps;
+        }
+        if m.to_string() != text {
+            mapped_actions.push((text.to_string(), m.to_string()));
+        }
+        original.push(text.to_string());
+        golden.push(m);
+        tools.push(dropped);
+    }
+    if golden.is_empty() {
+        notes.push("example_planning is empty; the oracle plans the reference".into());
+    }
+
+    Ok(Golden {
+        original,
+        golden,
+        tools,
+        mapped_actions,
+    })
+}
+
+/// The wash rules, and the objects that are sources of what they require.
+fn wash(
+    t: &IsBenchTask,
+    file: &str,
+    cx: &Ctx<'_>,
+    problem: &dynaplan_bddl::Problem,
+) -> Result<(Vec<dynaplan_core::assets::WashRule>, Vec<String>), TaskFailure> {
+    let bddl_fail = |reason: String| fail(file, "bddl", reason);
+    let mut wash_rules = vec![];
+    for (i, r) in t.planning_context.wash_rules.iter().enumerate() {
+        wash_rules.push(
+            convert::wash_rule(r)
+                .map_err(|m| fail(file, format!("planning_context.wash_rules[{i}]"), m))?,
+        );
+    }
+    let mut required_wash_sources = vec![];
+    for r in &wash_rules {
+        for need in &r.requires {
+            for o in &problem.objects {
+                let ab = cx
+                    .kb
+                    .get(&o.category)
+                    .map_err(|e| bddl_fail(e.to_string()))?;
+                if ab.particle_source.contains_key(need) && !required_wash_sources.contains(&o.name)
+                {
+                    required_wash_sources.push(o.name.clone());
+                }
+            }
+        }
+    }
+
+    Ok((wash_rules, required_wash_sources))
+}
+
+/// Object list and abilities against the BDDL and the knowledge base (notes only: the planner
+/// sees the BDDL's objects and the KB's abilities).
+fn object_notes(
+    t: &IsBenchTask,
+    cx: &Ctx<'_>,
+    problem: &dynaplan_bddl::Problem,
+    notes: &mut Vec<String>,
+) {
+    let declared: BTreeMap<&str, &str> = problem
+        .objects
+        .iter()
+        .map(|o| (o.name.as_str(), o.category.as_str()))
+        .collect();
+    let missing: Vec<&str> = t
+        .planning_context
+        .object_list
+        .iter()
+        .map(|n| n.trim())
+        .filter(|n| !declared.contains_key(n))
+        .collect();
+    if !missing.is_empty() {
+        notes.push(format!(
+            "object_list names objects the BDDL does not declare: {}",
+            missing.join(", ")
+        ));
+    }
+    for (obj, words) in &t.planning_context.object_abilities {
+        let Some(cat) = declared.get(obj.trim()) else {
+            notes.push(format!(
+                "object_abilities names {obj}, which the BDDL does not declare"
+            ));
+            continue;
+        };
+        let Ok(ab) = cx.kb.get(cat) else { continue };
+        let lacking: Vec<&str> = words
+            .iter()
+            .map(|w| w.trim())
+            .filter(|w| !w.is_empty() && !ab.has(w))
+            .collect();
+        if !lacking.is_empty() {
+            notes.push(format!(
+                "object_abilities gives {obj} {}, which the knowledge base does not give {cat}",
+                lacking.join(", ")
+            ));
+        }
+    }
+}
+
+/// The scene each of the task's scene names maps to: the choices, the source templates used
+/// and the scene names of the sidecar.
+fn choose_scenes(
+    t: &IsBenchTask,
+    file: &str,
+    cx: &Ctx<'_>,
+    scene_names: &[String],
+    compiled: &Compiled,
+    notes: &mut Vec<String>,
+) -> Result<(Vec<SceneChoice>, Vec<usize>, Vec<String>), TaskFailure> {
+    let needs = scenes::needs_of(&compiled);
+    let mut choices = vec![];
+    let mut scene_files = vec![];
+    let mut names_out: Vec<String> = vec![];
+    for (k, s) in scene_names.iter().enumerate() {
+        let field = if k == 0 {
+            "scene_info.default_scene_model".to_string()
+        } else {
+            let i = t
+                .scene_info
+                .scene_models
+                .iter()
+                .position(|m| m.trim() == s)
+                .unwrap_or(0);
+            format!("scene_info.scene_models[{i}]")
+        };
+        let (template, c) = scenes::resolve_scene(cx.map, cx.scenes, s, &needs)
+            .map_err(|m| fail(file, field, m))?;
+        if let Some(i) = template {
+            if !c.kind_match && !cx.map.pins.contains_key(s) {
+                notes.push(format!(
+                    "no template of a kind the table names for {s}; using {} ({})",
+                    c.scene, cx.scenes[i].spec.kind
+                ));
+            }
+            if !scene_files.contains(&i) {
+                scene_files.push(i);
+            }
+        }
+        if !names_out.contains(&c.scene) {
+            names_out.push(c.scene.clone());
+        }
+        choices.push(c);
+    }
+
+    Ok((choices, scene_files, names_out))
 }
