@@ -119,8 +119,11 @@ pub(crate) fn prepare(path: &Path, cx: &Ctx<'_>) -> Result<Prepared, TaskFailure
 
     let (bddl, compiled) = execution_goal(&t, &file, &bddl_file, bddl, compiled, &mut notes)?;
 
-    let (choices, scene_files, names_out) =
-        choose_scenes(&t, &file, cx, &scene_names, &compiled, &mut notes)?;
+    let Scenes {
+        choices,
+        scene_files,
+        names_out,
+    } = choose_scenes(&t, &file, cx, &scene_names, &compiled, &mut notes)?;
 
     let Golden {
         original,
@@ -533,8 +536,16 @@ fn object_notes(
     }
 }
 
-/// The scene each of the task's scene names maps to: the choices, the source templates used
-/// and the scene names of the sidecar.
+/// The scenes a task's scene names map to.
+struct Scenes {
+    choices: Vec<SceneChoice>,
+    /// Source templates used.
+    scene_files: Vec<usize>,
+    /// The scene names of the sidecar.
+    names_out: Vec<String>,
+}
+
+/// The scene each of the task's scene names maps to.
 fn choose_scenes(
     t: &IsBenchTask,
     file: &str,
@@ -542,8 +553,8 @@ fn choose_scenes(
     scene_names: &[String],
     compiled: &Compiled,
     notes: &mut Vec<String>,
-) -> Result<(Vec<SceneChoice>, Vec<usize>, Vec<String>), TaskFailure> {
-    let needs = scenes::needs_of(&compiled);
+) -> Result<Scenes, TaskFailure> {
+    let needs = scenes::needs_of(compiled);
     let mut choices = vec![];
     let mut scene_files = vec![];
     let mut names_out: Vec<String> = vec![];
@@ -578,5 +589,9 @@ fn choose_scenes(
         choices.push(c);
     }
 
-    Ok((choices, scene_files, names_out))
+    Ok(Scenes {
+        choices,
+        scene_files,
+        names_out,
+    })
 }
