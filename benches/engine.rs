@@ -61,6 +61,13 @@ fn benches(c: &mut Criterion) {
     g.bench_function("context_with_images", |b| {
         b.iter(|| dynaplan_agents::context::context_with_images(&s.data, &s.init, &[], &mcfg))
     });
+    let room = dynaplan_agents::context::MemoryConfig {
+        observability: dynaplan_agents::context::Observability::Room,
+        ..mcfg.clone()
+    };
+    g.bench_function("context_with_images_room", |b| {
+        b.iter(|| dynaplan_agents::context::context_with_images(&s.data, &s.init, &[], &room))
+    });
     g.bench_function("context_json_only", |b| {
         let no_images = dynaplan_agents::context::MemoryConfig {
             images: false,

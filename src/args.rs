@@ -239,10 +239,20 @@ pub(crate) struct PlannerArgs {
     /// Episodic memory window K (steps of history and first-person frames).
     #[arg(long, default_value_t = 5)]
     pub(crate) memory_k: usize,
-    /// What the scene graph and semantic map show: observed (what the robot has seen, as last
-    /// seen) or full (the true world, omniscient; for comparison).
-    #[arg(long, default_value = "observed", value_parser = ["observed", "full"])]
+    /// What the scene graph and semantic map show: observed (what the robot's head camera has
+    /// seen, as last seen: an object counts as seen with at least --min-visible-pixels visible
+    /// pixels in the first-person view, or, without images, by ray casts over the same
+    /// frustum), room (the same memory with the room rule: every object of the robot's room
+    /// not shut in a closed container, as `observed` was until 2026-12-25) or full (the true
+    /// world, omniscient; for comparison).
+    #[arg(long, default_value = "observed", value_parser = ["observed", "room", "full"])]
     pub(crate) observability: String,
+    /// observed: visible pixels of the first-person view (at its resolution, 224x224) an
+    /// object needs to count as seen (without images: ray hits, each standing for 2x2
+    /// pixels).
+    #[arg(long, default_value_t = dynaplan_agents::context::DEFAULT_MIN_VISIBLE_PIXELS,
+          value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    pub(crate) min_visible_pixels: u32,
 }
 
 impl PlannerArgs {
@@ -304,6 +314,7 @@ impl PlannerArgs {
             k: self.memory_k,
             observability: dynaplan_agents::context::Observability::parse(&self.observability)
                 .expect("clap checked the value"),
+            min_visible_pixels: self.min_visible_pixels,
             ..Default::default()
         }
     }

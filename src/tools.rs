@@ -454,12 +454,15 @@ fn bench(
         }
         if let Some(e) = &report.end_to_end {
             println!(
-                "end to end ({} episodes, {} threads): eval {:.2} episodes/s, synthesize stage 2 {:.2} episodes/s, context {:.3} ms/call",
+                "end to end ({} episodes, {} threads): eval {:.2} episodes/s, synthesize stage 2 {:.2} episodes/s, context {:.3} ms/call (room rule {:.3}; without images: ray casts {:.3}, room rule {:.3})",
                 e.episodes,
                 e.threads,
                 e.eval_episodes_per_s,
                 e.synth_episodes_per_s,
-                e.context_ms_per_call
+                e.context_ms_per_call,
+                e.context_room_ms_per_call,
+                e.context_rays_ms_per_call,
+                e.context_room_json_ms_per_call
             );
             println!(
                 "prompt-cache reuse over {} consecutive request pairs (system prompt and context text): {:.1}% of each request is a common prefix with the one before ({:.1}% with full observability; the alphabetical layout: {:.1}%)",

@@ -3,7 +3,7 @@
 //! recorded from the renderer before its speed-ups (tests/fixtures/context_golden.txt).
 //!
 //! Per combination (seed 0, episode 0) a set of states exercises the renderers: the initial
-//! state in observed and in full mode (as `dynaplan bench` builds it), the robot in every room
+//! state in room (the observed mode of the time the digests were recorded) and in full mode (as `dynaplan bench` builds it), the robot in every room
 //! at two headings, a memory that has looked in two rooms (stale entries, never-seen objects),
 //! fixtures opened and switched on with a movable held, and non-default image sizes.
 //!
@@ -76,7 +76,13 @@ fn room_centre(es: &EpisodeStatic, r: usize) -> (f32, f32) {
 /// Every state of one combination, by variant name.
 fn variants(es: &EpisodeStatic, init: &SimState) -> Vec<(String, Digest)> {
     let mut out = vec![];
-    let observed = MemoryConfig::default();
+    // The digests were recorded when `observed` saw by the room rule (now `room`), whose
+    // contexts and images are unchanged; the camera's are pinned by tests/observability_room.rs
+    // and the sight unit tests.
+    let observed = MemoryConfig {
+        observability: Observability::Room,
+        ..MemoryConfig::default()
+    };
     let full = MemoryConfig {
         observability: Observability::Full,
         ..MemoryConfig::default()

@@ -66,7 +66,7 @@ fn transcript(observability: Observability) -> String {
 
 #[test]
 fn room_reproduces_the_observed_trajectories_recorded_before_the_camera() {
-    let now = transcript(Observability::Observed);
+    let now = transcript(Observability::Room);
     if std::env::var_os("DYNAPLAN_RECORD_ROOM").is_some() {
         std::fs::write(FIXTURE, &now).unwrap();
         return;

@@ -45,6 +45,7 @@ def world_options(
     seed: int = 0,
     perturb: str | None = None,
     observability: str = "observed",
+    min_visible_pixels: int = 4,
     semantic_map: bool = True,
     scene_graph: bool = True,
     episodic: bool = True,
@@ -69,6 +70,7 @@ def world_options(
         "perturb": perturb,
         "memory": {
             "observability": observability,
+            "min_visible_pixels": int(min_visible_pixels),
             "semantic_map": semantic_map,
             "scene_graph": scene_graph,
             "episodic": episodic,

@@ -2,8 +2,11 @@
 //! planners that see only observations (`belief`, `openai`), with the paper's memory switches.
 //!
 //! In `observed` mode (the default) the scene graph and the semantic map come from the robot's
-//! [`Observation`] memory, updated in [`EpisodeSystems::Observe`]; in `full` mode from the true
-//! world. The first-person view is a camera image of the true scene in view. With episodic
+//! [`Observation`] memory, updated in [`EpisodeSystems::Observe`], which sees what the head
+//! camera sees ([`dynaplan_memory::sight`]); in `room` mode the same memory sees by the room
+//! rule ([`dynaplan_memory::visible`]); in `full` mode they come from the true world. The
+//! first-person view is a camera image of the true scene in view (in `observed` mode the image
+//! of the same pass that decided what is seen). With episodic
 //! memory and images, the first-person frames of the last `k` steps go with their history
 //! entries ([`PlannerContext::history`]).
 
@@ -16,10 +19,13 @@ use serde_json::{Value, json};
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Observability {
-    /// From the robot's observation memory ([`dynaplan_memory::observe`]): what it has seen,
-    /// as it was when it saw it.
+    /// From the robot's observation memory ([`dynaplan_memory::observe`]): what its head
+    /// camera has seen ([`dynaplan_memory::sight`]), as it was when it saw it.
     #[default]
     Observed,
+    /// The same memory with the room rule of [`dynaplan_memory::visible`] (every object of the
+    /// robot's room not shut in a closed container): how `observed` saw until 2026-12-25.
+    Room,
     /// From the true world (omniscient; for comparison).
     Full,
 }
@@ -28,6 +34,7 @@ impl Observability {
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Observed => "observed",
+            Self::Room => "room",
             Self::Full => "full",
         }
     }
@@ -36,6 +43,7 @@ impl Observability {
     pub fn parse(s: &str) -> Option<Self> {
         match s {
             "observed" => Some(Self::Observed),
+            "room" => Some(Self::Room),
             "full" => Some(Self::Full),
             _ => None,
         }
@@ -69,6 +77,48 @@ pub struct MemoryConfig {
     /// How the context JSON is written into model requests and SFT samples.
     #[serde(skip_serializing_if = "ContextEncoding::is_compact")]
     pub context_encoding: ContextEncoding,
+    /// `observed`: visible pixels (of the first-person view) an object needs to count as seen.
+    /// 0 marks a spec recorded before the camera decided what is seen (the field did not
+    /// exist): its `observed` replays with the room rule it ran with.
+    #[serde(default = "recorded_before_the_camera")]
+    pub min_visible_pixels: u32,
+}
+
+fn recorded_before_the_camera() -> u32 {
+    0
+}
+
+/// Default of [`MemoryConfig::min_visible_pixels`] (`--min-visible-pixels`).
+pub const DEFAULT_MIN_VISIBLE_PIXELS: u32 = dynaplan_memory::sight::DEFAULT_MIN_PIXELS;
+
+fn default_min_pixels() -> u32 {
+    DEFAULT_MIN_VISIBLE_PIXELS
+}
+
+impl MemoryConfig {
+    /// How the observation memory looks: None in `full` mode; in `observed` mode the camera's
+    /// id buffer at the first-person view's size with images, ray casts over the same frustum
+    /// without (the room rule for a spec recorded before, `min_visible_pixels` 0).
+    pub fn sight(&self) -> Option<dynaplan_memory::Sight> {
+        use dynaplan_memory::Sight;
+        let (width, height) = self.view_size;
+        let min_pixels = self.min_visible_pixels;
+        match self.observability {
+            Observability::Full => None,
+            Observability::Room => Some(Sight::Room),
+            Observability::Observed if min_pixels == 0 => Some(Sight::Room),
+            Observability::Observed if self.images => Some(Sight::Camera {
+                width,
+                height,
+                min_pixels,
+            }),
+            Observability::Observed => Some(Sight::Rays {
+                width,
+                height,
+                min_pixels,
+            }),
+        }
+    }
 }
 
 impl Default for MemoryConfig {
@@ -83,6 +133,7 @@ impl Default for MemoryConfig {
             map_size: 224,
             view_size: (224, 224),
             context_encoding: ContextEncoding::Compact,
+            min_visible_pixels: default_min_pixels(),
         }
     }
 }
@@ -188,9 +239,9 @@ pub fn observe_episodes(
     >,
     objects: Query<(&mut WorldPose, &mut ObjectState), Without<RobotLink>>,
 ) {
-    if cfg.observability != Observability::Observed {
+    let Some(sight) = cfg.sight() else {
         return;
-    }
+    };
     for (ep, data, members, robot, mut kernel, mut obs) in &mut episodes {
         if ep.phase == Phase::Done {
             continue;
@@ -198,6 +249,7 @@ pub fn observe_episodes(
         let es = &data.0;
         let k = &mut kernel.0;
         dynaplan_core::episode::gather(members, robot, ep.ticks, &objects, es.objs.len(), k);
+        obs.0.set_sight(sight);
         obs.0.observe(es, k, ep.step);
     }
 }
@@ -253,18 +305,19 @@ fn abilities_of(es: &EpisodeStatic, name: &str) -> Vec<&'static str> {
 }
 
 /// Build the context JSON (without images) for the current state and history. In `observed`
-/// mode the memory is that of a robot that has looked only now (see [`build_context_from`]).
+/// and `room` mode the memory is that of a robot that has looked only now (see
+/// [`build_context_from`]).
 pub fn build_context(
     es: &EpisodeStatic,
     st: &SimState,
     log: &[StepRecord],
     cfg: &MemoryConfig,
 ) -> Value {
-    match cfg.observability {
-        Observability::Full => build_context_from(es, st, None, log, cfg),
-        Observability::Observed => {
+    match cfg.sight() {
+        None => build_context_from(es, st, None, log, cfg),
+        Some(sight) => {
             let step = log.last().map_or(0, |s| s.step);
-            let mem = ObservationMemory::observed(es, st, step);
+            let mem = ObservationMemory::observed_with(sight, es, st, step);
             build_context_from(es, st, Some(&mem), log, cfg)
         }
     }
@@ -272,7 +325,8 @@ pub fn build_context(
 
 /// Build the context JSON (without images). With an observation memory, the scene graph is
 /// built from it and `nearby_task_objects` lists only task objects the robot sees now (and
-/// reaches, or holds); without one, both come from the true world `st`.
+/// reaches, or holds; the memory must have looked at `st` last); without one, both come from
+/// the true world `st`.
 pub fn build_context_from(
     es: &EpisodeStatic,
     st: &SimState,
@@ -286,7 +340,7 @@ pub fn build_context_from(
         .iter()
         .map(|n| (n.clone(), json!(abilities_of(es, n))))
         .collect();
-    let seen_now = mem.map(|_| dynaplan_memory::visible(es, st));
+    let seen_now = mem.map(|m| m.seen_now(es, st));
     let nearby: Vec<&String> = objects
         .iter()
         .filter(|n| {
@@ -489,14 +543,15 @@ pub fn build_contexts(
         let es = &data.0;
         let k = &mut kernel.0;
         dynaplan_core::episode::gather(members, robot, ep.ticks, &objects, es.objs.len(), k);
-        let mem = match cfg.observability {
-            Observability::Observed => {
+        let mem = match cfg.sight() {
+            Some(sight) => {
                 // The first look (step 0, right after grounding); later ones happened after
                 // physics and make this a no-op.
+                obs.0.set_sight(sight);
                 obs.0.observe(es, k, ep.step);
                 Some(&obs.0)
             }
-            Observability::Full => None,
+            None => None,
         };
         let mut json = build_context_from(es, k, mem, &log.0, &cfg);
         // Episodic frames: the view the previous context showed decided the step after it.
@@ -517,9 +572,7 @@ pub fn build_contexts(
             None => dynaplan_memory::semantic_map_image(es, k, cfg.map_size),
         });
         // The camera sees the true scene in view (never what is shut in closed containers).
-        let view = cfg
-            .images
-            .then(|| dynaplan_memory::egocentric_image(es, k, cfg.view_size.0, cfg.view_size.1));
+        let view = first_person(es, k, mem, ep.step, &cfg);
         ctx.semantic_map = map.as_ref().map(|m| m.to_png());
         ctx.egocentric = view.as_ref().map(|v| v.to_png());
         if let Some(mut raw) = raw {
@@ -536,6 +589,33 @@ pub fn build_contexts(
     }
 }
 
+/// The first-person view of a context (None without images): in `observed` mode the image of
+/// the memory's last look at `st` (the pass that decided what is seen; rendered anew when the
+/// memory did not look at `st`), else [`dynaplan_memory::egocentric_image`].
+fn first_person(
+    es: &EpisodeStatic,
+    st: &SimState,
+    mem: Option<&ObservationMemory>,
+    step: u32,
+    cfg: &MemoryConfig,
+) -> Option<dynaplan_memory::image::RgbImage> {
+    if !cfg.images {
+        return None;
+    }
+    let (w, h) = cfg.view_size;
+    match cfg.sight() {
+        Some(sight @ dynaplan_memory::Sight::Camera { .. }) => Some(
+            match mem.and_then(|m| m.frame_of(st, step)) {
+                Some(img) => img.clone(),
+                None => dynaplan_memory::sight::look(es, st, sight)
+                    .and_then(|l| l.image)
+                    .expect("a camera look renders the view"),
+            },
+        ),
+        _ => Some(dynaplan_memory::egocentric_image(es, st, w, h)),
+    }
+}
+
 /// One planner context from scratch, as [`build_contexts`] builds it for a robot that looks
 /// only now (no episodic frames): the JSON and, as `cfg` asks, the semantic map and the
 /// first-person view. For benchmarks and tools; the engine builds contexts in the schedule.
@@ -546,8 +626,9 @@ pub fn context_with_images(
     cfg: &MemoryConfig,
 ) -> PlannerContext {
     let step = log.last().map_or(0, |s| s.step);
-    let mem = (cfg.observability == Observability::Observed)
-        .then(|| ObservationMemory::observed(es, st, step));
+    let mem = cfg
+        .sight()
+        .map(|sight| ObservationMemory::observed_with(sight, es, st, step));
     let mut json = build_context_from(es, st, mem.as_ref(), log, cfg);
     let mut ctx = PlannerContext {
         step: Some(step),
@@ -555,9 +636,7 @@ pub fn context_with_images(
             Some(m) => dynaplan_memory::observed_semantic_map_png(es, st, m, cfg.map_size),
             None => dynaplan_memory::semantic_map_png(es, st, cfg.map_size),
         }),
-        egocentric: cfg
-            .images
-            .then(|| dynaplan_memory::egocentric_png(es, st, cfg.view_size.0, cfg.view_size.1)),
+        egocentric: first_person(es, st, mem.as_ref(), step, cfg).map(|v| v.to_png()),
         ..Default::default()
     };
     json["attached_images"] = Value::Array(
@@ -618,10 +697,22 @@ mod tests {
         assert_eq!(now["observability"], "observed");
         let back: MemoryConfig = serde_json::from_value(now).unwrap();
         assert_eq!(back, MemoryConfig::default());
-        for o in [Observability::Observed, Observability::Full] {
+        for o in [Observability::Observed, Observability::Room, Observability::Full] {
             assert_eq!(Observability::parse(o.as_str()), Some(o));
         }
         assert_eq!(Observability::parse("partial"), None);
+        // A spec from before the camera (no min_visible_pixels) replays `observed` by the room
+        // rule; a spec written now looks with the camera.
+        let before: MemoryConfig =
+            serde_json::from_value(json!({"observability": "observed"})).unwrap();
+        assert_eq!(before.sight(), Some(dynaplan_memory::Sight::Room));
+        let now: MemoryConfig =
+            serde_json::from_value(serde_json::to_value(MemoryConfig::default()).unwrap())
+                .unwrap();
+        assert!(matches!(
+            now.sight(),
+            Some(dynaplan_memory::Sight::Camera { min_pixels: 4, .. })
+        ));
     }
 
     #[test]

@@ -1,5 +1,6 @@
 //! Throughput figures for `dynaplan bench` (also driven by `benches/engine.rs`).
 
+use dynaplan_agents::context::Observability;
 use crate::runner::{AppSetup, prepare_episode};
 use dynaplan_core::assets::Library;
 use dynaplan_core::episode::spawn_episode;
@@ -293,8 +294,16 @@ pub struct EndToEnd {
     pub synth_episodes_per_s: f64,
     pub synth_steps_per_s: f64,
     /// CPU milliseconds to build one planner context (JSON, semantic map and first-person
-    /// view PNGs), averaged over every combination.
+    /// view PNGs), averaged over every combination: default memory (`observed`, what is seen
+    /// from the camera's object-id buffer).
     pub context_ms_per_call: f64,
+    /// The same with `--observability room` (the room rule, no id buffer: the cost of a
+    /// context before the camera decided what is seen).
+    pub context_room_ms_per_call: f64,
+    /// The same with `observed` and no images (what is seen from ray casts; JSON only).
+    pub context_rays_ms_per_call: f64,
+    /// The same with `room` and no images (JSON only).
+    pub context_room_json_ms_per_call: f64,
     /// Prompt-cache reuse: see [`PrefixShare`].
     pub prefix_share: PrefixShare,
 }
@@ -465,7 +474,15 @@ pub fn synth_rate(lib: &Library, episodes: usize, threads: usize, setup: &AppSet
 /// combination that grounds (seed 0, episode 0), `rounds` times each. Wall-clock milliseconds
 /// where the OS does not report thread CPU time.
 pub fn context_ms(lib: &Library, rounds: usize) -> f64 {
-    let cfg = dynaplan_agents::context::MemoryConfig::default();
+    context_ms_with(lib, rounds, &dynaplan_agents::context::MemoryConfig::default())
+}
+
+/// [`context_ms`] with memory settings `cfg`.
+pub fn context_ms_with(
+    lib: &Library,
+    rounds: usize,
+    cfg: &dynaplan_agents::context::MemoryConfig,
+) -> f64 {
     let eps: Vec<_> = (0..lib.combos.len())
         .filter_map(|ci| prepare_episode(lib, &[ci], 0, 0).ok())
         .collect();
@@ -477,7 +494,7 @@ pub fn context_ms(lib: &Library, rounds: usize) -> f64 {
     let start = Instant::now();
     for _ in 0..rounds.max(1) {
         for s in &eps {
-            let c = dynaplan_agents::context::context_with_images(&s.data, &s.init, &[], &cfg);
+            let c = dynaplan_agents::context::context_with_images(&s.data, &s.init, &[], cfg);
             std::hint::black_box(c);
             calls += 1;
         }
@@ -487,6 +504,18 @@ pub fn context_ms(lib: &Library, rounds: usize) -> f64 {
         _ => start.elapsed().as_secs_f64(),
     };
     secs * 1000.0 / calls as f64
+}
+
+/// Default memory settings with `observability` and images on or off.
+fn memory(
+    observability: dynaplan_agents::context::Observability,
+    images: bool,
+) -> dynaplan_agents::context::MemoryConfig {
+    dynaplan_agents::context::MemoryConfig {
+        observability,
+        images,
+        ..Default::default()
+    }
 }
 
 /// Measure the core at each world size and, unless `e2e_episodes` is 0, the end-to-end rates.
@@ -511,6 +540,17 @@ pub fn run_report(
             synth_episodes_per_s: synth,
             synth_steps_per_s: synth_steps,
             context_ms_per_call: context_ms(lib, 3),
+            context_room_ms_per_call: context_ms_with(lib, 3, &memory(Observability::Room, true)),
+            context_rays_ms_per_call: context_ms_with(
+                lib,
+                3,
+                &memory(Observability::Observed, false),
+            ),
+            context_room_json_ms_per_call: context_ms_with(
+                lib,
+                3,
+                &memory(Observability::Room, false),
+            ),
             prefix_share: prefix_share(lib, e2e_episodes, threads),
         }
     });

@@ -2,8 +2,10 @@
 //! semantic map (PNG) and the first-person view from the head camera (PNG), all pure functions
 //! of an episode's static data and a state snapshot (or of what the robot has observed).
 //!
-//! - [`observe`]: the observation model ([`visible`]) and the robot's [`ObservationMemory`] of
-//!   what it has seen, as last seen.
+//! - [`observe`]: the observation models (the room rule [`visible`], or the head camera of
+//!   [`sight`]) and the robot's [`ObservationMemory`] of what it has seen, as last seen.
+//! - [`sight`]: what the head camera sees: an object-id buffer rendered with the first-person
+//!   view (or ray casts over the same frustum), an object seen with at least N visible pixels.
 //! - [`scene_graph`]: rooms, objects with symbolic states, live `[a, rel, b]` relations, the agent;
 //!   [`observed_scene_graph`]: the same shape from an [`ObservationMemory`], with `last_seen_step`.
 //! - [`semantic_map_png`]: rooms filled by kind, walls, objects coloured by category with state
@@ -22,6 +24,7 @@ pub mod graph;
 pub mod image;
 pub mod map;
 pub mod observe;
+pub mod sight;
 pub mod spatial;
 pub mod style;
 pub mod view;
@@ -32,6 +35,7 @@ pub use map::{
     observed_semantic_map_image, observed_semantic_map_png, semantic_map_image, semantic_map_png,
 };
 pub use observe::{ObservationMemory, visible};
+pub use sight::Sight;
 pub use view::{egocentric_image, egocentric_png};
 
 use dynaplan_core::state::SimState;

@@ -15,6 +15,8 @@
 //! not inside something that hides it now) and the object is not there, the entry loses its room
 //! and relations (it is known to be elsewhere) but keeps its last seen step and states.
 
+use crate::image::RgbImage;
+use crate::sight::{self, Sight};
 use crate::spatial::{object_room, relation_ids, room_at};
 use dynaplan_core::geom::Pose;
 use dynaplan_core::state::{ObjId, ObjectState, SimState, flags};
@@ -92,14 +94,64 @@ pub struct ObservationMemory {
     /// (step, state digest) of the last observation, so an unchanged world is not looked at
     /// twice.
     last: Option<(u32, u64)>,
+    /// How it looks (the room rule unless set).
+    sight: Sight,
+    /// What the last look saw, by object index (camera sights).
+    now: Vec<bool>,
+    /// The first-person view of the last look ([`Sight::Camera`]).
+    frame: Option<RgbImage>,
 }
 
 impl ObservationMemory {
-    /// A memory that has looked once, at `st` on step `step`.
+    /// A memory that has looked once, at `st` on step `step`, by the room rule.
     pub fn observed(es: &EpisodeStatic, st: &SimState, step: u32) -> Self {
-        let mut m = Self::default();
+        Self::observed_with(Sight::Room, es, st, step)
+    }
+
+    /// A memory that has looked once with `sight`.
+    pub fn observed_with(sight: Sight, es: &EpisodeStatic, st: &SimState, step: u32) -> Self {
+        let mut m = Self::with_sight(sight);
         m.observe(es, st, step);
         m
+    }
+
+    /// An empty memory that will look with `sight`.
+    pub fn with_sight(sight: Sight) -> Self {
+        Self {
+            sight,
+            ..Default::default()
+        }
+    }
+
+    /// Look with `sight` from now on (a new sight forgets the last look's key, so the next
+    /// observation looks again).
+    pub fn set_sight(&mut self, sight: Sight) {
+        if self.sight != sight {
+            self.sight = sight;
+            self.last = None;
+        }
+    }
+
+    /// How it looks.
+    pub fn sight(&self) -> Sight {
+        self.sight
+    }
+
+    /// What the robot sees in `st`, which the memory looked at last: the room rule applied to
+    /// `st`, or what the camera saw at the last look.
+    pub fn seen_now(&self, es: &EpisodeStatic, st: &SimState) -> Vec<bool> {
+        match self.sight {
+            Sight::Room => visible(es, st),
+            _ => self.now.clone(),
+        }
+    }
+
+    /// The first-person view of the last look, if it was of `st` on step `step` and taken by
+    /// the camera ([`Sight::Camera`]).
+    pub fn frame_of(&self, st: &SimState, step: u32) -> Option<&RgbImage> {
+        self.frame
+            .as_ref()
+            .filter(|_| self.last == Some((step, st.digest())))
     }
 
     /// Whether the memory has looked at all.
@@ -145,10 +197,27 @@ impl ObservationMemory {
                 })
                 .collect();
         }
-        let vis = visible(es, st);
+        let vis = match sight::look(es, st, self.sight) {
+            None => {
+                let vis = visible(es, st);
+                self.mark_absent_in_room(es, st, &vis);
+                vis
+            }
+            Some(look) => {
+                self.mark_absent_in_view(es, st, &look);
+                self.frame = look.image;
+                self.now = look.seen;
+                self.now.clone()
+            }
+        };
+        self.record(es, st, step, &vis);
+        true
+    }
+
+    /// Absence, by the room rule: a movable last seen in this room, not inside something that
+    /// hides it now, that the robot does not see.
+    fn mark_absent_in_room(&mut self, es: &EpisodeStatic, st: &SimState, vis: &[bool]) {
         let here = room_at(es, st.robot.x, st.robot.y);
-        // Absence: a movable last seen in this room, not inside something that hides it now,
-        // that the robot does not see.
         for o in 0..es.objs.len() {
             let e = &self.objs[o];
             if vis[o]
@@ -170,6 +239,38 @@ impl ObservationMemory {
                 e.held = false;
             }
         }
+    }
+
+    /// Absence, by the camera: a movable the look does not see although the place it was last
+    /// seen at (its centre then) is in view with nothing in front of it.
+    fn mark_absent_in_view(&mut self, es: &EpisodeStatic, st: &SimState, look: &sight::Look) {
+        let (w, h) = match self.sight {
+            Sight::Camera { width, height, .. } | Sight::Rays { width, height, .. } => {
+                (width, height)
+            }
+            Sight::Room => return,
+        };
+        for o in 0..es.objs.len() {
+            let e = &self.objs[o];
+            if look.seen[o]
+                || e.last_seen_step.is_none()
+                || e.room.is_none()
+                || es.objs[o].kind != ObjKind::Movable
+                || st.is_held(o as ObjId)
+            {
+                continue;
+            }
+            if look.place_in_view(o as ObjId, &e.pose.pos, w, h) == Some(true) {
+                let e = &mut self.objs[o];
+                e.room = None;
+                e.relations.clear();
+                e.held = false;
+            }
+        }
+    }
+
+    /// Update the entries of the objects in `vis` from `st`.
+    fn record(&mut self, es: &EpisodeStatic, st: &SimState, step: u32, vis: &[bool]) {
         let mut rels: Vec<Vec<(&'static str, ObjId)>> = vec![vec![]; es.objs.len()];
         for (a, r, b) in relation_ids(es, st) {
             if vis[a as usize] && vis[b as usize] {
@@ -189,7 +290,6 @@ impl ObservationMemory {
             e.held = st.is_held(id);
             e.relations = rel;
         }
-        true
     }
 
     /// The remembered world as a snapshot: remembered poses and states, the true robot (its own

@@ -83,13 +83,16 @@ static FACES: [(Vec3, [usize; 4]); 6] = [
     (Vec3::new(0.0, 0.0, -1.0), [0, 2, 3, 1]),
 ];
 
-struct Raster {
+pub(crate) struct Raster {
     w: usize,
     h: usize,
     focal: f32,
     cx: f32,
     cy: f32,
     color: Vec<Rgb>,
+    /// Object id buffer: 0 for the background and walls, `o + 1` for object `o` (see
+    /// [`Frame`]).
+    ids: Vec<u32>,
     /// 1 / depth; 0 is infinitely far.
     inv_z: Vec<f32>,
     /// Row spans of the triangle being filled (kept to reuse the allocation).
@@ -117,10 +120,11 @@ struct Steps {
     dz: f32,
     tol: [f32; 3],
     col: Rgb,
+    id: u32,
 }
 
 impl Raster {
-    fn new(w: u32, h: u32, background: Rgb) -> Self {
+    pub(crate) fn new(w: u32, h: u32, background: Rgb) -> Self {
         let (w, h) = (w.max(1) as usize, h.max(1) as usize);
         let focal = (w as f32 / 2.0) / (HFOV_DEG.to_radians() / 2.0).tan();
         Self {
@@ -130,6 +134,7 @@ impl Raster {
             cx: w as f32 / 2.0,
             cy: h as f32 / 2.0,
             color: vec![background; w * h],
+            ids: vec![0; w * h],
             inv_z: vec![0.0; w * h],
             runs: vec![],
             interleave: true,
@@ -138,6 +143,11 @@ impl Raster {
 
     /// Draw a box given its pose and half extents.
     fn draw_box(&mut self, cam: &Camera, pose: &Pose, half: &Vec3, c: Rgb) {
+        self.draw_box_id(cam, pose, half, c, 0);
+    }
+
+    /// Draw a box writing `id` into the id buffer where it is visible.
+    pub(crate) fn draw_box_id(&mut self, cam: &Camera, pose: &Pose, half: &Vec3, c: Rgb, id: u32) {
         let mut corners = [Vec3::zeros(); 8];
         for (i, corner) in corners.iter_mut().enumerate() {
             let local = Vec3::new(
@@ -168,9 +178,21 @@ impl Raster {
             }
             let col = shade(c, &n);
             let q = idx.map(|i| cam_pts[i]);
-            self.triangle([q[0], q[1], q[2]], col);
-            self.triangle([q[0], q[2], q[3]], col);
+            self.triangle([q[0], q[1], q[2]], col, id);
+            self.triangle([q[0], q[2], q[3]], col, id);
         }
+    }
+
+    /// The colour image and the id buffer.
+    pub(crate) fn into_parts(self) -> (RgbImage, Vec<u32>) {
+        (
+            RgbImage {
+                width: self.w as u32,
+                height: self.h as u32,
+                data: self.color.as_flattened().to_vec(),
+            },
+            self.ids,
+        )
     }
 
     fn draw_aabb(&mut self, cam: &Camera, b: &Aabb, c: Rgb) {
@@ -182,7 +204,7 @@ impl Raster {
     }
 
     /// Clip a camera-space triangle against the near plane and rasterize what is left.
-    fn triangle(&mut self, v: [Vec3; 3], c: Rgb) {
+    fn triangle(&mut self, v: [Vec3; 3], c: Rgb, id: u32) {
         let mut poly = [Vec3::zeros(); 4];
         let mut n = 0;
         for i in 0..3 {
@@ -213,12 +235,12 @@ impl Raster {
             *d = p(q);
         }
         for k in 1..n - 1 {
-            self.fill(s[0], s[k], s[k + 1], c);
+            self.fill(s[0], s[k], s[k + 1], c, id);
         }
     }
 
     /// Fill a screen-space triangle (x, y, 1/z), testing pixel centres and the depth buffer.
-    fn fill(&mut self, a: [f32; 3], mut b: [f32; 3], mut c: [f32; 3], col: Rgb) {
+    fn fill(&mut self, a: [f32; 3], mut b: [f32; 3], mut c: [f32; 3], col: Rgb, id: u32) {
         let mut area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
         if area.abs() < 1e-9 {
             return;
@@ -298,6 +320,7 @@ impl Raster {
             dz: zx,
             tol: [t0, t1, t2],
             col,
+            id,
         };
         if self.interleave {
             // Two rows at a time: their additions are independent chains, so the processor
@@ -326,6 +349,7 @@ impl Raster {
         if w[0] >= s.tol[0] && w[1] >= s.tol[1] && w[2] >= s.tol[2] && z > self.inv_z[i] {
             self.inv_z[i] = z;
             self.color[i] = s.col;
+            self.ids[i] = s.id;
         }
     }
 
@@ -334,10 +358,12 @@ impl Raster {
         let (mut w, mut z) = (r.w, r.z);
         let depth = &mut self.inv_z[r.start..r.start + r.len];
         let colour = &mut self.color[r.start..r.start + r.len];
-        for (d, c) in depth.iter_mut().zip(colour.iter_mut()) {
+        let ids = &mut self.ids[r.start..r.start + r.len];
+        for ((d, c), i) in depth.iter_mut().zip(colour.iter_mut()).zip(ids.iter_mut()) {
             if w[0] >= s.tol[0] && w[1] >= s.tol[1] && w[2] >= s.tol[2] && z > *d {
                 *d = z;
                 *c = s.col;
+                *i = s.id;
             }
             w[0] += s.dw[0];
             w[1] += s.dw[1];
@@ -378,7 +404,7 @@ pub fn in_closed_container(es: &EpisodeStatic, st: &SimState, o: ObjId) -> bool 
 }
 
 /// [`in_closed_container`] with a container lookup (e.g. over precomputed geometries).
-fn shut_in(
+pub(crate) fn shut_in(
     es: &EpisodeStatic,
     st: &SimState,
     o: ObjId,
