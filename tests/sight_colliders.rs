@@ -12,7 +12,14 @@ type Key = [i64; 6];
 
 fn key(min: [f32; 3], max: [f32; 3]) -> Key {
     let q = |v: f32| (v * 1e3).round() as i64;
-    [q(min[0]), q(min[1]), q(min[2]), q(max[0]), q(max[1]), q(max[2])]
+    [
+        q(min[0]),
+        q(min[1]),
+        q(min[2]),
+        q(max[0]),
+        q(max[1]),
+        q(max[2]),
+    ]
 }
 
 fn sorted(mut v: Vec<Key>) -> Vec<Key> {
@@ -66,7 +73,11 @@ fn scene_parts_are_the_rapier_colliders_but_open_doors() {
             rest.remove(i);
         }
         // ... and the colliders left are the open doors.
-        assert_eq!(rest.len(), doors, "combo {ci}: colliders without a part: {rest:?}");
+        assert_eq!(
+            rest.len(),
+            doors,
+            "combo {ci}: colliders without a part: {rest:?}"
+        );
         combos += 1;
     }
     assert!(combos > 100, "{combos} combinations checked");

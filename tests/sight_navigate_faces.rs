@@ -49,14 +49,20 @@ fn navigate_to_faces_its_target_and_the_camera_then_sees_it() {
             s.st.robot.yaw = bearing(&s, o) + std::f32::consts::PI;
             for sight in SIGHTS {
                 let l = look(&s.es, &s.st, sight).unwrap();
-                assert!(!l.seen[o as usize], "{task}: {name} behind the robot ({sight:?})");
+                assert!(
+                    !l.seen[o as usize],
+                    "{task}: {name} behind the robot ({sight:?})"
+                );
             }
             let out = s.run(&format!("NAVIGATE_TO({name})"));
             if out.status == Status::Failure {
                 continue;
             }
             let off = angle_between(s.st.robot.yaw, bearing(&s, o));
-            assert!(off < 1e-3, "{task}: {name}: facing {off} rad off its centre");
+            assert!(
+                off < 1e-3,
+                "{task}: {name}: facing {off} rad off its centre"
+            );
             for sight in SIGHTS {
                 let l = look(&s.es, &s.st, sight).unwrap();
                 assert!(

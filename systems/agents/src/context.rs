@@ -469,52 +469,8 @@ pub fn request_text(ctx: &Value, encoding: ContextEncoding) -> String {
     format!("{CONTEXT_HEADER}\n{body}")
 }
 
-/// The context with the same information in fewer tokens: inside its fields, values that say
-/// nothing (`null`, `""`, `[]`, `{}`; not the hand's `"holding": null`) left out of objects,
-/// and numbers rounded to 2 decimals. The top-level fields the prompt names all stay, empty or
-/// not.
-pub fn compact_context(ctx: &Value) -> Value {
-    let mut v = ctx.clone();
-    match &mut v {
-        Value::Object(m) => m.values_mut().for_each(prune),
-        other => prune(other),
-    }
-    v
-}
-
-fn prune(v: &mut Value) {
-    match v {
-        Value::Object(m) => {
-            for x in m.values_mut() {
-                prune(x);
-            }
-            // `"holding": null` says the hand is empty: kept.
-            m.retain(|k, x| k == "holding" || !is_empty_value(x));
-        }
-        Value::Array(a) => a.iter_mut().for_each(prune),
-        Value::Number(n) => {
-            if let Some(f) = n.as_f64().filter(|_| !n.is_i64() && !n.is_u64()) {
-                let r = (f * 100.0).round() / 100.0;
-                *v = if r.fract() == 0.0 && r.abs() < 1e15 {
-                    Value::from(r as i64)
-                } else {
-                    serde_json::Number::from_f64(r).map_or(Value::Null, Value::Number)
-                };
-            }
-        }
-        _ => {}
-    }
-}
-
-fn is_empty_value(v: &Value) -> bool {
-    match v {
-        Value::Null => true,
-        Value::String(s) => s.is_empty(),
-        Value::Array(a) => a.is_empty(),
-        Value::Object(m) => m.is_empty(),
-        _ => false,
-    }
-}
+pub use compact::compact_context;
+mod compact;
 
 /// Build contexts for every episode that needs a decision and has none for this step.
 #[allow(clippy::type_complexity)]
@@ -604,14 +560,14 @@ fn first_person(
     }
     let (w, h) = cfg.view_size;
     match cfg.sight() {
-        Some(sight @ dynaplan_memory::Sight::Camera { .. }) => Some(
-            match mem.and_then(|m| m.frame_of(st, step)) {
+        Some(sight @ dynaplan_memory::Sight::Camera { .. }) => {
+            Some(match mem.and_then(|m| m.frame_of(st, step)) {
                 Some(img) => img.clone(),
                 None => dynaplan_memory::sight::look(es, st, sight)
                     .and_then(|l| l.image)
                     .expect("a camera look renders the view"),
-            },
-        ),
+            })
+        }
         _ => Some(dynaplan_memory::egocentric_image(es, st, w, h)),
     }
 }
@@ -697,7 +653,11 @@ mod tests {
         assert_eq!(now["observability"], "observed");
         let back: MemoryConfig = serde_json::from_value(now).unwrap();
         assert_eq!(back, MemoryConfig::default());
-        for o in [Observability::Observed, Observability::Room, Observability::Full] {
+        for o in [
+            Observability::Observed,
+            Observability::Room,
+            Observability::Full,
+        ] {
             assert_eq!(Observability::parse(o.as_str()), Some(o));
         }
         assert_eq!(Observability::parse("partial"), None);
@@ -707,8 +667,7 @@ mod tests {
             serde_json::from_value(json!({"observability": "observed"})).unwrap();
         assert_eq!(before.sight(), Some(dynaplan_memory::Sight::Room));
         let now: MemoryConfig =
-            serde_json::from_value(serde_json::to_value(MemoryConfig::default()).unwrap())
-                .unwrap();
+            serde_json::from_value(serde_json::to_value(MemoryConfig::default()).unwrap()).unwrap();
         assert!(matches!(
             now.sight(),
             Some(dynaplan_memory::Sight::Camera { min_pixels: 4, .. })

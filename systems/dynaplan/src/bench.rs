@@ -1,7 +1,7 @@
 //! Throughput figures for `dynaplan bench` (also driven by `benches/engine.rs`).
 
-use dynaplan_agents::context::Observability;
 use crate::runner::{AppSetup, prepare_episode};
+use dynaplan_agents::context::Observability;
 use dynaplan_core::assets::Library;
 use dynaplan_core::episode::spawn_episode;
 use dynaplan_core::prelude::*;
@@ -474,7 +474,11 @@ pub fn synth_rate(lib: &Library, episodes: usize, threads: usize, setup: &AppSet
 /// combination that grounds (seed 0, episode 0), `rounds` times each. Wall-clock milliseconds
 /// where the OS does not report thread CPU time.
 pub fn context_ms(lib: &Library, rounds: usize) -> f64 {
-    context_ms_with(lib, rounds, &dynaplan_agents::context::MemoryConfig::default())
+    context_ms_with(
+        lib,
+        rounds,
+        &dynaplan_agents::context::MemoryConfig::default(),
+    )
 }
 
 /// [`context_ms`] with memory settings `cfg`.

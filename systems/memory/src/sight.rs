@@ -91,11 +91,26 @@ pub fn object_parts(
             let t = t.min(h.x).min(h.y).min(h.z);
             // Floor and four walls, open at the top (the physics vessel).
             let local = [
-                (Vec3::new(0.0, 0.0, -h.z + t / 2.0), Vec3::new(h.x, h.y, t / 2.0)),
-                (Vec3::new(-h.x + t / 2.0, 0.0, 0.0), Vec3::new(t / 2.0, h.y, h.z)),
-                (Vec3::new(h.x - t / 2.0, 0.0, 0.0), Vec3::new(t / 2.0, h.y, h.z)),
-                (Vec3::new(0.0, -h.y + t / 2.0, 0.0), Vec3::new(h.x, t / 2.0, h.z)),
-                (Vec3::new(0.0, h.y - t / 2.0, 0.0), Vec3::new(h.x, t / 2.0, h.z)),
+                (
+                    Vec3::new(0.0, 0.0, -h.z + t / 2.0),
+                    Vec3::new(h.x, h.y, t / 2.0),
+                ),
+                (
+                    Vec3::new(-h.x + t / 2.0, 0.0, 0.0),
+                    Vec3::new(t / 2.0, h.y, h.z),
+                ),
+                (
+                    Vec3::new(h.x - t / 2.0, 0.0, 0.0),
+                    Vec3::new(t / 2.0, h.y, h.z),
+                ),
+                (
+                    Vec3::new(0.0, -h.y + t / 2.0, 0.0),
+                    Vec3::new(h.x, t / 2.0, h.z),
+                ),
+                (
+                    Vec3::new(0.0, h.y - t / 2.0, 0.0),
+                    Vec3::new(h.x, t / 2.0, h.z),
+                ),
             ];
             for (c, e) in local {
                 out.push(Part {
@@ -140,10 +155,22 @@ fn fixture_shell(
     }
     // The four sides with their outward normals.
     let sides = [
-        ((mn, Vec3::new(mn.x + t, mx.y, mx.z)), Vec3::new(-1.0, 0.0, 0.0)),
-        ((Vec3::new(mx.x - t, mn.y, mn.z), mx), Vec3::new(1.0, 0.0, 0.0)),
-        ((mn, Vec3::new(mx.x, mn.y + t, mx.z)), Vec3::new(0.0, -1.0, 0.0)),
-        ((Vec3::new(mn.x, mx.y - t, mn.z), mx), Vec3::new(0.0, 1.0, 0.0)),
+        (
+            (mn, Vec3::new(mn.x + t, mx.y, mx.z)),
+            Vec3::new(-1.0, 0.0, 0.0),
+        ),
+        (
+            (Vec3::new(mx.x - t, mn.y, mn.z), mx),
+            Vec3::new(1.0, 0.0, 0.0),
+        ),
+        (
+            (mn, Vec3::new(mx.x, mn.y + t, mx.z)),
+            Vec3::new(0.0, -1.0, 0.0),
+        ),
+        (
+            (Vec3::new(mn.x, mx.y - t, mn.z), mx),
+            Vec3::new(0.0, 1.0, 0.0),
+        ),
     ];
     let toward = Vec3::new(eye.x - c.x, eye.y - c.y, 0.0);
     let facing = door.then(|| {

@@ -242,19 +242,17 @@ impl Raster {
     /// Fill a screen-space triangle (x, y, 1/z), testing pixel centres and the depth buffer.
     fn fill(&mut self, a: [f32; 3], mut b: [f32; 3], mut c: [f32; 3], col: Rgb, id: u32) {
         let mut area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
-        if area.abs() < 1e-9 {
+        // The bounding box does not depend on the vertex order.
+        let min_x = a[0].min(b[0]).min(c[0]).floor().max(0.0);
+        let max_x = a[0].max(b[0]).max(c[0]).ceil().min(self.w as f32 - 1.0);
+        let min_y = a[1].min(b[1]).min(c[1]).floor().max(0.0);
+        let max_y = a[1].max(b[1]).max(c[1]).ceil().min(self.h as f32 - 1.0);
+        if area.abs() < 1e-9 || min_x > max_x || min_y > max_y {
             return;
         }
         if area < 0.0 {
             std::mem::swap(&mut b, &mut c);
             area = -area;
-        }
-        let min_x = a[0].min(b[0]).min(c[0]).floor().max(0.0);
-        let max_x = a[0].max(b[0]).max(c[0]).ceil().min(self.w as f32 - 1.0);
-        let min_y = a[1].min(b[1]).min(c[1]).floor().max(0.0);
-        let max_y = a[1].max(b[1]).max(c[1]).ceil().min(self.h as f32 - 1.0);
-        if min_x > max_x || min_y > max_y {
-            return;
         }
         // Edge functions e(p) = A x + B y + C, positive inside.
         let edge = |p: [f32; 3], q: [f32; 3]| {

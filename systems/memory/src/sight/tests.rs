@@ -38,7 +38,11 @@ fn an_object_outside_the_field_of_view_or_behind_a_fixture_is_not_seen() {
     let (es, mut st, m) = stage();
     let (x, y) = (st.robot.x, st.robot.y);
     let r = &es.scene.rooms[0];
-    let d = (r.max.0 - x).min(x - r.min.0).min(r.max.1 - y).min(y - r.min.1) - 0.3;
+    let d = (r.max.0 - x)
+        .min(x - r.min.0)
+        .min(r.max.1 - y)
+        .min(y - r.min.1)
+        - 0.3;
     assert!(d > 1.2, "room 0 is large enough for the test ({d} m)");
     for (dx, dy, ahead) in [(d, 0.0, true), (0.0, d, false), (-d, 0.0, false)] {
         stand(&es, &mut st, m, x + dx, y + dy);
@@ -85,7 +89,11 @@ fn an_object_behind_a_wall_is_not_seen() {
         (st.robot.x, st.robot.y, st.robot.yaw) = (front, cy, 0.0);
         stand(&es, &mut st, m, back, cy);
         for sight in [CAM, RAYS] {
-            assert!(!seen(&es, &st, sight, m), "behind the wall at x={}", w.min.x);
+            assert!(
+                !seen(&es, &st, sight, m),
+                "behind the wall at x={}",
+                w.min.x
+            );
         }
         // The same object on the near side of the wall is seen.
         stand(&es, &mut st, m, w.min.x - 0.5, cy);
@@ -106,7 +114,8 @@ fn an_open_container_facing_the_camera_shows_its_contents_a_closed_one_hides_the
     st.objs[fridge as usize].pose = Pose::at(x + 1.0 + fh.x, y, fh.z);
     let cavity = st.geom(&es, fridge).interior.expect("cavity");
     let c = cavity.center();
-    st.objs[m as usize].pose = Pose::at(c.x, c.y, cavity.min.z + es.objs[m as usize].half.z + 0.005);
+    st.objs[m as usize].pose =
+        Pose::at(c.x, c.y, cavity.min.z + es.objs[m as usize].half.z + 0.005);
     assert!(st.inside(&es, m, fridge));
     for sight in [CAM, RAYS] {
         st.st_mut(fridge).set(flags::OPEN, false);
@@ -143,7 +152,10 @@ fn id_buffer_and_ray_casts_agree_on_the_fixture_scene() {
             for o in 0..es.objs.len() {
                 let name = &es.objs[o].name;
                 if ra.seen[o] {
-                    assert!(c.pixels[o] > 0, "{name}: rays see it, the id buffer has no pixel");
+                    assert!(
+                        c.pixels[o] > 0,
+                        "{name}: rays see it, the id buffer has no pixel"
+                    );
                 }
                 if c.pixels[o] >= TOLERANCE {
                     assert!(ra.seen[o], "{name}: {} pixels, no ray", c.pixels[o]);
@@ -159,7 +171,10 @@ fn id_buffer_and_ray_casts_agree_on_the_fixture_scene() {
         }
     }
     eprintln!("{looked} looks: both {both}, id buffer only {cam_only}, rays only {ray_only}");
-    assert!(both > 10 * looked / 2, "the looks see things ({both} in {looked} looks)");
+    assert!(
+        both > 10 * looked / 2,
+        "the looks see things ({both} in {looked} looks)"
+    );
     // Disagreements are rare (objects at the threshold).
     assert!(
         (cam_only + ray_only) * 20 <= both,
@@ -200,7 +215,10 @@ fn memory_notices_an_object_gone_from_a_place_in_view_and_not_out_of_view() {
     away.robot.yaw = std::f32::consts::PI;
     away.objs[m as usize].pose.pos.z = -10.0;
     mem.observe(&es, &away, 1);
-    assert!(mem.objs[m as usize].room.is_some(), "not looked at its place");
+    assert!(
+        mem.objs[m as usize].room.is_some(),
+        "not looked at its place"
+    );
     // Facing its place again: gone.
     let mut back = away.clone();
     back.robot.yaw = 0.0;
@@ -216,5 +234,5 @@ fn memory_notices_an_object_gone_from_a_place_in_view_and_not_out_of_view() {
     hidden.objs[fridge as usize].pose = Pose::at(x + 0.7, y, fh.z);
     mem.observe(&es, &hidden, 1);
     assert!(mem.objs[m as usize].room.is_some(), "its place is hidden");
-    assert_eq!(mem.seen_now(&es, &hidden)[m as usize], false);
+    assert!(!mem.seen_now(&es, &hidden)[m as usize]);
 }
