@@ -6,7 +6,11 @@ use dynaplan::runner::{PlannerKind, RunConfig, run};
 use dynaplan_agents::context::MemoryConfig;
 use support::*;
 
-fn contexts(memory: MemoryConfig) -> Vec<dynaplan_agents::context::SavedContext> {
+fn contexts(mut memory: MemoryConfig) -> Vec<dynaplan_agents::context::SavedContext> {
+    // The room rule: with the camera (`observed`) `belief` does not solve this episode
+    // (issue 29: its exploration visits rooms, and a visit no longer shows the whole room);
+    // the switches are what this test is about.
+    memory.observability = dynaplan_agents::context::Observability::Room;
     let lib = lib();
     let ci = combo(&lib, "store_milk");
     let cfg = RunConfig {

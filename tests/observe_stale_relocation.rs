@@ -128,6 +128,13 @@ fn relocation_out_of_view_stays_unseen_until_the_robot_looks_again() {
         combos: Some(vec![ci]),
         mode: ExecMode::Symbolic,
         save_contexts: true,
+        // The room rule, whose "in another room" this scenario is built on; the camera's
+        // out-of-view staleness is `dynaplan_memory::sight::tests::memory_notices_an_object_
+        // gone_from_a_place_in_view_and_not_out_of_view`.
+        memory: dynaplan_agents::context::MemoryConfig {
+            observability: dynaplan_agents::context::Observability::Room,
+            ..Default::default()
+        },
         setup: AppSetup::new(move |app| {
             app.insert_resource(reloc.clone());
             app.add_systems(

@@ -43,7 +43,14 @@ impl Drive {
             st,
             log: vec![],
             mem: BeliefMemory::seeded(1, 0),
-            cfg: MemoryConfig::default(),
+            // The driver keeps no observation memory between steps (each context is of a robot
+            // that looks only now) and emulates hiding with `hide_enclosed`: the room rule is
+            // the observation model it was written for. Under the camera a memoryless robot
+            // would forget everything it turned away from, which no run does.
+            cfg: MemoryConfig {
+                observability: dynaplan_agents::context::Observability::Room,
+                ..MemoryConfig::default()
+            },
             hide_enclosed: false,
         }
     }

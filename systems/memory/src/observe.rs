@@ -1,6 +1,10 @@
 //! The observation model: what the robot has seen, as it was when it saw it.
 //!
-//! Rule ([`visible`]): the robot sees the objects of the room it stands in, except those hidden
+//! How the memory looks is its [`Sight`]: the head camera ([`crate::sight`], `observed`: an
+//! object is seen with at least N visible pixels of the first-person view, or by ray casts over
+//! the same frustum without images), or the room rule below (`room`, the memory's default).
+//!
+//! Room rule ([`visible`]): the robot sees the objects of the room it stands in, except those hidden
 //! inside a container: the contents of an openable container are seen only while it is open and
 //! within the robot's reach, those of an open-topped or non-openable container whenever the
 //! container itself is seen (nested containers apply the rule at every level). The held object is
@@ -11,8 +15,9 @@
 //! [`ObservationMemory`] keeps, per object, the step it was last seen at, its pose, room, symbolic
 //! state and the relations it was the subject of, all as seen then. Objects out of view keep their
 //! old entry, so a change made out of view stays unknown until the robot looks again. One kind of
-//! absence is noticed: when the robot looks at the place it last saw a movable object (same room,
-//! not inside something that hides it now) and the object is not there, the entry loses its room
+//! absence is noticed: when the robot looks at the place it last saw a movable object (camera:
+//! that place is in the field of view with nothing in front of it; room rule: same room, not
+//! inside something that hides it now) and the object is not there, the entry loses its room
 //! and relations (it is known to be elsewhere) but keeps its last seen step and states.
 
 use crate::image::RgbImage;

@@ -307,19 +307,23 @@ fn pixel_dir(cam: &Camera, focal: f32, cx: f32, cy: f32, px: f32, py: f32) -> Ve
 /// Entry distance of the ray `o + t d` into a box, when it enters in front of `t_min`.
 fn ray_box(o: &Vec3, d: &Vec3, p: &Part, t_min: f32) -> Option<f32> {
     let inv = p.pose.rot.inverse();
-    let lo = inv * (o - p.pose.pos);
-    let ld = inv * d;
+    slab(&(inv * (o - p.pose.pos)), &(inv * d), &p.half, t_min)
+}
+
+/// [`ray_box`] in the box's frame: origin `lo`, direction `ld`, half extents `h`.
+#[inline]
+fn slab(lo: &Vec3, ld: &Vec3, h: &Vec3, t_min: f32) -> Option<f32> {
     let (mut t0, mut t1) = (f32::NEG_INFINITY, f32::INFINITY);
     for k in 0..3 {
-        let h = p.half[k];
         if ld[k].abs() < 1e-12 {
-            if lo[k].abs() > h {
+            if lo[k].abs() > h[k] {
                 return None;
             }
             continue;
         }
-        let a = (-h - lo[k]) / ld[k];
-        let b = (h - lo[k]) / ld[k];
+        let inv = 1.0 / ld[k];
+        let a = (-h[k] - lo[k]) * inv;
+        let b = (h[k] - lo[k]) * inv;
         t0 = t0.max(a.min(b));
         t1 = t1.min(a.max(b));
     }
@@ -387,11 +391,16 @@ fn cast_grid(cam: &Camera, parts: &[Part], width: u32, height: u32, n: usize) ->
         let gi = |v: f32, n: usize| ((v / s as f32).ceil().max(0.0) as usize).min(n);
         let (i0, i1) = (gi(x0, gw), gi(x1 + 1.0, gw));
         let (j0, j1) = (gi(y0, gh), gi(y1 + 1.0, gh));
+        // The camera in the part's frame (axis-aligned parts need no rotation per ray).
+        let inv = p.pose.rot.inverse();
+        let aligned = p.pose.rot == UnitQuaternion::identity();
+        let lo = inv * (cam.pos - p.pose.pos);
         for j in j0..j1 {
             for i in i0..i1 {
                 let k = j * gw + i;
+                let ld = if aligned { dirs[k] } else { inv * dirs[k] };
                 // The direction has depth 1 along the view, so t is the depth.
-                if let Some(t) = ray_box(&cam.pos, &dirs[k], p, NEAR)
+                if let Some(t) = slab(&lo, &ld, &p.half, NEAR)
                     && t < best[k].0
                 {
                     best[k] = (t, p.id);

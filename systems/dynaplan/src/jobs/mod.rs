@@ -267,8 +267,10 @@ pub fn run_label(cfg: &RunConfig) -> String {
     if !off.is_empty() {
         s.push_str(&format!(" without {}", off.join(", ")));
     }
-    if m.observability == dynaplan_agents::context::Observability::Full {
-        s.push_str(", full observability");
+    match m.observability {
+        dynaplan_agents::context::Observability::Full => s.push_str(", full observability"),
+        dynaplan_agents::context::Observability::Room => s.push_str(", room observability"),
+        dynaplan_agents::context::Observability::Observed => {}
     }
     if cfg.perturb.is_none() {
         s.push_str(", unperturbed");
