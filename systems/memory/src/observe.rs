@@ -1,6 +1,10 @@
 //! The observation model: what the robot has seen, as it was when it saw it.
 //!
-//! Rule ([`visible`]): the robot sees the objects of the room it stands in, except those hidden
+//! How the memory looks is its [`Sight`]: the head camera ([`crate::sight`], `observed`: an
+//! object is seen with at least N visible pixels of the first-person view, or by ray casts over
+//! the same frustum without images), or the room rule below (`room`, the memory's default).
+//!
+//! Room rule ([`visible`]): the robot sees the objects of the room it stands in, except those hidden
 //! inside a container: the contents of an openable container are seen only while it is open and
 //! within the robot's reach, those of an open-topped or non-openable container whenever the
 //! container itself is seen (nested containers apply the rule at every level). The held object is
@@ -11,10 +15,13 @@
 //! [`ObservationMemory`] keeps, per object, the step it was last seen at, its pose, room, symbolic
 //! state and the relations it was the subject of, all as seen then. Objects out of view keep their
 //! old entry, so a change made out of view stays unknown until the robot looks again. One kind of
-//! absence is noticed: when the robot looks at the place it last saw a movable object (same room,
-//! not inside something that hides it now) and the object is not there, the entry loses its room
+//! absence is noticed: when the robot looks at the place it last saw a movable object (camera:
+//! that place is in the field of view with nothing in front of it; room rule: same room, not
+//! inside something that hides it now) and the object is not there, the entry loses its room
 //! and relations (it is known to be elsewhere) but keeps its last seen step and states.
 
+use crate::image::RgbImage;
+use crate::sight::{self, Sight};
 use crate::spatial::{object_room, relation_ids, room_at};
 use dynaplan_core::geom::Pose;
 use dynaplan_core::state::{ObjId, ObjectState, SimState, flags};
@@ -92,14 +99,64 @@ pub struct ObservationMemory {
     /// (step, state digest) of the last observation, so an unchanged world is not looked at
     /// twice.
     last: Option<(u32, u64)>,
+    /// How it looks (the room rule unless set).
+    sight: Sight,
+    /// What the last look saw, by object index (camera sights).
+    now: Vec<bool>,
+    /// The first-person view of the last look ([`Sight::Camera`]).
+    frame: Option<RgbImage>,
 }
 
 impl ObservationMemory {
-    /// A memory that has looked once, at `st` on step `step`.
+    /// A memory that has looked once, at `st` on step `step`, by the room rule.
     pub fn observed(es: &EpisodeStatic, st: &SimState, step: u32) -> Self {
-        let mut m = Self::default();
+        Self::observed_with(Sight::Room, es, st, step)
+    }
+
+    /// A memory that has looked once with `sight`.
+    pub fn observed_with(sight: Sight, es: &EpisodeStatic, st: &SimState, step: u32) -> Self {
+        let mut m = Self::with_sight(sight);
         m.observe(es, st, step);
         m
+    }
+
+    /// An empty memory that will look with `sight`.
+    pub fn with_sight(sight: Sight) -> Self {
+        Self {
+            sight,
+            ..Default::default()
+        }
+    }
+
+    /// Look with `sight` from now on (a new sight forgets the last look's key, so the next
+    /// observation looks again).
+    pub fn set_sight(&mut self, sight: Sight) {
+        if self.sight != sight {
+            self.sight = sight;
+            self.last = None;
+        }
+    }
+
+    /// How it looks.
+    pub fn sight(&self) -> Sight {
+        self.sight
+    }
+
+    /// What the robot sees in `st`, which the memory looked at last: the room rule applied to
+    /// `st`, or what the camera saw at the last look.
+    pub fn seen_now(&self, es: &EpisodeStatic, st: &SimState) -> Vec<bool> {
+        match self.sight {
+            Sight::Room => visible(es, st),
+            _ => self.now.clone(),
+        }
+    }
+
+    /// The first-person view of the last look, if it was of `st` on step `step` and taken by
+    /// the camera ([`Sight::Camera`]).
+    pub fn frame_of(&self, st: &SimState, step: u32) -> Option<&RgbImage> {
+        self.frame
+            .as_ref()
+            .filter(|_| self.last == Some((step, st.digest())))
     }
 
     /// Whether the memory has looked at all.
@@ -145,10 +202,27 @@ impl ObservationMemory {
                 })
                 .collect();
         }
-        let vis = visible(es, st);
+        let vis = match sight::look(es, st, self.sight) {
+            None => {
+                let vis = visible(es, st);
+                self.mark_absent_in_room(es, st, &vis);
+                vis
+            }
+            Some(look) => {
+                self.mark_absent_in_view(es, st, &look);
+                self.frame = look.image;
+                self.now = look.seen;
+                self.now.clone()
+            }
+        };
+        self.record(es, st, step, &vis);
+        true
+    }
+
+    /// Absence, by the room rule: a movable last seen in this room, not inside something that
+    /// hides it now, that the robot does not see.
+    fn mark_absent_in_room(&mut self, es: &EpisodeStatic, st: &SimState, vis: &[bool]) {
         let here = room_at(es, st.robot.x, st.robot.y);
-        // Absence: a movable last seen in this room, not inside something that hides it now,
-        // that the robot does not see.
         for o in 0..es.objs.len() {
             let e = &self.objs[o];
             if vis[o]
@@ -170,6 +244,38 @@ impl ObservationMemory {
                 e.held = false;
             }
         }
+    }
+
+    /// Absence, by the camera: a movable the look does not see although the place it was last
+    /// seen at (its centre then) is in view with nothing in front of it.
+    fn mark_absent_in_view(&mut self, es: &EpisodeStatic, st: &SimState, look: &sight::Look) {
+        let (w, h) = match self.sight {
+            Sight::Camera { width, height, .. } | Sight::Rays { width, height, .. } => {
+                (width, height)
+            }
+            Sight::Room => return,
+        };
+        for o in 0..es.objs.len() {
+            let e = &self.objs[o];
+            if look.seen[o]
+                || e.last_seen_step.is_none()
+                || e.room.is_none()
+                || es.objs[o].kind != ObjKind::Movable
+                || st.is_held(o as ObjId)
+            {
+                continue;
+            }
+            if look.place_in_view(o as ObjId, &e.pose.pos, w, h) == Some(true) {
+                let e = &mut self.objs[o];
+                e.room = None;
+                e.relations.clear();
+                e.held = false;
+            }
+        }
+    }
+
+    /// Update the entries of the objects in `vis` from `st`.
+    fn record(&mut self, es: &EpisodeStatic, st: &SimState, step: u32, vis: &[bool]) {
         let mut rels: Vec<Vec<(&'static str, ObjId)>> = vec![vec![]; es.objs.len()];
         for (a, r, b) in relation_ids(es, st) {
             if vis[a as usize] && vis[b as usize] {
@@ -189,7 +295,6 @@ impl ObservationMemory {
             e.held = st.is_held(id);
             e.relations = rel;
         }
-        true
     }
 
     /// The remembered world as a snapshot: remembered poses and states, the true robot (its own
