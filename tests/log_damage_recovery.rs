@@ -31,6 +31,21 @@ fn chunks(bytes: &[u8]) -> Vec<(usize, usize)> {
     out
 }
 
+/// What the chunk whose body is `log[start..start + len]` decodes to (None: it does not
+/// decode). Body: start and end time, uncompressed size (u64 each), CRC (u32), compression
+/// (u32 length + text), records length (u64), records.
+fn chunk_content(log: &[u8], start: usize, len: usize) -> Option<Vec<u8>> {
+    let body = &log[start..start + len];
+    let clen = u32::from_le_bytes(body[28..32].try_into().unwrap()) as usize;
+    let at = 32 + clen;
+    let rlen = u64::from_le_bytes(body[at..at + 8].try_into().unwrap()) as usize;
+    let records = body.get(at + 8..at + 8 + rlen)?;
+    match &body[32..32 + clen] {
+        b"zstd" => zstd::stream::decode_all(records).ok(),
+        _ => Some(records.to_vec()),
+    }
+}
+
 fn read(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
@@ -57,11 +72,18 @@ fn a_log_damaged_mid_file_is_reported_exported_up_to_the_damage_and_resumed() {
     assert!(cs.len() >= 3, "only {} chunks", cs.len());
     let (start, len) = cs[cs.len() / 2];
     let damaged = t.path().join("damaged.mcap");
-    // Wherever in the chunk the bit flips (zstd notices some flips itself, the CRC the rest),
-    // `replay --verify` names the damage and fails.
+    // Wherever in the chunk a bit flip changes what the chunk holds (zstd notices some flips
+    // itself, the CRC the rest), `replay --verify` names the damage and fails. A few bits of a
+    // zstd stream are ignored by the decoder (the chunk decodes to the same bytes): such a flip
+    // damages nothing, and the log is still whole.
+    let mut damaging = 0;
     for k in 1..8 {
         let mut bad = log.clone();
         bad[start + len * k / 8] ^= 0x10;
+        if chunk_content(&bad, start, len) == chunk_content(&log, start, len) {
+            continue;
+        }
+        damaging += 1;
         std::fs::write(&damaged, &bad).unwrap();
         let v = dynaplan(&["replay", "--verify"], &[&damaged]);
         let err = String::from_utf8_lossy(&v.stderr);
@@ -71,8 +93,10 @@ fn a_log_damaged_mid_file_is_reported_exported_up_to_the_damage_and_resumed() {
             "{err}"
         );
     }
+    assert!(damaging >= 5, "only {damaging} of 7 flips changed the chunk");
     let mut bad = log.clone();
     bad[start + len / 2] ^= 0x10;
+    assert_ne!(chunk_content(&bad, start, len), chunk_content(&log, start, len));
     std::fs::write(&damaged, &bad).unwrap();
 
     let exported = t.path().join("exported");
