@@ -93,10 +93,16 @@ fn a_log_damaged_mid_file_is_reported_exported_up_to_the_damage_and_resumed() {
             "{err}"
         );
     }
-    assert!(damaging >= 5, "only {damaging} of 7 flips changed the chunk");
+    assert!(
+        damaging >= 5,
+        "only {damaging} of 7 flips changed the chunk"
+    );
     let mut bad = log.clone();
     bad[start + len / 2] ^= 0x10;
-    assert_ne!(chunk_content(&bad, start, len), chunk_content(&log, start, len));
+    assert_ne!(
+        chunk_content(&bad, start, len),
+        chunk_content(&log, start, len)
+    );
     std::fs::write(&damaged, &bad).unwrap();
 
     let exported = t.path().join("exported");
