@@ -8,8 +8,8 @@
 #[path = "support/learn.rs"]
 mod learn;
 
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::io::{BufRead, BufReader};
+use std::net::SocketAddr;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
@@ -35,48 +35,13 @@ fn limited() -> Command {
     c
 }
 
-fn post(addr: SocketAddr, body: &str) -> u16 {
-    let mut s = TcpStream::connect(addr).unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
-    write!(
-        s,
-        "POST /v1/chat/completions HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n\
-         Content-Length: {}\r\nConnection: close\r\n\r\n{body}",
-        body.len()
-    )
-    .unwrap();
-    let mut out = String::new();
-    let _ = s.read_to_string(&mut out);
-    out.split_whitespace()
-        .nth(1)
-        .and_then(|c| c.parse().ok())
-        .unwrap_or(0)
-}
-
-fn chat_body(objects: usize) -> String {
-    let list: Vec<String> = (0..objects).map(|i| format!("thing.n.01_{i}")).collect();
-    let ctx = serde_json::json!({"task_instruction": "put it away", "object_list": list});
-    let user = format!("Current task context JSON:\n{ctx}");
-    serde_json::json!({"model": "m", "messages": [{"role": "user", "content": user}]}).to_string()
-}
-
 #[test]
 fn serve_under_2gb_refuses_huge_contexts_and_keeps_serving() {
     if !prlimit_or_skip("serve_under_2gb_refuses_huge_contexts_and_keeps_serving") {
         return;
     }
     let tmp = tempfile::tempdir().unwrap();
-    let data = tmp.path().join("synth");
-    learn::tiny_synthesis(&data, 2);
-    let model = tmp.path().join("model");
-    let opts = dynaplan_learn::TrainOptions {
-        data: vec![data],
-        out: model.clone(),
-        epochs: 1,
-        batch: 8,
-        ..Default::default()
-    };
-    dynaplan_learn::train(&opts, |_, _| {}).unwrap();
+    let model = learn::tiny_model(tmp.path());
     let mut child = limited()
         .args(["serve", "--port", "0", "--model"])
         .arg(&model)
@@ -92,40 +57,22 @@ fn serve_under_2gb_refuses_huge_contexts_and_keeps_serving() {
         .nth(1)
         .and_then(|r| r.trim().trim_end_matches("/v1").parse().ok())
         .unwrap_or_else(|| panic!("no address in {line:?}"));
-    assert_eq!(post(addr, &chat_body(20_000)), 422);
-    let big = chat_body(3_000);
+    assert_eq!(
+        learn::post(addr, learn::chat_body(20_000).as_bytes()).0,
+        422
+    );
+    let big = learn::chat_body(3_000);
     let statuses: Vec<u16> = std::thread::scope(|s| {
-        let hs: Vec<_> = (0..64).map(|_| s.spawn(|| post(addr, &big))).collect();
+        let hs: Vec<_> = (0..64)
+            .map(|_| s.spawn(|| learn::post(addr, big.as_bytes()).0))
+            .collect();
         hs.into_iter().map(|h| h.join().unwrap()).collect()
     });
     assert!(statuses.iter().all(|&c| c == 422), "{statuses:?}");
-    assert_eq!(post(addr, &chat_body(3)), 200);
+    assert_eq!(learn::post(addr, learn::chat_body(3).as_bytes()).0, 200);
     assert!(child.try_wait().unwrap().is_none(), "serve exited");
     child.kill().unwrap();
     let _ = child.wait();
-}
-
-/// A chat server whose every reply is a chunked body that never ends.
-fn endless_server() -> SocketAddr {
-    let l = TcpListener::bind("127.0.0.1:0").unwrap();
-    let addr = l.local_addr().unwrap();
-    std::thread::spawn(move || {
-        for s in l.incoming() {
-            let Ok(mut s) = s else { continue };
-            std::thread::spawn(move || {
-                let mut buf = [0u8; 65536];
-                let _ = s.read(&mut buf);
-                let head = "HTTP/1.1 200 OK\r\nContent-Type: application/json\r\n\
-                            Transfer-Encoding: chunked\r\n\r\n";
-                if s.write_all(head.as_bytes()).is_err() {
-                    return;
-                }
-                let chunk = format!("{:x}\r\n{}\r\n", 65536, " ".repeat(65536));
-                while s.write_all(chunk.as_bytes()).is_ok() {}
-            });
-        }
-    });
-    addr
 }
 
 #[test]
@@ -133,7 +80,7 @@ fn an_endless_reply_under_2gb_is_cut_and_counted() {
     if !prlimit_or_skip("an_endless_reply_under_2gb_is_cut_and_counted") {
         return;
     }
-    let addr = endless_server();
+    let url = dynaplan_llm::testing::endless_reply_server(65536, Duration::ZERO);
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("run");
     let st = limited()
@@ -146,7 +93,7 @@ fn an_endless_reply_under_2gb_is_cut_and_counted() {
             "--max-reply-bytes",
             "1048576",
         ])
-        .args(["--base-url", &format!("http://{addr}/v1"), "--out"])
+        .args(["--base-url", &url, "--out"])
         .arg(&out)
         .env_remove("OPENAI_API_KEY")
         .output()

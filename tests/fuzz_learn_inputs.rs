@@ -10,8 +10,7 @@ mod learn;
 
 use proptest::prelude::*;
 use serde_json::{Value, json};
-use std::io::{Read, Write};
-use std::net::{SocketAddr, TcpStream};
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::{Arc, OnceLock};
 use std::time::Duration;
@@ -28,24 +27,14 @@ fn fixture() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
     F.get_or_init(|| {
         let tmp = tempfile::tempdir().unwrap();
-        let data = tmp.path().join("synth");
-        learn::tiny_synthesis(&data, 2);
-        let file = dynaplan_learn::data::samples_file(&data).unwrap();
+        let model = learn::tiny_model(tmp.path());
+        let file = dynaplan_learn::data::samples_file(&tmp.path().join("synth")).unwrap();
         let line = std::fs::read_to_string(&file)
             .unwrap()
             .lines()
             .next()
             .unwrap()
             .to_string();
-        let model = tmp.path().join("model");
-        let opts = dynaplan_learn::TrainOptions {
-            data: vec![data],
-            out: model.clone(),
-            epochs: 1,
-            batch: 8,
-            ..Default::default()
-        };
-        dynaplan_learn::train(&opts, |_, _| {}).unwrap();
         let policy = Arc::new(dynaplan_learn::Policy::load(&model).unwrap());
         let (tx, rx) = std::sync::mpsc::channel();
         let limits = dynaplan_learn::serve::ServeLimits::default();
@@ -77,25 +66,6 @@ fn mutate(s: &str, kind: u8, at: usize, byte: u8) -> Vec<u8> {
         }
     }
     b
-}
-
-fn post(addr: SocketAddr, body: &[u8]) -> u16 {
-    let mut s = TcpStream::connect(addr).unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
-    write!(
-        s,
-        "POST /v1/chat/completions HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n\
-         Content-Length: {}\r\nConnection: close\r\n\r\n",
-        body.len()
-    )
-    .unwrap();
-    s.write_all(body).unwrap();
-    let mut out = String::new();
-    let _ = s.read_to_string(&mut out);
-    out.split_whitespace()
-        .nth(1)
-        .and_then(|c| c.parse().ok())
-        .unwrap_or(0)
 }
 
 /// The user turn's content of a messages.jsonl line.
@@ -187,9 +157,9 @@ proptest! {
         let good = String::from_utf8(chat(user.clone())).unwrap();
         let wrapped = chat(json!([{"type": "text", "text": junk.to_string()}]));
         for body in [mutate(&good, kind, at, byte), wrapped, chat(junk)] {
-            let status = post(f.addr, &body);
+            let (status, _) = learn::post(f.addr, &body);
             prop_assert!(status == 200 || (400..500).contains(&status), "status {status}");
         }
-        prop_assert_eq!(post(f.addr, good.as_bytes()), 200);
+        prop_assert_eq!(learn::post(f.addr, good.as_bytes()).0, 200);
     }
 }

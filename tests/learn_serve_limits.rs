@@ -8,36 +8,9 @@
 mod learn;
 
 use std::io::{Read, Write};
-use std::net::{SocketAddr, TcpStream};
+use std::net::TcpStream;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-
-fn post(addr: SocketAddr, body: &str) -> (u16, String) {
-    let mut s = TcpStream::connect(addr).unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
-    write!(
-        s,
-        "POST /v1/chat/completions HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n\
-         Content-Length: {}\r\nConnection: close\r\n\r\n{body}",
-        body.len()
-    )
-    .unwrap();
-    let mut out = String::new();
-    let _ = s.read_to_string(&mut out);
-    let status = out
-        .split_whitespace()
-        .nth(1)
-        .and_then(|c| c.parse().ok())
-        .unwrap_or(0);
-    (status, out)
-}
-
-fn chat_body(objects: usize) -> String {
-    let list: Vec<String> = (0..objects).map(|i| format!("thing.n.01_{i}")).collect();
-    let ctx = serde_json::json!({"task_instruction": "put it away", "object_list": list});
-    let user = format!("Current task context JSON:\n{ctx}");
-    serde_json::json!({"model": "m", "messages": [{"role": "user", "content": user}]}).to_string()
-}
 
 /// Whether the server closed `s` (end of file or a reset, after whatever it sent) within
 /// `within`.
@@ -56,17 +29,8 @@ fn closed_within(s: &mut TcpStream, within: Duration) -> bool {
 #[test]
 fn serve_bounds_connections_headers_bodies_and_contexts() {
     let tmp = tempfile::tempdir().unwrap();
+    let model = learn::tiny_model(tmp.path());
     let data = tmp.path().join("synth");
-    learn::tiny_synthesis(&data, 2);
-    let model = tmp.path().join("model");
-    let opts = dynaplan_learn::TrainOptions {
-        data: vec![data.clone()],
-        out: model.clone(),
-        epochs: 1,
-        batch: 8,
-        ..Default::default()
-    };
-    dynaplan_learn::train(&opts, |_, _| {}).unwrap();
     let policy = Arc::new(dynaplan_learn::Policy::load(&model).unwrap());
     let limits = dynaplan_learn::serve::ServeLimits {
         header_timeout: Duration::from_millis(500),
@@ -107,14 +71,14 @@ fn serve_bounds_connections_headers_bodies_and_contexts() {
         assert!(closed_within(s, Duration::from_secs(10)));
     }
 
-    let (status, text) = post(addr, &chat_body(3_000));
+    let (status, text) = learn::post(addr, learn::chat_body(3_000).as_bytes());
     assert_eq!(status, 422, "{text}");
     assert!(text.contains("3000 objects"), "{text}");
     let big = format!("{{\"pad\": \"{}\"}}", "x".repeat(300 << 10));
-    let (status, text) = post(addr, &big);
+    let (status, text) = learn::post(addr, big.as_bytes());
     assert_eq!(status, 413, "{text}");
     // And it still serves.
-    let (status, text) = post(addr, &chat_body(3));
+    let (status, text) = learn::post(addr, learn::chat_body(3).as_bytes());
     assert_eq!(status, 200, "{text}");
 
     // A training sample with that many objects: refused with its file and line.
@@ -134,7 +98,9 @@ fn serve_bounds_connections_headers_bodies_and_contexts() {
         &dynaplan_learn::TrainOptions {
             data: vec![bad.clone()],
             out: tmp.path().join("m2"),
-            ..opts
+            epochs: 1,
+            batch: 8,
+            ..Default::default()
         },
         |_, _| {},
     )

@@ -433,3 +433,37 @@ async fn handle(shared: &ServerShared, req: Request<Incoming>) -> Response<Full<
         .body(Full::new(Bytes::from(bytes)))
         .unwrap_or_else(|_| Response::new(Full::new(Bytes::from_static(b"bad scripted reply"))))
 }
+
+/// A server that answers every request with a chunked 200 whose body never ends: `chunk`
+/// bytes at a time, `pause` between chunks. Its base URL.
+pub fn endless_reply_server(chunk: usize, pause: std::time::Duration) -> String {
+    use std::io::{Read, Write};
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = l.local_addr().unwrap();
+    std::thread::spawn(move || {
+        for s in l.incoming() {
+            let Ok(mut s) = s else { continue };
+            std::thread::spawn(move || {
+                let mut buf = [0u8; 4096];
+                let _ = s.read(&mut buf);
+                let head = "HTTP/1.1 200 OK\r\nContent-Type: application/json\r\n\
+                            Transfer-Encoding: chunked\r\n\r\n";
+                if s.write_all(head.as_bytes()).is_err() {
+                    return;
+                }
+                let data = vec![b' '; chunk];
+                loop {
+                    let frame = format!("{chunk:x}\r\n");
+                    if s.write_all(frame.as_bytes()).is_err()
+                        || s.write_all(&data).is_err()
+                        || s.write_all(b"\r\n").is_err()
+                    {
+                        return;
+                    }
+                    std::thread::sleep(pause);
+                }
+            });
+        }
+    });
+    format!("http://{addr}/v1")
+}

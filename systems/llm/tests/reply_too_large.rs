@@ -4,44 +4,10 @@
 
 mod support;
 
-use std::io::{Read, Write};
-use std::net::TcpListener;
 use std::time::Duration;
 
+use dynaplan_llm::testing::endless_reply_server as endless_server;
 use dynaplan_llm::{ChatOutcome, ChatRequest, ClientConfig, FaultKind, LlmPool};
-
-/// A server that answers every request with a chunked 200 whose body never ends: `chunk`
-/// bytes at a time, `pause` between chunks. Its base URL.
-fn endless_server(chunk: usize, pause: Duration) -> String {
-    let l = TcpListener::bind("127.0.0.1:0").unwrap();
-    let addr = l.local_addr().unwrap();
-    std::thread::spawn(move || {
-        for s in l.incoming() {
-            let Ok(mut s) = s else { continue };
-            std::thread::spawn(move || {
-                let mut buf = [0u8; 4096];
-                let _ = s.read(&mut buf);
-                let head = "HTTP/1.1 200 OK\r\nContent-Type: application/json\r\n\
-                            Transfer-Encoding: chunked\r\n\r\n";
-                if s.write_all(head.as_bytes()).is_err() {
-                    return;
-                }
-                let data = vec![b' '; chunk];
-                loop {
-                    let frame = format!("{chunk:x}\r\n");
-                    if s.write_all(frame.as_bytes()).is_err()
-                        || s.write_all(&data).is_err()
-                        || s.write_all(b"\r\n").is_err()
-                    {
-                        return;
-                    }
-                    std::thread::sleep(pause);
-                }
-            });
-        }
-    });
-    format!("http://{addr}/v1")
-}
 
 fn config(base: String, timeout: Duration, max_reply_bytes: usize) -> ClientConfig {
     let mut c = ClientConfig::new(base, "m");
