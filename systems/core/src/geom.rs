@@ -160,6 +160,35 @@ pub struct BodyGeom {
     pub open_top: bool,
 }
 
+/// The five boxes of an open-top vessel of half extents `h` and wall thickness `wall` (capped
+/// at the smallest half extent): floor and four walls, as (centre, half extents) in the
+/// vessel's own frame. The physics colliders and the camera's visibility test both use them.
+pub fn vessel_shell(h: Vec3, wall: f32) -> [(Vec3, Vec3); 5] {
+    let t = wall.min(h.x).min(h.y).min(h.z);
+    [
+        (
+            Vec3::new(0.0, 0.0, -h.z + t / 2.0),
+            Vec3::new(h.x, h.y, t / 2.0),
+        ),
+        (
+            Vec3::new(-h.x + t / 2.0, 0.0, 0.0),
+            Vec3::new(t / 2.0, h.y, h.z),
+        ),
+        (
+            Vec3::new(h.x - t / 2.0, 0.0, 0.0),
+            Vec3::new(t / 2.0, h.y, h.z),
+        ),
+        (
+            Vec3::new(0.0, -h.y + t / 2.0, 0.0),
+            Vec3::new(h.x, t / 2.0, h.z),
+        ),
+        (
+            Vec3::new(0.0, h.y - t / 2.0, 0.0),
+            Vec3::new(h.x, t / 2.0, h.z),
+        ),
+    ]
+}
+
 /// `a` rests on top of `b`: its bottom is at `b`'s top surface and its centre is over `b`.
 pub fn on_top(a: &BodyGeom, b: &BodyGeom) -> bool {
     let c = a.aabb.center();

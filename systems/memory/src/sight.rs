@@ -87,31 +87,8 @@ pub fn object_parts(
     let closed = s.abilities.openable && !st.st(o).has(flags::OPEN);
     match (s.kind, s.interior) {
         (ObjKind::Movable, Some(t)) if !closed => {
-            let h = s.half;
-            let t = t.min(h.x).min(h.y).min(h.z);
             // Floor and four walls, open at the top (the physics vessel).
-            let local = [
-                (
-                    Vec3::new(0.0, 0.0, -h.z + t / 2.0),
-                    Vec3::new(h.x, h.y, t / 2.0),
-                ),
-                (
-                    Vec3::new(-h.x + t / 2.0, 0.0, 0.0),
-                    Vec3::new(t / 2.0, h.y, h.z),
-                ),
-                (
-                    Vec3::new(h.x - t / 2.0, 0.0, 0.0),
-                    Vec3::new(t / 2.0, h.y, h.z),
-                ),
-                (
-                    Vec3::new(0.0, -h.y + t / 2.0, 0.0),
-                    Vec3::new(h.x, t / 2.0, h.z),
-                ),
-                (
-                    Vec3::new(0.0, h.y - t / 2.0, 0.0),
-                    Vec3::new(h.x, t / 2.0, h.z),
-                ),
-            ];
+            let local = dynaplan_core::geom::vessel_shell(s.half, t);
             for (c, e) in local {
                 out.push(Part {
                     pose: Pose {

@@ -169,31 +169,7 @@ pub fn build_world(es: &EpisodeStatic, st: &SimState) -> EpisodePhysics {
                 );
                 // Vessels with a cavity are hollow (floor and four walls); others are solid.
                 let parts: Vec<(Vec3, Vec3)> = match o.interior {
-                    Some(t) => {
-                        let t = t.min(h.x).min(h.y).min(h.z);
-                        vec![
-                            (
-                                Vec3::new(0.0, 0.0, -h.z + t / 2.0),
-                                Vec3::new(h.x, h.y, t / 2.0),
-                            ),
-                            (
-                                Vec3::new(-h.x + t / 2.0, 0.0, 0.0),
-                                Vec3::new(t / 2.0, h.y, h.z),
-                            ),
-                            (
-                                Vec3::new(h.x - t / 2.0, 0.0, 0.0),
-                                Vec3::new(t / 2.0, h.y, h.z),
-                            ),
-                            (
-                                Vec3::new(0.0, -h.y + t / 2.0, 0.0),
-                                Vec3::new(h.x, t / 2.0, h.z),
-                            ),
-                            (
-                                Vec3::new(0.0, h.y - t / 2.0, 0.0),
-                                Vec3::new(h.x, t / 2.0, h.z),
-                            ),
-                        ]
-                    }
+                    Some(t) => dynaplan_core::geom::vessel_shell(h, t).to_vec(),
                     None => vec![(Vec3::zeros(), h)],
                 };
                 for (c, e) in parts {
