@@ -4,14 +4,8 @@
 //! the reference plan is allowed, a premature DONE() is replaced by the plan's next step.
 
 use bevy_app::App;
-use bevy_ecs::prelude::*;
 use dynaplan_core::assets::Library;
-use dynaplan_core::episode::{EpisodeSpawn, spawn_episode};
 use dynaplan_core::prelude::*;
-use dynaplan_core::rng::{Rng, stream};
-use dynaplan_core::world::ground;
-use std::path::Path;
-use std::sync::Arc;
 
 /// The core plugin, the primitives and this crate's plugin, symbolic, finished like the
 /// engine's app.
@@ -31,32 +25,7 @@ fn create_test_app() -> App {
     app
 }
 
-/// The bundled assets (the humanoid from its URDF).
-fn library() -> Library {
-    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets"));
-    let robot = dynaplan_skills::humanoid::load_model(&root.join("robots/humanoid.urdf"))
-        .expect("the bundled humanoid loads");
-    Library::load(root, Arc::new(robot)).expect("the bundled assets load")
-}
-
-/// Combination `combo` grounded (seed 0, episode 0) and spawned.
-fn spawn(app: &mut App, lib: &Library, combo: usize) -> Entity {
-    let c = &lib.combos[combo];
-    let (es, init) = ground(lib, c.task, c.scene, &mut Rng::new(0, 0, stream::GROUND))
-        .expect("a bundled combination grounds");
-    let max_steps = lib.tasks[c.task].sidecar.reference_plan.len() as u32 + 10;
-    spawn_episode(
-        app.world_mut(),
-        EpisodeSpawn {
-            index: 0,
-            run_seed: 0,
-            combo,
-            data: Arc::new(es),
-            init,
-            max_steps,
-        },
-    )
-}
+use dynaplan_skills::testing::{library, spawn};
 
 /// A guarded episode of combination 0 proposing `action` at step 1, after one tick: the
 /// executed step.

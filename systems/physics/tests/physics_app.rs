@@ -4,13 +4,7 @@
 
 use bevy_app::App;
 use bevy_ecs::prelude::*;
-use dynaplan_core::assets::Library;
-use dynaplan_core::episode::{EpisodeSpawn, spawn_episode};
 use dynaplan_core::prelude::*;
-use dynaplan_core::rng::{Rng, stream};
-use dynaplan_core::world::ground;
-use std::path::Path;
-use std::sync::Arc;
 
 /// The core plugin and this crate's, in a physical run, finished like the engine's app.
 fn create_test_app() -> App {
@@ -25,32 +19,7 @@ fn create_test_app() -> App {
     app
 }
 
-/// The bundled assets (the humanoid from its URDF).
-fn library() -> Library {
-    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets"));
-    let robot = dynaplan_skills::humanoid::load_model(&root.join("robots/humanoid.urdf"))
-        .expect("the bundled humanoid loads");
-    Library::load(root, Arc::new(robot)).expect("the bundled assets load")
-}
-
-/// Combination `combo` grounded (seed 0, episode 0) and spawned.
-fn spawn(app: &mut App, lib: &Library, combo: usize) -> Entity {
-    let c = &lib.combos[combo];
-    let (es, init) = ground(lib, c.task, c.scene, &mut Rng::new(0, 0, stream::GROUND))
-        .expect("a bundled combination grounds");
-    let max_steps = lib.tasks[c.task].sidecar.reference_plan.len() as u32 + 10;
-    spawn_episode(
-        app.world_mut(),
-        EpisodeSpawn {
-            index: 0,
-            run_seed: 0,
-            combo,
-            data: Arc::new(es),
-            init,
-            max_steps,
-        },
-    )
-}
+use dynaplan_skills::testing::{library, spawn};
 
 #[test]
 fn a_spawned_episode_gets_its_rapier_world_and_keeps_its_objects_at_rest() {

@@ -5,6 +5,7 @@ pub mod extensions;
 pub mod humanoid;
 pub mod ops;
 pub mod primitives;
+pub mod testing;
 
 use bevy_app::{App, Plugin};
 use dynaplan_core::primitive::PrimitiveRegistry;
