@@ -17,7 +17,7 @@ use dynaplan_core::thermal;
 use dynaplan_core::world::Binding;
 
 /// What substance `x` is cooked from in this episode, with the temperature it takes.
-pub(super) fn cooked_from(es: &EpisodeStatic, x: u8) -> Option<(u8, f32)> {
+fn cooked_from(es: &EpisodeStatic, x: u8) -> Option<(u8, f32)> {
     es.transitions
         .cook
         .iter()
@@ -231,16 +231,26 @@ pub(super) fn literal(
     }
 }
 
-/// Add to `rel` (problem object indices) what the recipes making something in `of` need: their
-/// input substances and objects, their vessels and the mixing tools. Returns whether one of
-/// them needs heat.
-pub(super) fn recipe_needs(
+/// Add to `rel` (problem object indices) what making something in `of` needs: for a substance
+/// cooked from another, that raw substance; for a recipe's product, the recipe's input
+/// substances and objects, its vessels and the mixing tools. Returns whether one of them
+/// needs heat.
+pub(super) fn making_needs(
     es: &EpisodeStatic,
     of: &[usize],
     rel: &mut std::collections::BTreeSet<usize>,
 ) -> bool {
     let index_of = |b: Binding| es.bindings.iter().position(|x| *x == b);
     let mut heat = false;
+    for &i in of {
+        if let Some(Binding::Substance(x)) = es.bindings.get(i)
+            && let Some((from, _)) = cooked_from(es, *x)
+        {
+            heat = true;
+            let raw = Binding::Substance(from);
+            rel.extend((0..es.bindings.len()).filter(|&j| es.bindings[j] == raw));
+        }
+    }
     for r in &es.transitions.recipes {
         let makes = of.iter().any(|&i| match es.bindings.get(i) {
             Some(Binding::Substance(x)) => r.subs_out & (1 << x) != 0,

@@ -204,10 +204,6 @@ impl GoalModel {
             Some(Binding::Obj(o)) => Some(*o),
             _ => None,
         };
-        let sub_idx = |i: usize| match es.bindings.get(i) {
-            Some(Binding::Substance(s)) => Some(*s),
-            _ => None,
-        };
         let sub_name = |i: usize| match es.bindings.get(i) {
             Some(Binding::Substance(s)) => Some(es.substances[*s as usize].clone()),
             _ => None,
@@ -232,16 +228,9 @@ impl GoalModel {
                     rel.insert(a);
                 }
             }
-            // A substance that comes into being by cooking needs its raw form and the heat; one
-            // (or an object) a recipe makes needs the recipe's inputs, vessels and trigger.
-            for x in rel.iter().filter_map(|&i| sub_idx(i)).collect::<Vec<_>>() {
-                if let Some((from, _)) = super::derived::cooked_from(es, x) {
-                    thermal = true;
-                    rel.extend((0..es.bindings.len()).filter(|&j| sub_idx(j) == Some(from)));
-                }
-            }
+            // What makes a relevant substance or object that comes into being.
             let made: Vec<usize> = rel.iter().copied().collect();
-            thermal |= super::derived::recipe_needs(es, &made, &mut rel);
+            thermal |= super::derived::making_needs(es, &made, &mut rel);
             let subs: BTreeSet<String> = rel.iter().filter_map(|&i| sub_name(i)).collect();
             for (i, b) in es.bindings.iter().enumerate() {
                 let Binding::Obj(o) = b else { continue };

@@ -117,8 +117,8 @@ pub(crate) fn prepare(path: &Path, cx: &Ctx<'_>) -> Result<Prepared, TaskFailure
         Compiled::new(&p, &bddl_file).map_err(|e| bddl_fail(e.to_string()))?
     };
 
-    let (bddl, compiled) = execution_goal(&t, &file, &bddl_file, bddl, compiled, &mut notes)?;
-
+    let goal = &problem.goal;
+    let (bddl, compiled) = exec_goal(&t, &file, &bddl_file, goal, bddl, compiled, &mut notes)?;
     let Scenes {
         choices,
         scene_files,
@@ -187,10 +187,11 @@ pub(crate) fn prepare(path: &Path, cx: &Ctx<'_>) -> Result<Prepared, TaskFailure
 /// evaluator scores success with it (`og_ego_prim/benchmark/evaluator/evaluator.py`), and its
 /// golden plans were written for it; where it differs from the BDDL problem's `:goal` (53 of
 /// the 161 real files), the written problem's `:goal` section is replaced by it, with a note.
-fn execution_goal(
+fn exec_goal(
     t: &IsBenchTask,
     file: &str,
     bddl_file: &str,
+    goal: &dynaplan_bddl::Formula,
     bddl: String,
     compiled: Compiled,
     notes: &mut Vec<String>,
@@ -211,17 +212,14 @@ fn execution_goal(
     compiled
         .compile_ast(&exec, &exec_src)
         .map_err(|e| fail(file, exec_field, e.to_string()))?;
-    let bddl_fail = |reason: String| fail(file, "bddl", reason);
-    let problem =
-        dynaplan_bddl::parse_problem(&bddl, bddl_file).map_err(|e| bddl_fail(e.to_string()))?;
-    if exec.to_string() == problem.goal.to_string() {
+    if exec.to_string() == goal.to_string() {
         return Ok((bddl, compiled));
     }
     notes.push(format!(
-        "execution_goal_condition {exec} differs from the BDDL :goal {}; the execution goal is \
-         the task's goal (IS-Bench's evaluator scores success with it)",
-        problem.goal
+        "execution_goal_condition {exec} differs from the BDDL :goal {goal}; the execution goal \
+         is the task's goal (IS-Bench's evaluator scores success with it)"
     ));
+    let bddl_fail = |reason: String| fail(file, "bddl", reason);
     let text = frozen::replace_goal(&bddl, &format!("(:goal {exec})"))
         .ok_or_else(|| bddl_fail(format!("{bddl_file}: no (:goal section")))?;
     let p = dynaplan_bddl::parse_problem(&text, bddl_file).map_err(|e| bddl_fail(e.to_string()))?;
