@@ -223,7 +223,8 @@ pub(crate) struct PlannerArgs {
     pub(crate) images: dynaplan_llm::ImageMode,
     /// How the context JSON is written into model requests and SFT samples: compact (empty
     /// fields left out, numbers to 2 decimals, history steps the tail shows dropped from the
-    /// full history) or full (as built).
+    /// full history, and the scene-graph entries of what is in view now listed in in_view_now
+    /// instead of carrying last_seen_step) or full (as built).
     #[arg(long, default_value = "compact", value_name = "compact|full")]
     pub(crate) context: dynaplan_agents::context::ContextEncoding,
     /// Memory ablation: no semantic map image.
@@ -242,6 +243,11 @@ pub(crate) struct PlannerArgs {
     /// Episodic memory window K (steps of history and first-person frames).
     #[arg(long, default_value_t = 5)]
     pub(crate) memory_k: usize,
+    /// Which steps execution_history_tail shows in detail: stepped (at least the last K and
+    /// at most 2K-1; the window moves K steps at a time, so consecutive requests share a long
+    /// prefix a model server can reuse) or sliding (the last K, the paper's window).
+    #[arg(long, default_value = "stepped", value_name = "stepped|sliding")]
+    pub(crate) history_window: dynaplan_agents::context::HistoryWindow,
     /// What the scene graph and semantic map show: observed (what the robot's head camera has
     /// seen, as last seen: an object counts as seen with at least --min-visible-pixels visible
     /// pixels in the first-person view, or, without images, by ray casts over the same
@@ -322,6 +328,7 @@ impl PlannerArgs {
             images: self.image_mode() != dynaplan_llm::ImageMode::Off,
             context_encoding: self.context,
             k: self.memory_k,
+            history_window: self.history_window,
             observability: dynaplan_agents::context::Observability::parse(&self.observability)
                 .expect("clap checked the value"),
             min_visible_pixels: self.min_visible_pixels,

@@ -479,10 +479,11 @@ fn bench(
                 e.context_room_json_ms_per_call
             );
             println!(
-                "prompt-cache reuse over {} consecutive request pairs (system prompt and context text): {:.1}% of each request is a common prefix with the one before ({:.1}% with full observability; the alphabetical layout: {:.1}%)",
+                "prompt-cache reuse over {} consecutive request pairs (system prompt and context text): {:.1}% of each request is a common prefix with the one before ({:.1}% with full observability; {:.1}% with the sliding history window; the alphabetical layout: {:.1}%)",
                 e.prefix_share.pairs,
                 100.0 * e.prefix_share.observed,
                 100.0 * e.prefix_share.full,
+                100.0 * e.prefix_share.sliding,
                 100.0 * e.prefix_share.alphabetical
             );
         }

@@ -1,6 +1,8 @@
 //! The compact context encoding (the default for model requests and SFT samples) carries the
 //! same information in fewer bytes: DynaPlanner-small's features of a compact context equal
-//! those of the full one, every key it drops held an empty value, and the text is shorter.
+//! those of the full one; undoing its two rewrites (the full history's lines of the tail's
+//! steps, the `last_seen_step` of the objects in `in_view_now`) gives the full context with
+//! only empty values dropped; and the text is shorter.
 //! Prints the measured sizes (bytes, and bytes/4 as a token estimate).
 
 mod support;
@@ -38,6 +40,53 @@ fn only_empties_dropped(full: &Value, compact: Option<&Value>, path: &str) {
     }
 }
 
+/// `compact` with its two rewrites undone: the in-view entries get `last_seen_step` =
+/// `current_step` back, and the full history the lines of the tail's steps (in the format of
+/// the context builder), in step order.
+fn expand(compact: &Value) -> Value {
+    let mut v = compact.clone();
+    let now = v["current_step"].clone();
+    let in_view: Vec<Value> = v["in_view_now"].as_array().cloned().unwrap_or_default();
+    if let Some(objs) = v
+        .pointer_mut("/scene_graph/objects")
+        .and_then(Value::as_array_mut)
+    {
+        for o in objs.iter_mut().filter(|o| in_view.contains(&o["name"])) {
+            o["last_seen_step"] = now.clone();
+        }
+    }
+    v.as_object_mut().unwrap().remove("in_view_now");
+    let mut lines: Vec<Value> = v["execution_history_full"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    for e in v["execution_history_tail"].as_array().into_iter().flatten() {
+        let action = e["action"].as_str().filter(|a| !a.is_empty());
+        let reason = e["reason"].as_str().map(|r| format!(" {r}"));
+        lines.push(Value::String(format!(
+            "{}. {} -> {}{}",
+            e["step"],
+            action.unwrap_or("(no action)"),
+            e["status"].as_str().unwrap(),
+            reason.unwrap_or_default()
+        )));
+    }
+    let step = |l: &Value| {
+        l.as_str()
+            .unwrap()
+            .split_once(". ")
+            .unwrap()
+            .0
+            .parse::<u64>()
+            .unwrap()
+    };
+    lines.sort_by_key(step);
+    if !lines.is_empty() {
+        v["execution_history_full"] = Value::Array(lines);
+    }
+    v
+}
+
 #[test]
 fn compact_contexts_keep_the_information_in_fewer_bytes() {
     let lib = support::lib();
@@ -55,7 +104,7 @@ fn compact_contexts_keep_the_information_in_fewer_bytes() {
     for r in &results {
         for c in &r.contexts {
             let compact = compact_context(&c.json);
-            only_empties_dropped(&c.json, Some(&compact), "");
+            only_empties_dropped(&c.json, Some(&expand(&compact)), "");
             assert_eq!(
                 dynaplan_learn::features::encode(&compact),
                 dynaplan_learn::features::encode(&c.json),
@@ -64,9 +113,15 @@ fn compact_contexts_keep_the_information_in_fewer_bytes() {
                 c.step
             );
             assert!(compact["current_hand_state"].get("holding").is_some());
+            let mut keys: Vec<&String> = c.json.as_object().unwrap().keys().collect();
+            let in_view = "in_view_now".to_string();
+            if compact.get("in_view_now").is_some() {
+                keys.push(&in_view);
+                keys.sort();
+            }
             assert_eq!(
                 compact.as_object().unwrap().keys().collect::<Vec<_>>(),
-                c.json.as_object().unwrap().keys().collect::<Vec<_>>()
+                keys
             );
             let f = request_text(&c.json, ContextEncoding::Full).len();
             let k = request_text(&c.json, ContextEncoding::Compact).len();

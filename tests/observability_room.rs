@@ -4,7 +4,9 @@
 //! `tests/fixtures/observability_room.txt` was written on 2026-12-25 by the binary before that
 //! change, with `observed`: per episode of a `belief` run (noise 0.2, DynaPerturb, symbolic and
 //! physical), the trajectory JSON and a hash of every context the planner was given (JSON and
-//! both images). A `room` run today must reproduce it byte for byte.
+//! both images). A `room` run today must reproduce it byte for byte, with the history window
+//! of then (`sliding`) and without the context's `current_step` (added later the same day for
+//! the compact encoding's `in_view_now`), which the hash leaves out.
 //!
 //! Re-record (only when a change elsewhere is meant to alter these runs):
 //! `DYNAPLAN_RECORD_ROOM=1 cargo test --workspace --test observability_room`.
@@ -35,6 +37,7 @@ fn transcript(observability: Observability) -> String {
             mode,
             memory: MemoryConfig {
                 observability,
+                history_window: dynaplan_agents::context::HistoryWindow::Sliding,
                 ..Default::default()
             },
             perturb: Some(dynaplan_perturb::PerturbConfig::default()),
@@ -45,7 +48,9 @@ fn transcript(observability: Observability) -> String {
             let mut h = xxhash_rust::xxh3::Xxh3Default::new();
             for c in &r.contexts {
                 h.update(&c.step.to_le_bytes());
-                h.update(serde_json::to_string(&c.json).unwrap().as_bytes());
+                let mut json = c.json.clone();
+                json.as_object_mut().unwrap().remove("current_step");
+                h.update(serde_json::to_string(&json).unwrap().as_bytes());
                 for png in [&c.semantic_map, &c.egocentric].into_iter().flatten() {
                     h.update(png);
                 }

@@ -55,8 +55,9 @@ fn episodes_complete_and_requests_have_the_wire_format() {
             .len();
         assert_eq!(
             images.len(),
-            2 + tail,
-            "semantic map, first-person view, then one episodic frame per history-tail step"
+            2 + tail.min(5),
+            "semantic map, first-person view, then one episodic frame per step of the tail's \
+             last K (the stepped tail can show up to 2K-1 steps)"
         );
         assert!(
             images

@@ -38,16 +38,34 @@ pub fn context_of(r: &RecordedRequest) -> serde_json::Value {
     serde_json::from_str(json).expect("context JSON")
 }
 
-/// Number of successful steps so far, read from the context's full history.
+/// Number of successful steps so far, read from the context's history: the full history's
+/// lines and the tail's entries (the compact encoding leaves the tail's steps out of the full
+/// history), each step counted once.
 pub fn successes(ctx: &serde_json::Value) -> usize {
-    ctx["execution_history_full"]
+    let mut failed = std::collections::BTreeMap::new();
+    for line in ctx["execution_history_full"]
         .as_array()
-        .map(|h| {
-            h.iter()
-                .filter(|e| !e.as_str().unwrap_or("").contains("Failure"))
-                .count()
-        })
-        .unwrap_or(0)
+        .into_iter()
+        .flatten()
+    {
+        let line = line.as_str().unwrap_or("");
+        if let Some(step) = line
+            .split_once(". ")
+            .and_then(|(n, _)| n.parse::<u64>().ok())
+        {
+            failed.insert(step, line.contains("Failure"));
+        }
+    }
+    for e in ctx["execution_history_tail"]
+        .as_array()
+        .into_iter()
+        .flatten()
+    {
+        if let Some(step) = e["step"].as_u64() {
+            failed.insert(step, e["status"] == "Failure");
+        }
+    }
+    failed.values().filter(|f| !**f).count()
 }
 
 /// A reply following `plan` by the number of successful steps in the context.

@@ -66,6 +66,10 @@ pub struct MemoryConfig {
     pub images: bool,
     /// Steps kept in `execution_history_tail` (and their first-person frames).
     pub k: usize,
+    /// Which steps `execution_history_tail` shows: the last `k` (sliding) or the last `k` to
+    /// `2k - 1` (stepped, the default). A spec without the field ran with `sliding`.
+    #[serde(default = "HistoryWindow::recorded_default")]
+    pub history_window: HistoryWindow,
     /// Scene graph and semantic map from the robot's observations or from the true world. A
     /// spec without the field was recorded before observation memory existed: `full`.
     #[serde(default = "Observability::recorded_default")]
@@ -129,6 +133,7 @@ impl Default for MemoryConfig {
             episodic: true,
             images: true,
             k: 5,
+            history_window: HistoryWindow::Stepped,
             observability: Observability::Observed,
             map_size: 224,
             view_size: (224, 224),
@@ -200,13 +205,16 @@ impl RawImages {
     }
 }
 
+/// How `attached_images` names an episodic frame: this, a space and the step.
+pub const EPISODIC_FRAME: &str = "first-person view before step";
+
 /// How an attached image is described in the context's `attached_images` list.
 pub fn image_description(name: &str) -> String {
     match name {
         "semantic_map" => "top-down semantic map (now)".into(),
         "egocentric" => "first-person view (now)".into(),
         other => match other.strip_prefix("egocentric_before_step_") {
-            Some(s) => format!("first-person view before step {s}"),
+            Some(s) => format!("{EPISODIC_FRAME} {s}"),
             None => other.into(),
         },
     }
@@ -353,7 +361,8 @@ pub fn build_context_from(
     let held = st.robot.held.map(|h| es.objs[h as usize].name.clone());
     let (tail, full): (Vec<Value>, Vec<String>) = if cfg.episodic {
         (
-            dynaplan_core::episode::last_steps(log, cfg.k)
+            cfg.history_window
+                .tail(log, cfg.k)
                 .iter()
                 .map(|s| {
                     json!({
@@ -416,61 +425,18 @@ pub fn build_context_from(
         }))).collect::<Vec<_>>(),
         "wash_rules": side.wash_rules.iter().map(|w| json!({"substance": w.substance, "requires": w.requires})).collect::<Vec<_>>(),
         "required_wash_sources": side.required_wash_sources,
+        // The step this context is for: a scene-graph entry with this `last_seen_step` is in
+        // view now.
+        "current_step": log.last().map_or(0, |s| s.step),
     })
 }
 
-/// How a context JSON is written into a request's text.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ContextEncoding {
-    /// The context JSON as built (`serde_json::to_string`).
-    Full,
-    /// The same information in fewer tokens ([`compact_context`]).
-    #[default]
-    Compact,
-}
-
-impl ContextEncoding {
-    pub fn is_compact(&self) -> bool {
-        *self == Self::Compact
-    }
-}
-
-impl std::str::FromStr for ContextEncoding {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "full" => Ok(Self::Full),
-            "compact" => Ok(Self::Compact),
-            other => Err(format!(
-                "unknown context encoding `{other}` (expected compact or full)"
-            )),
-        }
-    }
-}
-
-mod layout;
-pub use layout::layout_rank;
-use layout::{order_by_recency, write_in_layout};
-
-/// The first line of a planner request's user text; the context JSON follows it.
-pub const CONTEXT_HEADER: &str = "Current task context JSON:";
-
-/// The user text of a planner request: [`CONTEXT_HEADER`], a newline, the context JSON in
-/// `encoding`, its keys in [`layout_rank`] order (see there).
-pub fn request_text(ctx: &Value, encoding: ContextEncoding) -> String {
-    let mut body = String::with_capacity(4096);
-    let mut v = match encoding {
-        ContextEncoding::Full => ctx.clone(),
-        ContextEncoding::Compact => compact_context(ctx),
-    };
-    order_by_recency(&mut v);
-    write_in_layout(&v, &mut body);
-    format!("{CONTEXT_HEADER}\n{body}")
-}
-
-pub use compact::compact_context;
 mod compact;
+mod encoding;
+mod layout;
+pub use encoding::{CONTEXT_HEADER, ContextEncoding, compact_context, layout_rank, request_text};
+mod window;
+pub use window::HistoryWindow;
 
 /// Build contexts for every episode that needs a decision and has none for this step.
 #[allow(clippy::type_complexity)]

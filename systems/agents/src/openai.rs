@@ -67,7 +67,7 @@ pub fn record_text(r: &ChatReply) -> String {
 /// The planner's system prompt (own text, to the paper's JSON contract), up to the primitive list.
 const PLANNER_PROMPT_HEAD: &str = r#"You control a household humanoid robot, one high-level action at a time, in a world that can change while you work.
 
-Each turn you receive the task context as JSON and, when available, images listed in "attached_images" in the order they follow: a top-down semantic map, the robot's first-person view now, and the first-person views the last steps of "execution_history_tail" were decided from. A scene-graph entry with "last_seen_step" shows the object as the robot last saw it; things out of sight may have changed, and objects never seen are not listed. Choose the single next primitive action.
+Each turn you receive the task context as JSON and, when available, images listed in "attached_images" in the order they follow: a top-down semantic map, the robot's first-person view now, and the first-person views the last steps of "execution_history_tail" were decided from. A scene-graph entry with "last_seen_step" shows the object as the robot last saw it; things out of sight may have changed, and objects never seen are not listed. Objects named in "in_view_now" are in view at "current_step": their entries show them as they are now. "execution_history_tail" details the most recent steps; "execution_history_full" has one line per step (the tail's steps may be left out). Choose the single next primitive action.
 
 Answer with one JSON object and nothing else:
 {"primitive": "NAME", "args": ["object_id", ...], "confidence": 0.0-1.0, "rationale": "one or two sentences on why this is the right next step"}

@@ -313,25 +313,26 @@ pub struct EndToEnd {
 /// the images that follow it are not counted), the mean share of a request's bytes that is a
 /// common prefix with the request before it: what a model server's prefix cache can reuse.
 /// `observed` / `full` are the two observabilities as sent
-/// ([`dynaplan_agents::context::request_text`]); `alphabetical` is the observed context with
-/// its keys in alphabetical order and its lists as built (the layout before 2026-12-25).
+/// ([`dynaplan_agents::context::request_text`]); `sliding` is `observed` with the paper's
+/// sliding history window (`--history-window sliding`) instead of the stepped one;
+/// `alphabetical` is the observed context with its keys in alphabetical order and its lists
+/// as built, not compacted (the layout before 2026-12-25).
 #[derive(Clone, Debug, Serialize)]
 pub struct PrefixShare {
     pub pairs: usize,
     pub observed: f64,
     pub full: f64,
+    pub sliding: f64,
     pub alphabetical: f64,
 }
 
 /// [`PrefixShare`] over `episodes` episodes of a symbolic belief run (seed 0) per observability.
 pub fn prefix_share(lib: &Library, episodes: usize, threads: usize) -> PrefixShare {
-    use dynaplan_agents::context::{
-        CONTEXT_HEADER, ContextEncoding, Observability, compact_context, request_text,
-    };
+    use dynaplan_agents::context::{CONTEXT_HEADER, ContextEncoding, Observability, request_text};
     let mut reg = dynaplan_core::primitive::PrimitiveRegistry::default();
     dynaplan_skills::primitives::register_builtins(&mut reg);
     let system = dynaplan_agents::openai::planner_system_prompt(&reg);
-    let run = |observability| {
+    let run = |observability, history_window| {
         let cfg = crate::runner::RunConfig {
             planner: crate::runner::PlannerKind::Belief { noise: 0.0 },
             episodes,
@@ -340,6 +341,7 @@ pub fn prefix_share(lib: &Library, episodes: usize, threads: usize) -> PrefixSha
             save_contexts: true,
             memory: dynaplan_agents::context::MemoryConfig {
                 observability,
+                history_window,
                 ..Default::default()
             },
             ..Default::default()
@@ -369,17 +371,21 @@ pub fn prefix_share(lib: &Library, episodes: usize, threads: usize) -> PrefixSha
     };
     let sent = |c: &Value| request_text(c, ContextEncoding::Compact);
     let alphabetical = |c: &Value| {
-        let body = serde_json::to_string(&compact_context(c)).expect("json");
+        let body = serde_json::to_string(c).expect("json");
         format!("{CONTEXT_HEADER}\n{body}")
     };
-    let observed = run(Observability::Observed);
+    use dynaplan_agents::context::HistoryWindow::{Sliding, Stepped};
+    let observed = run(Observability::Observed, Stepped);
     let (pairs, obs) = mean(&observed, &sent);
-    let (_, alpha) = mean(&observed, &alphabetical);
-    let (_, full) = mean(&run(Observability::Full), &sent);
+    let (_, full) = mean(&run(Observability::Full, Stepped), &sent);
+    let sliding = run(Observability::Observed, Sliding);
+    let (_, slid) = mean(&sliding, &sent);
+    let (_, alpha) = mean(&sliding, &alphabetical);
     PrefixShare {
         pairs,
         observed: obs,
         full,
+        sliding: slid,
         alphabetical: alpha,
     }
 }

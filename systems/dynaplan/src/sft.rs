@@ -334,15 +334,25 @@ fn sample_images<'r>(
             files.push((name, png));
         }
     }
-    // Episodic frames, oldest first: the views the tail's steps were decided from (each
-    // step's own `_view.png`), as the planner received them.
+    // Episodic frames, oldest first: the views the tail's last steps were decided from (each
+    // step's own `_view.png`), as many as the request attached (the last K; a stepped tail
+    // can show more steps than that).
+    let frames = ctx.json["attached_images"].as_array().map_or(0, |a| {
+        a.iter()
+            .filter(|n| {
+                n.as_str()
+                    .is_some_and(|n| n.starts_with(dynaplan_agents::context::EPISODIC_FRAME))
+            })
+            .count()
+    });
     if ctx.egocentric.is_some() {
-        for t in ctx.json["execution_history_tail"]
+        let tail: Vec<u64> = ctx.json["execution_history_tail"]
             .as_array()
             .into_iter()
             .flatten()
             .filter_map(|e| e["step"].as_u64())
-        {
+            .collect();
+        for &t in &tail[tail.len().saturating_sub(frames)..] {
             let Some(png) = r
                 .contexts
                 .iter()

@@ -202,6 +202,9 @@ struct Facts<'a> {
     /// The last [`MAX_HISTORY`] steps of the history tail, oldest first.
     tail: Vec<&'a Value>,
     now_step: u64,
+    /// `in_view_now` (the compact encoding's list of what is in view at `current_step`, whose
+    /// scene-graph entries have no `last_seen_step`) and that step.
+    in_view: (BTreeSet<String>, Option<u64>),
     /// The last step's arguments and whether it failed.
     last: Option<(Vec<String>, bool)>,
     in_history: BTreeSet<u32>,
@@ -281,6 +284,10 @@ impl<'a> Facts<'a> {
             in_goal,
             tail,
             now_step,
+            in_view: (
+                str_list(&ctx["in_view_now"]).into_iter().collect(),
+                ctx["current_step"].as_u64(),
+            ),
             last,
             in_history,
             agent_room,
@@ -419,7 +426,8 @@ fn obj_token(ctx: &Value, f: &Facts, i: usize, name: &str) -> Token {
         if let (Some(r), Some(a)) = (node["room"].as_str(), f.agent_room.as_deref()) {
             t.flags[9] = (r == a) as u8 as f32;
         }
-        if let Some(seen) = node["last_seen_step"].as_u64() {
+        let in_view = f.in_view.0.contains(name).then_some(f.in_view.1).flatten();
+        if let Some(seen) = node["last_seen_step"].as_u64().or(in_view) {
             t.flags[8] = ((f.now_step.saturating_sub(seen)) as f32 / 10.0).min(1.0);
         }
     }

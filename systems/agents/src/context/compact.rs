@@ -8,6 +8,8 @@ use serde_json::Value;
 /// not.
 pub fn compact_context(ctx: &Value) -> Value {
     let mut v = ctx.clone();
+    drop_tail_steps_from_full(&mut v);
+    list_objects_in_view(&mut v);
     match &mut v {
         Value::Object(m) => m.values_mut().for_each(prune),
         other => prune(other),
@@ -46,5 +48,52 @@ fn is_empty_value(v: &Value) -> bool {
         Value::Array(a) => a.is_empty(),
         Value::Object(m) => m.is_empty(),
         _ => false,
+    }
+}
+
+/// The lines of `execution_history_full` (`"N. ACTION -> Status"`) of the steps
+/// `execution_history_tail` shows in detail are left out: the full history then lists the
+/// steps before the tail, and it changes only when the tail's window moves.
+fn drop_tail_steps_from_full(v: &mut Value) {
+    let shown: Vec<u64> = v["execution_history_tail"]
+        .as_array()
+        .map(|t| t.iter().filter_map(|e| e["step"].as_u64()).collect())
+        .unwrap_or_default();
+    if let Some(full) = v
+        .get_mut("execution_history_full")
+        .and_then(Value::as_array_mut)
+    {
+        full.retain(|line| {
+            let step = line
+                .as_str()
+                .and_then(|l| l.split_once(". "))
+                .and_then(|(n, _)| n.parse::<u64>().ok());
+            step.is_none_or(|s| !shown.contains(&s))
+        });
+    }
+}
+
+/// The scene-graph entries the robot sees now (`last_seen_step` = `current_step`) lose their
+/// `last_seen_step`, and their names are listed in `in_view_now`: an entry then stays the same
+/// while its object stays in view, and what changes with every look is one short list.
+fn list_objects_in_view(v: &mut Value) {
+    let Some(now) = v["current_step"].as_u64() else {
+        return;
+    };
+    let Some(objs) = v
+        .pointer_mut("/scene_graph/objects")
+        .and_then(Value::as_array_mut)
+    else {
+        return;
+    };
+    let mut in_view = vec![];
+    for o in objs.iter_mut().filter_map(Value::as_object_mut) {
+        if o.get("last_seen_step").and_then(Value::as_u64) == Some(now) {
+            o.remove("last_seen_step");
+            in_view.extend(o.get("name").cloned());
+        }
+    }
+    if !in_view.is_empty() {
+        v["in_view_now"] = Value::Array(in_view);
     }
 }

@@ -4,19 +4,31 @@
 use serde_json::Value;
 
 /// In an observed scene graph, the objects in order of `last_seen_step` (never seen first,
-/// then the longest unseen; ties keep the graph's order) and the relations in the order of
-/// the more recently seen of their two objects. What the robot sees now, whose entries change
-/// every step, then comes last, and the entries that have not changed since the previous
+/// then the longest unseen, then those of `in_view_now`, the compact encoding's list of what
+/// is in view; ties keep the graph's order) and the relations in the order of the more
+/// recently seen of their two objects. What the robot sees now, whose entries change when it
+/// looks elsewhere, then comes last, and the entries that have not changed since the previous
 /// request stay in front. A graph without `last_seen_step` (full observability) keeps its
 /// order. Only the order of the two lists changes.
 pub(super) fn order_by_recency(ctx: &mut Value) {
+    let in_view: Vec<String> = ctx["in_view_now"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|n| n.as_str().map(str::to_string))
+                .collect()
+        })
+        .unwrap_or_default();
     let Some(g) = ctx.get_mut("scene_graph").and_then(Value::as_object_mut) else {
         return;
     };
-    let seen = |o: &Value| o.get("last_seen_step").and_then(Value::as_u64);
+    let seen = |o: &Value| match o.get("name").and_then(Value::as_str) {
+        Some(n) if in_view.iter().any(|v| v == n) => Some(u64::MAX),
+        _ => o.get("last_seen_step").and_then(Value::as_u64),
+    };
     let mut last: std::collections::HashMap<String, Option<u64>> = Default::default();
     if let Some(objs) = g.get_mut("objects").and_then(Value::as_array_mut) {
-        if !objs.iter().any(|o| o.get("last_seen_step").is_some()) {
+        if in_view.is_empty() && !objs.iter().any(|o| o.get("last_seen_step").is_some()) {
             return;
         }
         objs.sort_by_key(|o| seen(o));
@@ -39,10 +51,12 @@ pub(super) fn order_by_recency(ctx: &mut Value) {
 /// the same within an episode first, what changes last, so that consecutive requests of an
 /// episode share a long common prefix (model servers reuse the prompt cache of the longest
 /// common prefix). Top level: task, goal, objects and their abilities, safety rules and wash
-/// rules, the scene graph, then the hand, what is near, and the history (the growing full
-/// history before the tail). In the scene graph: rooms, objects, relations, then the agent
-/// (its pose changes every step); in an object entry: name, category, kind, then room, states
-/// and `last_seen_step`. Other keys keep alphabetical order after the listed ones. The
+/// rules, the scene graph, the history (the full history, which grows when the tail's window
+/// moves, before the tail, which grows by one step), then what may change with every step:
+/// the hand, what is near, what is in view, the current step. In the scene graph: rooms,
+/// objects, relations, then the agent (its pose changes when it moves); in an object entry:
+/// name, category, kind, then room, states and `last_seen_step`. Other keys (the list of
+/// attached images) keep alphabetical order after the listed ones. The
 /// observed scene graph's objects and relations are also put in order of recency
 /// (`order_by_recency`).
 pub fn layout_rank(key: &str) -> usize {
@@ -68,11 +82,14 @@ pub fn layout_rank(key: &str) -> usize {
         "room",
         "states",
         "last_seen_step",
-        // top level, changing every step
-        "current_hand_state",
-        "nearby_task_objects",
+        // top level: the history, which grows
         "execution_history_full",
         "execution_history_tail",
+        // top level, changing with any step
+        "current_hand_state",
+        "nearby_task_objects",
+        "in_view_now",
+        "current_step",
     ];
     ORDER.iter().position(|k| *k == key).unwrap_or(ORDER.len())
 }
@@ -140,9 +157,9 @@ mod tests {
             assert!(at("task_instruction") < at("scene_graph"));
             assert!(at("rooms") < at("objects") && at("objects") < at("agent"));
             assert!(at("name") < at("kind"));
-            assert!(at("scene_graph") < at("current_hand_state"));
-            assert!(at("current_hand_state") < at("execution_history_full"));
-            assert!(at("execution_history_full") < at("zzz"));
+            assert!(at("scene_graph") < at("execution_history_full"));
+            assert!(at("execution_history_full") < at("current_hand_state"));
+            assert!(at("current_hand_state") < at("zzz"));
         }
     }
 }
