@@ -3,41 +3,46 @@
 
 use serde_json::Value;
 
-/// In an observed scene graph, the objects in order of `last_seen_step` (never seen first,
-/// then the longest unseen, then those of `in_view_now`, the compact encoding's list of what
-/// is in view; ties keep the graph's order) and the relations in the order of the more
-/// recently seen of their two objects. What the robot sees now, whose entries change when it
-/// looks elsewhere, then comes last, and the entries that have not changed since the previous
-/// request stay in front. A graph without `last_seen_step` (full observability) keeps its
-/// order. Only the order of the two lists changes.
+/// The scene graph's objects and relations in the order in which their entries are likely to
+/// change, what changes soonest last, so that the entries that have not changed since the
+/// previous request stay in front. Observed graph: the objects in order of `last_seen_step`
+/// (never seen first, then the longest unseen, then those of `in_view_now`, the compact
+/// encoding's list of what is in view); a graph without `last_seen_step` (full
+/// observability): the objects the task does not name first, then those of `object_list`
+/// (what the robot acts on). Ties keep the graph's order; a relation goes by the later of its
+/// two objects. Only the order of the two lists changes.
 pub(super) fn order_by_recency(ctx: &mut Value) {
-    let in_view: Vec<String> = ctx["in_view_now"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .filter_map(|n| n.as_str().map(str::to_string))
-                .collect()
-        })
-        .unwrap_or_default();
+    let names = |v: &Value| -> Vec<String> {
+        v.as_array()
+            .map(|a| {
+                a.iter()
+                    .filter_map(|n| n.as_str().map(str::to_string))
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let in_view = names(&ctx["in_view_now"]);
+    let task = names(&ctx["object_list"]);
     let Some(g) = ctx.get_mut("scene_graph").and_then(Value::as_object_mut) else {
         return;
     };
-    let seen = |o: &Value| match o.get("name").and_then(Value::as_str) {
-        Some(n) if in_view.iter().any(|v| v == n) => Some(u64::MAX),
-        _ => o.get("last_seen_step").and_then(Value::as_u64),
+    let Some(objs) = g.get_mut("objects").and_then(Value::as_array_mut) else {
+        return;
     };
-    let mut last: std::collections::HashMap<String, Option<u64>> = Default::default();
-    if let Some(objs) = g.get_mut("objects").and_then(Value::as_array_mut) {
-        if in_view.is_empty() && !objs.iter().any(|o| o.get("last_seen_step").is_some()) {
-            return;
+    let observed = !in_view.is_empty() || objs.iter().any(|o| o.get("last_seen_step").is_some());
+    let rank = |o: &Value| {
+        let name = o.get("name").and_then(Value::as_str).unwrap_or_default();
+        match observed {
+            true if in_view.iter().any(|v| v == name) => Some(u64::MAX),
+            true => o.get("last_seen_step").and_then(Value::as_u64),
+            false => Some(task.iter().any(|t| t == name) as u64),
         }
-        objs.sort_by_key(|o| seen(o));
-        for o in objs.iter() {
-            if let Some(n) = o.get("name").and_then(Value::as_str) {
-                last.insert(n.to_string(), seen(o));
-            }
-        }
-    }
+    };
+    objs.sort_by_key(|o| rank(o));
+    let last: std::collections::HashMap<String, Option<u64>> = objs
+        .iter()
+        .filter_map(|o| Some((o.get("name")?.as_str()?.to_string(), rank(o))))
+        .collect();
     if let Some(rels) = g.get_mut("relations").and_then(Value::as_array_mut) {
         let at = |v: Option<&Value>| {
             v.and_then(Value::as_str)
