@@ -142,7 +142,8 @@ fn recipes_make_what_no_single_transition_can() {
     // switched on), lemonade (mixing: water, sugar and lemon juice in the pitcher, a wooden
     // spoon put in or on it), brine (heat-cook: water and salt in the stockpot, heated) and
     // chickpeas (water-cook: chickpeas in boiling water). Without them what each goal wants
-    // real can never hold. Lemonade's 23-step plan takes about 150,000 nodes.
+    // real can never hold. Lemonade's 15-step plan takes about 650,000 nodes (150,000 before
+    // what is in or on a carried vessel went along with it; printed).
     let opts = SolveOptions {
         only: [
             "make_coffee",
@@ -154,13 +155,17 @@ fn recipes_make_what_no_single_transition_can() {
         .to_vec(),
         limits: SearchLimits {
             max_depth: 30,
-            max_nodes: 250_000,
+            max_nodes: 1_000_000,
         },
         ..Default::default()
     };
     let report = solve(&lib, &reg, &dir, &opts, |_| {}).unwrap();
     assert_eq!(report.activities.len(), 4, "{:?}", report.activities);
     for r in &report.activities {
+        println!(
+            "{}: {:?} steps, {} nodes",
+            r.activity, r.plan_length, r.nodes
+        );
         assert!(r.grounded && r.solved, "{r:?}");
     }
 }

@@ -427,11 +427,15 @@ fn placement_regressions_in_closed_loop_are_repaired() {
                     "{}: the step record reflects the regression",
                     r.task
                 );
-                // The oracle places the object again later.
+                // The oracle places the object again later (on the same target, or, when a
+                // stack carried as one no longer pays, straight where the goal wants it).
                 assert!(
-                    r.steps[i + 1..].iter().any(|t| t.action == s.action),
-                    "{}: {} never repeated",
+                    r.steps[i + 1..]
+                        .iter()
+                        .any(|t| t.primitive.starts_with("PLACE_") && t.args[0] == s.args[0]),
+                    "{}: {} never placed again after {}",
                     r.task,
+                    s.args[0],
                     s.action
                 );
                 regressed += 1;

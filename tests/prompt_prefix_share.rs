@@ -16,5 +16,8 @@ fn consecutive_requests_share_at_least_80_percent_as_a_prefix() {
     );
     assert!(p.pairs > 50, "{} pairs", p.pairs);
     assert!(p.observed >= 0.80, "{p:?}");
-    assert!(p.observed > p.sliding && p.sliding > p.alphabetical, "{p:?}");
+    assert!(
+        p.observed > p.sliding && p.sliding > p.alphabetical,
+        "{p:?}"
+    );
 }

@@ -30,6 +30,7 @@ pub mod nav;
 pub mod place;
 pub mod primitive;
 pub mod recipe;
+pub mod riders;
 pub mod rng;
 pub mod robot;
 pub mod schedule;
@@ -282,11 +283,12 @@ pub fn execute_proposals(
     );
 }
 
-/// Keep the held object at the hand after the base moved.
+/// Keep the held object at the hand (after the base moved, or as it is grasped), with what
+/// rides on or in it ([`riders`]).
 pub fn carry_held(es: &world::EpisodeStatic, st: &mut state::SimState) {
     if let Some(h) = st.robot.held {
         let p = robot::hand_point(&st.robot, &es.robot);
-        st.objs[h as usize].pose = geom::Pose::at(p.x, p.y, p.z);
+        st.move_with_riders(es, h, geom::Pose::at(p.x, p.y, p.z));
     }
 }
 

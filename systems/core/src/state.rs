@@ -93,21 +93,7 @@ pub struct SimState {
 
 impl SimState {
     pub fn geom(&self, es: &EpisodeStatic, o: ObjId) -> BodyGeom {
-        let s = &es.objs[o as usize];
-        let pose = &self.objs[o as usize].pose;
-        let aabb = Aabb::from_pose(pose, &s.half);
-        let interior = s.interior.map(|wall| {
-            let mut i = aabb.shrink(wall);
-            if s.open_top {
-                i.max.z = aabb.max.z;
-            }
-            i
-        });
-        BodyGeom {
-            aabb,
-            interior,
-            open_top: s.open_top,
-        }
+        crate::riders::geom_at(es, o, &self.objs[o as usize].pose)
     }
 
     pub fn aabb(&self, es: &EpisodeStatic, o: ObjId) -> Aabb {

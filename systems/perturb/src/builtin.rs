@@ -103,7 +103,7 @@ impl Perturbation for ObjectRelocation {
             place::spot_on_top(cx.st, cx.es, d, o, None, Some(rng))?
         };
         let mut st = cx.st.clone();
-        st.objs[o as usize].pose = pose;
+        st.move_with_riders(cx.es, o, pose);
         let rel = if inside { "into" } else { "onto" };
         Some((
             Effect::World(st),
@@ -409,7 +409,7 @@ impl Perturbation for PlacementRegression {
             })?;
         let pose = place::spot_on_top(cx.st, es, floor, o, Some(centre), Some(rng))?;
         let mut st = cx.st.clone();
-        st.objs[o as usize].pose = pose;
+        st.move_with_riders(cx.es, o, pose);
         Some((
             Effect::World(st),
             format!("{} slid off {} onto the floor", cx.name(o), cx.name(d)),

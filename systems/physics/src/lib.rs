@@ -222,9 +222,32 @@ pub fn init_episode_physics(
     }
 }
 
-/// Push poses set by primitives into the physics world (held objects are taken out of it).
+/// The objects physics leaves alone while the robot holds something: the held object and what
+/// rides on or in it ([`dynaplan_core::riders`]); they move with the hand, not by gravity.
+fn carried(
+    es: &EpisodeStatic,
+    members: &EpisodeMembers,
+    robot: &RobotState,
+    objects: &ObjPoses,
+) -> Vec<ObjId> {
+    let Some(h) = robot.held else {
+        return vec![];
+    };
+    let pose = |o: ObjId| {
+        objects
+            .get(members.entities()[o as usize])
+            .map_or_else(|_| dynaplan_core::geom::Pose::default(), |(p, _)| p.0)
+    };
+    let mut v = dynaplan_core::riders::riders_with(es, h, None, pose);
+    v.push(h);
+    v
+}
+
+/// Push poses set by primitives into the physics world (held objects, and what they carry,
+/// are taken out of it).
 pub fn sync_bodies(
     mut episodes: Query<(
+        &EpisodeData,
         &EpisodeMembers,
         &RobotState,
         &mut EpisodePhysics,
@@ -232,11 +255,12 @@ pub fn sync_bodies(
     )>,
     objects: ObjPoses,
 ) {
-    for (members, robot, mut phys, settle) in &mut episodes {
+    for (data, members, robot, mut phys, settle) in &mut episodes {
+        let carried = carried(&data.0, members, robot, &objects);
         let phys = &mut *phys;
         for (i, h) in phys.bodies.iter().enumerate() {
             let Some(h) = *h else { continue };
-            let held = robot.held == Some(i as ObjId);
+            let held = carried.contains(&(i as ObjId));
             let body = &mut phys.world.bodies[h];
             if held {
                 if body.is_enabled() {
@@ -291,18 +315,19 @@ pub fn step_awake_worlds(
     });
 }
 
-/// Write settled body poses back to the objects.
+/// Write settled body poses back to the objects (not to the held object and what it carries).
 pub fn write_back_poses(
-    episodes: Query<(&EpisodeMembers, &EpisodePhysics, &RobotState)>,
+    episodes: Query<(&EpisodeData, &EpisodeMembers, &EpisodePhysics, &RobotState)>,
     mut objects: ObjPoses,
 ) {
-    for (members, phys, robot) in &episodes {
+    for (data, members, phys, robot) in &episodes {
         if phys.last_settle_steps == 0 {
             continue;
         }
+        let carried = carried(&data.0, members, robot, &objects);
         for (i, h) in phys.bodies.iter().enumerate() {
             let Some(h) = *h else { continue };
-            if robot.held == Some(i as ObjId) {
+            if carried.contains(&(i as ObjId)) {
                 continue;
             }
             let p = from_rapier(phys.world.bodies[h].position());

@@ -110,12 +110,9 @@ pub fn precondition(ok: bool, message: impl FnOnce() -> String) -> Check<()> {
     }
 }
 
-/// Keep a held object at the hand.
+/// Keep a held object at the hand, with what rides on or in it.
 pub fn carry(ex: &mut Exec<'_>) {
-    if let Some(h) = ex.st.robot.held {
-        let p = hand_point(&ex.st.robot, &ex.es.robot);
-        ex.st.objs[h as usize].pose = Pose::at(p.x, p.y, p.z);
-    }
+    dynaplan_core::carry_held(ex.es, ex.st);
 }
 
 /// Whether a particle source currently produces `substance` (all its conditions hold).
@@ -245,7 +242,7 @@ fn place_inner(ex: &mut Exec<'_>, o: ObjId, dest: ObjId, inside: bool) -> Check<
         ex.st.robot.held = was;
         return Err(faults::placement_out_of_reach(&name(ex, dest), inside));
     }
-    ex.st.objs[o as usize].pose = pose;
+    ex.st.move_with_riders(ex.es, o, pose);
     ex.st.robot.held = None;
     let rel = if inside {
         Relation::Inside(o, dest)

@@ -127,7 +127,7 @@ impl Primitive for Release {
         let hand = hand_point(&ex.st.robot, &ex.es.robot);
         ex.st.robot.held = None;
         let pose = drop_pose(ex.st, ex.es, h, hand);
-        ex.st.objs[h as usize].pose = pose;
+        ex.st.move_with_riders(ex.es, h, pose);
         Outcome::success(format!("released {}", name(ex, h))).with_settle(h, None)
     }
 }
