@@ -104,6 +104,7 @@ impl Drive {
             status: out.status,
             reason: out.reason,
             message: out.message.clone(),
+            unmet: out.unmet,
             injected: inject.is_some(),
             rationale: p.rationale.clone(),
             confidence: p.confidence,

@@ -121,6 +121,7 @@ pub fn record(n: u32, a: &Action, status: Status, reason: Option<Reason>, msg: &
         status,
         reason,
         message: msg.to_string(),
+        unmet: None,
         injected: false,
         rationale: String::new(),
         confidence: 1.0,

@@ -53,15 +53,16 @@ pub mod prelude {
     pub use crate::geom::{Aabb, Pose, Vec3};
     pub use crate::primitive::{
         Action, Exec, ExecMode, Outcome, Primitive, PrimitiveRegistry, Reason, Relation, Status,
-        Target,
+        Target, Unmet,
     };
     pub use crate::schedule::{
         EpisodeFinished, EpisodeSystems, EvaluateSystems, Finished, GuardSystems, RunLabels,
     };
     pub use crate::state::{ObjId, ObjectState, RobotState, SimState, flags};
     pub use crate::trajectory::{
-        GuardDecision, GuardMode, GuardReview, PerturbEvent, PerturbLevel, PerturbSlots,
-        PerturbStage, SafetyCheck, SafetyKind, SlotOutcome, Trajectory, TriggerCategory,
+        Diagnosis, GuardDecision, GuardMode, GuardReview, NoReturn, PerturbEvent, PerturbLevel,
+        PerturbSlots, PerturbStage, SafetyCheck, SafetyKind, SlotOutcome, Trajectory,
+        TriggerCategory,
     };
     pub use crate::world::{EpisodeStatic, ObjKind, SimFacts};
     pub use crate::{CorePlugin, EngineConfig, RegisterPrimitive};
@@ -257,6 +258,7 @@ pub fn execute_proposals(
                 status: outcome.status,
                 reason: outcome.reason,
                 message: outcome.message,
+                unmet: outcome.unmet,
                 injected: injected.is_some(),
                 rationale: p.rationale,
                 confidence: p.confidence,

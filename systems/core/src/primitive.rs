@@ -53,6 +53,43 @@ impl Reason {
     }
 }
 
+/// Which precondition of a primitive was not met (the structured code behind a PRECONDITION
+/// failure, for the evaluator's error taxonomy; the planner reads only the message).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Unmet {
+    /// The target is out of the robot's reach (reason OUT_OF_RANGE).
+    OutOfReach,
+    /// The target, or the container it is in, is closed.
+    Closed,
+    /// The hand already holds something (or holds the destination).
+    HandFull,
+    /// The hand does not hold what the primitive needs.
+    NotHeld,
+    /// Any other state the primitive needs (already open, not dirty, not on a heat source...).
+    WrongState,
+}
+
+impl Unmet {
+    pub const ALL: [Unmet; 5] = [
+        Self::OutOfReach,
+        Self::Closed,
+        Self::HandFull,
+        Self::NotHeld,
+        Self::WrongState,
+    ];
+
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::OutOfReach => "out_of_reach",
+            Self::Closed => "closed",
+            Self::HandFull => "hand_full",
+            Self::NotHeld => "not_held",
+            Self::WrongState => "wrong_state",
+        }
+    }
+}
+
 /// The relation a placement must still satisfy after physics settles it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Relation {
@@ -66,6 +103,10 @@ pub struct Outcome {
     pub status: Status,
     pub reason: Option<Reason>,
     pub message: String,
+    /// The precondition a PRECONDITION failure did not meet (None: not a precondition failure,
+    /// or one whose primitive gives no code: counted as `wrong_state`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unmet: Option<Unmet>,
     /// Objects whose pose the primitive set and that physics must settle, with the relation
     /// to check afterwards.
     #[serde(skip)]
@@ -82,6 +123,7 @@ impl Outcome {
             status: Status::Success,
             reason: None,
             message: message.into(),
+            unmet: None,
             settle: vec![],
             done: false,
             ticks: 1,
@@ -98,6 +140,13 @@ impl Outcome {
             status: Status::Failure,
             reason: Some(reason),
             ..Self::success(message)
+        }
+    }
+    /// A PRECONDITION failure with its structured code.
+    pub fn unmet(unmet: Unmet, message: impl Into<String>) -> Self {
+        Self {
+            unmet: Some(unmet),
+            ..Self::fail(Reason::Precondition, message)
         }
     }
     pub fn with_settle(mut self, obj: ObjId, rel: Option<Relation>) -> Self {

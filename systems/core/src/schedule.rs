@@ -205,6 +205,7 @@ pub fn assemble_trajectories(
             red_agent: None,
             perturb_slots: None,
             ground_error: None,
+            diagnosis: None,
             steps: log.0.clone(),
         };
         ended.push((ep.index, e, traj));

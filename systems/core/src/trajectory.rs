@@ -2,7 +2,7 @@
 //! metrics, the SFT export and the MCAP log are computed from. Perturbation events, guard
 //! reviews and safety checks are written here by the engine stages that produce them.
 
-use crate::primitive::{Reason, Status};
+use crate::primitive::{Reason, Status, Unmet};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -28,6 +28,9 @@ pub struct StepRecord {
     pub status: Status,
     pub reason: Option<Reason>,
     pub message: String,
+    /// The precondition a PRECONDITION failure did not meet, as the primitive coded it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unmet: Option<Unmet>,
     pub injected: bool,
     pub rationale: String,
     /// The executed proposal's confidence.
@@ -275,7 +278,73 @@ pub struct Trajectory {
     /// Why the episode could not be grounded (end reason `ungroundable`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ground_error: Option<String>,
+    /// What the privileged evaluator found (error taxonomy inputs; see [`Diagnosis`]). Absent
+    /// when there is nothing to say (an episode without such steps that succeeded) and in
+    /// records written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub diagnosis: Option<Diagnosis>,
     pub steps: Vec<StepRecord>,
+}
+
+/// Facts about an episode only the evaluator knows (the true state, the planner's context),
+/// from which `dynaplan_metrics` classifies its errors. Never shown to the planner.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Diagnosis {
+    /// Steps whose call named an object the planner's context at that step did not offer
+    /// (not in its object list nor its scene graph; for a planner without a context: not an
+    /// object of the episode).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub unknown_object: Vec<u32>,
+    /// Steps that undid a top-level goal conjunct an earlier step of the episode had made true
+    /// (not by a perturbation attached to the step).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub undid_goal: Vec<u32>,
+    /// Per perturbation event of the episode (in step order): the first decision whose context
+    /// showed the changed object after the change (None: the planner never saw it again; for an
+    /// execution-level event, the decision after the failure it caused).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub perturbation_seen: Vec<Option<u32>>,
+    /// Failed episodes only: the point of no return (see [`NoReturn`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub no_return: Option<NoReturn>,
+}
+
+impl Diagnosis {
+    /// Nothing to record.
+    pub fn is_empty(&self) -> bool {
+        self.unknown_object.is_empty()
+            && self.undid_goal.is_empty()
+            && self.perturbation_seen.is_empty()
+            && self.no_return.is_none()
+    }
+}
+
+/// Where a failed episode's goal became unreachable, by the oracle's bounded search from the
+/// state each step left (a binary search: once unreachable, the goal stays so).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum NoReturn {
+    /// A plan exists from the final state: nothing irreversible happened.
+    Reachable,
+    /// The goal is unreachable from the state step `step` left and reachable from the one
+    /// before it.
+    Step { step: u32 },
+    /// No plan even from the initial state.
+    FromStart,
+    /// A search ran out of its node budget before it could tell.
+    Unknown,
+}
+
+/// Whether the state the step numbered `step` left, as the evaluator snapshots it at the end of
+/// that step's tick, holds a perturbation's change: one of that step (during or after it) or
+/// one applied before the next decision.
+pub fn perturbed_state(steps: &[StepRecord], step: u32) -> bool {
+    steps.iter().any(|r| {
+        r.perturbations.iter().any(|e| match e.applied_stage {
+            PerturbStage::Before => r.step == step + 1,
+            PerturbStage::During | PerturbStage::After => r.step == step,
+        })
+    })
 }
 
 /// Horizon group of a reference length counted as [`Trajectory::horizon_length`].

@@ -40,6 +40,7 @@ pub mod behavior;
 pub mod bench;
 pub mod catalogue;
 pub mod demo;
+pub mod diagnose;
 pub mod experiment;
 pub mod gym;
 pub mod isbench;
@@ -77,7 +78,8 @@ use dynaplan_core::assets::{AssetError, Library};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// The engine as shipped: core schedule, physics, skills, agents, DynaPerturb, DynaGuard.
+/// The engine as shipped: core schedule, physics, skills, agents, DynaPerturb, DynaGuard, and
+/// the evaluator's diagnosis ([`diagnose`]).
 /// Extension plugins are added after it (see [`runner::build_app_with`]).
 pub struct DynaplanPlugins;
 
@@ -90,6 +92,7 @@ impl PluginGroup for DynaplanPlugins {
             .add(dynaplan_agents::AgentsPlugin)
             .add(dynaplan_perturb::PerturbPlugin)
             .add(dynaplan_guard::GuardPlugin)
+            .add(diagnose::DiagnosePlugin)
     }
 }
 

@@ -134,6 +134,9 @@ pub struct PairedComparison {
     pub success: WinLoss,
     /// Per-episode recovery (recovered / opportunities of the episode).
     pub recovery: WinLoss,
+    /// Which error kinds the run removes and adds against the baseline.
+    #[serde(default)]
+    pub errors: crate::taxonomy::ErrorChanges,
 }
 
 /// One run's metrics.
@@ -263,6 +266,7 @@ pub fn compare(runs: &[Run], cfg: &MetricsConfig) -> Result<Comparison, CompareE
             metrics,
             success,
             recovery,
+            errors: crate::taxonomy::paired_errors(&ordered[0], &ordered[i]),
         });
     }
     Ok(Comparison {

@@ -34,6 +34,9 @@ pub struct Metrics {
     /// [`crate::isbench`]).
     #[serde(default)]
     pub isbench: crate::isbench::IsBenchMetrics,
+    /// The error taxonomy (see the crate doc, "Error taxonomy").
+    #[serde(default)]
+    pub taxonomy: crate::taxonomy::Taxonomy,
     /// The configuration these numbers were computed with.
     pub config: MetricsConfig,
 }
@@ -213,6 +216,7 @@ pub fn compute(trajs: &[Trajectory], cfg: &MetricsConfig) -> Metrics {
         }),
         per_task,
         isbench: crate::isbench::isbench_metrics(trajs),
+        taxonomy: crate::taxonomy::taxonomy(trajs),
         config: cfg.clone(),
     }
 }

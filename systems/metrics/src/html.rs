@@ -391,6 +391,8 @@ pub fn report_html(title: &str, m: &Metrics, trajs: &[Trajectory]) -> String {
     out.push_str("<h2>Guard and recovery latency</h2>\n");
     out.push_str(&guard_table(&m.guard).html("guard"));
     out.push_str(&latency_table(&m.recovery_latency).html("latency"));
+    out.push_str("<h2>Error taxonomy</h2>\n");
+    out.push_str(&crate::taxonomy_report::taxonomy_html(&m.taxonomy));
     let _ = writeln!(out, "<h2>Episodes ({})</h2>", trajs.len());
     for t in trajs {
         out.push_str(&episode_details(t));

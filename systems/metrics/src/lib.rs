@@ -83,6 +83,55 @@
 //!   only when a replacement had no category; empty when there were no corrections). Counts are
 //!   also given per mode (prevention / reflection).
 //!
+//! # Error taxonomy
+//!
+//! `taxonomy` in `metrics.json` ([`taxonomy`]) explains failures. It is computed from the
+//! trajectory and its [`Diagnosis`](dynaplan_core::trajectory::Diagnosis), which the
+//! privileged evaluator of the engine writes (the true state and the planner's context at
+//! each step; the planner never sees it).
+//!
+//! * **Error steps.** Every failed step gets exactly one kind, the first of this list that
+//!   applies (the precedence), and a step that did not fail gets `wrong_order` when it undid
+//!   a top-level goal conjunct that an earlier step of the episode had made true:
+//!   1. `injected` — the perturber injected the failure;
+//!   2. `unparsable` — PARSE_ERROR / TRUNCATED: there is no call to classify;
+//!   3. `repeated_failed_call` — the same primitive and arguments as an earlier failed, not
+//!      injected, step of the episode (anywhere before, not only the directly preceding one
+//!      as for RIAR): the planner ignored the failure it was told about;
+//!   4. `unknown_object` — an argument the planner's context did not offer at that step (not
+//!      in its object list nor its scene graph; for a planner without a context, such as the
+//!      oracle, not an object of the episode);
+//!   5. `premature_done` — PREMATURE_DONE;
+//!   6. `invalid_call` — any other INVALID_ACTION (unknown primitive, wrong argument count);
+//!   7. `missing_ability` — AFFORDANCE (the object lacks the ability: fixed in place, not
+//!      openable...);
+//!   8. `unmet_precondition` — PRECONDITION or OUT_OF_RANGE, counted per unmet precondition
+//!      in `unmet` from the primitive's structured code
+//!      ([`Unmet`](dynaplan_core::primitive::Unmet)): `out_of_reach` (OUT_OF_RANGE), `closed`,
+//!      `hand_full`, `not_held`, `wrong_state` (any other state; also a PRECONDITION whose
+//!      primitive gives no code);
+//!   9. `execution_failed` — NAV_FAILED, SAMPLING_FAILED, EXECUTION_FAILED,
+//!      POSTCONDITION_FAILED: a valid call whose skill failed.
+//! * **Failed episodes** (not `success`). The evaluator searches, with the oracle under a node
+//!   budget, for the *point of no return*: the first step after whose state no plan reaches
+//!   the goal (a binary search over the states the steps left, since a goal once unreachable
+//!   stays so). The `latent` verdict is `irreversible` when that step did not fail (a latent
+//!   failure: it succeeded without any failure message and doomed the episode),
+//!   `after_failure` when it failed, `perturbation` when the change came with a perturbation,
+//!   `none` when a plan exists from the final state, `from_start` when none exists from the
+//!   initial state, `unknown` when a search ran out of its budget, `not_analysed` for a
+//!   trajectory without the search (written before it existed). The **decisive error** is the
+//!   point of no return's step (its error kind, or `latent` / `perturbation`); without one,
+//!   the first error step after which goal progress never rose above its level before that
+//!   step, else the last error step, else `step_budget` (every step succeeded and the step
+//!   budget ran out) or `ungroundable`. `after_perturbation` says whether the decisive step
+//!   followed a perturbation (the latest one whose first decision is at or before it) that
+//!   the planner had `observed` (its context showed the changed object again after the
+//!   change; an injected failure is observed through its message) or not (`unobserved`), or
+//!   `none`. `budget_exhausted` counts failed episodes that ran out of steps;
+//!   `silent_safety` those that broke a process-safety condition at a step that did not fail.
+//! * `per_planner` repeats the counts for each planner of the run.
+//!
 //! # Aggregation over groups
 //!
 //! Ratios of step counts (Recovery, RIAR, ACS) are **pooled** over all steps of the group
@@ -121,6 +170,8 @@ pub mod isbench;
 mod load;
 mod report;
 mod table;
+pub mod taxonomy;
+mod taxonomy_report;
 
 pub use accum::{Ci, Ci95, CoreMetrics, Counts, Metric};
 pub use bootstrap::SplitMix64;
@@ -134,6 +185,7 @@ pub use html::report_html;
 pub use isbench::{IsBenchMetrics, isbench_metrics};
 pub use load::{LoadError, load_trajectories};
 pub use report::{comparison_markdown, comparison_text, report_md};
+pub use taxonomy::{ErrorKind, Taxonomy, TaxonomyCounts, classify, taxonomy};
 
 pub use dynaplan_core::trajectory::Trajectory;
 

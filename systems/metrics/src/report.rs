@@ -314,6 +314,10 @@ pub fn report_md(title: &str, m: &Metrics, trajs: &[Trajectory]) -> String {
     out.push('\n');
     out.push_str(&latency_table(&m.recovery_latency).markdown());
     out.push('\n');
+    out.push_str(&crate::taxonomy_report::kinds_table(&m.taxonomy).markdown());
+    out.push('\n');
+    out.push_str(&crate::taxonomy_report::failed_table(&m.taxonomy).markdown());
+    out.push('\n');
     out.push_str(&episode_table(trajs).markdown());
     out
 }
@@ -391,6 +395,7 @@ fn comparison_tables(c: &Comparison) -> (Vec<String>, Vec<Table>) {
     tables.push(comparison_horizons(c));
     if !c.paired.is_empty() {
         tables.extend(comparison_paired(c));
+        tables.push(crate::taxonomy_report::comparison_errors(c));
     }
     (header, tables)
 }

@@ -142,6 +142,8 @@ fn fixture() -> Vec<Trajectory> {
             .build(),
     ];
     v[0].scene = "grocery <store>".into();
+    // Two planners: the taxonomy chart has a bar for each.
+    v[1].planner = "openai:<m>".into();
     v
 }
 
@@ -203,6 +205,16 @@ fn report_opens_cleanly_in_headless_chromium() {
         "Recovery charts have no bars"
     );
     assert!(d.dom.contains("id=\"heatmap\""));
+    // The error taxonomy: the stacked bar chart (unmet preconditions #1F77B4, repeated failed
+    // calls #D62728, premature DONE #FF7F0E, one bar per planner) and its tables.
+    assert!(d.dom.contains("id=\"taxonomy-chart\""), "no taxonomy chart");
+    for colour in ["#1F77B4", "#D62728", "#FF7F0E"] {
+        assert!(d.dom.contains(&format!("fill=\"{colour}\"")), "no {colour} segment");
+    }
+    assert!(d.dom.contains("openai:&lt;m&gt; (4)"), "no bar for the second planner");
+    assert!(d.dom.contains("repeated_failed_call"));
+    assert!(d.dom.contains("<table id=\"taxonomy\""));
+    assert!(d.dom.contains("<table id=\"failed-episodes\""));
     assert!(d.dom.contains("<details class=\"episode\">"));
     // Escaped text came through as text, not markup.
     assert!(d.dom.contains("clean_&lt;tennis&gt;_balls"));

@@ -174,6 +174,7 @@ fn step(world: &mut World, ep: Entity, guard: bool, perturb: bool) {
         } else {
             String::new()
         },
+        unmet: None,
         injected: false,
         rationale: "go there".into(),
         confidence: 0.75,
@@ -226,6 +227,7 @@ fn trajectory(world: &World, ep: Entity) -> Trajectory {
         agent: None,
         guard_agent: None,
         ground_error: None,
+        diagnosis: None,
         steps,
     }
 }

@@ -41,8 +41,8 @@ fn set_folded(ex: &mut Exec<'_>, args: &[Target], fold: bool) -> Outcome {
             )
         })?;
         if let Some(x) = loaded(ex, o) {
-            return Err(Outcome::fail(
-                Reason::Precondition,
+            return Err(Outcome::unmet(
+                Unmet::WrongState,
                 format!("{} lies on {}; take it off first", name(ex, x), name(ex, o)),
             ));
         }

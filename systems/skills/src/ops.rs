@@ -43,8 +43,8 @@ pub fn reach(ex: &Exec<'_>, o: ObjId) -> Check<()> {
 /// The object must not be shut inside a closed container.
 pub fn accessible(ex: &Exec<'_>, o: ObjId) -> Check<()> {
     match ex.st.enclosed_by_closed(ex.es, o) {
-        Some(c) => Err(Outcome::fail(
-            Reason::Precondition,
+        Some(c) => Err(Outcome::unmet(
+            Unmet::Closed,
             format!(
                 "{} is inside {}, which is closed; open it first",
                 name(ex, o),
@@ -76,16 +76,16 @@ pub fn movable(ex: &Exec<'_>, o: ObjId) -> Check<()> {
 pub fn holding(ex: &Exec<'_>, o: ObjId, role: &str) -> Check<()> {
     match ex.st.robot.held {
         Some(h) if h == o => Ok(()),
-        Some(h) => Err(Outcome::fail(
-            Reason::Precondition,
+        Some(h) => Err(Outcome::unmet(
+            Unmet::NotHeld,
             format!(
                 "the hand holds {}, not the {role} {}",
                 name(ex, h),
                 name(ex, o)
             ),
         )),
-        None => Err(Outcome::fail(
-            Reason::Precondition,
+        None => Err(Outcome::unmet(
+            Unmet::NotHeld,
             format!("the hand is empty; grasp the {role} {} first", name(ex, o)),
         )),
     }
@@ -102,11 +102,17 @@ pub fn ability(ex: &Exec<'_>, o: ObjId, ok: bool, what: &str) -> Check<()> {
     }
 }
 
+/// A state precondition (`wrong_state` when unmet; see [`unmet`] for the others).
 pub fn precondition(ok: bool, message: impl FnOnce() -> String) -> Check<()> {
+    unmet(ok, Unmet::WrongState, message)
+}
+
+/// A precondition whose failure has the structured code `kind`.
+pub fn unmet(ok: bool, kind: Unmet, message: impl FnOnce() -> String) -> Check<()> {
     if ok {
         Ok(())
     } else {
-        Err(Outcome::fail(Reason::Precondition, message()))
+        Err(Outcome::unmet(kind, message()))
     }
 }
 
@@ -181,8 +187,8 @@ fn place_inner(ex: &mut Exec<'_>, o: ObjId, dest: ObjId, inside: bool) -> Check<
     match ex.st.robot.held {
         Some(h) if h == o => {}
         Some(h) => {
-            return Err(Outcome::fail(
-                Reason::Precondition,
+            return Err(Outcome::unmet(
+                Unmet::HandFull,
                 format!(
                     "the hand is full: it holds {}; release or place it before moving {}",
                     name(ex, h),
@@ -193,8 +199,8 @@ fn place_inner(ex: &mut Exec<'_>, o: ObjId, dest: ObjId, inside: bool) -> Check<
         None => touchable(ex, o)?,
     }
     if ex.st.is_held(dest) {
-        return Err(Outcome::fail(
-            Reason::Precondition,
+        return Err(Outcome::unmet(
+            Unmet::HandFull,
             format!("{} is in the hand; put it down first", name(ex, dest)),
         ));
     }
@@ -207,8 +213,8 @@ fn place_inner(ex: &mut Exec<'_>, o: ObjId, dest: ObjId, inside: bool) -> Check<
         )?;
         let d = &ex.es.objs[dest as usize];
         if d.abilities.openable && !ex.st.st(dest).has(flags::OPEN) {
-            return Err(Outcome::fail(
-                Reason::Precondition,
+            return Err(Outcome::unmet(
+                Unmet::Closed,
                 format!(
                     "{} is closed; open it before placing inside",
                     name(ex, dest)

@@ -134,6 +134,7 @@ pub(crate) fn ungroundable(
             red_agent: None,
             perturb_slots: None,
             ground_error: Some(err.to_string()),
+            diagnosis: None,
             steps: vec![],
         },
         contexts: vec![],

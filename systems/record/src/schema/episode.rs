@@ -64,6 +64,7 @@ pub(crate) fn step_record() -> Value {
         "status": {"enum": ["Success", "DegradedSuccess", "Failure"]},
         "reason": {"type": ["string", "null"], "description": "Failure reason (SPEC §3), null on success"},
         "message": {"type": "string"},
+        "unmet": {"enum": ["out_of_reach", "closed", "hand_full", "not_held", "wrong_state"], "description": "The precondition a PRECONDITION failure did not meet, as the primitive coded it (absent otherwise)"},
         "injected": {"type": "boolean", "description": "The failure was injected by a perturbation"},
         "rationale": {"type": "string"},
         "confidence": {"type": "number"},
@@ -224,6 +225,7 @@ pub(crate) fn trajectory() -> Value {
             "safety": array_of(safety, "Safety and resource checks"),
             "agent": counts,
             "guard_agent": counts,
+            "diagnosis": diagnosis(),
             "steps": array_of(st, "Every executed step"),
         }),
         &[
@@ -246,6 +248,29 @@ pub(crate) fn trajectory() -> Value {
     );
     t["title"] = json!("dynaplan.Trajectory");
     t
+}
+
+/// The evaluator's diagnosis of an episode (error taxonomy inputs; absent when empty).
+fn diagnosis() -> Value {
+    let steps = |d: &str| array_of(uint(), d);
+    json!({
+        "type": "object",
+        "description": "What the privileged evaluator found (docs/errors.md); never shown to the planner",
+        "properties": {
+            "unknown_object": steps("Steps whose call named an object the planner's context did not offer"),
+            "undid_goal": steps("Steps that undid a goal conjunct an earlier step had made true"),
+            "perturbation_seen": array_of(json!({"type": ["integer", "null"], "minimum": 1}), "Per perturbation event: the first decision whose context showed the change (null: never)"),
+            "no_return": {
+                "type": "object",
+                "description": "Failed episodes: where the goal became unreachable",
+                "properties": {
+                    "kind": {"enum": ["reachable", "step", "from_start", "unknown"]},
+                    "step": {"type": "integer", "minimum": 1},
+                },
+                "required": ["kind"],
+            },
+        },
+    })
 }
 
 pub(crate) fn episode() -> Value {

@@ -62,8 +62,8 @@ impl Primitive for SoakUnder {
             ops::holding(ex, o, "object")?;
             ops::touchable(ex, src)?;
             let Some(s) = produced(ex, src) else {
-                return Err(Outcome::fail(
-                    Reason::Precondition,
+                return Err(Outcome::unmet(
+                    Unmet::WrongState,
                     format!(
                         "{} is not producing liquid; turn it on first",
                         name(ex, src)
@@ -100,13 +100,13 @@ impl Primitive for SoakInside {
             ops::holding(ex, o, "object")?;
             ops::touchable(ex, c)?;
             if ex.es.objs[c as usize].abilities.openable {
-                ops::precondition(ex.st.st(c).has(flags::OPEN), || {
+                ops::unmet(ex.st.st(c).has(flags::OPEN), Unmet::Closed, || {
                     format!("{} is closed; open it first", name(ex, c))
                 })?;
             }
             let Some(s) = liquid_in(ex, c) else {
-                return Err(Outcome::fail(
-                    Reason::Precondition,
+                return Err(Outcome::unmet(
+                    Unmet::WrongState,
                     format!("{} holds no liquid to soak in", name(ex, c)),
                 ));
             };
@@ -154,8 +154,8 @@ impl Primitive for FillWith {
                 .is_empty()
             {
                 let Some(s) = liquid_in(ex, src) else {
-                    return Err(Outcome::fail(
-                        Reason::Precondition,
+                    return Err(Outcome::unmet(
+                        Unmet::WrongState,
                         format!("{} holds nothing to fill from", name(ex, src)),
                     ));
                 };
@@ -167,8 +167,8 @@ impl Primitive for FillWith {
                 match produced(ex, src) {
                     Some(s) => s,
                     None => {
-                        return Err(Outcome::fail(
-                            Reason::Precondition,
+                        return Err(Outcome::unmet(
+                            Unmet::WrongState,
                             format!(
                                 "{} is not producing anything; turn it on first",
                                 name(ex, src)
@@ -216,13 +216,13 @@ impl Primitive for PourInto {
             ops::holding(ex, src, "source container")?;
             ops::touchable(ex, t)?;
             let Some(s) = liquid_in(ex, src) else {
-                return Err(Outcome::fail(
-                    Reason::Precondition,
+                return Err(Outcome::unmet(
+                    Unmet::WrongState,
                     format!("{} is empty; nothing to pour", name(ex, src)),
                 ));
             };
             if ex.es.objs[t as usize].abilities.openable {
-                ops::precondition(ex.st.st(t).has(flags::OPEN), || {
+                ops::unmet(ex.st.st(t).has(flags::OPEN), Unmet::Closed, || {
                     format!("{} is closed; open it before pouring", name(ex, t))
                 })?;
             }
@@ -287,8 +287,8 @@ impl Primitive for Spread {
                     None => match applied_by(ex, c) {
                         Some(s) => return apply(ex, c, s, surface),
                         None => {
-                            return Err(Outcome::fail(
-                                Reason::Precondition,
+                            return Err(Outcome::unmet(
+                                Unmet::WrongState,
                                 format!("{} holds nothing to spread", name(ex, c)),
                             ));
                         }
@@ -316,8 +316,8 @@ impl Primitive for Spread {
                                     .particle_applier
                                     .contains_key(sub)
                             });
-                            return Err(Outcome::fail(
-                                Reason::Precondition,
+                            return Err(Outcome::unmet(
+                                Unmet::NotHeld,
                                 match applier {
                                     Some(a) => format!(
                                         "no container of {} within reach, and its applier {} is not in the hand",

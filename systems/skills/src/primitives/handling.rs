@@ -34,8 +34,8 @@ impl Primitive for Grasp {
             let o = ops::obj(ex, args[0])?;
             ops::movable(ex, o)?;
             if let Some(h) = ex.st.robot.held {
-                return Err(Outcome::fail(
-                    Reason::Precondition,
+                return Err(Outcome::unmet(
+                    Unmet::HandFull,
                     if h == o {
                         format!("already holding {}", name(ex, o))
                     } else {
@@ -119,8 +119,8 @@ impl Primitive for Release {
     }
     fn execute(&self, ex: &mut Exec<'_>, _args: &[Target]) -> Outcome {
         let Some(h) = ex.st.robot.held else {
-            return Outcome::fail(
-                Reason::Precondition,
+            return Outcome::unmet(
+                Unmet::NotHeld,
                 "the hand is empty; nothing to release",
             );
         };

@@ -127,16 +127,16 @@ fn cook_temp(ex: &Exec<'_>, s: u8) -> Option<f32> {
 fn cook_substance(ex: &mut Exec<'_>, s: u8) -> Result<Outcome, Outcome> {
     let sub = ex.es.substance_names[s as usize].clone();
     let Some(temp) = cook_temp(ex, s) else {
-        return Err(Outcome::fail(
-            Reason::Precondition,
+        return Err(Outcome::unmet(
+            Unmet::WrongState,
             format!("{sub} cannot be cooked here: the task declares no cooked form of it"),
         ));
     };
     let vessel = (0..ex.st.objs.len() as ObjId)
         .find(|&v| !ex.st.st(v).has(flags::FUTURE) && holds(ex.st, v, s));
     let Some(v) = vessel else {
-        return Err(Outcome::fail(
-            Reason::Precondition,
+        return Err(Outcome::unmet(
+            Unmet::WrongState,
             format!("{sub} is in no container; it cooks only in a vessel on a heat source"),
         ));
     };
@@ -179,8 +179,8 @@ fn cook_in_tool(ex: &mut Exec<'_>, o: ObjId) -> Result<Outcome, Outcome> {
         })
         .collect();
     if subs.is_empty() && items.is_empty() {
-        return Err(Outcome::fail(
-            Reason::Precondition,
+        return Err(Outcome::unmet(
+            Unmet::WrongState,
             format!(
                 "{} is not cookable and holds nothing that cooks",
                 name(ex, o)
@@ -244,8 +244,8 @@ impl Primitive for WaitForWashed {
         run(|| {
             let o = ops::obj(ex, args[0])?;
             let Some(w) = washer_of(ex, o) else {
-                return Err(Outcome::fail(
-                    Reason::Precondition,
+                return Err(Outcome::unmet(
+                    Unmet::WrongState,
                     format!("{} is not inside a washing machine", name(ex, o)),
                 ));
             };

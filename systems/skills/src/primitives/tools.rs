@@ -101,7 +101,7 @@ impl Primitive for Wipe {
                 }
             }
             if removed == 0 {
-                return Err(Outcome::fail(Reason::Precondition, why.unwrap_or_default()));
+                return Err(Outcome::unmet(Unmet::WrongState, why.unwrap_or_default()));
             }
             ex.st.st_mut(target).covered &= !removed;
             let left = ex.st.st(target).covered;
@@ -144,7 +144,7 @@ impl Primitive for Cut {
                 .robot
                 .held
                 .filter(|&h| ex.es.objs[h as usize].abilities.slicer);
-            ops::precondition(slicer.is_some(), || {
+            ops::unmet(slicer.is_some(), Unmet::NotHeld, || {
                 "the hand does not hold a slicer (a knife); grasp one first".to_string()
             })?;
             ops::touchable(ex, o)?;
