@@ -4,7 +4,10 @@
 //! `tests/fixtures/observability_room.txt` was written on 2026-12-25 by the binary before that
 //! change, with `observed`: per episode of a `belief` run (noise 0.2, DynaPerturb, symbolic and
 //! physical), the trajectory JSON and a hash of every context the planner was given (JSON and
-//! both images). A `room` run today must reproduce it byte for byte.
+//! both images). A `room` run today must reproduce it byte for byte. It was re-recorded once the
+//! same day when the evaluator's error taxonomy added fields to the trajectories (`unmet` on
+//! precondition failures, `diagnosis`); with those two fields removed, every line of the new
+//! fixture equals the old one (checked when it was re-recorded).
 //!
 //! Re-record (only when a change elsewhere is meant to alter these runs):
 //! `DYNAPLAN_RECORD_ROOM=1 cargo test --workspace --test observability_room`.

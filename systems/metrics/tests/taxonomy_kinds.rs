@@ -168,7 +168,7 @@ fn a_decisive_step_after_an_unseen_change_is_unobserved() {
             },
         )
     };
-    use dynaplan_metrics::taxonomy::AfterPerturbation::*;
+    use dynaplan_metrics::taxonomy::AfterPerturbation::{Observed, Unobserved};
     let f = |t: &Trajectory| failed_episode(t, &classify(t)).unwrap().after_perturbation;
     assert_eq!(f(&seen(None)), Unobserved);
     assert_eq!(f(&seen(Some(3))), Unobserved, "seen only after the decisive step");
