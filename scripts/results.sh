@@ -53,3 +53,25 @@ if [[ -z ${SKIP_BEHAVIOR:-} ]]; then
   $d behavior solve --json > "$out/behavior_solve.json"
   python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['summary'])" "$out/behavior_solve.json"
 fi
+# 8. The error taxonomy (docs/errors.md) of belief's failed episodes under the default
+#    (camera) observability, and the same episodes with the room rule and with the true scene
+#    graph, paired: which errors each observability removes (--split all: every combination
+#    once; TAXONOMY_EPISODES=N runs only the first N).
+tax=(--split all --seed 1 --force ${TAXONOMY_EPISODES:+--episodes "$TAXONOMY_EPISODES"})
+$d eval --planner belief "${tax[@]}" --out "$out/taxonomy_observed"
+$d eval --planner belief "${tax[@]}" --observability room --out "$out/taxonomy_room"
+$d eval --planner belief "${tax[@]}" --observability full --out "$out/taxonomy_full"
+$d compare "$out/taxonomy_observed" "$out/taxonomy_room" "$out/taxonomy_full" \
+  --markdown "$out/compare_taxonomy.md"
+python3 - "$out" <<'PY'
+import json, sys
+o = sys.argv[1]
+for run in ("observed", "room", "full"):
+    t = json.load(open(f"{o}/taxonomy_{run}/metrics.json"))["taxonomy"]
+    nz = lambda m: {k: v for k, v in m.items() if v}
+    print(f"{run}: episodes {t['episodes']} failed {t['failed_episodes']} error_steps {t['error_steps']}")
+    print("  steps", nz(t["steps"]), "unmet", nz(t["unmet"]))
+    print("  decisive", nz(t["decisive"]), "after_perturbation", nz(t["after_perturbation"]))
+    print("  latent", nz(t["latent"]), "budget_exhausted", t["budget_exhausted"],
+          "silent_safety", t["silent_safety"])
+PY

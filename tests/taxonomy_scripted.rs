@@ -28,21 +28,39 @@ fn script() -> Vec<(String, Option<&'static str>)> {
         (c("DONE()"), Some("premature_done")),
         (c("RELEASE()"), Some("unmet_precondition:not_held")),
         (format!("NAVIGATE_TO({CARTON})"), None),
-        (format!("GRASP({CARTON})"), Some("unmet_precondition:closed")),
+        (
+            format!("GRASP({CARTON})"),
+            Some("unmet_precondition:closed"),
+        ),
         (format!("OPEN({FRIDGE})"), None),
-        (format!("OPEN({FRIDGE})"), Some("unmet_precondition:wrong_state")),
+        (
+            format!("OPEN({FRIDGE})"),
+            Some("unmet_precondition:wrong_state"),
+        ),
         (format!("GRASP({CARTON})"), None),
-        (format!("GRASP({MUG})"), Some("unmet_precondition:hand_full")),
+        (
+            format!("GRASP({MUG})"),
+            Some("unmet_precondition:hand_full"),
+        ),
         // Closing makes "the fridge is closed" true; opening it again undoes it.
         (format!("CLOSE({FRIDGE})"), None),
         (format!("OPEN({FRIDGE})"), Some("wrong_order")),
-        (format!("POUR_INTO({CARTON}, {MUG})"), Some("unmet_precondition:out_of_reach")),
+        (
+            format!("POUR_INTO({CARTON}, {MUG})"),
+            Some("unmet_precondition:out_of_reach"),
+        ),
         (format!("NAVIGATE_TO({MUG})"), None),
         // The only milk onto the counter: it succeeds, and the mug can never be filled.
         (format!("POUR_INTO({CARTON}, countertop.n.01_1)"), None),
-        (format!("FILL_WITH({MUG}, {CARTON})"), Some("unmet_precondition:wrong_state")),
+        (
+            format!("FILL_WITH({MUG}, {CARTON})"),
+            Some("unmet_precondition:wrong_state"),
+        ),
         // The call that failed out of reach (step 15), now in reach: still a repeat.
-        (format!("POUR_INTO({CARTON}, {MUG})"), Some("repeated_failed_call")),
+        (
+            format!("POUR_INTO({CARTON}, {MUG})"),
+            Some("repeated_failed_call"),
+        ),
     ]
 }
 
@@ -129,7 +147,12 @@ fn each_injected_error_gets_its_kind_and_the_spilt_milk_is_a_latent_failure() {
     let tax = &m["taxonomy"];
     let errors = script.iter().filter(|(_, k)| k.is_some()).count() as u64;
     assert_eq!(tax["error_steps"], errors);
-    let sum: u64 = tax["steps"].as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum();
+    let sum: u64 = tax["steps"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
     assert_eq!(sum, errors, "one kind per error step");
     assert_eq!(tax["latent"]["irreversible"], 1);
     assert_eq!(tax["decisive"]["latent"], 1);

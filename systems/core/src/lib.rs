@@ -174,6 +174,7 @@ pub fn execute_proposals(
     // own members again).
     let (registry, config): (&PrimitiveRegistry, &EngineConfig) = (&registry, &config);
     let objects = &objects;
+    let readable = objects.as_readonly();
     work.par_iter_mut().for_each(
         |(ep, data, members, robot, kernel, prop, inj, settle, log, (events, review, safety))| {
             let Some(p) = prop.0.take() else {
@@ -182,14 +183,7 @@ pub fn execute_proposals(
             };
             let es = &data.0;
             let k = &mut kernel.0;
-            gather_read(
-                members,
-                robot,
-                ep.ticks,
-                &objects.as_readonly(),
-                es.objs.len(),
-                k,
-            );
+            gather_read(members, robot, ep.ticks, &readable, es.objs.len(), k);
             // The copy lives in a per-thread buffer: a step allocates nothing for it.
             let mut before = BEFORE.take();
             before.clear();

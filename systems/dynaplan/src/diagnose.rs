@@ -88,7 +88,10 @@ fn attach_trail(add: On<Add<Episode>>, mut commands: Commands) {
 /// The names a context offers: its object list and the objects of its scene graph.
 fn offered_names(json: &serde_json::Value) -> HashSet<String> {
     let list = json["object_list"].as_array().into_iter().flatten();
-    let graph = json["scene_graph"]["objects"].as_array().into_iter().flatten();
+    let graph = json["scene_graph"]["objects"]
+        .as_array()
+        .into_iter()
+        .flatten();
     list.filter_map(|v| v.as_str())
         .chain(graph.filter_map(|o| o["name"].as_str()))
         .map(String::from)
@@ -143,7 +146,14 @@ fn trail_states(
             continue;
         }
         let mut st = kernel.0.clone();
-        gather_read(members, robot, ep.ticks, &objects, data.0.objs.len(), &mut st);
+        gather_read(
+            members,
+            robot,
+            ep.ticks,
+            &objects,
+            data.0.objs.len(),
+            &mut st,
+        );
         trail.states.truncate(n.saturating_sub(1));
         while trail.states.len() < n {
             trail.states.push((last.state_hash.clone(), st.clone()));
@@ -254,7 +264,11 @@ fn undid_goal(t: &Trajectory, es: &EpisodeStatic, states: &[&SimState]) -> Vec<u
 
 /// Per perturbation event (in step order): the first decision whose context showed the changed
 /// object after the change.
-fn perturbation_seen(t: &Trajectory, es: &EpisodeStatic, trail: &DiagnosisTrail) -> Vec<Option<u32>> {
+fn perturbation_seen(
+    t: &Trajectory,
+    es: &EpisodeStatic,
+    trail: &DiagnosisTrail,
+) -> Vec<Option<u32>> {
     let mut out = vec![];
     for s in &t.steps {
         for e in &s.perturbations {
@@ -262,7 +276,10 @@ fn perturbation_seen(t: &Trajectory, es: &EpisodeStatic, trail: &DiagnosisTrail)
                 PerturbStage::Before => s.step,
                 PerturbStage::During | PerturbStage::After => s.step + 1,
             };
-            let obj = e.params.get("object").and_then(|n| es.by_name.get(n.as_str()));
+            let obj = e
+                .params
+                .get("object")
+                .and_then(|n| es.by_name.get(n.as_str()));
             let seen = match obj {
                 Some(&o) if e.level == PerturbLevel::Environment && !trail.seen.is_empty() => trail
                     .seen
@@ -291,7 +308,12 @@ pub(crate) enum Reach {
     Unknown,
 }
 
-fn reach(reg: &PrimitiveRegistry, es: &EpisodeStatic, st: &SimState, limits: SearchLimits) -> Reach {
+fn reach(
+    reg: &PrimitiveRegistry,
+    es: &EpisodeStatic,
+    st: &SimState,
+    limits: SearchLimits,
+) -> Reach {
     let r = dynaplan_agents::oracle::plan_with_report(reg, es, st, &SearchOptions::new(limits));
     match r.outcome {
         SearchOutcome::Solved => Reach::Yes,
@@ -331,7 +353,11 @@ mod tests {
     use super::*;
 
     /// A probe over states where the goal is reachable before `cut` (and `unknown` at `fog`).
-    fn probe(cut: usize, fog: Option<usize>, calls: &mut Vec<usize>) -> impl FnMut(usize) -> Reach + '_ {
+    fn probe(
+        cut: usize,
+        fog: Option<usize>,
+        calls: &mut Vec<usize>,
+    ) -> impl FnMut(usize) -> Reach + '_ {
         move |k| {
             calls.push(k);
             if Some(k) == fog {
@@ -352,7 +378,10 @@ mod tests {
                 let r = point_of_no_return(n, probe(cut, None, &mut calls));
                 assert_eq!(r, NoReturn::Step { step: cut as u32 }, "n {n} cut {cut}");
                 // final, initial, then at most ceil(log2 n) probes
-                assert!(calls.len() <= 2 + (n as f64).log2().ceil() as usize, "{calls:?}");
+                assert!(
+                    calls.len() <= 2 + (n as f64).log2().ceil() as usize,
+                    "{calls:?}"
+                );
             }
         }
     }
@@ -360,13 +389,25 @@ mod tests {
     #[test]
     fn reachable_end_start_and_unknown() {
         let mut calls = vec![];
-        assert_eq!(point_of_no_return(5, probe(9, None, &mut calls)), NoReturn::Reachable);
+        assert_eq!(
+            point_of_no_return(5, probe(9, None, &mut calls)),
+            NoReturn::Reachable
+        );
         assert_eq!(calls, vec![5], "a reachable end needs one search");
         let mut calls = vec![];
-        assert_eq!(point_of_no_return(5, probe(0, None, &mut calls)), NoReturn::FromStart);
+        assert_eq!(
+            point_of_no_return(5, probe(0, None, &mut calls)),
+            NoReturn::FromStart
+        );
         let mut calls = vec![];
-        assert_eq!(point_of_no_return(8, probe(3, Some(4), &mut calls)), NoReturn::Unknown);
+        assert_eq!(
+            point_of_no_return(8, probe(3, Some(4), &mut calls)),
+            NoReturn::Unknown
+        );
         let mut calls = vec![];
-        assert_eq!(point_of_no_return(8, probe(3, Some(8), &mut calls)), NoReturn::Unknown);
+        assert_eq!(
+            point_of_no_return(8, probe(3, Some(8), &mut calls)),
+            NoReturn::Unknown
+        );
     }
 }

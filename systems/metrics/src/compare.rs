@@ -254,8 +254,7 @@ pub fn compare(runs: &[Run], cfg: &MetricsConfig) -> Result<Comparison, CompareE
                 }
             })
             .collect();
-        let mut success = WinLoss::default();
-        let mut recovery = WinLoss::default();
+        let (mut success, mut recovery) = (WinLoss::default(), WinLoss::default());
         for (b, e) in base_stats.iter().zip(&run_stats) {
             success.record(Some(b.success as u8 as f64), Some(e.success as u8 as f64));
             recovery.record(b.recovery(), e.recovery());

@@ -122,9 +122,9 @@
 //!   initial state, `unknown` when a search ran out of its budget, `not_analysed` for a
 //!   trajectory without the search (written before it existed). The **decisive error** is the
 //!   point of no return's step (its error kind, or `latent` / `perturbation`); without one,
-//!   the first error step after which goal progress never rose above its level before that
-//!   step, else the last error step, else `step_budget` (every step succeeded and the step
-//!   budget ran out) or `ungroundable`. `after_perturbation` says whether the decisive step
+//!   among the planner's own error steps (not `injected`), the first after which goal progress
+//!   never rose above its level before that step, else the last one, else `step_budget` (no
+//!   error step of the planner's own; the budget ran out) or `ungroundable`. `after_perturbation` says whether the decisive step
 //!   followed a perturbation (the latest one whose first decision is at or before it) that
 //!   the planner had `observed` (its context showed the changed object again after the
 //!   change; an injected failure is observed through its message) or not (`unobserved`), or

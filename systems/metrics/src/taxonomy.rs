@@ -98,7 +98,11 @@ pub fn classify(t: &Trajectory) -> Vec<Option<StepError>> {
             let repeated = steps[..i]
                 .iter()
                 .any(|p| p.status == Status::Failure && !p.injected && same_call(p, s));
-            Some(failure_kind(s, repeated, d.unknown_object.contains(&s.step)))
+            Some(failure_kind(
+                s,
+                repeated,
+                d.unknown_object.contains(&s.step),
+            ))
         })
         .collect()
 }
@@ -142,7 +146,7 @@ pub enum Decisive {
     Latent,
     /// The goal became unreachable with a perturbation of that step.
     Perturbation,
-    /// No error step: the step budget ran out while every step succeeded.
+    /// No error step of the planner's own (injected failures aside): the step budget ran out.
     StepBudget,
     /// The episode could not be grounded (no step ran).
     Ungroundable,
@@ -226,7 +230,9 @@ pub fn failed_episode(t: &Trajectory, kinds: &[Option<StepError>]) -> Option<Fai
             Some(e) if e.kind != ErrorKind::WrongOrder => {
                 (Latent::AfterFailure, Some((step, Decisive::Error(e.kind))))
             }
-            _ if perturbed_state(&t.steps, step) => (Latent::Perturbation, Some((step, Decisive::Perturbation))),
+            _ if perturbed_state(&t.steps, step) => {
+                (Latent::Perturbation, Some((step, Decisive::Perturbation)))
+            }
             Some(e) => (Latent::Irreversible, Some((step, Decisive::Error(e.kind)))),
             None => (Latent::Irreversible, Some((step, Decisive::Latent))),
         },
@@ -238,8 +244,11 @@ pub fn failed_episode(t: &Trajectory, kinds: &[Option<StepError>]) -> Option<Fai
     let silent_safety = t.safety.iter().any(|c| {
         c.kind == SafetyKind::Process
             && !c.satisfied
-            && c.step
-                .is_some_and(|s| t.steps.iter().any(|r| r.step == s && r.status != Status::Failure))
+            && c.step.is_some_and(|s| {
+                t.steps
+                    .iter()
+                    .any(|r| r.step == s && r.status != Status::Failure)
+            })
     });
     Some(FailedEpisode {
         step,
@@ -251,14 +260,17 @@ pub fn failed_episode(t: &Trajectory, kinds: &[Option<StepError>]) -> Option<Fai
     })
 }
 
-/// Without a point of no return: the first error step after which goal progress never rose
-/// above its level before that step; else the last error step; else the step budget.
+/// Without a point of no return: among the planner's error steps (not `injected`: the
+/// perturbation is reported apart), the first after which goal progress never rose above its
+/// level before that step; else the last one; else the step budget.
 fn decisive_error(t: &Trajectory, kinds: &[Option<StepError>]) -> (Option<u32>, Decisive) {
     if t.end == Some(EndReason::Ungroundable) {
         return (None, Decisive::Ungroundable);
     }
     let steps = &t.steps;
-    let errors: Vec<usize> = (0..steps.len()).filter(|&i| kinds[i].is_some()).collect();
+    let errors: Vec<usize> = (0..steps.len())
+        .filter(|&i| kinds[i].is_some_and(|e| e.kind != ErrorKind::Injected))
+        .collect();
     let before = |i: usize| if i == 0 { 0.0 } else { steps[i - 1].progress };
     let never_rose = errors.iter().copied().find(|&i| {
         let level = before(i);
@@ -278,7 +290,10 @@ fn after_perturbation(t: &Trajectory, step: u32) -> AfterPerturbation {
     let empty = Diagnosis::default();
     let d = t.diagnosis.as_ref().unwrap_or(&empty);
     let mut last = None;
-    let events = t.steps.iter().flat_map(|s| s.perturbations.iter().map(move |e| (s.step, e)));
+    let events = t
+        .steps
+        .iter()
+        .flat_map(|s| s.perturbations.iter().map(move |e| (s.step, e)));
     for (i, (at, e)) in events.enumerate() {
         let first = match e.applied_stage {
             PerturbStage::Before => at,
@@ -344,10 +359,18 @@ impl TaxonomyCounts {
             unmet: zeros(Unmet::ALL.iter().map(|k| k.as_str().into()).collect()),
             after_perturbation: zeros(vec!["none".into(), "observed".into(), "unobserved".into()]),
             latent: zeros(
-                [Irreversible, AfterFailure, Perturbation, None, FromStart, Unknown, NotAnalysed]
-                    .iter()
-                    .map(key)
-                    .collect(),
+                [
+                    Irreversible,
+                    AfterFailure,
+                    Perturbation,
+                    None,
+                    FromStart,
+                    Unknown,
+                    NotAnalysed,
+                ]
+                .iter()
+                .map(key)
+                .collect(),
             ),
             ..Default::default()
         }
@@ -369,7 +392,10 @@ impl TaxonomyCounts {
         };
         self.failed_episodes += 1;
         *self.decisive.entry(f.decisive.key().into()).or_default() += 1;
-        *self.after_perturbation.entry(key(&f.after_perturbation)).or_default() += 1;
+        *self
+            .after_perturbation
+            .entry(key(&f.after_perturbation))
+            .or_default() += 1;
         self.budget_exhausted += f.budget_exhausted as u64;
         *self.latent.entry(key(&f.latent)).or_default() += 1;
         self.silent_safety += f.silent_safety as u64;
@@ -458,7 +484,10 @@ pub fn paired_errors(base: &[Trajectory], run: &[Trajectory]) -> ErrorChanges {
         let (bk, bd) = kind_counts(b);
         let (rk, rd) = kind_counts(r);
         for (i, k) in ErrorKind::ALL.iter().enumerate() {
-            let (x, y) = (bk.get(k).copied().unwrap_or(0), rk.get(k).copied().unwrap_or(0));
+            let (x, y) = (
+                bk.get(k).copied().unwrap_or(0),
+                rk.get(k).copied().unwrap_or(0),
+            );
             let c = &mut steps[i];
             c.baseline += x;
             c.run += y;

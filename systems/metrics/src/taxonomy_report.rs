@@ -13,7 +13,7 @@ pub(crate) fn kinds_table(tax: &Taxonomy) -> Table {
         .chain(["Episodes", "Error steps"])
         .chain(ErrorKind::ALL.iter().map(|k| k.as_str()))
         .collect();
-    let mut t = Table::new("Error steps by kind (see docs/metrics.md, error taxonomy)", &heads);
+    let mut t = Table::new("Error steps by kind (see docs/errors.md)", &heads);
     for (p, c) in rows(tax) {
         let mut row = vec![p, c.episodes.to_string(), c.error_steps.to_string()];
         row.extend(ErrorKind::ALL.iter().map(|k| count(&c.steps, k.as_str())));
@@ -45,7 +45,11 @@ pub(crate) fn failed_table(tax: &Taxonomy) -> Table {
                 .filter(|(_, n)| **n > 0)
                 .map(|(k, n)| format!("{k} {n}"))
                 .collect();
-            if v.is_empty() { "-".into() } else { v.join(", ") }
+            if v.is_empty() {
+                "-".into()
+            } else {
+                v.join(", ")
+            }
         };
         let l = |k: &str| count(&c.latent, k);
         t.row(vec![
@@ -75,10 +79,17 @@ pub(crate) fn failed_table(tax: &Taxonomy) -> Table {
 
 fn rows(tax: &Taxonomy) -> Vec<(String, &TaxonomyCounts)> {
     if tax.per_planner.len() == 1 {
-        return tax.per_planner.iter().map(|(k, v)| (k.clone(), v)).collect();
+        return tax
+            .per_planner
+            .iter()
+            .map(|(k, v)| (k.clone(), v))
+            .collect();
     }
-    let mut v: Vec<(String, &TaxonomyCounts)> =
-        tax.per_planner.iter().map(|(k, v)| (k.clone(), v)).collect();
+    let mut v: Vec<(String, &TaxonomyCounts)> = tax
+        .per_planner
+        .iter()
+        .map(|(k, v)| (k.clone(), v))
+        .collect();
     v.push(("all".into(), &tax.overall));
     v
 }
@@ -155,7 +166,10 @@ fn draw_stacked(svg: &mut String, bars: &[(String, &TaxonomyCounts)]) -> Result<
     for (k, kind) in ErrorKind::ALL.iter().enumerate() {
         let y = 30 + 20 * k as i32;
         legend
-            .draw(&Rectangle::new([(10, y), (24, y + 12)], KIND_COLORS[k].filled()))
+            .draw(&Rectangle::new(
+                [(10, y), (24, y + 12)],
+                KIND_COLORS[k].filled(),
+            ))
             .map_err(err)?;
         legend
             .draw(&Text::new(kind.as_str(), (30, y), ("sans-serif", 12)))
@@ -175,10 +189,17 @@ pub(crate) fn taxonomy_html(tax: &Taxonomy) -> String {
         let mut svg = String::new();
         match draw_stacked(&mut svg, &bars) {
             Ok(()) => {
-                let _ = writeln!(out, "<figure class=\"chart\" id=\"taxonomy-chart\">{svg}</figure>");
+                let _ = writeln!(
+                    out,
+                    "<figure class=\"chart\" id=\"taxonomy-chart\">{svg}</figure>"
+                );
             }
             Err(e) => {
-                let _ = writeln!(out, "<p class=\"note\">Error taxonomy: chart unavailable ({})</p>", esc(&e));
+                let _ = writeln!(
+                    out,
+                    "<p class=\"note\">Error taxonomy: chart unavailable ({})</p>",
+                    esc(&e)
+                );
             }
         }
     }
@@ -208,7 +229,10 @@ pub(crate) fn comparison_errors(c: &Comparison) -> Table {
             ]);
         }
         let fmt = |m: &std::collections::BTreeMap<String, u64>| {
-            m.iter().map(|(k, n)| format!("{k} {n}")).collect::<Vec<_>>().join(", ")
+            m.iter()
+                .map(|(k, n)| format!("{k} {n}"))
+                .collect::<Vec<_>>()
+                .join(", ")
         };
         if !p.errors.fixed.is_empty() || !p.errors.broken.is_empty() {
             t.band(format!(

@@ -209,9 +209,15 @@ fn report_opens_cleanly_in_headless_chromium() {
     // calls #D62728, premature DONE #FF7F0E, one bar per planner) and its tables.
     assert!(d.dom.contains("id=\"taxonomy-chart\""), "no taxonomy chart");
     for colour in ["#1F77B4", "#D62728", "#FF7F0E"] {
-        assert!(d.dom.contains(&format!("fill=\"{colour}\"")), "no {colour} segment");
+        assert!(
+            d.dom.contains(&format!("fill=\"{colour}\"")),
+            "no {colour} segment"
+        );
     }
-    assert!(d.dom.contains("openai:&lt;m&gt; (4)"), "no bar for the second planner");
+    assert!(
+        d.dom.contains("openai:&lt;m&gt; (4)"),
+        "no bar for the second planner"
+    );
     assert!(d.dom.contains("repeated_failed_call"));
     assert!(d.dom.contains("<table id=\"taxonomy\""));
     assert!(d.dom.contains("<table id=\"failed-episodes\""));

@@ -12,7 +12,10 @@ use dynaplan_metrics::taxonomy::{
 use dynaplan_metrics::{MetricsConfig, compute};
 
 fn kinds(t: &Trajectory) -> Vec<Option<&'static str>> {
-    classify(t).iter().map(|k| k.map(|e| e.kind.as_str())).collect()
+    classify(t)
+        .iter()
+        .map(|k| k.map(|e| e.kind.as_str()))
+        .collect()
 }
 
 fn with(mut t: Trajectory, d: Diagnosis) -> Trajectory {
@@ -64,16 +67,26 @@ fn each_failed_step_gets_one_kind_by_precedence() {
             Some("repeated_failed_call"),
         ]
     );
-    let unmet: Vec<Option<Unmet>> = classify(&t).iter().map(|k| k.and_then(|e| e.unmet)).collect();
+    let unmet: Vec<Option<Unmet>> = classify(&t)
+        .iter()
+        .map(|k| k.and_then(|e| e.unmet))
+        .collect();
     assert_eq!(unmet[4], Some(Unmet::Closed));
     assert_eq!(unmet[5], Some(Unmet::WrongState));
     assert_eq!(unmet[6], Some(Unmet::OutOfReach));
     let m = compute(&[t], &MetricsConfig::default());
     let tax = &m.taxonomy.overall;
     assert_eq!(tax.error_steps, 12);
-    assert_eq!(tax.steps.values().sum::<u64>(), 12, "one kind per error step");
+    assert_eq!(
+        tax.steps.values().sum::<u64>(),
+        12,
+        "one kind per error step"
+    );
     assert_eq!(tax.steps["repeated_failed_call"], 2);
-    assert_eq!(tax.unmet["closed"] + tax.unmet["wrong_state"] + tax.unmet["out_of_reach"], 3);
+    assert_eq!(
+        tax.unmet["closed"] + tax.unmet["wrong_state"] + tax.unmet["out_of_reach"],
+        3
+    );
     assert_eq!(tax.steps.len(), ErrorKind::ALL.len(), "every kind listed");
 }
 
@@ -84,13 +97,19 @@ fn an_injected_failure_does_not_make_its_retry_a_repeat() {
         .injected()
         .fail("GRASP", &["cup"], Reason::Precondition)
         .build();
-    assert_eq!(kinds(&t), vec![Some("injected"), Some("unmet_precondition")]);
+    assert_eq!(
+        kinds(&t),
+        vec![Some("injected"), Some("unmet_precondition")]
+    );
 }
 
 #[test]
 fn wrong_order_marks_a_successful_step_that_undid_the_goal() {
     let t = with(
-        traj(0, "t").ok("PLACE_ON_TOP", &["cup", "table"]).ok("GRASP", &["cup"]).build(),
+        traj(0, "t")
+            .ok("PLACE_ON_TOP", &["cup", "table"])
+            .ok("GRASP", &["cup"])
+            .build(),
         Diagnosis {
             undid_goal: vec![2],
             ..Default::default()
@@ -144,10 +163,28 @@ fn without_a_point_of_no_return_the_decisive_error_is_where_progress_stopped() {
     assert_eq!(f.step, Some(4));
     assert_eq!(f.decisive, Decisive::Error(ErrorKind::UnmetPrecondition));
     // Every step succeeding and the budget running out: the step budget decides.
-    let t = traj(1, "t").ok("NAVIGATE_TO", &["a"]).ok("NAVIGATE_TO", &["b"]).build();
+    let t = traj(1, "t")
+        .ok("NAVIGATE_TO", &["a"])
+        .ok("NAVIGATE_TO", &["b"])
+        .build();
     let f = failed_episode(&t, &classify(&t)).expect("failed");
     assert_eq!(f.decisive, Decisive::StepBudget);
     assert_eq!(f.latent, Latent::NotAnalysed);
+    // An injected failure is the world's: the planner's own error after it decides.
+    let t = traj(3, "t")
+        .fail("GRASP", &["a"], Reason::ExecutionFailed)
+        .injected()
+        .premature_done()
+        .build();
+    let f = failed_episode(&t, &classify(&t)).expect("failed");
+    assert_eq!(f.decisive, Decisive::Error(ErrorKind::PrematureDone));
+    let t = traj(4, "t")
+        .fail("GRASP", &["a"], Reason::ExecutionFailed)
+        .injected()
+        .ok("GRASP", &["a"])
+        .build();
+    let f = failed_episode(&t, &classify(&t)).expect("failed");
+    assert_eq!(f.decisive, Decisive::StepBudget);
     let ok = traj(2, "t").ok("GRASP", &["a"]).done().build();
     assert!(failed_episode(&ok, &classify(&ok)).is_none());
 }
@@ -171,14 +208,20 @@ fn a_decisive_step_after_an_unseen_change_is_unobserved() {
     use dynaplan_metrics::taxonomy::AfterPerturbation::{Observed, Unobserved};
     let f = |t: &Trajectory| failed_episode(t, &classify(t)).unwrap().after_perturbation;
     assert_eq!(f(&seen(None)), Unobserved);
-    assert_eq!(f(&seen(Some(3))), Unobserved, "seen only after the decisive step");
+    assert_eq!(
+        f(&seen(Some(3))),
+        Unobserved,
+        "seen only after the decisive step"
+    );
     assert_eq!(f(&seen(Some(1))), Observed);
 }
 
 #[test]
 fn paired_changes_count_removed_and_added_kinds() {
     let base = vec![
-        traj(0, "t").fail("GRASP", &["x"], Reason::Affordance).build(),
+        traj(0, "t")
+            .fail("GRASP", &["x"], Reason::Affordance)
+            .build(),
         traj(1, "t").ok("GRASP", &["a"]).done().build(),
     ];
     let run = vec![
@@ -187,9 +230,15 @@ fn paired_changes_count_removed_and_added_kinds() {
     ];
     let c = paired_errors(&base, &run);
     let k = |name: &str| c.steps.iter().find(|k| k.kind == name).unwrap().clone();
-    assert_eq!((k("missing_ability").removed, k("missing_ability").added), (1, 0));
+    assert_eq!(
+        (k("missing_ability").removed, k("missing_ability").added),
+        (1, 0)
+    );
     assert_eq!(k("missing_ability").episodes_removed, 1);
-    assert_eq!((k("premature_done").removed, k("premature_done").added), (0, 1));
+    assert_eq!(
+        (k("premature_done").removed, k("premature_done").added),
+        (0, 1)
+    );
     assert_eq!(c.fixed["missing_ability"], 1);
     assert_eq!(c.broken["premature_done"], 1);
 }

@@ -119,10 +119,7 @@ impl Primitive for Release {
     }
     fn execute(&self, ex: &mut Exec<'_>, _args: &[Target]) -> Outcome {
         let Some(h) = ex.st.robot.held else {
-            return Outcome::unmet(
-                Unmet::NotHeld,
-                "the hand is empty; nothing to release",
-            );
+            return Outcome::unmet(Unmet::NotHeld, "the hand is empty; nothing to release");
         };
         let hand = hand_point(&ex.st.robot, &ex.es.robot);
         ex.st.robot.held = None;
