@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduces the findings of docs/results.md with the built-in agents (offline).
 # Usage: scripts/results.sh [OUT_DIR]   (release build; set DYNAPLAN=path/to/dynaplan to use an
-# already built binary instead)
+# already built binary instead; TAXONOMY_ONLY=1 runs only section 8)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-out/results}
@@ -14,6 +14,8 @@ fi
 # --force: re-running replaces the previous outputs in place (see docs/reliability.md).
 common=(--split all --seed 1 --force)
 mkdir -p "$out"
+# TAXONOMY_ONLY=1 runs section 8 alone.
+if [[ -z ${TAXONOMY_ONLY:-} ]]; then
 # 1. The privileged oracle under perturbation.
 $d eval --planner oracle "${common[@]}" --out "$out/oracle_perturbed"
 # 2. belief (noise 0.1) with and without perturbation: same episodes, paired.
@@ -52,6 +54,7 @@ fi
 if [[ -z ${SKIP_BEHAVIOR:-} ]]; then
   $d behavior solve --json > "$out/behavior_solve.json"
   python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['summary'])" "$out/behavior_solve.json"
+fi
 fi
 # 8. The error taxonomy (docs/errors.md) of belief's failed episodes under the default
 #    (camera) observability, and the same episodes with the room rule and with the true scene
