@@ -78,3 +78,21 @@ for run in ("observed", "room", "full"):
     print("  latent", nz(t["latent"]), "budget_exhausted", t["budget_exhausted"],
           "silent_safety", t["silent_safety"])
 PY
+python3 - "$out" <<'PY'
+import json, sys, collections
+# The failed observed episodes: where the premature DONEs come, what the others did.
+first = n = 0
+acts = collections.Counter()
+for line in open(f"{sys.argv[1]}/taxonomy_observed/trajectories.jsonl"):
+    t = json.loads(line)
+    if t["success"]:
+        continue
+    own = [s for s in t["steps"] if s["status"] == "Failure" and not s["injected"]]
+    if own and own[0]["reason"] == "PREMATURE_DONE":
+        n += 1
+        first += t["steps"][0]["primitive"] == "DONE"
+    if not own:
+        acts.update(s["primitive"] for s in t["steps"])
+print("observed: first own error a premature DONE", n, "of which DONE at step 1", first)
+print("observed: steps of the failed episodes without an error of their own", acts.most_common())
+PY
