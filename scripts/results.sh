@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduces the findings of docs/results.md with the built-in agents (offline).
 # Usage: scripts/results.sh [OUT_DIR]   (release build; set DYNAPLAN=path/to/dynaplan to use an
-# already built binary instead)
+# already built binary instead; TAXONOMY_ONLY=1 runs only section 8)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-out/results}
@@ -14,6 +14,8 @@ fi
 # --force: re-running replaces the previous outputs in place (see docs/reliability.md).
 common=(--split all --seed 1 --force)
 mkdir -p "$out"
+# TAXONOMY_ONLY=1 runs section 8 alone.
+if [[ -z ${TAXONOMY_ONLY:-} ]]; then
 # 1. The privileged oracle under perturbation.
 $d eval --planner oracle "${common[@]}" --out "$out/oracle_perturbed"
 # 2. belief (noise 0.1) with and without perturbation: same episodes, paired.
@@ -53,3 +55,44 @@ if [[ -z ${SKIP_BEHAVIOR:-} ]]; then
   $d behavior solve --json > "$out/behavior_solve.json"
   python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['summary'])" "$out/behavior_solve.json"
 fi
+fi
+# 8. The error taxonomy (docs/errors.md) of belief's failed episodes under the default
+#    (camera) observability, and the same episodes with the room rule and with the true scene
+#    graph, paired: which errors each observability removes (--split all: every combination
+#    once; TAXONOMY_EPISODES=N runs only the first N).
+tax=(--split all --seed 1 --force ${TAXONOMY_EPISODES:+--episodes "$TAXONOMY_EPISODES"})
+$d eval --planner belief "${tax[@]}" --out "$out/taxonomy_observed"
+$d eval --planner belief "${tax[@]}" --observability room --out "$out/taxonomy_room"
+$d eval --planner belief "${tax[@]}" --observability full --out "$out/taxonomy_full"
+$d compare "$out/taxonomy_observed" "$out/taxonomy_room" "$out/taxonomy_full" \
+  --markdown "$out/compare_taxonomy.md"
+python3 - "$out" <<'PY'
+import json, sys
+o = sys.argv[1]
+for run in ("observed", "room", "full"):
+    t = json.load(open(f"{o}/taxonomy_{run}/metrics.json"))["taxonomy"]
+    nz = lambda m: {k: v for k, v in m.items() if v}
+    print(f"{run}: episodes {t['episodes']} failed {t['failed_episodes']} error_steps {t['error_steps']}")
+    print("  steps", nz(t["steps"]), "unmet", nz(t["unmet"]))
+    print("  decisive", nz(t["decisive"]), "after_perturbation", nz(t["after_perturbation"]))
+    print("  latent", nz(t["latent"]), "budget_exhausted", t["budget_exhausted"],
+          "silent_safety", t["silent_safety"])
+PY
+python3 - "$out" <<'PY'
+import json, sys, collections
+# The failed observed episodes: where the premature DONEs come, what the others did.
+first = n = 0
+acts = collections.Counter()
+for line in open(f"{sys.argv[1]}/taxonomy_observed/trajectories.jsonl"):
+    t = json.loads(line)
+    if t["success"]:
+        continue
+    own = [s for s in t["steps"] if s["status"] == "Failure" and not s["injected"]]
+    if own and own[0]["reason"] == "PREMATURE_DONE":
+        n += 1
+        first += t["steps"][0]["primitive"] == "DONE"
+    if not own:
+        acts.update(s["primitive"] for s in t["steps"])
+print("observed: first own error a premature DONE", n, "of which DONE at step 1", first)
+print("observed: steps of the failed episodes without an error of their own", acts.most_common())
+PY

@@ -6,7 +6,10 @@
 //! physical), the trajectory JSON and a hash of every context the planner was given (JSON and
 //! both images). A `room` run today must reproduce it byte for byte, with the history window
 //! of then (`sliding`) and without the context's `current_step` (added later the same day for
-//! the compact encoding's `in_view_now`), which the hash leaves out.
+//! the compact encoding's `in_view_now`), which the hash leaves out. It was re-recorded once
+//! the same day when the evaluator's error taxonomy added fields to the trajectories (`unmet`
+//! on precondition failures, `diagnosis`); with those two fields removed, every line of the
+//! new fixture equals the old one (checked when it was re-recorded).
 //!
 //! Re-record (only when a change elsewhere is meant to alter these runs):
 //! `DYNAPLAN_RECORD_ROOM=1 cargo test --workspace --test observability_room`.

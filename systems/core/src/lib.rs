@@ -54,15 +54,16 @@ pub mod prelude {
     pub use crate::geom::{Aabb, Pose, Vec3};
     pub use crate::primitive::{
         Action, Exec, ExecMode, Outcome, Primitive, PrimitiveRegistry, Reason, Relation, Status,
-        Target,
+        Target, Unmet,
     };
     pub use crate::schedule::{
         EpisodeFinished, EpisodeSystems, EvaluateSystems, Finished, GuardSystems, RunLabels,
     };
     pub use crate::state::{ObjId, ObjectState, RobotState, SimState, flags};
     pub use crate::trajectory::{
-        GuardDecision, GuardMode, GuardReview, PerturbEvent, PerturbLevel, PerturbSlots,
-        PerturbStage, SafetyCheck, SafetyKind, SlotOutcome, Trajectory, TriggerCategory,
+        Diagnosis, GuardDecision, GuardMode, GuardReview, NoReturn, PerturbEvent, PerturbLevel,
+        PerturbSlots, PerturbStage, SafetyCheck, SafetyKind, SlotOutcome, Trajectory,
+        TriggerCategory,
     };
     pub use crate::world::{EpisodeStatic, ObjKind, SimFacts};
     pub use crate::{CorePlugin, EngineConfig, RegisterPrimitive};
@@ -174,6 +175,7 @@ pub fn execute_proposals(
     // own members again).
     let (registry, config): (&PrimitiveRegistry, &EngineConfig) = (&registry, &config);
     let objects = &objects;
+    let readable = objects.as_readonly();
     work.par_iter_mut().for_each(
         |(ep, data, members, robot, kernel, prop, inj, settle, log, (events, review, safety))| {
             let Some(p) = prop.0.take() else {
@@ -182,14 +184,7 @@ pub fn execute_proposals(
             };
             let es = &data.0;
             let k = &mut kernel.0;
-            gather_read(
-                members,
-                robot,
-                ep.ticks,
-                &objects.as_readonly(),
-                es.objs.len(),
-                k,
-            );
+            gather_read(members, robot, ep.ticks, &readable, es.objs.len(), k);
             // The copy lives in a per-thread buffer: a step allocates nothing for it.
             let mut before = BEFORE.take();
             before.clear();
@@ -258,6 +253,7 @@ pub fn execute_proposals(
                 status: outcome.status,
                 reason: outcome.reason,
                 message: outcome.message,
+                unmet: outcome.unmet,
                 injected: injected.is_some(),
                 rationale: p.rationale,
                 confidence: p.confidence,

@@ -134,6 +134,9 @@ pub struct PairedComparison {
     pub success: WinLoss,
     /// Per-episode recovery (recovered / opportunities of the episode).
     pub recovery: WinLoss,
+    /// Which error kinds the run removes and adds against the baseline.
+    #[serde(default)]
+    pub errors: crate::taxonomy::ErrorChanges,
 }
 
 /// One run's metrics.
@@ -251,8 +254,7 @@ pub fn compare(runs: &[Run], cfg: &MetricsConfig) -> Result<Comparison, CompareE
                 }
             })
             .collect();
-        let mut success = WinLoss::default();
-        let mut recovery = WinLoss::default();
+        let (mut success, mut recovery) = (WinLoss::default(), WinLoss::default());
         for (b, e) in base_stats.iter().zip(&run_stats) {
             success.record(Some(b.success as u8 as f64), Some(e.success as u8 as f64));
             recovery.record(b.recovery(), e.recovery());
@@ -263,6 +265,7 @@ pub fn compare(runs: &[Run], cfg: &MetricsConfig) -> Result<Comparison, CompareE
             metrics,
             success,
             recovery,
+            errors: crate::taxonomy::paired_errors(&ordered[0], &ordered[i]),
         });
     }
     Ok(Comparison {
