@@ -67,9 +67,8 @@ fn script() -> Vec<(String, Option<&'static str>)> {
 /// Replies `calls[i]` to the request made after `i` steps.
 fn server(calls: Vec<String>) -> ScriptedServer {
     ScriptedServer::with_handler(move |r: &RecordedRequest| {
-        let done = context_of(r)["execution_history_full"]
-            .as_array()
-            .map_or(0, Vec::len);
+        // Steps taken so far (the compact context's full history leaves out the tail's steps).
+        let done = context_of(r)["current_step"].as_u64().unwrap_or(0) as usize;
         let a = Action::parse(&calls[done.min(calls.len() - 1)]).unwrap();
         ScriptedReply::chat(
             serde_json::json!({"primitive": a.primitive, "args": a.args, "confidence": 0.9,

@@ -1,12 +1,11 @@
 //! What moves with an object: the movables resting on it or sitting in its cavity, and what
 //! rests on or sits in those (the cups on a tray, the apples in a basket). Carrying, placing,
 //! dropping or relocating an object moves them with it by the same rigid motion, so a
-//! container's contents stay its contents.
+//! container's contents stay its contents (`SimState::riders`, `SimState::move_with_riders`).
 
 use crate::geom::{Aabb, BodyGeom, Pose};
 use crate::ids::ObjId;
 use crate::model::{EpisodeStatic, ObjKind};
-use crate::state::SimState;
 
 /// The geometry of object `o` at `pose` (its box, and its cavity if it has one).
 pub fn geom_at(es: &EpisodeStatic, o: ObjId, pose: &Pose) -> BodyGeom {
@@ -61,27 +60,6 @@ pub fn riders_with(
     }
     out.sort_unstable();
     out
-}
-
-impl SimState {
-    /// [`riders_with`] in this state (the held object rides on nothing but may carry riders).
-    pub fn riders(&self, es: &EpisodeStatic, o: ObjId) -> Vec<ObjId> {
-        let held = self.robot.held.filter(|&h| h != o);
-        riders_with(es, o, held, |r| self.objs[r as usize].pose)
-    }
-
-    /// Move `o` to `to`, and its riders (found where `o` is now) by the same rigid motion.
-    pub fn move_with_riders(&mut self, es: &EpisodeStatic, o: ObjId, to: Pose) {
-        let riders = self.riders(es, o);
-        let from = self.objs[o as usize].pose;
-        self.objs[o as usize].pose = to;
-        let turn = to.rot * from.rot.inverse();
-        for r in riders {
-            let p = &mut self.objs[r as usize].pose;
-            p.pos = to.pos + turn * (p.pos - from.pos);
-            p.rot = turn * p.rot;
-        }
-    }
 }
 
 #[cfg(test)]

@@ -316,6 +316,28 @@ pub fn round_i32(v: f32) -> i32 {
     }
 }
 
+impl SimState {
+    /// [`crate::riders::riders_with`] in this state (the held object rides on nothing but
+    /// may carry riders).
+    pub fn riders(&self, es: &EpisodeStatic, o: ObjId) -> Vec<ObjId> {
+        let held = self.robot.held.filter(|&h| h != o);
+        crate::riders::riders_with(es, o, held, |r| self.objs[r as usize].pose)
+    }
+
+    /// Move `o` to `to`, and its riders (found where `o` is now) by the same rigid motion.
+    pub fn move_with_riders(&mut self, es: &EpisodeStatic, o: ObjId, to: Pose) {
+        let riders = self.riders(es, o);
+        let from = self.objs[o as usize].pose;
+        self.objs[o as usize].pose = to;
+        let turn = to.rot * from.rot.inverse();
+        for r in riders {
+            let p = &mut self.objs[r as usize].pose;
+            p.pos = to.pos + turn * (p.pos - from.pos);
+            p.rot = turn * p.rot;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

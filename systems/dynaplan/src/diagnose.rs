@@ -21,8 +21,9 @@ use dynaplan_core::trajectory::{PerturbLevel, perturbed_state};
 use std::collections::{BTreeMap, HashSet};
 
 /// Node budget of each of the oracle's searches for the point of no return (deterministic; a
-/// search that reaches it makes the verdict `unknown`).
-pub const LATENT_NODE_BUDGET: usize = 20_000;
+/// search that reaches it makes the verdict `unknown`). Proving that no plan exists exhausts
+/// the reachable states: `tests/taxonomy_scripted.rs`'s spilt milk needs more than 60,000.
+pub const LATENT_NODE_BUDGET: usize = 200_000;
 
 /// How the point of no return is searched.
 #[derive(Resource, Clone, Copy, Debug, PartialEq, Eq)]
