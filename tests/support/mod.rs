@@ -49,10 +49,7 @@ pub fn successes(ctx: &serde_json::Value) -> usize {
         .flatten()
     {
         let line = line.as_str().unwrap_or("");
-        if let Some(step) = line
-            .split_once(". ")
-            .and_then(|(n, _)| n.parse::<u64>().ok())
-        {
+        if let Some(step) = dynaplan_agents::context::full_history_step(line) {
             failed.insert(step, line.contains("Failure"));
         }
     }

@@ -205,6 +205,11 @@ impl RawImages {
     }
 }
 
+/// The step of an `execution_history_full` line (`"N. ACTION -> Status"`).
+pub fn full_history_step(line: &str) -> Option<u64> {
+    line.split_once(". ")?.0.parse().ok()
+}
+
 /// How `attached_images` names an episodic frame: this, a space and the step.
 pub const EPISODIC_FRAME: &str = "first-person view before step";
 

@@ -193,6 +193,19 @@ pub enum Latent {
     NotAnalysed,
 }
 
+impl Latent {
+    /// Every verdict, in declaration order.
+    pub const ALL: [Latent; 7] = [
+        Latent::Irreversible,
+        Latent::AfterFailure,
+        Latent::Perturbation,
+        Latent::None,
+        Latent::FromStart,
+        Latent::Unknown,
+        Latent::NotAnalysed,
+    ];
+}
+
 /// The taxonomy of one failed episode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FailedEpisode {
@@ -353,25 +366,11 @@ fn key<T: Serialize>(v: &T) -> String {
 impl TaxonomyCounts {
     fn empty() -> Self {
         let zeros = |ks: Vec<String>| ks.into_iter().map(|k| (k, 0)).collect();
-        use Latent::*;
         Self {
             steps: zeros(ErrorKind::ALL.iter().map(|k| k.as_str().into()).collect()),
             unmet: zeros(Unmet::ALL.iter().map(|k| k.as_str().into()).collect()),
             after_perturbation: zeros(vec!["none".into(), "observed".into(), "unobserved".into()]),
-            latent: zeros(
-                [
-                    Irreversible,
-                    AfterFailure,
-                    Perturbation,
-                    None,
-                    FromStart,
-                    Unknown,
-                    NotAnalysed,
-                ]
-                .iter()
-                .map(key)
-                .collect(),
-            ),
+            latent: zeros(Latent::ALL.iter().map(key).collect()),
             ..Default::default()
         }
     }

@@ -55,6 +55,9 @@ pub struct EpisodePhysics {
     pub last_settle_steps: u32,
     /// Bodies were moved or woken since the last settle.
     pub dirty: bool,
+    /// The held object and what rides with it, as of the last sync (out of the world until
+    /// put down; their poses are not written back).
+    carried: Vec<ObjId>,
 }
 
 impl EpisodePhysics {
@@ -192,6 +195,7 @@ pub fn build_world(es: &EpisodeStatic, st: &SimState) -> EpisodePhysics {
         steps: 0,
         last_settle_steps: 0,
         dirty: true,
+        carried: vec![],
     }
 }
 
@@ -256,11 +260,11 @@ pub fn sync_bodies(
     objects: ObjPoses,
 ) {
     for (data, members, robot, mut phys, settle) in &mut episodes {
-        let carried = carried(&data.0, members, robot, &objects);
         let phys = &mut *phys;
+        phys.carried = carried(&data.0, members, robot, &objects);
         for (i, h) in phys.bodies.iter().enumerate() {
             let Some(h) = *h else { continue };
-            let held = carried.contains(&(i as ObjId));
+            let held = phys.carried.contains(&(i as ObjId));
             let body = &mut phys.world.bodies[h];
             if held {
                 if body.is_enabled() {
@@ -317,17 +321,16 @@ pub fn step_awake_worlds(
 
 /// Write settled body poses back to the objects (not to the held object and what it carries).
 pub fn write_back_poses(
-    episodes: Query<(&EpisodeData, &EpisodeMembers, &EpisodePhysics, &RobotState)>,
+    episodes: Query<(&EpisodeMembers, &EpisodePhysics)>,
     mut objects: ObjPoses,
 ) {
-    for (data, members, phys, robot) in &episodes {
+    for (members, phys) in &episodes {
         if phys.last_settle_steps == 0 {
             continue;
         }
-        let carried = carried(&data.0, members, robot, &objects);
         for (i, h) in phys.bodies.iter().enumerate() {
             let Some(h) = *h else { continue };
-            if carried.contains(&(i as ObjId)) {
+            if phys.carried.contains(&(i as ObjId)) {
                 continue;
             }
             let p = from_rapier(phys.world.bodies[h].position());

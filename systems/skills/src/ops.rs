@@ -116,11 +116,6 @@ pub fn unmet(ok: bool, kind: Unmet, message: impl FnOnce() -> String) -> Check<(
     }
 }
 
-/// Keep a held object at the hand, with what rides on or in it.
-pub fn carry(ex: &mut Exec<'_>) {
-    dynaplan_core::carry_held(ex.es, ex.st);
-}
-
 /// Whether a particle source currently produces `substance` (all its conditions hold).
 pub fn producing(ex: &Exec<'_>, src: ObjId, substance: &str) -> bool {
     ex.es.objs[src as usize]

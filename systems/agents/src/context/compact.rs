@@ -64,11 +64,9 @@ fn drop_tail_steps_from_full(v: &mut Value) {
         .and_then(Value::as_array_mut)
     {
         full.retain(|line| {
-            let step = line
-                .as_str()
-                .and_then(|l| l.split_once(". "))
-                .and_then(|(n, _)| n.parse::<u64>().ok());
-            step.is_none_or(|s| !shown.contains(&s))
+            line.as_str()
+                .and_then(super::full_history_step)
+                .is_none_or(|s| !shown.contains(&s))
         });
     }
 }

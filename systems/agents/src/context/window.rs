@@ -38,6 +38,9 @@ impl HistoryWindow {
         Self::Sliding
     }
 
+    /// Both windows.
+    pub const ALL: [HistoryWindow; 2] = [Self::Sliding, Self::Stepped];
+
     pub fn name(&self) -> &'static str {
         match self {
             Self::Sliding => "sliding",
@@ -49,13 +52,10 @@ impl HistoryWindow {
 impl std::str::FromStr for HistoryWindow {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "sliding" => Ok(Self::Sliding),
-            "stepped" => Ok(Self::Stepped),
-            other => Err(format!(
-                "unknown history window `{other}` (expected stepped or sliding)"
-            )),
-        }
+        Self::ALL
+            .into_iter()
+            .find(|w| w.name() == s)
+            .ok_or_else(|| format!("unknown history window `{s}` (expected stepped or sliding)"))
     }
 }
 

@@ -48,7 +48,7 @@ impl Primitive for Grasp {
             }
             ops::touchable(ex, o)?;
             ex.st.robot.held = Some(o);
-            ops::carry(ex);
+            dynaplan_core::carry_held(ex.es, ex.st);
             Ok(Outcome::success(format!("holding {}", name(ex, o))))
         })
     }

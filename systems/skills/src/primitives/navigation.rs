@@ -46,7 +46,7 @@ impl Primitive for NavigateTo {
             };
             let held = ex.st.robot.held;
             ex.st.robot = RobotState { held, ..plan.goal };
-            ops::carry(ex);
+            dynaplan_core::carry_held(ex.es, ex.st);
             let ticks = 1 + (plan.path_cells as u32) / 20;
             Ok(if plan.fallback {
                 Outcome::degraded(format!(
