@@ -350,12 +350,18 @@ pub(crate) enum BehaviorCmd {
         /// Every K-th activity only (in name order): a deterministic sample.
         #[arg(long, value_name = "K", default_value_t = 1)]
         every: usize,
-        /// Oracle budget: search nodes per activity.
+        /// Oracle budget: search nodes per activity (of a small goal: the budget grows with
+        /// the goal's estimated size, see --fixed-budget).
         #[arg(long, default_value_t = 20_000, value_parser = parse_max_nodes)]
         max_nodes: usize,
-        /// Oracle budget: plan depth.
+        /// Oracle budget: plan depth (of a small goal).
         #[arg(long, default_value_t = 24)]
         max_depth: usize,
+        /// Give every activity the same budget. By default the oracle's estimate of the
+        /// primitives a goal takes (e) scales it: depth max(--max-depth, min(1.5e + 4, 64)),
+        /// nodes --max-nodes x ceil(e / 12), at most 5x.
+        #[arg(long)]
+        fixed_budget: bool,
         /// Oracle search strategy.
         #[arg(long, value_enum, default_value_t = OracleChoice::Focused)]
         oracle: OracleChoice,

@@ -276,6 +276,7 @@ fn behavior(cmd: BehaviorCmd) -> Result<()> {
         every,
         max_nodes,
         max_depth,
+        fixed_budget,
         oracle,
         no_goal_sizes,
         seed,
@@ -300,6 +301,7 @@ fn behavior(cmd: BehaviorCmd) -> Result<()> {
         strategy: oracle.strategy(),
         goal_sizes: !no_goal_sizes,
         seed,
+        scale_budget: !fixed_budget,
     };
     let reg = dynaplan::runner::build_app(ExecMode::Symbolic)
         .world()

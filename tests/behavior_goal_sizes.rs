@@ -40,6 +40,7 @@ fn a_goal_filled_container_is_sized_for_its_load() {
             max_depth: 24,
             max_nodes: 3_000,
         },
+        scale_budget: false,
         ..Default::default()
     };
     let with = solve(&lib, &reg, &dir, &opts, |_| {}).unwrap();

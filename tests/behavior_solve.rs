@@ -108,6 +108,7 @@ fn same_seed_same_outcomes() {
             max_depth: 12,
             max_nodes: 3_000,
         },
+        scale_budget: false,
         ..Default::default()
     };
     let key = |r: &dynaplan::behavior::Report| {
@@ -128,6 +129,50 @@ fn same_seed_same_outcomes() {
     let b = solve(&lib, &reg, &dir, &opts, |_| {}).unwrap();
     assert_eq!(a.activities.len(), 12);
     assert_eq!(key(&a), key(&b));
+}
+
+#[test]
+fn an_activity_alone_is_grounded_as_in_the_list() {
+    let Some(dir) = activities_or_skip("an_activity_alone_is_grounded_as_in_the_list") else {
+        return;
+    };
+    let lib = dynaplan::load_library(&dynaplan::default_assets()).unwrap();
+    let reg = registry();
+    let limits = SearchLimits {
+        max_depth: 12,
+        max_nodes: 2_000,
+    };
+    let key = |a: &dynaplan::behavior::ActivityResult| {
+        (
+            a.activity.clone(),
+            a.grounded,
+            a.solved,
+            a.nodes,
+            a.plan_length,
+        )
+    };
+    let opts = SolveOptions {
+        every: 50,
+        limits,
+        ..Default::default()
+    };
+    let all = solve(&lib, &reg, &dir, &opts, |_| {}).unwrap();
+    assert!(all.activities.len() > 10);
+    // Randomness is keyed by the activity's name, not its position in the list.
+    for a in all.activities.iter().skip(1).step_by(5) {
+        let alone = SolveOptions {
+            only: vec![a.activity.clone()],
+            limits,
+            ..Default::default()
+        };
+        let one = solve(&lib, &reg, &dir, &alone, |_| {}).unwrap();
+        let same = one
+            .activities
+            .iter()
+            .find(|r| r.activity == a.activity)
+            .unwrap();
+        assert_eq!(key(same), key(a));
+    }
 }
 
 #[test]
@@ -157,6 +202,7 @@ fn recipes_make_what_no_single_transition_can() {
             max_depth: 30,
             max_nodes: 1_000_000,
         },
+        scale_budget: false,
         ..Default::default()
     };
     let report = solve(&lib, &reg, &dir, &opts, |_| {}).unwrap();

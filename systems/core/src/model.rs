@@ -84,9 +84,17 @@ pub struct Transitions {
     pub slice: Vec<(ObjId, Vec<ObjId>)>,
     /// `(object, substance)`: cutting the object dices it into the substance.
     pub dice: Vec<(ObjId, u8)>,
+    /// `(object, substance)`: the object's halves dice into the substance, and the task
+    /// declares no half objects: the first cut halves it (it stays one object, sliced), the
+    /// second dices the halves.
+    pub dice_halved: Vec<(ObjId, u8)>,
     /// The knowledge base's recipes among this episode's objects (bound and fired by
     /// `crate::recipe`; grounding fills them in).
     pub recipes: Vec<EpRecipe>,
+    /// The substances that are liquids (bits of the substance table): a cleaning tool that
+    /// can take one up (its remover conditions hold) is soaked with it when it is spread on
+    /// the tool or wiped off something with it, as a rag absorbs what it wipes.
+    pub liquids: u16,
 }
 
 /// One recipe of an episode (see `crate::recipe`).
@@ -122,6 +130,11 @@ impl Transitions {
                 .map(|i| i as u8)
         };
         let mut t = Transitions::default();
+        for (i, s) in substances.iter().enumerate().take(16) {
+            if kb.get(s).is_ok_and(|ab| ab.liquid) {
+                t.liquids |= 1 << i;
+            }
+        }
         for (i, s) in substances.iter().enumerate() {
             if let Ok(ab) = kb.get(s)
                 && let Some(to) = sub(&ab.cooked_into)
@@ -153,6 +166,10 @@ impl Transitions {
                     t.slice.push((o, mine));
                     continue;
                 }
+                if let Some(d) = kb.get(h).ok().and_then(|hb| sub(&hb.diced_into)) {
+                    t.dice_halved.push((o, d));
+                    continue;
+                }
             }
             if let Some(d) = sub(&ab.diced_into) {
                 t.dice.push((o, d));
@@ -166,6 +183,7 @@ impl Transitions {
             && self.melt.is_empty()
             && self.slice.is_empty()
             && self.dice.is_empty()
+            && self.dice_halved.is_empty()
             && self.recipes.is_empty()
     }
 }

@@ -20,6 +20,14 @@ pub mod stream {
     pub const SCENE: u64 = 6;
 }
 
+/// A stable 64-bit key of a name (FNV-1a): an index for randomness keyed by a name rather than
+/// a position in a list, so that one item drawn alone draws what it draws among many.
+pub fn name_key(name: &str) -> u64 {
+    name.bytes().fold(0xCBF2_9CE4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01B3)
+    })
+}
+
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Rng {
     key: u64,
@@ -72,5 +80,13 @@ mod tests {
         assert_eq!(xa, xb);
         assert_ne!(xa, xc);
         assert!((0..1000).all(|_| a.f32() < 1.0));
+    }
+
+    #[test]
+    fn name_keys_are_fnv1a() {
+        // Reference values of 64-bit FNV-1a.
+        assert_eq!(name_key(""), 0xCBF2_9CE4_8422_2325);
+        assert_eq!(name_key("a"), 0xAF63_DC4C_8601_EC8C);
+        assert_ne!(name_key("ab"), name_key("ba"));
     }
 }

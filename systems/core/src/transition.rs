@@ -67,10 +67,30 @@ pub fn after_heat(st: &mut SimState, es: &EpisodeStatic) {
     }
 }
 
-/// Apply what cutting `o` yields (called by the CUT primitive after `o` is cut). Returns what
-/// came into being, for the outcome message.
-pub fn after_cut(st: &mut SimState, es: &EpisodeStatic, o: ObjId) -> Option<String> {
+/// Whether cutting `o` once more dices it: it is sliced already and its halves dice into a
+/// substance of the task ([`Transitions::dice_halved`]).
+pub fn dices_when_cut_again(st: &SimState, es: &EpisodeStatic, o: ObjId) -> bool {
+    st.st(o).has(flags::SLICED) && es.transitions.dice_halved.iter().any(|(x, _)| *x == o)
+}
+
+/// Apply what cutting `o` yields (called by the CUT primitive after `o` is cut; `again`: it
+/// was sliced before this cut). Returns what came into being, for the outcome message.
+pub fn after_cut(st: &mut SimState, es: &EpisodeStatic, o: ObjId, again: bool) -> Option<String> {
     let t = &es.transitions;
+    if let Some(&(_, s)) = t.dice_halved.iter().find(|(x, _)| *x == o) {
+        if !again {
+            return Some("it is in halves; cutting them again dices them".into());
+        }
+        let v = vessel(st, es, o);
+        consume(st, o);
+        if let Some(v) = v {
+            deposit(st, es, v, s);
+        }
+        return Some(format!(
+            "its halves are now {}",
+            es.substance_names[s as usize]
+        ));
+    }
     if let Some((_, halves)) = t.slice.iter().find(|(x, _)| *x == o) {
         let at = st.objs[o as usize].pose;
         let base = at.pos.z - es.objs[o as usize].half.z;

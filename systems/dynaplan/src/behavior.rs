@@ -9,7 +9,7 @@ use dynaplan_agents::oracle::{self, SearchLimits, SearchOptions, Strategy};
 use dynaplan_bddl::Formula;
 use dynaplan_core::assets::{Library, TaskDef};
 use dynaplan_core::prelude::*;
-use dynaplan_core::rng::{Rng, stream};
+use dynaplan_core::rng::{Rng, name_key, stream};
 use dynaplan_core::world::{SUPPORTED_PREDICATES, ground_task};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -50,6 +50,13 @@ pub struct ActivityResult {
     pub ms: f64,
     /// Search states the oracle generated (0 when it did not run).
     pub nodes: usize,
+    /// The oracle's estimate of the primitives the goal takes from the grounded scene (the
+    /// goal's size; 0 when it did not run).
+    pub estimate: u32,
+    /// The node and depth budget this activity's search had (scaled with `estimate`, see
+    /// [`SolveOptions::scale_budget`]).
+    pub max_nodes: usize,
+    pub max_depth: usize,
     /// Declared objects (agent included).
     pub objects: usize,
     pub class: Option<FailureClass>,
@@ -103,6 +110,20 @@ pub struct SolveOptions {
     pub goal_sizes: bool,
     /// Seed of scene synthesis and grounding.
     pub seed: u64,
+    /// Scale each activity's budget with the size of its goal ([`scaled_limits`]); `limits`
+    /// is then the budget of a small goal.
+    pub scale_budget: bool,
+}
+
+/// The search budget for a goal the oracle estimates at `estimate` primitives: the depth
+/// covers the estimate with half again as slack (at least `base`'s, at most 64), and the
+/// node budget grows by `base`'s for every 12 estimated primitives (at most five times).
+pub fn scaled_limits(base: SearchLimits, estimate: u32) -> SearchLimits {
+    let e = estimate as usize;
+    SearchLimits {
+        max_depth: base.max_depth.max((e + e / 2 + 4).min(64)),
+        max_nodes: base.max_nodes * e.div_ceil(12).clamp(1, 5),
+    }
 }
 
 impl Default for SolveOptions {
@@ -118,6 +139,7 @@ impl Default for SolveOptions {
             strategy: Strategy::Focused { weight_tenths: 20 },
             goal_sizes: true,
             seed: 0,
+            scale_budget: true,
         }
     }
 }
@@ -195,6 +217,9 @@ impl ActivityResult {
             plan_length: None,
             ms: 0.0,
             nodes: 0,
+            estimate: 0,
+            max_nodes: 0,
+            max_depth: 0,
             objects: 0,
             class: None,
             blocker: None,
@@ -203,11 +228,12 @@ impl ActivityResult {
     }
 }
 
-/// Synthesize, ground and solve one activity.
+/// Synthesize, ground and solve one activity. Its randomness is keyed by its name
+/// ([`dynaplan_core::rng::name_key`]), so an activity solved alone (`--only`, `--every`) is
+/// grounded as in the full run.
 pub fn solve_one(
     lib: &Library,
     reg: &PrimitiveRegistry,
-    index: u64,
     name: &str,
     file: &Path,
     opts: &SolveOptions,
@@ -258,9 +284,9 @@ pub fn solve_one(
             l.geoms = geoms;
             l
         });
-    let mut grounded = synth_and_ground(sized.as_ref().unwrap_or(lib), &task, name, index, opts);
+    let mut grounded = synth_and_ground(sized.as_ref().unwrap_or(lib), &task, name, opts);
     if grounded.is_err() && sized.is_some() {
-        grounded = synth_and_ground(lib, &task, name, index, opts);
+        grounded = synth_and_ground(lib, &task, name, opts);
     }
     let (es, st) = match grounded {
         Ok(g) => g,
@@ -274,14 +300,21 @@ pub fn solve_one(
         }
     };
     r.grounded = true;
+    r.estimate = oracle::heuristic::GoalModel::new(&es.task).estimate(&es, &st);
+    let limits = if opts.scale_budget {
+        scaled_limits(opts.limits, r.estimate)
+    } else {
+        opts.limits
+    };
+    (r.max_nodes, r.max_depth) = (limits.max_nodes, limits.max_depth);
     let search = SearchOptions {
         strategy: opts.strategy,
-        ..SearchOptions::new(opts.limits)
+        ..SearchOptions::new(limits)
     };
     let report = oracle::plan_with_report(reg, &es, &st, &search);
     r.nodes = report.nodes;
     let Some(plan) = report.plan.as_deref() else {
-        let (blocker, msg) = unsolved(&es, &report, opts);
+        let (blocker, msg) = unsolved(&es, &report, limits);
         return finish(r, Some(FailureClass::UnsolvedInBudget), blocker, Some(msg));
     };
     // The plan must replay, step by step, to an accepted DONE.
@@ -324,7 +357,7 @@ fn why_unloadable(lib: &Library, text: &str, file: &str) -> (bool, FailureClass,
 fn unsolved(
     es: &EpisodeStatic,
     report: &oracle::SearchReport,
-    opts: &SolveOptions,
+    limits: SearchLimits,
 ) -> (Option<String>, String) {
     let unmet = report.closest.as_ref().map_or_else(Vec::new, |c| {
         oracle::heuristic::GoalModel::new(&es.task).unmet(es, c)
@@ -343,7 +376,7 @@ fn unsolved(
     };
     let mut msg = format!(
         "no plan within {} nodes / depth {} ({how})",
-        opts.limits.max_nodes, opts.limits.max_depth
+        limits.max_nodes, limits.max_depth
     );
     if !unmet.is_empty() {
         let shown: Vec<&str> = unmet.iter().take(8).map(|s| s.as_str()).collect();
@@ -385,7 +418,6 @@ fn synth_and_ground(
     lib: &Library,
     task: &Arc<TaskDef>,
     name: &str,
-    index: u64,
     opts: &SolveOptions,
 ) -> Result<(EpisodeStatic, SimState), (String, String)> {
     let scene = dynaplan_core::synth::synthesize(
@@ -397,7 +429,7 @@ fn synth_and_ground(
     .map_err(|e| ("scene synthesis".to_string(), e.to_string()))?;
     let scene = Arc::new(scene);
     let nav = Arc::new(dynaplan_core::variant::scene_nav(&scene, &lib.robot));
-    let mut rng = Rng::new(opts.seed, index, stream::GROUND);
+    let mut rng = Rng::new(opts.seed, name_key(name), stream::GROUND);
     ground_task(lib, task.clone(), scene, nav, &mut rng)
         .map_err(|e| (ground_blocker(&e.message), e.to_string()))
 }
@@ -455,9 +487,8 @@ pub fn solve(
     let reg = &reg;
     let results: Vec<ActivityResult> = list
         .par_iter()
-        .enumerate()
-        .map(|(i, (name, file))| {
-            let r = solve_one(lib, reg, i as u64, name, file, opts);
+        .map(|(name, file)| {
+            let r = solve_one(lib, reg, name, file, opts);
             progress(&r);
             r
         })

@@ -98,12 +98,12 @@ fn fill_cost(es: &EpisodeStatic, st: &SimState, v: ObjId, from: u8) -> u32 {
 
 /// Primitives that make substance `x` in vessel `v` by cooking its raw form there, or None
 /// when `x` is cooked from nothing in this episode (or no heat source can).
-fn cook_in(es: &EpisodeStatic, st: &SimState, v: ObjId, x: u8) -> Option<u32> {
+fn cook_in(es: &EpisodeStatic, st: &SimState, v: ObjId, x: u8, depth: u8) -> Option<u32> {
     let (from, temp) = cooked_from(es, x)?;
     let fill = if holds(st, v, x) {
         0
     } else {
-        fill_cost(es, st, v, from)
+        supply(es, st, v, from, depth)?
     };
     let heat = heat_cost(es, st, v, temp);
     (heat != u32::MAX).then(|| fill + heat)
@@ -112,7 +112,7 @@ fn cook_in(es: &EpisodeStatic, st: &SimState, v: ObjId, x: u8) -> Option<u32> {
 /// Primitives that bring recipe `r` about in vessel `v`: every input substance poured or
 /// filled in (3 each), every missing input object placed inside (4 each), and its trigger (a
 /// mixing tool put in, the machine switched on, the heat).
-fn recipe_in(es: &EpisodeStatic, st: &SimState, r: &EpRecipe, v: ObjId) -> Option<u32> {
+fn recipe_in(es: &EpisodeStatic, st: &SimState, r: &EpRecipe, v: ObjId, depth: u8) -> Option<u32> {
     if !(r.vessels.is_empty() || r.vessels.contains(&v)) {
         return None;
     }
@@ -120,7 +120,8 @@ fn recipe_in(es: &EpisodeStatic, st: &SimState, r: &EpRecipe, v: ObjId) -> Optio
     for s in 0..16u8 {
         if r.subs_in & (1 << s) != 0 && !holds(st, v, s) {
             c += match cooked_from(es, s) {
-                Some(_) => cook_in(es, st, v, s)?,
+                Some(_) => cook_in(es, st, v, s, depth)?,
+                None if made(es, s) && !anywhere(st, s) => make_in_depth(es, st, v, s, depth - 1)?,
                 // Pour it from the source in hand; else fetch a source first.
                 None if st.robot.held.is_some_and(|h| h != v && holds(st, h, s)) => 1,
                 None => 3,
@@ -157,13 +158,85 @@ fn vessels(es: &EpisodeStatic, st: &SimState) -> impl Iterator<Item = ObjId> {
 /// Primitives that make substance `x` in vessel `v` (cooking its raw form, or a recipe that
 /// makes it), or None when no transition of the episode makes `x`.
 fn make_in(es: &EpisodeStatic, st: &SimState, v: ObjId, x: u8) -> Option<u32> {
+    make_in_depth(es, st, v, x, 3)
+}
+
+/// [`make_in`] looking at most `depth` transitions back (a cooked diced onion is diced, then
+/// cooked: two).
+fn make_in_depth(es: &EpisodeStatic, st: &SimState, v: ObjId, x: u8, depth: u8) -> Option<u32> {
+    if depth == 0 {
+        return None;
+    }
     let recipes = es
         .transitions
         .recipes
         .iter()
         .filter(|r| r.subs_out & (1 << x) != 0)
-        .filter_map(|r| recipe_in(es, st, r, v));
-    cook_in(es, st, v, x).into_iter().chain(recipes).min()
+        .filter_map(|r| recipe_in(es, st, r, v, depth));
+    cook_in(es, st, v, x, depth)
+        .into_iter()
+        .chain(recipes)
+        .chain(dice_in(es, st, v, x))
+        .chain(melt_in(es, st, v, x))
+        .min()
+}
+
+/// Primitives that put substance `s` in vessel `v`: 0 when it is there, pouring or filling it
+/// from where it is, or making it there when no object has it yet.
+fn supply(es: &EpisodeStatic, st: &SimState, v: ObjId, s: u8, depth: u8) -> Option<u32> {
+    if holds(st, v, s) {
+        Some(0)
+    } else if made(es, s) && !anywhere(st, s) {
+        make_in_depth(es, st, v, s, depth - 1)
+    } else {
+        Some(fill_cost(es, st, v, s))
+    }
+}
+
+/// Primitives that put object `o` in or on vessel `v`: 0 when it is there; else grasp it when
+/// the hand does not hold it, navigate and place.
+fn place_in_cost(es: &EpisodeStatic, st: &SimState, o: ObjId, v: ObjId) -> u32 {
+    if st.container_of(es, o) == Some(v) || st.support_of(es, o) == Some(v) {
+        0
+    } else if st.is_held(o) {
+        2
+    } else {
+        4
+    }
+}
+
+/// Primitives that dice an object into substance `x` in vessel `v`: the object in or on `v`,
+/// a slicer in the hand (grasped after the object is put down), navigate to it and CUT.
+fn dice_in(es: &EpisodeStatic, st: &SimState, v: ObjId, x: u8) -> Option<u32> {
+    let slicer_held = st
+        .robot
+        .held
+        .is_some_and(|h| es.objs[h as usize].abilities.slicer);
+    let t = &es.transitions;
+    let once = t.dice.iter().map(|&(o, s)| (o, s, 0));
+    // Halves not yet cut take one cut more.
+    let twice = t
+        .dice_halved
+        .iter()
+        .map(|&(o, s)| (o, s, u32::from(!st.st(o).has(flags::SLICED))));
+    once.chain(twice)
+        .filter(|&(o, s, _)| s == x && o != v && !st.st(o).has(flags::FUTURE))
+        .map(|(o, _, more)| place_in_cost(es, st, o, v) + more + if slicer_held { 2 } else { 4 })
+        .min()
+}
+
+/// Primitives that melt an object into substance `x` in vessel `v`: the object in or on `v`,
+/// and `v` heated until it is hot.
+fn melt_in(es: &EpisodeStatic, st: &SimState, v: ObjId, x: u8) -> Option<u32> {
+    es.transitions
+        .melt
+        .iter()
+        .filter(|&&(o, s)| s == x && o != v && !st.st(o).has(flags::FUTURE))
+        .filter_map(|&(o, _)| {
+            let heat = heat_cost(es, st, v, dynaplan_core::state::HOT_C);
+            (heat != u32::MAX).then(|| place_in_cost(es, st, o, v) + heat)
+        })
+        .min()
 }
 
 /// Primitives that bring future object `o` into being through a recipe, or None.
@@ -172,13 +245,19 @@ fn make_object(es: &EpisodeStatic, st: &SimState, o: ObjId) -> Option<u32> {
         .recipes
         .iter()
         .filter(|r| r.objs_out.contains(&o))
-        .flat_map(|r| vessels(es, st).filter_map(move |v| recipe_in(es, st, r, v)))
+        .flat_map(|r| vessels(es, st).filter_map(move |v| recipe_in(es, st, r, v, 3)))
         .min()
 }
 
 /// Whether a transition of the episode makes substance `x`.
 pub(super) fn made(es: &EpisodeStatic, x: u8) -> bool {
+    let t = &es.transitions;
     cooked_from(es, x).is_some()
+        || t.dice
+            .iter()
+            .chain(&t.dice_halved)
+            .chain(&t.melt)
+            .any(|&(_, s)| s == x)
         || es
             .transitions
             .recipes
@@ -196,7 +275,8 @@ fn anywhere(st: &SimState, x: u8) -> bool {
 
 /// The cost of making an unmet `pred(args)` hold through a transition, when it asks for a
 /// substance no object has yet (or an object still to come) and a transition of the episode
-/// makes it; None otherwise (the caller's usual estimate applies). `args` are problem object
+/// makes it, or through an applier, for a surface to be covered with what only an applier
+/// gives; None otherwise (the caller's usual estimate applies). `args` are problem object
 /// indices.
 pub(super) fn literal(
     pred: &str,
@@ -220,6 +300,14 @@ pub(super) fn literal(
             }
             vessels(es, st).filter_map(|v| make_in(es, st, v, x)).min()
         }
+        ("covered", Some(Binding::Obj(x))) => {
+            let s = sub(1)?;
+            let in_vessel = (0..st.objs.len() as ObjId).any(|v| v != *x && holds(st, v, s));
+            if in_vessel || (made(es, s) && !anywhere(st, s)) {
+                return None;
+            }
+            cover_cost(es, st, *x, s)
+        }
         ("filled" | "contains", Some(Binding::Obj(v))) => {
             let x = sub(1)?;
             if !made(es, x) || anywhere(st, x) {
@@ -231,17 +319,155 @@ pub(super) fn literal(
     }
 }
 
+/// Whether `o`'s state meets the source or remover conditions `conds` that the engine checks
+/// (`toggled_on`, `open`), as the primitives do.
+fn conditions_hold(st: &SimState, o: ObjId, conds: &[dynaplan_core::kb::Condition]) -> bool {
+    conds.iter().all(|c| match c.state.as_str() {
+        "toggled_on" => st.st(o).has(flags::TOGGLED_ON) == (c.arg == "true"),
+        "open" => st.st(o).has(flags::OPEN) == (c.arg == "true"),
+        _ => true,
+    })
+}
+
+/// Primitives that soak the held `tool` with substance `w`: navigate to a source of `w` (switch
+/// it on when it is off) and SOAK_UNDER, or to a vessel that holds `w` (open it when closed)
+/// and SOAK_INSIDE, or spread `w` onto the tool from its applier; None when nothing in the
+/// episode gives `w`.
+fn soak_cost(es: &EpisodeStatic, st: &SimState, tool: ObjId, w: u8) -> Option<u32> {
+    let name = &es.substances[w as usize];
+    (0..st.objs.len() as ObjId)
+        .filter(|&o| o != tool && !st.st(o).has(flags::FUTURE))
+        .filter_map(|o| {
+            let ab = &es.objs[o as usize].abilities;
+            if let Some(conds) = ab.particle_source.get(name) {
+                return Some(2 + u32::from(!conditions_hold(st, o, conds)));
+            }
+            if ab.particle_applier.contains_key(name) {
+                // Put the tool down, take the applier, switch it on, spread onto the tool
+                // (which soaks it), and take the tool again.
+                return Some(7);
+            }
+            let closed = ab.openable && !st.st(o).has(flags::OPEN);
+            holds(st, o, w).then(|| 2 + u32::from(closed))
+        })
+        .min()
+}
+
+/// Primitives that make `tool` able to remove substance `s` (0 when it is): soaked with one
+/// of the liquids its remover conditions name, or switched on; None when it cannot remove `s`.
+fn tool_ready_cost(es: &EpisodeStatic, st: &SimState, tool: ObjId, s: u8) -> Option<u32> {
+    let alts = es.objs[tool as usize]
+        .abilities
+        .particle_remover
+        .get(&es.substances[s as usize])?;
+    if alts.is_empty() {
+        return Some(0);
+    }
+    let ts = st.st(tool);
+    alts.iter()
+        .filter_map(|c| match c.state.as_str() {
+            "saturated" => {
+                let w = es.substances.iter().position(|n| *n == c.arg)? as u8;
+                if ts.saturated & (1 << w) != 0 {
+                    Some(0)
+                } else {
+                    soak_cost(es, st, tool, w)
+                }
+            }
+            "toggled_on" => Some(u32::from(!ts.has(flags::TOGGLED_ON))),
+            _ => None,
+        })
+        .min()
+}
+
+/// Primitives that remove substance `s` from `x` (WIPE with a cleaning tool): with the
+/// cheapest tool, grasp it (putting down what the hand holds), make it ready (soak it,
+/// switch it on), navigate to `x` and wipe. None when no object of the episode can remove `s`.
+fn clean_cost(es: &EpisodeStatic, st: &SimState, x: ObjId, s: u8) -> Option<u32> {
+    let held = st.robot.held;
+    (0..st.objs.len() as ObjId)
+        .filter(|&t| t != x && !st.st(t).has(flags::FUTURE))
+        .filter_map(|t| {
+            let ready = tool_ready_cost(es, st, t, s)?;
+            let fetch = match held {
+                Some(h) if h == t => 0,
+                Some(_) => 3,
+                None => 2,
+            };
+            Some(fetch + ready + 2)
+        })
+        .min()
+}
+
+/// Primitives that cover `x` with substance `s` from an applier of it (a shaker, an atomizer):
+/// grasp it (putting down what the hand holds), switch it on when its conditions ask, navigate
+/// to `x` and SPREAD. None when no applier of the episode applies `s` (a container that holds
+/// it then does, at the usual estimate).
+fn cover_cost(es: &EpisodeStatic, st: &SimState, x: ObjId, s: u8) -> Option<u32> {
+    let name = &es.substances[s as usize];
+    (0..st.objs.len() as ObjId)
+        .filter(|&a| a != x && !st.st(a).has(flags::FUTURE))
+        .filter_map(|a| {
+            let conds = es.objs[a as usize].abilities.particle_applier.get(name)?;
+            let fetch = match st.robot.held {
+                Some(h) if h == a => 0,
+                Some(_) => 3,
+                None => 2,
+            };
+            Some(fetch + u32::from(!conditions_hold(st, a, conds)) + 2)
+        })
+        .min()
+}
+
+/// The cost of making an unmet `(not pred(args))` hold where the usual flat estimate has no
+/// gradient: `(not (covered x s))`, through the tool that can remove `s` and what readies it.
+/// None otherwise. `args` are problem object indices.
+pub(super) fn negated(
+    pred: &str,
+    args: &[usize],
+    es: &EpisodeStatic,
+    st: &SimState,
+) -> Option<u32> {
+    let bind = |k: usize| args.get(k).and_then(|&i| es.bindings.get(i));
+    match (pred, bind(0), bind(1)) {
+        ("covered", Some(Binding::Obj(x)), Some(Binding::Substance(s))) => {
+            clean_cost(es, st, *x, *s)
+        }
+        _ => None,
+    }
+}
+
 /// Add to `rel` (problem object indices) what making something in `of` needs: for a substance
 /// cooked from another, that raw substance; for a recipe's product, the recipe's input
-/// substances and objects, its vessels and the mixing tools. Returns whether one of them
-/// needs heat.
+/// substances and objects, its vessels and the mixing tools; for a diced or melted
+/// substance, the object it comes from. Returns whether one of them needs heat, and whether
+/// one needs a slicer.
 pub(super) fn making_needs(
     es: &EpisodeStatic,
     of: &[usize],
     rel: &mut std::collections::BTreeSet<usize>,
-) -> bool {
+) -> (bool, bool) {
     let index_of = |b: Binding| es.bindings.iter().position(|x| *x == b);
     let mut heat = false;
+    let mut slicer = false;
+    let t = &es.transitions;
+    for &i in of {
+        let Some(Binding::Substance(x)) = es.bindings.get(i) else {
+            continue;
+        };
+        for &(o, s) in t.dice.iter().chain(&t.dice_halved) {
+            if s == *x {
+                slicer = true;
+                rel.extend(index_of(Binding::Obj(o)));
+            }
+        }
+        for &(o, s) in &t.melt {
+            if s == *x {
+                heat = true;
+                rel.extend(index_of(Binding::Obj(o)));
+            }
+        }
+    }
     for &i in of {
         if let Some(Binding::Substance(x)) = es.bindings.get(i)
             && let Some((from, _)) = cooked_from(es, *x)
@@ -278,5 +504,5 @@ pub(super) fn making_needs(
             }
         }
     }
-    heat
+    (heat, slicer)
 }

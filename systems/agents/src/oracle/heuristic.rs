@@ -211,7 +211,7 @@ impl GoalModel {
         let mut thermal = preds
             .iter()
             .any(|p| matches!(p.as_str(), "cooked" | "hot" | "frozen" | "burnt"));
-        let slicing = preds
+        let mut slicing = preds
             .iter()
             .any(|p| matches!(p.as_str(), "sliced" | "diced"));
         loop {
@@ -230,7 +230,9 @@ impl GoalModel {
             }
             // What makes a relevant substance or object that comes into being.
             let made: Vec<usize> = rel.iter().copied().collect();
-            thermal |= super::derived::making_needs(es, &made, &mut rel);
+            let (heat, slicer) = super::derived::making_needs(es, &made, &mut rel);
+            thermal |= heat;
+            slicing |= slicer;
             let subs: BTreeSet<String> = rel.iter().filter_map(|&i| sub_name(i)).collect();
             for (i, b) in es.bindings.iter().enumerate() {
                 let Binding::Obj(o) = b else { continue };
@@ -470,17 +472,20 @@ fn cost(
             if f.holds(pred, &buf[..n]) == want {
                 return 0;
             }
-            if want {
-                let mut idx = [0usize; 8];
-                for (k, a) in buf[..n].iter().enumerate() {
-                    idx[k] = match a {
-                        Arg::Obj(i) => *i,
-                        Arg::Word(_) => usize::MAX,
-                    };
-                }
-                if let Some(c) = super::derived::literal(pred, &idx[..n], es, st) {
-                    return c;
-                }
+            let mut idx = [0usize; 8];
+            for (k, a) in buf[..n].iter().enumerate() {
+                idx[k] = match a {
+                    Arg::Obj(i) => *i,
+                    Arg::Word(_) => usize::MAX,
+                };
+            }
+            let derived = if want {
+                super::derived::literal(pred, &idx[..n], es, st)
+            } else {
+                super::derived::negated(pred, &idx[..n], es, st)
+            };
+            if let Some(c) = derived {
+                return c;
             }
             let obj = |k: usize| match buf.get(k).filter(|_| k < n) {
                 Some(Arg::Obj(i)) => match es.bindings.get(*i) {

@@ -9,8 +9,11 @@
 //! literal under conjunctions and universal / counted quantifiers puts two or more items
 //! `inside` (or `ontop`) of is widened in 8 % steps until their footprints fit its placement
 //! grid corner first, and one that the goal fills without a cavity gets an open-top one, tall
-//! enough for its tallest item. Sizes change per category, in a copy of the object table used
-//! for that activity only; the bundled tasks and the library are untouched.
+//! enough for its tallest item. Under `exists`, every candidate container is sized as if it
+//! took the load. A room fixture keeps the scene's size, but one that the knowledge base calls
+//! `fillable` and that has no cavity (a cash register) gets an open top when the goal puts
+//! something inside it. Sizes change per category, in a copy of the object table used for that
+//! activity only; the bundled tasks and the library are untouched.
 
 use dynaplan_bddl::{Compiled, Formula};
 use dynaplan_core::assets::{ObjectGeom, ObjectGeomTable, TaskDef};
@@ -46,7 +49,9 @@ fn goal_loads(
             }
         }
         Formula::And(k) => k.iter().for_each(|x| goal_loads(c, x, env, out)),
-        Formula::ForAll(q) | Formula::ForN(_, q) => {
+        // Some member of an `exists` takes the load: each is sized as if it took it (a sack
+        // of two that some item goes into needs a cavity, whichever sack it is).
+        Formula::ForAll(q) | Formula::ForN(_, q) | Formula::Exists(q) => {
             for &m in c.category_members(&q.binding.category) {
                 env.push((q.binding.var.clone(), m));
                 goal_loads(c, &q.body, env, out);
@@ -69,11 +74,22 @@ pub fn goal_sized(
     let movable = |i: usize| movables[i];
     let mut loads = vec![];
     goal_loads(c, &task.problem.goal, &mut vec![], &mut loads);
-    loads.retain(|&(b, a, _)| a != b && movable(a) && movable(b));
     loads.sort_unstable();
     loads.dedup();
     // Per container category: the largest load of any one container of it.
     let mut grown: BTreeMap<String, ObjectGeom> = BTreeMap::new();
+    // Fillable fixtures without a cavity that the goal puts a movable inside: an open top.
+    for &(b, a, inside) in &loads {
+        let cat = &objs[b].category;
+        let ab = kb.get(cat);
+        let fixture = !movable(b) && ab.as_ref().is_ok_and(|x| !x.substance && x.fillable);
+        if inside && movable(a) && fixture && !ab.is_ok_and(|x| x.openable) {
+            let mut g = geoms.get(cat);
+            g.open_top = true;
+            grown.insert(cat.clone(), g);
+        }
+    }
+    loads.retain(|&(b, a, _)| a != b && movable(a) && movable(b));
     let containers: BTreeSet<usize> = loads.iter().map(|l| l.0).collect();
     for b in containers {
         let cat = &objs[b].category;
@@ -166,6 +182,41 @@ mod tests {
             after.get("can__of__soda.n.01"),
             lib.geoms.get("can__of__soda.n.01")
         );
+    }
+
+    #[test]
+    fn every_candidate_of_an_exists_gets_a_cavity() {
+        let (t, lib) = task("(exists (?a - ashcan.n.01) (inside can__of__soda.n.01_1 ?a))");
+        let after = goal_sized(&t, &lib.geoms, &lib.kb);
+        let before = lib.geoms.get("ashcan.n.01");
+        if before.open_top {
+            return;
+        }
+        let g = after.expect("the ashcan gets a cavity").get("ashcan.n.01");
+        assert!(g.open_top, "{g:?}");
+    }
+
+    #[test]
+    fn a_fillable_fixture_the_goal_fills_gets_an_open_top() {
+        let lib = crate::load_library(&crate::default_assets()).unwrap();
+        let text = "(define (problem pay-0) (:domain omnigibson)
+          (:objects cash_register.n.01_1 - cash_register.n.01 money.n.01_1 - money.n.01
+                    countertop.n.01_1 - countertop.n.01
+                    floor.n.01_1 - floor.n.01 agent.n.01_1 - agent.n.01)
+          (:init (ontop money.n.01_1 countertop.n.01_1)
+                 (inroom cash_register.n.01_1 kitchen) (inroom countertop.n.01_1 kitchen)
+                 (inroom floor.n.01_1 kitchen) (ontop agent.n.01_1 floor.n.01_1))
+          (:goal (inside money.n.01_1 cash_register.n.01_1)))";
+        let t =
+            dynaplan_core::synth::bare_task("pay", std::path::Path::new("p.bddl"), text, &lib.kb)
+                .unwrap();
+        assert!(!lib.geoms.get("cash_register.n.01").open_top);
+        let g = goal_sized(&t, &lib.geoms, &lib.kb).expect("the register changes");
+        let r = g.get("cash_register.n.01");
+        assert!(r.open_top, "{r:?}");
+        // The scene sizes the fixture: only the open top changes.
+        assert_eq!(r.size, lib.geoms.get("cash_register.n.01").size);
+        assert_eq!(g.get("money.n.01"), lib.geoms.get("money.n.01"));
     }
 
     #[test]

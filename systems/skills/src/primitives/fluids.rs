@@ -336,11 +336,17 @@ impl Primitive for Spread {
             };
             ops::touchable(ex, container)?;
             ops::touchable(ex, surface)?;
-            ex.st.st_mut(surface).covered |= 1 << s;
+            let soaks = super::tools::absorbs(ex, surface, s);
+            if soaks {
+                ex.st.st_mut(surface).saturated |= 1 << s;
+            } else {
+                ex.st.st_mut(surface).covered |= 1 << s;
+            }
             Ok(Outcome::success(format!(
-                "spread {} on {}",
+                "spread {} on {}{}",
                 ex.es.substance_names[s as usize],
-                name(ex, surface)
+                name(ex, surface),
+                if soaks { "; it is soaked with it" } else { "" }
             )))
         })
     }
@@ -373,17 +379,21 @@ fn apply(ex: &mut Exec<'_>, applier: ObjId, s: u8, surface: ObjId) -> Check<Outc
         format!("{} cannot be applied to itself", name(ex, applier))
     })?;
     let into = ex.es.objs[surface as usize].abilities.fillable;
+    let soaks = !into && super::tools::absorbs(ex, surface, s);
     let t = ex.st.st_mut(surface);
     if into {
         t.contains |= 1 << s;
+    } else if soaks {
+        t.saturated |= 1 << s;
     } else {
         t.covered |= 1 << s;
     }
     Ok(Outcome::success(format!(
-        "applied {} {} {} with {}",
+        "applied {} {} {} with {}{}",
         ex.es.substance_names[s as usize],
         if into { "into" } else { "onto" },
         name(ex, surface),
-        name(ex, applier)
+        name(ex, applier),
+        if soaks { "; it is soaked with it" } else { "" }
     )))
 }

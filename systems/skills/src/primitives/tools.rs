@@ -57,6 +57,12 @@ pub fn can_remove(ex: &Exec<'_>, tool: ObjId, s: u8) -> Result<(), String> {
     ))
 }
 
+/// Whether `tool` takes up substance `s` when it meets it (spread on it, wiped off something
+/// with it): `s` is a liquid and the tool can remove it now. It is then soaked with `s`.
+pub fn absorbs(ex: &Exec<'_>, tool: ObjId, s: u8) -> bool {
+    ex.es.transitions.liquids & (1 << s) != 0 && can_remove(ex, tool, s).is_ok()
+}
+
 impl Primitive for Wipe {
     meta!(
         "WIPE",
@@ -104,6 +110,8 @@ impl Primitive for Wipe {
                 return Err(Outcome::unmet(Unmet::WrongState, why.unwrap_or_default()));
             }
             ex.st.st_mut(target).covered &= !removed;
+            // What it wiped up of a liquid, the tool has soaked up.
+            ex.st.st_mut(tool).saturated |= removed & ex.es.transitions.liquids;
             let left = ex.st.st(target).covered;
             Ok(if left == 0 {
                 Outcome::success(format!("{} is clean", name(ex, target)))
@@ -126,7 +134,9 @@ impl Primitive for Cut {
         unary(
             out,
             objs_where(ex, pool, |o| {
-                ex.es.objs[o as usize].abilities.sliceable && !ex.st.st(o).has(flags::SLICED)
+                ex.es.objs[o as usize].abilities.sliceable
+                    && (!ex.st.st(o).has(flags::SLICED)
+                        || dynaplan_core::transition::dices_when_cut_again(ex.st, ex.es, o))
             }),
         );
     }
@@ -148,11 +158,12 @@ impl Primitive for Cut {
                 "the hand does not hold a slicer (a knife); grasp one first".to_string()
             })?;
             ops::touchable(ex, o)?;
-            ops::precondition(!ex.st.st(o).has(flags::SLICED), || {
+            let again = dynaplan_core::transition::dices_when_cut_again(ex.st, ex.es, o);
+            ops::precondition(!ex.st.st(o).has(flags::SLICED) || again, || {
                 format!("{} is already cut", name(ex, o))
             })?;
             ex.st.st_mut(o).set(flags::SLICED, true);
-            let yielded = dynaplan_core::transition::after_cut(ex.st, ex.es, o);
+            let yielded = dynaplan_core::transition::after_cut(ex.st, ex.es, o, again);
             let msg = match yielded {
                 Some(y) => format!("{} is cut; {y}", name(ex, o)),
                 None => format!("{} is cut", name(ex, o)),
