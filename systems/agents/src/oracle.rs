@@ -28,6 +28,7 @@ mod focused;
 pub mod heuristic;
 
 pub use cache::{SearchCache, SearchCacheStats};
+pub use derived::removable;
 pub use expand::{Expander, abstract_key};
 pub use heuristic::Relevance;
 

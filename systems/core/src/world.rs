@@ -6,6 +6,7 @@
 mod facts;
 mod ground;
 mod instantiate;
+mod intermediates;
 mod placement;
 
 pub use facts::{SUPPORTED_PREDICATES, SimFacts, is_cloth};

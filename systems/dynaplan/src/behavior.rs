@@ -314,7 +314,7 @@ pub fn solve_one(
     let report = oracle::plan_with_report(reg, &es, &st, &search);
     r.nodes = report.nodes;
     let Some(plan) = report.plan.as_deref() else {
-        let (blocker, msg) = unsolved(&es, &report, limits);
+        let (blocker, msg) = unsolved(&es, &st, &report, limits);
         return finish(r, Some(FailureClass::UnsolvedInBudget), blocker, Some(msg));
     };
     // The plan must replay, step by step, to an accepted DONE.
@@ -356,6 +356,7 @@ fn why_unloadable(lib: &Library, text: &str, file: &str) -> (bool, FailureClass,
 /// the goal still misses.
 fn unsolved(
     es: &EpisodeStatic,
+    st: &SimState,
     report: &oracle::SearchReport,
     limits: SearchLimits,
 ) -> (Option<String>, String) {
@@ -365,6 +366,9 @@ fn unsolved(
     let preds: BTreeSet<String> = unmet
         .iter()
         .map(|l| {
+            if no_remover(es, st, l) {
+                return "no means: covered".to_string();
+            }
             let l = l.trim_start_matches("(not ").trim_start_matches('(');
             format!("unmet: {}", l.split_whitespace().next().unwrap_or("?"))
         })
@@ -387,6 +391,28 @@ fn unsolved(
     }
     let blocker = (!preds.is_empty()).then(|| preds.into_iter().collect::<Vec<_>>().join("+"));
     (blocker, msg)
+}
+
+/// Whether `literal` (printed) is `(not (covered x s))` and no object of the episode can
+/// remove `s` from `st`, nor be readied to ([`oracle::removable`]): the knowledge base gives
+/// the goal no means (BEHAVIOR's `clean_a_watch` has a tissue, which is no remover of dirt;
+/// `clean_a_purse` has saddle soap, which is not among the liquids a rag needs for a stain).
+fn no_remover(es: &EpisodeStatic, st: &SimState, literal: &str) -> bool {
+    let Some(rest) = literal.strip_prefix("(not (covered ") else {
+        return false;
+    };
+    let Some(s) = rest.trim_end_matches(')').split_whitespace().nth(1) else {
+        return false;
+    };
+    match es
+        .task
+        .compiled
+        .object_index(s)
+        .and_then(|i| es.bindings.get(i))
+    {
+        Some(dynaplan_core::world::Binding::Substance(k)) => !oracle::removable(es, st, *k),
+        _ => false,
+    }
 }
 
 /// Whether `plan` replays from `st`, step by step, to an accepted DONE.

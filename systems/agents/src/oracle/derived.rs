@@ -167,12 +167,23 @@ fn make_in_depth(es: &EpisodeStatic, st: &SimState, v: ObjId, x: u8, depth: u8) 
     if depth == 0 {
         return None;
     }
+    // A recipe that happens elsewhere (in a blender, a coffee maker): made there, then
+    // poured into `v` (grasp, navigate, pour).
     let recipes = es
         .transitions
         .recipes
         .iter()
         .filter(|r| r.subs_out & (1 << x) != 0)
-        .filter_map(|r| recipe_in(es, st, r, v, depth));
+        .filter_map(|r| {
+            recipe_in(es, st, r, v, depth).or_else(|| {
+                r.vessels
+                    .iter()
+                    .filter(|&&w| w != v)
+                    .filter_map(|&w| recipe_in(es, st, r, w, depth))
+                    .min()
+                    .map(|c| c + 3)
+            })
+        });
     cook_in(es, st, v, x, depth)
         .into_iter()
         .chain(recipes)
@@ -265,6 +276,45 @@ pub(super) fn made(es: &EpisodeStatic, x: u8) -> bool {
             .any(|r| r.subs_out & (1 << x) != 0)
 }
 
+/// The objects a goal atom `(contains v x)`, `(filled v x)` or `(covered v x)` names for `x`
+/// (constant arguments only).
+fn goal_vessels(es: &EpisodeStatic, x: u8) -> Vec<ObjId> {
+    fn walk(f: &dynaplan_bddl::Formula, es: &EpisodeStatic, x: u8, out: &mut Vec<ObjId>) {
+        use dynaplan_bddl::Formula;
+        let bind = |name: &str| {
+            es.task
+                .compiled
+                .object_index(name)
+                .and_then(|i| es.bindings.get(i))
+        };
+        match f {
+            Formula::Atom(a)
+                if matches!(a.predicate.as_str(), "contains" | "filled" | "covered") =>
+            {
+                if let [v, s] = &a.args[..]
+                    && bind(&s.name) == Some(&Binding::Substance(x))
+                    && let Some(Binding::Obj(v)) = bind(&v.name)
+                {
+                    out.push(*v);
+                }
+            }
+            Formula::Atom(_) | Formula::Not(_) => {}
+            Formula::And(xs) | Formula::Or(xs) => xs.iter().for_each(|g| walk(g, es, x, out)),
+            Formula::Imply(a, b) => {
+                walk(a, es, x, out);
+                walk(b, es, x, out);
+            }
+            Formula::ForAll(q) | Formula::Exists(q) | Formula::ForN(_, q) => {
+                walk(&q.body, es, x, out)
+            }
+            Formula::ForPairs(p) | Formula::ForNPairs(_, p) => walk(&p.body, es, x, out),
+        }
+    }
+    let mut out = vec![];
+    walk(&es.task.problem.goal, es, x, &mut out);
+    out
+}
+
 /// Whether some object in the world holds or is covered with `x`.
 fn anywhere(st: &SimState, x: u8) -> bool {
     st.objs.iter().any(|o| {
@@ -293,17 +343,42 @@ pub(super) fn literal(
         ("real" | "cooked", Some(Binding::Obj(o))) if st.st(*o).has(flags::FUTURE) => {
             make_object(es, st, *o)
         }
+        // An object to cook or heat: put it where a heat source reaches it, switch that on,
+        // wait.
+        ("cooked" | "hot", Some(Binding::Obj(o))) => {
+            let temp = if pred == "hot" {
+                dynaplan_core::state::HOT_C
+            } else {
+                es.objs[*o as usize]
+                    .abilities
+                    .cook_temperature
+                    .unwrap_or(dynaplan_core::kb::DEFAULT_COOK_C)
+            };
+            let c = heat_cost(es, st, *o, temp);
+            (c != u32::MAX && c > 0).then_some(c)
+        }
         ("real", _) => {
             let x = sub(0)?;
             if !made(es, x) || anywhere(st, x) {
                 return None;
             }
-            vessels(es, st).filter_map(|v| make_in(es, st, v, x)).min()
+            // Where the goal wants it, if it says: made anywhere else it may never get there
+            // (diced in the sink, while the bowl is to contain it).
+            let wanted = goal_vessels(es, x);
+            if wanted.is_empty() {
+                vessels(es, st).filter_map(|v| make_in(es, st, v, x)).min()
+            } else {
+                wanted.iter().filter_map(|&v| make_in(es, st, v, x)).min()
+            }
         }
         ("covered", Some(Binding::Obj(x))) => {
             let s = sub(1)?;
+            if made(es, s) && !anywhere(st, s) {
+                // Made on `x` itself (butter melting on the cookie sheet covers it).
+                return make_in(es, st, *x, s);
+            }
             let in_vessel = (0..st.objs.len() as ObjId).any(|v| v != *x && holds(st, v, s));
-            if in_vessel || (made(es, s) && !anywhere(st, s)) {
+            if in_vessel {
                 return None;
             }
             cover_cost(es, st, *x, s)
@@ -378,6 +453,14 @@ fn tool_ready_cost(es: &EpisodeStatic, st: &SimState, tool: ObjId, s: u8) -> Opt
             _ => None,
         })
         .min()
+}
+
+/// Whether some object of the episode can remove substance `s`, or can be made able to (its
+/// remover conditions name a liquid something gives, or a switch), from `st`.
+pub fn removable(es: &EpisodeStatic, st: &SimState, s: u8) -> bool {
+    (0..st.objs.len() as ObjId)
+        .filter(|&t| !st.st(t).has(flags::FUTURE))
+        .any(|t| tool_ready_cost(es, st, t, s).is_some())
 }
 
 /// Primitives that remove substance `s` from `x` (WIPE with a cleaning tool): with the

@@ -280,6 +280,19 @@ fn bind_objects(
             bindings.push(Binding::Obj((objs.len() - 1) as ObjId));
         }
     }
+    // The undeclared substances a transition toward what the task declares passes through
+    // (named like BDDL instances, `<synset>_1`).
+    let categories: Vec<String> = task
+        .problem
+        .objects
+        .iter()
+        .map(|o| o.category.clone())
+        .collect();
+    let room = 16 - substances.len();
+    for w in super::intermediates::intermediates(kb, &categories, &substances, room) {
+        substance_names.push(format!("{w}_1"));
+        substances.push(w);
+    }
     let packed_ids = packed
         .keys()
         .filter_map(|&bi| match bindings[bi] {
