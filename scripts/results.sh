@@ -50,7 +50,8 @@ if [[ -z ${SKIP_EXPERIMENT:-} ]]; then
   $d experiment staged-sft --seed 1 --force --out "$out/staged_sft"
 fi
 # 7. BEHAVIOR-1K: every activity of the installed bddl package grounded in a synthesized scene and
-#    solved by the heuristic oracle (default budget 20000 nodes, depth 24).
+#    solved by the heuristic oracle (base budget 20000 nodes, depth 24, scaled with the goal's
+#    estimated size; --fixed-budget keeps it).
 if [[ -z ${SKIP_BEHAVIOR:-} ]]; then
   $d behavior solve --json > "$out/behavior_solve.json"
   python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['summary'])" "$out/behavior_solve.json"

@@ -338,7 +338,7 @@ fn behavior(cmd: BehaviorCmd) -> Result<()> {
     }
     let s = &report.summary;
     eprintln!(
-        "{} activities: {} parsed, {} grounded ({:.1}%), {} solved ({:.1}%) within {} nodes / depth {}",
+        "{} activities: {} parsed, {} grounded ({:.1}%), {} solved ({:.1}%) within {} nodes / depth {}{}",
         s.activities,
         s.parsed,
         s.grounded,
@@ -346,7 +346,12 @@ fn behavior(cmd: BehaviorCmd) -> Result<()> {
         s.solved,
         100.0 * s.solved_share,
         s.max_nodes,
-        s.max_depth
+        s.max_depth,
+        if opts.scale_budget {
+            " (a small goal's budget; larger goals get more)"
+        } else {
+            ""
+        }
     );
     for (c, cs) in &s.by_class {
         let top: Vec<String> = cs
