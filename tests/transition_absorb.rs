@@ -1,7 +1,8 @@
 //! A cleaning tool takes up the liquids it can remove: a rag that rubbing alcohol is sprayed
-//! onto is soaked with it (and then removes a stain, which BEHAVIOR's rag does only soaked in
-//! a cleaning liquid), and a rag that wipes up water is soaked with water. What is not a
-//! cleaning tool (the monitor) is covered with what is sprayed onto it, not soaked.
+//! onto is soaked with it as well as covered (and then removes a stain, which BEHAVIOR's rag
+//! does only soaked in a cleaning liquid), and a rag that wipes up water is soaked with water.
+//! What is not a cleaning tool (the monitor) is covered with what is sprayed onto it, not
+//! soaked.
 
 mod synth_support;
 use synth_support::*;
@@ -81,7 +82,8 @@ fn a_rag_sprayed_with_alcohol_is_soaked_and_removes_the_stain() {
         "saturated",
         &["rag.n.01_1", "rubbing_alcohol.n.01_1"]
     ));
-    assert!(!holds(
+    // Covered with it too, as anything it is spread on.
+    assert!(holds(
         &es,
         &st,
         "covered",

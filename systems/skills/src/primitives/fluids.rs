@@ -337,10 +337,9 @@ impl Primitive for Spread {
             ops::touchable(ex, container)?;
             ops::touchable(ex, surface)?;
             let soaks = super::tools::absorbs(ex, surface, s);
+            ex.st.st_mut(surface).covered |= 1 << s;
             if soaks {
                 ex.st.st_mut(surface).saturated |= 1 << s;
-            } else {
-                ex.st.st_mut(surface).covered |= 1 << s;
             }
             Ok(Outcome::success(format!(
                 "spread {} on {}{}",
@@ -383,10 +382,12 @@ fn apply(ex: &mut Exec<'_>, applier: ObjId, s: u8, surface: ObjId) -> Check<Outc
     let t = ex.st.st_mut(surface);
     if into {
         t.contains |= 1 << s;
-    } else if soaks {
-        t.saturated |= 1 << s;
     } else {
+        // What takes the liquid up (a rag, a pot plant) is soaked with it as well as covered.
         t.covered |= 1 << s;
+        if soaks {
+            t.saturated |= 1 << s;
+        }
     }
     Ok(Outcome::success(format!(
         "applied {} {} {} with {}{}",
