@@ -362,13 +362,13 @@ pub(super) fn literal(
             if !made(es, x) || anywhere(st, x) {
                 return None;
             }
-            // When the goal also says where it wants it, that literal counts the making there
-            // (made anywhere else it may never get there: diced in the sink, while the bowl
-            // is to contain it), and counting it twice would double the estimate.
-            if goal_vessels(es, x).is_empty() {
+            // Where the goal wants it, if it says: made anywhere else it may never get there
+            // (diced in the sink, while the bowl is to contain it).
+            let wanted = goal_vessels(es, x);
+            if wanted.is_empty() {
                 vessels(es, st).filter_map(|v| make_in(es, st, v, x)).min()
             } else {
-                Some(0)
+                wanted.iter().filter_map(|&v| make_in(es, st, v, x)).min()
             }
         }
         ("covered", Some(Binding::Obj(x))) => {
