@@ -576,18 +576,7 @@ pub fn context_with_images(
     ctx
 }
 
-/// A planner context as it was used for one step.
-#[derive(Clone, Debug)]
-pub struct SavedContext {
-    pub step: u32,
-    pub json: Value,
-    pub semantic_map: Option<Vec<u8>>,
-    pub egocentric: Option<Vec<u8>>,
-}
-
-/// Every context an episode's planner was given (kept when a run asks for it).
-#[derive(Component, Clone, Debug, Default)]
-pub struct ContextLog(pub Vec<SavedContext>);
+pub use dynaplan_core::exchange::{ContextLog, SavedContext};
 
 /// Keep the context behind each proposal (runs in Guard, after Decide).
 pub fn save_contexts(mut episodes: Query<(&Episode, &PlannerContext, &mut ContextLog)>) {

@@ -9,7 +9,7 @@
 //! as `{"primitive": "GRASP(apple.n.01_1)"}`). What cannot be read is an invalid step with its
 //! reason, never an error; a fault of the agent itself (it raised, it returned no answer) is a
 //! PARSE_ERROR step counted in the episode's `agent.faults`. The answer texts are kept in the
-//! episode's [`OpenAiPlanner::replies`], so a recorded run replays from its log.
+//! episode's [`OpenAiPlanner`] exchanges and recorded, so a recorded run replays from its log.
 
 use crate::context::PlannerContext;
 use crate::openai::{OpenAiPlanner, parse_reply};
@@ -86,10 +86,10 @@ pub fn decide_external(
         };
         answers.waiting.retain(|w| *w != e);
         let text = recorded_text(&answer);
-        oa.replies.push((ep.step, text.clone()));
+        oa.used(ep.index, ep.step, text.clone(), false);
         let p = match answer {
             Answer::Fault(_) => {
-                oa.faults += 1;
+                oa.counts.faults += 1;
                 Proposal {
                     action: Err((Reason::ParseError, text)),
                     rationale: String::new(),
@@ -100,7 +100,7 @@ pub fn decide_external(
             Answer::Text(_) => {
                 let p = parse_reply(&data.0, &text);
                 if p.action.is_err() {
-                    oa.unusable += 1;
+                    oa.counts.unusable += 1;
                 }
                 p
             }

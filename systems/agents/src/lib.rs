@@ -11,6 +11,7 @@ pub mod external;
 pub mod openai;
 pub mod oracle;
 pub mod replay;
+pub mod role;
 
 use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
@@ -40,6 +41,7 @@ pub struct AgentsPlugin;
 impl Plugin for AgentsPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<context::MemoryConfig>()
+            .add_plugins(role::LlmRolePlugin::<openai::PlannerRole>::default())
             .add_systems(
                 Update,
                 context::build_contexts.in_set(EpisodeSystems::BuildContext),
@@ -50,8 +52,8 @@ impl Plugin for AgentsPlugin {
                     decide_oracle,
                     belief::decide_belief,
                     // A chat-model planner's systems run in a run that has its backend.
-                    openai::decide_openai.run_if(resource_exists::<openai::OpenAiBackend>),
-                    replay::decide_replay.run_if(resource_exists::<replay::ReplayBackend>),
+                    openai::decide_openai.run_if(role::ChatModel::<openai::PlannerRole>::is_live),
+                    replay::decide_replay.run_if(role::ChatModel::<openai::PlannerRole>::is_replay),
                     external::decide_external,
                 )
                     .chain()
@@ -64,27 +66,7 @@ impl Plugin for AgentsPlugin {
             .add_systems(
                 Update,
                 context::save_contexts.in_set(GuardSystems::SaveContext),
-            )
-            .add_systems(
-                Update,
-                annotate_planner_counts
-                    .in_set(EvaluateSystems::Annotate)
-                    .ambiguous_with(EvaluateSystems::Annotate),
             );
-    }
-}
-
-/// The planner's server counters (faults, unusable replies, cache hits) of every episode that
-/// just ended, into its trajectory.
-pub fn annotate_planner_counts(
-    mut ended: Query<(&mut Finished, &openai::OpenAiPlanner), Added<Finished>>,
-) {
-    for (mut f, o) in &mut ended {
-        f.0.agent = Some(dynaplan_core::trajectory::AgentCounts {
-            faults: o.faults,
-            unusable: o.unusable,
-            cached: o.cached,
-        });
     }
 }
 

@@ -6,9 +6,12 @@
 //! episodic frames oldest first).
 
 use crate::context::{MemoryConfig, PlannerContext, object_list};
+use crate::role::{ChatModel, Role};
 use bevy_ecs::prelude::*;
+use dynaplan_core::exchange::{AgentExchange, ExchangeRole};
 use dynaplan_core::prelude::*;
-use dynaplan_llm::{ChatOutcome, ChatReply, ChatRequest, Constrain, ImagePng, LlmPool, Ticket};
+use dynaplan_core::trajectory::AgentCounts;
+use dynaplan_llm::{ChatOutcome, ChatReply, ChatRequest, Constrain, ImagePng, Ticket};
 use serde_json::{Value, json};
 
 /// First line of the text recorded for a reply cut at the token limit before it held a usable
@@ -98,12 +101,74 @@ pub fn planner_system_prompt(registry: &PrimitiveRegistry) -> String {
     )
 }
 
-/// Shared client and prompt for all `openai` episodes of a run.
-#[derive(Resource)]
-pub struct OpenAiBackend {
-    pub pool: LlmPool,
-    pub system_prompt: String,
-    pub model: String,
+/// The `openai` planner as a chat-model role: its live model ([`ChatModel::Live`]) or the
+/// replies of a log ([`ChatModel::Replay`], [`crate::replay`]).
+pub struct PlannerRole;
+
+/// What one planner request is made from.
+pub struct PlannerAsk<'a> {
+    pub es: &'a EpisodeStatic,
+    pub ctx: &'a PlannerContext,
+    /// The context as request text ([`crate::context::request_text`]).
+    pub user: &'a str,
+    pub registry: &'a PrimitiveRegistry,
+    /// Attach the context's images.
+    pub images: bool,
+    /// Constrain the reply to [`action_schema`].
+    pub schema: bool,
+}
+
+impl Role for PlannerRole {
+    const NAME: &'static str = "planner";
+    const WAITING: Phase = Phase::Waiting;
+    /// (episode, the step the reply proposed, 1-based).
+    type Key = (u64, u32);
+    type Recorded = String;
+    type State = OpenAiPlanner;
+    type Ask<'a> = PlannerAsk<'a>;
+    type Context<'a> = EpisodeStatic;
+    type Output = Proposal;
+
+    /// The system prompt and one user turn: the context text first, then (with images) the
+    /// images in [`PlannerContext::images`] order (semantic map, current view, episodic frames
+    /// oldest first), as listed in the JSON's `attached_images`.
+    fn request(system_prompt: &str, ask: &PlannerAsk) -> ChatRequest {
+        let mut req = ChatRequest::new(system_prompt.to_string(), ask.user.to_string());
+        if ask.schema {
+            req = req.with_schema(ACTION_SCHEMA_NAME, action_schema(ask.registry, ask.es));
+        }
+        if ask.images {
+            for (_, png) in ask.ctx.images() {
+                req = req.with_image(ImagePng::new(png.to_vec()));
+            }
+        }
+        req
+    }
+
+    fn parse(text: &str, es: &EpisodeStatic) -> Proposal {
+        parse_reply(es, text)
+    }
+
+    fn reply_text(reply: &ChatReply) -> String {
+        record_text(reply)
+    }
+
+    fn counts(state: &OpenAiPlanner) -> &AgentCounts {
+        &state.counts
+    }
+
+    fn outbox(state: &mut OpenAiPlanner) -> &mut Vec<AgentExchange> {
+        &mut state.outbox
+    }
+
+    fn slot(traj: &mut Trajectory) -> &mut Option<AgentCounts> {
+        &mut traj.agent
+    }
+
+    /// Every episode with an [`OpenAiPlanner`] (replayed and external ones too).
+    fn counted(_: &ChatModel<Self>) -> bool {
+        true
+    }
 }
 
 /// Per-episode state of an `openai` planner (the episode then gets a context built each step).
@@ -111,17 +176,32 @@ pub struct OpenAiBackend {
 #[require(crate::context::NeedsContext, crate::context::PlannerContext)]
 pub struct OpenAiPlanner {
     pub pending: Option<Ticket>,
-    /// Server faults (timeouts, HTTP errors, bad bodies) seen by this episode.
-    pub faults: u32,
-    /// Replies that could not be turned into an action.
-    pub unusable: u32,
-    /// Requests answered from the cache.
-    pub cached: u32,
-    /// (step, raw reply or fault text) per request, for inspection.
-    pub replies: Vec<(u32, String)>,
+    /// Server faults (timeouts, HTTP errors, bad bodies), replies that could not be turned
+    /// into an action, and requests answered from the cache.
+    pub counts: AgentCounts,
     /// (step, request) per request, for the log: model, system prompt, user text and the names
     /// of the attached images (their bytes are logged as images). Never the key or a header.
     pub requests: Vec<(u32, Value)>,
+    /// Replies (or fault texts) used since the last publishing ([`crate::role`]).
+    pub outbox: Vec<AgentExchange>,
+}
+
+impl OpenAiPlanner {
+    /// Note the reply (or fault text) used for step `step` (0-based) of episode `episode`.
+    pub fn used(&mut self, episode: u64, step: u32, reply: String, cached: bool) {
+        let request = self
+            .requests
+            .iter()
+            .find(|(s, _)| *s == step)
+            .map(|(_, r)| r.clone());
+        self.outbox.push(AgentExchange {
+            episode,
+            step: step + 1,
+            role: ExchangeRole::Planner { request },
+            reply,
+            cached,
+        });
+    }
 }
 
 /// Turn a recorded reply ([`record_text`]) into an action: a truncated reply is TRUNCATED;
@@ -222,7 +302,7 @@ fn resolve_unique(es: &EpisodeStatic, name: &str) -> Option<String> {
 /// Submit requests for episodes whose context is ready; collect replies for waiting ones.
 #[allow(clippy::type_complexity)]
 pub fn decide_openai(
-    backend: Res<OpenAiBackend>,
+    model: Res<ChatModel<PlannerRole>>,
     mem: Res<MemoryConfig>,
     registry: Res<PrimitiveRegistry>,
     mut episodes: Query<(
@@ -233,6 +313,7 @@ pub fn decide_openai(
         &mut OpenAiPlanner,
     )>,
 ) {
+    let Some(live) = model.live() else { return };
     for (mut ep, data, ctx, mut prop, mut oa) in &mut episodes {
         match ep.phase {
             Phase::Waiting => {
@@ -240,82 +321,88 @@ pub fn decide_openai(
                     ep.phase = Phase::NeedsDecision;
                     continue;
                 };
-                let Some(outcome) = backend.pool.try_take(t) else {
+                let Some(outcome) = live.pool.try_take(t) else {
                     continue;
                 };
                 oa.pending = None;
-                let step = ep.step;
-                let p = match outcome {
-                    ChatOutcome::Ok(r) => {
-                        if r.cached {
-                            oa.cached += 1;
-                        }
-                        if let Some((_, req)) =
-                            oa.requests.iter_mut().rev().find(|(s, _)| *s == step)
-                        {
-                            if r.images_dropped {
-                                req["images_dropped"] = json!(true);
-                            }
-                            if let Some(n) = r.prompt_tokens {
-                                req["prompt_tokens"] = json!(n);
-                            }
-                        }
-                        let text = record_text(&r);
-                        let p = parse_reply(&data.0, &text);
-                        oa.replies.push((step, text));
-                        if p.action.is_err() {
-                            oa.unusable += 1;
-                        }
-                        p
-                    }
-                    ChatOutcome::Fault(f) => {
-                        oa.faults += 1;
-                        let msg =
-                            format!("agent fault after {} attempt(s): {}", f.attempts, f.message);
-                        oa.replies.push((step, msg.clone()));
-                        Proposal {
-                            action: Err((Reason::ParseError, msg)),
-                            rationale: String::new(),
-                            confidence: 0.0,
-                            source: format!("openai:{}", backend.model),
-                        }
-                    }
-                };
+                let p = conclude(&ep, &data.0, &mut oa, outcome);
                 prop.0 = Some(Proposal {
-                    source: format!("openai:{}", backend.model),
+                    source: format!("openai:{}", live.model),
                     ..p
                 });
                 ep.phase = Phase::Proposed;
             }
             Phase::NeedsDecision if ctx.step == Some(ep.step) => {
                 let user = crate::context::request_text(&ctx.json, mem.context_encoding);
-                let mut images = vec![];
-                let mut req = ChatRequest::new(backend.system_prompt.clone(), user.clone());
-                if backend.pool.config().constrain == Constrain::Schema {
-                    req = req.with_schema(ACTION_SCHEMA_NAME, action_schema(&registry, &data.0));
-                }
-                if mem.images {
-                    // Text first, then the images in `PlannerContext::images` order (semantic
-                    // map, current view, episodic frames oldest first), as listed in the JSON's
-                    // `attached_images`.
-                    for (name, png) in ctx.images() {
-                        req = req.with_image(ImagePng::new(png.to_vec()));
-                        images.push(name);
-                    }
-                }
+                let ask = PlannerAsk {
+                    es: &data.0,
+                    ctx,
+                    user: &user,
+                    registry: &registry,
+                    images: mem.images,
+                    schema: live.pool.config().constrain == Constrain::Schema,
+                };
+                let images: Vec<String> = if mem.images {
+                    ctx.images().into_iter().map(|(name, _)| name).collect()
+                } else {
+                    vec![]
+                };
                 oa.requests.push((
                     ep.step,
                     serde_json::json!({
-                        "model": backend.model,
-                        "system": backend.system_prompt,
+                        "model": live.model,
+                        "system": live.system_prompt,
                         "user": user,
                         "images": images,
                     }),
                 ));
-                oa.pending = Some(backend.pool.submit(req));
+                oa.pending = Some(live.submit(&ask));
                 ep.phase = Phase::Waiting;
             }
             _ => {}
+        }
+    }
+}
+
+/// The proposal of a server outcome for the episode's step, counted and noted for the log (the
+/// request's line gets what the server said about it: images dropped, prompt tokens).
+fn conclude(
+    ep: &Episode,
+    es: &EpisodeStatic,
+    oa: &mut OpenAiPlanner,
+    outcome: ChatOutcome,
+) -> Proposal {
+    let step = ep.step;
+    let text = crate::role::outcome_text::<PlannerRole>(&outcome);
+    match outcome {
+        ChatOutcome::Ok(r) => {
+            if r.cached {
+                oa.counts.cached += 1;
+            }
+            if let Some((_, req)) = oa.requests.iter_mut().rev().find(|(s, _)| *s == step) {
+                if r.images_dropped {
+                    req["images_dropped"] = json!(true);
+                }
+                if let Some(n) = r.prompt_tokens {
+                    req["prompt_tokens"] = json!(n);
+                }
+            }
+            let p = PlannerRole::parse(&text, es);
+            oa.used(ep.index, step, text, r.cached);
+            if p.action.is_err() {
+                oa.counts.unusable += 1;
+            }
+            p
+        }
+        ChatOutcome::Fault(_) => {
+            oa.counts.faults += 1;
+            oa.used(ep.index, step, text.clone(), false);
+            Proposal {
+                action: Err((Reason::ParseError, text)),
+                rationale: String::new(),
+                confidence: 0.0,
+                source: String::new(),
+            }
         }
     }
 }

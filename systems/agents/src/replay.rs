@@ -1,25 +1,18 @@
 //! Replaying recorded model replies: the `openai` planner's parser fed from a log instead of a
-//! server, so a recorded run re-simulates exactly without any agent server.
+//! server ([`ChatModel::Replay`] of the [`PlannerRole`]), so a recorded run re-simulates exactly
+//! without any agent server.
 
 use crate::context::PlannerContext;
-use crate::openai::{OpenAiPlanner, parse_reply};
+use crate::openai::{OpenAiPlanner, PlannerRole};
+use crate::role::{ChatModel, ReplyMap, Role};
 use bevy_ecs::prelude::*;
 use dynaplan_core::prelude::*;
-use std::collections::BTreeMap;
-use std::sync::Arc;
 
 /// Recorded raw replies by (episode index, step number the reply proposed, 1-based).
-pub type Replies = BTreeMap<(u64, u32), String>;
+pub type Replies = ReplyMap<PlannerRole>;
 
-/// Prefix of the text the `openai` planner records for a transport fault.
-pub const FAULT_PREFIX: &str = "agent fault after";
-
-/// The recorded replies of a run.
-#[derive(Resource, Clone)]
-pub struct ReplayBackend {
-    pub model: String,
-    pub replies: Arc<Replies>,
-}
+/// Prefix of the text the chat-model roles record for a transport fault.
+pub use crate::role::FAULT_PREFIX;
 
 /// Marks an episode whose `openai` planner is replayed from recorded replies. The episode also
 /// carries an [`OpenAiPlanner`] (so counters and the reply log look like the original run's).
@@ -33,7 +26,7 @@ pub struct ReplayPlanner {
 /// Propose from the recorded reply of each step.
 #[allow(clippy::type_complexity)]
 pub fn decide_replay(
-    backend: Res<ReplayBackend>,
+    model: Res<ChatModel<PlannerRole>>,
     mut episodes: Query<(
         &mut Episode,
         &EpisodeData,
@@ -43,18 +36,21 @@ pub fn decide_replay(
         &mut ReplayPlanner,
     )>,
 ) {
+    let Some(recorded) = model.replay() else {
+        return;
+    };
     for (mut ep, data, ctx, mut prop, mut oa, mut rp) in &mut episodes {
         if ep.phase != Phase::NeedsDecision || ctx.step != Some(ep.step) {
             continue;
         }
-        let source = format!("openai:{}", backend.model);
-        let reply = backend.replies.get(&(ep.index, ep.step + 1));
+        let source = format!("openai:{}", recorded.model);
+        let reply = recorded.get(&(ep.index, ep.step + 1));
         if let Some(text) = reply {
-            oa.replies.push((ep.step, text.clone()));
+            oa.used(ep.index, ep.step, text.clone(), false);
         }
         let p = match reply {
             Some(text) if text.starts_with(FAULT_PREFIX) => {
-                oa.faults += 1;
+                oa.counts.faults += 1;
                 Proposal {
                     action: Err((Reason::ParseError, text.clone())),
                     rationale: String::new(),
@@ -63,9 +59,9 @@ pub fn decide_replay(
                 }
             }
             Some(text) => {
-                let p = parse_reply(&data.0, text);
+                let p = PlannerRole::parse(text, &data.0);
                 if p.action.is_err() {
-                    oa.unusable += 1;
+                    oa.counts.unusable += 1;
                 }
                 Proposal { source, ..p }
             }

@@ -17,10 +17,12 @@
 //! 4. the dynamic state and what changes it: [`state`], [`place`], [`transition`], [`thermal`],
 //!    [`primitive`];
 //! 5. scenes and grounding: [`variant`], [`synth`], [`assets`] (the loaded library), [`world`];
-//! 6. the ECS side: [`episode`], [`trajectory`], [`faults`] and the tick, [`schedule`].
+//! 6. the ECS side: [`episode`], [`trajectory`], [`faults`], what agents publish for the
+//!    recorder ([`exchange`]) and the tick, [`schedule`].
 
 pub mod assets;
 pub mod episode;
+pub mod exchange;
 pub mod faults;
 pub mod geom;
 pub mod ids;

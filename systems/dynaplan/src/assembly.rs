@@ -13,8 +13,12 @@ use crate::run_config::{ExternalHook, GuardKind, PerturberKind, PlannerKind, Run
 use bevy_app::App;
 use bevy_ecs::prelude::*;
 use dynaplan_agents::context::ContextLog;
+use dynaplan_agents::openai::PlannerRole;
+use dynaplan_agents::role::{ChatModel, LiveAgent, Replies, ReplyMap, Role as LlmRole};
 use dynaplan_core::assets::Library;
 use dynaplan_core::prelude::*;
+use dynaplan_guard::llm::GuardRole;
+use dynaplan_perturb::red::RedRole;
 use std::sync::Arc;
 
 /// The plugins the run's kinds and recording need, added before the app is finished.
@@ -180,22 +184,13 @@ fn planner_backend(
     }
     match &cfg.planner {
         PlannerKind::OpenAi(c) => {
-            let pool = dynaplan_llm::LlmPool::new((**c).clone())
-                .map_err(|e| RunError::Agent(e.to_string()))?;
-            let system_prompt = dynaplan_agents::openai::planner_system_prompt(
+            let prompt = dynaplan_agents::openai::planner_system_prompt(
                 app.world().resource::<PrimitiveRegistry>(),
             );
-            app.insert_resource(dynaplan_agents::openai::OpenAiBackend {
-                pool,
-                system_prompt,
-                model: c.model.clone(),
-            });
+            live::<PlannerRole>(app, c, prompt)?;
         }
         PlannerKind::Replay { model, replies } => {
-            app.insert_resource(dynaplan_agents::replay::ReplayBackend {
-                model: model.clone(),
-                replies: replies.clone(),
-            });
+            replayed::<PlannerRole>(app, model, replies.clone());
         }
         PlannerKind::External { hook: Some(h), .. } => {
             app.init_resource::<dynaplan_agents::external::ExternalAnswers>();
@@ -223,22 +218,10 @@ fn perturber(app: &mut App, cfg: &RunConfig) -> Result<(), RunError> {
     app.insert_resource(p.clone());
     match (&cfg.perturber, &cfg.replayed) {
         (Some(PerturberKind::OpenAi(c)), Some(r)) => {
-            app.insert_resource(dynaplan_perturb::red::RedBackend::Replay(
-                dynaplan_perturb::red::RedReplay {
-                    model: c.model.clone(),
-                    replies: r.red.clone(),
-                },
-            ));
+            replayed::<RedRole>(app, &c.model, r.red.clone());
         }
         (Some(PerturberKind::OpenAi(c)), None) => {
-            let pool = dynaplan_llm::LlmPool::new((**c).clone())
-                .map_err(|e| RunError::Agent(e.to_string()))?;
-            app.insert_resource(dynaplan_perturb::red::RedBackend::Live(
-                dynaplan_perturb::red::RedAgent {
-                    pool,
-                    model: c.model.clone(),
-                },
-            ));
+            live::<RedRole>(app, c, dynaplan_perturb::red::RED_SYSTEM_PROMPT.into())?;
         }
         (Some(PerturberKind::Plugin(spec)), _) => {
             Kinds::install(app, Role::Perturber, spec).map_err(RunError::Agent)?;
@@ -253,26 +236,13 @@ fn perturber(app: &mut App, cfg: &RunConfig) -> Result<(), RunError> {
 fn guard_backend(app: &mut App, cfg: &RunConfig) -> Result<(), RunError> {
     match (&cfg.guard, &cfg.replayed) {
         (Some(GuardKind::OpenAi(c)), Some(r)) => {
-            app.insert_resource(dynaplan_guard::GuardBackend::Replay(
-                dynaplan_guard::llm::GuardReplay {
-                    model: c.model.clone(),
-                    replies: r.guard.clone(),
-                },
-            ));
+            replayed::<GuardRole>(app, &c.model, r.guard.clone());
         }
         (Some(GuardKind::OpenAi(c)), None) => {
-            let pool = dynaplan_llm::LlmPool::new((**c).clone())
-                .map_err(|e| RunError::Agent(e.to_string()))?;
-            let system_prompt = dynaplan_guard::llm::guard_system_prompt(
+            let prompt = dynaplan_guard::llm::guard_system_prompt(
                 app.world().resource::<PrimitiveRegistry>(),
             );
-            app.insert_resource(dynaplan_guard::GuardBackend::OpenAi(
-                dynaplan_guard::llm::GuardLlm {
-                    pool,
-                    model: c.model.clone(),
-                    system_prompt,
-                },
-            ));
+            live::<GuardRole>(app, c, prompt)?;
         }
         (Some(GuardKind::Plugin(spec)), _) => {
             Kinds::install(app, Role::Guard, spec).map_err(RunError::Agent)?;
@@ -282,61 +252,77 @@ fn guard_backend(app: &mut App, cfg: &RunConfig) -> Result<(), RunError> {
     Ok(())
 }
 
+/// Role `R` asks the chat model of `client` (a new pool), with `system_prompt`.
+fn live<R: LlmRole>(
+    app: &mut App,
+    client: &dynaplan_llm::ClientConfig,
+    system_prompt: String,
+) -> Result<(), RunError> {
+    let pool =
+        dynaplan_llm::LlmPool::new(client.clone()).map_err(|e| RunError::Agent(e.to_string()))?;
+    app.insert_resource(ChatModel::<R>::Live(LiveAgent::new(
+        pool,
+        client.model.clone(),
+        system_prompt,
+    )));
+    Ok(())
+}
+
+/// Role `R`'s replies come from a log (no request is sent).
+fn replayed<R: LlmRole>(app: &mut App, model: &str, replies: Arc<ReplyMap<R>>) {
+    app.insert_resource(ChatModel::<R>::Replay(Replies::new(model, replies)));
+}
+
+/// The model of role `R`'s live chat model, if it has one.
+fn live_model<R: LlmRole>(world: &World) -> Option<String> {
+    world
+        .get_resource::<ChatModel<R>>()
+        .and_then(|m| m.live())
+        .map(|l| l.model.clone())
+}
+
 /// The models the recorder names the live agents' exchanges by.
 fn agent_models(world: &World) -> dynaplan_record::AgentModels {
     dynaplan_record::AgentModels {
-        planner: world
-            .get_resource::<dynaplan_agents::openai::OpenAiBackend>()
-            .map(|b| b.model.clone()),
-        guard: world
-            .get_resource::<dynaplan_guard::GuardBackend>()
-            .and_then(|b| b.llm())
-            .map(|g| g.model.clone()),
-        red: world
-            .get_resource::<dynaplan_perturb::red::RedBackend>()
-            .and_then(|b| b.live())
-            .map(|r| r.model.clone()),
+        planner: live_model::<PlannerRole>(world),
+        guard: live_model::<GuardRole>(world),
+        red: live_model::<RedRole>(world),
     }
 }
 
 /// A chat-model pool of the run and the phase an episode waiting on it is in.
 #[derive(Clone)]
 pub struct AgentPool {
-    /// `planner`, `guard` or `perturber`.
+    /// `planner`, `guard` or `perturber` ([`LlmRole::NAME`]).
     pub role: &'static str,
     pub phase: Phase,
     pub pool: dynaplan_llm::LlmPool,
 }
 
-/// The chat-model pools of a run (handles on the backends' pools), by role.
+impl AgentPool {
+    /// Role `R`'s pool, if it asks a live chat model.
+    fn of<R: LlmRole>(world: &World) -> Option<Self> {
+        let live = world.get_resource::<ChatModel<R>>()?.live()?;
+        Some(Self {
+            role: R::NAME,
+            phase: R::WAITING,
+            pool: live.pool.clone(),
+        })
+    }
+}
+
+/// The chat-model pools of a run (handles on the roles' pools), by role: what the runner
+/// waits on when every live episode waits on a server.
 #[derive(Resource, Clone, Default)]
 pub struct AgentPools(pub Vec<AgentPool>);
 
 impl AgentPools {
     fn of(world: &World) -> Self {
-        let mut v = vec![];
-        let mut add = |role, phase, pool: &dynaplan_llm::LlmPool| {
-            v.push(AgentPool {
-                role,
-                phase,
-                pool: pool.clone(),
-            })
-        };
-        if let Some(b) = world.get_resource::<dynaplan_agents::openai::OpenAiBackend>() {
-            add("planner", Phase::Waiting, &b.pool);
-        }
-        if let Some(g) = world
-            .get_resource::<dynaplan_guard::GuardBackend>()
-            .and_then(|b| b.llm())
-        {
-            add("guard", Phase::Reviewing, &g.pool);
-        }
-        if let Some(r) = world
-            .get_resource::<dynaplan_perturb::red::RedBackend>()
-            .and_then(|b| b.live())
-        {
-            add("perturber", Phase::Perturbing, &r.pool);
-        }
-        Self(v)
+        let pools = [
+            AgentPool::of::<PlannerRole>(world),
+            AgentPool::of::<GuardRole>(world),
+            AgentPool::of::<RedRole>(world),
+        ];
+        Self(pools.into_iter().flatten().collect())
     }
 }

@@ -192,9 +192,9 @@ mod perturber_field {
 #[derive(Clone, Debug, Default)]
 pub struct RecordedReplies {
     /// By (episode, step reviewed).
-    pub guard: Arc<dynaplan_guard::llm::GuardReplies>,
+    pub guard: Arc<dynaplan_agents::role::ReplyMap<dynaplan_guard::llm::GuardRole>>,
     /// By (episode, step, level).
-    pub red: Arc<dynaplan_perturb::red::RedReplies>,
+    pub red: Arc<dynaplan_agents::role::ReplyMap<dynaplan_perturb::red::RedRole>>,
 }
 
 /// Split and regime of each combination (by combination index).

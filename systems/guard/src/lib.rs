@@ -19,7 +19,9 @@ pub mod systems;
 
 use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
+use dynaplan_agents::role::{ChatModel, LlmRolePlugin};
 use dynaplan_core::prelude::*;
+use dynaplan_core::trajectory::AgentCounts;
 use std::collections::{BTreeMap, VecDeque};
 
 /// Guard state of one episode (present = the episode is guarded).
@@ -40,91 +42,32 @@ pub struct Guarded {
     pub reviews: BTreeMap<&'static str, u32>,
     /// LLM backend: pending request and counters.
     pub(crate) pending: Option<(dynaplan_llm::Ticket, GuardReview, Option<Action>)>,
-    pub agent: AgentCountsLite,
-    /// LLM backend: every raw reply (or fault message) with the step it reviewed and whether
-    /// it came from the cache, in order
-    /// (recorded to the MCAP log for replay).
-    pub replies: Vec<(u32, String, bool)>,
+    pub agent: AgentCounts,
+    /// LLM backend: the replies (or fault messages) used since the last publishing, which the
+    /// MCAP log records for replay ([`dynaplan_agents::role`]).
+    pub outbox: Vec<dynaplan_core::exchange::AgentExchange>,
     /// The episode's oracle search memo (the runner shares one handle between the planner,
     /// this review and the perturbation recoverability check).
     pub search: dynaplan_agents::oracle::SearchCache,
 }
 
-/// Per-episode LLM guard counters.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct AgentCountsLite {
-    pub faults: u32,
-    pub unusable: u32,
-    pub cached: u32,
-}
-
-/// Which backend reviews proposals, with what it needs (the run's assembly sets it; the
-/// plugin starts with the built-in review).
-#[derive(Resource, Default)]
-pub enum GuardBackend {
-    #[default]
-    Builtin,
-    /// A chat model; the built-in review is its fallback.
-    OpenAi(llm::GuardLlm),
-    /// The chat model's recorded replies stand in for its server (replay).
-    Replay(llm::GuardReplay),
-}
-
-impl GuardBackend {
-    /// The live chat model, if it reviews.
-    pub fn llm(&self) -> Option<&llm::GuardLlm> {
-        match self {
-            Self::OpenAi(l) => Some(l),
-            _ => None,
-        }
-    }
-
-    /// Whether a chat model reviews (live or replayed).
-    pub fn is_chat_model(&self) -> bool {
-        !matches!(self, Self::Builtin)
-    }
-}
-
-/// Adds the review systems (after the planner contexts are saved).
+/// Adds the review systems (after the planner contexts are saved), and the chat-model guard's
+/// role ([`llm::GuardRole`]; none until the run's assembly sets its [`ChatModel`]).
 #[derive(Default)]
 pub struct GuardPlugin;
 
 impl Plugin for GuardPlugin {
     fn build(&self, app: &mut App) {
-        app.init_resource::<GuardBackend>()
+        app.add_plugins(LlmRolePlugin::<llm::GuardRole>::default())
             .add_systems(
                 Update,
                 (
                     systems::review_proposals,
-                    llm::collect_reviews.run_if(|b: Res<GuardBackend>| b.llm().is_some()),
+                    llm::collect_reviews.run_if(ChatModel::<llm::GuardRole>::is_live),
                 )
                     .chain()
                     .in_set(GuardSystems::Review),
-            )
-            .add_systems(
-                Update,
-                annotate_guard_counts
-                    .in_set(EvaluateSystems::Annotate)
-                    .ambiguous_with(EvaluateSystems::Annotate),
             );
-    }
-}
-
-/// The LLM guard's server counters of every guarded episode that just ended, into its
-/// trajectory (nothing for the built-in guard, which asks no server).
-pub fn annotate_guard_counts(
-    backend: Res<GuardBackend>,
-    mut ended: Query<(&mut Finished, &Guarded), Added<Finished>>,
-) {
-    if !backend.is_chat_model() {
-        return;
-    }
-    for (mut f, g) in &mut ended {
-        f.0.guard_agent = Some(dynaplan_core::trajectory::AgentCounts {
-            faults: g.agent.faults,
-            unusable: g.agent.unusable,
-            cached: g.agent.cached,
-        });
     }
 }
 

@@ -7,10 +7,13 @@ use crate::builtin::{Verdict, apply, why};
 use crate::{Guarded, is_observable_text};
 use bevy_ecs::prelude::*;
 use dynaplan_agents::oracle;
+use dynaplan_agents::role::{ChatModel, FAULT_PREFIX, ReplyMap, Role, outcome_text};
 use dynaplan_core::assets::When;
+use dynaplan_core::exchange::{AgentExchange, ExchangeRole};
 use dynaplan_core::prelude::*;
 use dynaplan_core::state::flags;
-use dynaplan_llm::{ChatOutcome, ChatRequest, LlmPool, Ticket};
+use dynaplan_core::trajectory::AgentCounts;
+use dynaplan_llm::{ChatOutcome, ChatRequest};
 use serde_json::{Value, json};
 
 /// The guard's system prompt (own text, to the paper's review contract), up to the primitive
@@ -39,12 +42,70 @@ pub fn guard_system_prompt(registry: &PrimitiveRegistry) -> String {
     )
 }
 
-/// Shared client for the LLM guard ([`crate::GuardBackend::OpenAi`]).
-pub struct GuardLlm {
-    pub pool: LlmPool,
-    pub model: String,
-    /// [`guard_system_prompt`] of the app's registry.
-    pub system_prompt: String,
+/// The chat-model guard as a chat-model role: its live model or the replies of a log, in
+/// [`ChatModel<GuardRole>`] (none: the built-in review decides alone).
+pub struct GuardRole;
+
+/// What a review request is made from.
+pub struct ReviewAsk<'a> {
+    pub es: &'a EpisodeStatic,
+    pub st: &'a SimState,
+    pub proposal: &'a Proposal,
+    pub history: &'a [StepRecord],
+    /// The built-in review of the proposal (its privileged facts go into the context).
+    pub builtin: &'a Verdict,
+}
+
+/// What a review reply is read against.
+pub struct ReviewRead<'a> {
+    pub es: &'a EpisodeStatic,
+    pub registry: &'a PrimitiveRegistry,
+    pub st: &'a SimState,
+    /// The built-in review the answer amends.
+    pub base: &'a GuardReview,
+    /// The proposal, if it is an action.
+    pub proposed: Option<&'a Action>,
+}
+
+impl Role for GuardRole {
+    const NAME: &'static str = "guard";
+    const WAITING: Phase = Phase::Reviewing;
+    /// (episode, the step reviewed).
+    type Key = (u64, u32);
+    /// (reply text, served from the cache).
+    type Recorded = (String, bool);
+    type State = Guarded;
+    type Ask<'a> = ReviewAsk<'a>;
+    type Context<'a> = ReviewRead<'a>;
+    /// The review and its replacement; None if the answer is unusable.
+    type Output = Option<(GuardReview, Option<Action>)>;
+
+    fn request(system_prompt: &str, ask: &ReviewAsk) -> ChatRequest {
+        let ctx = review_context(ask.es, ask.st, ask.proposal, ask.history, ask.builtin);
+        ChatRequest::new(
+            system_prompt.to_string(),
+            format!(
+                "Current review context JSON:\n{}",
+                serde_json::to_string(&ctx).expect("json")
+            ),
+        )
+    }
+
+    fn parse(text: &str, cx: &ReviewRead) -> Self::Output {
+        parse_review(cx.es, cx.registry, cx.st, text, cx.base, cx.proposed)
+    }
+
+    fn counts(state: &Guarded) -> &AgentCounts {
+        &state.agent
+    }
+
+    fn outbox(state: &mut Guarded) -> &mut Vec<AgentExchange> {
+        &mut state.outbox
+    }
+
+    fn slot(traj: &mut Trajectory) -> &mut Option<AgentCounts> {
+        &mut traj.guard_agent
+    }
 }
 
 fn object_digest(es: &EpisodeStatic, st: &SimState) -> Value {
@@ -130,26 +191,6 @@ pub fn review_context(
         "execution_history_full": full,
         "recent_changes": recent_changes,
     })
-}
-
-/// Submit a review request.
-pub fn submit(
-    llm: &GuardLlm,
-    es: &EpisodeStatic,
-    st: &SimState,
-    p: &Proposal,
-    history: &[StepRecord],
-    builtin: &Verdict,
-) -> Ticket {
-    let ctx = review_context(es, st, p, history, builtin);
-    let req = ChatRequest::new(
-        llm.system_prompt.clone(),
-        format!(
-            "Current review context JSON:\n{}",
-            serde_json::to_string(&ctx).expect("json")
-        ),
-    );
-    llm.pool.submit(req)
 }
 
 fn category_of(risk: &str, a: &Action) -> TriggerCategory {
@@ -250,30 +291,19 @@ pub fn parse_review(
 }
 
 /// Recorded guard replies (text, cached) by (episode, step reviewed).
-pub type GuardReplies = std::collections::BTreeMap<(u64, u32), (String, bool)>;
+pub type GuardReplies = ReplyMap<GuardRole>;
 
-/// Replay: recorded guard replies stand in for the server ([`crate::GuardBackend::Replay`]).
-#[derive(Clone)]
-pub struct GuardReplay {
-    pub model: String,
-    pub replies: std::sync::Arc<GuardReplies>,
-}
-
-/// The text a reply is recorded as (faults as the planner's fault message).
-pub fn outcome_text(outcome: &ChatOutcome) -> String {
-    match outcome {
-        ChatOutcome::Ok(r) => r.content.clone(),
-        ChatOutcome::Fault(f) => format!(
-            "{} {} attempt(s): {}",
-            dynaplan_agents::replay::FAULT_PREFIX,
-            f.attempts,
-            f.message
-        ),
-    }
+/// A model reply (live or recorded) to the review of step `step` of episode `episode`.
+pub struct GuardReply {
+    pub episode: u64,
+    pub step: u32,
+    /// The reply as recorded, or the fault text (starting with [`FAULT_PREFIX`]).
+    pub text: String,
+    pub cached: bool,
 }
 
 /// Conclude a review from a model reply (live or recorded): a usable answer is applied, a fault
-/// or an unusable one falls back to the built-in verdict; counted and logged for replay.
+/// or an unusable one falls back to the built-in verdict; counted and noted for the log.
 #[allow(clippy::too_many_arguments)]
 pub fn conclude(
     g: &mut Guarded,
@@ -283,9 +313,7 @@ pub fn conclude(
     registry: &PrimitiveRegistry,
     st: &SimState,
     model: &str,
-    step: u32,
-    text: String,
-    cached: bool,
+    reply: GuardReply,
     builtin: GuardReview,
     builtin_repl: Option<Action>,
 ) {
@@ -298,20 +326,39 @@ pub fn conclude(
         backend: format!("openai:{model}"),
         ..builtin.clone()
     };
+    let GuardReply {
+        episode,
+        step,
+        text,
+        cached,
+    } = reply;
     if cached {
         g.agent.cached += 1;
     }
-    let parsed = if text.starts_with(dynaplan_agents::replay::FAULT_PREFIX) {
+    let parsed = if text.starts_with(FAULT_PREFIX) {
         g.agent.faults += 1;
         None
     } else {
-        let p = parse_review(es, registry, st, &text, &base, proposed.as_ref());
+        let read = ReviewRead {
+            es,
+            registry,
+            st,
+            base: &base,
+            proposed: proposed.as_ref(),
+        };
+        let p = GuardRole::parse(&text, &read);
         if p.is_none() {
             g.agent.unusable += 1;
         }
         p
     };
-    g.replies.push((step, text, cached));
+    g.outbox.push(AgentExchange {
+        episode,
+        step,
+        role: ExchangeRole::Guard,
+        reply: text,
+        cached,
+    });
     let (review, repl, rationale) = match parsed {
         Some((r, a)) => {
             let rationale = a
@@ -339,7 +386,7 @@ pub fn conclude(
 #[allow(clippy::type_complexity)]
 pub fn collect_reviews(
     registry: Res<PrimitiveRegistry>,
-    backend: Res<crate::GuardBackend>,
+    model: Res<ChatModel<GuardRole>>,
     mut episodes: Query<(
         &mut Episode,
         &EpisodeData,
@@ -349,7 +396,7 @@ pub fn collect_reviews(
         &mut Guarded,
     )>,
 ) {
-    let Some(llm) = backend.llm() else { return };
+    let Some(llm) = model.live() else { return };
     for (mut ep, data, kernel, mut prop, mut rev, mut g) in &mut episodes {
         if ep.phase != Phase::Reviewing {
             continue;
@@ -362,7 +409,12 @@ pub fn collect_reviews(
             continue;
         };
         let (_, builtin, builtin_repl) = g.pending.take().expect("pending");
-        let cached = matches!(&outcome, ChatOutcome::Ok(r) if r.cached);
+        let reply = GuardReply {
+            episode: ep.index,
+            step: ep.step + 1,
+            text: outcome_text::<GuardRole>(&outcome),
+            cached: matches!(&outcome, ChatOutcome::Ok(r) if r.cached),
+        };
         conclude(
             &mut g,
             &mut prop,
@@ -371,9 +423,7 @@ pub fn collect_reviews(
             &registry,
             &kernel.0,
             &llm.model,
-            ep.step + 1,
-            outcome_text(&outcome),
-            cached,
+            reply,
             builtin,
             builtin_repl,
         );

@@ -1,10 +1,12 @@
 //! The guard's system: every fresh proposal of a guarded episode is reviewed by the built-in
 //! privileged backend ([`crate::builtin`]) or handed to the chat-model backend ([`crate::llm`]).
 
+use crate::Guarded;
 use crate::builtin::{ReviewInput, apply, review};
-use crate::{GuardBackend, Guarded};
+use crate::llm::{GuardReply, GuardRole, ReviewAsk};
 use bevy_ecs::prelude::*;
 use dynaplan_agents::context::PlannerContext;
+use dynaplan_agents::role::{ChatModel, FAULT_PREFIX};
 use dynaplan_core::episode::gather;
 use dynaplan_core::prelude::*;
 use rayon::prelude::*;
@@ -17,7 +19,7 @@ type ObjQuery<'w, 's> =
 #[allow(clippy::type_complexity)]
 pub fn review_proposals(
     registry: Res<PrimitiveRegistry>,
-    backend: Res<GuardBackend>,
+    model: Res<ChatModel<GuardRole>>,
     mut episodes: Query<(
         &mut Episode,
         &EpisodeData,
@@ -88,22 +90,21 @@ pub fn review_proposals(
         .collect();
     for ((ep, es, kernel, prop, rev, log, g, _), verdict) in work.iter_mut().zip(verdicts) {
         let k = &kernel.0;
-        if let GuardBackend::Replay(rp) = &*backend {
+        if let Some(rp) = model.replay() {
             // Replay: the recorded reply of this review, concluded at once.
             let step = ep.step + 1;
-            let (text, cached) = rp
-                .replies
-                .get(&(ep.index, step))
-                .cloned()
-                .unwrap_or_else(|| {
-                    (
-                        format!(
-                            "{} 0 attempt(s): not in the log",
-                            dynaplan_agents::replay::FAULT_PREFIX
-                        ),
-                        false,
-                    )
-                });
+            let (text, cached) = rp.get(&(ep.index, step)).cloned().unwrap_or_else(|| {
+                (
+                    format!("{FAULT_PREFIX} 0 attempt(s): not in the log"),
+                    false,
+                )
+            });
+            let reply = GuardReply {
+                episode: ep.index,
+                step,
+                text,
+                cached,
+            };
             crate::llm::conclude(
                 g,
                 prop,
@@ -112,17 +113,21 @@ pub fn review_proposals(
                 &registry,
                 k,
                 &rp.model,
-                step,
-                text,
-                cached,
+                reply,
                 verdict.review,
                 verdict.replacement,
             );
             continue;
         }
-        if let GuardBackend::OpenAi(llm) = &*backend {
-            let p = prop.0.as_ref().expect("filtered");
-            let ticket = crate::llm::submit(llm, es, k, p, &log.0, &verdict);
+        if let Some(llm) = model.live() {
+            let ask = ReviewAsk {
+                es,
+                st: k,
+                proposal: prop.0.as_ref().expect("filtered"),
+                history: &log.0,
+                builtin: &verdict,
+            };
+            let ticket = llm.submit(&ask);
             g.pending = Some((ticket, verdict.review, verdict.replacement));
             ep.phase = Phase::Reviewing;
             continue;

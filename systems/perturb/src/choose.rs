@@ -1,11 +1,13 @@
 //! The red agent's choice among the candidates (live, replayed or the sampler's fallback).
 
 use super::*;
+use dynaplan_agents::role::{ChatModel, LiveAgent, Replies, outcome_text};
+use dynaplan_core::exchange::{AgentExchange, ExchangeRole};
 
 /// Collect red-agent replies: the episode resumes where it stopped (execution slots before the
 /// step runs, environment slots before the next decision) and the slot's system uses the reply.
 pub fn collect_red(
-    backend: Res<red::RedBackend>,
+    backend: Res<ChatModel<red::RedRole>>,
     mut episodes: Query<(&mut Episode, &mut PerturbPlan)>,
 ) {
     let Some(red) = backend.live() else { return };
@@ -44,8 +46,8 @@ pub(crate) enum Decision {
 /// Red-agent backends of the world: live, or replayed from a log.
 #[derive(Clone, Copy)]
 pub(crate) struct RedBackends<'a> {
-    pub(crate) live: Option<&'a red::RedAgent>,
-    pub(crate) replay: Option<&'a red::RedReplay>,
+    pub(crate) live: Option<&'a LiveAgent<red::RedRole>>,
+    pub(crate) replay: Option<&'a Replies<red::RedRole>>,
 }
 
 impl RedBackends<'_> {
@@ -75,9 +77,10 @@ pub(crate) fn red_decision(
     let none_allowed = plan.strict_slots;
     let decide = |plan: &mut PerturbPlan, text: String, cached: bool| {
         let choice = red::resolve(&text, cached, options, none_allowed, &mut plan.red_counts);
-        plan.red_log.push(red::RedExchange {
+        plan.red_outbox.push(AgentExchange {
+            episode,
             step,
-            level,
+            role: ExchangeRole::Perturber { level },
             reply: text,
             cached,
         });
@@ -88,7 +91,7 @@ pub(crate) fn red_decision(
         }
     };
     if let Some(rp) = red.replay {
-        return match rp.replies.get(&red::reply_key(episode, step, level)) {
+        return match rp.get(&red::reply_key(episode, step, level)) {
             Some((text, cached)) => decide(plan, text.clone(), *cached),
             None => Decision::Sample,
         };
@@ -99,7 +102,7 @@ pub(crate) fn red_decision(
     match plan.red_reply.take() {
         Some((s, l, outcome)) if s == step && l == level => {
             let cached = matches!(&outcome, dynaplan_llm::ChatOutcome::Ok(r) if r.cached);
-            decide(plan, red::outcome_text(&outcome), cached)
+            decide(plan, outcome_text::<red::RedRole>(&outcome), cached)
         }
         _ => {
             let ctx = red::red_context(es, level, options, history, action, none_allowed);

@@ -11,7 +11,7 @@
 //! Every type is a [`Perturbation`] registered through [`RegisterPerturbation`], the same public
 //! API a plugin uses (see `plugins/knock`). Which type acts when is decided by the budgeted
 //! sampler ([`PerturbPlan`], configured by [`PerturbConfig`], SPEC §4), deterministic from the
-//! episode's seed, or, with a red agent ([`red::RedBackend`]), by a chat model choosing from the menu
+//! episode's seed, or, with a red agent ([`red::RedRole`]), by a chat model choosing from the menu
 //! of applicable candidates at each slot (the sampler is its fallback). A world change is kept
 //! only if the privileged oracle can still solve the task from the perturbed state
 //! (recoverable); otherwise the next candidate is tried.
@@ -29,6 +29,7 @@ pub mod red;
 use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
 use dynaplan_agents::oracle;
+use dynaplan_agents::role::{ChatModel, LlmRolePlugin};
 use dynaplan_core::episode::{gather, scatter};
 use dynaplan_core::prelude::*;
 use dynaplan_core::rng::{Rng, stream};
@@ -205,8 +206,9 @@ pub struct PerturbPlan {
     pub red_pending: Option<red::RedPending>,
     pub red_reply: Option<(u32, PerturbLevel, dynaplan_llm::ChatOutcome)>,
     pub red_counts: AgentCounts,
-    /// Every reply used, in order (recorded to the MCAP log for replay).
-    pub red_log: Vec<red::RedExchange>,
+    /// The replies used since the last publishing, which the MCAP log records for replay
+    /// ([`dynaplan_agents::role`]).
+    pub red_outbox: Vec<dynaplan_core::exchange::AgentExchange>,
     /// The episode's oracle search memo (the runner shares one handle between the planner,
     /// the guard and this recoverability check; see [`oracle::SearchCache`]).
     pub search: oracle::SearchCache,
@@ -279,7 +281,7 @@ impl PerturbPlan {
             red_pending: None,
             red_reply: None,
             red_counts: AgentCounts::default(),
-            red_log: vec![],
+            red_outbox: vec![],
             search: oracle::SearchCache::default(),
         }
     }
@@ -318,7 +320,7 @@ pub struct PerturbPlugin;
 impl Plugin for PerturbPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<PerturbConfig>()
-            .init_resource::<red::RedBackend>()
+            .add_plugins(LlmRolePlugin::<red::RedRole>::default())
             .register_perturbation(builtin::ObjectRelocation)
             .register_perturbation(builtin::OpenStateFlip)
             .register_perturbation(builtin::ToggleStateFlip)
@@ -328,7 +330,7 @@ impl Plugin for PerturbPlugin {
             .add_systems(
                 Update,
                 (
-                    collect_red.run_if(|b: Res<red::RedBackend>| b.live().is_some()),
+                    collect_red.run_if(ChatModel::<red::RedRole>::is_live),
                     perturb_execution,
                 )
                     .chain()
@@ -337,11 +339,7 @@ impl Plugin for PerturbPlugin {
             .add_systems(Update, perturb_world.in_set(EpisodeSystems::PerturbWorld))
             .add_systems(
                 Update,
-                (
-                    // Red-agent counters exist when a red agent chooses, live or replayed.
-                    annotate_red_counts.run_if(|b: Res<red::RedBackend>| b.is_red_agent()),
-                    annotate_slots,
-                )
+                annotate_slots
                     .in_set(EvaluateSystems::Annotate)
                     .ambiguous_with(EvaluateSystems::Annotate),
             );
@@ -352,13 +350,5 @@ impl Plugin for PerturbPlugin {
 pub fn annotate_slots(mut ended: Query<(&mut Finished, &PerturbPlan), Added<Finished>>) {
     for (mut f, p) in &mut ended {
         f.0.perturb_slots = Some(p.slots);
-    }
-}
-
-/// The red agent's server counters of every episode that just ended, into its trajectory
-/// (only when a red agent chooses perturbations, live or replayed).
-pub fn annotate_red_counts(mut ended: Query<(&mut Finished, &PerturbPlan), Added<Finished>>) {
-    for (mut f, p) in &mut ended {
-        f.0.red_agent = Some(p.red_counts.clone());
     }
 }

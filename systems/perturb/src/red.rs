@@ -10,76 +10,75 @@
 //! check of its last step and its recording wait, so trajectories do not depend on the
 //! server's latency and a replay (which never waits) reproduces them.
 
-use crate::{Params, Perturbation};
-use bevy_ecs::prelude::*;
+use crate::{Params, PerturbPlan, Perturbation};
+use dynaplan_agents::role::{ReplyMap, Role};
+use dynaplan_core::exchange::AgentExchange;
 use dynaplan_core::prelude::*;
 use dynaplan_core::trajectory::AgentCounts;
-use dynaplan_llm::{ChatOutcome, ChatRequest, LlmPool, Ticket};
-use serde::{Deserialize, Serialize};
+use dynaplan_llm::{ChatRequest, Ticket};
 use serde_json::{Value, json};
-use std::collections::BTreeMap;
 use std::sync::Arc;
 
-/// Prefix of the text recorded for a transport fault (the planner's convention).
-pub use dynaplan_agents::replay::FAULT_PREFIX;
-
-/// One red-agent reply of an episode, as recorded (MCAP topic `/ep/N/red`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RedExchange {
-    /// The slot's step (see [`RedPending::step`]).
-    pub step: u32,
-    pub level: PerturbLevel,
-    /// Raw reply text, or the fault message (starting with [`FAULT_PREFIX`]).
-    pub reply: String,
-    /// Served from the response cache.
-    pub cached: bool,
-}
+/// Prefix of the text recorded for a transport fault (every chat-model role's).
+pub use dynaplan_agents::role::FAULT_PREFIX;
 
 /// Recorded replies (text, cached) by (episode, slot step, execution level?).
-pub type RedReplies = BTreeMap<(u64, u32, bool), (String, bool)>;
+pub type RedReplies = ReplyMap<RedRole>;
 
 /// Parameter sets shown (and accepted) per type on the menu.
 pub const MENU_MAX: usize = 16;
 
-/// Who chooses at the budget's slots: the seeded sampler alone, or a red agent (live or
-/// replayed) with the sampler as its fallback. The plugin starts with the sampler; the run's
-/// assembly sets the red agent.
-#[derive(Resource, Default)]
-pub enum RedBackend {
-    #[default]
-    Sampler,
-    Live(RedAgent),
-    Replay(RedReplay),
+/// The red agent as a chat-model role: who chooses at the budget's slots besides the seeded
+/// sampler, in [`ChatModel<RedRole>`](dynaplan_agents::role::ChatModel) (none: the sampler alone; live or replayed: the red agent,
+/// with the sampler as its fallback). The plugin starts with the sampler; the run's assembly
+/// sets the red agent.
+pub struct RedRole;
+
+/// The menu a red-agent reply is read against.
+pub struct RedMenu<'a> {
+    pub options: &'a [(Arc<dyn Perturbation>, Vec<Params>)],
+    pub none_allowed: bool,
 }
 
-impl RedBackend {
-    /// The live red agent, if it chooses.
-    pub fn live(&self) -> Option<&RedAgent> {
-        match self {
-            Self::Live(r) => Some(r),
-            _ => None,
-        }
+impl Role for RedRole {
+    const NAME: &'static str = "perturber";
+    const WAITING: Phase = Phase::Perturbing;
+    /// (episode, slot step, execution level?), see [`reply_key`].
+    type Key = (u64, u32, bool);
+    /// (reply text, served from the cache).
+    type Recorded = (String, bool);
+    type State = PerturbPlan;
+    /// The slot's context ([`red_context`]).
+    type Ask<'a> = Value;
+    type Context<'a> = RedMenu<'a>;
+    /// The choice, or why the answer cannot be used.
+    type Output = Result<RedChoice, String>;
+
+    fn request(system_prompt: &str, ctx: &Value) -> ChatRequest {
+        ChatRequest::new(
+            system_prompt.to_string(),
+            format!(
+                "Current disturbance slot JSON:\n{}",
+                serde_json::to_string(ctx).expect("json")
+            ),
+        )
     }
 
-    /// The recorded replies, if they choose (replay).
-    pub fn replay(&self) -> Option<&RedReplay> {
-        match self {
-            Self::Replay(r) => Some(r),
-            _ => None,
-        }
+    fn parse(text: &str, menu: &RedMenu) -> Self::Output {
+        parse_choice(text, menu.options, menu.none_allowed)
     }
 
-    /// Whether a red agent chooses (live or replayed).
-    pub fn is_red_agent(&self) -> bool {
-        !matches!(self, Self::Sampler)
+    fn counts(plan: &PerturbPlan) -> &AgentCounts {
+        &plan.red_counts
     }
-}
 
-/// Replay: recorded red-agent replies stand in for the server (no request is sent).
-#[derive(Clone)]
-pub struct RedReplay {
-    pub model: String,
-    pub replies: Arc<RedReplies>,
+    fn outbox(plan: &mut PerturbPlan) -> &mut Vec<AgentExchange> {
+        &mut plan.red_outbox
+    }
+
+    fn slot(traj: &mut Trajectory) -> &mut Option<AgentCounts> {
+        &mut traj.red_agent
+    }
 }
 
 /// The key of a slot in [`RedReplies`].
@@ -96,12 +95,6 @@ Answer with one JSON object and nothing else:
 {"noise_type": "<a type from the menu, or none>", "applied_stage": "before"|"during"|"after"|"none", "params": {<one parameter set copied from that type's menu entry>}}
 
 Prefer disturbances that touch what the robot needs next or has just achieved. Answer "none" only if the menu says none is allowed."#;
-
-/// Shared client of the red agent ([`RedBackend::Live`]).
-pub struct RedAgent {
-    pub pool: LlmPool,
-    pub model: String,
-}
 
 /// A request in flight for one slot.
 #[derive(Clone, Debug)]
@@ -170,16 +163,14 @@ pub fn red_context(
 }
 
 /// Submit the request of one slot (its context from [`red_context`]).
-pub fn submit(red: &RedAgent, ctx: &Value, step: u32, level: PerturbLevel) -> RedPending {
-    let req = ChatRequest::new(
-        RED_SYSTEM_PROMPT,
-        format!(
-            "Current disturbance slot JSON:\n{}",
-            serde_json::to_string(ctx).expect("json")
-        ),
-    );
+pub fn submit(
+    red: &dynaplan_agents::role::LiveAgent<RedRole>,
+    ctx: &Value,
+    step: u32,
+    level: PerturbLevel,
+) -> RedPending {
     RedPending {
-        ticket: red.pool.submit(req),
+        ticket: red.submit(ctx),
         step,
         level,
     }
@@ -251,14 +242,6 @@ pub fn parse_choice(
     })
 }
 
-/// The text a reply is recorded as.
-pub fn outcome_text(outcome: &ChatOutcome) -> String {
-    match outcome {
-        ChatOutcome::Ok(r) => r.content.clone(),
-        ChatOutcome::Fault(f) => format!("{FAULT_PREFIX} {} attempt(s): {}", f.attempts, f.message),
-    }
-}
-
 /// The choice a (live or recorded) reply makes, counted: faults and unusable answers fall back
 /// to the sampler.
 pub fn resolve(
@@ -275,7 +258,13 @@ pub fn resolve(
         counts.faults += 1;
         return RedChoice::Fallback;
     }
-    match parse_choice(text, options, none_allowed) {
+    match RedRole::parse(
+        text,
+        &RedMenu {
+            options,
+            none_allowed,
+        },
+    ) {
         Ok(c) => c,
         Err(_) => {
             counts.unusable += 1;

@@ -14,7 +14,7 @@ pub struct PerturbRun<'w> {
     registry: Res<'w, PrimitiveRegistry>,
     types: Res<'w, PerturbationRegistry>,
     cfg: Res<'w, PerturbConfig>,
-    red: Res<'w, red::RedBackend>,
+    red: Res<'w, ChatModel<red::RedRole>>,
 }
 
 /// Execution-level perturbations of the proposal about to execute.

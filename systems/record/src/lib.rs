@@ -44,12 +44,11 @@ pub use writer::{CHUNK_SIZE, FORMAT_METADATA, FORMAT_VERSION, RUN_METADATA};
 
 use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
-use dynaplan_agents::context::ContextLog;
-use dynaplan_agents::openai::OpenAiPlanner;
 use dynaplan_core::episode::{
     Episode, EpisodeData, EpisodeMembers, InitialState, ObjectInfo, RobotLink, StepRecord,
     WorldPose, link_pose,
 };
+use dynaplan_core::exchange::{AgentExchange, ContextLog, ExchangeRole};
 use dynaplan_core::geom::{Pose, Vec3};
 use dynaplan_core::primitive::Status;
 use dynaplan_core::state::{FREEZE_C, HOT_C, ObjectState, RobotState, flags};
@@ -140,6 +139,7 @@ impl Plugin for RecordPlugin {
         // Read from the schedule's Evaluate stage; registered here too so that an app with
         // the recorder but without the core plugin (the record tests) builds.
         app.add_message::<EpisodeFinished>()
+            .add_message::<AgentExchange>()
             .insert_resource(Recorder(Mutex::new(state)))
             .init_resource::<AgentModels>()
             .add_systems(
@@ -188,9 +188,9 @@ struct Cursor {
     started: bool,
     steps: usize,
     contexts: usize,
-    replies: usize,
-    red: usize,
-    guard_replies: usize,
+    /// The agents' exchanges not written yet (an episode paused for a red agent writes them
+    /// when it resumes).
+    exchanges: Vec<AgentExchange>,
 }
 
 struct RecorderState {

@@ -3,11 +3,13 @@
 use super::*;
 
 /// The recording system (in [`EpisodeSystems::Record`], after Evaluate amended the tick's step
-/// records): for every live episode, write what appeared since the last tick.
+/// records): for every live episode, write what appeared since the last tick (the contexts of
+/// its [`ContextLog`], the agents' exchanges of the [`AgentExchange`] messages, its new steps).
 #[allow(clippy::type_complexity)]
 pub fn record_episodes(
     mut rec: ResMut<Recorder>,
     models: Res<AgentModels>,
+    mut exchanges: MessageReader<AgentExchange>,
     episodes: Query<(
         &Episode,
         &dynaplan_core::episode::StepLog,
@@ -16,29 +18,26 @@ pub fn record_episodes(
         &RobotState,
         Option<&EpisodeData>,
         Option<&ContextLog>,
-        Option<&OpenAiPlanner>,
-        (
-            Option<&dynaplan_perturb::PerturbPlan>,
-            Option<&dynaplan_guard::Guarded>,
-        ),
     )>,
     objects: Query<(&ObjectInfo, &WorldPose, &ObjectState)>,
     links: Query<(&RobotLink, &WorldPose)>,
 ) {
-    let named = |m: &Option<String>, p: &str| m.as_ref().map_or(p.into(), |m| format!("{p}:{m}"));
-    let (red_name, guard_name) = (named(&models.red, "red"), named(&models.guard, "openai"));
+    let names = AgentNames::of(&models);
     let st = rec.state();
     if st.writer.is_none() {
         return;
     }
-    let planner_name = models
-        .planner
-        .as_ref()
-        .map(|m| format!("openai:{m}"))
-        .unwrap_or_else(|| "openai".into());
+    // Kept by episode until the episode's messages of this tick are written.
+    for x in exchanges.read() {
+        st.episodes
+            .entry(x.episode)
+            .or_default()
+            .exchanges
+            .push(x.clone());
+    }
     let mut live: Vec<_> = episodes.iter().collect();
     live.sort_by_key(|e| e.0.index);
-    for (ep, log, members, init, robot, data, clog, oa, (pplan, guarded)) in live {
+    for (ep, log, members, init, robot, data, clog) in live {
         if st.refuse_carried(ep.index) {
             return;
         }
@@ -49,7 +48,6 @@ pub fn record_episodes(
         let members = members.map(|m| m.entities()).unwrap_or(&[]);
         let mut cur = st.episodes.get(&ep.index).cloned().unwrap_or_default();
         let index = ep.index;
-        let prefix = episode_prefix(index);
         st.with_writer(|w| {
             if !cur.started {
                 write_start(w, ep, init, data, members, &objects, &links)?;
@@ -61,63 +59,7 @@ pub fn record_episodes(
                     cur.contexts += 1;
                 }
             }
-            if let Some(oa) = oa {
-                for (s, reply) in oa.replies.iter().skip(cur.replies) {
-                    let request = oa.requests.iter().find(|(rs, _)| rs == s).map(|(_, r)| r);
-                    let step = s + 1;
-                    w.write(
-                        &format!("{prefix}/{}", topic::AGENT),
-                        SchemaKind::AgentExchange,
-                        Some(index),
-                        decision_time(step),
-                        &AgentMsg {
-                            episode: index,
-                            step,
-                            planner: &planner_name,
-                            request,
-                            reply,
-                        },
-                    )?;
-                    cur.replies += 1;
-                }
-            }
-            if let Some(p) = pplan {
-                for x in p.red_log.iter().skip(cur.red) {
-                    w.write(
-                        &format!("{prefix}/{}", topic::RED),
-                        SchemaKind::RedExchange,
-                        Some(index),
-                        decision_time(x.step),
-                        &RedMsg {
-                            episode: index,
-                            step: x.step,
-                            level: x.level,
-                            agent: &red_name,
-                            reply: &x.reply,
-                            cached: x.cached,
-                        },
-                    )?;
-                    cur.red += 1;
-                }
-            }
-            if let Some(g) = guarded {
-                for (step, reply, cached) in g.replies.iter().skip(cur.guard_replies) {
-                    w.write(
-                        &format!("{prefix}/{}", topic::GUARD_AGENT),
-                        SchemaKind::GuardExchange,
-                        Some(index),
-                        decision_time(*step),
-                        &GuardAgentMsg {
-                            episode: index,
-                            step: *step,
-                            agent: &guard_name,
-                            reply,
-                            cached: *cached,
-                        },
-                    )?;
-                    cur.guard_replies += 1;
-                }
-            }
+            write_exchanges(w, index, &std::mem::take(&mut cur.exchanges), &names)?;
             let new = &log.0[cur.steps.min(log.0.len())..];
             for r in new {
                 write_step(w, index, r)?;
@@ -131,6 +73,89 @@ pub fn record_episodes(
         });
         st.episodes.insert(index, cur);
     }
+}
+
+/// The names the log gives the agents' exchanges (`openai:<model>`, `red:<model>`).
+struct AgentNames {
+    planner: String,
+    guard: String,
+    red: String,
+}
+
+impl AgentNames {
+    fn of(models: &AgentModels) -> Self {
+        let named =
+            |m: &Option<String>, p: &str| m.as_ref().map_or(p.into(), |m| format!("{p}:{m}"));
+        Self {
+            planner: named(&models.planner, "openai"),
+            guard: named(&models.guard, "openai"),
+            red: named(&models.red, "red"),
+        }
+    }
+}
+
+/// An episode's new exchanges: the planner's, then the red agent's, then the guard's, each in
+/// the order they were used.
+fn write_exchanges(
+    w: &mut LogWriter,
+    index: u64,
+    exchanges: &[AgentExchange],
+    names: &AgentNames,
+) -> Result<(), RecordError> {
+    let prefix = episode_prefix(index);
+    for x in exchanges {
+        if let ExchangeRole::Planner { request } = &x.role {
+            w.write(
+                &format!("{prefix}/{}", topic::AGENT),
+                SchemaKind::AgentExchange,
+                Some(index),
+                decision_time(x.step),
+                &AgentMsg {
+                    episode: index,
+                    step: x.step,
+                    planner: &names.planner,
+                    request: request.as_ref(),
+                    reply: &x.reply,
+                },
+            )?;
+        }
+    }
+    for x in exchanges {
+        if let ExchangeRole::Perturber { level } = x.role {
+            w.write(
+                &format!("{prefix}/{}", topic::RED),
+                SchemaKind::RedExchange,
+                Some(index),
+                decision_time(x.step),
+                &RedMsg {
+                    episode: index,
+                    step: x.step,
+                    level,
+                    agent: &names.red,
+                    reply: &x.reply,
+                    cached: x.cached,
+                },
+            )?;
+        }
+    }
+    for x in exchanges {
+        if x.role == ExchangeRole::Guard {
+            w.write(
+                &format!("{prefix}/{}", topic::GUARD_AGENT),
+                SchemaKind::GuardExchange,
+                Some(index),
+                decision_time(x.step),
+                &GuardAgentMsg {
+                    episode: index,
+                    step: x.step,
+                    agent: &names.guard,
+                    reply: &x.reply,
+                    cached: x.cached,
+                },
+            )?;
+        }
+    }
+    Ok(())
 }
 
 pub(crate) fn write_start(
@@ -256,7 +281,7 @@ pub(crate) fn current_bodies<'a>(
 pub(crate) fn write_context(
     w: &mut LogWriter,
     index: u64,
-    c: &dynaplan_agents::context::SavedContext,
+    c: &dynaplan_core::exchange::SavedContext,
 ) -> Result<(), RecordError> {
     let prefix = episode_prefix(index);
     let t = decision_time(c.step);

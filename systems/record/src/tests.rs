@@ -2,8 +2,8 @@
 
 use super::*;
 use bevy_app::App;
-use dynaplan_agents::context::SavedContext;
 use dynaplan_core::episode::{InEpisode, Phase, StepLog};
+use dynaplan_core::exchange::SavedContext;
 use dynaplan_core::kb::Abilities;
 use dynaplan_core::primitive::Reason;
 use dynaplan_core::state::{ObjDyn, SimState};
@@ -13,6 +13,10 @@ use dynaplan_core::trajectory::{
 use std::sync::Arc;
 
 const PNG: &[u8] = b"\x89PNG\r\n\x1a\nnot really an image";
+
+/// An episode whose planner asks a chat model (its exchanges are published each step).
+#[derive(Component)]
+struct AsksModel;
 
 fn app(path: &Path) -> App {
     let mut app = App::new();
@@ -68,7 +72,7 @@ fn spawn(world: &mut World, index: u64, openai: bool) -> Entity {
         ContextLog::default(),
     ));
     if openai {
-        e.insert(OpenAiPlanner::default());
+        e.insert(AsksModel);
     }
     let ep = e.id();
     let objs = [
@@ -149,13 +153,17 @@ fn step(world: &mut World, ep: Entity, guard: bool, perturb: bool) {
             semantic_map: Some([PNG, &[n as u8, 1]].concat()),
             egocentric: (n % 2 == 1).then(|| [PNG, &[n as u8, 2]].concat()),
         });
-    if let Some(mut oa) = world.get_mut::<OpenAiPlanner>(ep) {
-        oa.requests.push((
-            n - 1,
-            serde_json::json!({"model": "m", "system": "sys", "user": format!("ctx {n}"), "images": []}),
-        ));
-        oa.replies
-            .push((n - 1, format!("{{\"primitive\": \"WAIT\", \"n\": {n}}}")));
+    if world.get::<AsksModel>(ep).is_some() {
+        let request = serde_json::json!({"model": "m", "system": "sys", "user": format!("ctx {n}"), "images": []});
+        world.write_message(AgentExchange {
+            episode: index,
+            step: n,
+            role: ExchangeRole::Planner {
+                request: Some(request),
+            },
+            reply: format!("{{\"primitive\": \"WAIT\", \"n\": {n}}}"),
+            cached: false,
+        });
     }
     let failed = n == 2;
     world.get_mut::<StepLog>(ep).unwrap().0.push(StepRecord {
