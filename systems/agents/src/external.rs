@@ -54,7 +54,7 @@ pub fn recorded_text(answer: &Answer) -> String {
 /// Propose from the answers of the episodes that have one; the others wait.
 #[allow(clippy::type_complexity)]
 pub fn decide_external(
-    answers: Option<ResMut<ExternalAnswers>>,
+    mut answers: ResMut<ExternalAnswers>,
     mut episodes: Query<
         (
             Entity,
@@ -67,7 +67,6 @@ pub fn decide_external(
         With<ExternalPlanner>,
     >,
 ) {
-    let Some(mut answers) = answers else { return };
     for (e, mut ep, data, ctx, mut prop, mut oa) in &mut episodes {
         let ready = match ep.phase {
             Phase::NeedsDecision => ctx.step == Some(ep.step),

@@ -41,6 +41,7 @@ pub struct AgentsPlugin;
 impl Plugin for AgentsPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<context::MemoryConfig>()
+            .init_resource::<external::ExternalAnswers>()
             .add_plugins(role::LlmRolePlugin::<openai::PlannerRole>::default())
             .add_systems(
                 Update,
