@@ -14,8 +14,8 @@
 //! - one publisher ([`publish_exchanges`]): the exchanges become [`AgentExchange`] messages,
 //!   which the recorder reads.
 //!
-//! The run's assembly puts the backend in ([`ChatModel::live`], [`ChatModel::replay`]) and waits
-//! on the pools of the live ones ([`LiveAgent::pool`]).
+//! The run's assembly inserts each role's backend ([`ChatModel::Live`], [`ChatModel::Replay`])
+//! and waits on the pools of the live ones ([`LiveAgent::pool`]).
 
 use bevy_app::{App, Plugin, Update};
 use bevy_ecs::component::Mutable;
@@ -137,6 +137,8 @@ pub enum ChatModel<R: Role> {
     Replay(Replies<R>),
 }
 
+// Not derived: the derive would ask every role type to be `Default`.
+#[allow(clippy::derivable_impls)]
 impl<R: Role> Default for ChatModel<R> {
     fn default() -> Self {
         Self::None
@@ -228,10 +230,11 @@ pub fn publish_exchanges<R: Role>(
     mut out: MessageWriter<AgentExchange>,
 ) {
     for mut s in &mut episodes {
-        let outbox = R::outbox(&mut s);
-        if !outbox.is_empty() {
-            out.write_batch(std::mem::take(outbox));
+        // Looked at without marking the component changed; taken only when there is something.
+        if R::outbox(s.bypass_change_detection()).is_empty() {
+            continue;
         }
+        out.write_batch(std::mem::take(R::outbox(&mut s)));
     }
 }
 
@@ -281,7 +284,7 @@ mod tests {
             step,
             role: ExchangeRole::Guard,
             reply: format!("reply {episode}/{step}"),
-            cached: step % 2 == 0,
+            cached: step.is_multiple_of(2),
         }
     }
 
