@@ -9,7 +9,7 @@
 //! as `{"primitive": "GRASP(apple.n.01_1)"}`). What cannot be read is an invalid step with its
 //! reason, never an error; a fault of the agent itself (it raised, it returned no answer) is a
 //! PARSE_ERROR step counted in the episode's `agent.faults`. The answer texts are kept in the
-//! episode's [`OpenAiPlanner::replies`], so a recorded run replays from its log.
+//! episode's [`OpenAiPlanner`] exchanges and recorded, so a recorded run replays from its log.
 
 use crate::context::PlannerContext;
 use crate::openai::{OpenAiPlanner, parse_reply};
@@ -54,7 +54,7 @@ pub fn recorded_text(answer: &Answer) -> String {
 /// Propose from the answers of the episodes that have one; the others wait.
 #[allow(clippy::type_complexity)]
 pub fn decide_external(
-    answers: Option<ResMut<ExternalAnswers>>,
+    mut answers: ResMut<ExternalAnswers>,
     mut episodes: Query<
         (
             Entity,
@@ -67,7 +67,6 @@ pub fn decide_external(
         With<ExternalPlanner>,
     >,
 ) {
-    let Some(mut answers) = answers else { return };
     for (e, mut ep, data, ctx, mut prop, mut oa) in &mut episodes {
         let ready = match ep.phase {
             Phase::NeedsDecision => ctx.step == Some(ep.step),
@@ -86,10 +85,10 @@ pub fn decide_external(
         };
         answers.waiting.retain(|w| *w != e);
         let text = recorded_text(&answer);
-        oa.replies.push((ep.step, text.clone()));
+        oa.used(ep.index, ep.step, text.clone(), false);
         let p = match answer {
             Answer::Fault(_) => {
-                oa.faults += 1;
+                oa.counts.faults += 1;
                 Proposal {
                     action: Err((Reason::ParseError, text)),
                     rationale: String::new(),
@@ -100,7 +99,7 @@ pub fn decide_external(
             Answer::Text(_) => {
                 let p = parse_reply(&data.0, &text);
                 if p.action.is_err() {
-                    oa.unusable += 1;
+                    oa.counts.unusable += 1;
                 }
                 p
             }
