@@ -130,6 +130,16 @@ impl SimState {
             && crate::geom::next_to(&self.geom(es, a), &self.geom(es, b))
     }
 
+    /// Whether `o`'s state meets every source, applier or remover condition the engine
+    /// checks (`toggled_on`, `open`; others hold), as the primitives read them.
+    pub fn meets(&self, o: ObjId, conds: &[crate::kb::Condition]) -> bool {
+        conds.iter().all(|c| match c.state.as_str() {
+            "toggled_on" => self.st(o).has(flags::TOGGLED_ON) == (c.arg == "true"),
+            "open" => self.st(o).has(flags::OPEN) == (c.arg == "true"),
+            _ => true,
+        })
+    }
+
     pub fn under(&self, es: &EpisodeStatic, a: ObjId, b: ObjId) -> bool {
         a != b && crate::geom::under(&self.geom(es, a), &self.geom(es, b))
     }

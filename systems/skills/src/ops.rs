@@ -122,7 +122,7 @@ pub fn producing(ex: &Exec<'_>, src: ObjId, substance: &str) -> bool {
         .abilities
         .particle_source
         .get(substance)
-        .is_some_and(|conds| conditions_hold(ex, src, conds))
+        .is_some_and(|conds| ex.st.meets(src, conds))
 }
 
 /// Whether a particle applier (an atomizer, a shaker) currently applies `substance`: all its
@@ -133,16 +133,7 @@ pub fn applying(ex: &Exec<'_>, applier: ObjId, substance: &str) -> bool {
         .abilities
         .particle_applier
         .get(substance)
-        .is_some_and(|conds| conditions_hold(ex, applier, conds))
-}
-
-/// Whether `o`'s state meets every condition (`toggled_on`, `open`; others hold).
-fn conditions_hold(ex: &Exec<'_>, o: ObjId, conds: &[dynaplan_core::kb::Condition]) -> bool {
-    conds.iter().all(|c| match c.state.as_str() {
-        "toggled_on" => ex.st.st(o).has(flags::TOGGLED_ON) == (c.arg == "true"),
-        "open" => ex.st.st(o).has(flags::OPEN) == (c.arg == "true"),
-        _ => true,
-    })
+        .is_some_and(|conds| ex.st.meets(applier, conds))
 }
 
 /// Substance index by synset.

@@ -323,13 +323,15 @@ fn anywhere(st: &SimState, x: u8) -> bool {
     })
 }
 
-/// The cost of making an unmet `pred(args)` hold through a transition, when it asks for a
-/// substance no object has yet (or an object still to come) and a transition of the episode
-/// makes it, or through an applier, for a surface to be covered with what only an applier
-/// gives; None otherwise (the caller's usual estimate applies). `args` are problem object
-/// indices.
+/// The cost of making an unmet literal hold (`want`: `pred(args)`, else its negation) where
+/// the usual flat estimate has no gradient: through a transition, when it asks for a substance
+/// no object has yet (or an object still to come) and a transition of the episode makes it;
+/// through an applier, for a surface to be covered with what only an applier gives; and, for
+/// `(not (covered x s))`, through the tool that can remove `s` and what readies it. None
+/// otherwise (the caller's usual estimate applies). `args` are problem object indices.
 pub(super) fn literal(
     pred: &str,
+    want: bool,
     args: &[usize],
     es: &EpisodeStatic,
     st: &SimState,
@@ -339,6 +341,12 @@ pub(super) fn literal(
         Some(Binding::Substance(s)) => Some(*s),
         _ => None,
     };
+    if !want {
+        return match (pred, bind(0), sub(1)) {
+            ("covered", Some(Binding::Obj(x)), Some(s)) => clean_cost(es, st, *x, s),
+            _ => None,
+        };
+    }
     match (pred, bind(0)) {
         ("real" | "cooked", Some(Binding::Obj(o))) if st.st(*o).has(flags::FUTURE) => {
             make_object(es, st, *o)
@@ -394,16 +402,6 @@ pub(super) fn literal(
     }
 }
 
-/// Whether `o`'s state meets the source or remover conditions `conds` that the engine checks
-/// (`toggled_on`, `open`), as the primitives do.
-fn conditions_hold(st: &SimState, o: ObjId, conds: &[dynaplan_core::kb::Condition]) -> bool {
-    conds.iter().all(|c| match c.state.as_str() {
-        "toggled_on" => st.st(o).has(flags::TOGGLED_ON) == (c.arg == "true"),
-        "open" => st.st(o).has(flags::OPEN) == (c.arg == "true"),
-        _ => true,
-    })
-}
-
 /// Primitives that soak the held `tool` with substance `w`: navigate to a source of `w` (switch
 /// it on when it is off) and SOAK_UNDER, or to a vessel that holds `w` (open it when closed)
 /// and SOAK_INSIDE, or spread `w` onto the tool from its applier; None when nothing in the
@@ -415,7 +413,7 @@ fn soak_cost(es: &EpisodeStatic, st: &SimState, tool: ObjId, w: u8) -> Option<u3
         .filter_map(|o| {
             let ab = &es.objs[o as usize].abilities;
             if let Some(conds) = ab.particle_source.get(name) {
-                return Some(2 + u32::from(!conditions_hold(st, o, conds)));
+                return Some(2 + u32::from(!st.meets(o, conds)));
             }
             if ab.particle_applier.contains_key(name) {
                 // Put the tool down, take the applier, switch it on, spread onto the tool
@@ -497,27 +495,9 @@ fn cover_cost(es: &EpisodeStatic, st: &SimState, x: ObjId, s: u8) -> Option<u32>
                 Some(_) => 3,
                 None => 2,
             };
-            Some(fetch + u32::from(!conditions_hold(st, a, conds)) + 2)
+            Some(fetch + u32::from(!st.meets(a, conds)) + 2)
         })
         .min()
-}
-
-/// The cost of making an unmet `(not pred(args))` hold where the usual flat estimate has no
-/// gradient: `(not (covered x s))`, through the tool that can remove `s` and what readies it.
-/// None otherwise. `args` are problem object indices.
-pub(super) fn negated(
-    pred: &str,
-    args: &[usize],
-    es: &EpisodeStatic,
-    st: &SimState,
-) -> Option<u32> {
-    let bind = |k: usize| args.get(k).and_then(|&i| es.bindings.get(i));
-    match (pred, bind(0), bind(1)) {
-        ("covered", Some(Binding::Obj(x)), Some(Binding::Substance(s))) => {
-            clean_cost(es, st, *x, *s)
-        }
-        _ => None,
-    }
 }
 
 /// Add to `rel` (problem object indices) what making something in `of` needs: for a substance

@@ -479,12 +479,7 @@ fn cost(
                     Arg::Word(_) => usize::MAX,
                 };
             }
-            let derived = if want {
-                super::derived::literal(pred, &idx[..n], es, st)
-            } else {
-                super::derived::negated(pred, &idx[..n], es, st)
-            };
-            if let Some(c) = derived {
+            if let Some(c) = super::derived::literal(pred, want, &idx[..n], es, st) {
                 return c;
             }
             let obj = |k: usize| match buf.get(k).filter(|_| k < n) {
